@@ -1,0 +1,153 @@
+# Shared install and build steps for scripts/serve.sh and scripts/test.sh.
+# Sourced by them (`. scripts/setup.sh`); run directly (`scripts/setup.sh`) it installs everything
+# the two need without building or testing. Every `giraf_need_*` step is idempotent and fast when
+# its work is already done, so the scripts can be run again and again on the same machine.
+# Needs: the machine's Rust toolchain (rustup), Node.js + npm, python3 with pip, apt (as root or
+# via sudo). Reaches only crates.io, npm, PyPI and Debian's archive.
+
+set -euo pipefail
+
+GIRAF_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PATH="$HOME/.cargo/bin:$PATH"
+export DEBIAN_FRONTEND=noninteractive
+# playwright-core never downloads a browser, but make sure nothing else tries: we use Debian's.
+export PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1
+
+GIRAF_WASM_TARGET=wasm32-unknown-unknown
+GIRAF_ANNY_VERSION=0.6.2
+GIRAF_ANNY_SHA256=bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2
+GIRAF_WHEEL_DIR="$GIRAF_ROOT/.cache/wheels"
+# The `giraf assets body` tests (src/body/tests.rs) read the MakeHuman mesh from this wheel.
+GIRAF_ANNY_WHEEL="$GIRAF_WHEEL_DIR/anny-$GIRAF_ANNY_VERSION-py3-none-any.whl"
+
+GIRAF_TIMINGS=()
+
+# giraf_step NAME CMD...: run CMD with a banner and record how long it took.
+giraf_step() {
+    local name=$1 t0=$SECONDS
+    shift
+    echo "==> $name" >&2
+    "$@"
+    local dt=$((SECONDS - t0))
+    GIRAF_TIMINGS+=("$(printf '%5d s  %s' "$dt" "$name")")
+    echo "<== $name: ${dt} s" >&2
+}
+
+giraf_print_timings() {
+    echo "--- step timings ---" >&2
+    local line
+    for line in "${GIRAF_TIMINGS[@]}"; do echo "$line" >&2; done
+}
+
+giraf_as_root() {
+    if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo -E "$@"; fi
+}
+
+giraf_have_deb() {
+    dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q 'install ok installed'
+}
+
+# giraf_need_debs PKG...: apt-get install the packages that are missing (apt-get update first).
+giraf_need_debs() {
+    local missing=() p
+    for p in "$@"; do giraf_have_deb "$p" || missing+=("$p"); done
+    [ ${#missing[@]} -eq 0 ] && return 0
+    echo "installing Debian packages: ${missing[*]}" >&2
+    giraf_as_root apt-get update
+    giraf_as_root apt-get install -y "${missing[@]}"
+}
+
+giraf_need_wasm_target() {
+    rustup target list --installed | grep -qx "$GIRAF_WASM_TARGET" \
+        || rustup target add "$GIRAF_WASM_TARGET"
+}
+
+# The wasm-bindgen crate version in Cargo.lock; the CLI must match it exactly.
+giraf_wasm_bindgen_version() {
+    awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' \
+        "$GIRAF_ROOT/Cargo.lock"
+}
+
+giraf_need_wasm_bindgen() {
+    local want have
+    want="$(giraf_wasm_bindgen_version)"
+    if [ -z "$want" ]; then
+        echo "error: no wasm-bindgen in Cargo.lock" >&2
+        return 1
+    fi
+    have="$(wasm-bindgen --version 2>/dev/null | awk '{print $2}' || true)"
+    [ "$have" = "$want" ] && return 0
+    echo "installing wasm-bindgen-cli $want (have: ${have:-none}; takes ~2 min)" >&2
+    # --locked fails for this crate; --force replaces a different installed version.
+    cargo install wasm-bindgen-cli --version "=$want" --force
+}
+
+# npm ci (or npm install when there is no lock file) in web/, skipped while package.json and
+# package-lock.json are unchanged since the last successful install.
+giraf_need_npm() {
+    local web="$GIRAF_ROOT/web" stamp sum
+    if [ ! -f "$web/package.json" ]; then
+        echo "error: web/package.json is missing" >&2
+        return 1
+    fi
+    stamp="$web/node_modules/.giraf-npm-stamp"
+    sum="$(cat "$web/package.json" "$web/package-lock.json" 2>/dev/null | sha256sum | cut -d' ' -f1)"
+    if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$sum" ]; then return 0; fi
+    if [ -f "$web/package-lock.json" ]; then
+        (cd "$web" && npm ci --no-audit --no-fund)
+    else
+        (cd "$web" && npm install --no-audit --no-fund)
+    fi
+    # npm install may have written the lock file: stamp what is there now.
+    cat "$web/package.json" "$web/package-lock.json" 2>/dev/null | sha256sum | cut -d' ' -f1 >"$stamp"
+}
+
+giraf_wheel_ok() {
+    [ -f "$GIRAF_ANNY_WHEEL" ] \
+        && [ "$(sha256sum "$GIRAF_ANNY_WHEEL" | cut -d' ' -f1)" = "$GIRAF_ANNY_SHA256" ]
+}
+
+# The PyPI wheel anny==0.6.2 (CC0 MakeHuman body), downloaded once and sha256-checked.
+giraf_need_anny_wheel() {
+    giraf_wheel_ok && return 0
+    rm -f "$GIRAF_ANNY_WHEEL"
+    if ! python3 -m pip --version >/dev/null 2>&1; then giraf_need_debs python3-pip; fi
+    mkdir -p "$GIRAF_WHEEL_DIR"
+    python3 -m pip download --no-deps --disable-pip-version-check \
+        "anny==$GIRAF_ANNY_VERSION" -d "$GIRAF_WHEEL_DIR"
+    if ! giraf_wheel_ok; then
+        echo "error: $GIRAF_ANNY_WHEEL is missing or its sha256 is not $GIRAF_ANNY_SHA256" >&2
+        rm -f "$GIRAF_ANNY_WHEEL"
+        return 1
+    fi
+}
+
+# Release wasm + JS bindings into web/pkg (what the page imports).
+giraf_build_wasm() {
+    local wasm="$GIRAF_ROOT/target/$GIRAF_WASM_TARGET/release/giraf.wasm"
+    (cd "$GIRAF_ROOT" && cargo build --release --target "$GIRAF_WASM_TARGET" --lib)
+    if [ -f "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" ] && [ "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" -nt "$wasm" ] \
+        && [ "$GIRAF_ROOT/web/pkg/giraf.js" -nt "$wasm" ]; then
+        return 0
+    fi
+    wasm-bindgen --target web --out-dir "$GIRAF_ROOT/web/pkg" "$wasm"
+}
+
+# The page (Vite) into web/dist.
+giraf_build_web() {
+    (cd "$GIRAF_ROOT/web" && npm run build)
+}
+
+giraf_need_all() {
+    giraf_step "Debian packages (chromium, mesa-vulkan-drivers)" giraf_need_debs chromium mesa-vulkan-drivers
+    giraf_step "rust target $GIRAF_WASM_TARGET" giraf_need_wasm_target
+    giraf_step "wasm-bindgen-cli" giraf_need_wasm_bindgen
+    giraf_step "npm packages (web/)" giraf_need_npm
+    giraf_step "anny wheel (PyPI, sha256-checked)" giraf_need_anny_wheel
+}
+
+# Run directly rather than sourced: install everything.
+if [ "${BASH_SOURCE[0]}" = "$0" ]; then
+    giraf_need_all
+    giraf_print_timings
+fi

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Run the whole test suite: native cargo tests, the release wasm build, the page build, then the
+# node tests (Khronos glTF validator on the assets, the page in headless Chromium over WebGPU).
+# Idempotent: installs only what is missing (Debian chromium + mesa-vulkan-drivers, wasm target,
+# wasm-bindgen-cli, npm packages, the anny wheel). Exits non-zero on the first failure.
+# Screenshots from the browser test go to artifacts/.
+. "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
+cd "$GIRAF_ROOT"
+
+giraf_need_all
+# The body-conversion test must not skip for want of the wheel (src/body/tests.rs).
+export GIRAF_REQUIRE_WHEEL=1
+if [ "${CI:-}" = true ]; then
+    # A clean clone shares no build cache: drop full debug info and incremental state, which
+    # only slow a cold build down (same opt-levels and debug assertions as a local `cargo test`).
+    export CARGO_PROFILE_DEV_DEBUG=line-tables-only CARGO_INCREMENTAL=0
+fi
+giraf_step "cargo test (native, all targets)" cargo test --all-targets
+giraf_step "cargo test --doc" cargo test --doc
+giraf_step "wasm build (release) + wasm-bindgen" giraf_build_wasm
+giraf_step "web build (vite)" giraf_build_web
+giraf_print_timings
+echo "==> node tests (glTF validator, headless Chromium + WebGPU)" >&2
+mkdir -p artifacts
+exec node --test --test-concurrency=1 web/tests/gltf.test.mjs web/tests/browser.test.mjs

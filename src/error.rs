@@ -1,0 +1,60 @@
+//! The crate's one error type. Every variant names what was being read and what was wrong with it,
+//! so a user who hands us a bad file gets told which file and why, never a panic.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A glTF/GLB file (or byte buffer) is malformed or does not follow the giraf conventions.
+    #[error("glTF {source_name}: {problem}")]
+    Gltf { source_name: String, problem: String },
+    /// A source asset (wheel, OBJ, rig JSON, npz) is missing, corrupt or not what we expect.
+    #[error("asset {path}: {problem}")]
+    Asset { path: String, problem: String },
+    /// A value handed in by the caller is out of range, NaN, empty or inconsistent.
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+    /// The GPU renderer could not be set up or failed.
+    #[error("render: {0}")]
+    Render(String),
+}
+
+impl Error {
+    pub fn gltf(source_name: impl Into<String>, problem: impl Into<String>) -> Self {
+        Error::Gltf { source_name: source_name.into(), problem: problem.into() }
+    }
+    pub fn asset(path: impl Into<String>, problem: impl Into<String>) -> Self {
+        Error::Asset { path: path.into(), problem: problem.into() }
+    }
+    pub fn invalid(msg: impl Into<String>) -> Self {
+        Error::InvalidInput(msg.into())
+    }
+    pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+}
+
+/// Reads a whole file, naming it in the error.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn read_file(path: impl AsRef<std::path::Path>) -> Result<Vec<u8>> {
+    let path = path.as_ref();
+    std::fs::read(path).map_err(|e| Error::io(path.display().to_string(), e))
+}
+
+/// Writes a whole file (creating parent folders), naming it in the error.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn write_file(path: impl AsRef<std::path::Path>, bytes: &[u8]) -> Result<()> {
+    let path = path.as_ref();
+    if let Some(dir) = path.parent() {
+        if !dir.as_os_str().is_empty() {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir.display().to_string(), e))?;
+        }
+    }
+    std::fs::write(path, bytes).map_err(|e| Error::io(path.display().to_string(), e))
+}

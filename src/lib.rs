@@ -1,0 +1,25 @@
+//! GIRAF: text-conditioned diffusion of full-body human interactions with articulated objects,
+//! one code path for the browser (wasm32 + WebGPU) and the native CLI.
+//!
+//! Layout (one component per file; see docs/ARCHITECTURE.md):
+//! - [`skeleton`]: the 52-joint SMPL-X-ordered skeleton, 6D rotations, FK and skinning (glam and burn).
+//! - [`body`]: the skinned body asset (converted MakeHuman mesh) and the SMPL-X npz loader.
+//! - [`object`]: articulated objects (base + movable part), the procedural catalog, glTF I/O.
+//! - [`geometry`]: triangle meshes, BVH, exact distances, inside/outside, SDF grid.
+//! - [`features`]: dynamic BPS and contact labels.
+//! - [`gltf`]: GLB writing and reading shared by body, objects and export.
+//! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
+pub mod body;
+pub mod demo_scene;
+pub mod error;
+pub mod features;
+pub mod geometry;
+pub mod gltf;
+pub mod object;
+pub mod render;
+pub mod rng;
+pub mod skeleton;
+#[cfg(target_arch = "wasm32")]
+pub mod web;
+
+pub use error::{Error, Result};

@@ -1,0 +1,339 @@
+//! The wasm-bindgen face of the crate, nothing else: a `GirafViewer` that owns a WebGPU canvas
+//! renderer and turns the body/object GLBs the page fetched into renderer data.
+//!
+//! The page owns fetching (bytes in, never URLs). Nothing here blocks or reads the GPU back:
+//! adapter/device creation is awaited, rendering only encodes and submits.
+
+use glam::{Mat4, Vec3};
+use wasm_bindgen::prelude::*;
+use web_sys::HtmlCanvasElement;
+
+use crate::body::Body;
+use crate::object::ArticulatedObject;
+use crate::render::assembly::{self, BpsField, BASE_COLOR, BODY_COLOR, PART_COLOR};
+use crate::render::{Colormap, OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
+
+/// BPS basis points drawn (the paper's K).
+const BPS_POINTS: usize = 1024;
+const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
+
+fn js_err(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+#[wasm_bindgen(start)]
+pub fn start() {
+    console_error_panic_hook::set_once();
+}
+
+/// The loaded body: its rest mesh on the GPU and its rest skinning matrices.
+struct BodyState {
+    body: Body,
+    id: SkinnedMeshId,
+    rest_world_from_bind: Vec<Mat4>,
+}
+
+/// The loaded object: base + parts on the GPU, and the dynamic BPS of its primary part.
+struct ObjectState {
+    object: ArticulatedObject,
+    base: StaticMeshId,
+    parts: Vec<StaticMeshId>,
+    bps: Option<BpsField>,
+    /// Joint value of the primary part (radians or metres).
+    state: f32,
+}
+
+#[wasm_bindgen]
+pub struct GirafViewer {
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    renderer: Renderer,
+    camera: OrbitCamera,
+    body: Option<BodyState>,
+    object: Option<ObjectState>,
+    show_points: bool,
+    show_body: bool,
+    frames: u32,
+}
+
+#[wasm_bindgen]
+impl GirafViewer {
+    /// Creates the viewer on a canvas. Rejects with a readable message when WebGPU is missing.
+    pub async fn new(canvas: HtmlCanvasElement) -> Result<GirafViewer, JsError> {
+        console_error_panic_hook::set_once();
+        let width = canvas.width().max(1);
+        let height = canvas.height().max(1);
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::BROWSER_WEBGPU,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let surface = instance
+            .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
+            .map_err(|e| js_err(format!("could not create a WebGPU canvas surface: {e}")))?;
+        let (mut ctx, adapter) = RenderContext::new(&instance, Some(&surface), None).await.map_err(js_err)?;
+        let caps = surface.get_capabilities(&adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm))
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| js_err("the canvas supports no texture format"))?;
+        let mut config = surface
+            .get_default_config(&adapter, width, height)
+            .ok_or_else(|| js_err("the canvas surface is not supported by this adapter"))?;
+        config.format = format;
+        config.usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
+        config.alpha_mode = wgpu::CompositeAlphaMode::Opaque;
+        surface.configure(&ctx.device, &config);
+        ctx.color_format = format;
+        Ok(GirafViewer {
+            surface,
+            config,
+            renderer: Renderer::new(ctx),
+            camera: OrbitCamera::default(),
+            body: None,
+            object: None,
+            show_points: true,
+            show_body: true,
+            frames: 0,
+        })
+    }
+
+    /// GPU adapter name and backend.
+    pub fn adapter_info(&self) -> String {
+        self.renderer.context().adapter_info.clone()
+    }
+
+    /// Loads the skinned body GLB (`assets/body.glb`) and shows it in its rest pose, standing in
+    /// front of the object.
+    pub fn set_body_glb(&mut self, bytes: &[u8]) -> Result<(), JsError> {
+        let body = Body::from_glb(bytes, "body.glb").map_err(js_err)?;
+        let data = assembly::body_mesh_data(&body);
+        self.body = None;
+        self.renderer.clear_skinned_meshes();
+        let id = self.renderer.add_skinned_mesh(&data, BODY_COLOR).map_err(js_err)?;
+        self.renderer.set_skinned_visible(id, self.show_body).map_err(js_err)?;
+        let rest_world_from_bind = body.rest_skinning_matrices();
+        self.body = Some(BodyState { body, id, rest_world_from_bind });
+        self.place_body()?;
+        self.frame_scene();
+        Ok(())
+    }
+
+    /// Loads an articulated object GLB (base + movable parts; `source_name` names it in errors),
+    /// closes its primary part and computes that part's dynamic BPS.
+    pub fn set_object_glb(&mut self, bytes: &[u8], source_name: Option<String>) -> Result<(), JsError> {
+        let name = source_name.unwrap_or_else(|| "object.glb".to_string());
+        let object = ArticulatedObject::from_glb(bytes, &name).map_err(js_err)?;
+        let bps = BpsField::new(&object, BPS_POINTS).map_err(js_err)?;
+        self.renderer.clear_static_meshes();
+        self.object = None;
+        let base = self.renderer.add_static_mesh(&assembly::static_mesh_data(&object.base, BASE_COLOR)).map_err(js_err)?;
+        let mut parts = Vec::new();
+        for p in &object.parts {
+            parts.push(self.renderer.add_static_mesh(&assembly::static_mesh_data(&p.mesh, PART_COLOR)).map_err(js_err)?);
+        }
+        let state = assembly::primary_range(&object).0.max(0.0).min(assembly::primary_range(&object).1);
+        self.object = Some(ObjectState { object, base, parts, bps: Some(bps), state });
+        self.apply_part_state()?;
+        self.place_body()?;
+        self.frame_scene();
+        Ok(())
+    }
+
+    pub fn has_object(&self) -> bool {
+        self.object.is_some()
+    }
+
+    /// Sets the primary part's joint value (radians for hinges, metres for sliders), clamped to
+    /// the joint's range; returns the value applied.
+    pub fn set_part_state(&mut self, value: f32) -> Result<f32, JsError> {
+        let Some(o) = self.object.as_mut() else { return Ok(0.0) };
+        if !value.is_finite() {
+            return Err(js_err(format!("part state {value} is not a number")));
+        }
+        o.state = o.object.primary().joint.clamp(value);
+        let applied = o.state;
+        self.apply_part_state()?;
+        Ok(applied)
+    }
+
+    pub fn part_state(&self) -> f32 {
+        self.object.as_ref().map_or(0.0, |o| o.state)
+    }
+
+    pub fn part_state_min(&self) -> f32 {
+        self.object.as_ref().map_or(0.0, |o| assembly::primary_range(&o.object).0)
+    }
+
+    pub fn part_state_max(&self) -> f32 {
+        self.object.as_ref().map_or(1.0, |o| assembly::primary_range(&o.object).1)
+    }
+
+    /// Whether the primary part turns on a hinge (value in radians) rather than sliding (metres).
+    pub fn part_is_revolute(&self) -> bool {
+        self.object.as_ref().is_some_and(|o| assembly::primary_range(&o.object).2)
+    }
+
+    /// Name of the loaded object (empty without one).
+    pub fn object_name(&self) -> String {
+        self.object.as_ref().map_or_else(String::new, |o| o.object.name.clone())
+    }
+
+    /// Largest BPS distance shown (the dark end of the legend), metres.
+    pub fn bps_max_distance(&self) -> f32 {
+        self.object.as_ref().and_then(|o| o.bps.as_ref()).map_or(0.0, |b| b.max_distance_m)
+    }
+
+    /// CSS gradient of the distance colormap, near (left) to far (right).
+    pub fn legend_gradient_css() -> String {
+        // distance_color maps 0 m to the bright end of the map: the legend runs bright → dark.
+        Colormap::Viridis.css_gradient_reversed(9)
+    }
+
+    pub fn set_show_points(&mut self, show: bool) -> Result<(), JsError> {
+        self.show_points = show;
+        self.update_points();
+        Ok(())
+    }
+
+    pub fn set_show_body(&mut self, show: bool) -> Result<(), JsError> {
+        self.show_body = show;
+        if let Some(b) = &self.body {
+            self.renderer.set_skinned_visible(b.id, show).map_err(js_err)?;
+        }
+        Ok(())
+    }
+
+    pub fn point_count(&self) -> u32 {
+        self.renderer.point_count()
+    }
+
+    /// Sets the orbit camera (radians, metres).
+    pub fn set_camera(&mut self, yaw: f32, pitch: f32, distance: f32) {
+        if yaw.is_finite() {
+            self.camera.yaw = yaw;
+        }
+        if pitch.is_finite() {
+            self.camera.pitch = pitch.clamp(-1.55, 1.55);
+        }
+        if distance.is_finite() && distance > 0.0 {
+            self.camera.distance = distance.clamp(0.1, 100.0);
+        }
+    }
+
+    pub fn camera_yaw(&self) -> f32 {
+        self.camera.yaw
+    }
+    pub fn camera_pitch(&self) -> f32 {
+        self.camera.pitch
+    }
+    pub fn camera_distance(&self) -> f32 {
+        self.camera.distance
+    }
+
+    /// Mouse-drag orbit by `dx, dy` CSS pixels.
+    pub fn orbit(&mut self, dx: f32, dy: f32) {
+        self.camera.orbit(dx, dy, ORBIT_RADIANS_PER_PIXEL);
+    }
+
+    /// Pan by `dx, dy` canvas pixels.
+    pub fn pan(&mut self, dx: f32, dy: f32) {
+        self.camera.pan(dx, dy, self.config.height);
+    }
+
+    /// Wheel zoom (factor > 1 zooms out).
+    pub fn zoom(&mut self, factor: f32) {
+        self.camera.zoom(factor);
+    }
+
+    /// Points the camera at everything loaded.
+    pub fn frame_scene(&mut self) {
+        let Some((lo, hi)) = self.scene_bounds() else { return };
+        let (camera, ground) = assembly::framing(lo, hi);
+        self.camera = camera;
+        if self.renderer.ground_style.is_some() {
+            self.renderer.ground_style = Some(ground);
+        }
+    }
+
+    /// Resizes the canvas surface (device pixels).
+    pub fn resize(&mut self, width: u32, height: u32) {
+        let (width, height) = (width.clamp(1, 8192), height.clamp(1, 8192));
+        if (width, height) != (self.config.width, self.config.height) {
+            self.config.width = width;
+            self.config.height = height;
+            self.surface.configure(&self.renderer.context().device, &self.config);
+        }
+    }
+
+    /// Draws one frame into the canvas (encode + submit; never waits for the GPU).
+    pub fn render(&mut self) -> Result<(), JsError> {
+        let frame = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&self.renderer.context().device, &self.config);
+                return Ok(());
+            }
+            other => return Err(js_err(format!("canvas texture unavailable: {other:?}"))),
+        };
+        let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
+        self.renderer.render(&self.camera, &view, self.config.width, self.config.height).map_err(js_err)?;
+        self.renderer.context().queue.present(frame);
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Frames rendered so far.
+    pub fn frames(&self) -> u32 {
+        self.frames
+    }
+}
+
+impl GirafViewer {
+    fn apply_part_state(&mut self) -> Result<(), JsError> {
+        if let Some(o) = &self.object {
+            self.renderer.set_world_from_mesh(o.base, assembly::world_from_base(&o.object)).map_err(js_err)?;
+            for (i, &id) in o.parts.iter().enumerate() {
+                let m = assembly::world_from_part(&o.object, i, o.state);
+                self.renderer.set_world_from_mesh(id, m).map_err(js_err)?;
+            }
+        }
+        self.update_points();
+        Ok(())
+    }
+
+    /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
+    fn update_points(&mut self) {
+        let points = match (&self.object, self.show_points) {
+            (Some(o), true) => o.bps.as_ref().map_or_else(Vec::new, |b| b.points(&o.object, o.state, Colormap::Viridis)),
+            _ => Vec::new(),
+        };
+        self.renderer.set_points(&points);
+    }
+
+    fn place_body(&mut self) -> Result<(), JsError> {
+        let Some(b) = &self.body else { return Ok(()) };
+        let place = assembly::world_from_body(self.object.as_ref().map(|o| &o.object));
+        let m: Vec<Mat4> = b.rest_world_from_bind.iter().map(|m| place * *m).collect();
+        self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)
+    }
+
+    fn scene_bounds(&self) -> Option<(Vec3, Vec3)> {
+        let mut bounds: Option<(Vec3, Vec3)> = None;
+        let mut grow = |b: (Vec3, Vec3)| {
+            if b.0.is_finite() && b.1.is_finite() {
+                bounds = Some(bounds.map_or(b, |(lo, hi)| (lo.min(b.0), hi.max(b.1))));
+            }
+        };
+        if let Some(o) = &self.object {
+            grow(assembly::object_bounds(&o.object, o.state));
+        }
+        if let Some(b) = &self.body {
+            let place = assembly::world_from_body(self.object.as_ref().map(|o| &o.object));
+            grow(assembly::body_bounds(&b.body, place));
+        }
+        bounds
+    }
+}

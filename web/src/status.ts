@@ -1,0 +1,41 @@
+// The page's status, exposed as `window.__giraf` for the Playwright tests (web/tests/).
+// `ready` turns true after the first frame has been rendered; `error` holds a fatal error
+// message (e.g. "webgpu-unavailable: …"); `frames` counts rendered frames.
+
+export interface GirafStatus {
+  ready: boolean;
+  error: string | null;
+  frames: number;
+  /** Currently loaded object name, or null. */
+  object: string | null;
+  /** Whether the body asset loaded. */
+  body: boolean;
+  /** Current part state (radians for hinges, metres for sliders), or null without an object. */
+  partState: number | null;
+  /** Number of BPS points drawn. */
+  points: number;
+  /** Non-fatal problems (a missing asset, …). */
+  warnings: string[];
+  /** GPU adapter description, once known. */
+  adapter: string | null;
+}
+
+declare global {
+  interface Window {
+    __giraf: GirafStatus;
+  }
+}
+
+export const status: GirafStatus = {
+  ready: false,
+  error: null,
+  frames: 0,
+  object: null,
+  body: false,
+  partState: null,
+  points: 0,
+  warnings: [],
+  adapter: null,
+};
+
+window.__giraf = status;
