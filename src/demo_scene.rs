@@ -117,14 +117,11 @@ pub fn skinned_mesh(body: &Body) -> SkinnedMeshData {
     }
 }
 
-/// A triangle mesh as renderer data with smooth normals.
+/// A triangle mesh as renderer data, flat-shaded: the objects are boxes, and normals averaged
+/// across their corners would smear every edge.
 pub fn static_mesh(mesh: &TriMesh, color: [f32; 4]) -> StaticMeshData {
-    StaticMeshData {
-        positions: mesh.positions.iter().map(|p| p.to_array()).collect(),
-        normals: mesh.vertex_normals().iter().map(|n| n.to_array()).collect(),
-        indices: mesh.triangles.iter().flatten().copied().collect(),
-        color,
-    }
+    let positions: Vec<[f32; 3]> = mesh.positions.iter().map(|p| p.to_array()).collect();
+    StaticMeshData::flat_shaded(&positions, &mesh.triangles, color)
 }
 
 /// Where the body stands: in front of the object's front face (+z), turned to face it.
@@ -160,8 +157,9 @@ pub fn framing(bounds: (Vec3, Vec3)) -> (OrbitCamera, GroundStyle) {
 
 /// The whole demo frame: body in rest pose in front of the object, part at `value`, BPS points.
 pub fn demo_scene(body: &Body, object: &LoadedObject, value: f32, show_points: bool) -> Scene {
+    // The body stands by the closed object so that it stays put while the part moves.
+    let world_from_body = world_from_body(Some(object.bounds(0.0)));
     let object_bounds = object.bounds(value);
-    let world_from_body = world_from_body(Some(object_bounds));
     let bb = body_bounds(body, world_from_body);
     let (camera, ground) = framing((object_bounds.0.min(bb.0), object_bounds.1.max(bb.1)));
     Scene {

@@ -9,9 +9,10 @@ use wasm_bindgen::prelude::*;
 use web_sys::HtmlCanvasElement;
 
 use crate::body::Body;
-use crate::object::ArticulatedObject;
-use crate::render::assembly::{self, BpsField, BASE_COLOR, BODY_COLOR, PART_COLOR};
-use crate::render::{Colormap, OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
+use crate::demo_scene::{self, LoadedObject, BODY_COLOR, DISTANCE_COLORMAP};
+use crate::features::bps::BpsConfig;
+use crate::object::{ArticulatedObject, JointKind};
+use crate::render::{OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
 
 /// BPS basis points drawn (the paper's K).
 const BPS_POINTS: usize = 1024;
@@ -33,12 +34,11 @@ struct BodyState {
     rest_world_from_bind: Vec<Mat4>,
 }
 
-/// The loaded object: base + parts on the GPU, and the dynamic BPS of its primary part.
+/// The loaded object (with the dynamic BPS of its primary part) and its meshes on the GPU, in
+/// the order of [`LoadedObject::static_meshes`].
 struct ObjectState {
-    object: ArticulatedObject,
-    base: StaticMeshId,
-    parts: Vec<StaticMeshId>,
-    bps: Option<BpsField>,
+    loaded: LoadedObject,
+    meshes: Vec<StaticMeshId>,
     /// Joint value of the primary part (radians or metres).
     state: f32,
 }
@@ -109,7 +109,7 @@ impl GirafViewer {
     /// front of the object.
     pub fn set_body_glb(&mut self, bytes: &[u8]) -> Result<(), JsError> {
         let body = Body::from_glb(bytes, "body.glb").map_err(js_err)?;
-        let data = assembly::body_mesh_data(&body);
+        let data = demo_scene::skinned_mesh(&body);
         self.body = None;
         self.renderer.clear_skinned_meshes();
         let id = self.renderer.add_skinned_mesh(&data, BODY_COLOR).map_err(js_err)?;
@@ -126,17 +126,19 @@ impl GirafViewer {
     pub fn set_object_glb(&mut self, bytes: &[u8], source_name: Option<String>) -> Result<(), JsError> {
         let name = source_name.unwrap_or_else(|| "object.glb".to_string());
         let object = ArticulatedObject::from_glb(bytes, &name).map_err(js_err)?;
-        let bps = BpsField::new(&object, BPS_POINTS).map_err(js_err)?;
+        let loaded = LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() }).map_err(js_err)?;
+        let (lo, hi) = loaded.state_range();
+        let state = 0.0f32.clamp(lo, hi);
         self.renderer.clear_static_meshes();
         self.object = None;
-        let base = self.renderer.add_static_mesh(&assembly::static_mesh_data(&object.base, BASE_COLOR)).map_err(js_err)?;
-        let mut parts = Vec::new();
-        for p in &object.parts {
-            parts.push(self.renderer.add_static_mesh(&assembly::static_mesh_data(&p.mesh, PART_COLOR)).map_err(js_err)?);
+        let mut meshes = Vec::new();
+        for m in loaded.static_meshes(state) {
+            let id = self.renderer.add_static_mesh(&m.mesh).map_err(js_err)?;
+            self.renderer.set_world_from_mesh(id, m.world_from_mesh).map_err(js_err)?;
+            meshes.push(id);
         }
-        let state = assembly::primary_range(&object).0.max(0.0).min(assembly::primary_range(&object).1);
-        self.object = Some(ObjectState { object, base, parts, bps: Some(bps), state });
-        self.apply_part_state()?;
+        self.object = Some(ObjectState { loaded, meshes, state });
+        self.update_points();
         self.place_body()?;
         self.frame_scene();
         Ok(())
@@ -153,9 +155,13 @@ impl GirafViewer {
         if !value.is_finite() {
             return Err(js_err(format!("part state {value} is not a number")));
         }
-        o.state = o.object.primary().joint.clamp(value);
+        o.state = o.loaded.object.primary().joint.clamp(value);
         let applied = o.state;
-        self.apply_part_state()?;
+        // Same meshes, same order: only their model matrices change.
+        for (id, m) in o.meshes.iter().zip(o.loaded.static_meshes(applied)) {
+            self.renderer.set_world_from_mesh(*id, m.world_from_mesh).map_err(js_err)?;
+        }
+        self.update_points();
         Ok(applied)
     }
 
@@ -164,32 +170,32 @@ impl GirafViewer {
     }
 
     pub fn part_state_min(&self) -> f32 {
-        self.object.as_ref().map_or(0.0, |o| assembly::primary_range(&o.object).0)
+        self.object.as_ref().map_or(0.0, |o| o.loaded.state_range().0)
     }
 
     pub fn part_state_max(&self) -> f32 {
-        self.object.as_ref().map_or(1.0, |o| assembly::primary_range(&o.object).1)
+        self.object.as_ref().map_or(1.0, |o| o.loaded.state_range().1)
     }
 
     /// Whether the primary part turns on a hinge (value in radians) rather than sliding (metres).
     pub fn part_is_revolute(&self) -> bool {
-        self.object.as_ref().is_some_and(|o| assembly::primary_range(&o.object).2)
+        self.object.as_ref().is_some_and(|o| o.loaded.object.primary().joint.kind == JointKind::Revolute)
     }
 
     /// Name of the loaded object (empty without one).
     pub fn object_name(&self) -> String {
-        self.object.as_ref().map_or_else(String::new, |o| o.object.name.clone())
+        self.object.as_ref().map_or_else(String::new, |o| o.loaded.object.name.clone())
     }
 
     /// Largest BPS distance shown (the dark end of the legend), metres.
     pub fn bps_max_distance(&self) -> f32 {
-        self.object.as_ref().and_then(|o| o.bps.as_ref()).map_or(0.0, |b| b.max_distance_m)
+        self.object.as_ref().map_or(0.0, |o| o.loaded.max_distance_m)
     }
 
     /// CSS gradient of the distance colormap, near (left) to far (right).
     pub fn legend_gradient_css() -> String {
         // distance_color maps 0 m to the bright end of the map: the legend runs bright → dark.
-        Colormap::Viridis.css_gradient_reversed(9)
+        DISTANCE_COLORMAP.css_gradient_reversed(9)
     }
 
     pub fn set_show_points(&mut self, show: bool) -> Result<(), JsError> {
@@ -251,7 +257,7 @@ impl GirafViewer {
     /// Points the camera at everything loaded.
     pub fn frame_scene(&mut self) {
         let Some((lo, hi)) = self.scene_bounds() else { return };
-        let (camera, ground) = assembly::framing(lo, hi);
+        let (camera, ground) = demo_scene::framing((lo, hi));
         self.camera = camera;
         if self.renderer.ground_style.is_some() {
             self.renderer.ground_style = Some(ground);
@@ -292,30 +298,23 @@ impl GirafViewer {
 }
 
 impl GirafViewer {
-    fn apply_part_state(&mut self) -> Result<(), JsError> {
-        if let Some(o) = &self.object {
-            self.renderer.set_world_from_mesh(o.base, assembly::world_from_base(&o.object)).map_err(js_err)?;
-            for (i, &id) in o.parts.iter().enumerate() {
-                let m = assembly::world_from_part(&o.object, i, o.state);
-                self.renderer.set_world_from_mesh(id, m).map_err(js_err)?;
-            }
-        }
-        self.update_points();
-        Ok(())
-    }
-
     /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
     fn update_points(&mut self) {
         let points = match (&self.object, self.show_points) {
-            (Some(o), true) => o.bps.as_ref().map_or_else(Vec::new, |b| b.points(&o.object, o.state, Colormap::Viridis)),
+            (Some(o), true) => o.loaded.bps_points(o.state),
             _ => Vec::new(),
         };
         self.renderer.set_points(&points);
     }
 
+    /// Where the body stands: in front of the *closed* object, so it does not move with the slider.
+    fn world_from_body(&self) -> Mat4 {
+        demo_scene::world_from_body(self.object.as_ref().map(|o| o.loaded.bounds(0.0)))
+    }
+
     fn place_body(&mut self) -> Result<(), JsError> {
+        let place = self.world_from_body();
         let Some(b) = &self.body else { return Ok(()) };
-        let place = assembly::world_from_body(self.object.as_ref().map(|o| &o.object));
         let m: Vec<Mat4> = b.rest_world_from_bind.iter().map(|m| place * *m).collect();
         self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)
     }
@@ -328,11 +327,10 @@ impl GirafViewer {
             }
         };
         if let Some(o) = &self.object {
-            grow(assembly::object_bounds(&o.object, o.state));
+            grow(o.loaded.bounds(o.state));
         }
         if let Some(b) = &self.body {
-            let place = assembly::world_from_body(self.object.as_ref().map(|o| &o.object));
-            grow(assembly::body_bounds(&b.body, place));
+            grow(demo_scene::body_bounds(&b.body, self.world_from_body()));
         }
         bounds
     }

@@ -6,7 +6,8 @@ import { createReadStream, cpSync, existsSync, statSync } from 'node:fs';
 import { resolve, normalize, sep } from 'node:path';
 import type { IncomingMessage, ServerResponse } from 'node:http';
 
-const repoAssets = resolve(__dirname, '..', 'assets');
+const here = import.meta.dirname;
+const repoAssets = resolve(here, '..', 'assets');
 
 function serveRepoAssets(): Plugin {
   const handler = (req: IncomingMessage, res: ServerResponse, next: () => void): void => {
@@ -31,7 +32,7 @@ function serveRepoAssets(): Plugin {
     },
     closeBundle() {
       if (existsSync(repoAssets)) {
-        cpSync(repoAssets, resolve(__dirname, 'dist', 'assets'), { recursive: true });
+        cpSync(repoAssets, resolve(here, 'dist', 'assets'), { recursive: true });
       }
     },
   };

@@ -74,12 +74,29 @@ impl SdfGrid {
         let spacing = (ext.max_element() / (config.resolution - 1) as f32).max(1e-6);
         let dims = ext.to_array().map(|e| ((e / spacing).ceil() as usize + 1).max(2));
         let mut grid = SdfGrid { origin: lo, spacing, dims, values: Vec::with_capacity(dims.iter().product()) };
+        // Along each z row, the previous node q (one `spacing` away) bounds the work at p:
+        // - distance: d(p) <= |d(q)| + spacing, which prunes the BVH search from the start;
+        // - sign: the open ball of radius |d(q)| around q holds no surface, so if it contains p
+        //   the segment q→p crosses no surface and p has q's winding number, hence q's sign.
+        //   This skips the winding number everywhere except within one cell of the surface.
+        // Both are exact; a 64³ grid costs a fraction of the naive per-node queries.
+        let step = spacing * (1.0 + 1e-4);
         for i in 0..dims[0] {
             for j in 0..dims[1] {
+                let mut prev: Option<f32> = None;
                 for k in 0..dims[2] {
                     let p = grid.node_position(i, j, k);
-                    let d = bvh.closest_point(p).distance;
-                    grid.values.push(if wn.is_inside(p) { -d } else { d });
+                    let hit = prev
+                        .and_then(|q| bvh.closest_point_within(p, q.abs() + step))
+                        .unwrap_or_else(|| bvh.closest_point(p));
+                    let d = hit.distance;
+                    let inside = match prev {
+                        Some(q) if q.abs() > step => q < 0.0,
+                        _ => wn.is_inside(p),
+                    };
+                    let v = if inside { -d } else { d };
+                    grid.values.push(v);
+                    prev = Some(v);
                 }
             }
         }

@@ -32,7 +32,7 @@ impl OrbitCamera {
         let fov = 45f32.to_radians();
         let center = 0.5 * (min + max);
         let radius = (0.5 * (max - min).length()).max(0.05);
-        let distance = radius / (0.5 * fov).sin() * 1.05;
+        let distance = radius / (0.5 * fov).sin() * 1.2;
         Self { target: center, yaw, pitch, distance, fov }
     }
 

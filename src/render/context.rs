@@ -44,14 +44,18 @@ impl RenderContext {
             })
             .await
             .map_err(|e| {
-                Error::Render(format!(
-                    "no GPU adapter available ({e}); natively install a Vulkan driver \
-                     (e.g. Debian mesa-vulkan-drivers for the lavapipe software rasteriser), \
-                     in the browser use one with WebGPU enabled"
-                ))
+                let hint = if cfg!(target_arch = "wasm32") {
+                    "the browser exposes WebGPU but offers no adapter (GPU blocklisted or WebGPU \
+                     disabled: see chrome://gpu, or start Chromium with --enable-unsafe-webgpu)"
+                } else {
+                    "install a Vulkan driver (e.g. Debian mesa-vulkan-drivers for the lavapipe \
+                     software rasteriser)"
+                };
+                Error::Render(format!("no GPU adapter available ({e}); {hint}"))
             })?;
         let info = adapter.get_info();
-        let adapter_info = format!("{} ({:?})", info.name, info.backend);
+        let name = if info.name.is_empty() { "unnamed adapter" } else { info.name.as_str() };
+        let adapter_info = format!("{name} ({:?})", info.backend);
         let required_limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
@@ -294,7 +298,7 @@ pub(crate) fn check_mesh(what: &str, vertex_count: usize, lengths: &[(&str, usiz
             )));
         }
     }
-    if indices.len() % 3 != 0 {
+    if !indices.len().is_multiple_of(3) {
         return Err(Error::invalid(format!("{what}: index count {} is not a multiple of 3", indices.len())));
     }
     if let Some(bad) = indices.iter().find(|&&i| i as usize >= vertex_count) {

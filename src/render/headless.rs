@@ -147,27 +147,3 @@ fn allocate(ctx: &RenderContext, width: u32, height: u32) -> (wgpu::Texture, wgp
     });
     (texture, view, readback, padded)
 }
-
-/// The CLI's `giraf render`: the body (`<assets>/body.glb`, rest pose) standing in front of the
-/// object `<assets>/objects/<object>.glb` (or the procedural catalog object of that name when the
-/// file is absent) with its primary part at joint value `state` (radians or metres, clamped to
-/// the joint's limits); returns PNG bytes.
-pub fn render_body_and_object_png(assets: &std::path::Path, object: &str, state: f32, width: u32, height: u32) -> Result<Vec<u8>> {
-    use crate::object::{ArticulatedObject, ObjectCategory};
-    let body_path = assets.join("body.glb");
-    if !body_path.is_file() {
-        return Err(Error::asset(
-            body_path.display().to_string(),
-            "missing: build it with `giraf assets body` (see README)",
-        ));
-    }
-    let body = crate::body::Body::from_glb(&crate::error::read_file(&body_path)?, &body_path.display().to_string())?;
-    let object_path = assets.join("objects").join(format!("{object}.glb"));
-    let object = if object_path.is_file() {
-        ArticulatedObject::from_glb(&crate::error::read_file(&object_path)?, &object_path.display().to_string())?
-    } else {
-        ArticulatedObject::catalog(ObjectCategory::from_name(object)?)
-    };
-    let scene = super::assembly::interaction_scene(Some(&body), Some(&object), state, 0)?;
-    super::image::encode_png(&render_scene(&scene, width, height)?)
-}

@@ -14,7 +14,6 @@
 //!
 //! Colours handed in are sRGB RGBA (like CSS); lighting is computed in linear space and the output
 //! is sRGB-encoded (by the target format natively, by the shader on a browser canvas).
-pub mod assembly;
 pub mod camera;
 pub mod colormap;
 pub mod context;

@@ -29,6 +29,23 @@ impl StaticMeshData {
         Self { positions, normals, indices: triangles.iter().flatten().copied().collect(), color }
     }
 
+    /// Builds a flat-shaded mesh: every triangle gets its own three vertices carrying its face
+    /// normal (right for the boxy procedural objects, whose shared corner vertices would
+    /// otherwise average the normals of perpendicular faces).
+    pub fn flat_shaded(positions: &[[f32; 3]], triangles: &[[u32; 3]], color: [f32; 4]) -> Self {
+        let mut out = Self { color, ..Default::default() };
+        for t in triangles {
+            let [a, b, c] = t.map(|i| Vec3::from(positions[i as usize]));
+            let n = (b - a).cross(c - a).try_normalize().unwrap_or(Vec3::Y).to_array();
+            for p in [a, b, c] {
+                out.indices.push(out.positions.len() as u32);
+                out.positions.push(p.to_array());
+                out.normals.push(n);
+            }
+        }
+        out
+    }
+
     /// An axis-aligned box with flat-shaded faces (24 vertices).
     pub fn cuboid(min: Vec3, max: Vec3, color: [f32; 4]) -> Self {
         let mut positions = Vec::with_capacity(24);

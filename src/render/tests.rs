@@ -188,31 +188,37 @@ fn cpu_skinning_matches_the_bend() {
 
 #[test]
 fn catalog_object_with_bps_points_renders_and_the_part_moves() {
+    use crate::demo_scene::{framing, LoadedObject};
+    use crate::features::bps::BpsConfig;
     use crate::object::{ArticulatedObject, ObjectCategory};
     if skip_gpu() {
         return;
     }
     let object = ArticulatedObject::catalog(ObjectCategory::Refrigerator);
-    let (lo, hi, revolute) = assembly::primary_range(&object);
-    assert!(revolute && hi > lo);
-    let open = hi.min(1.2);
-    let closed_scene = assembly::interaction_scene(None, Some(&object), 0.0, 256).unwrap();
-    assert_eq!(closed_scene.points.len(), 256);
-    assert_eq!(closed_scene.static_meshes.len(), 1 + object.parts.len());
-    let mut open_scene = assembly::interaction_scene(None, Some(&object), open, 256).unwrap();
-    open_scene.camera = closed_scene.camera;
-    open_scene.ground = closed_scene.ground;
-    let a = render_scene(&closed_scene, W, H).unwrap();
-    let b = render_scene(&open_scene, W, H).unwrap();
+    let loaded = LoadedObject::new(object, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
+    let (lo, hi) = loaded.state_range();
+    assert!(hi > lo);
+    let (camera, ground) = framing(loaded.bounds(0.0));
+    let scene_at = |value: f32| Scene {
+        camera,
+        static_meshes: loaded.static_meshes(value),
+        points: loaded.bps_points(value),
+        ground: Some(ground),
+        ..Scene::default()
+    };
+    let (closed, open) = (scene_at(0.0), scene_at(hi.min(1.2)));
+    assert_eq!(closed.points.len(), 256);
+    let a = render_scene(&closed, W, H).unwrap();
+    let b = render_scene(&open, W, H).unwrap();
     if let Ok(dir) = std::env::var("GIRAF_RENDER_TEST_OUT") {
         let _ = write_png(std::path::Path::new(&dir).join("refrigerator_closed.png"), &a);
         let _ = write_png(std::path::Path::new(&dir).join("refrigerator_open.png"), &b);
     }
     // The object's centre is covered by something that is not background.
-    let (olo, ohi) = assembly::object_bounds(&object, 0.0);
-    let c = pixel_at_cam(&closed_scene.camera, &a, 0.5 * (olo + ohi));
+    let (olo, ohi) = loaded.bounds(0.0);
+    let c = pixel_at_cam(&camera, &a, 0.5 * (olo + ohi));
     assert!(c[..3].iter().any(|&v| v < 215), "object centre {c:?}");
-    // BPS points ride with the door: the images differ substantially.
+    // The door and the BPS points riding with it swing: the images differ substantially.
     let diff = compare_images(&a, &b, 10);
     assert!(diff.differing_fraction() > 0.02, "{diff:?}");
 }
@@ -221,3 +227,4 @@ fn pixel_at_cam(cam: &OrbitCamera, img: &RgbaImage, world: Vec3) -> [u8; 4] {
     let (x, y) = cam.project(world, img.width, img.height).unwrap();
     img.pixel(x as i64, y as i64).unwrap()
 }
+

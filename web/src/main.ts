@@ -60,6 +60,16 @@ async function main(): Promise<void> {
     return;
   }
 
+  const gpu = (navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }).gpu;
+  if (gpu && (await gpu.requestAdapter().catch(() => null)) == null) {
+    fail(
+      'webgpu-unavailable: this browser exposes WebGPU but offers no GPU adapter ' +
+        '(the GPU may be blocklisted or WebGPU disabled: see chrome://gpu).\n\n' +
+        'Try another browser, update the GPU driver, or start Chromium with --enable-unsafe-webgpu.',
+    );
+    return;
+  }
+
   let wasm: typeof import('../pkg/giraf.js');
   try {
     wasm = await import('../pkg/giraf.js');
