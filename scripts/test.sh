@@ -10,6 +10,10 @@ cd "$GIRAF_ROOT"
 giraf_need_all
 # The body-conversion test must not skip for want of the wheel (src/body/tests.rs).
 export GIRAF_REQUIRE_WHEEL=1
+# Mesa's Vulkan WSI complains on every instance without a runtime dir; give it a private one.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    XDG_RUNTIME_DIR=$(mktemp -d) && export XDG_RUNTIME_DIR
+fi
 if [ "${CI:-}" = true ]; then
     # A clean clone shares no build cache: drop full debug info and incremental state, which
     # only slow a cold build down (same opt-levels and debug assertions as a local `cargo test`).

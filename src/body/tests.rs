@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use glam::{Mat3, Quat, Vec3};
 
 use super::*;
+use crate::skeleton::NUM_JOINTS;
 use crate::skeleton::{joint_index, Hand, HAND_EFFECTOR_NAMES};
 
 fn repo(path: &str) -> PathBuf {
@@ -128,4 +129,26 @@ fn malformed_body_glb_is_a_clear_error() {
     b.add_scene("s", &[n]);
     let err = Body::from_glb(&b.finish().unwrap(), "tri.glb").unwrap_err().to_string();
     assert!(err.contains("tri.glb") && err.contains("skinned"), "{err}");
+}
+
+#[test]
+fn shipped_body_skins_the_same_on_glam_and_tensors() {
+    use burn::tensor::{Device, Tensor, TensorData};
+    let body = shipped_body();
+    let device = Device::flex();
+    let mut pose = body.skeleton.rest_pose();
+    for (j, r) in pose.rotations.iter_mut().enumerate() {
+        let a = 0.3 * ((j as f32) * 1.7).sin();
+        *r = Mat3::from_quat(Quat::from_euler(glam::EulerRot::XYZ, a, 0.5 * a, -a));
+    }
+    pose.root_translation += Vec3::new(0.2, 0.0, -0.1);
+    let rot: Vec<f32> = pose.rotations.iter().flat_map(|m| m.transpose().to_cols_array()).collect();
+    let rot = Tensor::<4>::from_data(TensorData::new(rot, [1, NUM_JOINTS, 3, 3]), &device);
+    let root = Tensor::<2>::from_data(TensorData::new(pose.root_translation.to_array().to_vec(), [1, 3]), &device);
+    let fk = crate::skeleton::forward_kinematics_tensor(&body.skeleton, rot, root);
+    let skin = crate::skeleton::SkinTensors::new(&body.skeleton, &body.mesh.positions, &body.skin, &device);
+    let got = crate::skeleton::skin_vertices_tensor(&skin, &fk).into_data().to_vec::<f32>().unwrap();
+    let expect = body.posed_vertices(&pose);
+    let max = expect.iter().enumerate().map(|(v, p)| (0..3).map(|c| (got[v * 3 + c] - p[c]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    assert!(max < 1e-5, "max vertex difference {max}");
 }

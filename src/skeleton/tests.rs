@@ -147,3 +147,18 @@ fn skinning_is_differentiable() {
         assert!((x - 2.0).abs() < 1e-5, "{x}");
     }
 }
+
+#[test]
+fn bad_poses_and_skeletons_are_clear_errors() {
+    let mut rng = SplitMix64::new(14);
+    let skel = random_skeleton(&mut rng);
+    let mut pose = skel.rest_pose();
+    pose.rotations[20] = Mat3::from_cols(Vec3::NAN, Vec3::Y, Vec3::Z);
+    assert!(pose.validate().unwrap_err().to_string().contains("left_wrist"));
+    pose = skel.rest_pose();
+    pose.root_translation.y = f32::INFINITY;
+    assert!(pose.validate().unwrap_err().to_string().contains("root"));
+    pose.rotations.pop();
+    assert!(pose.validate().is_err());
+    assert!(Skeleton::new(vec![Vec3::ZERO; 3], vec![Vec3::ZERO; 10]).is_err());
+}
