@@ -84,25 +84,53 @@ impl LoadedObject {
             .collect()
     }
 
-    /// Renderer meshes: the base, then each part (handles in their own colour).
+    /// Renderer meshes: the base, then each part, handles as their own meshes in their own
+    /// colour; each rides in the frame [`Self::mesh_frames`] names.
     pub fn static_meshes(&self, value: f32) -> Vec<StaticMeshInstance> {
         let o = &self.object;
-        let world_from_base = Mat4::from(o.world_from_base());
-        let (base_body, base_handles) = crate::object::articulated::split_handle(&o.base, o.base_handle_triangles);
-        let mut out = vec![
-            StaticMeshInstance { mesh: static_mesh(&base_body, BASE_COLOR), world_from_mesh: world_from_base },
-        ];
-        if !base_handles.triangles.is_empty() {
-            out.push(StaticMeshInstance { mesh: static_mesh(&base_handles, HANDLE_COLOR), world_from_mesh: world_from_base });
+        let split = |mesh: &TriMesh, handle: usize| crate::object::articulated::split_handle(mesh, handle);
+        let mut pieces = Vec::new();
+        let (base, base_handle) = split(&o.base, o.base_handle_triangles);
+        pieces.push(static_mesh(&base, BASE_COLOR));
+        if o.base_handle_triangles > 0 {
+            pieces.push(static_mesh(&base_handle, HANDLE_COLOR));
         }
-        for (part, m) in o.parts.iter().zip(self.world_from_parts(value)) {
-            let (body, handle) = crate::object::articulated::split_handle(&part.mesh, part.handle_triangles);
-            out.push(StaticMeshInstance { mesh: static_mesh(&body, PART_COLOR), world_from_mesh: m });
-            if !handle.triangles.is_empty() {
-                out.push(StaticMeshInstance { mesh: static_mesh(&handle, HANDLE_COLOR), world_from_mesh: m });
+        for part in &o.parts {
+            let (body, handle) = split(&part.mesh, part.handle_triangles);
+            pieces.push(static_mesh(&body, PART_COLOR));
+            if part.handle_triangles > 0 {
+                pieces.push(static_mesh(&handle, HANDLE_COLOR));
             }
         }
-        out
+        pieces
+            .into_iter()
+            .zip(self.mesh_transforms(value))
+            .map(|(mesh, world_from_mesh)| StaticMeshInstance { mesh, world_from_mesh })
+            .collect()
+    }
+
+    /// The frame each of [`Self::static_meshes`] rides in: `None` for the base, `Some(i)` for part i.
+    pub fn mesh_frames(&self) -> Vec<Option<usize>> {
+        let o = &self.object;
+        let mut frames = vec![None];
+        if o.base_handle_triangles > 0 {
+            frames.push(None);
+        }
+        for (i, part) in o.parts.iter().enumerate() {
+            frames.push(Some(i));
+            if part.handle_triangles > 0 {
+                frames.push(Some(i));
+            }
+        }
+        frames
+    }
+
+    /// Model matrices of [`Self::static_meshes`] at `value`, without rebuilding any mesh (the
+    /// page calls this on every slider move).
+    pub fn mesh_transforms(&self, value: f32) -> Vec<Mat4> {
+        let world_from_base = Mat4::from(self.object.world_from_base());
+        let parts = self.world_from_parts(value);
+        self.mesh_frames().iter().map(|f| f.map_or(world_from_base, |i| parts[i])).collect()
     }
 }
 

@@ -158,8 +158,8 @@ impl GirafViewer {
         o.state = o.loaded.object.primary().joint.clamp(value);
         let applied = o.state;
         // Same meshes, same order: only their model matrices change.
-        for (id, m) in o.meshes.iter().zip(o.loaded.static_meshes(applied)) {
-            self.renderer.set_world_from_mesh(*id, m.world_from_mesh).map_err(js_err)?;
+        for (id, m) in o.meshes.iter().zip(o.loaded.mesh_transforms(applied)) {
+            self.renderer.set_world_from_mesh(*id, m).map_err(js_err)?;
         }
         self.update_points();
         Ok(applied)
