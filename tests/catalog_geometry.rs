@@ -57,3 +57,15 @@ fn sdf_sign_is_right_on_grid_nodes_of_every_catalog_object() {
         assert!(inside_nodes > 0, "{}: no grid node inside the object", category.name());
     }
 }
+
+#[test]
+fn committed_object_assets_are_the_catalog() {
+    for category in ObjectCategory::all() {
+        let fresh = ArticulatedObject::catalog(category);
+        assert!(
+            shipped(category) == fresh,
+            "assets/objects/{}.glb is stale: rerun `giraf assets objects`",
+            category.name()
+        );
+    }
+}
