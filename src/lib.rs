@@ -8,10 +8,14 @@
 //! - [`geometry`]: triangle meshes, BVH, exact distances, inside/outside, SDF grid.
 //! - [`features`]: dynamic BPS and contact labels.
 //! - [`gltf`]: GLB writing and reading shared by body, objects and export.
+//! - [`data`]: the data engine (synthetic corpus, augmentation, ParaHome loader, shards).
+//! - [`export`]: animated glTF and BVH export of motion sequences.
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
 pub mod body;
+pub mod data;
 pub mod demo_scene;
 pub mod error;
+pub mod export;
 pub mod features;
 pub mod geometry;
 pub mod gltf;

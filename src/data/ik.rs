@@ -9,7 +9,6 @@ use glam::{Mat3, Quat, Vec3};
 
 use super::limits::{JointAngles, JointLimits};
 use super::rig::{aim, orthonormalize, Rig};
-use crate::geometry::Bvh;
 use crate::skeleton::joints::{Hand, NUM_JOINTS, PARENTS};
 use crate::skeleton::Pose;
 
@@ -210,23 +209,23 @@ fn finger_points(rig: &Rig, pose: &Pose, hand: Hand, finger: usize) -> [Vec3; 4]
 }
 
 /// Closes each finger of `hand` from curl `start` until the finger first comes within `gap_m`
-/// of the surface in `bvh` (a handle), so the hand wraps what it holds instead of passing
-/// through it or hovering. Fingers that never touch end fully curled. Returns each finger's
-/// curl.
-pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, bvh: &Bvh, gap_m: f32, start: f32) -> [f32; 5] {
+/// of a surface (`distance(p)` gives a world point's distance to it — a handle), so the hand
+/// wraps what it holds instead of passing through it or hovering. Fingers that never touch end
+/// at `max_curl`. Returns each finger's curl.
+pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, distance: &dyn Fn(Vec3) -> f32, gap_m: f32, start: f32, max_curl: f32) -> [f32; 5] {
     let mut out = [1.0; 5];
     for (finger, curl) in out.iter_mut().enumerate() {
         let spread = 0.0;
         let touching = |pose: &mut Pose, c: f32| {
             set_finger(rig, limits, pose, hand, finger, c, spread);
             let pts = finger_points(rig, pose, hand, finger);
-            pts[1..].iter().map(|p| bvh.closest_point(*p).distance).fold(f32::INFINITY, f32::min) <= gap_m
+            pts[1..].iter().map(|p| distance(*p)).fold(f32::INFINITY, f32::min) <= gap_m
         };
         let steps = 30;
         let mut prev = start;
         let mut found = None;
         for s in 0..=steps {
-            let c = start + (1.0 - start) * s as f32 / steps as f32;
+            let c = start + (max_curl - start) * s as f32 / steps as f32;
             if touching(pose, c) {
                 found = Some((prev, c));
                 break;
@@ -246,7 +245,7 @@ pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Han
                 b
             }
             Some((_, b)) => b,
-            None => 1.0,
+            None => max_curl,
         };
         set_finger(rig, limits, pose, hand, finger, c, spread);
         *curl = c;

@@ -1,0 +1,255 @@
+//! Sampling synthetic sequences: which object (and its shape, size and placement), which
+//! action, which hand(s), how the person walks in, and pure locomotion clips — all from one
+//! seed per sequence, so any corpus entry can be regenerated alone.
+use glam::Vec2;
+use serde::{Deserialize, Serialize};
+
+use super::gait::{solve, BodyStyle};
+use super::interaction::{synthesize, InteractionSpec};
+use super::limits::JointLimits;
+use super::rig::Rig;
+use super::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, Segment, FPS};
+use super::text::{interaction_text, locomotion_text};
+use super::trajectory::{angle_diff, facing, Facing, GaitKind, RootPlan};
+use crate::error::Result;
+use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
+use crate::rng::SplitMix64;
+
+/// Which distribution of shapes, sizes and placements to draw from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    Train,
+    Val,
+    /// Unseen placements and scales, and the held-out closet.
+    Test,
+}
+
+impl Split {
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Val => "val",
+            Split::Test => "test",
+        }
+    }
+}
+
+/// Object scales of the train/val distribution; test draws outside it.
+pub const TRAIN_SCALE_RANGE: (f32, f32) = (0.92, 1.08);
+pub const TEST_SCALE_RANGES: [(f32, f32); 2] = [(0.82, 0.9), (1.1, 1.18)];
+/// Distance of the object from the world origin (train: near, test: farther).
+pub const TRAIN_PLACEMENT_RADIUS: (f32, f32) = (0.0, 1.5);
+pub const TEST_PLACEMENT_RADIUS: (f32, f32) = (1.8, 3.0);
+
+/// Draws a catalog object for `split`. Closets only appear in the test split.
+pub fn sample_object(rng: &mut SplitMix64, split: Split) -> (ObjectCategory, CatalogParams, Placement) {
+    use ObjectCategory::*;
+    let cats: &[ObjectCategory] = match split {
+        Split::Test => &[Drawer, Microwave, Refrigerator, WashingMachine, Closet, Closet],
+        _ => &[Drawer, Microwave, Refrigerator, WashingMachine],
+    };
+    let cat = cats[(rng.next_u64() % cats.len() as u64) as usize];
+    let mut p = CatalogParams::default_for(cat);
+    let jitter = |rng: &mut SplitMix64, v: f32, r: f32| v * (1.0 + rng.uniform(-r, r));
+    p.width = jitter(rng, p.width, 0.12);
+    p.depth = jitter(rng, p.depth, 0.1);
+    p.height = jitter(rng, p.height, 0.08);
+    p.scale = match split {
+        Split::Test => {
+            let r = TEST_SCALE_RANGES[(rng.next_u64() % 2) as usize];
+            rng.uniform(r.0, r.1)
+        }
+        _ => rng.uniform(TRAIN_SCALE_RANGE.0, TRAIN_SCALE_RANGE.1),
+    };
+    match cat {
+        Drawer => p.handle_height = rng.uniform(0.55, p.height - 0.16),
+        Microwave => {
+            p.stand_height = rng.uniform(0.8, 1.0);
+            p.handle_height = p.stand_height + p.height * 0.5;
+        }
+        Refrigerator | Closet => p.handle_height = rng.uniform(0.95, 1.2),
+        WashingMachine => p.handle_height = rng.uniform(0.38, 0.48).min(p.height - 0.13 - 0.21),
+    }
+    let (r0, r1) = match split {
+        Split::Test => TEST_PLACEMENT_RADIUS,
+        _ => TRAIN_PLACEMENT_RADIUS,
+    };
+    let r = rng.uniform(r0, r1);
+    let a = rng.uniform(-std::f32::consts::PI, std::f32::consts::PI);
+    let placement = Placement { position_xz: [r * a.cos(), r * a.sin()], yaw_rad: rng.uniform(-std::f32::consts::PI, std::f32::consts::PI), scale: 1.0 };
+    (cat, p, placement)
+}
+
+fn pick<T: Copy>(rng: &mut SplitMix64, xs: &[(T, f32)]) -> T {
+    let total: f32 = xs.iter().map(|x| x.1).sum();
+    let mut u = rng.uniform(0.0, total);
+    for &(x, w) in xs {
+        if u < w {
+            return x;
+        }
+        u -= w;
+    }
+    xs[xs.len() - 1].0
+}
+
+/// One synthetic interaction sequence.
+pub fn sample_interaction(rig: &Rig, limits: &JointLimits, id: String, seed: u64, split: Split) -> Result<(MotionSequence, ArticulatedObject)> {
+    let mut rng = SplitMix64::new(seed);
+    let (cat, params, placement) = sample_object(&mut rng, split);
+    let mut object = ArticulatedObject::from_catalog(cat, &params)?;
+    object.placement = placement;
+    let action = pick(&mut rng, &[(Action::Open, 3.0), (Action::Close, 2.0), (Action::OpenClose, 2.0), (Action::TakeOut, 1.5), (Action::PutIn, 1.5)]);
+    let hands = pick(&mut rng, &[(HandUse::Right, 0.45), (HandUse::Left, 0.35), (HandUse::Both, 0.2)]);
+    let gait = pick(&mut rng, &[(GaitKind::Walk, 0.85), (GaitKind::Jog, 0.1), (GaitKind::CrouchWalk, 0.05)]);
+    let (v0, v1) = gait.speed_range();
+    let (lo, hi) = object.primary().joint.limits;
+    let spec = InteractionSpec {
+        action,
+        hands,
+        start_distance: rng.uniform(1.2, 4.0),
+        start_angle: rng.uniform(-1.2, 1.2),
+        start_heading_offset: rng.uniform(-0.8, 0.8),
+        gait,
+        speed: rng.uniform(v0, v1),
+        open_value: lo + (hi - lo) * rng.uniform(0.6, 1.0),
+        initial_value: 0.0,
+        move_secs: rng.uniform(1.1, 1.9),
+        stand_distance: rng.uniform(0.4, 0.5),
+        step_back: rng.next_f64() < 0.6,
+    };
+    let style = BodyStyle::sample(&mut rng);
+    let syn = synthesize(rig, limits, &object, &spec, &style, &mut rng)?;
+    let text = interaction_text(&mut rng, action, cat.name(), hands, spec.start_distance > 2.0);
+    let detail = format!("action={} hands={} gait={} max_leg_error_m={:.4} max_hand_error_m={:.4}", action.name(), hands.name(), gait.name(), syn.max_leg_error_m, syn.max_hand_error_m);
+    let seq = MotionSequence {
+        id,
+        fps: FPS,
+        poses: syn.poses,
+        object: Some((ObjectSpec::catalog(cat, params), placement)),
+        object_states: syn.object_states,
+        text,
+        action,
+        hands,
+        hand_contact: syn.hand_contact,
+        foot_contact: syn.foot_contact,
+        segments: syn.segments,
+        provenance: Provenance { generator: "synth".into(), seed, parent: None, detail },
+    };
+    Ok((seq, object))
+}
+
+/// One synthetic locomotion clip (BABEL-like): a few legs of walking, jogging, running,
+/// crouch-walking, side-stepping, turning and stopping.
+pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64) -> Result<MotionSequence> {
+    let mut rng = SplitMix64::new(seed);
+    let mut plan = RootPlan::start(Vec2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)), rng.uniform(-3.1, 3.1));
+    let gait = pick(&mut rng, &[(GaitKind::Walk, 0.5), (GaitKind::Jog, 0.2), (GaitKind::Run, 0.15), (GaitKind::CrouchWalk, 0.15)]);
+    let style = BodyStyle::sample(&mut rng);
+    let kind = pick(&mut rng, &[("straight", 0.3), ("curve", 0.3), ("turn", 0.15), ("side", 0.15), ("back", 0.1)]);
+    let (v0, v1) = gait.speed_range();
+    let speed = rng.uniform(v0, v1);
+    let mut segments = Vec::new();
+    let path_text;
+    let start = plan.last();
+    match kind {
+        "straight" | "curve" => {
+            let dist = rng.uniform(2.5, 6.0) * if gait == GaitKind::Run { 1.5 } else { 1.0 };
+            let bend = if kind == "curve" { rng.uniform(0.6, 1.6) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 } } else { rng.uniform(-0.15, 0.15) };
+            let dir = Vec2::from_angle(-bend * 0.5).rotate(facing(start.heading));
+            let target = start.pos + dir * dist;
+            plan.walk_to(target, start.heading - bend, gait, speed, Facing::Forward, None);
+            path_text = if kind == "curve" {
+                if bend > 0.0 { " in a curve to the right and stops" } else { " in a curve to the left and stops" }
+            } else {
+                [" forward and stops", " straight ahead", " forward, then comes to a stop"][(rng.next_u64() % 3) as usize]
+            };
+            if rng.next_f64() < 0.4 {
+                let turn = rng.uniform(1.5, 3.1) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+                plan.hold(rng.uniform(0.2, 0.6), 0.0, 0.0, None);
+                plan.turn_to(plan.last().heading + turn, 1.0, None);
+            }
+        }
+        "turn" => {
+            let turn = rng.uniform(1.5, 3.1) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+            plan.turn_to(start.heading + turn, 1.0, None);
+            let h = plan.last().heading;
+            plan.walk_to(plan.last().pos + facing(h) * rng.uniform(1.5, 3.0), h, GaitKind::Walk, rng.uniform(0.9, 1.4), Facing::Forward, None);
+            path_text = if turn > 0.0 { " after turning around to the left" } else { " after turning around to the right" };
+        }
+        "side" => {
+            let f = facing(start.heading);
+            let left = Vec2::new(f.y, -f.x);
+            let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            plan.walk_to(start.pos + left * sign * rng.uniform(1.0, 2.0), start.heading, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(start.heading), None);
+            path_text = if sign > 0.0 { " sideways to the left" } else { " sideways to the right" };
+        }
+        _ => {
+            let f = facing(start.heading);
+            plan.walk_to(start.pos - f * rng.uniform(1.0, 2.0), start.heading, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(start.heading), None);
+            path_text = " backwards";
+        }
+    }
+    plan.hold(rng.uniform(0.3, 1.0), 0.0, 0.0, None);
+    let _ = angle_diff;
+    let motion = solve(rig, limits, &plan, &style);
+    let n = motion.poses.len();
+    segments.push(Segment { start: 0, end: n, label: "locomotion".into() });
+    let text_gait = if kind == "side" || kind == "back" { GaitKind::Walk } else { gait };
+    let text = locomotion_text(&mut rng, text_gait, path_text);
+    Ok(MotionSequence {
+        id,
+        fps: FPS,
+        poses: motion.poses,
+        object: None,
+        object_states: Vec::new(),
+        text,
+        action: Action::Locomotion,
+        hands: HandUse::None,
+        hand_contact: vec![[false; 2]; n],
+        foot_contact: motion.foot_contact,
+        segments,
+        provenance: Provenance { generator: "synth".into(), seed, parent: None, detail: format!("locomotion kind={kind} gait={} max_leg_error_m={:.4}", gait.name(), motion.max_leg_error_m) },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::Body;
+
+    #[test]
+    fn preview_some_sequences() {
+        let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap();
+        let body = Body::from_glb(&bytes, "body").unwrap();
+        let rig = Rig::new(&body.skeleton);
+        let limits = JointLimits::new(&rig);
+        let mut items = Vec::new();
+        for k in 0..6u64 {
+            let (seq, obj) = sample_interaction(&rig, &limits, format!("s{k}"), 1000 + k, Split::Train).unwrap();
+            seq.validate().unwrap();
+            eprintln!("{}: {} frames, '{}', {}", seq.id, seq.num_frames(), seq.text, seq.provenance.detail);
+            items.push((seq, Some(obj)));
+        }
+        let loco = sample_locomotion(&rig, &limits, "l0".into(), 77).unwrap();
+        eprintln!("{}: {} frames, '{}', {}", loco.id, loco.num_frames(), loco.text, loco.provenance.detail);
+        items.push((loco, None));
+        if std::env::var("GIRAF_WRITE_PREVIEW").is_ok() {
+            crate::data::preview::write_contact_sheet("/tmp/giraf_preview.png", &body, &items, 8, (160, 200)).unwrap();
+            // Close-ups of the interaction part.
+            let close: Vec<_> = items.iter().filter(|(s, _)| s.object.is_some()).map(|(s, o)| {
+                let start = s.segments.iter().find(|g| g.label == "reach").map(|g| g.start.saturating_sub(5)).unwrap_or(0);
+                let mut c = s.clone();
+                let r = start..s.num_frames();
+                c.poses = s.poses[r.clone()].to_vec();
+                c.object_states = s.object_states[r.clone()].to_vec();
+                c.hand_contact = s.hand_contact[r.clone()].to_vec();
+                c.foot_contact = s.foot_contact[r.clone()].to_vec();
+                c.segments = s.segments.iter().filter(|g| g.end > start).map(|g| Segment { start: g.start.max(start) - start, end: g.end - start, label: g.label.clone() }).collect();
+                (c, o.clone())
+            }).collect();
+            crate::data::preview::write_contact_sheet("/tmp/giraf_close.png", &body, &close, 6, (220, 260)).unwrap();
+        }
+    }
+}
