@@ -138,7 +138,10 @@ pub fn solve_ccd(
     settings: CcdSettings,
 ) -> f32 {
     let mut err = f32::INFINITY;
-    for _ in 0..settings.iterations {
+    for iteration in 0..settings.iterations {
+        // Orientation sub-steps in the first two thirds; the last third is position only, so
+        // the effector always converges onto a reachable target.
+        let orient = iteration < settings.iterations * 2 / 3;
         for &(jt, weight) in chain {
             if let Some(r) = end_world_rotation {
                 set_world_rotation(rig, limits, pose, effector.joint, r);
@@ -153,6 +156,17 @@ pub fn solve_ccd(
             let delta = Mat3::from_quat(Quat::IDENTITY.slerp(full, weight));
             let new_world = delta * rot[jt];
             set_world_rotation(rig, limits, pose, jt, new_world);
+            // Orientation sub-step: when the end joint's limits keep it from the wanted world
+            // rotation, let the chain turn part of the remainder (6-DOF CCD).
+            if let (Some(r), true) = (end_world_rotation, orient) {
+                set_world_rotation(rig, limits, pose, effector.joint, r);
+                let (rot, _) = world_frames(rig, pose);
+                let residual = Quat::from_mat3(&(r * rot[effector.joint].transpose())).normalize();
+                if residual.angle_between(Quat::IDENTITY) > 1e-3 {
+                    let turn = Mat3::from_quat(Quat::IDENTITY.slerp(residual, 0.5 * weight));
+                    set_world_rotation(rig, limits, pose, jt, turn * rot[jt]);
+                }
+            }
         }
         if let Some(r) = end_world_rotation {
             set_world_rotation(rig, limits, pose, effector.joint, r);

@@ -464,7 +464,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                 };
                 let chain = arm_chain(rig, hand);
                 let chain: Vec<(usize, f32)> = if both { chain[..3].to_vec() } else { chain.to_vec() };
-                let err = solve_ccd(rig, limits, &mut poses[i], &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, target.0, Some(target.1), CcdSettings { iterations: 30, tolerance_m: 5e-4 });
+                let err = solve_ccd(rig, limits, &mut poses[i], &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, target.0, Some(target.1), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
                 if pass + 1 < if both { 2 } else { 1 } {
                     continue;
                 }
@@ -486,7 +486,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                             let dist = |p: Vec3| handle_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
                             let mut probe_pose = probe.clone();
                             // Solve the grasp at the grasp target (not the blended pose).
-                            solve_ccd(rig, limits, &mut probe_pose, &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, grasp_pos, Some(grasp_rot), CcdSettings { iterations: 30, tolerance_m: 5e-4 });
+                            solve_ccd(rig, limits, &mut probe_pose, &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, grasp_pos, Some(grasp_rot), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
                             probe = probe_pose;
                             let c = grasp_surface(rig, limits, &mut probe, hand, &dist, 0.006, 0.0, 0.95);
                             if matches!(mode, HandMode::OnHandle | HandMode::ToHandle(_)) {

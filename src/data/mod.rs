@@ -15,3 +15,6 @@ pub mod interaction;
 pub mod text;
 pub mod synth;
 pub mod labels;
+pub mod shard;
+pub mod augment;
+pub mod quality;
