@@ -309,7 +309,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     s.plan.walk_to(stance0, heading0, spec.gait, spec.speed, Facing::Forward, look(initial));
     s.sync();
     s.segment(0, "approach");
-    let mut t = s.plan.len();
+    let mut t;
     s.plan.hold(rng.uniform(0.15, 0.4), crouch, lean, look(initial));
     s.sync();
 

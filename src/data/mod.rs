@@ -18,3 +18,5 @@ pub mod labels;
 pub mod shard;
 pub mod augment;
 pub mod quality;
+pub mod corpus;
+pub mod stats;

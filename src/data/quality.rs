@@ -12,7 +12,7 @@
 //!
 //! Every metric's definition is in the doc comment of its [`QualityReport`] field; lengths are in
 //! centimetres unless a name says otherwise.
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 use glam::{Affine3A, Vec2, Vec3};
 use serde::ser::SerializeStruct;
@@ -24,9 +24,9 @@ use super::rig::Rig;
 use super::sequence::MotionSequence;
 use crate::body::Body;
 use crate::error::{Error, Result};
-use crate::geometry::{Aabb, Bvh, WindingNumber};
+use crate::geometry::{Aabb, Bvh, TriMesh, WindingNumber};
 use crate::object::{ArticulatedObject, ObjectState};
-use crate::skeleton::joints::{JOINT_NAMES, NUM_HAND_EFFECTORS};
+use crate::skeleton::joints::{JOINT_NAMES, LEFT_WRIST, NUM_HAND_EFFECTORS};
 use crate::skeleton::forward_kinematics;
 
 #[cfg(not(target_arch = "wasm32"))]
@@ -222,16 +222,24 @@ pub struct QualityReport {
     /// Body–object penetration depth (cm). One sample per measured frame (every
     /// `penetration_frame_stride`-th frame of each object sequence, from frame 0): the largest
     /// depth over the skinned body's vertices (`Body::posed_vertices`), where a vertex's depth is
-    /// its exact distance to the surface of a mesh it is inside — the base (world frame) or any
-    /// part at that frame's state (non-primary parts closed) — and 0 if it is inside none.
-    /// Inside is the exact generalized winding number of that mesh (`|w| ≥ 0.5`), base and each
-    /// part separately (each is a union of closed pieces). Every vertex inside a mesh's bounding
-    /// box is classified, so deep penetration (more than 5 cm) is found too; frames on which a
+    /// its exact distance to the surface of a mesh it is inside — the base, or any part at that
+    /// frame's state (non-primary parts closed) — and 0 if it is inside none. Each mesh is
+    /// queried in its own frame (base frame, part rest frame) and distances are multiplied by
+    /// the placement scale. Inside is decided exactly by the generalized winding number
+    /// (`|w| ≥ 0.5`), per welded connected piece of the mesh (catalog meshes are unions of
+    /// closed pieces; a mesh with an unclosed piece is tested whole), so a point is inside a
+    /// mesh iff it is inside one of its pieces. Every vertex inside a mesh's bounding box is
+    /// classified, so deep penetration (more than 5 cm) is found too. Frames on which a
     /// conservative bound of the skinned body's box (joint box grown by the largest
-    /// vertex-to-influencing-joint rest distance) misses the object's box are measured as 0
-    /// without skinning.
+    /// vertex-to-influencing-joint rest distance) misses the object's box are exactly 0 and are
+    /// not skinned. Where pieces touch (a handle standoff on a door), the shared face counts as
+    /// surface, so depth there is measured to it.
     pub penetration_depth_cm: Dist,
+    /// Where the deepest vertex was: its dominant skin joint, vertex index and mesh.
     pub penetration_worst: Option<Worst>,
+    /// The same per-frame max depth over body vertices only: vertices whose largest skin weight
+    /// is not on a wrist or finger joint (so hands closing on a handle do not count).
+    pub penetration_body_depth_cm: Dist,
     /// Measured frames whose max depth exceeds `options.penetration_threshold_m`.
     pub penetrating_frames: usize,
     /// `penetrating_frames` / measured frames.
@@ -306,23 +314,123 @@ fn transformed_box(b: &Aabb, m: &Affine3A) -> Aabb {
     }))
 }
 
+/// One closed mesh for inside tests, in its own frame (base or part rest frame): the BVH of the
+/// whole mesh for distances, and its welded connected pieces, each with its box and winding
+/// number, so that a point is classified only against the pieces whose box holds it.
+struct Solid {
+    bvh: Bvh,
+    pieces: Vec<(Aabb, WindingNumber)>,
+}
+
+impl Solid {
+    fn new(mesh: &TriMesh) -> Result<Self> {
+        let bvh = Bvh::build(mesh)?;
+        let pieces = closed_pieces(mesh)
+            .into_iter()
+            .map(|m| Ok((Aabb::from_points(m.triangles.iter().flatten().map(|&i| m.positions[i as usize])), WindingNumber::new(&m)?)))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self { bvh, pieces })
+    }
+
+    /// Depth of `p` (mesh frame, mesh units): its distance to the surface if it is inside, else 0.
+    fn depth(&self, p: Vec3) -> f32 {
+        if !self.bvh.bounds().contains(p) {
+            return 0.0;
+        }
+        if self.pieces.iter().any(|(b, w)| b.contains(p) && w.is_inside(p)) {
+            self.bvh.closest_point(p).distance
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The connected pieces of `mesh` (vertices welded by exact position) if every piece is closed
+/// (each undirected edge used equally often in both directions), else the whole mesh as one
+/// piece: a union of closed pieces is inside exactly where one of its pieces is, an unclosed
+/// mesh is left to the whole-mesh winding number.
+fn closed_pieces(mesh: &TriMesh) -> Vec<TriMesh> {
+    let mut ids: HashMap<[u32; 3], u32> = HashMap::new();
+    let weld: Vec<u32> = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let n = ids.len() as u32;
+            *ids.entry((*p + Vec3::ZERO).to_array().map(f32::to_bits)).or_insert(n)
+        })
+        .collect();
+    let mut parent: Vec<u32> = (0..ids.len() as u32).collect();
+    fn root(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            parent[a as usize] = parent[parent[a as usize] as usize];
+            a = parent[a as usize];
+        }
+        a
+    }
+    for t in &mesh.triangles {
+        let r0 = root(&mut parent, weld[t[0] as usize]);
+        for k in 1..3 {
+            let r = root(&mut parent, weld[t[k] as usize]);
+            parent[r as usize] = r0;
+        }
+    }
+    let mut groups: BTreeMap<u32, Vec<[u32; 3]>> = BTreeMap::new();
+    for t in &mesh.triangles {
+        groups.entry(root(&mut parent, weld[t[0] as usize])).or_default().push(*t);
+    }
+    let closed = groups.values().all(|tris| {
+        let mut count: HashMap<(u32, u32), i32> = HashMap::new();
+        for t in tris {
+            for k in 0..3 {
+                let (a, b) = (weld[t[k] as usize], weld[t[(k + 1) % 3] as usize]);
+                *count.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+            }
+        }
+        count.values().all(|&c| c == 0)
+    });
+    if !closed || groups.len() == 1 {
+        return vec![mesh.clone()];
+    }
+    groups.into_values().map(|tris| TriMesh::new(mesh.positions.clone(), tris)).collect()
+}
+
 /// The object's geometry for one sequence (built once per sequence).
 struct ObjectGeometry<'a> {
     object: &'a ArticulatedObject,
-    base: WindingNumber,
+    /// Base in the base frame.
+    base: Solid,
     /// One per part, in the part's rest frame.
-    parts: Vec<WindingNumber>,
+    parts: Vec<Solid>,
     handle: Option<Bvh>,
 }
 
 impl<'a> ObjectGeometry<'a> {
     fn new(object: &'a ArticulatedObject) -> Result<Self> {
-        let base = WindingNumber::new(&object.world_base_mesh())?;
-        let parts = object.parts.iter().map(|p| WindingNumber::new(&p.mesh)).collect::<Result<Vec<_>>>()?;
+        let base = Solid::new(&object.base)?;
+        let parts = object.parts.iter().map(|p| Solid::new(&p.mesh)).collect::<Result<Vec<_>>>()?;
         let primary = object.primary();
         let handle = if primary.handle_triangles > 0 { Some(Bvh::build(&primary.handle_mesh())?) } else { None };
         Ok(Self { object, base, parts, handle })
     }
+}
+
+/// Whether a body vertex belongs to a hand: its largest skin weight is on a wrist or finger.
+fn hand_vertices(body: &Body) -> Vec<bool> {
+    body.skin
+        .joints
+        .iter()
+        .zip(&body.skin.weights)
+        .map(|(js, ws)| {
+            let k = (0..4).max_by(|&a, &b| ws[a].total_cmp(&ws[b])).unwrap_or(0);
+            js[k] as usize >= LEFT_WRIST
+        })
+        .collect()
+}
+
+fn dominant_joint(body: &Body, v: usize) -> &'static str {
+    let (js, ws) = (&body.skin.joints[v], &body.skin.weights[v]);
+    let k = (0..4).max_by(|&a, &b| ws[a].total_cmp(&ws[b])).unwrap_or(0);
+    JOINT_NAMES[js[k] as usize]
 }
 
 fn parse_detail(detail: &str, key: &str) -> Option<f32> {
@@ -338,6 +446,7 @@ fn measure_one(
     body: &Body,
     rig: &Rig,
     bound: &BodyBound,
+    hand_vertex: &[bool],
     limits: &JointLimits,
     seq: &MotionSequence,
     object: Option<&ArticulatedObject>,
@@ -348,7 +457,12 @@ fn measure_one(
     let object = match (&seq.object, object) {
         (None, None) => None,
         (None, Some(_)) => return Err(Error::invalid(format!("sequence {:?} has no object but one was given", seq.id))),
-        (Some(_), Some(o)) => Some(o),
+        (Some((_, placement)), Some(o)) => {
+            if o.placement != *placement {
+                return Err(Error::invalid(format!("sequence {:?}: object placement {:?} differs from the sequence's {placement:?}", seq.id, o.placement)));
+            }
+            Some(o)
+        }
         (Some(_), None) => {
             built = seq.catalog_object()?.expect("the sequence has an object");
             Some(&built)
@@ -428,11 +542,12 @@ fn measure_one(
         let world_from_part: Vec<Affine3A> = (0..obj.parts.len()).map(|k| obj.world_from_part(k, &state)).collect();
         let part_from_world: Vec<Affine3A> = world_from_part.iter().map(|m| m.inverse()).collect();
         let pp = obj.primary_part;
-        let primary_bvh = g.parts[pp].bvh();
+        let primary_bvh = &g.parts[pp].bvh;
 
         // Locomotion mask (labels.rs semantics: base and primary part).
+        let base_from_world = obj.world_from_base().inverse();
         let near = pos.iter().any(|&p| {
-            g.base.bvh().closest_point_within(p, LOCOMOTION_DISTANCE_M).is_some()
+            g.base.bvh.closest_point_within(base_from_world.transform_point3(p), LOCOMOTION_DISTANCE_M / scale).is_some()
                 || primary_bvh.closest_point_within(part_from_world[pp].transform_point3(p), LOCOMOTION_DISTANCE_M / scale).is_some()
         });
         if near {
@@ -467,33 +582,40 @@ fn measure_one(
         if i % stride != 0 {
             continue;
         }
-        let base_box = g.base.bvh().bounds();
-        let part_boxes: Vec<Aabb> = g.parts.iter().map(|w| w.bvh().bounds()).collect();
-        let object_box = part_boxes.iter().zip(&world_from_part).fold(base_box, |b, (pb, m)| b.union(transformed_box(pb, m)));
+        let world_from_base = obj.world_from_base();
+        let object_box = g.parts.iter().zip(&world_from_part).fold(transformed_box(&g.base.bvh.bounds(), &world_from_base), |b, (s, m)| b.union(transformed_box(&s.bvh.bounds(), m)));
         let margin = bound_margin(bound, &pos);
         let joints_box = Aabb::from_points(pos.iter().copied());
         let body_box = Aabb::new(joints_box.min - Vec3::splat(margin), joints_box.max + Vec3::splat(margin));
-        let mut frame_max: f32 = 0.0;
+        let (mut frame_max, mut frame_body_max): (f32, f32) = (0.0, 0.0);
+        let mut deepest: Option<(usize, &str)> = None;
         let mut deep_vertices = 0usize;
         if boxes_overlap(&body_box, &object_box) {
             r.penetration_frames_skinned += 1;
-            for v in body.posed_vertices(pose) {
-                let mut depth: f32 = 0.0;
-                if base_box.contains(v) && g.base.is_inside(v) {
-                    depth = g.base.bvh().closest_point(v).distance;
-                }
-                for (k, wn) in g.parts.iter().enumerate() {
-                    let q = part_from_world[k].transform_point3(v);
-                    if part_boxes[k].contains(q) && wn.is_inside(q) {
-                        depth = depth.max(wn.bvh().closest_point(q).distance * scale);
+            for (vi, v) in body.posed_vertices(pose).into_iter().enumerate() {
+                let mut depth = g.base.depth(base_from_world.transform_point3(v)) * scale;
+                let mut mesh = "base";
+                for (k, solid) in g.parts.iter().enumerate() {
+                    let d = solid.depth(part_from_world[k].transform_point3(v)) * scale;
+                    if d > depth {
+                        (depth, mesh) = (d, "part");
                     }
                 }
-                frame_max = frame_max.max(depth);
+                if depth > frame_max {
+                    frame_max = depth;
+                    deepest = Some((vi, mesh));
+                }
+                if !hand_vertex[vi] {
+                    frame_body_max = frame_body_max.max(depth);
+                }
                 deep_vertices += (depth > threshold) as usize;
             }
         }
         r.penetration_depth_cm.push(frame_max * 100.0);
-        offer(&mut r.penetration_worst, frame_max * 100.0, &seq.id, i, || "body vertex".into());
+        r.penetration_body_depth_cm.push(frame_body_max * 100.0);
+        if let Some((vi, mesh)) = deepest {
+            offer(&mut r.penetration_worst, frame_max * 100.0, &seq.id, i, || format!("{} vertex {vi} in the {mesh}", dominant_joint(body, vi)));
+        }
         if frame_max > threshold {
             r.penetrating_frames += 1;
             r.penetrating_vertices += deep_vertices;
@@ -511,10 +633,11 @@ pub fn measure(body: &Body, limits: &JointLimits, items: &[(MotionSequence, Opti
     let t0 = Instant::now();
     let rig = Rig::new(&body.skeleton);
     let bound = body_bound(body);
+    let hand_vertex = hand_vertices(body);
     let run = |worker: usize, workers: usize| -> Result<QualityReport> {
         let mut r = QualityReport { options: *opts, ..Default::default() };
         for (seq, obj) in items.iter().skip(worker).step_by(workers) {
-            r.merge(&measure_one(body, &rig, &bound, limits, seq, obj.as_ref(), opts)?);
+            r.merge(&measure_one(body, &rig, &bound, &hand_vertex, limits, seq, obj.as_ref(), opts)?);
         }
         Ok(r)
     };
@@ -569,6 +692,7 @@ impl QualityReport {
         self.hand_part_cm.merge(&other.hand_part_cm);
         self.grasp_frames_without_handle += other.grasp_frames_without_handle;
         self.penetration_depth_cm.merge(&other.penetration_depth_cm);
+        self.penetration_body_depth_cm.merge(&other.penetration_body_depth_cm);
         keep_worst(&mut self.penetration_worst, &other.penetration_worst);
         self.penetrating_frames += other.penetrating_frames;
         self.penetrating_vertices += other.penetrating_vertices;
@@ -600,8 +724,8 @@ impl QualityReport {
         use std::fmt::Write;
         let mut s = String::new();
         let o = &self.options;
-        let _ = writeln!(s, "{} sequences, {} frames, {:.2} h; locomotion frames {:.1}% (every joint > {} m from the object), interaction frames {:.1}%.\n",
-            self.sequences, self.frames, self.hours, 100.0 * self.locomotion_share, LOCOMOTION_DISTANCE_M, 100.0 * (1.0 - self.locomotion_share) * (self.frames > 0) as u8 as f64);
+        let _ = writeln!(s, "{} sequences, {} frames, {:.2} h; {} locomotion frames ({:.1}%: every joint > {} m from the object, or no object), {} interaction frames.\n",
+            self.sequences, self.frames, self.hours, self.locomotion_frames, 100.0 * self.locomotion_share, LOCOMOTION_DISTANCE_M, self.interaction_frames);
         let _ = writeln!(s, "| metric | n | mean | p95 | max | target | p95 meets target |");
         let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---|");
         let row = |s: &mut String, name: &str, d: &Dist, unit: &str, target: Option<f32>| {
@@ -617,7 +741,8 @@ impl QualityReport {
         row(&mut s, &format!("foot skating, foot joint below {:.0} cm (data-only), cm/frame", o.skating_height_m * 100.0), &self.skating_low_foot_cm, "cm/frame", None);
         row(&mut s, "hand-to-handle distance while grasping, cm", &self.hand_handle_cm, "cm", Some(1.0));
         row(&mut s, "hand-to-part distance while grasping, cm", &self.hand_part_cm, "cm", None);
-        row(&mut s, &format!("penetration depth, max per frame (every {}th frame), cm", o.penetration_frame_stride), &self.penetration_depth_cm, "cm", Some(1.0));
+        row(&mut s, &format!("penetration depth, max per frame (frame stride {}), cm", o.penetration_frame_stride), &self.penetration_depth_cm, "cm", Some(1.0));
+        row(&mut s, "penetration depth, body without hands, max per frame, cm", &self.penetration_body_depth_cm, "cm", None);
         row(&mut s, "generator leg IK error per sequence, cm", &self.ik_leg_error_cm, "cm", None);
         row(&mut s, "generator hand IK error per sequence, cm", &self.ik_hand_error_cm, "cm", None);
         let _ = writeln!(s);
@@ -799,6 +924,31 @@ mod tests {
         assert_eq!(r.locomotion_frames, 1);
     }
 
+    /// Inside by pieces equals inside by the whole mesh's winding number, for every catalog
+    /// mesh, and the catalog meshes do split into pieces.
+    #[test]
+    fn piecewise_inside_equals_whole_mesh_winding() {
+        let mut rng = crate::rng::SplitMix64::new(5);
+        let mut split = 0;
+        for cat in ObjectCategory::all() {
+            let o = ArticulatedObject::catalog(cat);
+            for mesh in std::iter::once(&o.base).chain(o.parts.iter().map(|p| &p.mesh)) {
+                let solid = Solid::new(mesh).unwrap();
+                split += (solid.pieces.len() > 1) as usize;
+                let whole = WindingNumber::new(mesh).unwrap();
+                let b = solid.bvh.bounds();
+                for _ in 0..3000 {
+                    let p = Vec3::new(rng.uniform(b.min.x, b.max.x), rng.uniform(b.min.y, b.max.y), rng.uniform(b.min.z, b.max.z));
+                    if solid.bvh.closest_point(p).distance < 1e-4 {
+                        continue;
+                    }
+                    assert_eq!(solid.depth(p) > 0.0, whole.is_inside(p), "{} at {p}", cat.name());
+                }
+            }
+        }
+        assert!(split >= 8, "only {split} catalog meshes split into pieces");
+    }
+
     #[test]
     fn one_joint_past_its_limit_is_one_violation() {
         let body = body();
@@ -827,10 +977,26 @@ mod tests {
         let threaded = measure(&body, &limits, &items, &QualityOptions { threads: 2, ..o }).unwrap();
         for r in [&mut merged, &mut threaded.clone()] {
             r.measure_secs = whole.measure_secs;
+            r.options = whole.options;
+            // Hours are f64 sums whose rounding depends on the merge order.
+            fn strip(v: &mut serde_json::Value) {
+                match v {
+                    serde_json::Value::Object(m) => {
+                        for (k, x) in m.iter_mut() {
+                            if k == "hours" {
+                                *x = (x.as_f64().unwrap() * 1e9).round().into();
+                            } else {
+                                strip(x);
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
             let mut a = serde_json::to_value(&*r).unwrap();
             let mut b = serde_json::to_value(&whole).unwrap();
-            a["hours"] = 0.into();
-            b["hours"] = 0.into();
+            strip(&mut a);
+            strip(&mut b);
             assert_eq!(a, b);
         }
         assert_eq!(whole.sequences, 3);
@@ -863,30 +1029,5 @@ mod tests {
             assert_eq!(r.locomotion_frames + r.interaction_frames, r.frames);
             assert!(r.interaction_frames > 0);
         }
-    }
-}
-#[cfg(test)]
-mod timing_tmp {
-    use super::*;
-    use crate::data::synth::{sample_interaction, Split};
-    #[test]
-    fn timing_tmp() {
-        let body = Body::from_glb(&std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap(), "body").unwrap();
-        let rig = Rig::new(&body.skeleton);
-        let limits = JointLimits::new(&rig);
-        let (s, o) = sample_interaction(&rig, &limits, "x".into(), 1000, Split::Train).unwrap();
-        let t = Instant::now();
-        let mut n = 0;
-        for p in &s.poses { n += body.posed_vertices(p).len(); }
-        let skin = t.elapsed().as_secs_f64() / s.poses.len() as f64;
-        let g = ObjectGeometry::new(&o).unwrap();
-        let t = Instant::now();
-        let mut inbox = 0; let mut wn = 0.0f64;
-        let verts: Vec<Vec<Vec3>> = s.poses.iter().map(|p| body.posed_vertices(p)).collect();
-        let t1 = Instant::now();
-        for v in verts.iter().flatten() { if g.base.bvh().bounds().contains(*v) { inbox += 1; wn += g.base.winding_number(*v); } }
-        let wt = t1.elapsed().as_secs_f64();
-        eprintln!("{} verts, skin {:.3} ms/frame, {} frames, {inbox} in base box, winding {:.3} s total ({:.1} us each), {:?}", n / s.poses.len(), skin * 1e3, s.poses.len(), wt, wt / inbox.max(1) as f64 * 1e6, t.elapsed());
-        let _ = wn;
     }
 }

@@ -63,13 +63,21 @@ pub fn sample_object(rng: &mut SplitMix64, split: Split) -> (ObjectCategory, Cat
         _ => rng.uniform(TRAIN_SCALE_RANGE.0, TRAIN_SCALE_RANGE.1),
     };
     match cat {
-        Drawer => p.handle_height = rng.uniform(0.55, p.height - 0.16),
+        Drawer => {
+            p.handle_height = rng.uniform(0.55, p.height - 0.16);
+            p.max_opening = p.max_opening.min(p.depth - 0.06);
+        }
         Microwave => {
             p.stand_height = rng.uniform(0.8, 1.0);
             p.handle_height = p.stand_height + p.height * 0.5;
         }
         Refrigerator | Closet => p.handle_height = rng.uniform(0.95, 1.2),
-        WashingMachine => p.handle_height = rng.uniform(0.38, 0.48).min(p.height - 0.13 - 0.21),
+        WashingMachine => {
+            // The round door (radius from the width) must fit between the floor and the panel.
+            let r = (p.width * 0.34).min(0.3);
+            let (lo, hi) = (r + 0.045, p.height - 0.135 - r);
+            p.handle_height = rng.uniform(0.38, 0.48).clamp(lo, hi.max(lo));
+        }
     }
     let (r0, r1) = match split {
         Split::Test => TEST_PLACEMENT_RADIUS,
@@ -218,6 +226,19 @@ pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64)
 mod tests {
     use super::*;
     use crate::body::Body;
+
+    /// Every draw of every split builds a valid catalog object, and the closet is test-only.
+    #[test]
+    fn sampled_objects_are_valid() {
+        for split in [Split::Train, Split::Val, Split::Test] {
+            let mut rng = SplitMix64::new(split as u64);
+            for _ in 0..1500 {
+                let (cat, params, _) = sample_object(&mut rng, split);
+                ArticulatedObject::from_catalog(cat, &params).unwrap_or_else(|e| panic!("{split:?}: {e}"));
+                assert!(split == Split::Test || cat != ObjectCategory::Closet);
+            }
+        }
+    }
 
     #[test]
     fn preview_some_sequences() {
