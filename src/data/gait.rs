@@ -88,7 +88,7 @@ fn params_for(kind: GaitKind, speed: f32, style: &BodyStyle) -> GaitParams {
     let moving = (speed / 0.6).min(1.0);
     let p = match kind {
         GaitKind::Walk => GaitParams {
-            cadence: 1.45 + 0.33 * speed,
+            cadence: 1.6 + 0.33 * speed,
             swing_fraction: 0.38,
             step_height: 0.05 + 0.02 * speed,
             bob: 0.022 * (speed / 1.3).min(1.3),
@@ -197,6 +197,8 @@ pub struct BodyMotion {
     /// Largest distance between an ankle and its target (metres): 0 unless a plant was out
     /// of reach.
     pub max_leg_error_m: f32,
+    /// Frame of the largest leg error.
+    pub worst_leg_frame: usize,
 }
 
 /// Home of foot `foot` (0 left, 1 right) for a root frame: beside the ground point, toed out.
@@ -514,6 +516,7 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
 
     let mut poses = Vec::with_capacity(n);
     let mut max_leg_error_m: f32 = 0.0;
+    let mut worst_leg_frame = 0;
     let spine = [j("spine1"), j("spine2"), j("spine3")];
     let (neck, head) = (j("neck"), j("head"));
     for i in 0..n {
@@ -539,7 +542,15 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
             let ff = feet[leg][i];
             let pole = ff.rot * Vec3::Z + pose.rotations[0] * Vec3::Z;
             let err = solve_leg(rig, limits, &mut pose, leg, ff.ankle, ff.rot, Vec3::new(pole.x, 0.0, pole.z));
-            max_leg_error_m = max_leg_error_m.max(err);
+            if err > 0.05 && std::env::var("GIRAF_DEBUG_LEGS").is_ok() {
+                let hip = pose.root_translation + pose.rotations[0] * rig.hip_from_pelvis[leg];
+                eprintln!("leg frame {i} leg {leg} err {err:.3} planted {} dist {:.3} reach {:.3} gait {:?} speed {:.2} crouch {:.2} | {} | {} | {}", ff.planted, hip.distance(ff.ankle), rig.legs[leg].thigh_length + rig.legs[leg].shin_length, f.gait, f.speed, f.crouch,
+                    limits.describe(rig.legs[leg].hip, pose.rotations[rig.legs[leg].hip]), limits.describe(rig.legs[leg].knee, pose.rotations[rig.legs[leg].knee]), limits.describe(rig.legs[leg].ankle, pose.rotations[rig.legs[leg].ankle]));
+            }
+            if err > max_leg_error_m {
+                max_leg_error_m = err;
+                worst_leg_frame = i;
+            }
             set_world_rotation(rig, limits, &mut pose, rig.legs[leg].toe, ff.toe);
         }
         // Spine: finish the lean and counter-rotate the chest against the pelvis twist.
@@ -568,7 +579,7 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
         poses.push(pose);
     }
     let foot_contact = (0..n).map(|i| [feet[0][i].planted, feet[1][i].planted]).collect();
-    BodyMotion { poses, foot_contact, steps, max_leg_error_m }
+    BodyMotion { poses, foot_contact, steps, max_leg_error_m, worst_leg_frame }
 }
 
 /// A hanging, swinging arm: shoulder flexion `swing` (radians, + forward), total elbow bend

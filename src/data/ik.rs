@@ -222,50 +222,44 @@ fn finger_points(rig: &Rig, pose: &Pose, hand: Hand, finger: usize) -> [Vec3; 4]
     [pos[joints[0]], pos[joints[1]], pos[joints[2]], tip]
 }
 
-/// Closes each finger of `hand` from curl `start` until the finger first comes within `gap_m`
-/// of a surface (`distance(p)` gives a world point's distance to it — a handle), so the hand
-/// wraps what it holds instead of passing through it or hovering. Fingers that never touch end
-/// at `max_curl`. Returns each finger's curl.
-pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, distance: &dyn Fn(Vec3) -> f32, gap_m: f32, start: f32, max_curl: f32) -> [f32; 5] {
-    let mut out = [1.0; 5];
+/// Skin thickness over a finger joint centre, and over the fingertip site (metres).
+pub const FINGER_SKIN_M: f32 = 0.0085;
+pub const TIP_SKIN_M: f32 = 0.004;
+
+/// Closes each finger of `hand` onto a handle: per finger, among the curls (from `start` to
+/// `max_curl`) at which no phalanx joint comes closer than its skin depth to `obstacle` (the
+/// whole part, handle included) — i.e. the skin touches but does not sink in — pick the one
+/// whose fingertip is nearest to `target` (the handle). If no curl is clear of the obstacle,
+/// the one nearest the target is used. Returns each finger's curl.
+#[allow(clippy::too_many_arguments)]
+pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, obstacle: &dyn Fn(Vec3) -> f32, target: &dyn Fn(Vec3) -> f32, start: f32, max_curl: f32) -> [f32; 5] {
+    let mut out = [max_curl; 5];
+    let steps = 40;
     for (finger, curl) in out.iter_mut().enumerate() {
-        let spread = 0.0;
-        let touching = |pose: &mut Pose, c: f32| {
-            set_finger(rig, limits, pose, hand, finger, c, spread);
+        let mut best_clear: Option<(f32, f32)> = None;
+        let mut best_any = (f32::INFINITY, max_curl);
+        for k in 0..=steps {
+            let c = start + (max_curl - start) * k as f32 / steps as f32;
+            set_finger(rig, limits, pose, hand, finger, c, 0.0);
             let pts = finger_points(rig, pose, hand, finger);
-            pts[1..].iter().map(|p| distance(*p)).fold(f32::INFINITY, f32::min) <= gap_m
-        };
-        let steps = 30;
-        let mut prev = start;
-        let mut found = None;
-        for s in 0..=steps {
-            let c = start + (max_curl - start) * s as f32 / steps as f32;
-            if touching(pose, c) {
-                found = Some((prev, c));
-                break;
+            // Joints and the middle of every phalanx keep their skin depth off the surface.
+            let mids = [(pts[0] + pts[1]) * 0.5, (pts[1] + pts[2]) * 0.5, (pts[2] + pts[3]) * 0.5];
+            let clear = pts[1..3].iter().chain(mids.iter()).all(|p| obstacle(*p) >= FINGER_SKIN_M - 1e-4) && obstacle(pts[3]) >= TIP_SKIN_M - 1e-4;
+            let d = target(pts[3]);
+            if clear && best_clear.is_none_or(|(bd, _)| d < bd) {
+                best_clear = Some((d, c));
             }
-            prev = c;
+            if d < best_any.0 {
+                best_any = (d, c);
+            }
         }
-        let c = match found {
-            Some((mut a, mut b)) if b > a => {
-                for _ in 0..12 {
-                    let m = 0.5 * (a + b);
-                    if touching(pose, m) {
-                        b = m;
-                    } else {
-                        a = m;
-                    }
-                }
-                b
-            }
-            Some((_, b)) => b,
-            None => max_curl,
-        };
-        set_finger(rig, limits, pose, hand, finger, c, spread);
+        let c = best_clear.map(|(_, c)| c).unwrap_or(best_any.1);
+        set_finger(rig, limits, pose, hand, finger, c, 0.0);
         *curl = c;
     }
     out
 }
+
 
 #[cfg(test)]
 mod tests {

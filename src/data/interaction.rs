@@ -118,11 +118,15 @@ pub struct Synthesized {
     pub max_leg_error_m: f32,
     /// Largest wrist-to-target distance while a hand holds the handle.
     pub max_hand_error_m: f32,
+    pub worst_leg_frame: usize,
 }
 
 fn secs(s: f32) -> usize {
     (s * FPS).round().max(1.0) as usize
 }
+
+/// Angle of the grasping hand's direction from the part's inward normal.
+pub const GRASP_BETA_RAD: f32 = 1.15;
 
 /// World grasp frame (wrist position, wrist world rotation) for `hand` holding the handle at
 /// `grasp` (part rest frame) under `state`.
@@ -136,7 +140,11 @@ fn grasp_frame(rig: &Rig, object: &ArticulatedObject, h: &HandleGeometry, grasp:
     if e.dot(g - shoulder) < 0.0 {
         e = -e;
     }
-    let beta: f32 = 0.95;
+    // Hook grip: knuckle line along the bar, the hand pointing past the bar's side and partly
+    // toward the part (β from the part's normal), palm toward the bar, so the curling fingers
+    // pass behind it. A flatter hand (β → 90°) clears the part better but needs more wrist
+    // deviation than the limits give.
+    let beta: f32 = GRASP_BETA_RAD;
     let d = (-n * beta.cos() + e * beta.sin()).normalize();
     let p = (e - d * e.dot(d)).normalize();
     let arm = &rig.arms[hand as usize];
@@ -232,8 +240,8 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     };
     let handle_height = grasp_mid(0.0).y;
     // Low handles: crouch and lean in.
-    let crouch = ((0.9 - handle_height) * 0.8).clamp(0.0, 0.36);
-    let lean = ((1.05 - handle_height) * 0.55).clamp(0.0, 0.35);
+    let crouch = ((0.95 - handle_height) * 0.9).clamp(0.0, 0.42);
+    let lean = ((1.05 - handle_height) * 0.6).clamp(0.0, 0.4);
     let face_heading = heading_of(-n_xz);
     // Which side of the body the working hand is on: its shoulder goes beside the handle.
     let body_left = |heading: f32| {
@@ -263,7 +271,8 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     let rel0 = closed_stance - pivot;
     let rho = rel0.length();
     let phi0 = rel0.dot(e_perp).atan2(rel0.dot(e0));
-    let delta = (0.3 / rho.max(0.31)).asin();
+    // The body's radius seen from the hinge (0.36 m: shoulders, a leaning head, bent knees).
+    let delta = (0.36 / rho.max(0.37)).asin();
     let stance_at = |v: f32| -> (Vec2, f32) {
         match kind {
             JointKind::Revolute => {
@@ -284,6 +293,8 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     };
     // For revolute doors the body cannot follow past ~70° around the hinge.
     let open_value = if kind == JointKind::Revolute { open_value.min(phi0 + 1.22 - delta).max(0.5f32.min(hi)) } else { open_value };
+    // Reaching inside needs the door well out of the way.
+    let open_value = if matches!(spec.action, Action::TakeOut | Action::PutIn) && kind == JointKind::Revolute { open_value.max((1.5f32).min(hi)) } else { open_value };
     let initial = if spec.action == Action::Close { open_value } else { spec.initial_value.clamp(lo, hi) };
 
     // Start of the approach.
@@ -321,7 +332,16 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
         s.ramp(hands_used, t0, HandMode::ToHandle);
         s.segment(t0, "reach");
         let t1 = s.plan.len();
-        let n = secs(spec.move_secs * ((to - from).abs() / (hi - lo).max(1e-3)).max(0.35));
+        // Long enough for the part's travel and for the feet to follow the stance path at a
+        // comfortable shuffle (≤ 0.55 m/s).
+        let path_len: f32 = (0..20).map(|k| {
+            let a = stance_at(from + (to - from) * k as f32 / 20.0).0;
+            let b = stance_at(from + (to - from) * (k + 1) as f32 / 20.0).0;
+            a.distance(b)
+        }).sum();
+        // A minimum-jerk profile peaks at 1.875× its mean speed.
+        let move_secs = (spec.move_secs * ((to - from).abs() / (hi - lo).max(1e-3)).max(0.35)).max(path_len * 1.875 / 0.55);
+        let n = secs(move_secs);
         let mut targets = Vec::with_capacity(n);
         let mut values = Vec::with_capacity(n);
         for k in 1..=n {
@@ -371,7 +391,18 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
             let inside = inside_point(object, open_value);
             let (door_pos, door_heading) = stance_at(open_value);
             let front = Vec2::new(inside.x, inside.z) + n_xz * (0.55 + lean * 0.1);
+            // An open door stands out from the front: walk around its free edge, not through it.
+            let around = if kind == JointKind::Revolute {
+                let edge = grasp_mid(open_value);
+                let out = (Vec2::new(edge.x, edge.z) - pivot).normalize_or(n_xz);
+                Some(Vec2::new(edge.x, edge.z) + out * 0.45)
+            } else {
+                None
+            };
             t = s.plan.len();
+            if let Some(w) = around {
+                s.plan.shift_to(w, heading_of(front - w), 0.5, crouch * 0.3, lean * 0.3, Some(inside));
+            }
             s.plan.shift_to(front, face_heading, rng.uniform(0.8, 1.2), crouch, lean, Some(inside));
             s.sync();
             s.segment(t, "step_to_opening");
@@ -390,6 +421,9 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
             s.ramp(which, t, HandMode::FromInside);
             s.segment(t, "withdraw");
             t = s.plan.len();
+            if let Some(w) = around {
+                s.plan.shift_to(w, heading_of(door_pos - w), 0.5, crouch * 0.3, lean * 0.3, look(open_value));
+            }
             s.plan.shift_to(door_pos, door_heading, rng.uniform(0.8, 1.2), crouch, lean, look(open_value));
             s.sync();
             s.segment(t, "step_to_door");
@@ -415,6 +449,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     let motion = solve(rig, limits, &s.plan, style);
     let mut poses = motion.poses;
     let n = poses.len();
+    let part_bvh = Bvh::build(&object.primary().mesh)?;
     let handle_bvh = Bvh::build(&h.mesh)?;
     let inside_open = inside_point(object, open_value);
     let mut grasp_curls: [Option<[f32; 5]>; 2] = [None, None];
@@ -463,7 +498,9 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                     HandMode::Free => unreachable!(),
                 };
                 let chain = arm_chain(rig, hand);
-                let chain: Vec<(usize, f32)> = if both { chain[..3].to_vec() } else { chain.to_vec() };
+                // Both hands: a first pass lets the spine help each reach, a second pass with
+                // arms only puts each hand back on its target.
+                let chain: Vec<(usize, f32)> = if both && pass == 1 { chain[..3].to_vec() } else { chain.to_vec() };
                 let err = solve_ccd(rig, limits, &mut poses[i], &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, target.0, Some(target.1), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
                 if pass + 1 < if both { 2 } else { 1 } {
                     continue;
@@ -483,12 +520,15 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                             let mut probe = poses[i].clone();
                             let part_from_world = object.world_from_part(object.primary_part, &st).inverse();
                             let scale = object.placement.scale;
-                            let dist = |p: Vec3| handle_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
+                            // Fingers stop on whatever they meet first: the bar or the part
+                            // behind and beside it.
+                            let dist = |p: Vec3| part_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
+                            let to_handle = |p: Vec3| handle_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
                             let mut probe_pose = probe.clone();
                             // Solve the grasp at the grasp target (not the blended pose).
                             solve_ccd(rig, limits, &mut probe_pose, &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, grasp_pos, Some(grasp_rot), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
                             probe = probe_pose;
-                            let c = grasp_surface(rig, limits, &mut probe, hand, &dist, 0.006, 0.0, 0.95);
+                            let c = grasp_surface(rig, limits, &mut probe, hand, &dist, &to_handle, 0.0, 0.95);
                             if matches!(mode, HandMode::OnHandle | HandMode::ToHandle(_)) {
                                 grasp_curls[hi_] = Some(c);
                             }
@@ -517,6 +557,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
         segments: s.segments,
         max_leg_error_m: motion.max_leg_error_m,
         max_hand_error_m,
+        worst_leg_frame: motion.worst_leg_frame,
     })
 }
 

@@ -68,7 +68,7 @@ const LIMIT_TABLE: &[Row] = &[
     row("spine3",        Some("neck"),    UP,  Flex::Axis(X),     (-20.0, 30.0),  (-20.0, 20.0), (-25.0, 25.0)),
     row("neck",          Some("head"),    UP,  Flex::Axis(X),     (-40.0, 50.0),  (-30.0, 30.0), (-50.0, 50.0)),
     row("head",          None,            UP,  Flex::Axis(X),     (-40.0, 40.0),  (-30.0, 30.0), (-50.0, 50.0)),
-    row("left_hip",      Some("left_knee"),   UP, Flex::Axis(NX), (-40.0, 125.0), (-35.0, 60.0), (-45.0, 45.0)),
+    row("left_hip",      Some("left_knee"),   UP, Flex::Axis(NX), (-45.0, 125.0), (-35.0, 60.0), (-45.0, 45.0)),
     row("left_knee",     Some("left_ankle"),  UP, Flex::Axis(X),  (-5.0, 150.0),  (-12.0, 12.0), (-30.0, 30.0)),
     row("left_ankle",    Some("left_foot"),   UP, Flex::Axis(X),  (-35.0, 55.0),  (-30.0, 30.0), (-30.0, 30.0)),
     row("left_foot",     None,            FWD, Flex::Axis(X),     (-60.0, 30.0),  (-10.0, 10.0), (-10.0, 10.0)),

@@ -240,6 +240,13 @@ pub struct QualityReport {
     /// The same per-frame max depth over body vertices only: vertices whose largest skin weight
     /// is not on a wrist or finger joint (so hands closing on a handle do not count).
     pub penetration_body_depth_cm: Dist,
+    /// Penetrating frames by cause: "<object> <motion phase> <dominant joint of the deepest
+    /// vertex> in the <base|part>" → count (to find what to fix).
+    #[serde(default)]
+    pub penetration_causes: std::collections::BTreeMap<String, usize>,
+    /// The same for the deepest non-hand vertex, on frames where it exceeds the threshold.
+    #[serde(default)]
+    pub penetration_body_causes: std::collections::BTreeMap<String, usize>,
     /// Measured frames whose max depth exceeds `options.penetration_threshold_m`.
     pub penetrating_frames: usize,
     /// `penetrating_frames` / measured frames.
@@ -589,6 +596,7 @@ fn measure_one(
         let body_box = Aabb::new(joints_box.min - Vec3::splat(margin), joints_box.max + Vec3::splat(margin));
         let (mut frame_max, mut frame_body_max): (f32, f32) = (0.0, 0.0);
         let mut deepest: Option<(usize, &str)> = None;
+        let mut deepest_body: Option<(usize, &str)> = None;
         let mut deep_vertices = 0usize;
         if boxes_overlap(&body_box, &object_box) {
             r.penetration_frames_skinned += 1;
@@ -605,8 +613,9 @@ fn measure_one(
                     frame_max = depth;
                     deepest = Some((vi, mesh));
                 }
-                if !hand_vertex[vi] {
-                    frame_body_max = frame_body_max.max(depth);
+                if !hand_vertex[vi] && depth > frame_body_max {
+                    frame_body_max = depth;
+                    deepest_body = Some((vi, mesh));
                 }
                 deep_vertices += (depth > threshold) as usize;
             }
@@ -616,7 +625,19 @@ fn measure_one(
         if let Some((vi, mesh)) = deepest {
             offer(&mut r.penetration_worst, frame_max * 100.0, &seq.id, i, || format!("{} vertex {vi} in the {mesh}", dominant_joint(body, vi)));
         }
+        if frame_body_max > threshold {
+            if let Some((vi, mesh)) = deepest_body {
+                let phase = seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.as_str()).unwrap_or("-");
+                let cat = seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
+                *r.penetration_body_causes.entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi))).or_default() += 1;
+            }
+        }
         if frame_max > threshold {
+            if let Some((vi, mesh)) = deepest {
+                let phase = seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.as_str()).unwrap_or("-");
+                let cat = seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
+                *r.penetration_causes.entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi))).or_default() += 1;
+            }
             r.penetrating_frames += 1;
             r.penetrating_vertices += deep_vertices;
         }
@@ -692,6 +713,12 @@ impl QualityReport {
         self.hand_part_cm.merge(&other.hand_part_cm);
         self.grasp_frames_without_handle += other.grasp_frames_without_handle;
         self.penetration_depth_cm.merge(&other.penetration_depth_cm);
+        for (k, v) in &other.penetration_causes {
+            *self.penetration_causes.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &other.penetration_body_causes {
+            *self.penetration_body_causes.entry(k.clone()).or_default() += v;
+        }
         self.penetration_body_depth_cm.merge(&other.penetration_body_depth_cm);
         keep_worst(&mut self.penetration_worst, &other.penetration_worst);
         self.penetrating_frames += other.penetrating_frames;
@@ -751,6 +778,18 @@ impl QualityReport {
         let worst = |w: &Option<Worst>, unit: &str| w.as_ref().map(|w| format!("{:.2} {unit} ({}, frame {}, {})", w.value, w.sequence, w.frame, w.what)).unwrap_or_else(|| "none".into());
         let _ = writeln!(s, "- Joint-limit violations: {} (frame, joint) pairs on {} frames (target 0); worst {}.", self.limit_violations, self.limit_violation_frames, worst(&self.limit_worst, "°"));
         let _ = writeln!(s, "- Worst stance skating {}; worst hand–handle {}; worst penetration {}.", worst(&self.skating_stance_worst, "cm"), worst(&self.hand_handle_worst, "cm"), worst(&self.penetration_worst, "cm"));
+        if !self.penetration_causes.is_empty() {
+            let mut causes: Vec<_> = self.penetration_causes.iter().collect();
+            causes.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            let top: Vec<String> = causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
+            let _ = writeln!(s, "- Most frequent penetration causes (object, phase, deepest vertex's joint, mesh): {}.", top.join("; "));
+        }
+        if !self.penetration_body_causes.is_empty() {
+            let mut causes: Vec<_> = self.penetration_body_causes.iter().collect();
+            causes.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            let top: Vec<String> = causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
+            let _ = writeln!(s, "- Most frequent body (non-hand) penetration causes: {}.", top.join("; "));
+        }
         if self.grasp_frames_without_handle > 0 {
             let _ = writeln!(s, "- {} grasp hand-frames had no handle to measure against.", self.grasp_frames_without_handle);
         }

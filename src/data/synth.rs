@@ -129,7 +129,8 @@ pub fn sample_interaction(rig: &Rig, limits: &JointLimits, id: String, seed: u64
     let style = BodyStyle::sample(&mut rng);
     let syn = synthesize(rig, limits, &object, &spec, &style, &mut rng)?;
     let text = interaction_text(&mut rng, action, cat.name(), hands, spec.start_distance > 2.0);
-    let detail = format!("action={} hands={} gait={} max_leg_error_m={:.4} max_hand_error_m={:.4}", action.name(), hands.name(), gait.name(), syn.max_leg_error_m, syn.max_hand_error_m);
+    let seg = syn.segments.iter().find(|g| g.start <= syn.worst_leg_frame && syn.worst_leg_frame < g.end).map(|g| g.label.as_str()).unwrap_or("");
+    let detail = format!("action={} hands={} gait={} max_leg_error_m={:.4} (frame {} {seg}) max_hand_error_m={:.4}", action.name(), hands.name(), gait.name(), syn.max_leg_error_m, syn.worst_leg_frame, syn.max_hand_error_m);
     let seq = MotionSequence {
         id,
         fps: FPS,
@@ -256,6 +257,12 @@ mod tests {
         let loco = sample_locomotion(&rig, &limits, "l0".into(), 77).unwrap();
         eprintln!("{}: {} frames, '{}', {}", loco.id, loco.num_frames(), loco.text, loco.provenance.detail);
         items.push((loco, None));
+        if std::env::var("GIRAF_SCAN").is_ok() {
+            for k in std::env::var("GIRAF_SCAN").unwrap().split(',').map(|x| x.parse::<u64>().unwrap()) {
+                let (seq, _) = sample_interaction(&rig, &limits, format!("s{k}"), 5000 + k, Split::Train).unwrap();
+                eprintln!("scan {}: {} | {}", seq.id, seq.provenance.detail, seq.object.as_ref().unwrap().0.category());
+            }
+        }
         if std::env::var("GIRAF_WRITE_PREVIEW").is_ok() {
             crate::data::preview::write_contact_sheet("/tmp/giraf_preview.png", &body, &items, 8, (160, 200)).unwrap();
             // Close-ups of the interaction part.

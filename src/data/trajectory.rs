@@ -33,7 +33,7 @@ impl GaitKind {
     /// Typical speed range (m/s) for sampling.
     pub fn speed_range(self) -> (f32, f32) {
         match self {
-            GaitKind::Walk => (0.8, 1.6),
+            GaitKind::Walk => (0.8, 1.45),
             GaitKind::Jog => (2.0, 2.8),
             GaitKind::Run => (3.0, 4.2),
             GaitKind::CrouchWalk => (0.4, 0.8),
@@ -261,13 +261,17 @@ impl RootPlan {
         for &(pos, heading, crouch, lean) in targets {
             let speed = pos.distance(prev) * FPS;
             prev = pos;
-            self.push(RootFrame { pos, heading, gait: GaitKind::Shuffle, speed, crouch, lean, look_at: look_at.or(self.last().look_at) });
+            // Faster repositioning is walking, not shuffling.
+            let gait = if speed > 0.45 { GaitKind::Walk } else { GaitKind::Shuffle };
+            self.push(RootFrame { pos, heading, gait, speed, crouch, lean, look_at: look_at.or(self.last().look_at) });
         }
     }
 
     /// Moves to `pos` / `heading` with a minimum-jerk profile over `secs` (small repositioning).
     pub fn shift_to(&mut self, pos: Vec2, heading: f32, secs: f32, crouch: f32, lean: f32, look_at: Option<Vec3>) {
         let last = self.last();
+        // Slow enough for the feet: the minimum-jerk peak (1.875× mean) stays under 0.55 m/s.
+        let secs = secs.max(last.pos.distance(pos) * 1.875 / 0.55);
         let n = (secs * FPS).round().max(1.0) as usize;
         let diff = angle_diff(last.heading, heading);
         let targets: Vec<_> = (1..=n)

@@ -352,7 +352,11 @@ impl ArticulatedObject {
                 vec![door("part", -hw, hw, y0, y1, fz, 0.05, false, p.handle_height, len, p.max_opening)]
             }
             ObjectCategory::WashingMachine => {
-                base.add(cuboid(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz)));
+                // The drum: a square pocket behind the round door, so a hand can reach in.
+                let r_door = (w * 0.34).min(0.3);
+                let hole = r_door * 0.7;
+                let hc_ = p.handle_height;
+                base.add(pocket_box(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz), [-hole, hc_ - hole], [hole, hc_ + hole], d * 0.75));
                 // Control panel strip and knob at the top front.
                 base.add(cuboid(Vec3::new(-hw + 0.03, h - 0.12, fz), Vec3::new(hw - 0.03, h - 0.03, fz + 0.01)));
                 base.add(prism_z([hw - 0.12, h - 0.075], 0.03, 16, fz + 0.01, fz + 0.035));
