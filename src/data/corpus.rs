@@ -378,3 +378,111 @@ pub fn read_corpus(dir: &Path, split: Option<&str>) -> Result<(Manifest, Vec<Mot
     }
     Ok((manifest, out))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::rig::tests::test_rig;
+
+    fn temp_dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("giraf-corpus-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        d
+    }
+
+    fn small_config(threads: usize) -> CorpusConfig {
+        CorpusConfig { sequences: 16, seed: 3, threads, shard_sequences: 5, bps: BpsConfig { num_points: 64, ..BpsConfig::default() }, ..CorpusConfig::default() }
+    }
+
+    #[test]
+    fn plan_holds_the_closet_out_of_training() {
+        let jobs = plan(&CorpusConfig { sequences: 300, ..CorpusConfig::default() });
+        assert_eq!(jobs.len(), 300);
+        let count = |s: Split| jobs.iter().filter(|j| j.split == s).count();
+        assert_eq!((count(Split::Train), count(Split::Val), count(Split::Test)), (246, 24, 30));
+        assert!(jobs.iter().any(|j| matches!(j.kind, JobKind::Augmented { .. })));
+        assert!(jobs.iter().all(|j| !matches!(j.kind, JobKind::Augmented { .. }) || j.split == Split::Train));
+        // Objects of train/val interactions are never closets (sampling is per split).
+        let rig = test_rig();
+        let limits = JointLimits::new(&rig);
+        for j in jobs.iter().filter(|j| j.split != Split::Test && j.kind == JobKind::Interaction).take(12) {
+            let (s, _) = run_job(&rig, &limits, j).unwrap();
+            assert_ne!(s.object.unwrap().0.category(), "closet");
+        }
+    }
+
+    /// Same seed → byte-identical shards whatever the thread count; reading back gives the
+    /// generated sequences and labels.
+    #[test]
+    fn corpus_is_deterministic_and_round_trips() {
+        let rig = test_rig();
+        let (a, b) = (temp_dir("a"), temp_dir("b"));
+        let ma = synthesize_corpus(&rig.skeleton, &a, &small_config(1), &mut |_, _| {}).unwrap();
+        let mb = synthesize_corpus(&rig.skeleton, &b, &small_config(2), &mut |_, _| {}).unwrap();
+        assert_eq!(ma.shards.len(), mb.shards.len());
+        for s in &ma.shards {
+            assert!(std::fs::read(a.join(&s.file)).unwrap() == std::fs::read(b.join(&s.file)).unwrap(), "{} differs between 1 and 2 threads", s.file);
+        }
+        assert_eq!(serde_json::to_value(&ma.sequences).unwrap(), serde_json::to_value(&mb.sequences).unwrap());
+        assert!(std::fs::read(a.join("stats.json")).unwrap() == std::fs::read(b.join("stats.json")).unwrap(), "stats differ");
+        let (manifest, seqs) = read_corpus(&a, None).unwrap();
+        assert_eq!(seqs.len(), 16);
+        assert!(manifest.counts["split"]["test"].as_u64().unwrap() > 0);
+        let limits = JointLimits::new(&rig);
+        let jobs = plan(&small_config(1));
+        for stored in &seqs {
+            let job = jobs.iter().find(|j| j.id == stored.id).unwrap();
+            let (fresh, obj) = run_job(&rig, &limits, job).unwrap();
+            assert_eq!(fresh.text, stored.text);
+            assert_eq!(fresh.object_states, stored.object_states);
+            assert_eq!(fresh.hand_contact, stored.hand_contact);
+            for (p, q) in fresh.poses.iter().zip(&stored.poses) {
+                assert!(p.root_translation.distance(q.root_translation) < 1e-6);
+                for (r, s) in p.rotations.iter().zip(&q.rotations) {
+                    assert!(r.abs_diff_eq(*s, 1e-5));
+                }
+            }
+            // Stored labels equal freshly computed ones.
+            let path = a.join(&manifest.sequences.iter().find(|e| e.id == stored.id).unwrap().shard);
+            let bytes = std::fs::read(&path).unwrap();
+            let shard = super::super::shard::Shard::parse(&bytes, "t").unwrap();
+            let entry = manifest.sequences.iter().find(|e| e.id == stored.id).unwrap();
+            let frames = shard.frames(entry.index).unwrap();
+            let labels = Labeller::new(&rig.skeleton, obj.as_ref(), &small_config(1).bps).unwrap().label(&fresh).unwrap();
+            assert_eq!(frames.labels.contact, labels.contact);
+            assert_eq!(frames.labels.locomotion, labels.locomotion);
+        }
+        let stats: super::super::stats::FeatureStats = serde_json::from_slice(&std::fs::read(a.join("stats.json")).unwrap()).unwrap();
+        assert_eq!(stats.sequences, manifest.sequences.iter().filter(|e| e.split == "train").count());
+        let _ = std::fs::remove_dir_all(&a);
+        let _ = std::fs::remove_dir_all(&b);
+    }
+
+    #[test]
+    fn bad_corpus_files_give_clear_errors() {
+        let rig = test_rig();
+        let d = temp_dir("bad");
+        let err = read_corpus(&d, None).unwrap_err().to_string();
+        assert!(err.contains("manifest.json"), "{err}");
+        let m = synthesize_corpus(&rig.skeleton, &d, &CorpusConfig { sequences: 3, ..small_config(1) }, &mut |_, _| {}).unwrap();
+        let shard = d.join(&m.shards[0].file);
+        let bytes = std::fs::read(&shard).unwrap();
+        // Truncated.
+        std::fs::write(&shard, &bytes[..bytes.len() / 2]).unwrap();
+        let err = read_corpus(&d, None).unwrap_err().to_string();
+        assert!(err.contains(&m.shards[0].file), "{err}");
+        // A NaN in the root translations.
+        let mut nan = bytes.clone();
+        let n = u64::from_le_bytes(nan[..8].try_into().unwrap()) as usize;
+        let header: serde_json::Value = serde_json::from_slice(&nan[8..8 + n]).unwrap();
+        let start = header["root_translation"]["data_offsets"][0].as_u64().unwrap() as usize + 8 + n;
+        nan[start..start + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+        std::fs::write(&shard, &nan).unwrap();
+        let err = read_corpus(&d, None).unwrap_err().to_string();
+        assert!(err.contains("root_translation") && err.contains("non-finite"), "{err}");
+        // Not a shard at all.
+        std::fs::write(&shard, b"hello").unwrap();
+        assert!(read_corpus(&d, None).unwrap_err().to_string().contains(&m.shards[0].file));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

@@ -132,9 +132,10 @@ pub fn write_shard(records: &[&Record], num_points: usize) -> Result<Vec<u8>> {
         .iter()
         .map(|(name, dt, shape, data)| Ok((name.to_string(), TensorView::new(*dt, shape.clone(), data).map_err(|e| Error::invalid(format!("shard tensor {name}: {e}")))?)))
         .collect::<Result<Vec<_>>>()?;
+    // One metadata entry only: safetensors writes the metadata map in hash order, and the
+    // shard bytes must not depend on it (K is read back from `object_distances`' shape).
     let mut info = HashMap::new();
     info.insert("format".to_string(), SHARD_FORMAT.to_string());
-    info.insert("num_points".to_string(), num_points.to_string());
     safetensors::serialize(views, Some(info)).map_err(|e| Error::invalid(format!("serializing shard: {e}")))
 }
 
@@ -164,8 +165,11 @@ impl<'a> Shard<'a> {
         if info.get("format").map(String::as_str) != Some(SHARD_FORMAT) {
             return Err(bad(format!("format tag {:?}, expected {SHARD_FORMAT:?}", info.get("format"))));
         }
-        let num_points: usize = info.get("num_points").and_then(|s| s.parse().ok()).ok_or_else(|| bad("missing num_points".into()))?;
         let tensors = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("{e}")))?;
+        let num_points = match tensors.tensor("object_distances").map(|t| t.shape().to_vec()) {
+            Ok(shape) if shape.len() == 2 => shape[1],
+            _ => return Err(bad("object_distances must be a [S, K] tensor".into())),
+        };
         let mut shard = Self { tensors, name: name.to_string(), offsets: Vec::new(), num_points };
         let off = shard.tensor("frame_offsets", Dtype::I64, None)?;
         let offsets: Vec<i64> = off.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect();

@@ -83,7 +83,10 @@ pub fn interaction_text(rng: &mut SplitMix64, action: Action, category: &str, ha
     let hand = if name_hand { pick(rng, lookup(HAND_PHRASES, hands.name())) } else { "" };
     let approach = if long_approach && rng.next_f64() < 0.5 { pick(rng, APPROACH_PHRASES) } else { "" };
     // "opens the door of the fridge door" reads badly: that template wants a bare object.
-    let obj = if template.contains("the door of") { obj.trim_end_matches(" door") } else { obj };
+    // "opens the door of the fridge door" or "takes something out of the microwave door" read
+    // badly: those templates want the bare object.
+    let bare = template.contains("the door of") || matches!(action, Action::TakeOut | Action::PutIn);
+    let obj = if bare { obj.trim_end_matches(" door") } else { obj };
     template.replace("{approach}", approach).replace("{obj}", obj).replace("{hand}", hand)
 }
 
