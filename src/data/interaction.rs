@@ -395,13 +395,14 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
             let around = if kind == JointKind::Revolute {
                 let edge = grasp_mid(open_value);
                 let out = (Vec2::new(edge.x, edge.z) - pivot).normalize_or(n_xz);
-                Some(Vec2::new(edge.x, edge.z) + out * 0.45)
+                Some(Vec2::new(edge.x, edge.z) + out * 0.55)
             } else {
                 None
             };
             t = s.plan.len();
             if let Some(w) = around {
-                s.plan.shift_to(w, heading_of(front - w), 0.5, crouch * 0.3, lean * 0.3, Some(inside));
+                // Upright while walking round the door (a low door would catch bent knees).
+                s.plan.shift_to(w, heading_of(front - w), 0.5, 0.0, 0.0, Some(inside));
             }
             s.plan.shift_to(front, face_heading, rng.uniform(0.8, 1.2), crouch, lean, Some(inside));
             s.sync();
@@ -422,7 +423,7 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
             s.segment(t, "withdraw");
             t = s.plan.len();
             if let Some(w) = around {
-                s.plan.shift_to(w, heading_of(door_pos - w), 0.5, crouch * 0.3, lean * 0.3, look(open_value));
+                s.plan.shift_to(w, heading_of(door_pos - w), 0.5, 0.0, 0.0, look(open_value));
             }
             s.plan.shift_to(door_pos, door_heading, rng.uniform(0.8, 1.2), crouch, lean, look(open_value));
             s.sync();

@@ -365,7 +365,7 @@ impl ArticulatedObject {
                 check_range(category, "handle_height (door centre)", hc, r + 0.04, h - 0.13 - r)?;
                 let thickness = 0.06;
                 let ring = prism_z([0.0, hc], r, 32, fz, fz + thickness);
-                let handle = bar_handle(r - 0.05, hc, fz + thickness, 0.12, true);
+                let handle = bar_handle(r - 0.05, hc, fz + thickness, 0.16, true);
                 let joint = revolute(Vec3::new(-r, 0.0, fz), -Vec3::Y, p.max_opening);
                 vec![part("part", ring, handle, joint)]
             }
