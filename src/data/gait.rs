@@ -542,11 +542,6 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
             let ff = feet[leg][i];
             let pole = ff.rot * Vec3::Z + pose.rotations[0] * Vec3::Z;
             let err = solve_leg(rig, limits, &mut pose, leg, ff.ankle, ff.rot, Vec3::new(pole.x, 0.0, pole.z));
-            if err > 0.05 && std::env::var("GIRAF_DEBUG_LEGS").is_ok() {
-                let hip = pose.root_translation + pose.rotations[0] * rig.hip_from_pelvis[leg];
-                eprintln!("leg frame {i} leg {leg} err {err:.3} planted {} dist {:.3} reach {:.3} gait {:?} speed {:.2} crouch {:.2} | {} | {} | {}", ff.planted, hip.distance(ff.ankle), rig.legs[leg].thigh_length + rig.legs[leg].shin_length, f.gait, f.speed, f.crouch,
-                    limits.describe(rig.legs[leg].hip, pose.rotations[rig.legs[leg].hip]), limits.describe(rig.legs[leg].knee, pose.rotations[rig.legs[leg].knee]), limits.describe(rig.legs[leg].ankle, pose.rotations[rig.legs[leg].ankle]));
-            }
             if err > max_leg_error_m {
                 max_leg_error_m = err;
                 worst_leg_frame = i;

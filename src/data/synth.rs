@@ -257,6 +257,8 @@ mod tests {
         let loco = sample_locomotion(&rig, &limits, "l0".into(), 77).unwrap();
         eprintln!("{}: {} frames, '{}', {}", loco.id, loco.num_frames(), loco.text, loco.provenance.detail);
         items.push((loco, None));
+        // Diagnostics: GIRAF_SCAN=1,2,3 prints each seed's IK errors and worst phase;
+        // GIRAF_WRITE_PREVIEW=1 writes contact sheets to /tmp.
         if std::env::var("GIRAF_SCAN").is_ok() {
             for k in std::env::var("GIRAF_SCAN").unwrap().split(',').map(|x| x.parse::<u64>().unwrap()) {
                 let (seq, _) = sample_interaction(&rig, &limits, format!("s{k}"), 5000 + k, Split::Train).unwrap();
