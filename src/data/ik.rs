@@ -223,7 +223,7 @@ fn finger_points(rig: &Rig, pose: &Pose, hand: Hand, finger: usize) -> [Vec3; 4]
 }
 
 /// Skin thickness over a finger joint centre, and over the fingertip site (metres).
-pub const FINGER_SKIN_M: f32 = 0.0085;
+pub const FINGER_SKIN_M: f32 = 0.007;
 pub const TIP_SKIN_M: f32 = 0.004;
 
 /// Closes each finger of `hand` onto a handle: per finger, among the curls (from `start` to
