@@ -240,7 +240,8 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     };
     let handle_height = grasp_mid(0.0).y;
     // Low handles: crouch and lean in.
-    let crouch = ((0.95 - handle_height) * 0.9).clamp(0.0, 0.42);
+    // People bend at the hips for a waist-high handle and squat only for a low one.
+    let crouch = ((0.8 - handle_height) * 1.1).clamp(0.0, 0.42);
     let lean = ((1.05 - handle_height) * 0.6).clamp(0.0, 0.4);
     let face_heading = heading_of(-n_xz);
     // Which side of the body the working hand is on: its shoulder goes beside the handle.

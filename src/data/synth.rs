@@ -265,6 +265,21 @@ mod tests {
                 eprintln!("scan {}: {} | {}", seq.id, seq.provenance.detail, seq.object.as_ref().unwrap().0.category());
             }
         }
+        if let Ok(path) = std::env::var("GIRAF_WRITE_GRASP") {
+            // One large frame per interaction, a third of the way into its first grasp.
+            let frames: Vec<_> = items.iter().filter(|(s, _)| s.object.is_some()).take(3).map(|(s, o)| {
+                let held: Vec<usize> = (0..s.num_frames()).filter(|&i| s.hand_contact[i].iter().any(|c| *c)).collect();
+                let i = held[held.len() / 3];
+                let mut c = s.clone();
+                c.poses = vec![s.poses[i].clone()];
+                c.object_states = vec![s.object_states[i]];
+                c.hand_contact = vec![s.hand_contact[i]];
+                c.foot_contact = vec![s.foot_contact[i]];
+                c.segments = vec![Segment { start: 0, end: 1, label: "grasp".into() }];
+                (c, o.clone())
+            }).collect();
+            crate::data::preview::write_contact_sheet(&path, &body, &frames, 1, (700, 800)).unwrap();
+        }
         if std::env::var("GIRAF_WRITE_PREVIEW").is_ok() {
             crate::data::preview::write_contact_sheet("/tmp/giraf_preview.png", &body, &items, 8, (160, 200)).unwrap();
             // Close-ups of the interaction part.
