@@ -53,8 +53,9 @@ impl Augmentation {
     }
 }
 
-/// The transformed object's catalog parameters and placement.
-fn transformed_object(category: ObjectCategory, params: &CatalogParams, object: &ArticulatedObject, aug: &Augmentation) -> Result<ArticulatedObject> {
+/// The transformed object and the catalog parameters it was built with (the height change is
+/// dropped when the object's shape cannot take it).
+fn transformed_object(category: ObjectCategory, params: &CatalogParams, object: &ArticulatedObject, aug: &Augmentation) -> Result<(ArticulatedObject, CatalogParams)> {
     let mut p = *params;
     p.scale *= aug.scale;
     let dy = aug.offset[1];
@@ -68,18 +69,19 @@ fn transformed_object(category: ObjectCategory, params: &CatalogParams, object: 
         ObjectCategory::WashingMachine => p.handle_height += dy_unscaled * 0.3,
         _ => p.handle_height += dy_unscaled,
     }
-    let mut o = ArticulatedObject::from_catalog(category, &p)
-        .or_else(|_| {
-            // Keep the height change only as far as the object's shape allows.
+    let (mut o, p) = match ArticulatedObject::from_catalog(category, &p) {
+        Ok(o) => (o, p),
+        Err(_) => {
             let mut q = *params;
             q.scale *= aug.scale;
-            ArticulatedObject::from_catalog(category, &q)
-        })?;
+            (ArticulatedObject::from_catalog(category, &q)?, q)
+        }
+    };
     let yaw = object.placement.yaw_rad;
     let d = Quat::from_rotation_y(yaw) * Vec3::new(aug.offset[0], 0.0, aug.offset[2]);
     o.placement = object.placement;
     o.placement.position_xz = [object.placement.position_xz[0] + d.x, object.placement.position_xz[1] + d.z];
-    Ok(o)
+    Ok((o, p))
 }
 
 /// Augments `seq` (whose object is the catalog object `object`). Returns the new sequence and
@@ -90,7 +92,7 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
         return Err(Error::invalid(format!("sequence {:?}: augmentation needs a catalog object", seq.id)));
     };
     let category = ObjectCategory::from_name(category)?;
-    let new_obj = transformed_object(category, params, object, aug)?;
+    let (new_obj, final_params) = transformed_object(category, params, object, aug)?;
     let kind = object.primary().joint.kind;
     let n = seq.num_frames();
     // The joint value maps with the part: drawer travel scales, door angles do not.
@@ -123,7 +125,7 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
         }
     }
     let contact_frames: Vec<usize> = (0..n).filter(|&i| contact[i].iter().any(|c| c.is_some())).collect();
-    let (Some(&first), Some(&last)) = (contact_frames.first(), contact_frames.last()) else {
+    let Some(&first) = contact_frames.first() else {
         return Err(Error::invalid(format!("sequence {:?}: no hand–object contact to map", seq.id)));
     };
     // Mapped wrist target for a contact: the contact point scales with the part, the hand keeps
@@ -210,7 +212,7 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
             let target = opos[l.ankle] + Vec3::new(fs.x, 0.0, fs.y);
             let pole = orot[l.knee] * Vec3::Z;
             solve_leg(rig, limits, &mut pose, leg, target, orot[l.ankle], Vec3::new(pole.x, 0.0, pole.z));
-            set_world_rotation(rig, limits, &mut pose, l.toe, orot[l.toe]);
+            set_world_rotation(limits, &mut pose, l.toe, orot[l.toe]);
         }
         // With both hands working, the spine is left to the gait so one hand's solve cannot
         // pull the other off its target.
@@ -245,47 +247,7 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
         // Fingers keep their original local rotations (they are already in `pose`).
         poses.push(pose);
     }
-    let _ = last;
     let placement = new_obj.placement;
-    let new_params = match &new_obj.catalog_category() {
-        Some(_) => {
-            let mut p = *params;
-            p.scale *= aug.scale;
-            p
-        }
-        None => *params,
-    };
-    // Recover the parameters the object was actually built with (height changes may have been
-    // dropped when the shape could not take them).
-    let built = ArticulatedObject::from_catalog(category, &{
-        let mut p = new_params;
-        let dy_unscaled = aug.offset[1] / p.scale;
-        match category {
-            ObjectCategory::Microwave => {
-                p.stand_height += dy_unscaled;
-                p.handle_height += dy_unscaled;
-            }
-            ObjectCategory::WashingMachine => p.handle_height += dy_unscaled * 0.3,
-            _ => p.handle_height += dy_unscaled,
-        }
-        p
-    });
-    let final_params = match built {
-        Ok(_) => {
-            let mut p = new_params;
-            let dy_unscaled = aug.offset[1] / p.scale;
-            match category {
-                ObjectCategory::Microwave => {
-                    p.stand_height += dy_unscaled;
-                    p.handle_height += dy_unscaled;
-                }
-                ObjectCategory::WashingMachine => p.handle_height += dy_unscaled * 0.3,
-                _ => p.handle_height += dy_unscaled,
-            }
-            p
-        }
-        Err(_) => new_params,
-    };
     let out = MotionSequence {
         id,
         poses,

@@ -546,7 +546,7 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
                 max_leg_error_m = err;
                 worst_leg_frame = i;
             }
-            set_world_rotation(rig, limits, &mut pose, rig.legs[leg].toe, ff.toe);
+            set_world_rotation(limits, &mut pose, rig.legs[leg].toe, ff.toe);
         }
         // Spine: finish the lean and counter-rotate the chest against the pelvis twist.
         let shares = [0.4, 0.3, 0.3];
@@ -565,7 +565,7 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
         let delta = chest.transpose() * want;
         let neck_part = glam::Quat::IDENTITY.slerp(glam::Quat::from_mat3(&delta), 0.4);
         pose.rotations[neck] = limits.clamp(neck, Mat3::from_quat(neck_part));
-        set_world_rotation(rig, limits, &mut pose, head, want);
+        set_world_rotation(limits, &mut pose, head, want);
         // Arms.
         for hand in Hand::BOTH {
             let swing = arm_amp[i] * (fwd_split[i] / 0.3).clamp(-1.0, 1.0) * if hand == Hand::Left { -1.0 } else { 1.0 };
@@ -591,7 +591,7 @@ pub fn relaxed_arm(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand,
     let flex_axis = chest * Vec3::NEG_X;
     let u0 = rig.rest(a.elbow) - rig.rest(a.shoulder);
     let shoulder_world = aim(u0, a.elbow_flex_axis, upper, flex_axis);
-    set_world_rotation(rig, limits, pose, a.shoulder, shoulder_world);
+    set_world_rotation(limits, pose, a.shoulder, shoulder_world);
     let rest_angle = u0.angle_between(rig.rest(a.wrist) - rig.rest(a.elbow));
     let el = limits.elbow(hand);
     let local = el.compose(JointAngles { flex: elbow - rest_angle, side: 0.0, twist: 0.0 });
@@ -609,7 +609,7 @@ pub fn relaxed_arm(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand,
         ang.twist += t;
         pose.rotations[a.elbow] = el.clamp(el.compose(ang));
     }
-    set_world_rotation(rig, limits, pose, a.wrist, want);
+    set_world_rotation(limits, pose, a.wrist, want);
     for finger in 0..5 {
         let c = if finger == 4 { finger_curl * 0.5 } else { finger_curl * (1.0 + 0.25 * (finger as f32 - 1.0).max(0.0) / 2.0) };
         let spread = [0.05, 0.0, -0.1, -0.05, 0.0][finger] * if hand == Hand::Left { 1.0 } else { 1.0 };
@@ -622,15 +622,6 @@ mod tests {
     use super::*;
     use crate::data::rig::tests::test_rig;
     use crate::data::trajectory::Facing;
-
-    /// The lowest of heel and ball of a foot: the contact point that must not slide.
-    fn contact_point(rig: &Rig, pose: &Pose, leg: usize) -> Vec3 {
-        let (rot, pos) = world_frames(rig, pose);
-        let l = &rig.legs[leg];
-        let heel = pos[l.ankle] + rot[l.ankle] * l.heel_from_ankle;
-        let ball = pos[l.toe];
-        if heel.y < ball.y - rig.legs[leg].ball_from_ankle.y - l.ankle_height { heel } else { ball }
-    }
 
     fn check_plan(plan: &RootPlan, what: &str) -> (f32, usize) {
         let rig = test_rig();
@@ -649,7 +640,6 @@ mod tests {
                     worst_slide = worst_slide.max(ball.min(ank + 0.0));
                 }
             }
-            let _ = contact_point;
         }
         let violations: usize = m.poses.iter().map(|p| limits.violations(p).len()).sum();
         eprintln!("{what}: leg err {:.2} cm, {} frames, {} steps, worst stance slide {:.2} cm, {violations} limit violations", m.max_leg_error_m * 100.0, m.poses.len(), m.steps.len(), worst_slide * 100.0);

@@ -33,8 +33,7 @@ pub fn world_frames(rig: &Rig, pose: &Pose) -> (Vec<Mat3>, Vec<Vec3>) {
 }
 
 /// World rotation of `joint`'s parent.
-fn parent_world(rig: &Rig, pose: &Pose, joint: usize) -> Mat3 {
-    let _ = rig;
+fn parent_world(pose: &Pose, joint: usize) -> Mat3 {
     let mut chain = Vec::new();
     let mut jt = PARENTS[joint];
     while jt >= 0 {
@@ -46,8 +45,8 @@ fn parent_world(rig: &Rig, pose: &Pose, joint: usize) -> Mat3 {
 
 /// Sets `joint`'s local rotation so that its world rotation is `world` (as far as its limits
 /// allow). Returns the clamped local rotation.
-pub fn set_world_rotation(rig: &Rig, limits: &JointLimits, pose: &mut Pose, joint: usize, world: Mat3) -> Mat3 {
-    let local = orthonormalize(parent_world(rig, pose, joint).transpose() * world);
+pub fn set_world_rotation(limits: &JointLimits, pose: &mut Pose, joint: usize, world: Mat3) -> Mat3 {
+    let local = orthonormalize(parent_world(pose, joint).transpose() * world);
     let clamped = limits.clamp(joint, local);
     pose.rotations[joint] = clamped;
     clamped
@@ -85,7 +84,7 @@ pub fn solve_leg(rig: &Rig, limits: &JointLimits, pose: &mut Pose, leg: usize, a
     };
     let knee_local = knee_lim.compose(JointAngles { flex: theta, side: 0.0, twist: 0.0 });
     let hip_world = aim(ankle_rel(theta), Vec3::Z, ankle_target - hip_world_pos, pole);
-    let hip_local = set_world_rotation(rig, limits, pose, l.hip, hip_world);
+    let hip_local = set_world_rotation(limits, pose, l.hip, hip_world);
     pose.rotations[l.knee] = knee_local;
     let knee_world = pose.rotations[0] * hip_local * knee_local;
     pose.rotations[l.ankle] = limits.clamp(l.ankle, orthonormalize(knee_world.transpose() * foot_world));
@@ -144,7 +143,7 @@ pub fn solve_ccd(
         let orient = iteration < settings.iterations * 2 / 3;
         for &(jt, weight) in chain {
             if let Some(r) = end_world_rotation {
-                set_world_rotation(rig, limits, pose, effector.joint, r);
+                set_world_rotation(limits, pose, effector.joint, r);
             }
             let (rot, pos) = world_frames(rig, pose);
             let e = effector.position(&rot, &pos);
@@ -155,21 +154,21 @@ pub fn solve_ccd(
             let full = Quat::from_rotation_arc(to_e.normalize(), to_t.normalize());
             let delta = Mat3::from_quat(Quat::IDENTITY.slerp(full, weight));
             let new_world = delta * rot[jt];
-            set_world_rotation(rig, limits, pose, jt, new_world);
+            set_world_rotation(limits, pose, jt, new_world);
             // Orientation sub-step: when the end joint's limits keep it from the wanted world
             // rotation, let the chain turn part of the remainder (6-DOF CCD).
             if let (Some(r), true) = (end_world_rotation, orient) {
-                set_world_rotation(rig, limits, pose, effector.joint, r);
+                set_world_rotation(limits, pose, effector.joint, r);
                 let (rot, _) = world_frames(rig, pose);
                 let residual = Quat::from_mat3(&(r * rot[effector.joint].transpose())).normalize();
                 if residual.angle_between(Quat::IDENTITY) > 1e-3 {
                     let turn = Mat3::from_quat(Quat::IDENTITY.slerp(residual, 0.5 * weight));
-                    set_world_rotation(rig, limits, pose, jt, turn * rot[jt]);
+                    set_world_rotation(limits, pose, jt, turn * rot[jt]);
                 }
             }
         }
         if let Some(r) = end_world_rotation {
-            set_world_rotation(rig, limits, pose, effector.joint, r);
+            set_world_rotation(limits, pose, effector.joint, r);
         }
         let (rot, pos) = world_frames(rig, pose);
         err = effector.position(&rot, &pos).distance(target);

@@ -154,16 +154,14 @@ fn grasp_frame(rig: &Rig, object: &ArticulatedObject, h: &HandleGeometry, grasp:
 }
 
 /// Script state shared by the builder steps.
-struct Script<'a> {
-    object: &'a ArticulatedObject,
+struct Script {
     plan: RootPlan,
     states: Vec<f32>,
     modes: [Vec<HandMode>; 2],
     segments: Vec<Segment>,
-    kind: JointKind,
 }
 
-impl Script<'_> {
+impl Script {
     fn sync(&mut self) {
         let n = self.plan.len();
         let last_state = *self.states.last().unwrap();
@@ -218,18 +216,11 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     // Grasp points on the bar, per hand.
     let spread = (h.half_length * 0.45).min(0.075);
     let grasp_points: [Vec3; 2] = match spec.hands {
-        HandUse::Both => {
-            // Body faces the object: its left is the object's −x; a vertical bar puts the right
-            // hand higher.
-            if h.axis == Vec3::X {
-                [h.center - h.axis * spread, h.center + h.axis * spread]
-            } else {
-                [h.center - h.axis * spread, h.center + h.axis * spread]
-            }
-        }
+        // Facing the object, the body's left is the object's −x (and the lower end of a
+        // vertical bar goes to the left hand).
+        HandUse::Both => [h.center - h.axis * spread, h.center + h.axis * spread],
         _ => [h.center, h.center],
     };
-    let base_from_world = object.world_from_base().inverse();
     let world_from_base = object.world_from_base();
     let front_n = world_from_base.transform_vector3(Vec3::Z).normalize();
     let n_xz = Vec2::new(front_n.x, front_n.z).normalize();
@@ -307,12 +298,10 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     let start = front_point + dir * spec.start_distance;
     let start_heading = heading_of(-dir) + spec.start_heading_offset;
     let mut s = Script {
-        object,
         plan: RootPlan::start(start, start_heading),
         states: vec![initial],
         modes: [vec![HandMode::Free], vec![HandMode::Free]],
         segments: Vec::new(),
-        kind,
     };
     let look = |v: f32| Some(grasp_mid(v));
 
@@ -445,7 +434,6 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     s.plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
     s.sync();
     s.segment(t, "idle");
-    let _ = (s.kind, s.object, base_from_world);
 
     // Body from the root plan, then the arms.
     let motion = solve(rig, limits, &s.plan, style);

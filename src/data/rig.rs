@@ -3,7 +3,7 @@
 //! nothing downstream hard-codes the MakeHuman body's proportions.
 use glam::{Mat3, Vec3};
 
-use crate::skeleton::joints::{joint_index, Hand, FINGERS, NUM_JOINTS, PARENTS};
+use crate::skeleton::joints::{joint_index, Hand};
 use crate::skeleton::Skeleton;
 
 /// Joint indices by name, resolved once (the names are compile-time constants of the joint
@@ -147,82 +147,6 @@ impl Rig {
         let f0 = hand.first_finger_joint();
         std::array::from_fn(|f| std::array::from_fn(|k| f0 + f * 3 + k))
     }
-
-    /// Index of finger `name` in [`FINGERS`].
-    pub fn finger_index(name: &str) -> usize {
-        FINGERS.iter().position(|&f| f == name).expect("finger name")
-    }
-}
-
-/// World rotations of every joint plus the pelvis position: the working form of a pose while
-/// synthesising (aiming bones is natural in world space); [`WorldPose::to_pose`] converts to the
-/// local rotations the skeleton stores.
-#[derive(Clone, Debug)]
-pub struct WorldPose {
-    pub root: Vec3,
-    pub world_rot: Vec<Mat3>,
-}
-
-impl WorldPose {
-    pub fn identity(root: Vec3) -> Self {
-        Self { root, world_rot: vec![Mat3::IDENTITY; NUM_JOINTS] }
-    }
-
-    /// Local rotations `L_j = G_parentᵀ G_j`.
-    pub fn to_pose(&self) -> crate::skeleton::Pose {
-        let rotations = (0..NUM_JOINTS)
-            .map(|jt| match PARENTS[jt] {
-                p if p < 0 => self.world_rot[jt],
-                p => orthonormalize(self.world_rot[p as usize].transpose() * self.world_rot[jt]),
-            })
-            .collect();
-        crate::skeleton::Pose { root_translation: self.root, rotations }
-    }
-
-    /// From local rotations (the inverse of [`WorldPose::to_pose`]).
-    pub fn from_pose(pose: &crate::skeleton::Pose) -> Self {
-        let mut world_rot = Vec::with_capacity(NUM_JOINTS);
-        for jt in 0..NUM_JOINTS {
-            let r = match PARENTS[jt] {
-                p if p < 0 => pose.rotations[jt],
-                p => world_rot[p as usize] * pose.rotations[jt],
-            };
-            world_rot.push(r);
-        }
-        Self { root: pose.root_translation, world_rot }
-    }
-
-    /// World joint positions by FK over the rig's offsets.
-    pub fn positions(&self, rig: &Rig) -> Vec<Vec3> {
-        let mut pos: Vec<Vec3> = Vec::with_capacity(NUM_JOINTS);
-        for jt in 0..NUM_JOINTS {
-            pos.push(match PARENTS[jt] {
-                p if p < 0 => self.root,
-                p => pos[p as usize] + self.world_rot[p as usize] * rig.offsets[jt],
-            });
-        }
-        pos
-    }
-
-    /// Rotates joint `joint` and its whole subtree by `delta` (world) about the joint.
-    pub fn rotate_subtree(&mut self, joint: usize, delta: Mat3) {
-        for jt in joint..NUM_JOINTS {
-            if jt == joint || is_descendant(jt, joint) {
-                self.world_rot[jt] = delta * self.world_rot[jt];
-            }
-        }
-    }
-}
-
-/// Whether `jt` lies in the subtree under `ancestor` (excluding itself).
-pub fn is_descendant(mut jt: usize, ancestor: usize) -> bool {
-    while PARENTS[jt] >= 0 {
-        jt = PARENTS[jt] as usize;
-        if jt == ancestor {
-            return true;
-        }
-    }
-    false
 }
 
 /// The rotation that takes frame (a0, b0) onto (a1, b1): `a0 ↦ a1` exactly, and `b0`'s
@@ -251,6 +175,7 @@ pub fn orthonormalize(m: Mat3) -> Mat3 {
 pub(crate) mod tests {
     use super::*;
     use crate::body::Body;
+    use crate::skeleton::joints::NUM_JOINTS;
 
     pub fn test_rig() -> Rig {
         let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap();
@@ -270,21 +195,17 @@ pub(crate) mod tests {
         assert!(rig.arms[0].palm_normal.x < 0.0 && rig.arms[1].palm_normal.x > 0.0);
     }
 
+    /// The IK's cached-offset FK equals the skeleton's FK.
     #[test]
-    fn world_pose_round_trips_and_matches_fk() {
+    fn world_frames_match_fk() {
         let rig = test_rig();
         let mut rng = crate::rng::SplitMix64::new(3);
         let rotations: Vec<Mat3> = (0..NUM_JOINTS)
             .map(|_| Mat3::from_axis_angle(Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize(), rng.uniform(-1.0, 1.0)))
             .collect();
         let pose = crate::skeleton::Pose { root_translation: Vec3::new(0.3, 0.9, -0.2), rotations };
-        let wp = WorldPose::from_pose(&pose);
-        let back = wp.to_pose();
-        for (a, b) in pose.rotations.iter().zip(&back.rotations) {
-            assert!((*a - *b).abs_diff_eq(Mat3::ZERO, 1e-5) || a.abs_diff_eq(*b, 1e-5));
-        }
         let fk = crate::skeleton::forward_kinematics(&rig.skeleton, &pose).positions();
-        for (a, b) in fk.iter().zip(wp.positions(&rig)) {
+        for (a, b) in fk.iter().zip(crate::data::ik::world_frames(&rig, &pose).1) {
             assert!(a.distance(b) < 1e-5);
         }
     }

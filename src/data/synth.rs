@@ -10,7 +10,7 @@ use super::limits::JointLimits;
 use super::rig::Rig;
 use super::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, Segment, FPS};
 use super::text::{interaction_text, locomotion_text};
-use super::trajectory::{angle_diff, facing, Facing, GaitKind, RootPlan};
+use super::trajectory::{facing, Facing, GaitKind, RootPlan};
 use crate::error::Result;
 use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
 use crate::rng::SplitMix64;
@@ -201,7 +201,6 @@ pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64)
         }
     }
     plan.hold(rng.uniform(0.3, 1.0), 0.0, 0.0, None);
-    let _ = angle_diff;
     let motion = solve(rig, limits, &plan, &style);
     let n = motion.poses.len();
     segments.push(Segment { start: 0, end: n, label: "locomotion".into() });

@@ -209,7 +209,6 @@ impl RootPlan {
         let vmax = cruise.min(((2.0 * acc * total + v0 * v0) / 2.0).sqrt());
         let dt = 1.0 / FPS;
         let (mut d, mut v) = (0.0f32, v0);
-        let heading_start = start.heading;
         loop {
             let remaining = total - d;
             let v_stop = (2.0 * acc * remaining.max(0.0)).sqrt();
@@ -229,17 +228,15 @@ impl RootPlan {
                 }
                 Facing::Fixed(h) => h + angle_diff(h, final_heading) * min_jerk(progress),
             };
-            let _ = heading_start;
             self.push(RootFrame { pos: p, heading, gait, speed: v, crouch: start.crouch * (1.0 - min_jerk(progress)), lean: start.lean * (1.0 - min_jerk(progress)), look_at: look_at.or(start.look_at) });
         }
         let last = self.last();
         if angle_diff(last.heading, final_heading).abs() > 0.05 {
             self.turn_to(final_heading, 0.5, look_at);
         }
-        let last = self.last();
-        self.frames.last_mut().unwrap().pos = target;
-        self.frames.last_mut().unwrap().speed = 0.0;
-        let _ = last;
+        let end = self.frames.last_mut().expect("a root plan starts with a frame");
+        end.pos = target;
+        end.speed = 0.0;
     }
 
     /// Turns in place to `heading` over about `secs` (the gait solver adds the steps).
