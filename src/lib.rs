@@ -10,19 +10,28 @@
 //! - [`gltf`]: GLB writing and reading shared by body, objects and export.
 //! - [`data`]: the data engine (synthetic corpus, augmentation, ParaHome loader, shards).
 //! - [`export`]: animated glTF and BVH export of motion sequences.
+//! - [`model`]: the motion layout and the denoiser (transformer + FiLM).
+//! - [`diffusion`]: noise schedule, x0 objective, DDIM sampling.
+//! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
 pub mod body;
 pub mod data;
 pub mod demo_scene;
+pub mod diffusion;
 pub mod error;
 pub mod export;
 pub mod features;
+pub mod generate;
 pub mod geometry;
+pub mod model;
 pub mod gltf;
 pub mod object;
 pub mod render;
 pub mod rng;
 pub mod skeleton;
+pub mod text;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod train;
 #[cfg(target_arch = "wasm32")]
 pub mod web;
 

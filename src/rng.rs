@@ -29,6 +29,11 @@ impl SplitMix64 {
         lo + (hi - lo) * self.next_f64() as f32
     }
 
+    /// Uniform integer in [0, n) (multiply-shift; n > 0).
+    pub fn below(&mut self, n: u64) -> u64 {
+        ((self.next_u64() as u128 * n as u128) >> 64) as u64
+    }
+
     /// Standard normal by Box–Muller.
     pub fn normal(&mut self) -> f32 {
         let u1 = self.next_f64().max(1e-300);

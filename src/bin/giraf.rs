@@ -46,10 +46,66 @@ enum Command {
         #[command(subcommand)]
         what: DataCommand,
     },
-    /// Train the denoiser (issue #4).
-    Train,
-    /// Sample a motion from a prompt (issue #4).
-    Sample,
+    /// Train the denoiser on a corpus (resumes when --out holds a checkpoint of the same config).
+    Train {
+        /// Training config (JSON; see docs/training.md and assets/model/train.json).
+        #[arg(long)]
+        config: PathBuf,
+        /// Corpus directory (overrides the config's `data`).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Run directory: checkpoints, loss curve and the model bundle.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop (checkpointed, resumable) after this many minutes of this session.
+        #[arg(long)]
+        time_limit_mins: Option<f64>,
+        /// Stop (checkpointed, resumable) once this many steps are done.
+        #[arg(long)]
+        stop_at: Option<usize>,
+    },
+    /// Sample a motion from a prompt: an animated glTF (body + object) and the raw motion (JSON).
+    Sample {
+        #[arg(long)]
+        prompt: String,
+        /// drawer, microwave, refrigerator, washing_machine or closet.
+        #[arg(long)]
+        object: String,
+        /// Object placement "x,z,yaw_deg" on the floor (metres, degrees about +y).
+        #[arg(long, default_value = "0,0,0")]
+        placement: String,
+        /// Uniform object scale.
+        #[arg(long, default_value_t = 1.0)]
+        scale: f32,
+        /// Initial joint value of the movable part (radians for doors, metres for drawers).
+        #[arg(long, default_value_t = 0.0)]
+        state: f32,
+        /// Start pose JSON ({"root_translation": [3], "rotations_6d": [312]}); default: the
+        /// shipped standing pose, placed --distance metres in front of the object, facing it.
+        #[arg(long)]
+        start_pose: Option<PathBuf>,
+        #[arg(long, default_value_t = 2.0)]
+        distance: f32,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Chained windows (each adds window − overlap frames).
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        /// DDIM steps (default: the model's, 100).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Classifier-free guidance scale (default: the model's).
+        #[arg(long)]
+        guidance: Option<f32>,
+        /// Model bundle directory.
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Output .glb; the raw motion goes beside it as .json.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluate methods (issue #7).
     Eval,
     /// Export motions to glTF/BVH (issue #4/#6).
@@ -156,6 +212,16 @@ enum DataCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// Native CPU time of one DDIM sampling of one window, and the model's size and FLOPs.
+    Sample {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+    },
     /// Dynamic-BPS time per frame on an object's primary part.
     Bps {
         #[arg(long, default_value = "refrigerator")]
@@ -205,6 +271,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", out.display());
             Ok(())
         }
+        Command::Bench { what: BenchCommand::Sample { model, steps, repeat } } => sample::bench(&model, steps, repeat),
         Command::Bench { what: BenchCommand::Bps { object, points, frames } } => {
             let category = giraf::object::ObjectCategory::from_name(&object)?;
             let obj = giraf::object::ArticulatedObject::from_catalog(category, &giraf::object::CatalogParams::default_for(category))?;
@@ -226,8 +293,38 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Data { what } => data::run(what),
-        Command::Train => not_yet("train", 4),
-        Command::Sample => not_yet("sample", 4),
+        Command::Train { config, data, out, time_limit_mins, stop_at } => {
+            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+            let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
+            let mut encoder: Option<giraf::text::TextEncoder> = None;
+            let mut embed = |texts: &[String]| -> Result<Vec<Vec<f32>>> {
+                if encoder.is_none() {
+                    encoder = Some(giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?);
+                }
+                let enc = encoder.as_ref().expect("just loaded");
+                let mut out = Vec::with_capacity(texts.len());
+                for chunk in texts.chunks(16) {
+                    let refs: Vec<&str> = chunk.iter().map(String::as_str).collect();
+                    out.extend(enc.embed_to_vec(&refs)?);
+                }
+                Ok(out)
+            };
+            let mut log = |m: &str| eprintln!("{m}");
+            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log })?;
+            println!(
+                "{}: step {}/{}, last train loss {:.4}, last val loss {}, {:.1} min of training in total",
+                out.display(),
+                h.step,
+                cfg.steps,
+                h.train_loss.last().map(|x| x.1).unwrap_or(f64::NAN),
+                h.val_loss.last().map(|x| format!("{:.4}", x.1)).unwrap_or("-".into()),
+                h.wall_secs / 60.0
+            );
+            Ok(())
+        }
+        Command::Sample { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out } => {
+            sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out })
+        }
         Command::Eval => not_yet("eval", 7),
         Command::Export => not_yet("export", 4),
     }
@@ -368,6 +465,144 @@ mod data {
                 Ok(())
             }
         }
+    }
+}
+
+mod sample {
+    use std::path::{Path, PathBuf};
+
+    use burn::tensor::Device;
+    use giraf::generate::{finish, place_facing, prepare, sample_clip, SampleOptions, Scene};
+    use giraf::model::ModelBundle;
+    use giraf::{Error, Result};
+
+    pub struct Args {
+        pub prompt: String,
+        pub object: String,
+        pub placement: String,
+        pub scale: f32,
+        pub state: f32,
+        pub start_pose: Option<PathBuf>,
+        pub distance: f32,
+        pub seed: u64,
+        pub windows: usize,
+        pub steps: Option<usize>,
+        pub guidance: Option<f32>,
+        pub model: PathBuf,
+        pub body: PathBuf,
+        pub out: PathBuf,
+    }
+
+    fn parse_placement(s: &str, scale: f32) -> Result<giraf::object::Placement> {
+        let v: Vec<f32> = s.split(',').map(|x| x.trim().parse::<f32>()).collect::<std::result::Result<_, _>>().map_err(|_| Error::invalid(format!("--placement {s:?}: expected three numbers x,z,yaw_deg")))?;
+        if v.len() != 3 {
+            return Err(Error::invalid(format!("--placement {s:?}: expected three numbers x,z,yaw_deg, got {}", v.len())));
+        }
+        let p = giraf::object::Placement { position_xz: [v[0], v[1]], yaw_rad: v[2].to_radians(), scale };
+        p.validate("--placement")?;
+        Ok(p)
+    }
+
+    pub fn run(a: Args) -> Result<()> {
+        let prompt = a.prompt.trim();
+        if prompt.is_empty() {
+            return Err(Error::invalid("--prompt is empty"));
+        }
+        let device = Device::flex();
+        let bundle = ModelBundle::load_dir(&a.model, &device)?;
+        let body = giraf::body::Body::from_glb(&giraf::error::read_file(&a.body)?, &a.body.display().to_string())?;
+        let category = giraf::object::ObjectCategory::from_name(&a.object)?;
+        let params = giraf::object::CatalogParams::default_for(category);
+        let spec = giraf::data::sequence::ObjectSpec::catalog(category, params);
+        let object = spec.build_catalog(parse_placement(&a.placement, a.scale)?)?;
+        let start = match &a.start_pose {
+            Some(p) => giraf::generate::read_start_pose(&giraf::error::read_file(p)?, &p.display().to_string())?,
+            None => {
+                let p = a.model.join("start_pose.json");
+                let pose = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+                place_facing(&pose, &object, a.distance, 0.0)
+            }
+        };
+        let t0 = std::time::Instant::now();
+        let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+        let text = encoder.embed_to_vec(&[prompt])?.remove(0);
+        let t_text = t0.elapsed().as_secs_f64();
+        let scene = Scene { object: Some((spec, object)), initial_state: a.state, start_pose: start };
+        let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+        let mut opts = SampleOptions::from_bundle(&bundle, a.seed);
+        opts.windows = a.windows;
+        if let Some(s) = a.steps {
+            opts.sample_steps = s;
+        }
+        if let Some(g) = a.guidance {
+            opts.guidance_scale = g;
+        }
+        let t1 = std::time::Instant::now();
+        let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let t_sample = t1.elapsed().as_secs_f64();
+        let generated = finish(&bundle, &scene, &prepared, rows, prompt, a.seed)?;
+        let object = scene.object.as_ref().map(|(_, o)| o);
+        giraf::export::gltf_animation::write_sequence_glb(&a.out, &body, object, &generated.sequence)?;
+        let json_path = a.out.with_extension("json");
+        giraf::error::write_file(&json_path, &giraf::generate::motion_json(&generated, &scene, a.seed).to_string().into_bytes())?;
+        println!(
+            "wrote {} and {}: {} frames ({:.1} s at 30 fps), text {:.1} s, sampling {:.1} s ({} windows × {} DDIM steps, guidance {})",
+            a.out.display(),
+            json_path.display(),
+            generated.sequence.num_frames(),
+            generated.sequence.duration_secs(),
+            t_text,
+            t_sample,
+            opts.windows,
+            opts.sample_steps,
+            opts.guidance_scale
+        );
+        Ok(())
+    }
+
+    pub fn bench(model: &Path, steps: Option<usize>, repeat: usize) -> Result<()> {
+        let device = Device::flex();
+        let bundle = ModelBundle::load_dir(model, &device)?;
+        let body = giraf::body::Body::from_glb(&giraf::error::read_file("assets/body.glb")?, "assets/body.glb")?;
+        let category = giraf::object::ObjectCategory::Refrigerator;
+        let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
+        let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
+        let p = model.join("start_pose.json");
+        let start = place_facing(&giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?, &object, 2.0, 0.0);
+        let scene = Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start };
+        let text = vec![0.05f32; bundle.config.denoiser.text_dim];
+        let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+        let mut opts = SampleOptions::from_bundle(&bundle, 0);
+        opts.windows = 1;
+        if let Some(s) = steps {
+            opts.sample_steps = s;
+        }
+        let mut times = Vec::new();
+        for _ in 0..repeat.max(1) {
+            let t = std::time::Instant::now();
+            let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+            times.push(t.elapsed().as_secs_f64());
+            assert!(!rows.is_empty());
+        }
+        times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let d = &bundle.config.denoiser;
+        let guided = (opts.guidance_scale - 1.0).abs() > 1e-6;
+        let flops = giraf::model::flops::forward_flops(d, d.window_frames) * if guided { 2 } else { 1 };
+        use burn::module::Module;
+        println!(
+            "model {}: {} parameters, {} layers, d_model {}, window {} frames; {:.1} MFLOP per denoiser call, {} calls per step (guidance {}) = {:.1} MFLOP per DDIM step",
+            model.display(),
+            bundle.denoiser.num_params(),
+            d.n_layers,
+            d.d_model,
+            d.window_frames,
+            giraf::model::flops::forward_flops(d, d.window_frames) as f64 / 1e6,
+            if guided { 2 } else { 1 },
+            opts.guidance_scale,
+            flops as f64 / 1e6
+        );
+        println!("one window, {} DDIM steps on the native CPU (flex): median {:.2} s over {} runs ({:.1} ms per step)", opts.sample_steps, times[times.len() / 2], times.len(), times[times.len() / 2] * 1e3 / opts.sample_steps as f64);
+        Ok(())
     }
 }
 

@@ -244,6 +244,20 @@ impl MotionSequence {
         Ok(())
     }
 
+    /// Checks one pose: 52 finite rotation matrices and a finite root.
+    pub fn validate_pose(p: &Pose, what: &str) -> Result<()> {
+        if p.rotations.len() != NUM_JOINTS {
+            return Err(Error::invalid(format!("{what}: {} rotations, expected {NUM_JOINTS}", p.rotations.len())));
+        }
+        if !p.root_translation.is_finite() {
+            return Err(Error::invalid(format!("{what}: root translation is not finite")));
+        }
+        if let Some(j) = p.rotations.iter().position(|r| !is_rotation(r)) {
+            return Err(Error::invalid(format!("{what}: rotation of {} is not a rotation matrix", JOINT_NAMES[j])));
+        }
+        Ok(())
+    }
+
     /// The object built at its placement (catalog objects only; see [`ObjectSpec::load`]).
     pub fn catalog_object(&self) -> Result<Option<ArticulatedObject>> {
         self.object.as_ref().map(|(spec, placement)| spec.build_catalog(*placement)).transpose()

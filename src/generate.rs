@@ -1,0 +1,344 @@
+//! From a prompt embedding, an object and a start pose to a motion clip — the one generation path
+//! the CLI and the browser share. The DDIM loop runs on device tensors only (no readback); the
+//! caller reads the result (asynchronously on the web) and hands the rows to [`finish`].
+//!
+//! Conditioning: the start pose is the known first frame of the first window (prefix
+//! inpainting); a long clip chains windows, each knowing the last `chain_overlap` frames of the
+//! one before. The locomotion mask of every step comes from the previous step's x̂0 locomotion
+//! channel — the model predicts where it is far from the object.
+use burn::tensor::{Device, Tensor, TensorData};
+use glam::{Quat, Vec3};
+
+use crate::data::labels::Labeller;
+use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, FPS};
+use crate::diffusion::{Ddim, NoiseSchedule};
+use crate::error::{Error, Result};
+use crate::features::bps::{BpsConfig, DynamicBps};
+use crate::features::motion_features::{canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer};
+use crate::model::bundle::ModelBundle;
+use crate::model::config::OBJECT_GEOMETRY_DIM;
+use crate::model::denoiser::DenoiserInput;
+use crate::object::ArticulatedObject;
+use crate::rng::SplitMix64;
+use crate::skeleton::{Pose, Skeleton};
+
+/// What the person starts from.
+pub struct Scene {
+    /// The object (its spec is kept for the output sequence) and its placement inside.
+    pub object: Option<(ObjectSpec, ArticulatedObject)>,
+    /// Joint value of the movable part at the start (radians or metres).
+    pub initial_state: f32,
+    pub start_pose: Pose,
+}
+
+/// Sampling settings.
+#[derive(Clone, Debug)]
+pub struct SampleOptions {
+    pub seed: u64,
+    pub sample_steps: usize,
+    pub guidance_scale: f32,
+    /// Number of chained windows (1 = one window).
+    pub windows: usize,
+    /// Frames each window inherits from the previous one.
+    pub chain_overlap: usize,
+}
+
+impl SampleOptions {
+    pub fn from_bundle(bundle: &ModelBundle, seed: u64) -> Self {
+        let c = &bundle.config;
+        Self { seed, sample_steps: c.diffusion.sample_steps, guidance_scale: c.diffusion.guidance_scale, windows: 1, chain_overlap: c.denoiser.max_prefix_frames.min(8) }
+    }
+
+    pub fn validate(&self, bundle: &ModelBundle) -> Result<()> {
+        let d = &bundle.config.denoiser;
+        if self.sample_steps == 0 || self.sample_steps > bundle.config.diffusion.train_steps {
+            return Err(Error::invalid(format!("sample steps {} must be in 1..={}", self.sample_steps, bundle.config.diffusion.train_steps)));
+        }
+        if !self.guidance_scale.is_finite() || !(0.0..=20.0).contains(&self.guidance_scale) {
+            return Err(Error::invalid(format!("guidance scale {} must be in [0, 20]", self.guidance_scale)));
+        }
+        if self.windows == 0 || self.windows > 64 {
+            return Err(Error::invalid(format!("windows {} must be in 1..=64", self.windows)));
+        }
+        if self.chain_overlap == 0 || self.chain_overlap > d.max_prefix_frames {
+            return Err(Error::invalid(format!("chain overlap {} must be in 1..={}", self.chain_overlap, d.max_prefix_frames)));
+        }
+        Ok(())
+    }
+
+    /// Model frames of the whole clip.
+    pub fn total_frames(&self, window_frames: usize) -> usize {
+        window_frames + (self.windows - 1) * (window_frames - self.chain_overlap)
+    }
+}
+
+/// The scene turned into model inputs (host side; cheap to keep).
+pub struct Prepared {
+    /// Normalised motion vector of the start frame.
+    pub start_row: Vec<f32>,
+    pub text: Vec<f32>,
+    pub object_distances: Vec<f32>,
+    pub geometry: [f32; OBJECT_GEOMETRY_DIM],
+    pub has_object: bool,
+    pub world_from_canonical: glam::Affine3A,
+}
+
+pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_embedding: &[f32]) -> Result<Prepared> {
+    let d = &bundle.config.denoiser;
+    if text_embedding.len() != d.text_dim || text_embedding.iter().any(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!("text embedding must be {} finite values (got {})", d.text_dim, text_embedding.len())));
+    }
+    crate::data::sequence::MotionSequence::validate_pose(&scene.start_pose, "start pose")?;
+    if !scene.initial_state.is_finite() {
+        return Err(Error::invalid("initial object state is not finite"));
+    }
+    let bps = BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m };
+    let object = scene.object.as_ref().map(|(_, o)| o);
+    if let Some(o) = object {
+        let (lo, hi) = o.primary().joint.limits;
+        if scene.initial_state < lo - 1e-4 || scene.initial_state > hi + 1e-4 {
+            return Err(Error::invalid(format!("initial state {} is outside the part's range [{lo}, {hi}]", scene.initial_state)));
+        }
+    }
+    let seq = MotionSequence {
+        id: "start".into(),
+        fps: FPS,
+        poses: vec![scene.start_pose.clone()],
+        object: scene.object.as_ref().map(|(s, o)| (s.clone(), o.placement)),
+        object_states: if object.is_some() { vec![scene.initial_state] } else { Vec::new() },
+        text: String::new(),
+        action: Action::Locomotion,
+        hands: HandUse::None,
+        hand_contact: vec![[false; 2]],
+        foot_contact: vec![[true; 2]],
+        segments: Vec::new(),
+        provenance: Provenance { generator: "giraf sample".into(), seed: 0, parent: None, detail: String::new() },
+    };
+    let labels = Labeller::new(skeleton, object, &bps)?.label(&seq)?;
+    let featurizer = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
+    let mut start_row = featurizer.features(&seq, &labels, &[0]);
+    bundle.stats.normalize(&mut start_row);
+    let (object_distances, geometry) = match object {
+        Some(o) => (DynamicBps::new(&o.primary().mesh, bps)?.object_distances(), object_geometry(o, scene.initial_state)?),
+        None => (vec![0.0; d.bps_points], [0.0; OBJECT_GEOMETRY_DIM]),
+    };
+    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical: canonical_frame(object, &scene.start_pose) })
+}
+
+/// Standard normal noise for window `w` of a seed, drawn on the host so that every device
+/// (flex, WebGPU) starts from the same x_T.
+pub fn window_noise(seed: u64, window: usize, len: usize) -> Vec<f32> {
+    let mut rng = SplitMix64::new(seed ^ (window as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15));
+    (0..len).map(|_| rng.normal()).collect()
+}
+
+/// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
+/// Works on any device, autodiff included (DNO differentiates through it).
+///
+/// # Shapes
+/// - returns x̂0 `[1, T, W]`
+pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Tensor<3> {
+    let cfg = &bundle.config;
+    let d = &cfg.denoiser;
+    let layout = d.layout();
+    let device = noise.device();
+    let [_, t, w] = noise.dims();
+    let p = prefix.dims()[1];
+    let known = Tensor::cat(vec![prefix.clone(), Tensor::zeros([1, t - p, w], &device)], 1);
+    let mut km = vec![0.0f32; t];
+    km[..p].iter_mut().for_each(|v| *v = 1.0);
+    let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
+    let loco_ch = layout.locomotion.offset;
+    let (loco_mean, loco_std) = (bundle.stats.mean[loco_ch], bundle.stats.std[loco_ch]);
+    let to_mask = |x: Tensor<3>| -> Tensor<3> {
+        if !prepared.has_object {
+            return Tensor::ones([1, t, 1], &device);
+        }
+        x.narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean).greater_elem(0.0).float()
+    };
+    // Before the first prediction every frame takes the start's mask (the last known frame's).
+    let mut loco = to_mask(prefix.narrow(1, p - 1, 1)).expand([1, t, 1]);
+    let text = Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device);
+    let od = Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device);
+    let geom = Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device);
+    let has = Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device);
+    let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
+    let schedule = NoiseSchedule::cosine(cfg.diffusion.train_steps);
+    let ddim = Ddim::new(&schedule, options.sample_steps);
+    let inv_known = known_mask.clone().neg() + 1.0;
+    ddim.sample(noise, |x, step, _| {
+        let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let rep2 = |v: Tensor<2>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let keep = if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) };
+        let input = DenoiserInput {
+            noisy: rep(x),
+            steps: vec![step; if guided { 2 } else { 1 }],
+            known: rep(known.clone()),
+            known_mask: rep(known_mask.clone()),
+            locomotion_mask: rep(loco.clone()),
+            text: rep2(text.clone()),
+            text_keep: keep,
+            object_distances: rep2(od.clone()),
+            object_geometry: rep2(geom.clone()),
+            has_object: rep2(has.clone()),
+        };
+        let out = bundle.denoiser.forward(input);
+        let x0 = if guided {
+            let c = out.clone().narrow(0, 0, 1);
+            let u = out.narrow(0, 1, 1);
+            u.clone() + (c - u) * options.guidance_scale
+        } else {
+            out
+        };
+        let x0 = x0 * inv_known.clone().expand([1, t, w]) + known.clone() * known_mask.clone().expand([1, t, w]);
+        loco = to_mask(x0.clone());
+        x0
+    })
+}
+
+/// The whole clip: chained windows. Returns normalised rows `[1, F, W]` on `device`.
+pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOptions, device: &Device) -> Result<Tensor<3>> {
+    options.validate(bundle)?;
+    let d = &bundle.config.denoiser;
+    let (t, w) = (d.window_frames, d.layout().width());
+    let mut prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), device);
+    let mut pieces = Vec::new();
+    for win in 0..options.windows {
+        let noise = Tensor::<3>::from_data(TensorData::new(window_noise(options.seed, win, t * w), [1, t, w]), device);
+        let x0 = sample_window(bundle, prepared, prefix.clone(), noise, options);
+        let p = prefix.dims()[1];
+        pieces.push(if win == 0 { x0.clone() } else { x0.clone().narrow(1, p, t - p) });
+        prefix = x0.narrow(1, t - options.chain_overlap, options.chain_overlap);
+    }
+    Ok(Tensor::cat(pieces, 1))
+}
+
+/// A generated clip.
+pub struct Generated {
+    /// At 30 fps, world frame, ready for export and rendering.
+    pub sequence: MotionSequence,
+    /// The decoded model frames (model fps), with the predicted contacts and effectors.
+    pub frames: Vec<DecodedFrame>,
+}
+
+/// Decodes normalised rows read back from [`sample_clip`] into a 30 fps sequence.
+pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows: Vec<f32>, prompt: &str, seed: u64) -> Result<Generated> {
+    let d = &bundle.config.denoiser;
+    let layout = d.layout();
+    if rows.is_empty() || rows.len() % layout.width() != 0 {
+        return Err(Error::invalid(format!("generated rows: {} values is not a multiple of {}", rows.len(), layout.width())));
+    }
+    if let Some(i) = rows.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!("generated motion has a non-finite value at frame {} channel {}", i / layout.width(), i % layout.width())));
+    }
+    bundle.stats.denormalize(&mut rows);
+    let mut frames = decode(&layout, &rows, prepared.world_from_canonical);
+    if let Some((_, o)) = &scene.object {
+        let (lo, hi) = o.primary().joint.limits;
+        for f in &mut frames {
+            f.object_state = f.object_state.clamp(lo, hi);
+        }
+    }
+    // The first frame is the start pose itself (not its decoded 6D round trip).
+    frames[0].pose = scene.start_pose.clone();
+    let stride = d.frame_stride();
+    let n = (frames.len() - 1) * stride + 1;
+    let mut poses = Vec::with_capacity(n);
+    let mut states = Vec::with_capacity(n);
+    for i in 0..n {
+        let (a, b) = (i / stride, (i / stride + 1).min(frames.len() - 1));
+        let s = (i % stride) as f32 / stride as f32;
+        let (fa, fb) = (&frames[a], &frames[b]);
+        poses.push(Pose {
+            root_translation: fa.pose.root_translation.lerp(fb.pose.root_translation, s),
+            rotations: fa.pose.rotations.iter().zip(&fb.pose.rotations).map(|(ra, rb)| glam::Mat3::from_quat(Quat::from_mat3(ra).slerp(Quat::from_mat3(rb), s))).collect(),
+        });
+        states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
+    }
+    let has_object = scene.object.is_some();
+    let sequence = MotionSequence {
+        id: format!("sample-{seed}"),
+        fps: FPS,
+        hand_contact: vec![[false; 2]; n],
+        foot_contact: vec![[false; 2]; n],
+        poses,
+        object: scene.object.as_ref().map(|(s, o)| (s.clone(), o.placement)),
+        object_states: if has_object { states } else { Vec::new() },
+        text: prompt.to_string(),
+        action: Action::Locomotion,
+        hands: HandUse::None,
+        segments: Vec::new(),
+        provenance: Provenance { generator: "giraf sample".into(), seed, parent: None, detail: format!("{} windows of {} frames at {} fps", rows.len() / layout.width(), d.window_frames, d.fps) },
+    };
+    sequence.validate()?;
+    Ok(Generated { sequence, frames })
+}
+
+/// Puts `pose` on the floor `distance_m` in front of the object's front face centre, facing it
+/// (offset `lateral_m` to the object's right), keeping its height and body posture.
+pub fn place_facing(pose: &Pose, object: &ArticulatedObject, distance_m: f32, lateral_m: f32) -> Pose {
+    let base = object.world_from_base();
+    let front = base.transform_vector3(Vec3::Z).normalize();
+    let right = base.transform_vector3(Vec3::X).normalize();
+    let (lo, hi) = object.world_base_mesh().bounds();
+    let center = (lo + hi) * 0.5;
+    let half_depth = (hi - lo).dot(front.abs()) * 0.5;
+    let at = center + front * (half_depth + distance_m) + right * lateral_m;
+    let heading = pose.rotations[0] * Vec3::Z;
+    let yaw_now = heading.x.atan2(heading.z);
+    let facing = -front;
+    let yaw_want = facing.x.atan2(facing.z);
+    let turn = Quat::from_rotation_y(yaw_want - yaw_now);
+    let mut out = pose.clone();
+    out.rotations[0] = glam::Mat3::from_quat(turn) * pose.rotations[0];
+    out.root_translation = Vec3::new(at.x, pose.root_translation.y, at.z);
+    out
+}
+
+/// Reads a start pose: `{"root_translation": [x, y, z], "rotations_6d": [52 × 6]}` (world frame,
+/// root rotation included, the skeleton's joint order).
+pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct StartPose {
+        root_translation: [f32; 3],
+        rotations_6d: Vec<f32>,
+    }
+    let p: StartPose = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
+    let n = crate::skeleton::joints::NUM_JOINTS;
+    if p.rotations_6d.len() != n * 6 {
+        return Err(Error::invalid(format!("start pose {source}: rotations_6d has {} values, expected {}", p.rotations_6d.len(), n * 6)));
+    }
+    if p.rotations_6d.iter().chain(&p.root_translation).any(|v| !v.is_finite()) {
+        return Err(Error::invalid(format!("start pose {source}: values must be finite")));
+    }
+    let pose = Pose {
+        root_translation: Vec3::from_array(p.root_translation),
+        rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(p.rotations_6d[j * 6..j * 6 + 6].try_into().unwrap())).collect(),
+    };
+    MotionSequence::validate_pose(&pose, &format!("start pose {source}"))?;
+    Ok(pose)
+}
+
+/// The start-pose JSON of a pose (inverse of [`read_start_pose`]).
+pub fn start_pose_json(pose: &Pose) -> serde_json::Value {
+    let r: Vec<f32> = pose.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect();
+    serde_json::json!({ "root_translation": pose.root_translation.to_array(), "rotations_6d": r })
+}
+
+/// The raw motion of a generated clip: 30 fps poses and states, plus the model-rate predictions.
+pub fn motion_json(g: &Generated, scene: &Scene, seed: u64) -> serde_json::Value {
+    let s = &g.sequence;
+    serde_json::json!({
+        "format": "giraf-motion-v1",
+        "prompt": s.text,
+        "seed": seed,
+        "fps": s.fps,
+        "joint_names": crate::skeleton::joints::JOINT_NAMES.to_vec(),
+        "object": scene.object.as_ref().map(|(spec, o)| serde_json::json!({ "spec": spec, "placement": o.placement })),
+        "root_translation": s.poses.iter().map(|p| p.root_translation.to_array()).collect::<Vec<_>>(),
+        "rotations_6d": s.poses.iter().map(|p| p.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect::<Vec<f32>>()).collect::<Vec<_>>(),
+        "object_state": s.object_states,
+        "model_frames": g.frames.iter().map(|f| serde_json::json!({ "locomotion": f.locomotion, "effectors": f.effectors.iter().map(|e| e.to_array()).collect::<Vec<_>>(), "contacts": f.contacts })).collect::<Vec<_>>(),
+    })
+}

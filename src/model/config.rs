@@ -1,0 +1,167 @@
+//! The denoiser's configuration: every number that shapes the network or its inputs. Saved as
+//! part of the config tree beside every checkpoint; unknown fields are an error so a typo in a
+//! hand-edited config cannot silently fall back to a default.
+use serde::{Deserialize, Serialize};
+
+use super::layout::MotionLayout;
+use crate::error::{Error, Result};
+
+/// Width of the object-geometry condition vector (see `generate::object_geometry`).
+pub const OBJECT_GEOMETRY_DIM: usize = 24;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DenoiserConfig {
+    /// Transformer width (the paper: 256).
+    pub d_model: usize,
+    /// Transformer encoder layers (the paper: 8).
+    pub n_layers: usize,
+    /// Attention heads; must divide `d_model`.
+    pub n_heads: usize,
+    /// Feed-forward width of each layer.
+    pub d_ff: usize,
+    /// Dropout inside the transformer during training.
+    pub dropout: f64,
+    /// Frames per generated window.
+    pub window_frames: usize,
+    /// Frame rate of the model's windows (the corpus is 30 fps; windows take every
+    /// `30 / fps`-th frame).
+    pub fps: f32,
+    /// The most frames of a window that can be given as a known prefix (initial pose = 1;
+    /// long-horizon chaining gives the previous window's last frames).
+    pub max_prefix_frames: usize,
+    /// Width of the text embedding (MiniLM: 384).
+    pub text_dim: usize,
+    /// Number of basis points K of the o_d condition (the corpus's dynamic BPS).
+    pub bps_points: usize,
+    /// Seed of the corpus's basis (`BpsBasis::sample(bps_points, bps_seed)`).
+    pub bps_seed: u64,
+    /// Indices (into the K basis points) of the M points whose hand distances and contacts are
+    /// per-frame channels; a farthest-point subset.
+    pub bps_motion_indices: Vec<usize>,
+    /// Contact distance of the corpus's labels (`BpsConfig::contact_threshold_m`), metres.
+    pub bps_contact_threshold_m: f32,
+    /// Probability of dropping the text condition in training (classifier-free guidance).
+    pub text_dropout: f64,
+}
+
+impl DenoiserConfig {
+    /// The paper's network (8 layers, latent 256) over our layout with `m` per-frame basis points.
+    pub fn paper(bps_points: usize, bps_seed: u64, bps_motion_indices: Vec<usize>) -> Self {
+        Self {
+            d_model: 256,
+            n_layers: 8,
+            n_heads: 4,
+            d_ff: 1024,
+            dropout: 0.1,
+            window_frames: 60,
+            fps: 15.0,
+            max_prefix_frames: 10,
+            text_dim: 384,
+            bps_points,
+            bps_seed,
+            bps_motion_indices,
+            bps_contact_threshold_m: 0.02,
+            text_dropout: 0.1,
+        }
+    }
+
+    pub fn layout(&self) -> MotionLayout {
+        MotionLayout::new(self.bps_motion_indices.len())
+    }
+
+    /// Number of prepended condition tokens (diffusion step, text, object).
+    pub const CONDITION_TOKENS: usize = 3;
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::invalid(format!("denoiser config: {m}")));
+        if self.d_model == 0 || self.n_layers == 0 || self.n_heads == 0 || self.d_ff == 0 {
+            return bad("d_model, n_layers, n_heads and d_ff must be positive".into());
+        }
+        if self.d_model % self.n_heads != 0 {
+            return bad(format!("n_heads {} does not divide d_model {}", self.n_heads, self.d_model));
+        }
+        if !(0.0..1.0).contains(&self.dropout) || !(0.0..1.0).contains(&self.text_dropout) {
+            return bad("dropout and text_dropout must be in [0, 1)".into());
+        }
+        if self.window_frames < 2 || self.max_prefix_frames == 0 || self.max_prefix_frames >= self.window_frames {
+            return bad(format!("need window_frames ≥ 2 and 1 ≤ max_prefix_frames < window_frames (got {} / {})", self.window_frames, self.max_prefix_frames));
+        }
+        if !(self.fps > 0.0 && self.fps <= 30.0) || (30.0 / self.fps).fract().abs() > 1e-4 {
+            return bad(format!("fps {} must divide the corpus's 30 fps", self.fps));
+        }
+        if self.bps_motion_indices.is_empty() || self.bps_motion_indices.iter().any(|&i| i >= self.bps_points) {
+            return bad(format!("bps_motion_indices must be non-empty indices below bps_points {}", self.bps_points));
+        }
+        if self.text_dim == 0 {
+            return bad("text_dim must be positive".into());
+        }
+        Ok(())
+    }
+
+    /// Corpus frames per model frame.
+    pub fn frame_stride(&self) -> usize {
+        (30.0 / self.fps).round() as usize
+    }
+}
+
+/// Farthest-point subset of `m` of the given basis points, starting at index 0: spreads the
+/// per-frame points evenly over the sphere whatever K is.
+pub fn farthest_point_subset(points: &[glam::Vec3], m: usize) -> Vec<usize> {
+    let m = m.min(points.len());
+    if m == 0 {
+        return Vec::new();
+    }
+    let mut chosen = vec![0usize];
+    let mut d2: Vec<f32> = points.iter().map(|p| p.distance_squared(points[0])).collect();
+    while chosen.len() < m {
+        let (best, _) = d2.iter().enumerate().fold((0, -1.0f32), |acc, (i, &d)| if d > acc.1 { (i, d) } else { acc });
+        chosen.push(best);
+        for (i, p) in points.iter().enumerate() {
+            d2[i] = d2[i].min(p.distance_squared(points[best]));
+        }
+    }
+    chosen
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_fields_and_bad_values_are_errors() {
+        let c = DenoiserConfig::paper(64, 0, vec![0, 5, 9]);
+        c.validate().unwrap();
+        let mut j = serde_json::to_value(&c).unwrap();
+        j["d_modle"] = 3.into();
+        let e = serde_json::from_value::<DenoiserConfig>(j).unwrap_err().to_string();
+        assert!(e.contains("d_modle"), "{e}");
+        let bad = DenoiserConfig { n_heads: 5, ..c.clone() };
+        assert!(bad.validate().unwrap_err().to_string().contains("n_heads"));
+        let bad = DenoiserConfig { bps_motion_indices: vec![64], ..c.clone() };
+        assert!(bad.validate().is_err());
+        let bad = DenoiserConfig { fps: 7.0, ..c };
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn farthest_points_are_distinct_and_spread() {
+        let basis = crate::features::bps::BpsBasis::sample(256, 1);
+        let idx = farthest_point_subset(&basis.points, 32);
+        let mut s = idx.clone();
+        s.sort();
+        s.dedup();
+        assert_eq!(s.len(), 32);
+        // Spread: the minimum pairwise gap of the subset beats that of the first 32 points.
+        let gap = |ix: &[usize]| {
+            let mut g = f32::MAX;
+            for a in 0..ix.len() {
+                for b in 0..a {
+                    g = g.min(basis.points[ix[a]].distance(basis.points[ix[b]]));
+                }
+            }
+            g
+        };
+        assert!(gap(&idx) > gap(&(0..32).collect::<Vec<_>>()));
+    }
+}

@@ -1,0 +1,322 @@
+//! The denoiser: a pre-norm transformer encoder over `[step, text, object]` condition tokens and
+//! one token per frame, with FiLM from the per-frame object-centric channels (or the locomotion
+//! embedding) before every layer. It predicts the clean motion x0 (see `diffusion::loss` for why).
+use burn::module::{Module, Param};
+use burn::nn::transformer::{TransformerEncoderConfig, TransformerEncoderLayer};
+use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::activation::silu;
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
+
+use super::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
+use super::film::{Film, ObjectFrameEmbedding};
+
+/// Everything the denoiser sees for a batch of B windows of T frames with W channels.
+#[derive(Clone, Debug)]
+pub struct DenoiserInput {
+    /// Noisy normalised motion x_t: `[B, T, W]`.
+    pub noisy: Tensor<3>,
+    /// Diffusion step of each window (0 = cleanest), used through a sinusoidal embedding.
+    pub steps: Vec<usize>,
+    /// Known frames (normalised), zero where unknown: `[B, T, W]`.
+    pub known: Tensor<3>,
+    /// 1.0 on known frames: `[B, T, 1]`.
+    pub known_mask: Tensor<3>,
+    /// 1.0 on locomotion frames: `[B, T, 1]`.
+    pub locomotion_mask: Tensor<3>,
+    /// Sentence embedding: `[B, text_dim]`.
+    pub text: Tensor<2>,
+    /// 1.0 keeps the text, 0.0 swaps in the learned null text (CFG): `[B, 1]`.
+    pub text_keep: Tensor<2>,
+    /// The part's BPS o_d (normalised part frame): `[B, K]`.
+    pub object_distances: Tensor<2>,
+    /// Part pose, normalisation and joint in the canonical frame: `[B, OBJECT_GEOMETRY_DIM]`.
+    pub object_geometry: Tensor<2>,
+    /// 1.0 when the window has an object: `[B, 1]`.
+    pub has_object: Tensor<2>,
+}
+
+#[derive(Module, Debug)]
+pub struct Denoiser {
+    pub body_in: Linear,
+    pub object_frames: ObjectFrameEmbedding,
+    pub frame_position: Param<Tensor<2>>,
+    pub step_mlp_in: Linear,
+    pub step_mlp_out: Linear,
+    pub text_in: Linear,
+    pub null_text: Param<Tensor<1>>,
+    pub object_distances_in: Linear,
+    pub object_geometry_in: Linear,
+    pub no_object: Param<Tensor<1>>,
+    pub condition_type: Param<Tensor<2>>,
+    pub films: Vec<Film>,
+    pub layers: Vec<TransformerEncoderLayer>,
+    pub norm_out: LayerNorm,
+    pub head: Linear,
+    /// Channel split: body channels `[0, body_width)`, object-centric `[body_width, width)`.
+    pub body_width: usize,
+    pub width: usize,
+    pub d_model: usize,
+}
+
+impl DenoiserConfig {
+    pub fn init(&self, device: &Device) -> Denoiser {
+        let layout = self.layout();
+        let (w, bw, ow, d) = (layout.width(), layout.body_width(), layout.object_width(), self.d_model);
+        let small2 = |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 0.02), device);
+        let small1 = |len: usize| Tensor::<1>::random([len], Distribution::Normal(0.0, 0.02), device);
+        let enc = TransformerEncoderConfig::new(d, self.d_ff, self.n_heads, self.n_layers).with_dropout(self.dropout).with_norm_first(true);
+        Denoiser {
+            // noisy body ⊕ known body ⊕ known mask
+            body_in: LinearConfig::new(2 * bw + 1, d).init(device),
+            // noisy object-centric ⊕ known object-centric
+            object_frames: ObjectFrameEmbedding::new(2 * ow, d, device),
+            frame_position: Param::from_tensor(small2([self.window_frames, d])),
+            step_mlp_in: LinearConfig::new(d, d).init(device),
+            step_mlp_out: LinearConfig::new(d, d).init(device),
+            text_in: LinearConfig::new(self.text_dim, d).init(device),
+            null_text: Param::from_tensor(small1(d)),
+            object_distances_in: LinearConfig::new(self.bps_points, d).init(device),
+            object_geometry_in: LinearConfig::new(OBJECT_GEOMETRY_DIM, d).init(device),
+            no_object: Param::from_tensor(small1(d)),
+            condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
+            films: (0..self.n_layers).map(|_| Film::new(d, device)).collect(),
+            layers: (0..self.n_layers).map(|_| TransformerEncoderLayer::new(&enc, device)).collect(),
+            norm_out: LayerNormConfig::new(d).init(device),
+            head: LinearConfig::new(d, w).init(device),
+            body_width: bw,
+            width: w,
+            d_model: d,
+        }
+    }
+}
+
+/// Sinusoidal embedding of integer diffusion steps (computed on the host: steps are known
+/// there, so no device read is needed). Returns `steps.len() × dim` values.
+pub fn step_embedding(steps: &[usize], dim: usize) -> Vec<f32> {
+    let half = dim / 2;
+    let mut out = vec![0.0f32; steps.len() * dim];
+    for (b, &s) in steps.iter().enumerate() {
+        for i in 0..half {
+            let freq = (-(10_000f64.ln()) * i as f64 / half as f64).exp();
+            let a = s as f64 * freq;
+            out[b * dim + i] = a.cos() as f32;
+            out[b * dim + half + i] = a.sin() as f32;
+        }
+    }
+    out
+}
+
+impl Denoiser {
+    /// Predicts the clean normalised motion.
+    ///
+    /// # Shapes
+    /// - returns `[B, T, W]` with T ≤ `window_frames`
+    pub fn forward(&self, input: DenoiserInput) -> Tensor<3> {
+        let device = input.noisy.device();
+        let [b, t, w] = input.noisy.dims();
+        assert_eq!(w, self.width, "denoiser: input has {w} channels, the layout has {}", self.width);
+        let d = self.d_model;
+        let (bw, ow) = (self.body_width, self.width - self.body_width);
+
+        let body = Tensor::cat(vec![input.noisy.clone().narrow(2, 0, bw), input.known.clone().narrow(2, 0, bw), input.known_mask], 2);
+        let pos = self.frame_position.val().narrow(0, 0, t).reshape([1, t, d]).expand([b, t, d]);
+        let frames = self.body_in.forward(body) + pos;
+        let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.narrow(2, bw, ow)], 2);
+        let film_in = self.object_frames.forward(object_channels, input.locomotion_mask);
+
+        // Condition tokens.
+        let step = Tensor::<2>::from_data(TensorData::new(step_embedding(&input.steps, d), [b, d]), &device);
+        let step = self.step_mlp_out.forward(silu(self.step_mlp_in.forward(step)));
+        let keep = input.text_keep.expand([b, d]);
+        let null_text = self.null_text.val().reshape([1, d]).expand([b, d]);
+        let text = self.text_in.forward(input.text) * keep.clone() + null_text * (keep.neg() + 1.0);
+        let has = input.has_object.expand([b, d]);
+        let no_object = self.no_object.val().reshape([1, d]).expand([b, d]);
+        let object = (self.object_distances_in.forward(input.object_distances) + self.object_geometry_in.forward(input.object_geometry)) * has.clone() + no_object * (has.neg() + 1.0);
+        let kinds = self.condition_type.val().reshape([1, DenoiserConfig::CONDITION_TOKENS, d]).expand([b, DenoiserConfig::CONDITION_TOKENS, d]);
+        let conditions = Tensor::stack::<3>(vec![step, text, object], 1) + kinds;
+
+        let c = DenoiserConfig::CONDITION_TOKENS;
+        let mut h = Tensor::cat(vec![conditions, frames], 1);
+        for (film, layer) in self.films.iter().zip(&self.layers) {
+            let cond = h.clone().narrow(1, 0, c);
+            let fr = film.forward(h.narrow(1, c, t), film_in.clone());
+            h = layer.forward(Tensor::cat(vec![cond, fr], 1), None, None);
+        }
+        self.head.forward(self.norm_out.forward(h.narrow(1, c, t)))
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    pub fn tiny_config() -> DenoiserConfig {
+        DenoiserConfig {
+            d_model: 32,
+            n_layers: 2,
+            n_heads: 4,
+            d_ff: 64,
+            dropout: 0.0,
+            window_frames: 12,
+            fps: 15.0,
+            max_prefix_frames: 3,
+            text_dim: 8,
+            bps_points: 16,
+            bps_seed: 0,
+            bps_motion_indices: vec![0, 3, 7, 11],
+            bps_contact_threshold_m: 0.02,
+            text_dropout: 0.1,
+        }
+    }
+
+    pub fn random_input(c: &DenoiserConfig, b: usize, t: usize, device: &Device) -> DenoiserInput {
+        let w = c.layout().width();
+        let n = |shape: [usize; 3]| Tensor::<3>::random(shape, Distribution::Normal(0.0, 1.0), device);
+        let n2 = |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 1.0), device);
+        let mut known_mask = vec![0.0f32; b * t];
+        for bi in 0..b {
+            known_mask[bi * t] = 1.0;
+        }
+        let mut loco = vec![0.0f32; b * t];
+        for (i, l) in loco.iter_mut().enumerate() {
+            *l = if i % 3 == 0 { 1.0 } else { 0.0 };
+        }
+        DenoiserInput {
+            noisy: n([b, t, w]),
+            steps: (0..b).map(|i| 10 * i + 1).collect(),
+            known: n([b, t, w]),
+            known_mask: Tensor::from_data(TensorData::new(known_mask, [b, t, 1]), device),
+            locomotion_mask: Tensor::from_data(TensorData::new(loco, [b, t, 1]), device),
+            text: n2([b, c.text_dim]),
+            text_keep: Tensor::ones([b, 1], device),
+            object_distances: n2([b, c.bps_points]),
+            object_geometry: n2([b, OBJECT_GEOMETRY_DIM]),
+            has_object: Tensor::ones([b, 1], device),
+        }
+    }
+
+    #[test]
+    fn shapes_and_parameter_count() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let m = c.init(&device);
+        let out = m.forward(random_input(&c, 3, 10, &device));
+        assert_eq!(out.dims(), [3, 10, c.layout().width()]);
+        assert!(out.into_data().to_vec::<f32>().unwrap().iter().all(|v| v.is_finite()));
+        // The paper-sized network: ~8 layers × 0.79 M + projections.
+        let p = DenoiserConfig::paper(1024, 0, (0..32).collect()).init(&device);
+        let n = p.num_params();
+        assert!((6_000_000..10_000_000).contains(&n), "{n}");
+    }
+
+    /// Frames are independent of batch neighbours, and a window's output does not depend on
+    /// how many other windows are in the batch.
+    #[test]
+    fn batch_entries_are_independent() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let m = c.init(&device);
+        let input = random_input(&c, 2, 6, &device);
+        let both = m.forward(input.clone()).narrow(0, 0, 1);
+        let first = DenoiserInput {
+            noisy: input.noisy.narrow(0, 0, 1),
+            steps: vec![input.steps[0]],
+            known: input.known.narrow(0, 0, 1),
+            known_mask: input.known_mask.narrow(0, 0, 1),
+            locomotion_mask: input.locomotion_mask.narrow(0, 0, 1),
+            text: input.text.narrow(0, 0, 1),
+            text_keep: input.text_keep.narrow(0, 0, 1),
+            object_distances: input.object_distances.narrow(0, 0, 1),
+            object_geometry: input.object_geometry.narrow(0, 0, 1),
+            has_object: input.has_object.narrow(0, 0, 1),
+        };
+        let alone = m.forward(first);
+        assert!((both - alone).abs().max().into_scalar::<f32>() < 1e-5);
+    }
+
+    /// On locomotion frames the object-centric inputs do not reach the output through FiLM: the
+    /// learned embedding replaces them. Once FiLM is non-trivial, changing the object channels
+    /// of a locomotion frame changes nothing there, while it does on an interaction frame.
+    #[test]
+    fn locomotion_frames_ignore_object_channels() {
+        let device = Device::flex();
+        let c = DenoiserConfig { n_layers: 1, ..tiny_config() };
+        let mut m = c.init(&device);
+        // Make FiLM non-zero (it is initialised to the identity).
+        m.films[0].scale_shift.weight = Param::from_tensor(Tensor::random(m.films[0].scale_shift.weight.dims(), Distribution::Normal(0.0, 0.3), &device));
+        let t = 4;
+        let mut input = random_input(&c, 1, t, &device);
+        input.locomotion_mask = Tensor::from_data(TensorData::new(vec![1.0f32, 1.0, 1.0, 1.0], [1, t, 1]), &device);
+        // With attention over frames every output mixes all frames, so compare with *all* frames
+        // locomotion: the object-centric channels must then have no effect at all.
+        let bw = c.layout().body_width();
+        let ow = c.layout().object_width();
+        let a = m.forward(input.clone());
+        let mut changed = input.clone();
+        let body = changed.noisy.clone().narrow(2, 0, bw);
+        let obj = Tensor::<3>::random([1, t, ow], Distribution::Normal(0.0, 1.0), &device);
+        changed.noisy = Tensor::cat(vec![body, obj.clone()], 2);
+        changed.known = Tensor::cat(vec![changed.known.clone().narrow(2, 0, bw), obj], 2);
+        let b = m.forward(changed.clone());
+        assert!((a - b.clone()).abs().max().into_scalar::<f32>() < 1e-5, "locomotion frames must not see object channels");
+        // Interaction frames do see them.
+        let mut inter = changed.clone();
+        inter.locomotion_mask = Tensor::zeros([1, t, 1], &device);
+        let mut inter2 = input;
+        inter2.locomotion_mask = Tensor::zeros([1, t, 1], &device);
+        assert!((m.forward(inter) - m.forward(inter2)).abs().max().into_scalar::<f32>() > 1e-3);
+    }
+
+    #[test]
+    fn null_text_replaces_text_when_dropped() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let m = c.init(&device);
+        let mut a = random_input(&c, 1, 5, &device);
+        a.text_keep = Tensor::zeros([1, 1], &device);
+        let mut b = a.clone();
+        b.text = Tensor::random([1, c.text_dim], Distribution::Normal(0.0, 5.0), &device);
+        assert!((m.forward(a.clone()) - m.forward(b.clone())).abs().max().into_scalar::<f32>() < 1e-6);
+        a.text_keep = Tensor::ones([1, 1], &device);
+        b.text_keep = Tensor::ones([1, 1], &device);
+        assert!((m.forward(a) - m.forward(b)).abs().max().into_scalar::<f32>() > 1e-4);
+    }
+
+    #[test]
+    fn step_embedding_is_bounded_and_distinct() {
+        let e = step_embedding(&[0, 1, 999], 16);
+        assert_eq!(e.len(), 48);
+        assert!(e.iter().all(|v| v.abs() <= 1.0));
+        assert_ne!(&e[0..16], &e[16..32]);
+    }
+}
+#[cfg(test)]
+mod speed_probe {
+    use super::tests::random_input;
+    use super::*;
+    use burn::optim::{AdamConfig, GradientsParams};
+    #[test]
+    #[ignore]
+    fn probe() {
+        let device = Device::flex().autodiff();
+        for (name, c) in [
+            ("paper", DenoiserConfig { window_frames: 60, ..DenoiserConfig::paper(1024, 0, (0..32).collect()) }),
+            ("small", DenoiserConfig { d_model: 128, n_layers: 4, d_ff: 512, window_frames: 60, ..DenoiserConfig::paper(1024, 0, (0..32).collect()) }),
+        ] {
+            let mut m = c.init(&device);
+            let mut opt = AdamConfig::new().init();
+            for b in [16usize, 32] {
+                let t0 = std::time::Instant::now();
+                for _ in 0..2 {
+                    let input = random_input(&c, b, 60, &device);
+                    let out = m.forward(input);
+                    let loss = out.powi_scalar(2).mean();
+                    let g = GradientsParams::from_grads(loss.backward(), &m);
+                    m = opt.step(1e-4, m, g);
+                }
+                eprintln!("{name} b={b}: {:.2} s/step", t0.elapsed().as_secs_f64() / 2.0);
+            }
+        }
+    }
+}

@@ -1,0 +1,13 @@
+//! The network: the motion layout, the denoiser (transformer + FiLM) and its configuration.
+//! The diffusion process lives in [`crate::diffusion`], the training loop in `crate::train`.
+pub mod bundle;
+pub mod config;
+pub mod denoiser;
+pub mod film;
+pub mod flops;
+pub mod layout;
+
+pub use config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
+pub use denoiser::{Denoiser, DenoiserInput};
+pub use layout::{Group, MotionLayout};
+pub use bundle::{ModelBundle, ModelConfig};

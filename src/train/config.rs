@@ -1,0 +1,170 @@
+//! `giraf train --config FILE`: the training configuration. Every field is named; unknown
+//! fields are an error. The network fields become the saved [`DenoiserConfig`] once the corpus's
+//! basis is known.
+use serde::{Deserialize, Serialize};
+
+use crate::diffusion::{DiffusionConfig, LossWeights};
+use crate::error::{Error, Result};
+use crate::model::config::{farthest_point_subset, DenoiserConfig};
+
+/// The network part of a training config (the basis fields come from the corpus).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelShape {
+    pub d_model: usize,
+    pub n_layers: usize,
+    pub n_heads: usize,
+    pub d_ff: usize,
+    pub dropout: f64,
+    pub window_frames: usize,
+    pub fps: f32,
+    pub max_prefix_frames: usize,
+    /// M: basis points per frame (farthest-point subset of the corpus's K).
+    pub bps_motion_points: usize,
+    pub text_dropout: f64,
+}
+
+impl Default for ModelShape {
+    /// The paper's network: 8 layers, latent 256.
+    fn default() -> Self {
+        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1 }
+    }
+}
+
+impl ModelShape {
+    pub fn resolve(&self, bps: &crate::features::bps::BpsConfig) -> Result<DenoiserConfig> {
+        let basis = crate::features::bps::BpsBasis::sample(bps.num_points, bps.seed);
+        if self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points {
+            return Err(Error::invalid(format!("bps_motion_points {} must be in 1..={}", self.bps_motion_points, bps.num_points)));
+        }
+        let c = DenoiserConfig {
+            d_model: self.d_model,
+            n_layers: self.n_layers,
+            n_heads: self.n_heads,
+            d_ff: self.d_ff,
+            dropout: self.dropout,
+            window_frames: self.window_frames,
+            fps: self.fps,
+            max_prefix_frames: self.max_prefix_frames,
+            text_dim: 384,
+            bps_points: bps.num_points,
+            bps_seed: bps.seed,
+            bps_motion_indices: farthest_point_subset(&basis.points, self.bps_motion_points),
+            bps_contact_threshold_m: bps.contact_threshold_m,
+            text_dropout: self.text_dropout,
+        };
+        c.validate()?;
+        Ok(c)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Corpus directory (`giraf data synth --out`); `--data` overrides it.
+    pub data: String,
+    pub model: ModelShape,
+    pub diffusion: DiffusionConfig,
+    pub loss: LossWeights,
+    pub batch_size: usize,
+    /// Optimiser steps in total (a resumed run continues up to this).
+    pub steps: usize,
+    /// Cosine schedule from `lr_max` to `lr_min` over `steps`, after `warmup_steps` linear.
+    pub lr_max: f64,
+    pub lr_min: f64,
+    pub warmup_steps: usize,
+    /// Interaction-batch probability at the first and the last step (linear in between).
+    pub p_interaction_start: f64,
+    pub p_interaction_end: f64,
+    /// Model frames between the starts of consecutive training windows of a sequence.
+    pub window_hop: usize,
+    pub val_every: usize,
+    pub val_batches: usize,
+    pub checkpoint_every: usize,
+    pub log_every: usize,
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    /// The paper's optimisation: Adam, cosine 1e-4 → 1e-5, batch 64.
+    fn default() -> Self {
+        Self {
+            data: "corpus".into(),
+            model: ModelShape::default(),
+            diffusion: DiffusionConfig::default(),
+            loss: LossWeights::default(),
+            batch_size: 64,
+            steps: 100_000,
+            lr_max: 1e-4,
+            lr_min: 1e-5,
+            warmup_steps: 500,
+            p_interaction_start: 0.5,
+            p_interaction_end: 0.8,
+            window_hop: 4,
+            val_every: 500,
+            val_batches: 8,
+            checkpoint_every: 250,
+            log_every: 10,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
+        let c: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        c.validate().map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        Ok(c)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.diffusion.validate()?;
+        let p = |x: f64| (0.0..=1.0).contains(&x);
+        if self.batch_size == 0 || self.steps == 0 || self.val_every == 0 || self.checkpoint_every == 0 || self.log_every == 0 || self.window_hop == 0 {
+            return Err(Error::invalid("batch_size, steps, val_every, checkpoint_every, log_every and window_hop must be positive"));
+        }
+        if !(self.lr_max > 0.0 && self.lr_min > 0.0 && self.lr_min <= self.lr_max) {
+            return Err(Error::invalid(format!("need 0 < lr_min ≤ lr_max (got {} / {})", self.lr_min, self.lr_max)));
+        }
+        if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
+            return Err(Error::invalid("p_interaction_start and p_interaction_end must be probabilities"));
+        }
+        Ok(())
+    }
+
+    /// Learning rate at `step`: linear warm-up, then cosine from `lr_max` to `lr_min`.
+    pub fn learning_rate(&self, step: usize) -> f64 {
+        if step < self.warmup_steps {
+            return self.lr_max * (step + 1) as f64 / self.warmup_steps as f64;
+        }
+        let span = (self.steps.saturating_sub(self.warmup_steps)).max(1) as f64;
+        let a = ((step - self.warmup_steps) as f64 / span).clamp(0.0, 1.0);
+        self.lr_min + 0.5 * (self.lr_max - self.lr_min) * (1.0 + (std::f64::consts::PI * a).cos())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cosine_schedule_runs_from_max_to_min() {
+        let c = TrainConfig { steps: 1000, warmup_steps: 100, ..TrainConfig::default() };
+        assert!((c.learning_rate(0) - 1e-6).abs() < 1e-12);
+        assert!((c.learning_rate(99) - 1e-4).abs() < 1e-12);
+        assert!((c.learning_rate(100) - 1e-4).abs() < 1e-12);
+        assert!((c.learning_rate(550) - 5.5e-5).abs() < 1e-9);
+        assert!((c.learning_rate(1000) - 1e-5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn unknown_fields_are_named() {
+        let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
+        v["batchsize"] = 3.into();
+        let e = TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json").unwrap_err().to_string();
+        assert!(e.contains("run.json") && e.contains("batchsize"), "{e}");
+        let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
+        v["lr_min"] = 1.0.into();
+        assert!(TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json").unwrap_err().to_string().contains("lr_min"));
+    }
+}

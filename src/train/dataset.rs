@@ -1,0 +1,274 @@
+//! Training windows from a corpus: every sequence featurised once at the model's frame rate,
+//! normalised, and cut into fixed-length windows that are either *locomotion* (every frame far
+//! from the object) or *interaction* (at least one frame near it) — the two pools the
+//! homogeneous batches are drawn from.
+use std::path::Path;
+
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::data::corpus::Manifest;
+use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
+use crate::diffusion::{LossMasks, NoiseSchedule};
+use crate::error::{Error, Result};
+use crate::features::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
+use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
+use crate::model::denoiser::DenoiserInput;
+use crate::model::layout::MotionLayout;
+use crate::rng::SplitMix64;
+
+/// One featurised sequence at the model's frame rate.
+pub struct SequenceFeatures {
+    pub id: String,
+    /// Raw (not normalised) motion rows, `frames × W`.
+    pub rows: Vec<f32>,
+    pub frames: usize,
+    pub text: usize,
+    pub object_distances: Vec<f32>,
+    pub geometry: [f32; OBJECT_GEOMETRY_DIM],
+    pub has_object: bool,
+}
+
+impl SequenceFeatures {
+    fn locomotion(&self, layout: &MotionLayout, f: usize) -> bool {
+        self.rows[f * layout.width() + layout.locomotion.offset] > 0.0
+    }
+}
+
+/// (sequence, first frame) of a window.
+pub type WindowRef = (u32, u32);
+
+pub struct WindowDataset {
+    pub layout: MotionLayout,
+    pub window_frames: usize,
+    pub sequences: Vec<SequenceFeatures>,
+    /// Distinct prompts; `SequenceFeatures::text` indexes here.
+    pub texts: Vec<String>,
+    pub locomotion_windows: Vec<WindowRef>,
+    pub interaction_windows: Vec<WindowRef>,
+}
+
+/// Reads and featurises every sequence of `split`. `window_hop` is the distance in model frames
+/// between the starts of consecutive windows of a sequence.
+pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: usize) -> Result<WindowDataset> {
+    let mpath = dir.join("manifest.json");
+    let manifest: Manifest = serde_json::from_slice(&crate::error::read_file(&mpath)?).map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
+    if manifest.format != SHARD_FORMAT {
+        return Err(Error::invalid(format!("{}: format {:?}, expected {SHARD_FORMAT:?}", mpath.display(), manifest.format)));
+    }
+    if manifest.config.bps.num_points != config.bps_points || manifest.config.bps.seed != config.bps_seed {
+        return Err(Error::invalid(format!(
+            "{}: corpus basis is K = {} (seed {}), the model expects K = {} (seed {})",
+            mpath.display(),
+            manifest.config.bps.num_points,
+            manifest.config.bps.seed,
+            config.bps_points,
+            config.bps_seed
+        )));
+    }
+    let featurizer = MotionFeaturizer::new(config.bps_points, config.bps_seed, &config.bps_motion_indices);
+    let layout = featurizer.layout.clone();
+    let stride = config.frame_stride();
+    let mut ds = WindowDataset { layout: layout.clone(), window_frames: config.window_frames, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: Vec::new(), interaction_windows: Vec::new() };
+    let mut text_index = std::collections::HashMap::new();
+    for shard in manifest.shards.iter().filter(|s| s.split == split) {
+        let path = dir.join(&shard.file);
+        let bytes = crate::error::read_file(&path)?;
+        let parsed = Shard::parse(&bytes, &path.display().to_string())?;
+        for entry in manifest.sequences.iter().filter(|e| e.shard == shard.file) {
+            let frames = parsed.frames(entry.index)?;
+            let labels = frames.labels.clone();
+            let seq = sequence_from(entry, frames)?;
+            let picked: Vec<usize> = (0..seq.num_frames()).step_by(stride).collect();
+            let rows = featurizer.features(&seq, &labels, &picked);
+            let object = seq.catalog_object()?;
+            let geometry = match &object {
+                Some(o) => object_geometry(o, seq.object_states[0])?,
+                None => [0.0; OBJECT_GEOMETRY_DIM],
+            };
+            let next = text_index.len();
+            let text = *text_index.entry(seq.text.clone()).or_insert(next);
+            if text == ds.texts.len() {
+                ds.texts.push(seq.text.clone());
+            }
+            ds.sequences.push(SequenceFeatures { id: seq.id.clone(), rows, frames: picked.len(), text, object_distances: labels.object_distances.clone(), geometry, has_object: object.is_some() });
+        }
+    }
+    if ds.sequences.is_empty() {
+        return Err(Error::invalid(format!("{}: no sequences in split {split:?}", dir.display())));
+    }
+    for (si, s) in ds.sequences.iter().enumerate() {
+        let last_start = s.frames.saturating_sub(config.window_frames);
+        let mut start = 0;
+        loop {
+            let end = (start + config.window_frames).min(s.frames);
+            let interaction = (start..end).any(|f| !s.locomotion(&layout, f));
+            let w = (si as u32, start as u32);
+            if interaction {
+                ds.interaction_windows.push(w);
+            } else {
+                ds.locomotion_windows.push(w);
+            }
+            if start >= last_start {
+                break;
+            }
+            start = (start + window_hop.max(1)).min(last_start);
+        }
+    }
+    Ok(ds)
+}
+
+/// Host-side contents of a batch; [`HostBatch::to_device`] uploads it.
+pub struct HostBatch {
+    pub b: usize,
+    pub t: usize,
+    pub target: Vec<f32>,
+    pub noise: Vec<f32>,
+    pub steps: Vec<usize>,
+    pub known: Vec<f32>,
+    pub known_mask: Vec<f32>,
+    pub locomotion_mask: Vec<f32>,
+    pub valid: Vec<f32>,
+    pub text: Vec<f32>,
+    pub text_keep: Vec<f32>,
+    pub object_distances: Vec<f32>,
+    pub object_geometry: Vec<f32>,
+    pub has_object: Vec<f32>,
+}
+
+/// A batch on a device: the denoiser input (already noised), the clean target and loss masks.
+pub struct Batch {
+    pub input: DenoiserInput,
+    pub target: Tensor<3>,
+    pub masks: LossMasks,
+}
+
+impl HostBatch {
+    pub fn to_device(&self, schedule: &NoiseSchedule, text_dim: usize, k: usize, device: &Device) -> Batch {
+        let (b, t) = (self.b, self.t);
+        let w = self.target.len() / (b * t);
+        let t3 = |v: &Vec<f32>, c: usize| Tensor::<3>::from_data(TensorData::new(v.clone(), [b, t, c]), device);
+        let t2 = |v: &Vec<f32>, c: usize| Tensor::<2>::from_data(TensorData::new(v.clone(), [b, c]), device);
+        let target = t3(&self.target, w);
+        let noisy = schedule.add_noise(target.clone(), t3(&self.noise, w), &self.steps);
+        let locomotion_mask = t3(&self.locomotion_mask, 1);
+        let has_object = t2(&self.has_object, 1);
+        let masks = LossMasks {
+            valid: t3(&self.valid, 1),
+            interaction: (locomotion_mask.clone().neg() + 1.0) * has_object.clone().reshape([b, 1, 1]).expand([b, t, 1]),
+            has_object: has_object.clone().reshape([b, 1, 1]),
+        };
+        let input = DenoiserInput {
+            noisy,
+            steps: self.steps.clone(),
+            known: t3(&self.known, w),
+            known_mask: t3(&self.known_mask, 1),
+            locomotion_mask,
+            text: t2(&self.text, text_dim),
+            text_keep: t2(&self.text_keep, 1),
+            object_distances: t2(&self.object_distances, k),
+            object_geometry: t2(&self.object_geometry, OBJECT_GEOMETRY_DIM),
+            has_object,
+        };
+        Batch { input, target, masks }
+    }
+}
+
+/// Options of batch assembly that are not part of the network.
+pub struct BatchOptions<'a> {
+    pub config: &'a DenoiserConfig,
+    pub stats: &'a MotionStats,
+    pub train_steps: usize,
+    /// One embedding (`text_dim` values) per entry of `WindowDataset::texts`.
+    pub text_embeddings: &'a [Vec<f32>],
+    /// Apply classifier-free-guidance text dropout (training) or not (validation).
+    pub text_dropout: bool,
+}
+
+impl WindowDataset {
+    /// Assembles the given windows. Everything random (diffusion step, noise, prefix length,
+    /// text dropout) comes from `rng`, so a batch is a pure function of its seed.
+    pub fn batch(&self, windows: &[WindowRef], opts: &BatchOptions, rng: &mut SplitMix64) -> HostBatch {
+        let (b, t, w) = (windows.len(), self.window_frames, self.layout.width());
+        let k = opts.config.bps_points;
+        let mut hb = HostBatch {
+            b,
+            t,
+            target: Vec::with_capacity(b * t * w),
+            noise: Vec::with_capacity(b * t * w),
+            steps: Vec::with_capacity(b),
+            known: vec![0.0; b * t * w],
+            known_mask: vec![0.0; b * t],
+            locomotion_mask: Vec::with_capacity(b * t),
+            valid: Vec::with_capacity(b * t),
+            text: Vec::with_capacity(b * opts.config.text_dim),
+            text_keep: Vec::with_capacity(b),
+            object_distances: Vec::with_capacity(b * k),
+            object_geometry: Vec::with_capacity(b * OBJECT_GEOMETRY_DIM),
+            has_object: Vec::with_capacity(b),
+        };
+        for (bi, &(si, start)) in windows.iter().enumerate() {
+            let s = &self.sequences[si as usize];
+            let start = start as usize;
+            for f in 0..t {
+                // Windows past the end of a short sequence hold its last frame (standing still)
+                // and are masked out of the loss.
+                let src = (start + f).min(s.frames - 1);
+                let mut row = s.rows[src * w..(src + 1) * w].to_vec();
+                hb.locomotion_mask.push(if s.locomotion(&self.layout, src) { 1.0 } else { 0.0 });
+                hb.valid.push(if start + f < s.frames { 1.0 } else { 0.0 });
+                opts.stats.normalize(&mut row);
+                hb.target.extend_from_slice(&row);
+            }
+            hb.steps.push(rng.below(opts.train_steps as u64) as usize);
+            // Prefix length: half the windows know only their first frame (the initial pose),
+            // the others up to `max_prefix_frames` (chaining).
+            let prefix = if rng.next_f64() < 0.5 { 1 } else { 1 + rng.below(opts.config.max_prefix_frames as u64) as usize };
+            for f in 0..prefix.min(t) {
+                let o = (bi * t + f) * w;
+                let (dst, src) = (&mut hb.known[o..o + w], &hb.target[o..o + w]);
+                dst.copy_from_slice(src);
+                hb.known_mask[bi * t + f] = 1.0;
+            }
+            let keep = !(opts.text_dropout && rng.next_f64() < opts.config.text_dropout);
+            hb.text.extend_from_slice(&opts.text_embeddings[s.text]);
+            hb.text_keep.push(if keep { 1.0 } else { 0.0 });
+            hb.object_distances.extend_from_slice(&s.object_distances);
+            hb.object_geometry.extend_from_slice(&s.geometry);
+            hb.has_object.push(if s.has_object { 1.0 } else { 0.0 });
+        }
+        hb.noise = (0..b * t * w).map(|_| rng.normal()).collect();
+        hb
+    }
+}
+
+/// Probability that a batch is an interaction batch at `step` of `total`: linear from
+/// `start` (balanced = 0.5) to `end` (interaction-heavy).
+pub fn interaction_probability(step: usize, total: usize, start: f64, end: f64) -> f64 {
+    let a = if total <= 1 { 1.0 } else { (step as f64 / (total - 1) as f64).clamp(0.0, 1.0) };
+    start + (end - start) * a
+}
+
+/// Draws a homogeneous batch's windows: all locomotion or all interaction.
+pub fn draw_windows(ds: &WindowDataset, batch_size: usize, p_interaction: f64, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+    let interaction = if ds.locomotion_windows.is_empty() {
+        true
+    } else if ds.interaction_windows.is_empty() {
+        false
+    } else {
+        rng.next_f64() < p_interaction
+    };
+    let pool = if interaction { &ds.interaction_windows } else { &ds.locomotion_windows };
+    (interaction, (0..batch_size).map(|_| pool[rng.below(pool.len() as u64) as usize]).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn annealing_runs_from_balanced_to_interaction_heavy() {
+        assert_eq!(interaction_probability(0, 100, 0.5, 0.8), 0.5);
+        assert!((interaction_probability(99, 100, 0.5, 0.8) - 0.8).abs() < 1e-12);
+        assert!((interaction_probability(49, 99, 0.5, 0.8) - 0.65).abs() < 1e-9);
+    }
+}

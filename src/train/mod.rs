@@ -1,0 +1,9 @@
+//! Training (native only): windows and homogeneous batches from a corpus, the training loop with
+//! checkpoints and resume, and the loss-curve plot.
+pub mod config;
+pub mod dataset;
+pub mod plot;
+pub mod trainer;
+
+pub use config::{ModelShape, TrainConfig};
+pub use trainer::{train, TrainHistory, TrainOptions};

@@ -1,0 +1,364 @@
+//! The training loop: Adam with warm-up + cosine learning rate, homogeneous batches annealed
+//! from balanced to interaction-heavy, periodic validation, checkpoints that make a resumed run
+//! identical to an uninterrupted one, and a loss-curve PNG.
+//!
+//! Every random draw of step s (windows, diffusion steps, noise, prefix lengths, text dropout,
+//! dropout masks) is seeded from (config seed, s), so resuming from a checkpoint at step s
+//! replays exactly what the interrupted run would have done.
+//!
+//! The run directory is always a loadable model bundle (config.json, stats.json, denoiser.bpk)
+//! plus `checkpoint/` (weights, optimiser state, history), `run.json`, `text_embeddings.json` and
+//! `loss_curve.png`.
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::Device;
+use serde::{Deserialize, Serialize};
+
+use super::config::TrainConfig;
+use super::dataset::{draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
+use super::plot::loss_curve_png;
+use crate::diffusion::{x0_loss, NoiseSchedule};
+use crate::error::{read_file, write_file, Error, Result};
+use crate::features::motion_features::MotionStats;
+use crate::model::bundle::{weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
+use crate::model::denoiser::Denoiser;
+use crate::rng::SplitMix64;
+
+/// Progress and results saved with every checkpoint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainHistory {
+    /// Steps completed.
+    pub step: usize,
+    pub train_loss: Vec<(usize, f64)>,
+    pub val_loss: Vec<(usize, f64)>,
+    /// Wall time spent training, summed over resumed sessions.
+    pub wall_secs: f64,
+    pub windows_seen: usize,
+    pub train_windows: (usize, usize),
+    pub train_sequences: usize,
+    pub train_frames: usize,
+}
+
+/// Maps distinct prompts to embeddings (MiniLM in the CLI; tests use a fake).
+pub type TextEmbedder<'a> = dyn FnMut(&[String]) -> Result<Vec<Vec<f32>>> + 'a;
+
+pub struct TrainOptions<'a> {
+    pub data_dir: PathBuf,
+    pub out: PathBuf,
+    /// Stop (after checkpointing) once this many steps are done in total, even if the
+    /// schedule is longer — for tests and for sessions with a time budget.
+    pub stop_at: Option<usize>,
+    /// Stop (after checkpointing) after this much wall time in this session.
+    pub time_limit_secs: Option<f64>,
+    pub embed: &'a mut TextEmbedder<'a>,
+    pub log: &'a mut dyn FnMut(&str),
+}
+
+#[derive(Serialize, Deserialize)]
+struct TextCache {
+    texts: Vec<String>,
+    embeddings: Vec<Vec<f32>>,
+}
+
+fn step_rng(seed: u64, step: usize) -> SplitMix64 {
+    SplitMix64::new(seed ^ 0x7472_6169_6e00_0000 ^ (step as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15))
+}
+
+fn embeddings_for(ds: &WindowDataset, cache: &TextCache) -> Result<Vec<Vec<f32>>> {
+    ds.texts
+        .iter()
+        .map(|t| cache.texts.iter().position(|c| c == t).map(|i| cache.embeddings[i].clone()).ok_or_else(|| Error::invalid(format!("no embedding for prompt {t:?}"))))
+        .collect()
+}
+
+/// Mean validation loss over fixed batches (same windows, steps and noise every time).
+fn validation_loss(model: &Denoiser, ds: &WindowDataset, config: &TrainConfig, opts: &BatchOptions, schedule: &NoiseSchedule, device: &Device) -> f64 {
+    let mut total = 0.0;
+    for v in 0..config.val_batches {
+        let mut rng = SplitMix64::new(0x76616c ^ v as u64);
+        let p = if v % 2 == 0 { 1.0 } else { 0.0 };
+        let (_, windows) = draw_windows(ds, config.batch_size.min(32), p, &mut rng);
+        let hb = ds.batch(&windows, opts, &mut rng);
+        let batch = hb.to_device(schedule, opts.config.text_dim, opts.config.bps_points, device);
+        let pred = model.forward(batch.input);
+        let (loss, _) = x0_loss(&opts.config.layout(), &config.loss, pred, batch.target, &batch.masks);
+        total += loss.into_scalar::<f32>() as f64;
+    }
+    total / config.val_batches.max(1) as f64
+}
+
+fn save_checkpoint(out: &Path, model: &Denoiser, optim: &burn::optim::ModuleOptimizer, history: &TrainHistory, model_config: &ModelConfig, stats: &MotionStats) -> Result<()> {
+    let ck = out.join("checkpoint");
+    let tmp = out.join("checkpoint.tmp");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(tmp.display().to_string(), e))?;
+    let weights = weights_bytes(model, &tmp.join(WEIGHTS_FILE).display().to_string())?;
+    write_file(tmp.join(WEIGHTS_FILE), &weights)?;
+    optim.save(tmp.join("optimizer.bpk")).map_err(|e| Error::io(tmp.join("optimizer.bpk").display().to_string(), std::io::Error::other(format!("{e:?}"))))?;
+    write_file(tmp.join("history.json"), &serde_json::to_vec(history).expect("history serialises"))?;
+    // Swap in atomically enough: a crash leaves either the old or the new checkpoint whole.
+    let old = out.join("checkpoint.old");
+    let _ = std::fs::remove_dir_all(&old);
+    if ck.exists() {
+        std::fs::rename(&ck, &old).map_err(|e| Error::io(ck.display().to_string(), e))?;
+    }
+    std::fs::rename(&tmp, &ck).map_err(|e| Error::io(ck.display().to_string(), e))?;
+    let _ = std::fs::remove_dir_all(&old);
+    // The run directory itself is a bundle of the latest weights.
+    let mut mc = model_config.clone();
+    mc.training["history"] = serde_json::json!({ "step": history.step, "wall_secs": history.wall_secs, "last_train_loss": history.train_loss.last(), "last_val_loss": history.val_loss.last() });
+    write_file(out.join(CONFIG_FILE), &serde_json::to_vec_pretty(&mc).expect("config serialises"))?;
+    write_file(out.join(STATS_FILE), &serde_json::to_vec(stats).expect("stats serialise"))?;
+    write_file(out.join(WEIGHTS_FILE), &weights)?;
+    write_file(out.join("loss_curve.png"), &loss_curve_png(&history.train_loss, &history.val_loss)?)?;
+    Ok(())
+}
+
+/// Trains (or resumes) a run. Returns the history at the end of this session.
+pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
+    config.validate()?;
+    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log } = options;
+    let manifest_path = data_dir.join("manifest.json");
+    let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(&manifest_path)?).map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
+    let denoiser_config = config.model.resolve(&manifest.config.bps)?;
+    let mut model_config = ModelConfig::new(denoiser_config.clone(), config.diffusion.clone());
+    model_config.training = serde_json::json!({ "config": config, "data": data_dir.display().to_string(), "corpus_sequences": manifest.sequences.len() });
+
+    // A run directory belongs to one config.
+    let run_file = out.join("run.json");
+    if run_file.exists() {
+        let prev = TrainConfig::parse(&read_file(&run_file)?, &run_file.display().to_string())?;
+        if &prev != config {
+            return Err(Error::invalid(format!("{} holds a run with a different config; use the same config to resume or another --out", out.display())));
+        }
+    }
+    write_file(&run_file, &serde_json::to_vec_pretty(config).expect("config serialises"))?;
+
+    let t0 = Instant::now();
+    let train_ds = load_split(&data_dir, "train", &denoiser_config, config.window_hop)?;
+    let val_ds = load_split(&data_dir, "val", &denoiser_config, config.window_hop)?;
+    let train_frames: usize = train_ds.sequences.iter().map(|s| s.frames).sum();
+    log(&format!(
+        "loaded {} train sequences ({} model frames; {} locomotion / {} interaction windows), {} val sequences in {:.1} s",
+        train_ds.sequences.len(),
+        train_frames,
+        train_ds.locomotion_windows.len(),
+        train_ds.interaction_windows.len(),
+        val_ds.sequences.len(),
+        t0.elapsed().as_secs_f64()
+    ));
+
+    let layout = denoiser_config.layout();
+    let stats_path = out.join(STATS_FILE);
+    let stats = if out.join("checkpoint").exists() && stats_path.exists() {
+        let s: MotionStats = serde_json::from_slice(&read_file(&stats_path)?).map_err(|e| Error::invalid(format!("{}: {e}", stats_path.display())))?;
+        s.validate(layout.width(), &stats_path.display().to_string())?;
+        s
+    } else {
+        let w = layout.width();
+        let mut s = MotionStats::from_rows(w, train_ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        // Binary ±1 channels keep unit scale: their std is tiny where they are almost always −1
+        // (contacts), and dividing by it would make rare contacts huge.
+        for c in layout.contacts.range().chain(layout.locomotion.range()) {
+            s.mean[c] = 0.0;
+            s.std[c] = 1.0;
+        }
+        s
+    };
+
+    let cache_path = out.join("text_embeddings.json");
+    let mut cache: TextCache = if cache_path.exists() {
+        serde_json::from_slice(&read_file(&cache_path)?).map_err(|e| Error::invalid(format!("{}: {e}", cache_path.display())))?
+    } else {
+        TextCache { texts: Vec::new(), embeddings: Vec::new() }
+    };
+    let missing: Vec<String> = train_ds.texts.iter().chain(&val_ds.texts).filter(|t| !cache.texts.contains(t)).cloned().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    if !missing.is_empty() {
+        let t = Instant::now();
+        let e = embed(&missing)?;
+        if e.len() != missing.len() || e.iter().any(|v| v.len() != denoiser_config.text_dim) {
+            return Err(Error::invalid("text embedder returned the wrong number or size of embeddings"));
+        }
+        cache.texts.extend(missing.iter().cloned());
+        cache.embeddings.extend(e);
+        write_file(&cache_path, &serde_json::to_vec(&cache).expect("cache serialises"))?;
+        log(&format!("embedded {} distinct prompts in {:.1} s", missing.len(), t.elapsed().as_secs_f64()));
+    }
+    let train_text = embeddings_for(&train_ds, &cache)?;
+    let val_text = embeddings_for(&val_ds, &cache)?;
+
+    let device = Device::flex().autodiff();
+    device.seed(config.seed);
+    let mut model = denoiser_config.init(&device);
+    let mut optim = AdamConfig::new().init();
+    let mut history = TrainHistory { train_windows: (train_ds.locomotion_windows.len(), train_ds.interaction_windows.len()), train_sequences: train_ds.sequences.len(), train_frames, ..Default::default() };
+    let ck = out.join("checkpoint");
+    if ck.join("history.json").exists() {
+        let mut store = BurnpackStore::from_file(ck.join(WEIGHTS_FILE));
+        let r = model.load_from(&mut store).map_err(|e| Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), e.to_string()))?;
+        if !r.missing.is_empty() || !r.errors.is_empty() {
+            return Err(Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), "checkpoint does not fit the config"));
+        }
+        optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}")))?;
+        history = serde_json::from_slice(&read_file(ck.join("history.json"))?).map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
+        log(&format!("resuming at step {} of {}", history.step, config.steps));
+    }
+    log(&format!("model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}", model.num_params(), denoiser_config.n_layers, denoiser_config.d_model, denoiser_config.window_frames, denoiser_config.fps, config.batch_size));
+
+    let schedule = NoiseSchedule::cosine(config.diffusion.train_steps);
+    let train_opts = BatchOptions { config: &denoiser_config, stats: &stats, train_steps: config.diffusion.train_steps, text_embeddings: &train_text, text_dropout: true };
+    let val_opts = BatchOptions { config: &denoiser_config, stats: &stats, train_steps: config.diffusion.train_steps, text_embeddings: &val_text, text_dropout: false };
+    let end = stop_at.unwrap_or(config.steps).min(config.steps);
+    let session = Instant::now();
+    let wall_before = history.wall_secs;
+    let mut window_start = Instant::now();
+    let mut windows_since = 0usize;
+    let mut loss_since = (0.0f64, 0usize);
+    while history.step < end {
+        let step = history.step;
+        let mut rng = step_rng(config.seed, step);
+        let (_, windows): (bool, Vec<WindowRef>) = draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng);
+        let hb = train_ds.batch(&windows, &train_opts, &mut rng);
+        let batch = hb.to_device(&schedule, denoiser_config.text_dim, denoiser_config.bps_points, &device);
+        device.seed(config.seed ^ (step as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
+        let pred = model.forward(batch.input);
+        let (loss, _) = x0_loss(&layout, &config.loss, pred, batch.target, &batch.masks);
+        let loss_value = loss.clone().into_scalar::<f32>() as f64;
+        if !loss_value.is_finite() {
+            return Err(Error::invalid(format!("training diverged: loss {loss_value} at step {step}")));
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &model);
+        model = optim.step(config.learning_rate(step), model, grads);
+        history.step += 1;
+        history.windows_seen += windows.len();
+        history.train_loss.push((history.step, loss_value));
+        windows_since += windows.len();
+        loss_since = (loss_since.0 + loss_value, loss_since.1 + 1);
+        history.wall_secs = wall_before + session.elapsed().as_secs_f64();
+        let out_of_time = time_limit_secs.is_some_and(|l| session.elapsed().as_secs_f64() >= l);
+        let last = history.step == end || out_of_time;
+        if history.step % config.log_every == 0 || last {
+            let rate = windows_since as f64 / window_start.elapsed().as_secs_f64().max(1e-9);
+            let left = (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
+            let width = 30;
+            let filled = (history.step * width / config.steps).min(width);
+            log(&format!(
+                "[{}{}] step {}/{} loss {:.4} lr {:.2e} {:.1} windows/s eta {:.0} min",
+                "#".repeat(filled),
+                ".".repeat(width - filled),
+                history.step,
+                config.steps,
+                loss_since.0 / loss_since.1.max(1) as f64,
+                config.learning_rate(step),
+                rate,
+                left / 60.0
+            ));
+            window_start = Instant::now();
+            windows_since = 0;
+            loss_since = (0.0, 0);
+        }
+        if history.step % config.val_every == 0 || history.step == config.steps {
+            let v = validation_loss(&model.valid(), &val_ds, config, &val_opts, &schedule, &Device::flex());
+            history.val_loss.push((history.step, v));
+            log(&format!("step {} validation loss {v:.4}", history.step));
+        }
+        if history.step % config.checkpoint_every == 0 || last {
+            save_checkpoint(&out, &model, &optim, &history, &model_config, &stats)?;
+        }
+        if out_of_time {
+            log(&format!("time limit reached at step {}; resume with the same command", history.step));
+            break;
+        }
+    }
+    Ok(history)
+}
+
+/// The trained bundle in a run directory (inference device).
+pub fn load_run(out: &Path, device: &Device) -> Result<ModelBundle> {
+    ModelBundle::load_dir(out, device)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::config::ModelShape;
+
+    fn fake_embed(texts: &[String]) -> Result<Vec<Vec<f32>>> {
+        Ok(texts
+            .iter()
+            .map(|t| {
+                let mut rng = SplitMix64::new(t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+                (0..384).map(|_| rng.normal() * 0.05).collect()
+            })
+            .collect())
+    }
+
+    fn tiny_train_config(data: &Path) -> TrainConfig {
+        TrainConfig {
+            data: data.display().to_string(),
+            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1 },
+            diffusion: crate::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
+            batch_size: 4,
+            steps: 8,
+            warmup_steps: 2,
+            lr_max: 1e-3,
+            lr_min: 1e-4,
+            val_every: 4,
+            val_batches: 2,
+            checkpoint_every: 3,
+            log_every: 2,
+            ..TrainConfig::default()
+        }
+    }
+
+    pub(crate) fn small_corpus(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("giraf-train-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let rig = crate::data::rig::tests::test_rig();
+        let cfg = crate::data::corpus::CorpusConfig { sequences: 12, seed: 5, threads: 2, shard_sequences: 6, bps: crate::features::bps::BpsConfig { num_points: 64, ..Default::default() }, ..Default::default() };
+        crate::data::corpus::synthesize_corpus(&rig.skeleton, &dir, &cfg, &mut |_, _| {}).unwrap();
+        dir
+    }
+
+    fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> TrainHistory {
+        let mut embed = fake_embed;
+        let mut log = |_: &str| {};
+        train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log }).unwrap()
+    }
+
+    /// Stopping at a checkpoint and resuming gives bit-identical weights and losses to one
+    /// uninterrupted run; the run directory is a loadable bundle with a loss curve.
+    #[test]
+    fn resume_is_exact() {
+        let data = small_corpus("resume");
+        let cfg = tiny_train_config(&data);
+        let (a, b) = (data.join("run-a"), data.join("run-b"));
+        let ha = run(&cfg, &data, &a, None);
+        let part = run(&cfg, &data, &b, Some(3));
+        assert_eq!(part.step, 3);
+        let hb = run(&cfg, &data, &b, None);
+        assert_eq!(ha.step, 8);
+        assert_eq!(ha.train_loss, hb.train_loss);
+        assert_eq!(ha.val_loss, hb.val_loss);
+        // Same weights (the burnpack bytes also hold parameter ids, which differ per process
+        // run, so compare the networks' outputs bit for bit).
+        let device = Device::flex();
+        let (ma, mb) = (load_run(&a, &device).unwrap(), load_run(&b, &device).unwrap());
+        assert_eq!(ma.config.denoiser.n_layers, 2);
+        let x = crate::model::denoiser::tests::random_input(&ma.config.denoiser, 2, 16, &device);
+        let d = (ma.denoiser.forward(x.clone()) - mb.denoiser.forward(x)).abs().max().into_scalar::<f32>();
+        assert_eq!(d, 0.0, "weights differ after resume");
+        assert!(a.join("loss_curve.png").exists() && a.join("checkpoint/optimizer.bpk").exists());
+        // A different config in the same directory is refused.
+        let other = TrainConfig { batch_size: 5, ..cfg };
+        let mut embed = fake_embed;
+        let mut log = |_: &str| {};
+        let e = train(&other, TrainOptions { data_dir: data.clone(), out: a.clone(), stop_at: None, time_limit_secs: None, embed: &mut embed, log: &mut log }).unwrap_err().to_string();
+        assert!(e.contains("different config"), "{e}");
+        let _ = std::fs::remove_dir_all(&data);
+    }
+}
