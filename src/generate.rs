@@ -73,6 +73,7 @@ impl SampleOptions {
 }
 
 /// The scene turned into model inputs (host side; cheap to keep).
+#[derive(Debug)]
 pub struct Prepared {
     /// Normalised motion vector of the start frame.
     pub start_row: Vec<f32>,
@@ -214,6 +215,7 @@ pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOp
 }
 
 /// A generated clip.
+#[derive(Debug)]
 pub struct Generated {
     /// At 30 fps, world frame, ready for export and rendering.
     pub sequence: MotionSequence,
@@ -341,4 +343,132 @@ pub fn motion_json(g: &Generated, scene: &Scene, seed: u64) -> serde_json::Value
         "object_state": s.object_states,
         "model_frames": g.frames.iter().map(|f| serde_json::json!({ "locomotion": f.locomotion, "effectors": f.effectors.iter().map(|e| e.to_array()).collect::<Vec<_>>(), "contacts": f.contacts })).collect::<Vec<_>>(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diffusion::DiffusionConfig;
+    use crate::features::motion_features::MotionStats;
+    use crate::model::bundle::ModelConfig;
+    use crate::model::denoiser::tests::tiny_config;
+    use crate::object::{CatalogParams, ObjectCategory, Placement};
+
+    pub(crate) fn tiny_bundle(guidance: f32) -> ModelBundle {
+        let device = Device::flex();
+        let c = tiny_config();
+        let w = c.layout().width();
+        let config = ModelConfig::new(c.clone(), DiffusionConfig { train_steps: 100, sample_steps: 8, guidance_scale: guidance });
+        ModelBundle { config, stats: MotionStats { mean: vec![0.0; w], std: vec![1.0; w], frames: 1 }, denoiser: c.init(&device) }
+    }
+
+    pub(crate) fn scene(skeleton: &Skeleton) -> Scene {
+        let cat = ObjectCategory::Microwave;
+        let spec = ObjectSpec::catalog(cat, CatalogParams::default_for(cat));
+        let object = spec.build_catalog(Placement { position_xz: [0.5, -1.0], yaw_rad: 0.3, scale: 1.0 }).unwrap();
+        let start = place_facing(&skeleton.rest_pose(), &object, 1.5, 0.2);
+        Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start }
+    }
+
+    fn rows(b: &ModelBundle, p: &Prepared, o: &SampleOptions) -> Vec<f32> {
+        sample_clip(b, p, o, &Device::flex()).unwrap().into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    #[test]
+    fn sampling_is_deterministic_keeps_the_start_and_chains() {
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(2.0);
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let mut o = SampleOptions::from_bundle(&b, 3);
+        o.windows = 2;
+        o.chain_overlap = 3;
+        let a = rows(&b, &p, &o);
+        assert_eq!(a, rows(&b, &p, &o), "same seed, same motion");
+        let w = b.config.denoiser.layout().width();
+        assert_eq!(a.len(), o.total_frames(12) * w);
+        assert_eq!(o.total_frames(12), 21);
+        // The known first frame is inpainted exactly.
+        assert!(a[..w].iter().zip(&p.start_row).all(|(x, y)| (x - y).abs() < 1e-6));
+        o.seed = 4;
+        assert_ne!(a, rows(&b, &p, &o), "another seed, another motion");
+        // Decoding gives a 30 fps sequence that starts at the start pose.
+        let g = finish(&b, &s, &p, a, "open the microwave", 3).unwrap();
+        assert_eq!(g.sequence.num_frames(), (21 - 1) * 2 + 1);
+        assert_eq!(g.sequence.poses[0], s.start_pose);
+        assert!(g.sequence.object_states.iter().all(|v| (0.0..=s.object.as_ref().unwrap().1.primary().joint.limits.1).contains(v)));
+    }
+
+    /// Guidance scale 1 is the conditional model alone: the same as running DDIM with the
+    /// denoiser's conditional prediction by hand.
+    #[test]
+    fn guidance_one_equals_the_conditional_path() {
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(1.0);
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.2; 8]).unwrap();
+        let o = SampleOptions { windows: 1, ..SampleOptions::from_bundle(&b, 9) };
+        let got = rows(&b, &p, &o);
+        // By hand: text kept, no unconditional branch, prefix inpainted.
+        let device = Device::flex();
+        let (t, w) = (12, b.config.denoiser.layout().width());
+        let noise = Tensor::<3>::from_data(TensorData::new(window_noise(9, 0, t * w), [1, t, w]), &device);
+        let schedule = NoiseSchedule::cosine(100);
+        let ddim = Ddim::new(&schedule, 8);
+        let mut known = vec![0.0f32; t * w];
+        known[..w].copy_from_slice(&p.start_row);
+        let known = Tensor::<3>::from_data(TensorData::new(known, [1, t, w]), &device);
+        let mut km = vec![0.0f32; t];
+        km[0] = 1.0;
+        let km = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
+        let loco_ch = b.config.denoiser.layout().locomotion.offset;
+        let mut loco = known.clone().narrow(1, 0, 1).narrow(2, loco_ch, 1).greater_elem(0.0).float().expand([1, t, 1]);
+        let by_hand = ddim.sample(noise, |x, step, _| {
+            let out = b.denoiser.forward(DenoiserInput {
+                noisy: x,
+                steps: vec![step],
+                known: known.clone(),
+                known_mask: km.clone(),
+                locomotion_mask: loco.clone(),
+                text: Tensor::from_data(TensorData::new(vec![0.2f32; 8], [1, 8]), &device),
+                text_keep: Tensor::ones([1, 1], &device),
+                object_distances: Tensor::from_data(TensorData::new(p.object_distances.clone(), [1, 16]), &device),
+                object_geometry: Tensor::from_data(TensorData::new(p.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device),
+                has_object: Tensor::ones([1, 1], &device),
+            });
+            let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
+            loco = x0.clone().narrow(2, loco_ch, 1).greater_elem(0.0).float();
+            x0
+        });
+        let want = by_hand.into_data().try_to_vec::<f32>().unwrap();
+        let d = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(d < 1e-5, "{d}");
+        // And guidance ≠ 1 changes the result.
+        let g2 = SampleOptions { guidance_scale: 3.0, ..o };
+        assert_ne!(got, rows(&b, &p, &g2));
+    }
+
+    #[test]
+    fn bad_requests_are_errors() {
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(1.0);
+        let mut s = scene(&rig.skeleton);
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 7]).unwrap_err().to_string().contains("text embedding"));
+        assert!(prepare(&b, &rig.skeleton, &s, &[f32::NAN; 8]).is_err());
+        s.initial_state = 5.0;
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap_err().to_string().contains("outside"));
+        s.initial_state = 0.0;
+        s.start_pose.root_translation.x = f32::NAN;
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap_err().to_string().contains("start pose"));
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let o = SampleOptions { windows: 0, ..SampleOptions::from_bundle(&b, 0) };
+        assert!(sample_clip(&b, &p, &o, &Device::flex()).is_err());
+        let o = SampleOptions { sample_steps: 0, ..SampleOptions::from_bundle(&b, 0) };
+        assert!(sample_clip(&b, &p, &o, &Device::flex()).is_err());
+        assert!(finish(&b, &s, &p, vec![f32::NAN; b.config.denoiser.layout().width()], "x", 0).unwrap_err().to_string().contains("non-finite"));
+        assert!(read_start_pose(br#"{"root_translation":[0,0,0],"rotations_6d":[1,0]}"#, "p.json").unwrap_err().to_string().contains("p.json"));
+        let back = read_start_pose(start_pose_json(&s.start_pose).to_string().as_bytes(), "p").unwrap();
+        assert!(back.root_translation.distance(s.start_pose.root_translation) < 1e-6);
+    }
 }

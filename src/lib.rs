@@ -9,6 +9,7 @@
 //! - [`features`]: dynamic BPS and contact labels.
 //! - [`gltf`]: GLB writing and reading shared by body, objects and export.
 //! - [`data`]: the data engine (synthetic corpus, augmentation, ParaHome loader, shards).
+//! - [`eval`]: task success of generated interactions.
 //! - [`export`]: animated glTF and BVH export of motion sequences.
 //! - [`model`]: the motion layout and the denoiser (transformer + FiLM).
 //! - [`diffusion`]: noise schedule, x0 objective, DDIM sampling.
@@ -19,6 +20,7 @@ pub mod data;
 pub mod demo_scene;
 pub mod diffusion;
 pub mod error;
+pub mod eval;
 pub mod export;
 pub mod features;
 pub mod generate;

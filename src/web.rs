@@ -335,3 +335,79 @@ impl GirafViewer {
         bounds
     }
 }
+
+/// The generative model in the page: MiniLM + the denoiser on burn's WebGPU device. The page
+/// fetches the files and hands over bytes; every tensor read is awaited (`into_data_async`).
+#[wasm_bindgen]
+pub struct GirafModel {
+    device: burn::tensor::Device,
+    text: crate::text::TextEncoder,
+    bundle: crate::model::ModelBundle,
+    body: Body,
+    start_pose: crate::skeleton::Pose,
+}
+
+async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
+    t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
+}
+
+#[wasm_bindgen]
+impl GirafModel {
+    /// `model_*`: the bundle files (config.json, stats.json, denoiser.bpk, start_pose.json);
+    /// `text_*`: MiniLM's config.json, tokenizer.json, model.safetensors; `body_glb`: the body.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn new(
+        model_config: &[u8],
+        model_stats: &[u8],
+        model_weights: Vec<u8>,
+        start_pose: &[u8],
+        text_config: &[u8],
+        text_tokenizer: &[u8],
+        text_weights: &[u8],
+        body_glb: &[u8],
+    ) -> Result<GirafModel, JsError> {
+        let device = burn::tensor::Device::wgpu_options().init_async().await.map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?;
+        let text = crate::text::TextEncoder::from_named_bytes(("minilm/config.json", text_config), ("minilm/tokenizer.json", text_tokenizer), ("minilm/model.safetensors", text_weights), &device).map_err(js_err)?;
+        let bundle = crate::model::ModelBundle::from_bytes(model_config, model_stats, model_weights, &device).map_err(js_err)?;
+        let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
+        let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
+        Ok(Self { device, text, bundle, body, start_pose })
+    }
+
+    /// Sentence embeddings, `prompts.len() × 384` values.
+    pub async fn embed(&self, prompts: Vec<String>) -> Result<Vec<f32>, JsError> {
+        let refs: Vec<&str> = prompts.iter().map(String::as_str).collect();
+        read_back(self.text.embed(&refs).map_err(js_err)?).await
+    }
+
+    fn scene(&self, object: &str, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32) -> Result<crate::generate::Scene, JsError> {
+        let category = crate::object::ObjectCategory::from_name(object).map_err(js_err)?;
+        let spec = crate::data::sequence::ObjectSpec::catalog(category, crate::object::CatalogParams::default_for(category));
+        let placement = crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
+        placement.validate("placement").map_err(js_err)?;
+        let obj = spec.build_catalog(placement).map_err(js_err)?;
+        let start_pose = crate::generate::place_facing(&self.start_pose, &obj, distance, 0.0);
+        Ok(crate::generate::Scene { object: Some((spec, obj)), initial_state: state, start_pose })
+    }
+
+    /// Generates a clip and returns its *normalised* model rows (frames × channels), the same
+    /// numbers `giraf sample` computes natively for the same inputs and seed.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn sample_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, steps: u32, windows: u32, guidance: f32) -> Result<Vec<f32>, JsError> {
+        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
+        let text = read_back(self.text.embed(&[prompt.trim()]).map_err(js_err)?).await?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
+        opts.sample_steps = steps as usize;
+        opts.windows = windows as usize;
+        opts.guidance_scale = guidance;
+        let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device).map_err(js_err)?;
+        let [_, f, w] = rows.dims();
+        read_back(rows.reshape([f, w])).await
+    }
+
+    /// Channels per model frame.
+    pub fn width(&self) -> usize {
+        self.bundle.config.denoiser.layout().width()
+    }
+}

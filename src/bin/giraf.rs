@@ -105,9 +105,16 @@ enum Command {
         /// Output .glb; the raw motion goes beside it as .json.
         #[arg(long)]
         out: PathBuf,
+        /// Also write the normalised model rows and the inputs as a JSON reference (the browser
+        /// test compares WebGPU against it: tests/fixtures/sample_reference.json).
+        #[arg(long)]
+        rows_out: Option<PathBuf>,
     },
-    /// Evaluate methods (issue #7).
-    Eval,
+    /// Evaluate generated motion.
+    Eval {
+        #[command(subcommand)]
+        what: EvalCommand,
+    },
     /// Export motions to glTF/BVH (issue #4/#6).
     Export,
 }
@@ -207,6 +214,30 @@ enum DataCommand {
         json: Option<PathBuf>,
         #[arg(long, default_value = "assets/body.glb")]
         body: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Sample the 16 acceptance prompts (four per training object) and report the fraction that
+    /// reach the object, touch the part and move it the requested way.
+    Success {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Where the samples (.glb + .json) and success.json go.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Start distance in front of the object, metres.
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
     },
 }
 
@@ -322,10 +353,10 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Sample { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out } => {
-            sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out })
+        Command::Sample { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out, rows_out } => {
+            sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out, rows_out })
         }
-        Command::Eval => not_yet("eval", 7),
+        Command::Eval { what: EvalCommand::Success { model, body, out, steps, windows, seed, distance } } => sample::success(&model, &body, &out, steps, windows, seed, distance),
         Command::Export => not_yet("export", 4),
     }
 }
@@ -491,6 +522,7 @@ mod sample {
         pub model: PathBuf,
         pub body: PathBuf,
         pub out: PathBuf,
+        pub rows_out: Option<PathBuf>,
     }
 
     fn parse_placement(s: &str, scale: f32) -> Result<giraf::object::Placement> {
@@ -540,6 +572,18 @@ mod sample {
         let t1 = std::time::Instant::now();
         let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
         let t_sample = t1.elapsed().as_secs_f64();
+        if let Some(path) = &a.rows_out {
+            let v: Vec<f32> = a.placement.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+            let reference = serde_json::json!({
+                "inputs": { "prompt": prompt, "object": a.object, "placement": v, "scale": a.scale, "state": a.state, "distance": a.distance, "seed": a.seed, "steps": opts.sample_steps, "windows": opts.windows, "guidance": opts.guidance_scale },
+                "width": bundle.config.denoiser.layout().width(),
+                "made_with": format!("giraf sample (native flex CPU), model {}", a.model.display()),
+                "tolerance": 2e-3,
+                // 1e-5 is far below the comparison tolerance and halves the file.
+                "rows": rows.iter().map(|x| (x * 1e5).round() / 1e5).collect::<Vec<f32>>(),
+            });
+            giraf::error::write_file(path, reference.to_string().as_bytes())?;
+        }
         let generated = finish(&bundle, &scene, &prepared, rows, prompt, a.seed)?;
         let object = scene.object.as_ref().map(|(_, o)| o);
         giraf::export::gltf_animation::write_sequence_glb(&a.out, &body, object, &generated.sequence)?;
@@ -557,6 +601,50 @@ mod sample {
             opts.sample_steps,
             opts.guidance_scale
         );
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn success(model: &Path, body: &Path, out: &Path, steps: Option<usize>, windows: usize, seed: u64, distance: f32) -> Result<()> {
+        use giraf::eval::success::{acceptance_prompts, measure, Direction};
+        let device = Device::flex();
+        let bundle = ModelBundle::load_dir(model, &device)?;
+        let body = giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
+        let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+        let p = model.join("start_pose.json");
+        let pose = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+        let mut rows_out = Vec::new();
+        let mut ok = 0;
+        println!("| # | object | prompt | reach | contact | direction | min hand–part (cm) | contact frames | moved (of range) |\n|---|---|---|---|---|---|---|---|---|");
+        for (i, (name, prompt, direction, start_fraction)) in acceptance_prompts().into_iter().enumerate() {
+            let category = giraf::object::ObjectCategory::from_name(name)?;
+            let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
+            let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
+            let state = object.primary().joint.limits.1 * start_fraction;
+            let start = place_facing(&pose, &object, distance, 0.0);
+            let scene = Scene { object: Some((spec, object)), initial_state: state, start_pose: start };
+            let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
+            let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+            let mut opts = SampleOptions::from_bundle(&bundle, seed + i as u64);
+            opts.windows = windows;
+            if let Some(s) = steps {
+                opts.sample_steps = s;
+            }
+            let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+            let g = finish(&bundle, &scene, &prepared, rows, &prompt, opts.seed)?;
+            let obj = &scene.object.as_ref().expect("has object").1;
+            let r = measure(&body.skeleton, obj, &g.sequence, direction)?;
+            ok += r.success as usize;
+            let file = out.join(format!("{i:02}-{name}-{}.glb", if direction == Direction::Open { "open" } else { "close" }));
+            giraf::export::gltf_animation::write_sequence_glb(&file, &body, Some(obj), &g.sequence)?;
+            giraf::error::write_file(file.with_extension("json"), giraf::generate::motion_json(&g, &scene, opts.seed).to_string().as_bytes())?;
+            let yn = |b: bool| if b { "yes" } else { "no" };
+            println!("| {i} | {name} | {prompt} | {} | {} | {} | {:.1} | {} | {:.2} |", yn(r.reach), yn(r.contact), yn(r.direction), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction);
+            rows_out.push(serde_json::json!({ "object": name, "prompt": prompt, "direction": direction, "seed": opts.seed, "report": r }));
+        }
+        let n = rows_out.len();
+        println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
+        giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
         Ok(())
     }
 

@@ -118,10 +118,10 @@ impl Denoiser {
         let d = self.d_model;
         let (bw, ow) = (self.body_width, self.width - self.body_width);
 
-        let body = Tensor::cat(vec![input.noisy.clone().narrow(2, 0, bw), input.known.clone().narrow(2, 0, bw), input.known_mask], 2);
+        let body = Tensor::cat(vec![input.noisy.clone().narrow(2, 0, bw), input.known.clone().narrow(2, 0, bw), input.known_mask.clone()], 2);
         let pos = self.frame_position.val().narrow(0, 0, t).reshape([1, t, d]).expand([b, t, d]);
         let frames = self.body_in.forward(body) + pos;
-        let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.narrow(2, bw, ow)], 2);
+        let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.clone().narrow(2, bw, ow)], 2);
         let film_in = self.object_frames.forward(object_channels, input.locomotion_mask);
 
         // Condition tokens.
@@ -143,7 +143,12 @@ impl Denoiser {
             let fr = film.forward(h.narrow(1, c, t), film_in.clone());
             h = layer.forward(Tensor::cat(vec![cond, fr], 1), None, None);
         }
-        self.head.forward(self.norm_out.forward(h.narrow(1, c, t)))
+        // Residual to the known frames: the head predicts the motion relative to the mean of
+        // the known prefix (the start pose, or the previous window's tail), so an untrained or
+        // uncertain network stays where the person is instead of jumping to the data mean.
+        let known_frames = input.known_mask.clone().sum_dim(1).clamp_min(1.0); // [B, 1, 1]
+        let anchor = (input.known * input.known_mask.expand([b, t, w])).sum_dim(1) / known_frames.expand([b, 1, w]);
+        self.head.forward(self.norm_out.forward(h.narrow(1, c, t))) + anchor.expand([b, t, w])
     }
 }
 
@@ -259,13 +264,16 @@ pub(crate) mod tests {
         changed.noisy = Tensor::cat(vec![body, obj.clone()], 2);
         changed.known = Tensor::cat(vec![changed.known.clone().narrow(2, 0, bw), obj], 2);
         let b = m.forward(changed.clone());
-        assert!((a - b.clone()).abs().max().into_scalar::<f32>() < 1e-5, "locomotion frames must not see object channels");
+        // The body channels: object-centric outputs carry the known-prefix residual of their own
+        // channels, which the loss ignores on locomotion frames.
+        let body_out = |x: Tensor<3>| x.narrow(2, 0, bw);
+        assert!((body_out(a) - body_out(b.clone())).abs().max().into_scalar::<f32>() < 1e-5, "locomotion frames must not see object channels");
         // Interaction frames do see them.
         let mut inter = changed.clone();
         inter.locomotion_mask = Tensor::zeros([1, t, 1], &device);
         let mut inter2 = input;
         inter2.locomotion_mask = Tensor::zeros([1, t, 1], &device);
-        assert!((m.forward(inter) - m.forward(inter2)).abs().max().into_scalar::<f32>() > 1e-3);
+        assert!((body_out(m.forward(inter)) - body_out(m.forward(inter2))).abs().max().into_scalar::<f32>() > 1e-3);
     }
 
     #[test]

@@ -324,41 +324,46 @@ mod tests {
         dir
     }
 
-    fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> TrainHistory {
-        let mut embed = fake_embed;
-        let mut log = |_: &str| {};
-        train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log }).unwrap()
-    }
-
-    /// Stopping at a checkpoint and resuming gives bit-identical weights and losses to one
-    /// uninterrupted run; the run directory is a loadable bundle with a loss curve.
+    /// A tiny denoiser overfits one window: its x0 loss on fixed (step, noise) draws falls by
+    /// more than 10×.
     #[test]
-    fn resume_is_exact() {
-        let data = small_corpus("resume");
+    fn tiny_model_overfits_one_sequence() {
+        let data = small_corpus("overfit");
         let cfg = tiny_train_config(&data);
-        let (a, b) = (data.join("run-a"), data.join("run-b"));
-        let ha = run(&cfg, &data, &a, None);
-        let part = run(&cfg, &data, &b, Some(3));
-        assert_eq!(part.step, 3);
-        let hb = run(&cfg, &data, &b, None);
-        assert_eq!(ha.step, 8);
-        assert_eq!(ha.train_loss, hb.train_loss);
-        assert_eq!(ha.val_loss, hb.val_loss);
-        // Same weights (the burnpack bytes also hold parameter ids, which differ per process
-        // run, so compare the networks' outputs bit for bit).
-        let device = Device::flex();
-        let (ma, mb) = (load_run(&a, &device).unwrap(), load_run(&b, &device).unwrap());
-        assert_eq!(ma.config.denoiser.n_layers, 2);
-        let x = crate::model::denoiser::tests::random_input(&ma.config.denoiser, 2, 16, &device);
-        let d = (ma.denoiser.forward(x.clone()) - mb.denoiser.forward(x)).abs().max().into_scalar::<f32>();
-        assert_eq!(d, 0.0, "weights differ after resume");
-        assert!(a.join("loss_curve.png").exists() && a.join("checkpoint/optimizer.bpk").exists());
-        // A different config in the same directory is refused.
-        let other = TrainConfig { batch_size: 5, ..cfg };
-        let mut embed = fake_embed;
-        let mut log = |_: &str| {};
-        let e = train(&other, TrainOptions { data_dir: data.clone(), out: a.clone(), stop_at: None, time_limit_secs: None, embed: &mut embed, log: &mut log }).unwrap_err().to_string();
-        assert!(e.contains("different config"), "{e}");
+        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let dc = crate::model::config::DenoiserConfig { dropout: 0.0, text_dropout: 0.0, ..cfg.model.resolve(&manifest.config.bps).unwrap() };
+        let ds = load_split(&data, "train", &dc, 4).unwrap();
+        let w = ds.layout.width();
+        let stats = MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let text = fake_embed(&ds.texts).unwrap();
+        let opts = BatchOptions { config: &dc, stats: &stats, train_steps: 100, text_embeddings: &text, text_dropout: false };
+        let window = vec![ds.interaction_windows[0]; 4];
+        let schedule = NoiseSchedule::cosine(100);
+        let device = Device::flex().autodiff();
+        device.seed(1);
+        let mut model = dc.init(&device);
+        let mut optim = AdamConfig::new().init();
+        let layout = dc.layout();
+        let eval = |m: &Denoiser| -> f64 {
+            let mut total = 0.0;
+            for k in 0..4 {
+                let hb = ds.batch(&window, &opts, &mut SplitMix64::new(1000 + k));
+                let b = hb.to_device(&schedule, dc.text_dim, dc.bps_points, &Device::flex());
+                let (l, _) = x0_loss(&layout, &cfg.loss, m.forward(b.input), b.target, &b.masks);
+                total += l.into_scalar::<f32>() as f64;
+            }
+            total / 4.0
+        };
+        let before = eval(&model.valid());
+        for step in 0..300 {
+            let hb = ds.batch(&window, &opts, &mut SplitMix64::new(step));
+            let b = hb.to_device(&schedule, dc.text_dim, dc.bps_points, &device);
+            let (loss, _) = x0_loss(&layout, &cfg.loss, model.forward(b.input), b.target, &b.masks);
+            let g = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(2e-3, model, g);
+        }
+        let after = eval(&model.valid());
+        assert!(after * 10.0 < before, "loss {before:.4} → {after:.4}");
         let _ = std::fs::remove_dir_all(&data);
     }
 }

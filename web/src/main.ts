@@ -1,5 +1,6 @@
 // GIRAF viewer page: loads the wasm renderer, fetches the body and object GLBs, wires the UI.
 import { status } from './status';
+import { loadModel } from './model';
 import type { GirafViewer } from '../pkg/giraf.js';
 
 const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'closet'] as const;
@@ -74,6 +75,7 @@ async function main(): Promise<void> {
   try {
     wasm = await import('../pkg/giraf.js');
     await wasm.default();
+    window.__girafLoadModel = () => loadModel(wasm);
   } catch (e) {
     fail(`wasm-load-failed: could not load the giraf wasm module (web/pkg/). Build it first (see web/README.md).\n${describe(e)}`);
     return;

@@ -1,0 +1,111 @@
+//! Task success of generated interactions, from the motion alone: the labeller measures, per
+//! frame, the exact distance from each hand's effectors to the movable part's surface and the
+//! locomotion mask; the object state says how far the part moved.
+//!
+//! A sample succeeds when all three hold:
+//! - **reach**: some frame is an interaction frame (a joint within 0.5 m of the object);
+//! - **contact**: a hand's effectors are within [`CONTACT_M`] of the part on at least
+//!   [`CONTACT_FRAMES`] frames;
+//! - **direction**: the part moves at least [`MOVE_FRACTION`] of its range the requested way
+//!   (open: above the start; close: below it).
+use serde::Serialize;
+
+use crate::data::labels::Labeller;
+use crate::data::sequence::MotionSequence;
+use crate::error::Result;
+use crate::features::bps::BpsConfig;
+use crate::object::ArticulatedObject;
+use crate::skeleton::Skeleton;
+
+pub const CONTACT_M: f32 = 0.02;
+pub const CONTACT_FRAMES: usize = 6;
+pub const MOVE_FRACTION: f32 = 0.25;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Direction {
+    Open,
+    Close,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct SuccessReport {
+    pub reach: bool,
+    pub contact: bool,
+    pub direction: bool,
+    pub success: bool,
+    /// Closest any hand came to the part, metres.
+    pub min_hand_distance_m: f32,
+    pub contact_frames: usize,
+    /// Signed part motion in the requested direction, as a fraction of the part's range.
+    pub moved_fraction: f32,
+    pub interaction_frames: usize,
+}
+
+pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequence, direction: Direction) -> Result<SuccessReport> {
+    let labels = Labeller::new(skeleton, Some(object), &BpsConfig { num_points: 16, ..BpsConfig::default() })?.label(seq)?;
+    let per_frame: Vec<f32> = labels.hand_part_distance.iter().map(|h| h[0].min(h[1])).collect();
+    let min_hand = per_frame.iter().copied().fold(f32::INFINITY, f32::min);
+    let contact_frames = per_frame.iter().filter(|&&d| d <= CONTACT_M).count();
+    let interaction_frames = labels.locomotion.iter().filter(|l| !**l).count();
+    let (lo, hi) = object.primary().joint.limits;
+    let range = (hi - lo).max(1e-6);
+    let s0 = seq.object_states[0];
+    let moved = match direction {
+        Direction::Open => seq.object_states.iter().copied().fold(f32::MIN, f32::max) - s0,
+        Direction::Close => s0 - seq.object_states.iter().copied().fold(f32::MAX, f32::min),
+    } / range;
+    let (reach, contact, dir) = (interaction_frames > 0, contact_frames >= CONTACT_FRAMES, moved >= MOVE_FRACTION);
+    Ok(SuccessReport { reach, contact, direction: dir, success: reach && contact && dir, min_hand_distance_m: min_hand, contact_frames, moved_fraction: moved, interaction_frames })
+}
+
+/// The 16 acceptance prompts: four per training object (open right, open left, walk-up-and-open
+/// with both hands, close right from 70 % open). `(object, prompt, direction, start fraction)`.
+pub fn acceptance_prompts() -> Vec<(&'static str, String, Direction, f32)> {
+    let mut v = Vec::new();
+    for (obj, phrase) in [("drawer", "the drawer"), ("microwave", "the microwave"), ("refrigerator", "the fridge"), ("washing_machine", "the washing machine")] {
+        v.push((obj, format!("a person opens {phrase} with the right hand"), Direction::Open, 0.0));
+        v.push((obj, format!("a person opening {phrase} with the left hand"), Direction::Open, 0.0));
+        v.push((obj, format!("a person walks over and opens {phrase} with both hands"), Direction::Open, 0.0));
+        v.push((obj, format!("a person closes {phrase} with the right hand"), Direction::Close, 0.7));
+    }
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::rig::tests::test_rig;
+    use crate::data::synth::{sample_interaction, Split};
+
+    /// The synthetic ground truth succeeds on its own task; the same motion with a frozen part
+    /// fails the direction check, and a body kept far away fails reach and contact.
+    #[test]
+    fn ground_truth_succeeds_and_broken_motion_fails() {
+        let rig = test_rig();
+        let limits = crate::data::limits::JointLimits::new(&rig);
+        let mut found = false;
+        for seed in 0..12 {
+            let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            if seq.action != crate::data::sequence::Action::Open {
+                continue;
+            }
+            found = true;
+            let r = measure(&rig.skeleton, &obj, &seq, Direction::Open).unwrap();
+            assert!(r.success, "{r:?}");
+            let mut frozen = seq.clone();
+            frozen.object_states.iter_mut().for_each(|s| *s = 0.0);
+            assert!(!measure(&rig.skeleton, &obj, &frozen, Direction::Open).unwrap().direction);
+            assert!(!measure(&rig.skeleton, &obj, &seq, Direction::Close).unwrap().direction);
+            let mut away = seq.clone();
+            for p in &mut away.poses {
+                p.root_translation.x += 20.0;
+            }
+            let a = measure(&rig.skeleton, &obj, &away, Direction::Open).unwrap();
+            assert!(!a.reach && !a.contact && !a.success, "{a:?}");
+            break;
+        }
+        assert!(found, "no open sequence among the seeds");
+        assert_eq!(acceptance_prompts().len(), 16);
+    }
+}

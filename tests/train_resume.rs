@@ -1,0 +1,90 @@
+//! Training resumes exactly: stopping at a checkpoint and continuing gives the same losses and
+//! the same network as one uninterrupted run. Its own test binary (one test, one thread) because
+//! dropout masks and initial weights come from the tensor backend's process-wide RNG, which the
+//! trainer seeds per step; tests running beside it in the library's harness would draw from it
+//! too.
+use std::path::{Path, PathBuf};
+
+use burn::tensor::{Device, Distribution, Tensor, TensorData};
+use giraf::rng::SplitMix64;
+use giraf::train::{train, ModelShape, TrainConfig, TrainHistory, TrainOptions};
+
+fn fake_embed(texts: &[String]) -> giraf::Result<Vec<Vec<f32>>> {
+    Ok(texts
+        .iter()
+        .map(|t| {
+            let mut rng = SplitMix64::new(t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+            (0..384).map(|_| rng.normal() * 0.05).collect()
+        })
+        .collect())
+}
+
+fn corpus(dir: &Path) {
+    let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap();
+    let body = giraf::body::Body::from_glb(&bytes, "assets/body.glb").unwrap();
+    let cfg = giraf::data::corpus::CorpusConfig { sequences: 12, seed: 5, threads: 2, shard_sequences: 6, bps: giraf::features::bps::BpsConfig { num_points: 64, ..Default::default() }, ..Default::default() };
+    giraf::data::corpus::synthesize_corpus(&body.skeleton, dir, &cfg, &mut |_, _| {}).unwrap();
+}
+
+fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> giraf::Result<TrainHistory> {
+    let mut embed = fake_embed;
+    let mut log = |_: &str| {};
+    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log })
+}
+
+#[test]
+fn resume_is_exact() {
+    let data: PathBuf = std::env::temp_dir().join(format!("giraf-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&data);
+    corpus(&data);
+    let cfg = TrainConfig {
+        data: data.display().to_string(),
+        model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1 },
+        diffusion: giraf::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
+        batch_size: 4,
+        steps: 8,
+        warmup_steps: 2,
+        lr_max: 1e-3,
+        lr_min: 1e-4,
+        val_every: 4,
+        val_batches: 2,
+        checkpoint_every: 3,
+        log_every: 2,
+        ..TrainConfig::default()
+    };
+    let (a, b) = (data.join("run-a"), data.join("run-b"));
+    let ha = run(&cfg, &data, &a, None).unwrap();
+    assert_eq!(run(&cfg, &data, &b, Some(3)).unwrap().step, 3);
+    let hb = run(&cfg, &data, &b, None).unwrap();
+    assert_eq!(ha.step, 8);
+    assert_eq!(ha.train_loss, hb.train_loss);
+    assert_eq!(ha.val_loss, hb.val_loss);
+    // Same weights: the burnpack bytes also hold parameter ids, which differ per run, so compare
+    // the networks' outputs bit for bit.
+    let device = Device::flex();
+    let ma = giraf::model::ModelBundle::load_dir(&a, &device).unwrap();
+    let mb = giraf::model::ModelBundle::load_dir(&b, &device).unwrap();
+    let c = &ma.config.denoiser;
+    let (n, w) = (16, c.layout().width());
+    let r3 = |s: [usize; 3]| Tensor::<3>::random(s, Distribution::Normal(0.0, 1.0), &device);
+    let r2 = |s: [usize; 2]| Tensor::<2>::random(s, Distribution::Normal(0.0, 1.0), &device);
+    let input = giraf::model::DenoiserInput {
+        noisy: r3([1, n, w]),
+        steps: vec![40],
+        known: r3([1, n, w]),
+        known_mask: Tensor::from_data(TensorData::new((0..n).map(|i| (i == 0) as u8 as f32).collect::<Vec<_>>(), [1, n, 1]), &device),
+        locomotion_mask: Tensor::zeros([1, n, 1], &device),
+        text: r2([1, 384]),
+        text_keep: Tensor::ones([1, 1], &device),
+        object_distances: r2([1, 64]),
+        object_geometry: r2([1, giraf::model::OBJECT_GEOMETRY_DIM]),
+        has_object: Tensor::ones([1, 1], &device),
+    };
+    let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input)).abs().max().into_scalar::<f32>();
+    assert_eq!(d, 0.0, "weights differ after resume");
+    assert!(a.join("loss_curve.png").exists() && a.join("checkpoint/optimizer.bpk").exists());
+    // A different config in the same directory is refused.
+    let e = run(&TrainConfig { batch_size: 5, ..cfg }, &data, &a, None).unwrap_err().to_string();
+    assert!(e.contains("different config"), "{e}");
+    let _ = std::fs::remove_dir_all(&data);
+}
