@@ -133,6 +133,21 @@ pub fn window_noise(seed: u64, window: usize, len: usize) -> Vec<f32> {
     (0..len).map(|_| rng.normal()).collect()
 }
 
+/// Frames of predicted interaction after which the mask switches from locomotion to interaction.
+pub const INTERACTION_ONSET_FRAMES: f32 = 3.0;
+
+/// The locomotion mask from a predicted locomotion channel (`[B, T, 1]`, > 0 = locomotion):
+/// locomotion until the person has been near the object for [`INTERACTION_ONSET_FRAMES`] frames,
+/// interaction from then on. Taking the per-frame prediction as the mask instead feeds back:
+/// frames marked "near" are pulled to the object and frames marked "far" away from it, and the
+/// clip flickers between two places from frame to frame (seen in a checkpoint at step 400).
+/// Monotone, it also matches the approach → interaction order of the training data; the final
+/// stepping back stays on the interaction side.
+pub fn locomotion_mask_from(locomotion_channel: Tensor<3>) -> Tensor<3> {
+    let near = locomotion_channel.lower_equal_elem(0.0).float();
+    near.cumsum(1).lower_elem(INTERACTION_ONSET_FRAMES).float()
+}
+
 /// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
 /// Works on any device, autodiff included (DNO differentiates through it).
 ///
@@ -155,10 +170,14 @@ pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3
         if !prepared.has_object {
             return Tensor::ones([1, t, 1], &device);
         }
-        x.narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean).greater_elem(0.0).float()
+        locomotion_mask_from(x.narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean))
     };
     // Before the first prediction every frame takes the start's mask (the last known frame's).
-    let mut loco = to_mask(prefix.narrow(1, p - 1, 1)).expand([1, t, 1]);
+    let mut loco = if prepared.has_object {
+        prefix.narrow(1, p - 1, 1).narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean).greater_elem(0.0).float().expand([1, t, 1])
+    } else {
+        Tensor::ones([1, t, 1], &device)
+    };
     let text = Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device);
     let od = Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device);
     let geom = Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device);
@@ -251,6 +270,11 @@ pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows
         let (a, b) = (i / stride, (i / stride + 1).min(frames.len() - 1));
         let s = (i % stride) as f32 / stride as f32;
         let (fa, fb) = (&frames[a], &frames[b]);
+        if i % stride == 0 {
+            poses.push(fa.pose.clone());
+            states.push(fa.object_state);
+            continue;
+        }
         poses.push(Pose {
             root_translation: fa.pose.root_translation.lerp(fb.pose.root_translation, s),
             rotations: fa.pose.rotations.iter().zip(&fb.pose.rotations).map(|(ra, rb)| glam::Mat3::from_quat(Quat::from_mat3(ra).slerp(Quat::from_mat3(rb), s))).collect(),
@@ -437,7 +461,7 @@ mod tests {
                 has_object: Tensor::ones([1, 1], &device),
             });
             let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
-            loco = x0.clone().narrow(2, loco_ch, 1).greater_elem(0.0).float();
+            loco = locomotion_mask_from(x0.clone().narrow(2, loco_ch, 1));
             x0
         });
         let want = by_hand.into_data().try_to_vec::<f32>().unwrap();
@@ -446,6 +470,15 @@ mod tests {
         // And guidance ≠ 1 changes the result.
         let g2 = SampleOptions { guidance_scale: 3.0, ..o };
         assert_ne!(got, rows(&b, &p, &g2));
+    }
+
+    #[test]
+    fn locomotion_mask_is_monotone() {
+        let device = Device::flex();
+        // far, near, far, near, near, near, far, near
+        let ch = Tensor::<3>::from_data(TensorData::new(vec![1.0f32, -1.0, 1.0, -1.0, -1.0, -0.5, 1.0, -1.0], [1, 8, 1]), &device);
+        let m = locomotion_mask_from(ch).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(m, vec![1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     }
 
     #[test]
@@ -471,4 +504,52 @@ mod tests {
         let back = read_start_pose(start_pose_json(&s.start_pose).to_string().as_bytes(), "p").unwrap();
         assert!(back.root_translation.distance(s.start_pose.root_translation) < 1e-6);
     }
+}
+
+/// Reads a motion written by [`motion_json`] back into a sequence (and its catalog object).
+pub fn motion_from_json(bytes: &[u8], source: &str) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
+    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
+    if v["format"] != "giraf-motion-v1" {
+        return Err(bad(format!("format {}, expected \"giraf-motion-v1\"", v["format"])));
+    }
+    let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone()).map_err(|e| bad(format!("root_translation: {e}")))?;
+    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone()).map_err(|e| bad(format!("rotations_6d: {e}")))?;
+    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone()).map_err(|e| bad(format!("object_state: {e}")))?;
+    if root.is_empty() || root.len() != rot.len() {
+        return Err(bad(format!("{} root translations and {} rotation frames", root.len(), rot.len())));
+    }
+    let n = crate::skeleton::joints::NUM_JOINTS;
+    let mut poses = Vec::with_capacity(root.len());
+    for (i, (t, r)) in root.iter().zip(&rot).enumerate() {
+        if r.len() != n * 6 || r.iter().chain(t).any(|x| !x.is_finite()) {
+            return Err(bad(format!("frame {i}: need {} finite 6D values and a finite root", n * 6)));
+        }
+        poses.push(Pose { root_translation: Vec3::from_array(*t), rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(r[j * 6..j * 6 + 6].try_into().unwrap())).collect() });
+    }
+    let (object, spec_placement) = match v.get("object").filter(|o| !o.is_null()) {
+        Some(o) => {
+            let spec: ObjectSpec = serde_json::from_value(o["spec"].clone()).map_err(|e| bad(format!("object.spec: {e}")))?;
+            let placement: crate::object::Placement = serde_json::from_value(o["placement"].clone()).map_err(|e| bad(format!("object.placement: {e}")))?;
+            (Some(spec.build_catalog(placement)?), Some((spec, placement)))
+        }
+        None => (None, None),
+    };
+    let f = poses.len();
+    let seq = MotionSequence {
+        id: source.to_string(),
+        fps: v["fps"].as_f64().unwrap_or(FPS as f64) as f32,
+        poses,
+        object_states: if object.is_some() { states } else { Vec::new() },
+        object: spec_placement,
+        text: v["prompt"].as_str().unwrap_or("").to_string(),
+        action: Action::Locomotion,
+        hands: HandUse::None,
+        hand_contact: vec![[false; 2]; f],
+        foot_contact: vec![[false; 2]; f],
+        segments: Vec::new(),
+        provenance: Provenance { generator: "giraf sample".into(), seed: v["seed"].as_u64().unwrap_or(0), parent: None, detail: String::new() },
+    };
+    seq.validate()?;
+    Ok((seq, object))
 }

@@ -29,7 +29,7 @@ fn corpus(dir: &Path) {
 fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> giraf::Result<TrainHistory> {
     let mut embed = fake_embed;
     let mut log = |_: &str| {};
-    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log })
+    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log, device: Device::flex() })
 }
 
 #[test]

@@ -63,6 +63,9 @@ enum Command {
         /// Stop (checkpointed, resumable) once this many steps are done.
         #[arg(long)]
         stop_at: Option<usize>,
+        /// cpu (burn flex), wgpu (needs `--features native-gpu`) or cuda (`--features native-cuda`).
+        #[arg(long, default_value = "cpu")]
+        device: String,
     },
     /// Sample a motion from a prompt: an animated glTF (body + object) and the raw motion (JSON).
     Sample {
@@ -115,8 +118,15 @@ enum Command {
         #[command(subcommand)]
         what: EvalCommand,
     },
-    /// Export motions to glTF/BVH (issue #4/#6).
-    Export,
+    /// Convert a raw motion (`giraf sample`'s .json) to an animated glTF (.glb) or BVH (.bvh).
+    Export {
+        #[arg(long)]
+        motion: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -264,10 +274,6 @@ enum BenchCommand {
     },
 }
 
-fn not_yet(what: &str, issue: u32) -> Result<()> {
-    Err(Error::invalid(format!("`giraf {what}` is not implemented yet (tracked in issue #{issue})")))
-}
-
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Assets { what: AssetsCommand::Body { wheel, out } } => {
@@ -324,7 +330,8 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Data { what } => data::run(what),
-        Command::Train { config, data, out, time_limit_mins, stop_at } => {
+        Command::Train { config, data, out, time_limit_mins, stop_at, device } => {
+            let device = training_device(&device)?;
             let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
             let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
             let mut encoder: Option<giraf::text::TextEncoder> = None;
@@ -341,7 +348,7 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(out)
             };
             let mut log = |m: &str| eprintln!("{m}");
-            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log })?;
+            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log, device })?;
             println!(
                 "{}: step {}/{}, last train loss {:.4}, last val loss {}, {:.1} min of training in total",
                 out.display(),
@@ -357,7 +364,30 @@ fn run(cli: Cli) -> Result<()> {
             sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out, rows_out })
         }
         Command::Eval { what: EvalCommand::Success { model, body, out, steps, windows, seed, distance } } => sample::success(&model, &body, &out, steps, windows, seed, distance),
-        Command::Export => not_yet("export", 4),
+        Command::Export { motion, body, out } => {
+            let (seq, object) = giraf::generate::motion_from_json(&giraf::error::read_file(&motion)?, &motion.display().to_string())?;
+            let body = load_body(&body)?;
+            match out.extension().and_then(|e| e.to_str()) {
+                Some("glb") => giraf::export::gltf_animation::write_sequence_glb(&out, &body, object.as_ref(), &seq)?,
+                Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &seq)?,
+                _ => return Err(Error::invalid(format!("{}: output must end in .glb or .bvh", out.display()))),
+            }
+            println!("wrote {} ({} frames)", out.display(), seq.num_frames());
+            Ok(())
+        }
+    }
+}
+
+fn training_device(name: &str) -> Result<burn::tensor::Device> {
+    match name {
+        "cpu" => Ok(burn::tensor::Device::flex()),
+        #[cfg(feature = "native-gpu")]
+        "wgpu" => Ok(burn::tensor::Device::wgpu(burn::tensor::DeviceKind::DefaultDevice)),
+        #[cfg(feature = "native-cuda")]
+        "cuda" => Ok(burn::tensor::Device::cuda(0)),
+        "wgpu" => Err(Error::invalid("--device wgpu needs a build with `--features native-gpu`")),
+        "cuda" => Err(Error::invalid("--device cuda needs a build with `--features native-cuda`")),
+        other => Err(Error::invalid(format!("--device {other:?}: expected cpu, wgpu or cuda"))),
     }
 }
 
@@ -614,6 +644,7 @@ mod sample {
         let p = model.join("start_pose.json");
         let pose = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
         let mut rows_out = Vec::new();
+        let mut sheet = Vec::new();
         let mut ok = 0;
         println!("| # | object | prompt | reach | contact | direction | min hand–part (cm) | contact frames | moved (of range) |\n|---|---|---|---|---|---|---|---|---|");
         for (i, (name, prompt, direction, start_fraction)) in acceptance_prompts().into_iter().enumerate() {
@@ -641,9 +672,11 @@ mod sample {
             let yn = |b: bool| if b { "yes" } else { "no" };
             println!("| {i} | {name} | {prompt} | {} | {} | {} | {:.1} | {} | {:.2} |", yn(r.reach), yn(r.contact), yn(r.direction), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction);
             rows_out.push(serde_json::json!({ "object": name, "prompt": prompt, "direction": direction, "seed": opts.seed, "report": r }));
+            sheet.push((g.sequence.clone(), Some(obj.clone())));
         }
         let n = rows_out.len();
         println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
+        giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (160, 160))?;
         giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
         Ok(())
     }

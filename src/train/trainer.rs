@@ -56,6 +56,9 @@ pub struct TrainOptions<'a> {
     pub time_limit_secs: Option<f64>,
     pub embed: &'a mut TextEmbedder<'a>,
     pub log: &'a mut dyn FnMut(&str),
+    /// Where to train (without autodiff; the trainer wraps it): `Device::flex()` on the CPU, a
+    /// burn GPU device with the `native-gpu` / `native-cuda` features.
+    pub device: Device,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -121,7 +124,7 @@ fn save_checkpoint(out: &Path, model: &Denoiser, optim: &burn::optim::ModuleOpti
 /// Trains (or resumes) a run. Returns the history at the end of this session.
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
     config.validate()?;
-    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log } = options;
+    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log, device: base_device } = options;
     let manifest_path = data_dir.join("manifest.json");
     let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(&manifest_path)?).map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
     let denoiser_config = config.model.resolve(&manifest.config.bps)?;
@@ -191,7 +194,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let train_text = embeddings_for(&train_ds, &cache)?;
     let val_text = embeddings_for(&val_ds, &cache)?;
 
-    let device = Device::flex().autodiff();
+    let device = base_device.clone().autodiff();
     device.seed(config.seed);
     let mut model = denoiser_config.init(&device);
     let mut optim = AdamConfig::new().init();
@@ -262,7 +265,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             loss_since = (0.0, 0);
         }
         if history.step % config.val_every == 0 || history.step == config.steps {
-            let v = validation_loss(&model.valid(), &val_ds, config, &val_opts, &schedule, &Device::flex());
+            let v = validation_loss(&model.valid(), &val_ds, config, &val_opts, &schedule, &base_device);
             history.val_loss.push((history.step, v));
             log(&format!("step {} validation loss {v:.4}", history.step));
         }
