@@ -82,6 +82,8 @@ pub struct Prepared {
     pub geometry: [f32; OBJECT_GEOMETRY_DIM],
     pub has_object: bool,
     pub world_from_canonical: glam::Affine3A,
+    /// Bounds of the object (base + part at the initial state) in the canonical frame.
+    pub object_box: Option<(Vec3, Vec3)>,
 }
 
 pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_embedding: &[f32]) -> Result<Prepared> {
@@ -123,7 +125,16 @@ pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_em
         Some(o) => (DynamicBps::new(&o.primary().mesh, bps)?.object_distances(), object_geometry(o, scene.initial_state)?),
         None => (vec![0.0; d.bps_points], [0.0; OBJECT_GEOMETRY_DIM]),
     };
-    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical: canonical_frame(object, &scene.start_pose) })
+    let world_from_canonical = canonical_frame(object, &scene.start_pose);
+    let object_box = object.map(|o| {
+        let c_from_w = world_from_canonical.inverse();
+        let mesh = o.world_mesh(&crate::object::ObjectState::from_joint_value(o.primary().joint.kind, scene.initial_state));
+        mesh.positions.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| {
+            let q = c_from_w.transform_point3(*p);
+            (lo.min(q), hi.max(q))
+        })
+    });
+    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical, object_box })
 }
 
 /// Standard normal noise for window `w` of a seed, drawn on the host so that every device
@@ -133,19 +144,47 @@ pub fn window_noise(seed: u64, window: usize, len: usize) -> Vec<f32> {
     (0..len).map(|_| rng.normal()).collect()
 }
 
-/// Frames of predicted interaction after which the mask switches from locomotion to interaction.
+/// Frames near the object after which the mask switches from locomotion to interaction.
 pub const INTERACTION_ONSET_FRAMES: f32 = 3.0;
 
-/// The locomotion mask from a predicted locomotion channel (`[B, T, 1]`, > 0 = locomotion):
+/// A frame is near the object when the root or a hand effector is within this distance of the
+/// object's bounding box (the corpus labels: any joint within 0.5 m of the object's surface).
+pub const NEAR_OBJECT_M: f32 = 0.5;
+
+/// The locomotion mask from per-frame "near the object" flags (`[B, T, 1]`, 1.0 = near):
 /// locomotion until the person has been near the object for [`INTERACTION_ONSET_FRAMES`] frames,
-/// interaction from then on. Taking the per-frame prediction as the mask instead feeds back:
-/// frames marked "near" are pulled to the object and frames marked "far" away from it, and the
-/// clip flickers between two places from frame to frame (seen in a checkpoint at step 400).
-/// Monotone, it also matches the approach → interaction order of the training data; the final
-/// stepping back stays on the interaction side.
-pub fn locomotion_mask_from(locomotion_channel: Tensor<3>) -> Tensor<3> {
-    let near = locomotion_channel.lower_equal_elem(0.0).float();
+/// interaction from then on. Monotone on purpose: feeding a per-frame mask back into the next
+/// DDIM step made clips flicker between "at the start" and "at the object" from frame to frame
+/// (seen with a checkpoint at step 400); it also matches the approach → interaction order of
+/// the training data (the final stepping back stays on the interaction side).
+pub fn locomotion_mask_from(near: Tensor<3>) -> Tensor<3> {
     near.cumsum(1).lower_elem(INTERACTION_ONSET_FRAMES).float()
+}
+
+/// 1.0 on frames of normalised motion `x` (`[1, T, W]`) where the root or a hand effector is
+/// within [`NEAR_OBJECT_M`] of the object's box. Geometry rather than the model's own locomotion
+/// channel: the residual-to-prefix head keeps that channel at the start frame's value for a long
+/// time in training, and a mask that never switches shuts the object features off for good.
+pub fn near_object(bundle: &ModelBundle, prepared: &Prepared, x: Tensor<3>) -> Tensor<3> {
+    let device = x.device();
+    let [b, t, _] = x.dims();
+    let Some((lo, hi)) = prepared.object_box else {
+        return Tensor::zeros([b, t, 1], &device);
+    };
+    let layout = bundle.config.denoiser.layout();
+    let denorm = |off: usize, len: usize| {
+        let m = Tensor::<3>::from_data(TensorData::new(bundle.stats.mean[off..off + len].to_vec(), [1, 1, len]), &device);
+        let s = Tensor::<3>::from_data(TensorData::new(bundle.stats.std[off..off + len].to_vec(), [1, 1, len]), &device);
+        x.clone().narrow(2, off, len) * s.expand([b, t, len]) + m.expand([b, t, len])
+    };
+    let (r, e) = (layout.root_translation, layout.effectors);
+    let n = 1 + e.len / 3;
+    let points = Tensor::cat(vec![denorm(r.offset, 3).reshape([b, t, 1, 3]), denorm(e.offset, e.len).reshape([b, t, e.len / 3, 3])], 2);
+    let lo = Tensor::<4>::from_data(TensorData::new(lo.to_array().to_vec(), [1, 1, 1, 3]), &device).expand([b, t, n, 3]);
+    let hi = Tensor::<4>::from_data(TensorData::new(hi.to_array().to_vec(), [1, 1, 1, 3]), &device).expand([b, t, n, 3]);
+    let outside = (lo - points.clone()).clamp_min(0.0) + (points - hi).clamp_min(0.0);
+    let dist = outside.powi_scalar(2).sum_dim(3).sqrt(); // [B, T, n, 1]
+    dist.min_dim(2).reshape([b, t, 1]).lower_elem(NEAR_OBJECT_M).float()
 }
 
 /// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
@@ -164,17 +203,15 @@ pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3
     let mut km = vec![0.0f32; t];
     km[..p].iter_mut().for_each(|v| *v = 1.0);
     let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
-    let loco_ch = layout.locomotion.offset;
-    let (loco_mean, loco_std) = (bundle.stats.mean[loco_ch], bundle.stats.std[loco_ch]);
     let to_mask = |x: Tensor<3>| -> Tensor<3> {
         if !prepared.has_object {
             return Tensor::ones([1, t, 1], &device);
         }
-        locomotion_mask_from(x.narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean))
+        locomotion_mask_from(near_object(bundle, prepared, x))
     };
     // Before the first prediction every frame takes the start's mask (the last known frame's).
     let mut loco = if prepared.has_object {
-        prefix.narrow(1, p - 1, 1).narrow(2, loco_ch, 1).mul_scalar(loco_std).add_scalar(loco_mean).greater_elem(0.0).float().expand([1, t, 1])
+        (near_object(bundle, prepared, prefix.clone().narrow(1, p - 1, 1)).neg() + 1.0).expand([1, t, 1])
     } else {
         Tensor::ones([1, t, 1], &device)
     };
@@ -445,8 +482,7 @@ mod tests {
         let mut km = vec![0.0f32; t];
         km[0] = 1.0;
         let km = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
-        let loco_ch = b.config.denoiser.layout().locomotion.offset;
-        let mut loco = known.clone().narrow(1, 0, 1).narrow(2, loco_ch, 1).greater_elem(0.0).float().expand([1, t, 1]);
+        let mut loco = (near_object(&b, &p, known.clone().narrow(1, 0, 1)).neg() + 1.0).expand([1, t, 1]);
         let by_hand = ddim.sample(noise, |x, step, _| {
             let out = b.denoiser.forward(DenoiserInput {
                 noisy: x,
@@ -461,7 +497,7 @@ mod tests {
                 has_object: Tensor::ones([1, 1], &device),
             });
             let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
-            loco = locomotion_mask_from(x0.clone().narrow(2, loco_ch, 1));
+            loco = locomotion_mask_from(near_object(&b, &p, x0.clone()));
             x0
         });
         let want = by_hand.into_data().try_to_vec::<f32>().unwrap();
@@ -476,9 +512,36 @@ mod tests {
     fn locomotion_mask_is_monotone() {
         let device = Device::flex();
         // far, near, far, near, near, near, far, near
-        let ch = Tensor::<3>::from_data(TensorData::new(vec![1.0f32, -1.0, 1.0, -1.0, -1.0, -0.5, 1.0, -1.0], [1, 8, 1]), &device);
-        let m = locomotion_mask_from(ch).into_data().try_to_vec::<f32>().unwrap();
+        let near = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0], [1, 8, 1]), &device);
+        let m = locomotion_mask_from(near).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(m, vec![1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
+    }
+
+    /// The geometric near-object flags agree with a brute-force box distance on the decoded
+    /// root and effectors.
+    #[test]
+    fn near_object_matches_brute_force() {
+        let rig = crate::data::rig::tests::test_rig();
+        let mut b = tiny_bundle(1.0);
+        let w = b.config.denoiser.layout().width();
+        b.stats = MotionStats { mean: (0..w).map(|i| (i % 7) as f32 * 0.1).collect(), std: (0..w).map(|i| 0.5 + (i % 3) as f32 * 0.25).collect(), frames: 1 };
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let (lo, hi) = p.object_box.unwrap();
+        let device = Device::flex();
+        let t = 6;
+        let x = Tensor::<3>::random([1, t, w], burn::tensor::Distribution::Normal(0.0, 2.0), &device);
+        let got = near_object(&b, &p, x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let mut raw = x.into_data().try_to_vec::<f32>().unwrap();
+        b.stats.denormalize(&mut raw);
+        let l = b.config.denoiser.layout();
+        for f in 0..t {
+            let row = &raw[f * w..(f + 1) * w];
+            let mut pts = vec![Vec3::from_slice(&row[l.root_translation.range()])];
+            pts.extend(row[l.effectors.range()].chunks(3).map(Vec3::from_slice));
+            let d = pts.iter().map(|q| (lo - *q).max(Vec3::ZERO).length().max((*q - hi).max(Vec3::ZERO).length()).max(((lo - *q).max(Vec3::ZERO) + (*q - hi).max(Vec3::ZERO)).length())).fold(f32::MAX, f32::min);
+            assert_eq!(got[f], if d < NEAR_OBJECT_M { 1.0 } else { 0.0 }, "frame {f}: distance {d}");
+        }
     }
 
     #[test]

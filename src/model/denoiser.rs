@@ -299,32 +299,3 @@ pub(crate) mod tests {
         assert_ne!(&e[0..16], &e[16..32]);
     }
 }
-#[cfg(test)]
-mod speed_probe {
-    use super::tests::random_input;
-    use super::*;
-    use burn::optim::{AdamConfig, GradientsParams};
-    #[test]
-    #[ignore]
-    fn probe() {
-        let device = Device::flex().autodiff();
-        for (name, c) in [
-            ("paper", DenoiserConfig { window_frames: 60, ..DenoiserConfig::paper(1024, 0, (0..32).collect()) }),
-            ("small", DenoiserConfig { d_model: 128, n_layers: 4, d_ff: 512, window_frames: 60, ..DenoiserConfig::paper(1024, 0, (0..32).collect()) }),
-        ] {
-            let mut m = c.init(&device);
-            let mut opt = AdamConfig::new().init();
-            for b in [16usize, 32] {
-                let t0 = std::time::Instant::now();
-                for _ in 0..2 {
-                    let input = random_input(&c, b, 60, &device);
-                    let out = m.forward(input);
-                    let loss = out.powi_scalar(2).mean();
-                    let g = GradientsParams::from_grads(loss.backward(), &m);
-                    m = opt.step(1e-4, m, g);
-                }
-                eprintln!("{name} b={b}: {:.2} s/step", t0.elapsed().as_secs_f64() / 2.0);
-            }
-        }
-    }
-}
