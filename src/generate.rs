@@ -530,8 +530,20 @@ mod tests {
         let (lo, hi) = p.object_box.unwrap();
         let device = Device::flex();
         let t = 6;
-        let x = Tensor::<3>::random([1, t, w], burn::tensor::Distribution::Normal(0.0, 2.0), &device);
+        let mut xs = Tensor::<3>::random([1, t, w], burn::tensor::Distribution::Normal(0.0, 2.0), &device).into_data().try_to_vec::<f32>().unwrap();
+        // Frame 0: root at the box centre; frame 1: a fingertip 0.4 m in front of the box.
+        let l0 = b.config.denoiser.layout();
+        let centre = (lo + hi) * 0.5;
+        let front = Vec3::new(centre.x, centre.y, hi.z + 0.4);
+        for k in 0..3 {
+            let c = l0.root_translation.offset + k;
+            xs[c] = (centre[k] - b.stats.mean[c]) / b.stats.std[c];
+            let c = w + l0.effectors.offset + 3 * 5 + k;
+            xs[c] = (front[k] - b.stats.mean[c - w]) / b.stats.std[c - w];
+        }
+        let x = Tensor::<3>::from_data(TensorData::new(xs, [1, t, w]), &device);
         let got = near_object(&b, &p, x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!((got[0], got[1]), (1.0, 1.0), "{got:?}");
         let mut raw = x.into_data().try_to_vec::<f32>().unwrap();
         b.stats.denormalize(&mut raw);
         let l = b.config.denoiser.layout();

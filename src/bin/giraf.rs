@@ -676,7 +676,7 @@ mod sample {
         }
         let n = rows_out.len();
         println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
-        giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (160, 160))?;
+        giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (120, 120))?;
         giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
         Ok(())
     }
