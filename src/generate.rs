@@ -195,7 +195,6 @@ pub fn near_object(bundle: &ModelBundle, prepared: &Prepared, x: Tensor<3>) -> T
 pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Tensor<3> {
     let cfg = &bundle.config;
     let d = &cfg.denoiser;
-    let layout = d.layout();
     let device = noise.device();
     let [_, t, w] = noise.dims();
     let p = prefix.dims()[1];
