@@ -161,30 +161,44 @@ pub fn locomotion_mask_from(near: Tensor<3>) -> Tensor<3> {
     near.cumsum(1).lower_elem(INTERACTION_ONSET_FRAMES).float()
 }
 
-/// 1.0 on frames of normalised motion `x` (`[1, T, W]`) where the root or a hand effector is
+/// Flags frames of normalised motion `x` (`[1, T, W]`) where the root or a hand effector is
 /// within [`NEAR_OBJECT_M`] of the object's box. Geometry rather than the model's own locomotion
 /// channel: the residual-to-prefix head keeps that channel at the start frame's value for a long
 /// time in training, and a mask that never switches shuts the object features off for good.
-pub fn near_object(bundle: &ModelBundle, prepared: &Prepared, x: Tensor<3>) -> Tensor<3> {
-    let device = x.device();
-    let [b, t, _] = x.dims();
-    let Some((lo, hi)) = prepared.object_box else {
-        return Tensor::zeros([b, t, 1], &device);
-    };
-    let layout = bundle.config.denoiser.layout();
-    let denorm = |off: usize, len: usize| {
-        let m = Tensor::<3>::from_data(TensorData::new(bundle.stats.mean[off..off + len].to_vec(), [1, 1, len]), &device);
-        let s = Tensor::<3>::from_data(TensorData::new(bundle.stats.std[off..off + len].to_vec(), [1, 1, len]), &device);
-        x.clone().narrow(2, off, len) * s.expand([b, t, len]) + m.expand([b, t, len])
-    };
-    let (r, e) = (layout.root_translation, layout.effectors);
-    let n = 1 + e.len / 3;
-    let points = Tensor::cat(vec![denorm(r.offset, 3).reshape([b, t, 1, 3]), denorm(e.offset, e.len).reshape([b, t, e.len / 3, 3])], 2);
-    let lo = Tensor::<4>::from_data(TensorData::new(lo.to_array().to_vec(), [1, 1, 1, 3]), &device).expand([b, t, n, 3]);
-    let hi = Tensor::<4>::from_data(TensorData::new(hi.to_array().to_vec(), [1, 1, 1, 3]), &device).expand([b, t, n, 3]);
-    let outside = (lo - points.clone()).clamp_min(0.0) + (points - hi).clamp_min(0.0);
-    let dist = outside.powi_scalar(2).sum_dim(3).sqrt(); // [B, T, n, 1]
-    dist.min_dim(2).reshape([b, t, 1]).lower_elem(NEAR_OBJECT_M).float()
+/// Built once per window: its statistics and box live on the device, so a DDIM step only runs
+/// the comparison.
+pub struct NearObject {
+    root: (Tensor<3>, Tensor<3>),
+    effectors: (Tensor<3>, Tensor<3>),
+    lo: Tensor<4>,
+    hi: Tensor<4>,
+}
+
+impl NearObject {
+    /// `None` when the scene has no object.
+    pub fn new(bundle: &ModelBundle, prepared: &Prepared, device: &Device) -> Option<Self> {
+        let (lo, hi) = prepared.object_box?;
+        let layout = bundle.config.denoiser.layout();
+        let stat = |c: crate::model::layout::Channels| {
+            let m = Tensor::<3>::from_data(TensorData::new(bundle.stats.mean[c.range()].to_vec(), [1, 1, c.len]), device);
+            let s = Tensor::<3>::from_data(TensorData::new(bundle.stats.std[c.range()].to_vec(), [1, 1, c.len]), device);
+            (m, s)
+        };
+        let corner = |v: Vec3| Tensor::<4>::from_data(TensorData::new(v.to_array().to_vec(), [1, 1, 1, 3]), device);
+        Some(Self { root: stat(layout.root_translation), effectors: stat(layout.effectors), lo: corner(lo), hi: corner(hi) })
+    }
+
+    /// 1.0 on near frames: `[B, T, W]` → `[B, T, 1]`.
+    pub fn flags(&self, x: Tensor<3>, layout: &crate::model::layout::MotionLayout) -> Tensor<3> {
+        let [b, t, _] = x.dims();
+        let denorm = |c: crate::model::layout::Channels, (m, s): &(Tensor<3>, Tensor<3>)| x.clone().narrow(2, c.offset, c.len) * s.clone().expand([b, t, c.len]) + m.clone().expand([b, t, c.len]);
+        let (r, e) = (layout.root_translation, layout.effectors);
+        let n = 1 + e.len / 3;
+        let points = Tensor::cat(vec![denorm(r, &self.root).reshape([b, t, 1, 3]), denorm(e, &self.effectors).reshape([b, t, e.len / 3, 3])], 2);
+        let outside = (self.lo.clone().expand([b, t, n, 3]) - points.clone()).clamp_min(0.0) + (points - self.hi.clone().expand([b, t, n, 3])).clamp_min(0.0);
+        let dist = outside.powi_scalar(2).sum_dim(3).sqrt(); // [B, T, n, 1]
+        dist.min_dim(2).reshape([b, t, 1]).lower_elem(NEAR_OBJECT_M).float()
+    }
 }
 
 /// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
@@ -202,41 +216,47 @@ pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3
     let mut km = vec![0.0f32; t];
     km[..p].iter_mut().for_each(|v| *v = 1.0);
     let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
+    let layout = d.layout();
+    let near = NearObject::new(bundle, prepared, &device);
     let to_mask = |x: Tensor<3>| -> Tensor<3> {
-        if !prepared.has_object {
-            return Tensor::ones([1, t, 1], &device);
+        match &near {
+            Some(n) => locomotion_mask_from(n.flags(x, &layout)),
+            None => Tensor::ones([1, t, 1], &device),
         }
-        locomotion_mask_from(near_object(bundle, prepared, x))
     };
     // Before the first prediction every frame takes the start's mask (the last known frame's).
-    let mut loco = if prepared.has_object {
-        (near_object(bundle, prepared, prefix.clone().narrow(1, p - 1, 1)).neg() + 1.0).expand([1, t, 1])
-    } else {
-        Tensor::ones([1, t, 1], &device)
+    let mut loco = match &near {
+        Some(n) => (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1]),
+        None => Tensor::ones([1, t, 1], &device),
     };
-    let text = Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device);
-    let od = Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device);
-    let geom = Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device);
-    let has = Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device);
     let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
+    // Everything but the noisy sample and the mask is the same at every DDIM step: build it once
+    // (with the unconditional copy when guided).
+    let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+    let rep2 = |v: Tensor<2>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+    let text = rep2(Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device));
+    let od = rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device));
+    let geom = rep2(Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device));
+    let has = rep2(Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device));
+    let keep = if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) };
+    let known_in = rep(known.clone());
+    let known_mask_in = rep(known_mask.clone());
     let schedule = NoiseSchedule::cosine(cfg.diffusion.train_steps);
     let ddim = Ddim::new(&schedule, options.sample_steps);
-    let inv_known = known_mask.clone().neg() + 1.0;
+    let inv_known = (known_mask.clone().neg() + 1.0).expand([1, t, w]);
+    let known_part = known.clone() * known_mask.expand([1, t, w]);
     ddim.sample(noise, |x, step, _| {
-        let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
-        let rep2 = |v: Tensor<2>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
-        let keep = if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) };
         let input = DenoiserInput {
             noisy: rep(x),
             steps: vec![step; if guided { 2 } else { 1 }],
-            known: rep(known.clone()),
-            known_mask: rep(known_mask.clone()),
+            known: known_in.clone(),
+            known_mask: known_mask_in.clone(),
             locomotion_mask: rep(loco.clone()),
-            text: rep2(text.clone()),
-            text_keep: keep,
-            object_distances: rep2(od.clone()),
-            object_geometry: rep2(geom.clone()),
-            has_object: rep2(has.clone()),
+            text: text.clone(),
+            text_keep: keep.clone(),
+            object_distances: od.clone(),
+            object_geometry: geom.clone(),
+            has_object: has.clone(),
         };
         let out = bundle.denoiser.forward(input);
         let x0 = if guided {
@@ -246,7 +266,7 @@ pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3
         } else {
             out
         };
-        let x0 = x0 * inv_known.clone().expand([1, t, w]) + known.clone() * known_mask.clone().expand([1, t, w]);
+        let x0 = x0 * inv_known.clone() + known_part.clone();
         loco = to_mask(x0.clone());
         x0
     })
@@ -481,7 +501,9 @@ mod tests {
         let mut km = vec![0.0f32; t];
         km[0] = 1.0;
         let km = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
-        let mut loco = (near_object(&b, &p, known.clone().narrow(1, 0, 1)).neg() + 1.0).expand([1, t, 1]);
+        let near = NearObject::new(&b, &p, &device).unwrap();
+        let layout = b.config.denoiser.layout();
+        let mut loco = (near.flags(known.clone().narrow(1, 0, 1), &layout).neg() + 1.0).expand([1, t, 1]);
         let by_hand = ddim.sample(noise, |x, step, _| {
             let out = b.denoiser.forward(DenoiserInput {
                 noisy: x,
@@ -496,7 +518,7 @@ mod tests {
                 has_object: Tensor::ones([1, 1], &device),
             });
             let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
-            loco = locomotion_mask_from(near_object(&b, &p, x0.clone()));
+            loco = locomotion_mask_from(near.flags(x0.clone(), &layout));
             x0
         });
         let want = by_hand.into_data().try_to_vec::<f32>().unwrap();
@@ -541,7 +563,7 @@ mod tests {
             xs[c] = (front[k] - b.stats.mean[c - w]) / b.stats.std[c - w];
         }
         let x = Tensor::<3>::from_data(TensorData::new(xs, [1, t, w]), &device);
-        let got = near_object(&b, &p, x.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let got = NearObject::new(&b, &p, &device).unwrap().flags(x.clone(), &b.config.denoiser.layout()).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!((got[0], got[1]), (1.0, 1.0), "{got:?}");
         let mut raw = x.into_data().try_to_vec::<f32>().unwrap();
         b.stats.denormalize(&mut raw);

@@ -348,7 +348,7 @@ pub struct GirafModel {
 }
 
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
-    t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
+    t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.try_to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
 }
 
 #[wasm_bindgen]

@@ -24,7 +24,7 @@ use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
 use crate::error::{read_file, write_file, Error, Result};
 use crate::features::motion_features::MotionStats;
-use crate::model::bundle::{weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
+use crate::model::bundle::{weights_bytes, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
 use crate::model::denoiser::Denoiser;
 use crate::rng::SplitMix64;
 
@@ -280,10 +280,6 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     Ok(history)
 }
 
-/// The trained bundle in a run directory (inference device).
-pub fn load_run(out: &Path, device: &Device) -> Result<ModelBundle> {
-    ModelBundle::load_dir(out, device)
-}
 
 #[cfg(test)]
 mod tests {
