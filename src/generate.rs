@@ -272,16 +272,35 @@ pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3
     })
 }
 
+/// x_T of every window of a clip, `[1, T, W]` each, from the seed (host-side, see
+/// [`window_noise`]).
+pub fn clip_noise(bundle: &ModelBundle, options: &SampleOptions, device: &Device) -> Vec<Tensor<3>> {
+    let d = &bundle.config.denoiser;
+    let (t, w) = (d.window_frames, d.layout().width());
+    (0..options.windows).map(|win| Tensor::<3>::from_data(TensorData::new(window_noise(options.seed, win, t * w), [1, t, w]), device)).collect()
+}
+
 /// The whole clip: chained windows. Returns normalised rows `[1, F, W]` on `device`.
 pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOptions, device: &Device) -> Result<Tensor<3>> {
     options.validate(bundle)?;
+    sample_clip_from_noise(bundle, prepared, clip_noise(bundle, options, device), options)
+}
+
+/// The whole clip from given x_T per window (`options.windows` tensors `[1, T, W]`, on the
+/// device the bundle lives on). Differentiable w.r.t. the noise on an autodiff device: DNO
+/// optimises the noise through this function, then regenerates the clip with it.
+pub fn sample_clip_from_noise(bundle: &ModelBundle, prepared: &Prepared, noise: Vec<Tensor<3>>, options: &SampleOptions) -> Result<Tensor<3>> {
+    options.validate(bundle)?;
     let d = &bundle.config.denoiser;
     let (t, w) = (d.window_frames, d.layout().width());
-    let mut prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), device);
+    if noise.len() != options.windows || noise.iter().any(|n| n.dims() != [1, t, w]) {
+        return Err(Error::invalid(format!("clip noise: need {} windows of [1, {t}, {w}], got {:?}", options.windows, noise.iter().map(|n| n.dims()).collect::<Vec<_>>())));
+    }
+    let device = noise[0].device();
+    let mut prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), &device);
     let mut pieces = Vec::new();
-    for win in 0..options.windows {
-        let noise = Tensor::<3>::from_data(TensorData::new(window_noise(options.seed, win, t * w), [1, t, w]), device);
-        let x0 = sample_window(bundle, prepared, prefix.clone(), noise, options);
+    for (win, z) in noise.into_iter().enumerate() {
+        let x0 = sample_window(bundle, prepared, prefix.clone(), z, options);
         let p = prefix.dims()[1];
         pieces.push(if win == 0 { x0.clone() } else { x0.clone().narrow(1, p, t - p) });
         prefix = x0.narrow(1, t - options.chain_overlap, options.chain_overlap);
@@ -426,7 +445,7 @@ pub fn motion_json(g: &Generated, scene: &Scene, seed: u64) -> serde_json::Value
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::diffusion::DiffusionConfig;
     use crate::features::motion_features::MotionStats;

@@ -13,12 +13,14 @@
 //! - [`export`]: animated glTF and BVH export of motion sequences.
 //! - [`model`]: the motion layout and the denoiser (transformer + FiLM).
 //! - [`diffusion`]: noise schedule, x0 objective, DDIM sampling.
+//! - [`dno`]: diffusion noise optimisation (contact, collision, smoothness) through DDIM.
 //! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
 pub mod body;
 pub mod data;
 pub mod demo_scene;
 pub mod diffusion;
+pub mod dno;
 pub mod error;
 pub mod eval;
 pub mod export;

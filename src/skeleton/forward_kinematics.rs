@@ -79,7 +79,72 @@ fn vec3s_tensor(v: &[Vec3], device: &burn::tensor::Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(flat, [v.len(), 3]), device)
 }
 
-/// Batched, differentiable forward kinematics.
+/// The skeleton's constants on a device (rest offsets, fingertip offsets), uploaded once:
+/// the DNO loop runs forward kinematics on every iteration and must not rebuild them.
+#[derive(Clone, Debug)]
+pub struct SkeletonTensors {
+    /// Rest offset of each joint from its parent. Shape `[NUM_JOINTS, 3]`.
+    pub offsets: Tensor<2>,
+    /// Fingertip site offsets in their distal phalanx frames. Shape `[10, 3]`.
+    pub fingertips: Tensor<2>,
+}
+
+impl SkeletonTensors {
+    pub fn new(skeleton: &Skeleton, device: &burn::tensor::Device) -> Self {
+        Self { offsets: vec3s_tensor(&skeleton.rest_offsets(), device), fingertips: vec3s_tensor(&skeleton.fingertip_offsets(), device) }
+    }
+
+    /// Batched, differentiable forward kinematics.
+    ///
+    /// # Shapes
+    /// - `local_rotations`: `[B, NUM_JOINTS, 3, 3]` (row-major local rotations)
+    /// - `root_translation`: `[B, 3]` (pelvis world position)
+    pub fn forward_kinematics(&self, local_rotations: Tensor<4>, root_translation: Tensor<2>) -> JointTransformsTensor {
+        let [b, _, _, _] = local_rotations.dims();
+        let mut rot: Vec<Tensor<3>> = Vec::with_capacity(NUM_JOINTS);
+        let mut pos: Vec<Tensor<2>> = Vec::with_capacity(NUM_JOINTS);
+        for j in 0..NUM_JOINTS {
+            let local = local_rotations.clone().narrow(1, j, 1).reshape([b, 3, 3]);
+            match PARENTS[j] {
+                p if p < 0 => {
+                    rot.push(local);
+                    pos.push(root_translation.clone());
+                }
+                p => {
+                    let p = p as usize;
+                    let offset = self.offsets.clone().narrow(0, j, 1);
+                    let t = pos[p].clone() + rotate_broadcast(rot[p].clone(), offset);
+                    rot.push(rot[p].clone().matmul(local));
+                    pos.push(t);
+                }
+            }
+        }
+        JointTransformsTensor { rotations: Tensor::stack(rot, 1), positions: Tensor::stack(pos, 1) }
+    }
+
+    /// The 12 hand end-effectors from batched joint frames.
+    ///
+    /// # Shapes
+    /// - output: `[B, NUM_HAND_EFFECTORS, 3]`
+    pub fn hand_effectors(&self, joints: &JointTransformsTensor) -> Tensor<3> {
+        let [b, _, _] = joints.positions.dims();
+        let sites: Vec<Tensor<2>> = hand_effector_sites()
+            .iter()
+            .map(|site| match *site {
+                EffectorSite::Joint(j) => joints.positions.clone().narrow(1, j, 1).reshape([b, 3]),
+                EffectorSite::Fingertip { tip, phalanx } => {
+                    let r = joints.rotations.clone().narrow(1, phalanx, 1).reshape([b, 3, 3]);
+                    let t = joints.positions.clone().narrow(1, phalanx, 1).reshape([b, 3]);
+                    t + rotate_broadcast(r, self.fingertips.clone().narrow(0, tip, 1))
+                }
+            })
+            .collect();
+        Tensor::stack(sites, 1)
+    }
+}
+
+/// Batched, differentiable forward kinematics (uploads the skeleton's constants on every call;
+/// use [`SkeletonTensors`] in loops).
 ///
 /// # Shapes
 /// - `local_rotations`: `[B, NUM_JOINTS, 3, 3]` (row-major local rotations)
@@ -89,28 +154,7 @@ pub fn forward_kinematics_tensor(
     local_rotations: Tensor<4>,
     root_translation: Tensor<2>,
 ) -> JointTransformsTensor {
-    let [b, _, _, _] = local_rotations.dims();
-    let device = local_rotations.device();
-    let offsets = vec3s_tensor(&skeleton.rest_offsets(), &device);
-    let mut rot: Vec<Tensor<3>> = Vec::with_capacity(NUM_JOINTS);
-    let mut pos: Vec<Tensor<2>> = Vec::with_capacity(NUM_JOINTS);
-    for j in 0..NUM_JOINTS {
-        let local = local_rotations.clone().narrow(1, j, 1).reshape([b, 3, 3]);
-        match PARENTS[j] {
-            p if p < 0 => {
-                rot.push(local);
-                pos.push(root_translation.clone());
-            }
-            p => {
-                let p = p as usize;
-                let offset = offsets.clone().narrow(0, j, 1);
-                let t = pos[p].clone() + rotate_broadcast(rot[p].clone(), offset);
-                rot.push(rot[p].clone().matmul(local));
-                pos.push(t);
-            }
-        }
-    }
-    JointTransformsTensor { rotations: Tensor::stack(rot, 1), positions: Tensor::stack(pos, 1) }
+    SkeletonTensors::new(skeleton, &local_rotations.device()).forward_kinematics(local_rotations, root_translation)
 }
 
 /// `R · v` for rotations `[B, 3, 3]` and a single vector `[1, 3]` shared by the batch.
@@ -119,24 +163,10 @@ fn rotate_broadcast(r: Tensor<3>, v: Tensor<2>) -> Tensor<2> {
     (r * v.reshape([1, 1, 3])).sum_dim(2).reshape([b, 3])
 }
 
-/// The 12 hand end-effectors from batched joint frames.
+/// The 12 hand end-effectors from batched joint frames (see [`SkeletonTensors::hand_effectors`]).
 ///
 /// # Shapes
 /// - output: `[B, NUM_HAND_EFFECTORS, 3]`
 pub fn hand_effectors_tensor(skeleton: &Skeleton, joints: &JointTransformsTensor) -> Tensor<3> {
-    let [b, _, _] = joints.positions.dims();
-    let device = joints.positions.device();
-    let tips = vec3s_tensor(&skeleton.fingertip_offsets(), &device);
-    let sites: Vec<Tensor<2>> = hand_effector_sites()
-        .iter()
-        .map(|site| match *site {
-            EffectorSite::Joint(j) => joints.positions.clone().narrow(1, j, 1).reshape([b, 3]),
-            EffectorSite::Fingertip { tip, phalanx } => {
-                let r = joints.rotations.clone().narrow(1, phalanx, 1).reshape([b, 3, 3]);
-                let t = joints.positions.clone().narrow(1, phalanx, 1).reshape([b, 3]);
-                t + rotate_broadcast(r, tips.clone().narrow(0, tip, 1))
-            }
-        })
-        .collect();
-    Tensor::stack(sites, 1)
+    SkeletonTensors::new(skeleton, &joints.positions.device()).hand_effectors(joints)
 }

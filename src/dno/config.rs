@@ -1,0 +1,181 @@
+//! The DNO settings: one named tree, saved beside every refined clip (`giraf sample --dno`
+//! writes it into the motion JSON) so a result can be reproduced.
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// Weights of the three losses in one stage (0 switches a loss off).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LossWeights {
+    /// L_contact: squared distance (m²) from the object's predicted contact vertices to the hands.
+    pub contact: f32,
+    /// L_collision: penetration depth (m) of body vertices into base and part, per vertex.
+    pub collision: f32,
+    /// L_smooth: distance (m) each global joint moves from one model frame to the next.
+    pub smooth: f32,
+}
+
+/// One optimisation stage: its iterations and loss weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DnoStage {
+    pub name: String,
+    pub iterations: usize,
+    pub weights: LossWeights,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DnoConfig {
+    /// DDIM steps of the differentiable solver used while optimising (the paper: 10). Memory
+    /// grows linearly with it: every step's activations stay alive for the backward pass.
+    pub ddim_steps: usize,
+    /// DDIM steps of the final regeneration from the optimised noise; `None`: `ddim_steps`, so
+    /// the result is exactly the motion whose losses were optimised.
+    pub final_steps: Option<usize>,
+    /// Stages in order (the paper: contact, then collision + smoothness).
+    pub stages: Vec<DnoStage>,
+    /// Adam's peak learning rate on the (unit-variance) noise.
+    pub learning_rate: f32,
+    /// Fraction of each stage's iterations spent warming the learning rate up linearly.
+    pub warmup_fraction: f32,
+    /// Cosine decay ends at `learning_rate * final_lr_fraction`.
+    pub final_lr_fraction: f32,
+    pub adam_beta1: f32,
+    pub adam_beta2: f32,
+    pub adam_epsilon: f32,
+    /// After every update, rescale each window's noise to the norm it started with, keeping it
+    /// on the shell where Gaussian noise lives (the denoiser has never seen anything else).
+    pub keep_noise_norm: bool,
+    /// A basis point's nearest surface point is a contact vertex of a hand at a frame when the
+    /// hand's *predicted* effectors (the model's effector channels) are within this distance
+    /// (metres). Wider than the data's 2 cm label so that a hand the model places a few
+    /// centimetres off the handle still gets pulled onto it.
+    pub contact_radius_m: f32,
+    /// Body-mesh vertices the collision loss skins (a farthest-point subset of the mesh).
+    pub collision_vertices: usize,
+    /// Grid nodes along the longest axis of each baked SDF (base, part).
+    pub sdf_resolution: usize,
+}
+
+impl Default for DnoConfig {
+    fn default() -> Self {
+        Self {
+            ddim_steps: 10,
+            final_steps: None,
+            stages: vec![
+                DnoStage { name: "contact".into(), iterations: 30, weights: LossWeights { contact: 1.0, collision: 0.0, smooth: 0.0 } },
+                DnoStage { name: "collision".into(), iterations: 30, weights: LossWeights { contact: 1.0, collision: 1.0, smooth: 0.05 } },
+            ],
+            learning_rate: 0.05,
+            warmup_fraction: 0.1,
+            final_lr_fraction: 0.05,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_epsilon: 1e-8,
+            keep_noise_norm: true,
+            contact_radius_m: 0.05,
+            collision_vertices: 1024,
+            sdf_resolution: 48,
+        }
+    }
+}
+
+impl DnoConfig {
+    pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
+        let c: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("DNO config {source}: {e}")))?;
+        c.validate().map_err(|e| Error::invalid(format!("DNO config {source}: {e}")))?;
+        Ok(c)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(Error::invalid(m));
+        if self.ddim_steps == 0 || self.ddim_steps > 200 {
+            return bad(format!("ddim_steps {} must be in 1..=200 (memory grows with it)", self.ddim_steps));
+        }
+        if self.final_steps == Some(0) {
+            return bad("final_steps must be at least 1".into());
+        }
+        if self.stages.is_empty() || self.stages.iter().any(|s| s.iterations > 10_000) {
+            return bad("need at least one stage, each with at most 10000 iterations".into());
+        }
+        for s in &self.stages {
+            let w = s.weights;
+            if [w.contact, w.collision, w.smooth].iter().any(|v| !v.is_finite() || *v < 0.0) {
+                return bad(format!("stage {:?}: loss weights must be finite and ≥ 0", s.name));
+            }
+        }
+        let positive = [self.learning_rate, self.adam_epsilon, self.contact_radius_m];
+        if positive.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+            return bad("learning_rate, adam_epsilon and contact_radius_m must be positive".into());
+        }
+        let unit = [self.warmup_fraction, self.final_lr_fraction, self.adam_beta1, self.adam_beta2];
+        if unit.iter().any(|v| !v.is_finite() || !(0.0..1.0).contains(v)) {
+            return bad("warmup_fraction, final_lr_fraction and the Adam betas must be in [0, 1)".into());
+        }
+        if self.collision_vertices == 0 || self.sdf_resolution < 4 || self.sdf_resolution > 160 {
+            return bad(format!("collision_vertices must be ≥ 1 and sdf_resolution in 4..=160 (got {}, {})", self.collision_vertices, self.sdf_resolution));
+        }
+        Ok(())
+    }
+
+    pub fn total_iterations(&self) -> usize {
+        self.stages.iter().map(|s| s.iterations).sum()
+    }
+
+    /// Stage and iteration within it of global iteration `i`.
+    pub fn locate(&self, i: usize) -> Option<(usize, usize)> {
+        let mut start = 0;
+        for (k, s) in self.stages.iter().enumerate() {
+            if i < start + s.iterations {
+                return Some((k, i - start));
+            }
+            start += s.iterations;
+        }
+        None
+    }
+
+    /// Learning rate at iteration `i` of a stage of `n`: linear warm-up, then cosine decay.
+    pub fn learning_rate_at(&self, i: usize, n: usize) -> f32 {
+        let warm = ((self.warmup_fraction * n as f32).round() as usize).max(1);
+        if i < warm {
+            return self.learning_rate * (i + 1) as f32 / warm as f32;
+        }
+        let span = (n - warm).max(1) as f32;
+        let progress = ((i - warm) as f32 / span).min(1.0);
+        let floor = self.learning_rate * self.final_lr_fraction;
+        floor + (self.learning_rate - floor) * 0.5 * (1.0 + (std::f32::consts::PI * progress).cos())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedule_warms_up_then_decays() {
+        let c = DnoConfig::default();
+        let n = 30;
+        let lr: Vec<f32> = (0..n).map(|i| c.learning_rate_at(i, n)).collect();
+        let warm = 3;
+        assert!(lr[..warm].windows(2).all(|w| w[1] > w[0]));
+        assert!((lr[warm - 1] - c.learning_rate).abs() < 1e-6);
+        assert!(lr[warm..].windows(2).all(|w| w[1] <= w[0] + 1e-7));
+        assert!(lr[n - 1] >= c.learning_rate * c.final_lr_fraction - 1e-7);
+        assert_eq!(c.locate(0), Some((0, 0)));
+        assert_eq!(c.locate(30), Some((1, 0)));
+        assert_eq!(c.locate(59), Some((1, 29)));
+        assert_eq!(c.locate(60), None);
+    }
+
+    #[test]
+    fn bad_configs_are_named_errors() {
+        assert!(DnoConfig::parse(br#"{"ddim_steps": 0}"#, "x.json").unwrap_err().to_string().contains("x.json"));
+        assert!(DnoConfig::parse(br#"{"learning_rate": -1}"#, "x.json").is_err());
+        assert!(DnoConfig::parse(br#"{"stages": []}"#, "x.json").is_err());
+        assert!(DnoConfig::parse(br#"{"typo": 1}"#, "x.json").unwrap_err().to_string().contains("typo"));
+        let c = DnoConfig::parse(br#"{"ddim_steps": 4}"#, "x.json").unwrap();
+        assert_eq!(c.stages.len(), 2);
+    }
+}

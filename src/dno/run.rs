@@ -1,0 +1,165 @@
+//! The optimisation loop, one iteration per [`DnoRun::step`], shared by the CLI and the page:
+//! DDIM from the current noise (autodiff), losses on the final x̂0, gradient w.r.t. the noise,
+//! Adam update. A step returns its losses as a device tensor; the caller reads it (natively at
+//! once, on the web with an await), so the loop itself never reads back.
+use burn::tensor::{Device, Tensor};
+use serde::Serialize;
+
+use super::config::DnoConfig;
+use super::losses::{all_losses, LossTerms};
+use super::optimizer::{norms, rescale_to, NoiseAdam};
+use super::scene::DnoScene;
+use crate::body::Body;
+use crate::error::{Error, Result};
+use crate::generate::{clip_noise, sample_clip_from_noise, Prepared, SampleOptions, Scene};
+use crate::model::bundle::ModelBundle;
+
+/// One iteration's numbers (losses of the noise *before* that iteration's update).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct IterationReport {
+    pub iteration: usize,
+    pub stage: usize,
+    pub stage_name: String,
+    pub learning_rate: f32,
+    /// The stage's weighted sum.
+    pub total: f32,
+    pub contact: f32,
+    pub collision: f32,
+    pub smooth: f32,
+}
+
+/// Loss values in the order of [`LOSS_NAMES`].
+pub const LOSS_NAMES: [&str; 4] = ["total", "contact", "collision", "smooth"];
+
+pub struct DnoRun<'a> {
+    bundle: &'a ModelBundle,
+    prepared: &'a Prepared,
+    pub scene: DnoScene,
+    pub config: DnoConfig,
+    /// Sampling options of the differentiable solver (`config.ddim_steps`).
+    solver: SampleOptions,
+    /// Sampling options of the final regeneration.
+    pub final_options: SampleOptions,
+    /// The current noise, one `[1, T, W]` per window, on the bundle's (plain) device.
+    pub noise: Vec<Tensor<3>>,
+    start_norms: Vec<Tensor<1>>,
+    adam: NoiseAdam,
+    iteration: usize,
+}
+
+impl<'a> DnoRun<'a> {
+    /// Starts from the seed's noise (`options.seed`), the same x_T plain sampling uses.
+    pub fn new(bundle: &'a ModelBundle, body: &Body, scene: &Scene, prepared: &'a Prepared, options: &SampleOptions, config: DnoConfig, device: &Device) -> Result<Self> {
+        config.validate()?;
+        options.validate(bundle)?;
+        let solver = SampleOptions { sample_steps: config.ddim_steps, ..options.clone() };
+        let final_options = SampleOptions { sample_steps: config.final_steps.unwrap_or(config.ddim_steps), ..options.clone() };
+        solver.validate(bundle)?;
+        final_options.validate(bundle)?;
+        let dno_scene = DnoScene::new(bundle, body, scene, prepared, &config, device)?;
+        let noise = clip_noise(bundle, options, device);
+        let adam = NoiseAdam::new(&noise, config.adam_beta1, config.adam_beta2, config.adam_epsilon);
+        Ok(Self { bundle, prepared, scene: dno_scene, start_norms: norms(&noise), noise, adam, config, solver, final_options, iteration: 0 })
+    }
+
+    pub fn iterations_done(&self) -> usize {
+        self.iteration
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.iteration >= self.config.total_iterations()
+    }
+
+    /// `(stage index, stage name, learning rate)` of the next iteration, if any.
+    pub fn next_stage(&self) -> Option<(usize, String, f32)> {
+        let (k, i) = self.config.locate(self.iteration)?;
+        let s = &self.config.stages[k];
+        Some((k, s.name.clone(), self.config.learning_rate_at(i, s.iterations)))
+    }
+
+    /// The losses of the clip the noise `z` produces with the solver, weighted by stage `k`
+    /// (differentiable when `z` is on an autodiff device).
+    pub fn losses(&self, z: Vec<Tensor<3>>, k: usize) -> Result<(Tensor<1>, LossTerms)> {
+        let x = sample_clip_from_noise(self.bundle, self.prepared, z, &self.solver)?;
+        let motion = self.scene.decode(x);
+        let terms = all_losses(&self.scene, &motion);
+        let w = self.config.stages[k].weights;
+        let total = terms.contact.clone().mul_scalar(w.contact) + terms.collision.clone().mul_scalar(w.collision) + terms.smooth.clone().mul_scalar(w.smooth);
+        Ok((total, terms))
+    }
+
+    /// One iteration: returns `[total, contact, collision, smooth]` (a `[4]` tensor on the
+    /// plain device, before the update) or `None` when every stage is done.
+    pub fn step(&mut self) -> Result<Option<Tensor<1>>> {
+        let Some((k, i)) = self.config.locate(self.iteration) else { return Ok(None) };
+        if i == 0 {
+            self.adam.reset();
+        }
+        let stage = &self.config.stages[k];
+        let lr = self.config.learning_rate_at(i, stage.iterations);
+        let z: Vec<Tensor<3>> = self.noise.iter().map(|n| n.clone().autodiff().require_grad()).collect();
+        let (total, terms) = self.losses(z.clone(), k)?;
+        let report = Tensor::cat(vec![total.clone(), terms.contact, terms.collision, terms.smooth], 0).detach().inner();
+        let grads = total.backward();
+        let g: Vec<Tensor<3>> = z
+            .iter()
+            .map(|zi| zi.grad(&grads).map(|g| g.inner()).ok_or_else(|| Error::invalid("DNO: the loss does not depend on the noise")))
+            .collect::<Result<_>>()?;
+        let updated = self.adam.step(self.noise.clone(), NoiseAdam::normalise(g), lr);
+        self.noise = if self.config.keep_noise_norm { rescale_to(updated, &self.start_norms) } else { updated };
+        self.iteration += 1;
+        Ok(Some(report))
+    }
+
+    /// The clip regenerated from the current noise with the final options: normalised rows
+    /// `[1, F, W]` on the plain device.
+    pub fn regenerate(&self) -> Result<Tensor<3>> {
+        sample_clip_from_noise(self.bundle, self.prepared, self.noise.clone(), &self.final_options)
+    }
+
+    /// Unweighted losses of a clip (`[1, F, W]` normalised rows), `[contact, collision, smooth]`.
+    pub fn evaluate(&self, rows: Tensor<3>) -> Tensor<1> {
+        let motion = self.scene.decode(rows);
+        let t = all_losses(&self.scene, &motion);
+        Tensor::cat(vec![t.contact, t.collision, t.smooth], 0)
+    }
+
+    /// A report from the four values of a [`Self::step`] result.
+    pub fn report(&self, iteration: usize, values: &[f32]) -> IterationReport {
+        let (k, i) = self.config.locate(iteration).unwrap_or((self.config.stages.len() - 1, 0));
+        let s = &self.config.stages[k];
+        IterationReport { iteration, stage: k, stage_name: s.name.clone(), learning_rate: self.config.learning_rate_at(i, s.iterations), total: values[0], contact: values[1], collision: values[2], smooth: values[3] }
+    }
+}
+
+/// The result of [`refine`].
+pub struct Refined {
+    /// Normalised rows of the regenerated clip, flat `F × W`.
+    pub rows: Vec<f32>,
+    pub iterations: Vec<IterationReport>,
+    /// `[contact, collision, smooth]` of the plain sample and of the refined clip (both with the
+    /// final options).
+    pub before: [f32; 3],
+    pub after: [f32; 3],
+    pub seconds_per_iteration: f64,
+}
+
+/// Native convenience: runs every iteration (synchronous reads), then regenerates.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn refine(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &Prepared, options: &SampleOptions, config: DnoConfig, device: &Device, mut on_iteration: impl FnMut(&IterationReport)) -> Result<Refined> {
+    let read = |t: Tensor<1>| t.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("DNO: reading losses: {e:?}")));
+    let mut run = DnoRun::new(bundle, body, scene, prepared, options, config, device)?;
+    let before = read(run.evaluate(run.regenerate()?))?;
+    let mut iterations = Vec::new();
+    let t0 = std::time::Instant::now();
+    while let Some(values) = run.step()? {
+        let r = run.report(run.iterations_done() - 1, &read(values)?);
+        on_iteration(&r);
+        iterations.push(r);
+    }
+    let secs = t0.elapsed().as_secs_f64() / iterations.len().max(1) as f64;
+    let rows = run.regenerate()?;
+    let after = read(run.evaluate(rows.clone()))?;
+    let rows = rows.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("DNO: reading the clip: {e:?}")))?;
+    Ok(Refined { rows, iterations, before: [before[0], before[1], before[2]], after: [after[0], after[1], after[2]], seconds_per_iteration: secs })
+}
