@@ -105,6 +105,15 @@ enum Command {
         model: PathBuf,
         #[arg(long, default_value = "assets/body.glb")]
         body: PathBuf,
+        /// Refine with diffusion noise optimisation (contact, then collision + smoothness).
+        #[arg(long)]
+        dno: bool,
+        /// DNO settings (JSON, see docs/dno.md); default: the built-in ones.
+        #[arg(long)]
+        dno_config: Option<PathBuf>,
+        /// Iterations of every DNO stage (overrides the config's).
+        #[arg(long)]
+        dno_iterations: Option<usize>,
         /// Output .glb; the raw motion goes beside it as .json.
         #[arg(long)]
         out: PathBuf,
@@ -249,6 +258,35 @@ enum EvalCommand {
         #[arg(long, default_value_t = 1.5)]
         distance: f32,
     },
+    /// DNO before/after on the 16 acceptance prompts: penetration, contact distance and jitter
+    /// (exact CPU geometry) and task success of the plain and the refined samples.
+    Dno {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Where the refined samples (.glb + .json) and dno.json go.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
+        /// DNO settings (JSON); default: the built-in ones.
+        #[arg(long)]
+        dno_config: Option<PathBuf>,
+        /// Iterations of every stage (overrides the config's).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Only these prompt indices, e.g. "0,5,10,15" (a quick look).
+        #[arg(long, value_delimiter = ',')]
+        pick: Vec<usize>,
+        /// Penetration is measured on every N-th 30 fps frame.
+        #[arg(long, default_value_t = 2)]
+        stride: usize,
+    },
 }
 
 #[derive(Subcommand)]
@@ -360,10 +398,15 @@ fn run(cli: Cli) -> Result<()> {
             );
             Ok(())
         }
-        Command::Sample { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out, rows_out } => {
-            sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, out, rows_out })
+        Command::Sample { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, dno, dno_config, dno_iterations, out, rows_out } => {
+            let dno = if dno || dno_config.is_some() || dno_iterations.is_some() { Some(sample::dno_config(dno_config.as_deref(), dno_iterations, steps)?) } else { None };
+            sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, dno, out, rows_out })
         }
         Command::Eval { what: EvalCommand::Success { model, body, out, steps, windows, seed, distance } } => sample::success(&model, &body, &out, steps, windows, seed, distance),
+        Command::Eval { what: EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride } } => {
+            let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
+            sample::dno_eval(&model, &body, &out, windows, seed, distance, config, &pick, stride)
+        }
         Command::Export { motion, body, out } => {
             let (seq, object) = giraf::generate::motion_from_json(&giraf::error::read_file(&motion)?, &motion.display().to_string())?;
             let body = load_body(&body)?;
@@ -551,8 +594,26 @@ mod sample {
         pub guidance: Option<f32>,
         pub model: PathBuf,
         pub body: PathBuf,
+        pub dno: Option<giraf::dno::DnoConfig>,
         pub out: PathBuf,
         pub rows_out: Option<PathBuf>,
+    }
+
+    /// The DNO config of a `giraf sample` run: the file's (or the defaults), with the stage
+    /// iterations and the final DDIM steps overridden from the command line.
+    pub fn dno_config(path: Option<&Path>, iterations: Option<usize>, steps: Option<usize>) -> Result<giraf::dno::DnoConfig> {
+        let mut c = match path {
+            Some(p) => giraf::dno::DnoConfig::parse(&giraf::error::read_file(p)?, &p.display().to_string())?,
+            None => giraf::dno::DnoConfig::default(),
+        };
+        if let Some(n) = iterations {
+            c.stages.iter_mut().for_each(|s| s.iterations = n);
+        }
+        if steps.is_some() {
+            c.final_steps = steps;
+        }
+        c.validate()?;
+        Ok(c)
     }
 
     fn parse_placement(s: &str, scale: f32) -> Result<giraf::object::Placement> {
@@ -600,7 +661,23 @@ mod sample {
             opts.guidance_scale = g;
         }
         let t1 = std::time::Instant::now();
-        let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let mut dno_report = serde_json::Value::Null;
+        let rows = match &a.dno {
+            None => sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?,
+            Some(config) => {
+                let total = config.total_iterations();
+                let r = giraf::dno::refine(&bundle, &body, &scene, &prepared, &opts, config.clone(), &device, |it| {
+                    eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
+                })?;
+                println!(
+                    "DNO: {total} iterations, {:.2} s each; contact {:.5} → {:.5} m², collision {:.6} → {:.6} m, smooth {:.5} → {:.5} m (plain sample vs refined, {} DDIM steps)",
+                    r.seconds_per_iteration, r.before[0], r.after[0], r.before[1], r.after[1], r.before[2], r.after[2], config.final_steps.unwrap_or(config.ddim_steps)
+                );
+                dno_report = serde_json::json!({ "config": config, "iterations": r.iterations, "before": { "contact": r.before[0], "collision": r.before[1], "smooth": r.before[2] }, "after": { "contact": r.after[0], "collision": r.after[1], "smooth": r.after[2] }, "seconds_per_iteration": r.seconds_per_iteration });
+                opts.sample_steps = config.final_steps.unwrap_or(config.ddim_steps);
+                r.rows
+            }
+        };
         let t_sample = t1.elapsed().as_secs_f64();
         if let Some(path) = &a.rows_out {
             let v: Vec<f32> = a.placement.split(',').filter_map(|x| x.trim().parse().ok()).collect();
@@ -618,7 +695,11 @@ mod sample {
         let object = scene.object.as_ref().map(|(_, o)| o);
         giraf::export::gltf_animation::write_sequence_glb(&a.out, &body, object, &generated.sequence)?;
         let json_path = a.out.with_extension("json");
-        giraf::error::write_file(&json_path, &giraf::generate::motion_json(&generated, &scene, a.seed).to_string().into_bytes())?;
+        let mut motion = giraf::generate::motion_json(&generated, &scene, a.seed);
+        if !dno_report.is_null() {
+            motion["dno"] = dno_report;
+        }
+        giraf::error::write_file(&json_path, &motion.to_string().into_bytes())?;
         println!(
             "wrote {} and {}: {} frames ({:.1} s at 30 fps), text {:.1} s, sampling {:.1} s ({} windows × {} DDIM steps, guidance {})",
             a.out.display(),
@@ -678,6 +759,94 @@ mod sample {
         println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
         giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (120, 120))?;
         giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
+        Ok(())
+    }
+
+    /// `giraf eval dno`: every acceptance prompt sampled plainly (with the DNO solver's steps,
+    /// the noise DNO starts from) and refined, both measured by `eval::physical` and
+    /// `eval::success`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn dno_eval(model: &Path, body: &Path, out: &Path, windows: usize, seed: u64, distance: f32, config: giraf::dno::DnoConfig, pick: &[usize], stride: usize) -> Result<()> {
+        use giraf::eval::physical::{measure as physical, ObjectGeometry, PhysicalReport};
+        use giraf::eval::success::{acceptance_prompts, measure as success, Direction};
+        let device = Device::flex();
+        let bundle = ModelBundle::load_dir(model, &device)?;
+        let body = giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
+        let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+        let p = model.join("start_pose.json");
+        let pose = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+        let final_steps = config.final_steps.unwrap_or(config.ddim_steps);
+        let mut rows_json = Vec::new();
+        let (mut before, mut after): (Vec<PhysicalReport>, Vec<PhysicalReport>) = (Vec::new(), Vec::new());
+        let (mut ok_before, mut ok_after, mut secs) = (0, 0, Vec::new());
+        println!("| # | object | prompt | penetration cm (before → after) | frequency | contact cm | jitter m/s² | success |\n|---|---|---|---|---|---|---|---|");
+        let prompts = acceptance_prompts();
+        if let Some(bad) = pick.iter().find(|&&i| i >= prompts.len()) {
+            return Err(Error::invalid(format!("--pick {bad}: there are {} prompts", prompts.len())));
+        }
+        let mut n = 0;
+        for (i, (name, prompt, direction, start_fraction)) in prompts.into_iter().enumerate() {
+            if !pick.is_empty() && !pick.contains(&i) {
+                continue;
+            }
+            n += 1;
+            let category = giraf::object::ObjectCategory::from_name(name)?;
+            let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
+            let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
+            let state = object.primary().joint.limits.1 * start_fraction;
+            let start = place_facing(&pose, &object, distance, 0.0);
+            let scene = Scene { object: Some((spec, object)), initial_state: state, start_pose: start };
+            let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
+            let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+            let mut opts = SampleOptions::from_bundle(&bundle, seed + i as u64);
+            opts.windows = windows;
+            let obj = &scene.object.as_ref().expect("has object").1;
+            let geometry = ObjectGeometry::new(obj)?;
+            let refined = giraf::dno::refine(&bundle, &body, &scene, &prepared, &opts, config.clone(), &device, |_| {})?;
+            secs.push(refined.seconds_per_iteration);
+            let plain_opts = SampleOptions { sample_steps: final_steps, ..opts.clone() };
+            let plain = sample_clip(&bundle, &prepared, &plain_opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+            let g0 = finish(&bundle, &scene, &prepared, plain, &prompt, opts.seed)?;
+            let g1 = finish(&bundle, &scene, &prepared, refined.rows, &prompt, opts.seed)?;
+            let (m0, m1) = (physical(&body, obj, &geometry, &g0.sequence, stride)?, physical(&body, obj, &geometry, &g1.sequence, stride)?);
+            let (s0, s1) = (success(&body.skeleton, obj, &g0.sequence, direction)?, success(&body.skeleton, obj, &g1.sequence, direction)?);
+            ok_before += s0.success as usize;
+            ok_after += s1.success as usize;
+            let file = out.join(format!("{i:02}-{name}-{}-dno.glb", if direction == Direction::Open { "open" } else { "close" }));
+            giraf::export::gltf_animation::write_sequence_glb(&file, &body, Some(obj), &g1.sequence)?;
+            giraf::error::write_file(file.with_extension("json"), giraf::generate::motion_json(&g1, &scene, opts.seed).to_string().as_bytes())?;
+            let yn = |b: bool| if b { "yes" } else { "no" };
+            println!(
+                "| {i} | {name} | {prompt} | {:.2} → {:.2} | {:.2} → {:.2} | {:.1} → {:.1} | {:.2} → {:.2} | {} → {} |",
+                m0.penetration_depth_cm, m1.penetration_depth_cm, m0.penetration_frequency, m1.penetration_frequency, m0.contact_distance_cm, m1.contact_distance_cm, m0.jitter_m_s2, m1.jitter_m_s2, yn(s0.success), yn(s1.success)
+            );
+            rows_json.push(serde_json::json!({ "object": name, "prompt": prompt, "seed": opts.seed, "before": m0, "after": m1, "success_before": s0, "success_after": s1, "losses_before": refined.before, "losses_after": refined.after, "iterations": refined.iterations }));
+            before.push(m0);
+            after.push(m1);
+        }
+        let mean = |v: &[PhysicalReport], f: fn(&PhysicalReport) -> f32| {
+            let xs: Vec<f32> = v.iter().map(f).filter(|x| x.is_finite()).collect();
+            xs.iter().sum::<f32>() / xs.len().max(1) as f32
+        };
+        let summary = |f: fn(&PhysicalReport) -> f32| (mean(&before, f), mean(&after, f));
+        let pen = summary(|r| r.penetration_depth_cm);
+        let freq = summary(|r| r.penetration_frequency);
+        let con = summary(|r| r.contact_distance_cm);
+        let jit = summary(|r| r.jitter_m_s2);
+        let change = |(a, b): (f32, f32)| format!("{a:.3} → {b:.3} ({:+.0}%)", (b - a) / a.max(1e-9) * 100.0);
+        secs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        println!("\nmean over {n} prompts (plain sample with {final_steps} DDIM steps → DNO, {} iterations, {:.2} s per iteration median):", config.total_iterations(), secs[secs.len() / 2]);
+        println!("- penetration depth (cm, mean per-frame deepest vertex): {}", change(pen));
+        println!("- penetration frequency (frames deeper than 0.5 cm): {}", change(freq));
+        println!("- contact distance (cm, nearest hand to the part while it moves): {}", change(con));
+        println!("- jitter (m/s², mean joint acceleration): {}", change(jit));
+        println!("- success: {ok_before}/{n} → {ok_after}/{n}");
+        let json = serde_json::json!({
+            "model": model.display().to_string(), "config": config, "windows": windows, "seed": seed, "final_steps": final_steps,
+            "summary": { "penetration_depth_cm": pen, "penetration_frequency": freq, "contact_distance_cm": con, "jitter_m_s2": jit, "success": (ok_before, ok_after), "seconds_per_iteration_median": secs[secs.len() / 2] },
+            "samples": rows_json,
+        });
+        giraf::error::write_file(out.join("dno.json"), json.to_string().as_bytes())?;
         Ok(())
     }
 

@@ -65,8 +65,11 @@ impl Default for DnoConfig {
             ddim_steps: 10,
             final_steps: None,
             stages: vec![
-                DnoStage { name: "contact".into(), iterations: 30, weights: LossWeights { contact: 1.0, collision: 0.0, smooth: 0.0 } },
-                DnoStage { name: "collision".into(), iterations: 30, weights: LossWeights { contact: 1.0, collision: 1.0, smooth: 0.05 } },
+                DnoStage { name: "contact".into(), iterations: 20, weights: LossWeights { contact: 1.0, collision: 0.0, smooth: 0.0 } },
+                // Stage 2 keeps the contact term (else it undoes stage 1); the collision weight
+                // lifts a mean per-vertex penetration of ~1e-4 m to the contact term's ~1e-2 m²
+                // scale; smoothness at 0.05 keeps jitter below the plain sample's (docs/dno.md).
+                DnoStage { name: "collision".into(), iterations: 20, weights: LossWeights { contact: 1.0, collision: 100.0, smooth: 0.05 } },
             ],
             learning_rate: 0.05,
             warmup_fraction: 0.1,
@@ -164,9 +167,9 @@ mod tests {
         assert!(lr[warm..].windows(2).all(|w| w[1] <= w[0] + 1e-7));
         assert!(lr[n - 1] >= c.learning_rate * c.final_lr_fraction - 1e-7);
         assert_eq!(c.locate(0), Some((0, 0)));
-        assert_eq!(c.locate(30), Some((1, 0)));
-        assert_eq!(c.locate(59), Some((1, 29)));
-        assert_eq!(c.locate(60), None);
+        assert_eq!(c.locate(20), Some((1, 0)));
+        assert_eq!(c.locate(39), Some((1, 19)));
+        assert_eq!(c.locate(40), None);
     }
 
     #[test]

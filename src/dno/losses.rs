@@ -48,14 +48,14 @@ pub fn predicted_contact_labels(object: &ObjectTensors, motion: &MotionTensors, 
     d2.lower_equal_elem(radius_m * radius_m).float().detach()
 }
 
-/// L_contact: mean over the predicted contact vertices (at the object's state of their frame)
-/// of the squared distance to the nearest effector of their hand (forward kinematics), m².
-/// Gradients reach both the body (the hands move to the part) and the object state (the part
-/// follows the hands). Zero when the model predicts no contact.
-pub fn contact_loss(scene: &DnoScene, motion: &MotionTensors) -> Tensor<1> {
+/// L_contact: mean over the contact vertices `labels` marks (at the object's state of their
+/// frame) of the squared distance to the nearest effector of their hand (forward kinematics),
+/// m². Gradients reach both the body (the hands move to the part) and the object state (the
+/// part follows the hands). Zero when no contact is predicted.
+pub fn contact_loss(scene: &DnoScene, motion: &MotionTensors, labels: &Tensor<3>) -> Tensor<1> {
     let device = motion.state.device();
     let Some(object) = &scene.object else { return Tensor::zeros([1], &device) };
-    let labels = predicted_contact_labels(object, motion, scene.contact_radius_m);
+    let labels = labels.clone();
     let verts = object.part_to_canonical(object.contact_vertices.clone().unsqueeze_dim::<3>(0), motion.state.clone()); // [F, K, 3]
     let d2 = per_hand_min(pairwise_sq(motion.effectors.clone(), verts)); // [F, 2, K]
     (d2 * labels.clone()).sum().div(labels.sum().clamp_min(1.0))
@@ -80,6 +80,16 @@ pub fn smooth_loss(motion: &MotionTensors) -> Tensor<1> {
     v.powi_scalar(2).sum_dim(2).reshape([f - 1, j]).add_scalar(MIN_DIST_SQ).sqrt().mean()
 }
 
-pub fn all_losses(scene: &DnoScene, motion: &MotionTensors) -> LossTerms {
-    LossTerms { contact: contact_loss(scene, motion), collision: collision_loss(scene, motion), smooth: smooth_loss(motion) }
+/// The three losses; `labels` are the contact labels to hold ([`predicted_contact_labels`]).
+pub fn all_losses(scene: &DnoScene, motion: &MotionTensors, labels: &Tensor<3>) -> LossTerms {
+    LossTerms { contact: contact_loss(scene, motion, labels), collision: collision_loss(scene, motion), smooth: smooth_loss(motion) }
+}
+
+/// The labels of a scene: [`predicted_contact_labels`], or an empty `[F, 2, 1]` set without an
+/// object.
+pub fn scene_contact_labels(scene: &DnoScene, motion: &MotionTensors) -> Tensor<3> {
+    match &scene.object {
+        Some(o) => predicted_contact_labels(o, motion, scene.contact_radius_m),
+        None => Tensor::zeros([motion.state.dims()[0], 2, 1], &motion.state.device()),
+    }
 }

@@ -2,11 +2,12 @@
 //! DDIM from the current noise (autodiff), losses on the final x̂0, gradient w.r.t. the noise,
 //! Adam update. A step returns its losses as a device tensor; the caller reads it (natively at
 //! once, on the web with an await), so the loop itself never reads back.
+use burn::module::Module;
 use burn::tensor::{Device, Tensor};
 use serde::Serialize;
 
 use super::config::DnoConfig;
-use super::losses::{all_losses, LossTerms};
+use super::losses::{all_losses, scene_contact_labels, LossTerms};
 use super::optimizer::{norms, rescale_to, NoiseAdam};
 use super::scene::DnoScene;
 use crate::body::Body;
@@ -32,7 +33,9 @@ pub struct IterationReport {
 pub const LOSS_NAMES: [&str; 4] = ["total", "contact", "collision", "smooth"];
 
 pub struct DnoRun<'a> {
-    bundle: &'a ModelBundle,
+    /// The caller's bundle with every layer in inference mode: on an autodiff device burn's
+    /// dropout would otherwise be active, and each iteration would score a different network.
+    bundle: ModelBundle,
     prepared: &'a Prepared,
     pub scene: DnoScene,
     pub config: DnoConfig,
@@ -43,13 +46,17 @@ pub struct DnoRun<'a> {
     /// The current noise, one `[1, T, W]` per window, on the bundle's (plain) device.
     pub noise: Vec<Tensor<3>>,
     start_norms: Vec<Tensor<1>>,
+    /// The contact labels predicted by the *initial* sample, `[F, 2, K]`, held for the whole
+    /// run: relabelling every iteration let the optimiser satisfy L_contact by moving the
+    /// predicted hands away from the part (seen: success fell from 3/4 to 1/4 on four prompts).
+    labels: Option<Tensor<3>>,
     adam: NoiseAdam,
     iteration: usize,
 }
 
 impl<'a> DnoRun<'a> {
     /// Starts from the seed's noise (`options.seed`), the same x_T plain sampling uses.
-    pub fn new(bundle: &'a ModelBundle, body: &Body, scene: &Scene, prepared: &'a Prepared, options: &SampleOptions, config: DnoConfig, device: &Device) -> Result<Self> {
+    pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &'a Prepared, options: &SampleOptions, config: DnoConfig, device: &Device) -> Result<Self> {
         config.validate()?;
         options.validate(bundle)?;
         let solver = SampleOptions { sample_steps: config.ddim_steps, ..options.clone() };
@@ -59,7 +66,8 @@ impl<'a> DnoRun<'a> {
         let dno_scene = DnoScene::new(bundle, body, scene, prepared, &config, device)?;
         let noise = clip_noise(bundle, options, device);
         let adam = NoiseAdam::new(&noise, config.adam_beta1, config.adam_beta2, config.adam_epsilon);
-        Ok(Self { bundle, prepared, scene: dno_scene, start_norms: norms(&noise), noise, adam, config, solver, final_options, iteration: 0 })
+        let bundle = ModelBundle { config: bundle.config.clone(), stats: bundle.stats.clone(), denoiser: bundle.denoiser.valid() };
+        Ok(Self { bundle, prepared, scene: dno_scene, start_norms: norms(&noise), labels: None, noise, adam, config, solver, final_options, iteration: 0 })
     }
 
     pub fn iterations_done(&self) -> usize {
@@ -78,11 +86,13 @@ impl<'a> DnoRun<'a> {
     }
 
     /// The losses of the clip the noise `z` produces with the solver, weighted by stage `k`
-    /// (differentiable when `z` is on an autodiff device).
-    pub fn losses(&self, z: Vec<Tensor<3>>, k: usize) -> Result<(Tensor<1>, LossTerms)> {
-        let x = sample_clip_from_noise(self.bundle, self.prepared, z, &self.solver)?;
+    /// (differentiable when `z` is on an autodiff device). The first call fixes the contact
+    /// labels from its clip.
+    pub fn losses(&mut self, z: Vec<Tensor<3>>, k: usize) -> Result<(Tensor<1>, LossTerms)> {
+        let x = sample_clip_from_noise(&self.bundle, self.prepared, z, &self.solver)?;
         let motion = self.scene.decode(x);
-        let terms = all_losses(&self.scene, &motion);
+        let labels = self.labels.get_or_insert_with(|| scene_contact_labels(&self.scene, &motion).inner()).clone();
+        let terms = all_losses(&self.scene, &motion, &labels);
         let w = self.config.stages[k].weights;
         let total = terms.contact.clone().mul_scalar(w.contact) + terms.collision.clone().mul_scalar(w.collision) + terms.smooth.clone().mul_scalar(w.smooth);
         Ok((total, terms))
@@ -114,13 +124,15 @@ impl<'a> DnoRun<'a> {
     /// The clip regenerated from the current noise with the final options: normalised rows
     /// `[1, F, W]` on the plain device.
     pub fn regenerate(&self) -> Result<Tensor<3>> {
-        sample_clip_from_noise(self.bundle, self.prepared, self.noise.clone(), &self.final_options)
+        sample_clip_from_noise(&self.bundle, self.prepared, self.noise.clone(), &self.final_options)
     }
 
-    /// Unweighted losses of a clip (`[1, F, W]` normalised rows), `[contact, collision, smooth]`.
+    /// Unweighted losses of a clip (`[1, F, W]` normalised rows), `[contact, collision, smooth]`,
+    /// with the run's contact labels (those of the clip itself before the first iteration).
     pub fn evaluate(&self, rows: Tensor<3>) -> Tensor<1> {
         let motion = self.scene.decode(rows);
-        let t = all_losses(&self.scene, &motion);
+        let labels = self.labels.clone().unwrap_or_else(|| scene_contact_labels(&self.scene, &motion));
+        let t = all_losses(&self.scene, &motion, &labels);
         Tensor::cat(vec![t.contact, t.collision, t.smooth], 0)
     }
 

@@ -189,7 +189,7 @@ fn gradients_match_finite_differences() {
     let (body, b, scene, prepared) = setup();
     let device = Device::flex();
     let config = test_config(vec![only("contact", 1, 1.0, 0.0, 0.0), only("collision", 1, 0.0, 1.0, 0.0), only("smooth", 1, 0.0, 0.0, 1.0)]);
-    let run = DnoRun::new(&b, &body, &scene, &prepared, &options(&b, 2), config, &device).unwrap();
+    let mut run = DnoRun::new(&b, &body, &scene, &prepared, &options(&b, 2), config, &device).unwrap();
     let z = run.noise.clone();
     let dims = z[0].dims();
     let n: usize = dims.iter().product();
@@ -213,12 +213,11 @@ fn gradients_match_finite_differences() {
         let dir = unit(&unit(&gv).iter().zip(unit(&random)).map(|(a, b)| a + b).collect::<Vec<f32>>());
         let u = Tensor::<3>::from_data(TensorData::new(dir, dims), &device);
         let analytic = read1((g * u.clone()).sum())[0];
-        let at = |s: f32| read1(run.losses(vec![z[0].clone() + u.clone().mul_scalar(s)], k).unwrap().0)[0];
+        let mut at = |s: f32| read1(run.losses(vec![z[0].clone() + u.clone().mul_scalar(s)], k).unwrap().0)[0];
         let numeric = (at(eps) - at(-eps)) / (2.0 * eps);
-
         assert!(value > 0.0, "loss {k} is zero at the start: nothing to test");
         let scale = analytic.abs().max(numeric.abs()).max(1e-8);
-        // 10 %: the losses have kinks (nearest effector, penetration > 0, detached labels)
+        // 10 %: the losses have kinks (nearest effector, penetration > 0)
         // that a finite difference may straddle; a wrong gradient (a missing term, a factor of
         // two, a sign) is far outside it.
         assert!((analytic - numeric).abs() / scale < 0.1, "loss {k}: analytic {analytic} vs finite difference {numeric} (value {value})");
@@ -266,4 +265,32 @@ fn stages_run_in_order_and_the_clip_is_regenerated() {
 
 fn plain_noise(b: &ModelBundle, o: &SampleOptions) -> Vec<Tensor<3>> {
     crate::generate::clip_noise(b, o, &Device::flex())
+}
+
+/// With the shipped weights and a real prompt, each loss optimised on its own ends lower than it
+/// started (fixed seed; one window and four solver steps to keep the test short).
+#[test]
+fn each_loss_falls_with_the_shipped_model() {
+    let repo = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let device = Device::flex();
+    let b = ModelBundle::load_dir(&repo.join("assets/model"), &device).unwrap();
+    let body = body();
+    let text = crate::text::TextEncoder::from_default_wheel(&device).unwrap().embed_to_vec(&["a person opens the microwave with the right hand"]).unwrap().remove(0);
+    let cat = crate::object::ObjectCategory::Microwave;
+    let spec = crate::data::sequence::ObjectSpec::catalog(cat, crate::object::CatalogParams::default_for(cat));
+    let object = spec.build_catalog(crate::object::Placement::default()).unwrap();
+    let pose_path = repo.join("assets/model/start_pose.json");
+    let pose = crate::generate::read_start_pose(&std::fs::read(&pose_path).unwrap(), "start_pose.json").unwrap();
+    // Close enough that one 4 s window reaches the object.
+    let start = crate::generate::place_facing(&pose, &object, 0.5, 0.0);
+    let scene = Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start };
+    let prepared = prepare(&b, &body.skeleton, &scene, &text).unwrap();
+    let n = 8;
+    let config = DnoConfig { ddim_steps: 4, stages: vec![only("contact", n, 1.0, 0.0, 0.0), only("collision", n, 0.0, 1.0, 0.0), only("smooth", n, 0.0, 0.0, 1.0)], collision_vertices: 512, sdf_resolution: 32, ..DnoConfig::default() };
+    let r = refine(&b, &body, &scene, &prepared, &options(&b, 0), config, &device, |_| {}).unwrap();
+    let pick = |r: &IterationReport, k: usize| [r.contact, r.collision, r.smooth][k];
+    for (k, name) in ["contact", "collision", "smooth"].iter().enumerate() {
+        let (first, last) = (pick(&r.iterations[k * n], k), pick(&r.iterations[k * n + n - 1], k));
+        assert!(first > 0.0 && last < first, "{name}: {first} → {last} ({:?})", r.iterations.iter().map(|i| pick(i, k)).collect::<Vec<_>>());
+    }
 }
