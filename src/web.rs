@@ -406,6 +406,35 @@ impl GirafModel {
         read_back(rows.reshape([f, w])).await
     }
 
+    /// Samples and refines a clip with DNO on WebGPU (the same loop as `giraf sample --dno`),
+    /// returning the normalised rows of the regenerated clip. `dno_config`: a DNO config JSON
+    /// (docs/dno.md; "" for the defaults). `progress` is called after every iteration with
+    /// `{iteration, of, stage, stage_name, learning_rate, total, contact, collision, smooth}`;
+    /// each iteration awaits its four loss values, nothing else is read back.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn refine_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, windows: u32, guidance: f32, dno_config: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
+        let config = if dno_config.trim().is_empty() { crate::dno::DnoConfig::default() } else { crate::dno::DnoConfig::parse(dno_config.as_bytes(), "dno_config").map_err(js_err)? };
+        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
+        let text = read_back(self.text.embed(&[prompt.trim()]).map_err(js_err)?).await?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
+        opts.windows = windows as usize;
+        opts.guidance_scale = guidance;
+        let total = config.total_iterations();
+        let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, &scene, &prepared, &opts, config, &self.device).map_err(js_err)?;
+        while let Some(values) = run.step().map_err(js_err)? {
+            let values = read_back(values.reshape([1, 4])).await?;
+            let report = run.report(run.iterations_done() - 1, &values);
+            let mut json = serde_json::to_value(&report).map_err(|e| js_err(e.to_string()))?;
+            json["of"] = total.into();
+            let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
+            progress.call1(&JsValue::NULL, &obj).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))?;
+        }
+        let rows = run.regenerate().map_err(js_err)?;
+        let [_, f, w] = rows.dims();
+        read_back(rows.reshape([f, w])).await
+    }
+
     /// Channels per model frame.
     pub fn width(&self) -> usize {
         self.bundle.config.denoiser.layout().width()

@@ -19,6 +19,8 @@ const ARGS = ['--headless=new', '--no-sandbox', '--enable-unsafe-webgpu', '--dis
   '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic'];
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
+const dnoRef = JSON.parse(readFileSync(join(fixtures, 'dno_web_reference.json'), 'utf8'));
+const dnoConfig = readFileSync(join(fixtures, 'dno_web_config.json'), 'utf8');
 
 const cosine = (a, b) => {
   let d = 0, na = 0, nb = 0;
@@ -50,15 +52,21 @@ test('MiniLM and the denoiser on WebGPU match the native references', { timeout:
   const picked = [0, 1, 2, 3, 6, 8, 11, 13];
   const sentences = picked.map((i) => minilm.sentences[i]);
   const t0 = Date.now();
-  const out = await page.evaluate(async ({ sentences, s }) => {
+  const out = await page.evaluate(async ({ sentences, s, dno, dnoConfig }) => {
     const t = performance.now();
     const model = await window.__girafLoadModel();
     const loaded = performance.now() - t;
     const emb = Array.from(await model.embed(sentences));
     const embedded = performance.now() - t - loaded;
     const rows = Array.from(await model.sample_rows(s.prompt, s.object, s.placement[0], s.placement[1], s.placement[2], s.scale, s.state, s.distance, s.seed, s.steps, s.windows, s.guidance));
-    return { emb, rows, width: model.width(), loaded, embedded, sampled: performance.now() - t - loaded - embedded };
-  }, { sentences, s: sample.inputs });
+    const sampled = performance.now() - t - loaded - embedded;
+    // DNO on WebGPU: the page's loop awaits each iteration's losses, nothing else.
+    const reports = [];
+    const d = dno.inputs;
+    const t1 = performance.now();
+    const refined = Array.from(await model.refine_rows(d.prompt, d.object, d.placement[0], d.placement[1], d.placement[2], d.scale, d.state, d.distance, d.seed, d.windows, d.guidance, dnoConfig, (r) => reports.push(r)));
+    return { emb, rows, width: model.width(), loaded, embedded, sampled, refined: refined.length, reports, refineMs: performance.now() - t1 };
+  }, { sentences, s: sample.inputs, dno: dnoRef, dnoConfig });
   t.diagnostic(`load ${out.loaded.toFixed(0)} ms, ${sentences.length} embeddings ${out.embedded.toFixed(0)} ms, sampling (${sample.inputs.steps} steps) ${out.sampled.toFixed(0)} ms, total ${Date.now() - t0} ms`);
 
   for (let i = 0; i < sentences.length; i++) {
@@ -75,4 +83,18 @@ test('MiniLM and the denoiser on WebGPU match the native references', { timeout:
   for (let i = 0; i < out.rows.length; i++) worst = Math.max(worst, Math.abs(out.rows[i] - sample.rows[i]));
   t.diagnostic(`WebGPU vs native sample: max |Δ| = ${worst.toExponential(2)} over ${out.rows.length} values`);
   assert.ok(worst < sample.tolerance, `WebGPU sample differs from native by ${worst} (tolerance ${sample.tolerance})`);
+
+  // DNO: the first iteration scores the plain sample, so its losses are the native ones; the
+  // loss falls over the iterations; the regenerated clip is one window.
+  t.diagnostic(`DNO on WebGPU: ${out.reports.length} iterations in ${out.refineMs.toFixed(0)} ms; totals ${out.reports.map((r) => r.total.toFixed(5)).join(' ')}`);
+  assert.equal(out.reports.length, dnoRef.iterations.length);
+  assert.deepEqual(out.reports.map((r) => r.stage_name), dnoRef.iterations.map((r) => r.stage_name));
+  for (const k of ['contact', 'collision', 'smooth']) {
+    const got = out.reports[0][k], want = dnoRef.iterations[0][k];
+    assert.ok(Math.abs(got - want) <= 0.02 * Math.abs(want) + 1e-7, `first-iteration ${k}: WebGPU ${got} vs native ${want}`);
+  }
+  assert.ok(out.reports.every((r) => Number.isFinite(r.total)), 'finite losses');
+  const first = out.reports[0].total, last = out.reports[out.reports.length - 1].total;
+  assert.ok(last < first, `DNO loss did not fall on WebGPU: ${first} → ${last}`);
+  assert.equal(out.refined, 60 * sample.width, 'one regenerated window of rows');
 });
