@@ -134,3 +134,53 @@ fn train_a_tiny_model_from_the_cli() {
     assert!(!out.status.success() && stderr(&out).contains("bach_size"), "{}", stderr(&out));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `giraf sample --dno` end to end with a short config: the motion JSON records the config and
+/// every iteration, the first iteration scores the plain sample, and bad DNO settings are errors
+/// that name the file.
+#[test]
+fn sample_with_dno_and_bad_dno_configs() {
+    if !wheel_present() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("giraf-dno-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dno_web_config.json");
+    let reference: serde_json::Value = serde_json::from_slice(&std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/dno_web_reference.json")).unwrap()).unwrap();
+    let glb = dir.join("d.glb");
+    let out = giraf(&[
+        "sample", "--prompt", "a person opens the microwave with the right hand", "--object", "microwave", "--distance", "0.5", "--seed", "1", "--windows", "1", "--guidance", "1",
+        "--dno-config", config.to_str().unwrap(), "--out", glb.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let motion: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("d.json")).unwrap()).unwrap();
+    let its = motion["dno"]["iterations"].as_array().unwrap();
+    assert_eq!(its.len(), 4);
+    assert_eq!(motion["dno"]["config"]["ddim_steps"], 2);
+    let first = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    for k in ["contact", "collision", "smooth"] {
+        // The fixture the browser test compares against was made by this very command.
+        let (got, want) = (first(&its[0], k), first(&reference["iterations"][0], k));
+        assert!((got - want).abs() <= 1e-4 * want.abs() + 1e-9, "{k}: {got} vs fixture {want}");
+        let before = first(&motion["dno"]["before"], k);
+        assert!((before - got).abs() <= 1e-5 * got.abs() + 1e-9, "iteration 1 scores the plain sample: {k} {got} vs {before}");
+    }
+    assert!(motion["root_translation"].as_array().unwrap().len() == 119, "one 60-frame window at 30 fps");
+
+    let bad = dir.join("bad.json");
+    let run = |extra: &[&str]| {
+        let mut a = vec!["sample", "--prompt", "open it", "--object", "drawer", "--seed", "0", "--windows", "1", "--out", "/tmp/never.glb"];
+        a.extend_from_slice(extra);
+        giraf(&a)
+    };
+    for (text, needle) in [(r#"{"ddim_steps": 0}"#, "ddim_steps"), (r#"{"stages": []}"#, "stage"), (r#"{"learning_rate": 0.05, "lr": 1}"#, "lr"), ("{not json", "bad.json")] {
+        std::fs::write(&bad, text).unwrap();
+        let e = run(&["--dno-config", bad.to_str().unwrap()]);
+        let msg = stderr(&e);
+        assert!(!e.status.success() && msg.contains("bad.json") && msg.contains(needle), "{text}: {msg}");
+    }
+    let e = run(&["--dno-config", dir.join("missing.json").to_str().unwrap()]);
+    assert!(!e.status.success() && stderr(&e).contains("missing.json"), "{}", stderr(&e));
+    let _ = std::fs::remove_dir_all(&dir);
+}

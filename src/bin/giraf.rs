@@ -779,6 +779,9 @@ mod sample {
         let mut rows_json = Vec::new();
         let (mut before, mut after): (Vec<PhysicalReport>, Vec<PhysicalReport>) = (Vec::new(), Vec::new());
         let (mut ok_before, mut ok_after, mut secs) = (0, 0, Vec::new());
+        // The default sampler (the model's 100 steps) as a second reference, and contact sheets.
+        let (mut reference, mut ok_reference) = (Vec::new(), 0);
+        let (mut sheet_before, mut sheet_after) = (Vec::new(), Vec::new());
         println!("| # | object | prompt | penetration cm (before → after) | frequency | contact cm | jitter m/s² | success |\n|---|---|---|---|---|---|---|---|");
         let prompts = acceptance_prompts();
         if let Some(bad) = pick.iter().find(|&&i| i >= prompts.len()) {
@@ -810,6 +813,12 @@ mod sample {
             let g1 = finish(&bundle, &scene, &prepared, refined.rows, &prompt, opts.seed)?;
             let (m0, m1) = (physical(&body, obj, &geometry, &g0.sequence, stride)?, physical(&body, obj, &geometry, &g1.sequence, stride)?);
             let (s0, s1) = (success(&body.skeleton, obj, &g0.sequence, direction)?, success(&body.skeleton, obj, &g1.sequence, direction)?);
+            let full = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+            let g2 = finish(&bundle, &scene, &prepared, full, &prompt, opts.seed)?;
+            let (m2, s2) = (physical(&body, obj, &geometry, &g2.sequence, stride)?, success(&body.skeleton, obj, &g2.sequence, direction)?);
+            ok_reference += s2.success as usize;
+            sheet_before.push((g0.sequence.clone(), Some(obj.clone())));
+            sheet_after.push((g1.sequence.clone(), Some(obj.clone())));
             ok_before += s0.success as usize;
             ok_after += s1.success as usize;
             let file = out.join(format!("{i:02}-{name}-{}-dno.glb", if direction == Direction::Open { "open" } else { "close" }));
@@ -820,7 +829,8 @@ mod sample {
                 "| {i} | {name} | {prompt} | {:.2} → {:.2} | {:.2} → {:.2} | {:.1} → {:.1} | {:.2} → {:.2} | {} → {} |",
                 m0.penetration_depth_cm, m1.penetration_depth_cm, m0.penetration_frequency, m1.penetration_frequency, m0.contact_distance_cm, m1.contact_distance_cm, m0.jitter_m_s2, m1.jitter_m_s2, yn(s0.success), yn(s1.success)
             );
-            rows_json.push(serde_json::json!({ "object": name, "prompt": prompt, "seed": opts.seed, "before": m0, "after": m1, "success_before": s0, "success_after": s1, "losses_before": refined.before, "losses_after": refined.after, "iterations": refined.iterations }));
+            rows_json.push(serde_json::json!({ "object": name, "prompt": prompt, "seed": opts.seed, "before": m0, "after": m1, "reference": m2, "success_before": s0, "success_after": s1, "success_reference": s2, "losses_before": refined.before, "losses_after": refined.after, "iterations": refined.iterations }));
+            reference.push(m2);
             before.push(m0);
             after.push(m1);
         }
@@ -841,9 +851,18 @@ mod sample {
         println!("- contact distance (cm, nearest hand to the part while it moves): {}", change(con));
         println!("- jitter (m/s², mean joint acceleration): {}", change(jit));
         println!("- success: {ok_before}/{n} → {ok_after}/{n}");
+        let r = |f: fn(&PhysicalReport) -> f32| mean(&reference, f);
+        let reference_steps = bundle.config.diffusion.sample_steps;
+        println!(
+            "- the default sampler ({reference_steps} DDIM steps, no DNO) for reference: penetration {:.3} cm, frequency {:.3}, contact {:.3} cm, jitter {:.3} m/s², success {ok_reference}/{n}",
+            r(|m| m.penetration_depth_cm), r(|m| m.penetration_frequency), r(|m| m.contact_distance_cm), r(|m| m.jitter_m_s2)
+        );
+        giraf::data::preview::write_contact_sheet(out.join("contact_sheet_before.png"), &body, &sheet_before, 8, (120, 120))?;
+        giraf::data::preview::write_contact_sheet(out.join("contact_sheet_after.png"), &body, &sheet_after, 8, (120, 120))?;
         let json = serde_json::json!({
             "model": model.display().to_string(), "config": config, "windows": windows, "seed": seed, "final_steps": final_steps,
             "summary": { "penetration_depth_cm": pen, "penetration_frequency": freq, "contact_distance_cm": con, "jitter_m_s2": jit, "success": (ok_before, ok_after), "seconds_per_iteration_median": secs[secs.len() / 2] },
+            "reference_sampler": { "steps": bundle.config.diffusion.sample_steps, "penetration_depth_cm": mean(&reference, |m| m.penetration_depth_cm), "penetration_frequency": mean(&reference, |m| m.penetration_frequency), "contact_distance_cm": mean(&reference, |m| m.contact_distance_cm), "jitter_m_s2": mean(&reference, |m| m.jitter_m_s2), "success": ok_reference },
             "samples": rows_json,
         });
         giraf::error::write_file(out.join("dno.json"), json.to_string().as_bytes())?;
