@@ -63,7 +63,7 @@ impl<'a> DnoRun<'a> {
         let final_options = SampleOptions { sample_steps: config.final_steps.unwrap_or(config.ddim_steps), ..options.clone() };
         solver.validate(bundle)?;
         final_options.validate(bundle)?;
-        let dno_scene = DnoScene::new(bundle, body, scene, prepared, &config, device)?;
+        let dno_scene = DnoScene::new(bundle, body, scene, &config, device)?;
         let noise = clip_noise(bundle, options, device);
         let adam = NoiseAdam::new(&noise, config.adam_beta1, config.adam_beta2, config.adam_epsilon);
         let bundle = ModelBundle { config: bundle.config.clone(), stats: bundle.stats.clone(), denoiser: bundle.denoiser.valid() };

@@ -13,7 +13,7 @@ use super::config::DnoConfig;
 use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::features::bps::{BpsConfig, DynamicBps};
-use crate::generate::{Prepared, Scene};
+use crate::generate::Scene;
 use crate::geometry::{SdfGrid, SdfGridConfig, SdfGridTensor};
 use crate::model::bundle::ModelBundle;
 use crate::model::layout::MotionLayout;
@@ -139,7 +139,7 @@ pub struct MotionTensors {
 }
 
 impl DnoScene {
-    pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &Prepared, config: &DnoConfig, device: &Device) -> Result<Self> {
+    pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, config: &DnoConfig, device: &Device) -> Result<Self> {
         config.validate()?;
         let layout = bundle.config.denoiser.layout();
         let w = layout.width();
@@ -176,7 +176,6 @@ impl DnoScene {
                 })
             }
         };
-        let _ = prepared;
         Ok(Self { layout, mean: row(&bundle.stats.mean), std: row(&bundle.stats.std), skeleton, skin, object, contact_radius_m: config.contact_radius_m })
     }
 

@@ -77,7 +77,7 @@ fn decoding_matches_cpu_kinematics_skinning_and_object_transforms() {
     let (body, b, scene, prepared) = setup();
     let device = Device::flex();
     let config = test_config(vec![only("c", 1, 1.0, 0.0, 0.0)]);
-    let s = scene::DnoScene::new(&b, &body, &scene, &prepared, &config, &device).unwrap();
+    let s = scene::DnoScene::new(&b, &body, &scene, &config, &device).unwrap();
     let o = options(&b, 5);
     let rows = crate::generate::sample_clip(&b, &prepared, &o, &device).unwrap();
     let m = s.decode(rows.clone());
@@ -130,10 +130,10 @@ fn decoding_matches_cpu_kinematics_skinning_and_object_transforms() {
 /// the grid's interpolation error, and the collision loss is the mean penetration.
 #[test]
 fn collision_sdf_matches_exact_geometry() {
-    let (body, b, scene, prepared) = setup();
+    let (body, b, scene, _) = setup();
     let device = Device::flex();
     let config = DnoConfig { sdf_resolution: 48, ..test_config(vec![only("c", 1, 0.0, 1.0, 0.0)]) };
-    let s = scene::DnoScene::new(&b, &body, &scene, &prepared, &config, &device).unwrap();
+    let s = scene::DnoScene::new(&b, &body, &scene, &config, &device).unwrap();
     let (_, obj) = scene.object.as_ref().unwrap();
     let ot = s.object.as_ref().unwrap();
     let c_from_w = canonical_frame(Some(obj), &scene.start_pose).inverse();
