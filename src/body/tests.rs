@@ -147,7 +147,7 @@ fn shipped_body_skins_the_same_on_glam_and_tensors() {
     let root = Tensor::<2>::from_data(TensorData::new(pose.root_translation.to_array().to_vec(), [1, 3]), &device);
     let fk = crate::skeleton::forward_kinematics_tensor(&body.skeleton, rot, root);
     let skin = crate::skeleton::SkinTensors::new(&body.skeleton, &body.mesh.positions, &body.skin, &device);
-    let got = crate::skeleton::skin_vertices_tensor(&skin, &fk).into_data().to_vec::<f32>().unwrap();
+    let got = crate::skeleton::skin_vertices_tensor(&skin, &fk).into_data().try_to_vec::<f32>().unwrap();
     let expect = body.posed_vertices(&pose);
     let max = expect.iter().enumerate().map(|(v, p)| (0..3).map(|c| (got[v * 3 + c] - p[c]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
     assert!(max < 1e-5, "max vertex difference {max}");

@@ -95,8 +95,8 @@ mod tests {
         let ddim = Ddim::new(&schedule, 10);
         let noise = Tensor::<3>::random([1, 4, 2], Distribution::Normal(0.0, 1.0), &device);
         let f = |x: Tensor<3>, t: usize, _| x * (0.5 + t as f32 / 200.0);
-        let a = ddim.sample(noise.clone(), f).into_data().to_vec::<f32>().unwrap();
-        let b = ddim.sample(noise, f).into_data().to_vec::<f32>().unwrap();
+        let a = ddim.sample(noise.clone(), f).into_data().try_to_vec::<f32>().unwrap();
+        let b = ddim.sample(noise, f).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(a, b);
     }
 }

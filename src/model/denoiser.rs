@@ -208,7 +208,7 @@ pub(crate) mod tests {
         let m = c.init(&device);
         let out = m.forward(random_input(&c, 3, 10, &device));
         assert_eq!(out.dims(), [3, 10, c.layout().width()]);
-        assert!(out.into_data().to_vec::<f32>().unwrap().iter().all(|v| v.is_finite()));
+        assert!(out.into_data().try_to_vec::<f32>().unwrap().iter().all(|v| v.is_finite()));
         // The paper-sized network: ~8 layers × 0.79 M + projections.
         let p = DenoiserConfig::paper(1024, 0, (0..32).collect()).init(&device);
         let n = p.num_params();

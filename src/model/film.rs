@@ -70,9 +70,9 @@ mod tests {
         let emb = ObjectFrameEmbedding::new(4, 8, &device);
         let x = Tensor::<3>::random([1, 3, 4], Distribution::Normal(0.0, 1.0), &device);
         let mask = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
-        let out = emb.forward(x.clone(), mask).into_data().to_vec::<f32>().unwrap();
-        let proj = emb.project.forward(x).into_data().to_vec::<f32>().unwrap();
-        let loco = emb.locomotion.val().into_data().to_vec::<f32>().unwrap();
+        let out = emb.forward(x.clone(), mask).into_data().try_to_vec::<f32>().unwrap();
+        let proj = emb.project.forward(x).into_data().try_to_vec::<f32>().unwrap();
+        let loco = emb.locomotion.val().into_data().try_to_vec::<f32>().unwrap();
         assert!(loco.iter().any(|v| v.abs() > 1e-4) && loco.iter().all(|v| v.abs() < 0.15), "N(0, 0.02) init: {loco:?}");
         for c in 0..8 {
             assert!((out[c] - proj[c]).abs() < 1e-6);

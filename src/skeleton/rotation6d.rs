@@ -96,8 +96,8 @@ mod tests {
         let flat: Vec<f32> = d6s.iter().flatten().copied().collect();
         let t = Tensor::<2>::from_data(TensorData::new(flat, [50, 6]), &device);
         let m = matrix_from_6d_tensor(t);
-        let back = matrix_to_6d_tensor(m.clone()).into_data().to_vec::<f32>().unwrap();
-        let m = m.into_data().to_vec::<f32>().unwrap();
+        let back = matrix_to_6d_tensor(m.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let m = m.into_data().try_to_vec::<f32>().unwrap();
         for (n, d6) in d6s.iter().enumerate() {
             let g = matrix_from_6d(*d6);
             for i in 0..3 {

@@ -68,9 +68,9 @@ fn fk_and_effectors_glam_equal_tensor() {
     let poses: Vec<Pose> = (0..6).map(|_| random_pose(&mut rng)).collect();
     let (rot, root) = poses_to_tensors(&poses, &device);
     let fk_t = forward_kinematics_tensor(&skel, rot, root);
-    let eff_t = hand_effectors_tensor(&skel, &fk_t).into_data().to_vec::<f32>().unwrap();
-    let pos_t = fk_t.positions.into_data().to_vec::<f32>().unwrap();
-    let rot_t = fk_t.rotations.into_data().to_vec::<f32>().unwrap();
+    let eff_t = hand_effectors_tensor(&skel, &fk_t).into_data().try_to_vec::<f32>().unwrap();
+    let pos_t = fk_t.positions.into_data().try_to_vec::<f32>().unwrap();
+    let rot_t = fk_t.rotations.into_data().try_to_vec::<f32>().unwrap();
     for (b, pose) in poses.iter().enumerate() {
         let fk = forward_kinematics(&skel, pose);
         for j in 0..NUM_JOINTS {
@@ -115,7 +115,7 @@ fn skinning_glam_equals_tensor() {
     let (rot, root) = poses_to_tensors(&poses, &device);
     let fk_t = forward_kinematics_tensor(&skel, rot, root);
     let skin_t = SkinTensors::new(&skel, &rest, &skin, &device);
-    let verts_t = skin_vertices_tensor(&skin_t, &fk_t).into_data().to_vec::<f32>().unwrap();
+    let verts_t = skin_vertices_tensor(&skin_t, &fk_t).into_data().try_to_vec::<f32>().unwrap();
     for (b, pose) in poses.iter().enumerate() {
         let mats = forward_kinematics(&skel, pose).skinning_matrices(&skel);
         let verts = skin_vertices(&rest, &skin, &mats);
@@ -142,7 +142,7 @@ fn skinning_is_differentiable() {
     let verts = skin_vertices_tensor(&skin_t, &forward_kinematics_tensor(&skel, rot, root.clone()));
     let grads = verts.sum().backward();
     // Every vertex moves one-for-one with the root translation: d(sum)/d(root) = V per axis.
-    let g = root.grad(&grads).unwrap().into_data().to_vec::<f32>().unwrap();
+    let g = root.grad(&grads).unwrap().into_data().try_to_vec::<f32>().unwrap();
     for x in g {
         assert!((x - 2.0).abs() < 1e-5, "{x}");
     }
