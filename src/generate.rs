@@ -201,75 +201,148 @@ impl NearObject {
     }
 }
 
+/// One window's denoising, a DDIM step per [`WindowSampler::step`]: the conditions that stay
+/// the same at every step are built once (with the unconditional copy when guided); the
+/// locomotion mask follows each step's x̂0. Works on any device, autodiff included (DNO
+/// differentiates through it).
+pub struct WindowSampler<'a> {
+    bundle: &'a ModelBundle,
+    timesteps: Vec<usize>,
+    alpha_bar: Vec<f64>,
+    guidance: f32,
+    guided: bool,
+    near: Option<NearObject>,
+    loco: Tensor<3>,
+    text: Tensor<2>,
+    od: Tensor<2>,
+    geom: Tensor<2>,
+    has: Tensor<2>,
+    keep: Tensor<2>,
+    known_in: Tensor<3>,
+    known_mask_in: Tensor<3>,
+    inv_known: Tensor<3>,
+    known_part: Tensor<3>,
+    /// x_t before the next step.
+    x: Tensor<3>,
+    /// DDIM steps done.
+    done: usize,
+    /// The last x̂0 (the result once every step is done).
+    x0: Option<Tensor<3>>,
+}
+
+impl<'a> WindowSampler<'a> {
+    /// `prefix`: the known first frames `[1, P, W]` (normalised); `noise`: x_T `[1, T, W]`.
+    pub fn new(bundle: &'a ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Self {
+        let cfg = &bundle.config;
+        let d = &cfg.denoiser;
+        let device = noise.device();
+        let [_, t, w] = noise.dims();
+        let p = prefix.dims()[1];
+        let known = Tensor::cat(vec![prefix.clone(), Tensor::zeros([1, t - p, w], &device)], 1);
+        let mut km = vec![0.0f32; t];
+        km[..p].iter_mut().for_each(|v| *v = 1.0);
+        let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
+        let layout = d.layout();
+        let near = NearObject::new(bundle, prepared, &device);
+        // Before the first prediction every frame takes the start's mask (the last known frame's).
+        let loco = match &near {
+            Some(n) => (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1]),
+            None => Tensor::ones([1, t, 1], &device),
+        };
+        let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
+        let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let rep2 = |v: Tensor<2>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let schedule = NoiseSchedule::cosine(cfg.diffusion.train_steps);
+        let timesteps = Ddim::new(&schedule, options.sample_steps).timesteps;
+        Self {
+            bundle,
+            timesteps,
+            alpha_bar: schedule.alpha_bar.clone(),
+            guidance: options.guidance_scale,
+            guided,
+            near,
+            loco,
+            text: rep2(Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device)),
+            od: rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device)),
+            geom: rep2(Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device)),
+            has: rep2(Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device)),
+            keep: if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) },
+            known_in: rep(known.clone()),
+            known_mask_in: rep(known_mask.clone()),
+            inv_known: (known_mask.clone().neg() + 1.0).expand([1, t, w]),
+            known_part: known * known_mask.expand([1, t, w]),
+            x: noise,
+            done: 0,
+            x0: None,
+        }
+    }
+
+    pub fn total_steps(&self) -> usize {
+        self.timesteps.len()
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.done >= self.timesteps.len()
+    }
+
+    /// One DDIM step (η = 0, as [`Ddim::sample`]); false once every step is done.
+    pub fn step(&mut self) -> bool {
+        if self.is_done() {
+            return false;
+        }
+        let i = self.done;
+        let t = self.timesteps[i];
+        let rep = |v: Tensor<3>, guided: bool| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let input = DenoiserInput {
+            noisy: rep(self.x.clone(), self.guided),
+            steps: vec![t; if self.guided { 2 } else { 1 }],
+            known: self.known_in.clone(),
+            known_mask: self.known_mask_in.clone(),
+            locomotion_mask: rep(self.loco.clone(), self.guided),
+            text: self.text.clone(),
+            text_keep: self.keep.clone(),
+            object_distances: self.od.clone(),
+            object_geometry: self.geom.clone(),
+            has_object: self.has.clone(),
+        };
+        let out = self.bundle.denoiser.forward(input);
+        let x0 = if self.guided {
+            let c = out.clone().narrow(0, 0, 1);
+            let u = out.narrow(0, 1, 1);
+            u.clone() + (c - u) * self.guidance
+        } else {
+            out
+        };
+        let x0 = x0 * self.inv_known.clone() + self.known_part.clone();
+        let [_, frames, _] = x0.dims();
+        self.loco = match &self.near {
+            Some(n) => locomotion_mask_from(n.flags(x0.clone(), &self.bundle.config.denoiser.layout())),
+            None => Tensor::ones([1, frames, 1], &x0.device()),
+        };
+        if i + 1 < self.timesteps.len() {
+            // x_{t_next} from x_t and x̂0 (DDIM, η = 0).
+            let (ab, ab_next) = (self.alpha_bar[t], self.alpha_bar[self.timesteps[i + 1]]);
+            let eps = (self.x.clone() - x0.clone() * ab.sqrt() as f32) / (1.0 - ab).sqrt() as f32;
+            self.x = x0.clone() * ab_next.sqrt() as f32 + eps * (1.0 - ab_next).sqrt() as f32;
+        }
+        self.x0 = Some(x0);
+        self.done += 1;
+        true
+    }
+
+    /// x̂0 after the last step (runs the remaining steps first).
+    pub fn finish(mut self) -> Tensor<3> {
+        while self.step() {}
+        self.x0.expect("at least one DDIM step")
+    }
+}
+
 /// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
-/// Works on any device, autodiff included (DNO differentiates through it).
 ///
 /// # Shapes
 /// - returns x̂0 `[1, T, W]`
 pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Tensor<3> {
-    let cfg = &bundle.config;
-    let d = &cfg.denoiser;
-    let device = noise.device();
-    let [_, t, w] = noise.dims();
-    let p = prefix.dims()[1];
-    let known = Tensor::cat(vec![prefix.clone(), Tensor::zeros([1, t - p, w], &device)], 1);
-    let mut km = vec![0.0f32; t];
-    km[..p].iter_mut().for_each(|v| *v = 1.0);
-    let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
-    let layout = d.layout();
-    let near = NearObject::new(bundle, prepared, &device);
-    let to_mask = |x: Tensor<3>| -> Tensor<3> {
-        match &near {
-            Some(n) => locomotion_mask_from(n.flags(x, &layout)),
-            None => Tensor::ones([1, t, 1], &device),
-        }
-    };
-    // Before the first prediction every frame takes the start's mask (the last known frame's).
-    let mut loco = match &near {
-        Some(n) => (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1]),
-        None => Tensor::ones([1, t, 1], &device),
-    };
-    let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
-    // Everything but the noisy sample and the mask is the same at every DDIM step: build it once
-    // (with the unconditional copy when guided).
-    let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
-    let rep2 = |v: Tensor<2>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
-    let text = rep2(Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device));
-    let od = rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device));
-    let geom = rep2(Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device));
-    let has = rep2(Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device));
-    let keep = if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) };
-    let known_in = rep(known.clone());
-    let known_mask_in = rep(known_mask.clone());
-    let schedule = NoiseSchedule::cosine(cfg.diffusion.train_steps);
-    let ddim = Ddim::new(&schedule, options.sample_steps);
-    let inv_known = (known_mask.clone().neg() + 1.0).expand([1, t, w]);
-    let known_part = known.clone() * known_mask.expand([1, t, w]);
-    ddim.sample(noise, |x, step, _| {
-        let input = DenoiserInput {
-            noisy: rep(x),
-            steps: vec![step; if guided { 2 } else { 1 }],
-            known: known_in.clone(),
-            known_mask: known_mask_in.clone(),
-            locomotion_mask: rep(loco.clone()),
-            text: text.clone(),
-            text_keep: keep.clone(),
-            object_distances: od.clone(),
-            object_geometry: geom.clone(),
-            has_object: has.clone(),
-        };
-        let out = bundle.denoiser.forward(input);
-        let x0 = if guided {
-            let c = out.clone().narrow(0, 0, 1);
-            let u = out.narrow(0, 1, 1);
-            u.clone() + (c - u) * options.guidance_scale
-        } else {
-            out
-        };
-        let x0 = x0 * inv_known.clone() + known_part.clone();
-        loco = to_mask(x0.clone());
-        x0
-    })
+    WindowSampler::new(bundle, prepared, prefix, noise, options).finish()
 }
 
 /// x_T of every window of a clip, `[1, T, W]` each, from the seed (host-side, see
@@ -290,22 +363,74 @@ pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOp
 /// device the bundle lives on). Differentiable w.r.t. the noise on an autodiff device: DNO
 /// optimises the noise through this function, then regenerates the clip with it.
 pub fn sample_clip_from_noise(bundle: &ModelBundle, prepared: &Prepared, noise: Vec<Tensor<3>>, options: &SampleOptions) -> Result<Tensor<3>> {
-    options.validate(bundle)?;
-    let d = &bundle.config.denoiser;
-    let (t, w) = (d.window_frames, d.layout().width());
-    if noise.len() != options.windows || noise.iter().any(|n| n.dims() != [1, t, w]) {
-        return Err(Error::invalid(format!("clip noise: need {} windows of [1, {t}, {w}], got {:?}", options.windows, noise.iter().map(|n| n.dims()).collect::<Vec<_>>())));
+    Ok(ClipSampler::new(bundle, prepared, noise, options)?.finish())
+}
+
+/// A clip's chained windows, one DDIM step per [`ClipSampler::step`], so that the page can
+/// report "step k of N" and yield between steps. Running it to the end is
+/// [`sample_clip_from_noise`].
+pub struct ClipSampler<'a> {
+    bundle: &'a ModelBundle,
+    prepared: &'a Prepared,
+    options: SampleOptions,
+    noise: std::vec::IntoIter<Tensor<3>>,
+    current: Option<WindowSampler<'a>>,
+    prefix: Tensor<3>,
+    pieces: Vec<Tensor<3>>,
+    windows_done: usize,
+    steps_per_window: usize,
+}
+
+impl<'a> ClipSampler<'a> {
+    pub fn new(bundle: &'a ModelBundle, prepared: &'a Prepared, noise: Vec<Tensor<3>>, options: &SampleOptions) -> Result<Self> {
+        options.validate(bundle)?;
+        let d = &bundle.config.denoiser;
+        let (t, w) = (d.window_frames, d.layout().width());
+        if noise.len() != options.windows || noise.iter().any(|n| n.dims() != [1, t, w]) {
+            return Err(Error::invalid(format!("clip noise: need {} windows of [1, {t}, {w}], got {:?}", options.windows, noise.iter().map(|n| n.dims()).collect::<Vec<_>>())));
+        }
+        let device = noise[0].device();
+        let prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), &device);
+        let steps_per_window = crate::diffusion::ddim_timesteps(bundle.config.diffusion.train_steps, options.sample_steps).len();
+        Ok(Self { bundle, prepared, options: options.clone(), noise: noise.into_iter(), current: None, prefix, pieces: Vec::new(), windows_done: 0, steps_per_window })
     }
-    let device = noise[0].device();
-    let mut prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), &device);
-    let mut pieces = Vec::new();
-    for (win, z) in noise.into_iter().enumerate() {
-        let x0 = sample_window(bundle, prepared, prefix.clone(), z, options);
-        let p = prefix.dims()[1];
-        pieces.push(if win == 0 { x0.clone() } else { x0.clone().narrow(1, p, t - p) });
-        prefix = x0.narrow(1, t - options.chain_overlap, options.chain_overlap);
+
+    /// DDIM steps of the whole clip (windows × steps per window).
+    pub fn total_steps(&self) -> usize {
+        self.options.windows * self.steps_per_window
     }
-    Ok(Tensor::cat(pieces, 1))
+
+    pub fn steps_done(&self) -> usize {
+        self.windows_done * self.steps_per_window + self.current.as_ref().map_or(0, |c| c.done)
+    }
+
+    /// One DDIM step of the current window (starting the next window when one ends); false
+    /// once the whole clip is sampled.
+    pub fn step(&mut self) -> bool {
+        loop {
+            if let Some(win) = &mut self.current {
+                if win.step() {
+                    return true;
+                }
+                let x0 = self.current.take().expect("just checked").finish();
+                let t = self.bundle.config.denoiser.window_frames;
+                let p = self.prefix.dims()[1];
+                self.pieces.push(if self.windows_done == 0 { x0.clone() } else { x0.clone().narrow(1, p, t - p) });
+                self.prefix = x0.narrow(1, t - self.options.chain_overlap, self.options.chain_overlap);
+                self.windows_done += 1;
+            }
+            match self.noise.next() {
+                Some(z) => self.current = Some(WindowSampler::new(self.bundle, self.prepared, self.prefix.clone(), z, &self.options)),
+                None => return false,
+            }
+        }
+    }
+
+    /// The clip, normalised rows `[1, F, W]` (runs the remaining steps first).
+    pub fn finish(mut self) -> Tensor<3> {
+        while self.step() {}
+        Tensor::cat(self.pieces, 1)
+    }
 }
 
 /// A generated clip.
@@ -546,6 +671,27 @@ pub(crate) mod tests {
         // And guidance ≠ 1 changes the result.
         let g2 = SampleOptions { guidance_scale: 3.0, ..o };
         assert_ne!(got, rows(&b, &p, &g2));
+    }
+
+    /// Stepping a clip one DDIM step at a time counts every step of every window and ends in
+    /// exactly the motion `sample_clip` gives.
+    #[test]
+    fn stepping_reports_progress_and_equals_sampling() {
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(2.0);
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let o = SampleOptions { windows: 3, chain_overlap: 3, ..SampleOptions::from_bundle(&b, 7) };
+        let mut sampler = ClipSampler::new(&b, &p, clip_noise(&b, &o, &Device::flex()), &o).unwrap();
+        assert_eq!(sampler.total_steps(), 3 * 8);
+        let mut seen = Vec::new();
+        while sampler.step() {
+            seen.push(sampler.steps_done());
+        }
+        assert_eq!(seen, (1..=24).collect::<Vec<_>>());
+        assert!(!sampler.step(), "stays done");
+        let stepped = sampler.finish().into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(stepped, rows(&b, &p, &o));
     }
 
     #[test]
