@@ -426,6 +426,12 @@ impl<'a> ClipSampler<'a> {
         }
     }
 
+    /// The current window's latest x̂0 (`[1, T, W]`), if a step has run: the page reads one
+    /// value of it after each step, so "step k of N" means the GPU has finished step k.
+    pub fn latest(&self) -> Option<Tensor<3>> {
+        self.current.as_ref().and_then(|c| c.x0.clone()).or_else(|| self.pieces.last().cloned())
+    }
+
     /// The clip, normalised rows `[1, F, W]` (runs the remaining steps first).
     pub fn finish(mut self) -> Tensor<3> {
         while self.step() {}

@@ -295,6 +295,92 @@ impl GirafViewer {
     pub fn frames(&self) -> u32 {
         self.frames
     }
+
+    /// Puts the loaded object on the floor at (x, z), turned `yaw_deg` about +y, scaled (the
+    /// placement generation uses). Recomputes its BPS (distances scale with it).
+    pub fn set_object_placement(&mut self, x: f32, z: f32, yaw_deg: f32, scale: f32) -> Result<(), JsError> {
+        let Some(o) = self.object.as_mut() else { return Ok(()) };
+        let placement = crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
+        placement.validate("placement").map_err(js_err)?;
+        let mut object = o.loaded.object.clone();
+        object.placement = placement;
+        o.loaded = LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() }).map_err(js_err)?;
+        let state = o.state;
+        self.set_part_state(state)?;
+        self.place_body()
+    }
+
+    /// Shows frame `frame` of a generated clip: the body in that frame's pose (world space) and
+    /// the part at that frame's state. Out-of-range frames clamp to the clip.
+    pub fn show_clip_frame(&mut self, clip: &GeneratedClip, frame: u32) -> Result<(), JsError> {
+        let seq = &clip.generated.sequence;
+        let i = (frame as usize).min(seq.num_frames() - 1);
+        if let Some(b) = &self.body {
+            let m = b.body.skinning_matrices(&seq.poses[i]);
+            self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
+        }
+        if let Some(&s) = seq.object_states.get(i) {
+            self.set_part_state(s)?;
+        }
+        Ok(())
+    }
+}
+
+/// A generated clip in the page: 30 fps poses and object states, the model-rate predictions,
+/// and its exports. Made by [`GirafModel::generate`].
+#[wasm_bindgen]
+pub struct GeneratedClip {
+    generated: crate::generate::Generated,
+    object: Option<ArticulatedObject>,
+    body: Body,
+    stride: usize,
+    motion: serde_json::Value,
+}
+
+#[wasm_bindgen]
+impl GeneratedClip {
+    /// Frames at 30 fps.
+    pub fn frames(&self) -> u32 {
+        self.generated.sequence.num_frames() as u32
+    }
+
+    pub fn fps(&self) -> f32 {
+        self.generated.sequence.fps
+    }
+
+    /// "locomotion" or "interaction": the model's predicted phase at 30 fps frame `frame`.
+    pub fn phase(&self, frame: u32) -> String {
+        let f = &self.generated.frames;
+        let i = (frame as usize / self.stride).min(f.len() - 1);
+        if f[i].locomotion { "locomotion".into() } else { "interaction".into() }
+    }
+
+    /// Joint value of the part at 30 fps frame `frame` (radians or metres).
+    pub fn object_state(&self, frame: u32) -> f32 {
+        let s = &self.generated.sequence.object_states;
+        s.get((frame as usize).min(s.len().saturating_sub(1))).copied().unwrap_or(0.0)
+    }
+
+    /// Root (pelvis) positions, 3 per 30 fps frame, world metres: what the share-link test
+    /// compares.
+    pub fn root_translations(&self) -> Vec<f32> {
+        self.generated.sequence.poses.iter().flat_map(|p| p.root_translation.to_array()).collect()
+    }
+
+    /// Animated glTF (body + object), ready to download.
+    pub fn to_glb(&self) -> Result<Vec<u8>, JsError> {
+        crate::export::gltf_animation::sequence_to_glb(&self.body, self.object.as_ref(), &self.generated.sequence).map_err(js_err)
+    }
+
+    /// The body animation as BVH text.
+    pub fn to_bvh(&self) -> Result<String, JsError> {
+        crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence).map_err(js_err)
+    }
+
+    /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).
+    pub fn motion_json(&self) -> String {
+        self.motion.to_string()
+    }
 }
 
 impl GirafViewer {
@@ -413,26 +499,84 @@ impl GirafModel {
     /// each iteration awaits its four loss values, nothing else is read back.
     #[allow(clippy::too_many_arguments)]
     pub async fn refine_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, windows: u32, guidance: f32, dno_config: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
-        let config = if dno_config.trim().is_empty() { crate::dno::DnoConfig::default() } else { crate::dno::DnoConfig::parse(dno_config.as_bytes(), "dno_config").map_err(js_err)? };
         let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
         let text = read_back(self.text.embed(&[prompt.trim()]).map_err(js_err)?).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
         let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
         opts.windows = windows as usize;
         opts.guidance_scale = guidance;
-        let total = config.total_iterations();
-        let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, &scene, &prepared, &opts, config, &self.device).map_err(js_err)?;
-        while let Some(values) = run.step().map_err(js_err)? {
-            let values = read_back(values.reshape([1, 4])).await?;
-            let report = run.report(run.iterations_done() - 1, &values);
-            let mut json = serde_json::to_value(&report).map_err(|e| js_err(e.to_string()))?;
-            json["of"] = total.into();
-            let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
-            progress.call1(&JsValue::NULL, &obj).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))?;
-        }
-        let rows = run.regenerate().map_err(js_err)?;
+        let rows = self
+            .dno_rows(&scene, &prepared, &opts, &dno_config, |json| {
+                let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
+                progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
+            })
+            .await?;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
+    }
+
+    /// The DNO loop of the page: every iteration awaits its four losses and reports
+    /// `{phase: "dno", iteration, of, stage, stage_name, learning_rate, total, contact, collision,
+    /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
+    async fn dno_rows(&self, scene: &crate::generate::Scene, prepared: &crate::generate::Prepared, opts: &crate::generate::SampleOptions, dno_config: &str, mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>) -> Result<burn::tensor::Tensor<3>, JsError> {
+        let config = if dno_config.trim().is_empty() { crate::dno::DnoConfig::default() } else { crate::dno::DnoConfig::parse(dno_config.as_bytes(), "dno_config").map_err(js_err)? };
+        let total = config.total_iterations();
+        let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, scene, prepared, opts, config, &self.device).map_err(js_err)?;
+        while let Some(values) = run.step().map_err(js_err)? {
+            let values = read_back(values.reshape([1, 4])).await?;
+            let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values)).map_err(|e| js_err(e.to_string()))?;
+            json["phase"] = "dno".into();
+            json["of"] = total.into();
+            report(json)?;
+        }
+        run.regenerate().map_err(js_err)
+    }
+
+    /// The page's generation: embeds the prompt, samples (reporting `{phase: "sampling", step,
+    /// of}` after each DDIM step, once the GPU has finished it) or, with `dno`, samples and
+    /// refines (`{phase: "dno", iteration, of, ...losses}`), then decodes the clip.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn generate(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, steps: u32, windows: u32, guidance: f32, dno: bool, dno_config: String, progress: js_sys::Function) -> Result<GeneratedClip, JsError> {
+        let prompt = prompt.trim().to_string();
+        if prompt.is_empty() {
+            return Err(js_err("the prompt is empty"));
+        }
+        if prompt.chars().count() > 1000 {
+            return Err(js_err(format!("the prompt has {} characters; at most 1000", prompt.chars().count())));
+        }
+        let report = |json: serde_json::Value| -> Result<(), JsError> {
+            let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
+            progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("progress callback threw: {e:?}")))
+        };
+        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
+        report(serde_json::json!({ "phase": "text" }))?;
+        let text = read_back(self.text.embed(&[prompt.as_str()]).map_err(js_err)?).await?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
+        opts.sample_steps = steps as usize;
+        opts.windows = windows as usize;
+        opts.guidance_scale = guidance;
+        opts.validate(&self.bundle).map_err(js_err)?;
+        let rows = if dno {
+            self.dno_rows(&scene, &prepared, &opts, &dno_config, report).await?
+        } else {
+            let noise = crate::generate::clip_noise(&self.bundle, &opts, &self.device);
+            let mut sampler = crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts).map_err(js_err)?;
+            let total = sampler.total_steps();
+            while sampler.step() {
+                if let Some(x0) = sampler.latest() {
+                    read_back(x0.narrow(1, 0, 1).narrow(2, 0, 1).reshape([1, 1])).await?;
+                }
+                report(serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }))?;
+            }
+            sampler.finish()
+        };
+        let [_, f, w] = rows.dims();
+        let rows = read_back(rows.reshape([f, w])).await?;
+        let generated = crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed as u64).map_err(js_err)?;
+        let motion = crate::generate::motion_json(&generated, &scene, seed as u64);
+        let stride = self.bundle.config.denoiser.frame_stride();
+        Ok(GeneratedClip { object: scene.object.as_ref().map(|(_, o)| o.clone()), body: self.body.clone(), generated, stride, motion })
     }
 
     /// Channels per model frame.

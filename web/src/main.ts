@@ -1,7 +1,9 @@
-// GIRAF viewer page: loads the wasm renderer, fetches the body and object GLBs, wires the UI.
+// GIRAF page: loads the wasm renderer, fetches the body and object GLBs, wires the viewer, and
+// generates motion from a prompt (model loaded on first use), with a timeline, exports and a
+// share link that reproduces the motion.
 import { status } from './status';
 import { loadModel } from './model';
-import type { GirafViewer } from '../pkg/giraf.js';
+import type { GeneratedClip, GirafModel, GirafViewer } from '../pkg/giraf.js';
 
 const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'closet'] as const;
 type ObjectName = (typeof OBJECTS)[number];
@@ -240,7 +242,170 @@ async function main(): Promise<void> {
     requestRender();
   });
 
-  const initial = (new URLSearchParams(location.search).get('object') ?? 'microwave') as ObjectName;
+
+  // ---- generation: prompt → clip (model loaded on first use), timeline, export, share ----
+  const input = <T extends HTMLElement>(id: string): T => el<T>(id);
+  const promptBox = input<HTMLInputElement>('prompt');
+  const num = (id: string): HTMLInputElement => input<HTMLInputElement>(id);
+  const generateButton = input<HTMLButtonElement>('generate');
+  const progressBar = input<HTMLProgressElement>('progress');
+  const progressLabel = input<HTMLParagraphElement>('progress-label');
+  const timeline = input<HTMLInputElement>('timeline');
+  const playButton = input<HTMLButtonElement>('play');
+  const frameLabel = input<HTMLParagraphElement>('frame-label');
+  const exportGlb = input<HTMLButtonElement>('export-glb');
+  const exportBvh = input<HTMLButtonElement>('export-bvh');
+  const copyLink = input<HTMLButtonElement>('copy-link');
+  const dnoBox = input<HTMLInputElement>('dno');
+  let model: GirafModel | null = null;
+  let clip: GeneratedClip | null = null;
+
+  interface Request {
+    prompt: string; object: ObjectName; x: number; z: number; yaw: number; scale: number;
+    state: number; seed: number; steps: number; windows: number; guidance: number; dno: boolean;
+  }
+  const readRequest = (): Request => ({
+    prompt: promptBox.value.trim(),
+    object: objectSelect.value as ObjectName,
+    x: Number(num('pos-x').value), z: Number(num('pos-z').value), yaw: Number(num('yaw').value),
+    scale: Number(num('scale').value), state: Number(stateSlider.value), seed: Math.max(0, Math.floor(Number(num('seed').value))),
+    steps: Math.floor(Number(num('steps').value)), windows: Math.floor(Number(num('windows').value)),
+    guidance: Number(num('guidance').value), dno: dnoBox.checked,
+  });
+  // The share link: every input that decides the motion, in the URL hash.
+  const toHash = (r: Request): string => '#' + new URLSearchParams({
+    prompt: r.prompt, object: r.object, x: String(r.x), z: String(r.z), yaw: String(r.yaw), scale: String(r.scale),
+    state: String(r.state), seed: String(r.seed), steps: String(r.steps), windows: String(r.windows), guidance: String(r.guidance), dno: r.dno ? '1' : '0',
+  }).toString();
+  type Shared = { [K in keyof Request]?: Request[K] | undefined };
+  const fromHash = (): Shared | null => {
+    if (location.hash.length < 2) return null;
+    const q = new URLSearchParams(location.hash.slice(1));
+    const n = (k: string): number | undefined => (q.has(k) && Number.isFinite(Number(q.get(k))) ? Number(q.get(k)) : undefined);
+    const obj = q.get('object') as ObjectName | null;
+    return {
+      prompt: q.get('prompt') ?? undefined, object: obj && OBJECTS.includes(obj) ? obj : undefined,
+      x: n('x'), z: n('z'), yaw: n('yaw'), scale: n('scale'), state: n('state'), seed: n('seed'), steps: n('steps'),
+      windows: n('windows'), guidance: n('guidance'), dno: q.get('dno') === '1',
+    };
+  };
+
+  const showFrame = (i: number): void => {
+    if (!clip) return;
+    const frame = Math.max(0, Math.min(clip.frames() - 1, i));
+    try {
+      viewer.show_clip_frame(clip, frame);
+    } catch (e) {
+      warn(`frame ${frame}: ${describe(e)}`);
+    }
+    status.clipFrame = frame;
+    timeline.value = String(frame);
+    const part = viewer.part_is_revolute() ? `${((clip.object_state(frame) * 180) / Math.PI).toFixed(0)}°` : `${(clip.object_state(frame) * 100).toFixed(1)} cm`;
+    frameLabel.textContent = `frame ${frame + 1} / ${clip.frames()} · ${(frame / clip.fps()).toFixed(2)} s · ${clip.phase(frame)} · part ${part}`;
+    requestRender();
+  };
+  timeline.addEventListener('input', () => showFrame(Number(timeline.value)));
+
+  let playing = false;
+  let playStart = 0;
+  let playFrom = 0;
+  const tick = (now: number): void => {
+    if (!playing || !clip) return;
+    const f = playFrom + Math.floor(((now - playStart) / 1000) * clip.fps());
+    if (f >= clip.frames()) {
+      playing = false;
+      playButton.textContent = '▶';
+      showFrame(clip.frames() - 1);
+      return;
+    }
+    showFrame(f);
+    requestAnimationFrame(tick);
+  };
+  playButton.addEventListener('click', () => {
+    if (!clip) return;
+    playing = !playing;
+    playButton.textContent = playing ? '❚❚' : '▶';
+    if (playing) {
+      playFrom = Number(timeline.value) >= clip.frames() - 1 ? 0 : Number(timeline.value);
+      playStart = performance.now();
+      requestAnimationFrame(tick);
+    }
+  });
+
+  const download = (data: BlobPart, name: string, type: string): void => {
+    const url = URL.createObjectURL(new Blob([data], { type }));
+    const a = document.createElement('a');
+    a.href = url;
+    a.download = name;
+    a.click();
+    setTimeout(() => URL.revokeObjectURL(url), 10_000);
+  };
+  exportGlb.addEventListener('click', () => {
+    if (clip) download(clip.to_glb().buffer as ArrayBuffer, 'giraf-motion.glb', 'model/gltf-binary');
+  });
+  exportBvh.addEventListener('click', () => {
+    if (clip) download(clip.to_bvh(), 'giraf-motion.bvh', 'text/plain');
+  });
+  copyLink.addEventListener('click', () => {
+    void navigator.clipboard?.writeText(location.href).catch(() => warn('clipboard unavailable'));
+  });
+
+  const setProgress = (value: number, label: string): void => {
+    status.progress = value;
+    progressBar.value = value;
+    progressLabel.textContent = label;
+  };
+
+  const generate = async (): Promise<void> => {
+    const r = readRequest();
+    status.generationError = null;
+    if (!r.prompt) {
+      status.generation = 'failed';
+      status.generationError = 'the prompt is empty';
+      setProgress(0, 'type a prompt first');
+      return;
+    }
+    generateButton.disabled = true;
+    try {
+      if (r.object !== status.object) await loadObject(r.object);
+      viewer.set_object_placement(r.x, r.z, r.yaw, r.scale);
+      viewer.set_part_state(r.state);
+      if (!model) {
+        status.generation = 'loading-model';
+        setProgress(0, 'loading the model and the text encoder…');
+        model = await loadModel(wasm);
+      }
+      const t0 = performance.now();
+      const next = await model.generate(r.prompt, r.object, r.x, r.z, r.yaw, r.scale, r.state, 2.0, r.seed, r.steps, r.windows, r.guidance, r.dno, '', (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
+        status.generation = p.phase;
+        if (p.phase === 'text') setProgress(0, 'encoding the prompt…');
+        else if (p.phase === 'sampling') setProgress((p.step ?? 0) / (p.of ?? 1), `sampling: step ${p.step} of ${p.of}`);
+        else if (p.phase === 'dno') setProgress(((p.iteration ?? 0) + 1) / (p.of ?? 1), `DNO: iteration ${(p.iteration ?? 0) + 1} of ${p.of}, loss ${(p.total ?? 0).toFixed(5)}`);
+      });
+      clip?.free();
+      clip = next;
+      history.replaceState(null, '', toHash(r));
+      status.clipFrames = clip.frames();
+      status.clipRoots = Array.from(clip.root_translations());
+      timeline.max = String(clip.frames() - 1);
+      timeline.disabled = false;
+      playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
+      setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s`);
+      status.generation = 'done';
+      showFrame(0);
+    } catch (e) {
+      status.generation = 'failed';
+      status.generationError = describe(e);
+      setProgress(0, `failed: ${describe(e)}`);
+      warn(`generation failed: ${describe(e)}`);
+    } finally {
+      generateButton.disabled = false;
+    }
+  };
+  generateButton.addEventListener('click', () => void generate());
+
+  const shared = fromHash();
+  const initial = (shared?.object ?? new URLSearchParams(location.search).get('object') ?? 'microwave') as ObjectName;
   objectSelect.value = OBJECTS.includes(initial) ? initial : 'microwave';
   await loadObject(objectSelect.value as ObjectName);
   if (!status.object) {
@@ -249,6 +414,18 @@ async function main(): Promise<void> {
   }
   updateStateLabel();
   requestRender();
+  if (shared) {
+    // A share link: fill every input from it and generate the same motion.
+    const set = (id: string, v: number | undefined): void => {
+      if (v !== undefined) num(id).value = String(v);
+    };
+    if (shared.prompt) promptBox.value = shared.prompt;
+    set('pos-x', shared.x); set('pos-z', shared.z); set('yaw', shared.yaw); set('scale', shared.scale);
+    set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
+    if (shared.state !== undefined) stateSlider.value = String(shared.state);
+    dnoBox.checked = !!shared.dno;
+    void generate();
+  }
 }
 
 main().catch((e: unknown) => fail(`unexpected: ${describe(e)}`));

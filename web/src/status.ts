@@ -18,6 +18,17 @@ export interface GirafStatus {
   warnings: string[];
   /** GPU adapter description, once known. */
   adapter: string | null;
+  /** Generation: "idle", "loading-model", "text", "sampling", "dno", "done" or "failed". */
+  generation: string;
+  /** Progress of the current generation, 0..1. */
+  progress: number;
+  /** The last generated clip: 30 fps frames, and the frame shown. */
+  clipFrames: number;
+  clipFrame: number;
+  /** Root positions of the last clip (3 per frame), for the share-link test. */
+  clipRoots: number[];
+  /** The last generation's error message, if it failed. */
+  generationError: string | null;
 }
 
 declare global {
@@ -36,6 +47,12 @@ export const status: GirafStatus = {
   points: 0,
   warnings: [],
   adapter: null,
+  generation: 'idle',
+  progress: 0,
+  clipFrames: 0,
+  clipFrame: 0,
+  clipRoots: [],
+  generationError: null,
 };
 
 window.__giraf = status;

@@ -1,0 +1,138 @@
+// The generation flow in headless Chromium on WebGPU (SwiftShader): type a prompt, pick an
+// object, Generate with few steps, watch the progress reach 100 %, scrub the timeline (the canvas
+// changes), export the .glb (valid per the Khronos validator) and open the share link (the same
+// motion). Screenshots go to artifacts/.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { serveStatic } from './static-server.mjs';
+import { decodePng } from './png.mjs';
+import { validateFile, errorLines } from './validate_gltf.mjs';
+
+const { chromium } = await import('playwright-core');
+const dist = fileURLToPath(new URL('../dist/', import.meta.url));
+const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
+const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
+const ARGS = ['--headless=new', '--no-sandbox', '--enable-unsafe-webgpu', '--disable-gpu-sandbox', '--no-first-run',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic',
+  '--use-angle=vulkan', '--enable-features=Vulkan', '--use-vulkan=swiftshader'];
+
+function changed(a, b, tol = 60) {
+  let n = 0;
+  for (let i = 0; i < a.rgba.length; i += 4) {
+    const d = Math.abs(a.rgba[i] - b.rgba[i]) + Math.abs(a.rgba[i + 1] - b.rgba[i + 1]) + Math.abs(a.rgba[i + 2] - b.rgba[i + 2]);
+    if (d > tol) n++;
+  }
+  return n / (a.width * a.height);
+}
+
+test('prompt → Generate → progress → timeline → export → share link', { timeout: 900_000 }, async (t) => {
+  mkdirSync(artifacts, { recursive: true });
+  const { server, url } = await serveStatic(dist);
+  const profile = mkdtempSync(join(tmpdir(), 'giraf-demo-'));
+  const downloads = mkdtempSync(join(tmpdir(), 'giraf-downloads-'));
+  const log = [];
+  let context;
+  t.after(async () => {
+    writeFileSync(join(artifacts, 'demo-console.log'), log.join('\n') + '\n');
+    await context?.close().catch(() => {});
+    server.close();
+    rmSync(profile, { recursive: true, force: true });
+    rmSync(downloads, { recursive: true, force: true });
+  });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, acceptDownloads: true, viewport: { width: 1100, height: 700 } });
+  const watch = (page) => {
+    page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
+    page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));
+  };
+  const state = (page) => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
+  const shot = async (page, name) => {
+    const png = await page.locator('canvas').first().screenshot();
+    writeFileSync(join(artifacts, `demo-${name}.png`), png);
+    return decodePng(png);
+  };
+  const untilDone = (page) =>
+    page.waitForFunction(() => ['done', 'failed'].includes(window.__giraf.generation) || !!window.__giraf.error, null, { timeout: 600_000, polling: 500 });
+  const redrawn = async (page, before) => {
+    await page.waitForFunction((n) => window.__giraf.frames > n, before, { timeout: 60_000, polling: 100 });
+    await page.waitForTimeout(500);
+  };
+
+  const page = context.pages()[0] ?? (await context.newPage());
+  watch(page);
+  await page.goto(url, { waitUntil: 'load' });
+  await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
+  assert.equal((await state(page)).error, null);
+
+  // An empty prompt is refused with a message, not a frozen page.
+  await page.fill('#prompt', '   ');
+  await page.click('#generate');
+  await page.waitForFunction(() => window.__giraf.generation === 'failed', null, { timeout: 10_000 });
+  assert.match(await page.textContent('#progress-label'), /prompt/);
+
+  await page.fill('#prompt', 'a person opens the microwave with the right hand');
+  await page.selectOption('#object', 'microwave');
+  await page.fill('#steps', '2');
+  await page.fill('#windows', '1');
+  await page.fill('#guidance', '1');
+  await page.fill('#seed', '3');
+  const progress = [];
+  await page.exposeFunction('__recordProgress', (p) => progress.push(p));
+  await page.evaluate(() => {
+    const bar = document.getElementById('progress');
+    new MutationObserver(() => window.__recordProgress(bar.value)).observe(bar, { attributes: true });
+    setInterval(() => window.__recordProgress(window.__giraf.progress), 200);
+  });
+  const t0 = Date.now();
+  await page.click('#generate');
+  await untilDone(page);
+  const s = await state(page);
+  t.diagnostic(`generated ${s.clipFrames} frames in ${Date.now() - t0} ms (model load included)`);
+  assert.equal(s.generation, 'done', `generation: ${s.generationError}`);
+  assert.equal(s.progress, 1);
+  assert.ok(progress.some((p) => p > 0 && p < 1), `intermediate progress was reported: ${JSON.stringify(progress.slice(0, 20))}`);
+  assert.equal(s.clipFrames, 119, 'one 60-frame window at 15 fps → 119 frames at 30 fps');
+  assert.match(page.url(), /#.*prompt=a\+person\+opens/);
+  assert.match(await page.textContent('#frame-label'), /frame 1 \/ 119/);
+
+  // Scrub: the last frame looks different from the first.
+  const first = await shot(page, 'frame-first');
+  let before = (await state(page)).frames;
+  await page.locator('#timeline').evaluate((e) => {
+    e.value = e.max;
+    e.dispatchEvent(new Event('input'));
+  });
+  await redrawn(page, before);
+  assert.equal((await state(page)).clipFrame, 118);
+  const last = await shot(page, 'frame-last');
+  const diff = changed(first, last);
+  t.diagnostic(`first vs last frame: ${(diff * 100).toFixed(2)} % of pixels changed`);
+  assert.ok(diff > 0.002, `scrubbing did not change the canvas (${diff})`);
+  await page.screenshot({ path: join(artifacts, 'demo-page.png') });
+
+  // Export: a valid animated glTF.
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-glb')]);
+  const glb = join(downloads, 'giraf-motion.glb');
+  await download.saveAs(glb);
+  const report = await validateFile(glb);
+  assert.equal(report.issues.numErrors, 0, errorLines(report).join('\n'));
+  assert.ok(report.info.animationCount >= 1, 'the export is animated');
+
+  // The share link reproduces the motion.
+  const link = page.url();
+  const roots = s.clipRoots;
+  const other = await context.newPage();
+  watch(other);
+  await other.goto(link, { waitUntil: 'load' });
+  await untilDone(other);
+  const s2 = await state(other);
+  assert.equal(s2.generation, 'done', `shared generation: ${s2.generationError}`);
+  assert.equal(s2.clipRoots.length, roots.length);
+  let worst = 0;
+  for (let i = 0; i < roots.length; i++) worst = Math.max(worst, Math.abs(roots[i] - s2.clipRoots[i]));
+  t.diagnostic(`share link: max root difference ${worst.toExponential(2)} m`);
+  assert.ok(worst < 1e-4, `the share link gave another motion (max |Δ| ${worst} m)`);
+});
