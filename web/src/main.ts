@@ -373,7 +373,11 @@ async function main(): Promise<void> {
       if (!model) {
         status.generation = 'loading-model';
         setProgress(0, 'loading the model and the text encoder…');
-        model = await loadModel(wasm);
+        model = await loadModel(wasm, '.', (p) => {
+          status.modelBytes = p.loaded;
+          status.modelCachedFiles = p.cached;
+          setProgress(p.total ? p.loaded / p.total : 0, `loading the model: ${(p.loaded / 1e6).toFixed(1)} of ${(p.total / 1e6).toFixed(1)} MB${p.cached ? ` (${p.cached} of ${p.files} files from the cache)` : ''}`);
+        });
       }
       const t0 = performance.now();
       const next = await model.generate(r.prompt, r.object, r.x, r.z, r.yaw, r.scale, r.state, 2.0, r.seed, r.steps, r.windows, r.guidance, r.dno, '', (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {

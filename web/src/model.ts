@@ -1,26 +1,115 @@
 // Loading the generative model in the page: the bundle in assets/model/ and MiniLM in
 // models/minilm/ (extracted from the PyPI wheel at build time), handed to the wasm as bytes.
+// Files are kept in the Cache API under their sha256 (from models/manifest.json, written at
+// build time), so a second visit loads ~100 MB from disk and a rebuilt file is fetched again.
 import type { GirafModel } from '../pkg/giraf.js';
 
 type Wasm = typeof import('../pkg/giraf.js');
 
-async function bytes(url: string): Promise<Uint8Array> {
-  const res = await fetch(url);
-  if (!res.ok) throw new Error(`${url}: HTTP ${res.status}`);
-  return new Uint8Array(await res.arrayBuffer());
+const FILES = [
+  'assets/model/config.json',
+  'assets/model/stats.json',
+  'assets/model/denoiser.bpk',
+  'assets/model/start_pose.json',
+  'models/minilm/config.json',
+  'models/minilm/tokenizer.json',
+  'models/minilm/model.safetensors',
+  'assets/body.glb',
+] as const;
+const CACHE = 'giraf-model-files';
+
+export interface LoadProgress {
+  /** Bytes loaded so far (network or cache) and in all. */
+  loaded: number;
+  total: number;
+  /** Files that came from the Cache API. */
+  cached: number;
+  files: number;
 }
 
-export async function loadModel(wasm: Wasm, base = '.'): Promise<GirafModel> {
-  const files = await Promise.all([
-    bytes(`${base}/assets/model/config.json`),
-    bytes(`${base}/assets/model/stats.json`),
-    bytes(`${base}/assets/model/denoiser.bpk`),
-    bytes(`${base}/assets/model/start_pose.json`),
-    bytes(`${base}/models/minilm/config.json`),
-    bytes(`${base}/models/minilm/tokenizer.json`),
-    bytes(`${base}/models/minilm/model.safetensors`),
-    bytes(`${base}/assets/body.glb`),
-  ]);
+interface Manifest {
+  files: Record<string, { size: number; sha256: string }>;
+}
+
+async function readAll(res: Response, onBytes: (n: number) => void): Promise<Uint8Array> {
+  if (!res.body) {
+    const b = new Uint8Array(await res.arrayBuffer());
+    onBytes(b.length);
+    return b;
+  }
+  const reader = res.body.getReader();
+  const parts: Uint8Array[] = [];
+  let n = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    parts.push(value);
+    n += value.length;
+    onBytes(value.length);
+  }
+  const out = new Uint8Array(n);
+  let at = 0;
+  for (const p of parts) {
+    out.set(p, at);
+    at += p.length;
+  }
+  return out;
+}
+
+async function openCache(): Promise<Cache | null> {
+  try {
+    return 'caches' in self ? await caches.open(CACHE) : null;
+  } catch {
+    return null; // e.g. an opaque origin: just fetch
+  }
+}
+
+export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void): Promise<GirafModel> {
+  const manifestRes = await fetch(`${base}/models/manifest.json`, { cache: 'no-cache' });
+  if (!manifestRes.ok) throw new Error(`${base}/models/manifest.json: HTTP ${manifestRes.status} (rebuild the page)`);
+  const manifest = (await manifestRes.json()) as Manifest;
+  const cache = await openCache();
+  const progress: LoadProgress = { loaded: 0, total: 0, cached: 0, files: FILES.length };
+  for (const f of FILES) {
+    const m = manifest.files[f];
+    if (!m) throw new Error(`models/manifest.json does not list ${f}`);
+    progress.total += m.size;
+  }
+  const report = (): void => onProgress?.({ ...progress });
+  const one = async (f: (typeof FILES)[number]): Promise<Uint8Array> => {
+    const m = manifest.files[f]!;
+    const url = `${base}/${f}`;
+    const key = `${new URL(url, location.href).href}?sha256=${m.sha256}`;
+    const hit = cache ? await cache.match(key) : undefined;
+    if (hit) {
+      const b = await readAll(hit, (n) => {
+        progress.loaded += n;
+        report();
+      });
+      if (b.length === m.size) {
+        progress.cached += 1;
+        report();
+        return b;
+      }
+      progress.loaded -= b.length; // a damaged entry: fetch again
+    }
+    const res = await fetch(url);
+    if (!res.ok) throw new Error(`${url}: HTTP ${res.status}`);
+    const b = await readAll(res, (n) => {
+      progress.loaded += n;
+      report();
+    });
+    if (b.length !== m.size) throw new Error(`${url}: ${b.length} bytes, the manifest says ${m.size}`);
+    if (cache) {
+      // Drop older versions of this file, then keep this one.
+      for (const req of await cache.keys()) {
+        if (req.url.split('?')[0] === key.split('?')[0] && req.url !== key) await cache.delete(req);
+      }
+      await cache.put(key, new Response(b.slice().buffer)).catch(() => {});
+    }
+    return b;
+  };
+  const files = await Promise.all(FILES.map(one));
   const [config, stats, weights, start, tConfig, tTok, tWeights, body] = files;
   return wasm.GirafModel.new(config!, stats!, weights!, start!, tConfig!, tTok!, tWeights!, body!);
 }

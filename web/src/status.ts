@@ -29,6 +29,9 @@ export interface GirafStatus {
   clipRoots: number[];
   /** The last generation's error message, if it failed. */
   generationError: string | null;
+  /** Model bytes loaded, and how many of its files came from the Cache API. */
+  modelBytes: number;
+  modelCachedFiles: number;
 }
 
 declare global {
@@ -53,6 +56,8 @@ export const status: GirafStatus = {
   clipFrame: 0,
   clipRoots: [],
   generationError: null,
+  modelBytes: 0,
+  modelCachedFiles: 0,
 };
 
 window.__giraf = status;

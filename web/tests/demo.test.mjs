@@ -130,6 +130,10 @@ test('prompt → Generate → progress → timeline → export → share link', 
   await untilDone(other);
   const s2 = await state(other);
   assert.equal(s2.generation, 'done', `shared generation: ${s2.generationError}`);
+  // The second tab loads the model from the Cache API.
+  assert.equal(s.modelCachedFiles, 0, 'a fresh profile has nothing cached');
+  assert.ok(s.modelBytes > 50e6, `model bytes ${s.modelBytes}`);
+  assert.equal(s2.modelCachedFiles, 8, 'every model file from the cache the first tab filled');
   assert.equal(s2.clipRoots.length, roots.length);
   let worst = 0;
   for (let i = 0; i < roots.length; i++) worst = Math.max(worst, Math.abs(roots[i] - s2.clipRoots[i]));
