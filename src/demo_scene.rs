@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::features::bps::{BpsConfig, DynamicBps};
 use crate::geometry::TriMesh;
 use crate::object::{ArticulatedObject, ObjectState};
+use crate::skeleton::NUM_HAND_EFFECTORS;
 use crate::render::{
     distance_color, Colormap, GroundStyle, OrbitCamera, PointInstance, Scene, SkinnedMeshData,
     SkinnedMeshInstance, StaticMeshData, StaticMeshInstance,
@@ -84,6 +85,54 @@ impl LoadedObject {
             .collect()
     }
 
+    /// The teaching views of the basis for one frame of a clip (`effectors`: the 12 hand
+    /// effectors, world):
+    /// - [`ContactView::Contacts`]: the frame's contact labels — basis points whose nearest
+    ///   part-surface point is within the data's contact threshold of an effector are lit;
+    /// - [`ContactView::HandDistance`]: each point coloured by its distance to the nearest hand
+    ///   effector (the per-frame dynamic-BPS feature), plus a dotted line from each effector to
+    ///   its nearest basis point;
+    /// - [`ContactView::Distance`]: o_d, as [`Self::bps_points`].
+    pub fn contact_points(&self, value: f32, effectors: &[Vec3; NUM_HAND_EFFECTORS], view: ContactView) -> Vec<PointInstance> {
+        if view == ContactView::Distance {
+            return self.bps_points(value);
+        }
+        let state = self.state(value);
+        let world_from_part = self.object.world_from_part(self.object.primary_part, &state);
+        let part_from_world = world_from_part.inverse();
+        let size = (0.045 * self.bps.normalization.scale * self.object.placement.scale).clamp(0.006, 0.03);
+        let world: Vec<Vec3> = self.bps.basis.points.iter().map(|&q| world_from_part.transform_point3(self.bps.normalization.denormalize(q))).collect();
+        match view {
+            ContactView::Contacts => {
+                let canon = effectors.map(|p| self.bps.normalization.normalize(part_from_world.transform_point3(p)));
+                let labels = self.bps.contact_labels(&canon, self.bps.config.contact_threshold_m / self.object.placement.scale);
+                world
+                    .iter()
+                    .zip(labels)
+                    .map(|(&p, lit)| PointInstance { position: p.to_array(), color: if lit { CONTACT_LIT } else { CONTACT_UNLIT }, size: if lit { size * 1.6 } else { size * 0.6 } })
+                    .collect()
+            }
+            ContactView::HandDistance => {
+                let mut out: Vec<PointInstance> = world
+                    .iter()
+                    .map(|&p| {
+                        let d = effectors.iter().map(|e| e.distance(p)).fold(f32::INFINITY, f32::min);
+                        PointInstance { position: p.to_array(), color: distance_color(DISTANCE_COLORMAP, d, HAND_VIEW_MAX_M), size }
+                    })
+                    .collect();
+                for e in effectors {
+                    let nearest = world.iter().copied().min_by(|a, b| a.distance_squared(*e).total_cmp(&b.distance_squared(*e))).expect("the basis is not empty");
+                    for k in 1..LINE_DOTS {
+                        let t = k as f32 / LINE_DOTS as f32;
+                        out.push(PointInstance { position: e.lerp(nearest, t).to_array(), color: LINE_COLOR, size: size * 0.45 });
+                    }
+                }
+                out
+            }
+            ContactView::Distance => unreachable!("handled above"),
+        }
+    }
+
     /// Renderer meshes: the base, then each part, handles as their own meshes in their own
     /// colour; each rides in the frame [`Self::mesh_frames`] names.
     pub fn static_meshes(&self, value: f32) -> Vec<StaticMeshInstance> {
@@ -135,6 +184,37 @@ impl LoadedObject {
 }
 
 /// The body as renderer data (rest mesh + skin), posed by skinning matrices.
+/// What the basis points show (the page's "contact view").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ContactView {
+    /// o_d: each point's distance to the part (constant over a clip).
+    Distance,
+    /// The frame's contact labels lit.
+    Contacts,
+    /// Distance to the nearest hand effector, and effector → nearest-point lines.
+    HandDistance,
+}
+
+impl ContactView {
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "distance" => Some(Self::Distance),
+            "contacts" => Some(Self::Contacts),
+            "hands" => Some(Self::HandDistance),
+            _ => None,
+        }
+    }
+}
+
+/// Lit and unlit basis points of the contact view, and the effector lines (sRGB RGBA).
+pub const CONTACT_LIT: [f32; 4] = [1.0, 0.36, 0.08, 1.0];
+pub const CONTACT_UNLIT: [f32; 4] = [0.72, 0.75, 0.80, 1.0];
+pub const LINE_COLOR: [f32; 4] = [0.95, 0.95, 0.98, 1.0];
+/// The dark end of the hand-distance view's colour scale (a reach, not a part size), metres.
+pub const HAND_VIEW_MAX_M: f32 = 0.5;
+/// Dots per effector line.
+const LINE_DOTS: usize = 10;
+
 pub fn skinned_mesh(body: &Body) -> SkinnedMeshData {
     SkinnedMeshData {
         positions: body.mesh.positions.iter().map(|p| p.to_array()).collect(),
@@ -201,5 +281,45 @@ pub fn demo_scene(body: &Body, object: &LoadedObject, value: f32, show_points: b
         points: if show_points { object.bps_points(value) } else { Vec::new() },
         ground: Some(ground),
         ..Scene::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::object::{CatalogParams, ObjectCategory, Placement};
+
+    /// Contact view: a point is lit exactly when its nearest surface point is within 2 cm of an
+    /// effector (brute force, world units, scaled object); hand view: colours are the brute-force
+    /// nearest-effector distances, plus 9 dots per effector line.
+    #[test]
+    fn contact_views_match_brute_force() {
+        let mut obj = ArticulatedObject::from_catalog(ObjectCategory::Microwave, &CatalogParams::default_for(ObjectCategory::Microwave)).unwrap();
+        obj.placement = Placement { position_xz: [0.4, -0.7], yaw_rad: 0.6, scale: 1.3 };
+        let loaded = LoadedObject::new(obj, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
+        let value = 0.5;
+        let w = loaded.object.world_from_part(loaded.object.primary_part, &loaded.state(value));
+        let surface: Vec<Vec3> = loaded.bps.nearest_surface_points().iter().map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q))).collect();
+        let mut eff = [Vec3::splat(10.0); NUM_HAND_EFFECTORS];
+        eff[3] = surface[17] + Vec3::new(0.005, 0.0, 0.0);
+        let pts = loaded.contact_points(value, &eff, ContactView::Contacts);
+        assert_eq!(pts.len(), 256);
+        let lit: Vec<bool> = pts.iter().map(|p| p.color == CONTACT_LIT).collect();
+        assert!(lit[17]);
+        for (k, s) in surface.iter().enumerate() {
+            let near = eff.iter().any(|e| e.distance(*s) <= 0.02 + 1e-5);
+            assert_eq!(lit[k], near, "point {k}: {} m", eff[3].distance(*s));
+        }
+        let hands = loaded.contact_points(value, &eff, ContactView::HandDistance);
+        assert_eq!(hands.len(), 256 + NUM_HAND_EFFECTORS * (LINE_DOTS - 1));
+        let basis: Vec<Vec3> = loaded.bps.basis.points.iter().map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q))).collect();
+        for (k, b) in basis.iter().enumerate() {
+            let d = eff.iter().map(|e| e.distance(*b)).fold(f32::INFINITY, f32::min);
+            assert_eq!(hands[k].color, distance_color(DISTANCE_COLORMAP, d, HAND_VIEW_MAX_M));
+            assert!(Vec3::from_array(hands[k].position).distance(*b) < 1e-5);
+        }
+        assert_eq!(loaded.contact_points(value, &eff, ContactView::Distance).len(), loaded.bps_points(value).len());
+        assert_eq!(ContactView::parse("hands"), Some(ContactView::HandDistance));
+        assert_eq!(ContactView::parse("x"), None);
     }
 }

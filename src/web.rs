@@ -54,6 +54,9 @@ pub struct GirafViewer {
     show_points: bool,
     show_body: bool,
     frames: u32,
+    /// What the basis points show, and the hand effectors of the clip frame shown (world).
+    contact_view: demo_scene::ContactView,
+    hands: Option<[Vec3; crate::skeleton::NUM_HAND_EFFECTORS]>,
 }
 
 #[wasm_bindgen]
@@ -97,6 +100,8 @@ impl GirafViewer {
             show_points: true,
             show_body: true,
             frames: 0,
+            contact_view: demo_scene::ContactView::Distance,
+            hands: None,
         })
     }
 
@@ -138,6 +143,7 @@ impl GirafViewer {
             meshes.push(id);
         }
         self.object = Some(ObjectState { loaded, meshes, state });
+        self.hands = None;
         self.update_points();
         self.place_body()?;
         self.frame_scene();
@@ -316,12 +322,25 @@ impl GirafViewer {
         let seq = &clip.generated.sequence;
         let i = (frame as usize).min(seq.num_frames() - 1);
         if let Some(b) = &self.body {
+            self.hands = Some(crate::skeleton::forward_kinematics(&b.body.skeleton, &seq.poses[i]).hand_effectors(&b.body.skeleton));
             let m = b.body.skinning_matrices(&seq.poses[i]);
             self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
         }
-        if let Some(&s) = seq.object_states.get(i) {
-            self.set_part_state(s)?;
+        match seq.object_states.get(i) {
+            Some(&s) => {
+                self.set_part_state(s)?;
+            }
+            None => self.update_points(),
         }
+        Ok(())
+    }
+
+    /// What the basis points show: "distance" (o_d, distance to the part), "contacts" (the
+    /// clip frame's contact labels lit) or "hands" (distance to the nearest hand effector, with
+    /// a line from each effector to its nearest point). The last two need a clip frame shown.
+    pub fn set_contact_view(&mut self, view: &str) -> Result<(), JsError> {
+        self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| js_err(format!("unknown contact view {view:?}: use distance, contacts or hands")))?;
+        self.update_points();
         Ok(())
     }
 }
@@ -386,8 +405,9 @@ impl GeneratedClip {
 impl GirafViewer {
     /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
     fn update_points(&mut self) {
-        let points = match (&self.object, self.show_points) {
-            (Some(o), true) => o.loaded.bps_points(o.state),
+        let points = match (&self.object, self.show_points, &self.hands) {
+            (Some(o), true, Some(h)) => o.loaded.contact_points(o.state, h, self.contact_view),
+            (Some(o), true, None) => o.loaded.bps_points(o.state),
             _ => Vec::new(),
         };
         self.renderer.set_points(&points);

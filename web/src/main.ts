@@ -259,6 +259,36 @@ async function main(): Promise<void> {
   const dnoBox = input<HTMLInputElement>('dno');
   let model: GirafModel | null = null;
   let clip: GeneratedClip | null = null;
+  const contactView = input<HTMLSelectElement>('contact-view');
+  const legendText = input<HTMLParagraphElement>('legend-text');
+  const phaseStrip = input<HTMLDivElement>('phase-strip');
+  const LEGENDS: Record<string, string> = {
+    distance: 'Each dot is a basis point of the dynamic BPS, fixed to the moving part; its colour is its distance to the part\'s surface (o_d). The field moves with the part.',
+    contacts: 'Lit (orange) basis points are this frame\'s contact labels: the part-surface point nearest to them is within 2 cm of a hand effector (wrist or fingertip). These are what the model learns to predict.',
+    hands: 'Each basis point coloured by its distance to the nearest hand effector (the per-frame dynamic-BPS feature, same scale as the legend); white dots join each effector to its nearest basis point.',
+  };
+  contactView.addEventListener('change', () => {
+    try {
+      viewer.set_contact_view(contactView.value);
+      status.contactView = contactView.value;
+    } catch (e) {
+      warn(describe(e));
+    }
+    legendText.textContent = LEGENDS[contactView.value] ?? '';
+    legendMax.textContent = contactView.value === 'hands' ? '≥ 50 cm' : `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
+    requestRender();
+  });
+  // The locomotion mask along the clip, as a strip under the timeline.
+  const paintPhases = (c: GeneratedClip): void => {
+    const n = c.frames();
+    const stops: string[] = [];
+    for (let i = 0; i < n; i++) {
+      const colour = c.phase(i) === 'locomotion' ? '#5b8def' : '#f08a3c';
+      stops.push(`${colour} ${((i / n) * 100).toFixed(2)}% ${(((i + 1) / n) * 100).toFixed(2)}%`);
+    }
+    phaseStrip.style.background = `linear-gradient(to right, ${stops.join(', ')})`;
+    status.phases = Array.from({ length: n }, (_, i) => c.phase(i));
+  };
 
   interface Request {
     prompt: string; object: ObjectName; x: number; z: number; yaw: number; scale: number;
@@ -394,6 +424,7 @@ async function main(): Promise<void> {
       timeline.max = String(clip.frames() - 1);
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
+      paintPhases(clip);
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s`);
       status.generation = 'done';
       showFrame(0);

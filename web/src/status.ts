@@ -32,6 +32,9 @@ export interface GirafStatus {
   /** Model bytes loaded, and how many of its files came from the Cache API. */
   modelBytes: number;
   modelCachedFiles: number;
+  /** The basis-point view ("distance", "contacts", "hands") and the clip's phase per frame. */
+  contactView: string;
+  phases: string[];
 }
 
 declare global {
@@ -58,6 +61,8 @@ export const status: GirafStatus = {
   generationError: null,
   modelBytes: 0,
   modelCachedFiles: 0,
+  contactView: 'distance',
+  phases: [],
 };
 
 window.__giraf = status;

@@ -113,6 +113,25 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.ok(diff > 0.002, `scrubbing did not change the canvas (${diff})`);
   await page.screenshot({ path: join(artifacts, 'demo-page.png') });
 
+  // The locomotion mask is on the timeline, and each contact view changes the canvas.
+  const phases = (await state(page)).phases;
+  assert.equal(phases.length, 119);
+  assert.ok(phases.every((p) => p === 'locomotion' || p === 'interaction'));
+  assert.match(await page.locator('#phase-strip').evaluate((e) => e.style.background), /linear-gradient/);
+  let previous = last;
+  for (const view of ['contacts', 'hands', 'distance']) {
+    before = (await state(page)).frames;
+    await page.selectOption('#contact-view', view);
+    await redrawn(page, before);
+    assert.equal((await state(page)).contactView, view);
+    const img = await shot(page, `view-${view}`);
+    const d = changed(previous, img);
+    t.diagnostic(`contact view ${view}: ${(d * 100).toFixed(3)} % of pixels changed`);
+    assert.ok(d > 0.0005, `the ${view} view did not change the canvas (${d})`);
+    await page.screenshot({ path: join(artifacts, `demo-page-${view}.png`) });
+    previous = img;
+  }
+
   // Export: a valid animated glTF.
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-glb')]);
   const glb = join(downloads, 'giraf-motion.glb');
