@@ -207,6 +207,7 @@ impl NearObject {
 /// differentiates through it).
 pub struct WindowSampler<'a> {
     bundle: &'a ModelBundle,
+    layout: crate::model::layout::MotionLayout,
     timesteps: Vec<usize>,
     alpha_bar: Vec<f64>,
     guidance: f32,
@@ -256,6 +257,7 @@ impl<'a> WindowSampler<'a> {
         let timesteps = Ddim::new(&schedule, options.sample_steps).timesteps;
         Self {
             bundle,
+            layout,
             timesteps,
             alpha_bar: schedule.alpha_bar.clone(),
             guidance: options.guidance_scale,
@@ -316,7 +318,7 @@ impl<'a> WindowSampler<'a> {
         let x0 = x0 * self.inv_known.clone() + self.known_part.clone();
         let [_, frames, _] = x0.dims();
         self.loco = match &self.near {
-            Some(n) => locomotion_mask_from(n.flags(x0.clone(), &self.bundle.config.denoiser.layout())),
+            Some(n) => locomotion_mask_from(n.flags(x0.clone(), &self.layout)),
             None => Tensor::ones([1, frames, 1], &x0.device()),
         };
         if i + 1 < self.timesteps.len() {

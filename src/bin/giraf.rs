@@ -715,6 +715,17 @@ mod sample {
         Ok(())
     }
 
+    /// The scene of an acceptance prompt: the catalog object at the origin, its part at
+    /// `start_fraction` of its range, the person `distance` m in front of it, facing it.
+    fn acceptance_scene(pose: &giraf::skeleton::Pose, name: &str, start_fraction: f32, distance: f32) -> Result<Scene> {
+        let category = giraf::object::ObjectCategory::from_name(name)?;
+        let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
+        let object = spec.build_catalog(giraf::object::Placement::default())?;
+        let state = object.primary().joint.limits.1 * start_fraction;
+        let start = place_facing(pose, &object, distance, 0.0);
+        Ok(Scene { object: Some((spec, object)), initial_state: state, start_pose: start })
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub fn success(model: &Path, body: &Path, out: &Path, steps: Option<usize>, windows: usize, seed: u64, distance: f32) -> Result<()> {
         use giraf::eval::success::{acceptance_prompts, measure, Direction};
@@ -729,12 +740,7 @@ mod sample {
         let mut ok = 0;
         println!("| # | object | prompt | reach | contact | direction | min hand–part (cm) | contact frames | moved (of range) |\n|---|---|---|---|---|---|---|---|---|");
         for (i, (name, prompt, direction, start_fraction)) in acceptance_prompts().into_iter().enumerate() {
-            let category = giraf::object::ObjectCategory::from_name(name)?;
-            let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
-            let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
-            let state = object.primary().joint.limits.1 * start_fraction;
-            let start = place_facing(&pose, &object, distance, 0.0);
-            let scene = Scene { object: Some((spec, object)), initial_state: state, start_pose: start };
+            let scene = acceptance_scene(&pose, name, start_fraction, distance)?;
             let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
             let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
             let mut opts = SampleOptions::from_bundle(&bundle, seed + i as u64);
@@ -793,12 +799,7 @@ mod sample {
                 continue;
             }
             n += 1;
-            let category = giraf::object::ObjectCategory::from_name(name)?;
-            let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
-            let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
-            let state = object.primary().joint.limits.1 * start_fraction;
-            let start = place_facing(&pose, &object, distance, 0.0);
-            let scene = Scene { object: Some((spec, object)), initial_state: state, start_pose: start };
+            let scene = acceptance_scene(&pose, name, start_fraction, distance)?;
             let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
             let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
             let mut opts = SampleOptions::from_bundle(&bundle, seed + i as u64);

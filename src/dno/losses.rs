@@ -3,13 +3,12 @@
 use burn::tensor::Tensor;
 
 use super::scene::{DnoScene, MotionTensors, ObjectTensors};
+use crate::features::bps_tensor::MIN_DIST_SQ;
 use crate::skeleton::NUM_HAND_EFFECTORS;
 
 /// Effectors per hand: wrist + five fingertips (see `HAND_EFFECTOR_NAMES`).
 const EFFECTORS_PER_HAND: usize = NUM_HAND_EFFECTORS / 2;
 
-/// Keeps the gradient of a distance finite where it is zero.
-const MIN_DIST_SQ: f32 = 1e-12;
 
 /// The three loss values of one evaluation, `[1]` each.
 #[derive(Clone, Debug)]

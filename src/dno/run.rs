@@ -29,9 +29,6 @@ pub struct IterationReport {
     pub smooth: f32,
 }
 
-/// Loss values in the order of [`LOSS_NAMES`].
-pub const LOSS_NAMES: [&str; 4] = ["total", "contact", "collision", "smooth"];
-
 pub struct DnoRun<'a> {
     /// The caller's bundle with every layer in inference mode: on an autodiff device burn's
     /// dropout would otherwise be active, and each iteration would score a different network.
@@ -76,13 +73,6 @@ impl<'a> DnoRun<'a> {
 
     pub fn is_done(&self) -> bool {
         self.iteration >= self.config.total_iterations()
-    }
-
-    /// `(stage index, stage name, learning rate)` of the next iteration, if any.
-    pub fn next_stage(&self) -> Option<(usize, String, f32)> {
-        let (k, i) = self.config.locate(self.iteration)?;
-        let s = &self.config.stages[k];
-        Some((k, s.name.clone(), self.config.learning_rate_at(i, s.iterations)))
     }
 
     /// The losses of the clip the noise `z` produces with the solver, weighted by stage `k`

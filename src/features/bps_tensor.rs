@@ -18,7 +18,7 @@ use super::bps::{DynamicBps, PartNormalization};
 /// Squared distances below this are clamped before the square root, so that the gradient of a
 /// distance stays finite when an effector sits exactly on a basis point (changes values only
 /// below 1e-6 normalized units).
-const MIN_DIST_SQ: f32 = 1e-12;
+pub(crate) const MIN_DIST_SQ: f32 = 1e-12;
 
 /// The per-part constants of a [`DynamicBps`] on a device.
 #[derive(Clone, Debug)]
