@@ -8,6 +8,11 @@ struct StaticMeshUniforms {
     normal_from_mesh: mat4x4<f32>,
     // Linear RGBA albedo.
     color: vec4<f32>,
+    // The contact heatmap: x = number of heat points in use (0 = plain albedo), y = the radius
+    // (m) at which a point's glow fades to nothing.
+    heat: vec4<f32>,
+    // World-space heat points (the hand effectors), xyz.
+    heat_points: array<vec4<f32>, 12>,
 };
 
 @group(1) @binding(0) var<uniform> mesh: StaticMeshUniforms;
@@ -33,8 +38,36 @@ fn vs_main(in: VertexInput) -> VertexOutput {
     return out;
 }
 
+// 1 on a heat point, falling linearly to 0 at the radius; per fragment, so a large flat face
+// (a door is two triangles) still shows a sharp spot under a fingertip.
+fn heat_at(p: vec3<f32>) -> f32 {
+    var d = 1.0e9;
+    let n = u32(mesh.heat.x);
+    for (var i = 0u; i < n; i = i + 1u) {
+        d = min(d, distance(p, mesh.heat_points[i].xyz));
+    }
+    return clamp(1.0 - d / max(mesh.heat.y, 1.0e-4), 0.0, 1.0);
+}
+
+// Cold (dark blue) → red → yellow-white: the part is painted entirely, so "no glow" reads as
+// "no hand near", not as the part's own colour.
+fn heat_color(h: f32) -> vec3<f32> {
+    let cold = vec3<f32>(0.035, 0.05, 0.20);
+    let warm = vec3<f32>(0.85, 0.08, 0.02);
+    let hot = vec3<f32>(1.0, 0.85, 0.35);
+    let t = h * h;
+    if (t < 0.5) {
+        return mix(cold, warm, t * 2.0);
+    }
+    return mix(warm, hot, t * 2.0 - 1.0);
+}
+
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
-    let rgb = shade_surface(mesh.color.rgb, in.world_normal, in.world_position);
+    var albedo = mesh.color.rgb;
+    if (mesh.heat.x > 0.5) {
+        albedo = heat_color(heat_at(in.world_position));
+    }
+    let rgb = shade_surface(albedo, in.world_normal, in.world_position);
     return output_color(rgb, mesh.color.a);
 }

@@ -13,7 +13,7 @@ use crate::object::{ArticulatedObject, ObjectState};
 use crate::skeleton::NUM_HAND_EFFECTORS;
 use crate::render::{
     distance_color, Colormap, GroundStyle, OrbitCamera, PointInstance, Scene, SkinnedMeshData,
-    SkinnedMeshInstance, StaticMeshData, StaticMeshInstance,
+    SkinnedMeshInstance, StaticMeshData, StaticMeshInstance, SurfaceHeat,
 };
 
 pub const BODY_COLOR: [f32; 4] = [0.80, 0.66, 0.56, 1.0];
@@ -92,7 +92,8 @@ impl LoadedObject {
     /// - [`ContactView::HandDistance`]: each point coloured by its distance to the nearest hand
     ///   effector (the per-frame dynamic-BPS feature), plus a dotted line from each effector to
     ///   its nearest basis point;
-    /// - [`ContactView::Distance`]: o_d, as [`Self::bps_points`].
+    /// - [`ContactView::Distance`]: o_d, as [`Self::bps_points`];
+    /// - [`ContactView::Surface`]: no points (the heatmap is painted on the part instead).
     pub fn contact_points(&self, value: f32, effectors: &[Vec3; NUM_HAND_EFFECTORS], view: ContactView) -> Vec<PointInstance> {
         if view == ContactView::Distance {
             return self.bps_points(value);
@@ -129,6 +130,7 @@ impl LoadedObject {
                 }
                 out
             }
+            ContactView::Surface => Vec::new(),
             ContactView::Distance => unreachable!("handled above"),
         }
     }
@@ -154,7 +156,7 @@ impl LoadedObject {
         pieces
             .into_iter()
             .zip(self.mesh_transforms(value))
-            .map(|(mesh, world_from_mesh)| StaticMeshInstance { mesh, world_from_mesh })
+            .map(|(mesh, world_from_mesh)| StaticMeshInstance { mesh, world_from_mesh, heat: None })
             .collect()
     }
 
@@ -172,6 +174,18 @@ impl LoadedObject {
             }
         }
         frames
+    }
+
+    /// Which of [`Self::static_meshes`] belong to the primary part (and so carry the contact
+    /// heatmap).
+    pub fn primary_part_meshes(&self) -> Vec<bool> {
+        self.mesh_frames().iter().map(|f| *f == Some(self.object.primary_part)).collect()
+    }
+
+    /// The contact heatmap of [`ContactView::Surface`]: the part's surface glows within
+    /// [`SURFACE_HEAT_RADIUS_M`] of a hand effector (world).
+    pub fn surface_heat(effectors: &[Vec3; NUM_HAND_EFFECTORS]) -> SurfaceHeat {
+        SurfaceHeat { points: effectors.to_vec(), radius_m: SURFACE_HEAT_RADIUS_M }
     }
 
     /// Model matrices of [`Self::static_meshes`] at `value`, without rebuilding any mesh (the
@@ -193,6 +207,8 @@ pub enum ContactView {
     Contacts,
     /// Distance to the nearest hand effector, and effector → nearest-point lines.
     HandDistance,
+    /// The contact heatmap on the part's surface (no basis points drawn).
+    Surface,
 }
 
 impl ContactView {
@@ -201,6 +217,7 @@ impl ContactView {
             "distance" => Some(Self::Distance),
             "contacts" => Some(Self::Contacts),
             "hands" => Some(Self::HandDistance),
+            "surface" => Some(Self::Surface),
             _ => None,
         }
     }
@@ -212,6 +229,9 @@ pub const CONTACT_UNLIT: [f32; 4] = [0.72, 0.75, 0.80, 1.0];
 pub const LINE_COLOR: [f32; 4] = [0.95, 0.95, 0.98, 1.0];
 /// The dark end of the hand-distance view's colour scale (a reach, not a part size), metres.
 pub const HAND_VIEW_MAX_M: f32 = 0.5;
+/// Where the surface heatmap fades out: a hand within this distance of the surface (metres)
+/// warms it; ~0 (yellow-white) is a touch.
+pub const SURFACE_HEAT_RADIUS_M: f32 = 0.15;
 /// Dots per effector line.
 const LINE_DOTS: usize = 10;
 
@@ -321,5 +341,8 @@ mod tests {
         assert_eq!(loaded.contact_points(value, &eff, ContactView::Distance).len(), loaded.bps_points(value).len());
         assert_eq!(ContactView::parse("hands"), Some(ContactView::HandDistance));
         assert_eq!(ContactView::parse("x"), None);
+        assert!(loaded.contact_points(value, &eff, ContactView::Surface).is_empty());
+        let heated: Vec<Option<usize>> = loaded.mesh_frames().into_iter().zip(loaded.primary_part_meshes()).filter(|(_, h)| *h).map(|(f, _)| f).collect();
+        assert!(!heated.is_empty() && heated.iter().all(|f| *f == Some(loaded.object.primary_part)));
     }
 }

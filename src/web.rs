@@ -57,7 +57,16 @@ pub struct GirafViewer {
     /// What the basis points show, and the hand effectors of the clip frame shown (world).
     contact_view: demo_scene::ContactView,
     hands: Option<[Vec3; crate::skeleton::NUM_HAND_EFFECTORS]>,
+    /// Set by wgpu's device-lost callback: why the GPU device went away. After that every
+    /// render fails with it, and the page builds a new viewer.
+    lost: std::sync::Arc<std::sync::Mutex<Option<String>>>,
+    /// Where the shown clip's body goes (see [`GirafViewer::frame_clip`]); replaces the rest
+    /// body in the framing until another object is loaded.
+    clip_bounds: Option<(Vec3, Vec3)>,
 }
+
+/// Half the size of the box around the pelvis that holds a standing body (metres).
+const CLIP_BODY_PAD: Vec3 = Vec3::new(0.5, 1.0, 0.5);
 
 #[wasm_bindgen]
 impl GirafViewer {
@@ -90,7 +99,16 @@ impl GirafViewer {
         config.alpha_mode = wgpu::CompositeAlphaMode::Opaque;
         surface.configure(&ctx.device, &config);
         ctx.color_format = format;
+        let lost = std::sync::Arc::new(std::sync::Mutex::new(None));
+        let on_lost = lost.clone();
+        ctx.device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut slot) = on_lost.lock() {
+                *slot = Some(format!("{reason:?}: {message}"));
+            }
+        });
         Ok(GirafViewer {
+            lost,
+            clip_bounds: None,
             surface,
             config,
             renderer: Renderer::new(ctx),
@@ -144,7 +162,8 @@ impl GirafViewer {
         }
         self.object = Some(ObjectState { loaded, meshes, state });
         self.hands = None;
-        self.update_points();
+        self.clip_bounds = None;
+        self.update_points()?;
         self.place_body()?;
         self.frame_scene();
         Ok(())
@@ -167,7 +186,7 @@ impl GirafViewer {
         for (id, m) in o.meshes.iter().zip(o.loaded.mesh_transforms(applied)) {
             self.renderer.set_world_from_mesh(*id, m).map_err(js_err)?;
         }
-        self.update_points();
+        self.update_points()?;
         Ok(applied)
     }
 
@@ -206,7 +225,7 @@ impl GirafViewer {
 
     pub fn set_show_points(&mut self, show: bool) -> Result<(), JsError> {
         self.show_points = show;
-        self.update_points();
+        self.update_points()?;
         Ok(())
     }
 
@@ -233,6 +252,32 @@ impl GirafViewer {
         if distance.is_finite() && distance > 0.0 {
             self.camera.distance = distance.clamp(0.1, 100.0);
         }
+    }
+
+    /// The point the camera orbits, `[x, y, z]` (world metres).
+    pub fn camera_target(&self) -> Vec<f32> {
+        self.camera.target.to_array().to_vec()
+    }
+
+    pub fn set_camera_target(&mut self, x: f32, y: f32, z: f32) {
+        let t = Vec3::new(x, y, z);
+        if t.is_finite() {
+            self.camera.target = t;
+        }
+    }
+
+    /// Frames the object and everywhere the clip's body goes (its root path, padded by a body's
+    /// size), so a walk-up that starts metres away is in view; double-click reframes the same.
+    pub fn frame_clip(&mut self, clip: &GeneratedClip) {
+        let mut lo = Vec3::INFINITY;
+        let mut hi = Vec3::NEG_INFINITY;
+        for p in &clip.generated.sequence.poses {
+            lo = lo.min(p.root_translation - CLIP_BODY_PAD);
+            hi = hi.max(p.root_translation + CLIP_BODY_PAD);
+        }
+        lo.y = lo.y.min(0.0);
+        self.clip_bounds = (lo.is_finite() && hi.is_finite()).then_some((lo, hi));
+        self.frame_scene();
     }
 
     pub fn camera_yaw(&self) -> f32 {
@@ -281,7 +326,21 @@ impl GirafViewer {
     }
 
     /// Draws one frame into the canvas (encode + submit; never waits for the GPU).
+    /// Why the GPU device was lost (`None` while it is fine).
+    pub fn device_lost(&self) -> Option<String> {
+        self.lost.lock().ok().and_then(|l| l.clone())
+    }
+
+    /// Destroys the GPU device, as a driver reset or a GPU process crash would: the browser
+    /// test's way to check that the page recovers.
+    pub fn lose_device_for_test(&self) {
+        self.renderer.context().device.destroy();
+    }
+
     pub fn render(&mut self) -> Result<(), JsError> {
+        if let Some(why) = self.device_lost() {
+            return Err(js_err(format!("device-lost: the GPU device was lost ({why})")));
+        }
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
@@ -295,6 +354,29 @@ impl GirafViewer {
         self.renderer.context().queue.present(frame);
         self.frames += 1;
         Ok(())
+    }
+
+    /// The floor point (x, z, metres) under canvas pixel `(x, y)` (device pixels), for
+    /// dragging the object; empty above the horizon.
+    pub fn floor_point(&self, x: f32, y: f32) -> Vec<f32> {
+        self.camera.floor_point(x, y, self.config.width, self.config.height, 0.0).map_or_else(Vec::new, |p| vec![p.x, p.z])
+    }
+
+    /// Whether canvas pixel `(x, y)` looks at the object (its world bounds at the current
+    /// state): a drag that starts there moves the object instead of orbiting.
+    pub fn hits_object(&self, x: f32, y: f32) -> bool {
+        let Some(o) = &self.object else { return false };
+        let (lo, hi) = o.loaded.bounds(o.state);
+        let (origin, dir) = self.camera.ray(x, y, self.config.width, self.config.height);
+        crate::geometry::Aabb::new(lo, hi).hit_by_ray(origin, dir)
+    }
+
+    /// The object's centre (world bounds at the current state) in canvas pixels, `[x, y]`;
+    /// empty without an object or behind the camera. What the browser test drags.
+    pub fn object_screen_position(&self) -> Vec<f32> {
+        let Some(o) = &self.object else { return Vec::new() };
+        let (lo, hi) = o.loaded.bounds(o.state);
+        self.camera.project(0.5 * (lo + hi), self.config.width, self.config.height).map_or_else(Vec::new, |(x, y)| vec![x, y])
     }
 
     /// Frames rendered so far.
@@ -330,17 +412,18 @@ impl GirafViewer {
             Some(&s) => {
                 self.set_part_state(s)?;
             }
-            None => self.update_points(),
+            None => self.update_points()?,
         }
         Ok(())
     }
 
-    /// What the basis points show: "distance" (o_d, distance to the part), "contacts" (the
-    /// clip frame's contact labels lit) or "hands" (distance to the nearest hand effector, with
-    /// a line from each effector to its nearest point). The last two need a clip frame shown.
+    /// What the contact view shows: "distance" (o_d, distance to the part), "contacts" (the
+    /// clip frame's contact labels lit), "hands" (distance to the nearest hand effector, with a
+    /// line from each effector to its nearest point) or "surface" (the contact heatmap on the
+    /// part: it glows where a hand is near). The last three need a clip frame shown.
     pub fn set_contact_view(&mut self, view: &str) -> Result<(), JsError> {
-        self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| js_err(format!("unknown contact view {view:?}: use distance, contacts or hands")))?;
-        self.update_points();
+        self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| js_err(format!("unknown contact view {view:?}: use distance, contacts, hands or surface")))?;
+        self.update_points()?;
         Ok(())
     }
 }
@@ -404,13 +487,23 @@ impl GeneratedClip {
 
 impl GirafViewer {
     /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
-    fn update_points(&mut self) {
+    fn update_points(&mut self) -> Result<(), JsError> {
         let points = match (&self.object, self.show_points, &self.hands) {
             (Some(o), true, Some(h)) => o.loaded.contact_points(o.state, h, self.contact_view),
             (Some(o), true, None) => o.loaded.bps_points(o.state),
             _ => Vec::new(),
         };
         self.renderer.set_points(&points);
+        if let Some(o) = &self.object {
+            let heat = match (&self.hands, self.contact_view) {
+                (Some(h), demo_scene::ContactView::Surface) => Some(LoadedObject::surface_heat(h)),
+                _ => None,
+            };
+            for (id, on_part) in o.meshes.iter().zip(o.loaded.primary_part_meshes()) {
+                self.renderer.set_static_heat(*id, heat.as_ref().filter(|_| on_part)).map_err(js_err)?;
+            }
+        }
+        Ok(())
     }
 
     /// Where the body stands: in front of the *closed* object, so it does not move with the slider.
@@ -435,8 +528,10 @@ impl GirafViewer {
         if let Some(o) = &self.object {
             grow(o.loaded.bounds(o.state));
         }
-        if let Some(b) = &self.body {
-            grow(demo_scene::body_bounds(&b.body, self.world_from_body()));
+        match (self.clip_bounds, &self.body) {
+            (Some(c), _) => grow(c),
+            (None, Some(b)) => grow(demo_scene::body_bounds(&b.body, self.world_from_body())),
+            (None, None) => {}
         }
         bounds
     }
@@ -451,7 +546,12 @@ pub struct GirafModel {
     bundle: crate::model::ModelBundle,
     body: Body,
     start_pose: crate::skeleton::Pose,
+    /// Objects the person uploaded, by the name [`GirafModel::add_object_glb`] returned.
+    uploaded: std::cell::RefCell<Vec<(String, ArticulatedObject)>>,
 }
+
+/// Generation names an uploaded object `upload:<file name>`, never a catalog name.
+const UPLOAD_PREFIX: &str = "upload:";
 
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
     t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.try_to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
@@ -477,7 +577,24 @@ impl GirafModel {
         let bundle = crate::model::ModelBundle::from_bytes(model_config, model_stats, model_weights, &device).map_err(js_err)?;
         let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
         let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
-        Ok(Self { device, text, bundle, body, start_pose })
+        Ok(Self { device, text, bundle, body, start_pose, uploaded: Default::default() })
+    }
+
+    /// Registers an uploaded object GLB (the GIRAF convention, docs/objects.md) for generation
+    /// and returns the name to pass as `object`: `upload:<file_name>`. A file that is not a GLB,
+    /// breaks the convention or has no usable movable part is refused with its name and the
+    /// problem. Uploading the same file name again replaces it.
+    pub fn add_object_glb(&self, bytes: &[u8], file_name: String) -> Result<String, JsError> {
+        let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(js_err)?;
+        let d = &self.bundle.config.denoiser;
+        // The same BPS the model will compute, so an object it cannot featurise fails here.
+        crate::features::bps::DynamicBps::new(&object.primary().mesh, BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m })
+            .map_err(|e| js_err(format!("{file_name}: {e}")))?;
+        let name = format!("{UPLOAD_PREFIX}{file_name}");
+        let mut uploaded = self.uploaded.borrow_mut();
+        uploaded.retain(|(n, _)| *n != name);
+        uploaded.push((name.clone(), object));
+        Ok(name)
     }
 
     /// Sentence embeddings, `prompts.len() × 384` values.
@@ -487,11 +604,21 @@ impl GirafModel {
     }
 
     fn scene(&self, object: &str, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32) -> Result<crate::generate::Scene, JsError> {
-        let category = crate::object::ObjectCategory::from_name(object).map_err(js_err)?;
-        let spec = crate::data::sequence::ObjectSpec::catalog(category, crate::object::CatalogParams::default_for(category));
         let placement = crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
         placement.validate("placement").map_err(js_err)?;
-        let obj = spec.build_catalog(placement).map_err(js_err)?;
+        let (spec, obj) = if let Some(file_name) = object.strip_prefix(UPLOAD_PREFIX) {
+            let uploaded = self.uploaded.borrow();
+            let (_, o) = uploaded.iter().find(|(n, _)| n == object).ok_or_else(|| js_err(format!("no uploaded object named {file_name:?}: upload it first")))?;
+            let mut o = o.clone();
+            o.placement = placement;
+            let stem = file_name.strip_suffix(".glb").unwrap_or(file_name);
+            (crate::data::sequence::ObjectSpec::Glb { name: stem.to_string(), path: file_name.to_string() }, o)
+        } else {
+            let category = crate::object::ObjectCategory::from_name(object).map_err(js_err)?;
+            let spec = crate::data::sequence::ObjectSpec::catalog(category, crate::object::CatalogParams::default_for(category));
+            let obj = spec.build_catalog(placement).map_err(js_err)?;
+            (spec, obj)
+        };
         let start_pose = crate::generate::place_facing(&self.start_pose, &obj, distance, 0.0);
         Ok(crate::generate::Scene { object: Some((spec, obj)), initial_state: state, start_pose })
     }

@@ -61,6 +61,18 @@ impl Aabb {
         let d = (self.min - p).max(p - self.max).max(Vec3::ZERO);
         d.length_squared()
     }
+
+    /// Whether the ray `origin + t·dir, t ≥ 0` meets the box (slab test; a ray starting inside
+    /// hits). Used to pick the object under the pointer.
+    pub fn hit_by_ray(&self, origin: Vec3, dir: Vec3) -> bool {
+        let inv = dir.recip();
+        let t0 = (self.min - origin) * inv;
+        let t1 = (self.max - origin) * inv;
+        // NaN (a zero direction component on a slab boundary) must not count as a hit.
+        let near = t0.min(t1).max_element();
+        let far = t0.max(t1).min_element();
+        !self.is_empty() && far >= near.max(0.0) && far.is_finite()
+    }
 }
 
 #[cfg(test)]
@@ -75,5 +87,16 @@ mod tests {
         assert_eq!(b.distance_sq(Vec3::splat(0.5)), 0.0);
         assert!((b.distance_sq(Vec3::new(2.0, 0.5, -1.0)) - 2.0).abs() < 1e-6);
         assert_eq!(b.center(), Vec3::splat(0.5));
+    }
+
+    #[test]
+    fn ray_hits() {
+        let b = Aabb::from_points([Vec3::ZERO, Vec3::ONE]);
+        assert!(b.hit_by_ray(Vec3::new(0.5, 0.5, 5.0), -Vec3::Z));
+        assert!(!b.hit_by_ray(Vec3::new(0.5, 0.5, 5.0), Vec3::Z), "behind the origin");
+        assert!(!b.hit_by_ray(Vec3::new(1.5, 0.5, 5.0), -Vec3::Z));
+        assert!(b.hit_by_ray(Vec3::splat(0.5), Vec3::X), "from inside");
+        assert!(b.hit_by_ray(Vec3::new(-1.0, -1.0, -1.0), Vec3::ONE.normalize()));
+        assert!(!b.hit_by_ray(Vec3::new(-1.0, 2.0, 0.5), Vec3::X));
     }
 }

@@ -86,6 +86,28 @@ impl OrbitCamera {
         Some(((ndc.x * 0.5 + 0.5) * width as f32, (0.5 - ndc.y * 0.5) * height as f32))
     }
 
+    /// The world ray through pixel `(x, y)` of a `width × height` image (the inverse of
+    /// [`Self::project`]): origin on the near plane, unit direction.
+    pub fn ray(&self, x: f32, y: f32, width: u32, height: u32) -> (Vec3, Vec3) {
+        let world_from_clip = self.view_proj(width as f32 / height.max(1) as f32).inverse();
+        let ndc_x = 2.0 * x / width.max(1) as f32 - 1.0;
+        let ndc_y = 1.0 - 2.0 * y / height.max(1) as f32;
+        let near = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 0.0));
+        let far = world_from_clip.project_point3(Vec3::new(ndc_x, ndc_y, 1.0));
+        (near, (far - near).normalize_or(-self.back()))
+    }
+
+    /// Where the ray through pixel `(x, y)` meets the horizontal plane at height `floor_y`;
+    /// `None` when it points away from it (above the horizon).
+    pub fn floor_point(&self, x: f32, y: f32, width: u32, height: u32, floor_y: f32) -> Option<Vec3> {
+        let (origin, dir) = self.ray(x, y, width, height);
+        if dir.y.abs() < 1e-6 {
+            return None;
+        }
+        let t = (floor_y - origin.y) / dir.y;
+        (t > 0.0).then(|| origin + dir * t)
+    }
+
     /// Mouse-drag orbit: `dx, dy` in pixels, `sensitivity` in radians per pixel.
     pub fn orbit(&mut self, dx: f32, dy: f32, sensitivity: f32) {
         self.yaw -= dx * sensitivity;
@@ -124,6 +146,23 @@ mod tests {
         let (_, y0) = cam.project(cam.target, 100, 100).unwrap();
         let (_, y1) = cam.project(cam.target + Vec3::Y * 0.1, 100, 100).unwrap();
         assert!(y1 < y0);
+    }
+
+    /// A floor point projects to the pixel it was picked at, and the ray hits what projects there.
+    #[test]
+    fn floor_point_inverts_project() {
+        let cam = OrbitCamera { target: Vec3::new(0.3, 0.8, -0.2), yaw: 0.7, pitch: 0.35, distance: 4.0, fov: 0.8 };
+        for p in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.2, 0.0, -0.7), Vec3::new(-0.5, 0.0, 1.1)] {
+            let (x, y) = cam.project(p, 640, 480).unwrap();
+            let q = cam.floor_point(x, y, 640, 480, 0.0).unwrap();
+            assert!(q.distance(p) < 1e-3, "{p} → ({x}, {y}) → {q}");
+        }
+        let high = Vec3::new(0.2, 1.5, 0.1);
+        let (x, y) = cam.project(high, 640, 480).unwrap();
+        let (o, d) = cam.ray(x, y, 640, 480);
+        assert!((high - o).cross(d).length() < 1e-3, "the ray passes through the projected point");
+        // Above the horizon there is no floor.
+        assert!(cam.floor_point(320.0, -5000.0, 640, 480, 0.0).is_none());
     }
 
     #[test]

@@ -42,4 +42,4 @@ pub use points::PointInstance;
 pub use renderer::{Renderer, SkinnedMeshId, StaticMeshId};
 pub use scene::{Scene, SkinnedMeshInstance, StaticMeshInstance};
 pub use skinned_mesh::{SkinnedMeshData, MAX_JOINTS};
-pub use static_mesh::StaticMeshData;
+pub use static_mesh::{StaticMeshData, SurfaceHeat, MAX_HEAT_POINTS};

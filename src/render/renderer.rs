@@ -8,7 +8,7 @@ use super::context::{srgba_to_linear, uniform_layout, FrameUniforms, Lighting, R
 use super::ground::{GroundRenderer, GroundStyle};
 use super::points::{PointInstance, PointRenderer};
 use super::skinned_mesh::{GpuSkinnedMesh, SkinnedMeshData, SkinnedMeshRenderer};
-use super::static_mesh::{GpuStaticMesh, StaticMeshData, StaticMeshRenderer};
+use super::static_mesh::{GpuStaticMesh, StaticMeshData, StaticMeshRenderer, SurfaceHeat};
 use crate::{Error, Result};
 
 /// Handle to a skinned mesh added with [`Renderer::add_skinned_mesh`]; stale after
@@ -125,6 +125,12 @@ impl Renderer {
         let ctx = self.ctx.clone();
         self.static_mut(id)?.set_color(&ctx, color);
         Ok(())
+    }
+
+    /// Paints (or, with `None`, removes) the contact heatmap on a static mesh.
+    pub fn set_static_heat(&mut self, id: StaticMeshId, heat: Option<&SurfaceHeat>) -> Result<()> {
+        let ctx = self.ctx.clone();
+        self.static_mut(id)?.set_heat(&ctx, heat)
     }
 
     pub fn clear_static_meshes(&mut self) {

@@ -9,7 +9,7 @@ use super::ground::GroundStyle;
 use super::points::PointInstance;
 use super::renderer::Renderer;
 use super::skinned_mesh::SkinnedMeshData;
-use super::static_mesh::StaticMeshData;
+use super::static_mesh::{StaticMeshData, SurfaceHeat};
 use crate::Result;
 
 /// A skinned mesh posed by per-joint world_from_bind matrices.
@@ -27,6 +27,8 @@ pub struct SkinnedMeshInstance {
 pub struct StaticMeshInstance {
     pub mesh: StaticMeshData,
     pub world_from_mesh: Mat4,
+    /// The contact heatmap painted on it, if any.
+    pub heat: Option<SurfaceHeat>,
 }
 
 /// Everything one frame shows.
@@ -67,6 +69,7 @@ impl Scene {
         for s in &self.static_meshes {
             let id = renderer.add_static_mesh(&s.mesh)?;
             renderer.set_world_from_mesh(id, s.world_from_mesh)?;
+            renderer.set_static_heat(id, s.heat.as_ref())?;
         }
         renderer.set_points(&self.points);
         renderer.ground_style = self.ground;

@@ -95,6 +95,17 @@ pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f3
     acc.into_iter().map(|n| n.try_normalize().unwrap_or(Vec3::Y).to_array()).collect()
 }
 
+/// At most this many heat points per mesh (the 12 hand effectors).
+pub const MAX_HEAT_POINTS: usize = 12;
+
+/// The contact heatmap painted on a mesh: the surface glows where it lies within `radius_m` of
+/// one of `points` (world space; at most [`MAX_HEAT_POINTS`]), computed per fragment.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SurfaceHeat {
+    pub points: Vec<Vec3>,
+    pub radius_m: f32,
+}
+
 /// One vertex of a static mesh. Mirrors `VertexInput` in `shaders/static_mesh.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
@@ -111,6 +122,9 @@ pub struct StaticMeshUniforms {
     pub normal_from_mesh: Mat4,
     /// Linear RGBA albedo.
     pub color: Vec4,
+    /// x: heat points in use (0 = no heatmap), y: their radius (m).
+    pub heat: Vec4,
+    pub heat_points: [Vec4; MAX_HEAT_POINTS],
 }
 
 /// The pipeline for static meshes.
@@ -175,6 +189,8 @@ impl GpuStaticMesh {
                 world_from_mesh: Mat4::IDENTITY,
                 normal_from_mesh: Mat4::IDENTITY,
                 color: srgba_to_linear(data.color),
+                heat: Vec4::ZERO,
+                heat_points: [Vec4::ZERO; MAX_HEAT_POINTS],
             },
             occluders_mesh: box_clusters(data),
             visible: true,
@@ -198,6 +214,28 @@ impl GpuStaticMesh {
     pub fn set_color(&mut self, ctx: &RenderContext, color: [f32; 4]) {
         self.state.color = srgba_to_linear(color);
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, bytemuck::bytes_of(&self.state));
+    }
+
+    /// Paints the contact heatmap (`None` or no points: the plain albedo). Non-finite points
+    /// and those beyond [`MAX_HEAT_POINTS`] are an error, not silently dropped.
+    pub fn set_heat(&mut self, ctx: &RenderContext, heat: Option<&SurfaceHeat>) -> Result<()> {
+        self.state.heat = Vec4::ZERO;
+        self.state.heat_points = [Vec4::ZERO; MAX_HEAT_POINTS];
+        if let Some(h) = heat.filter(|h| !h.points.is_empty()) {
+            if h.points.len() > MAX_HEAT_POINTS || !h.points.iter().all(|p| p.is_finite()) || !(h.radius_m.is_finite() && h.radius_m > 0.0) {
+                return Err(crate::Error::invalid(format!(
+                    "surface heat needs 1..={MAX_HEAT_POINTS} finite points and a positive radius (got {} points, radius {})",
+                    h.points.len(),
+                    h.radius_m
+                )));
+            }
+            for (slot, p) in self.state.heat_points.iter_mut().zip(&h.points) {
+                *slot = p.extend(1.0);
+            }
+            self.state.heat = Vec4::new(h.points.len() as f32, h.radius_m, 0.0, 0.0);
+        }
+        ctx.queue.write_buffer(&self.uniforms.buffer, 0, bytemuck::bytes_of(&self.state));
+        Ok(())
     }
 
     /// World-space occluder spheres for the ground's contact shadow.

@@ -72,6 +72,7 @@ fn scene(angle: f32) -> Scene {
         static_meshes: vec![StaticMeshInstance {
             mesh: StaticMeshData::cuboid(Vec3::splat(-0.25), Vec3::splat(0.25), BOX_COLOR),
             world_from_mesh: Mat4::from_translation(BOX_CENTER),
+            heat: None,
         }],
         points: POINTS_AT.iter().map(|p| PointInstance { position: p.to_array(), color: POINT_COLOR, size: 0.12 }).collect(),
         ..Scene::default()
@@ -221,6 +222,37 @@ fn catalog_object_with_bps_points_renders_and_the_part_moves() {
     // The door and the BPS points riding with it swing: the images differ substantially.
     let diff = compare_images(&a, &b, 10);
     assert!(diff.differing_fraction() > 0.02, "{diff:?}");
+}
+
+/// The heatmap: with a heat point on the box's front face, the pixel under it turns hot
+/// (yellow-white: red and green high, blue low), a face pixel beyond the radius turns the cold
+/// colour (dark, blue dominant), and without heat the face keeps its orange albedo.
+#[test]
+fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
+    let Some(plain) = render(0.0) else { return };
+    let front = BOX_CENTER + Vec3::new(0.0, 0.0, 0.25);
+    let mut heated = scene(0.0);
+    heated.static_meshes[0].heat = Some(SurfaceHeat { points: vec![front + Vec3::new(0.0, 0.0, 0.01)], radius_m: 0.15 });
+    let img = render_scene(&heated, W, H).unwrap();
+    if let Ok(dir) = std::env::var("GIRAF_RENDER_TEST_OUT") {
+        let _ = write_png(std::path::Path::new(&dir).join("surface_heat.png"), &img);
+    }
+    let hot = pixel_at(&img, front);
+    let far = pixel_at(&img, front + Vec3::new(0.18, 0.18, 0.0));
+    let orange = pixel_at(&plain, front);
+    assert!(hot[0] > 150 && hot[1] > 120 && (hot[2] as i32) < hot[1] as i32 - 30, "hot {hot:?}");
+    // Yellower than the plain orange albedo under the same light.
+    assert!(hot[1] as f32 / hot[0] as f32 > orange[1] as f32 / orange[0] as f32 + 0.15, "hot {hot:?} vs plain {orange:?}");
+    assert!((far[2] as i32) > far[0] as i32 && far[0] < 90, "cold {far:?}");
+    assert!(is_box(pixel_at(&plain, front + Vec3::new(0.18, 0.18, 0.0))));
+    // The bar and the ground are untouched.
+    let bar = Vec3::new(-0.4, ELBOW.y, 0.0);
+    assert_eq!(pixel_at(&img, bar), pixel_at(&plain, bar));
+    // Bad heat is refused, naming the problem.
+    let mut renderer_scene = scene(0.0);
+    renderer_scene.static_meshes[0].heat = Some(SurfaceHeat { points: vec![Vec3::NAN], radius_m: 0.1 });
+    let err = render_scene(&renderer_scene, W, H).unwrap_err().to_string();
+    assert!(err.contains("surface heat"), "{err}");
 }
 
 fn pixel_at_cam(cam: &OrbitCamera, img: &RgbaImage, world: Vec3) -> [u8; 4] {

@@ -6,7 +6,12 @@ import { loadModel } from './model';
 import type { GeneratedClip, GirafModel, GirafViewer } from '../pkg/giraf.js';
 
 const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'closet'] as const;
-type ObjectName = (typeof OBJECTS)[number];
+/** A catalog name, or "upload:<file name>" for an object the person uploaded. */
+type ObjectName = string;
+const isCatalog = (name: string | null): name is (typeof OBJECTS)[number] => !!name && (OBJECTS as readonly string[]).includes(name);
+/** Uploads larger than this are refused before parsing (the catalog objects are < 100 kB). */
+const MAX_UPLOAD_BYTES = 64 * 1024 * 1024;
+const UPLOAD_PREFIX = 'upload:';
 
 function el<T extends HTMLElement>(id: string): T {
   const e = document.getElementById(id);
@@ -84,6 +89,7 @@ async function main(): Promise<void> {
   }
 
   resizeCanvas();
+  // Replaced by a fresh one when the GPU device is lost (see `recoverFromDeviceLoss`).
   let viewer: GirafViewer;
   try {
     viewer = await wasm.GirafViewer.new(canvas);
@@ -92,6 +98,7 @@ async function main(): Promise<void> {
     return;
   }
   status.adapter = viewer.adapter_info();
+  window.__girafLoseDevice = () => viewer.lose_device_for_test();
   legendBar.style.background = wasm.GirafViewer.legend_gradient_css();
 
   // ---- rendering on demand (SwiftShader in CI is slow: never spin) ----
@@ -105,14 +112,58 @@ async function main(): Promise<void> {
         viewer.render();
         status.frames += 1;
         status.points = viewer.point_count();
+        const scale = canvas.clientWidth / Math.max(1, canvas.width);
+        status.objectScreen = Array.from(viewer.object_screen_position(), (v) => v * scale);
         if (!status.ready) {
+          status.firstFrameMs = performance.now();
           status.ready = true;
           statusLine.textContent = `ready · ${status.adapter ?? ''}`;
         }
       } catch (e) {
-        fail(`render-failed: ${describe(e)}`);
+        if (describe(e).startsWith('device-lost')) void recoverFromDeviceLoss(describe(e));
+        else fail(`render-failed: ${describe(e)}`);
       }
     });
+  };
+
+  // What the viewer shows, kept so that a new viewer can rebuild it after a device loss.
+  let bodyBytes: Uint8Array | null = null;
+  let objectBytes: { bytes: Uint8Array; source: string } | null = null;
+  let recovering = false;
+  const recoverFromDeviceLoss = async (why: string): Promise<void> => {
+    if (recovering) return;
+    recovering = true;
+    status.deviceLosses += 1;
+    statusLine.textContent = 'the GPU device was lost: restoring the view…';
+    warn(why);
+    try {
+      const fresh = await wasm.GirafViewer.new(canvas);
+      const [w, h] = resizeCanvas();
+      fresh.resize(w, h);
+      if (bodyBytes) fresh.set_body_glb(bodyBytes);
+      if (objectBytes) fresh.set_object_glb(objectBytes.bytes, objectBytes.source);
+      fresh.set_show_points(showPoints.checked);
+      fresh.set_show_body(showBody.checked);
+      fresh.set_contact_view(contactView.value);
+      const camera = [viewer.camera_yaw(), viewer.camera_pitch(), viewer.camera_distance()] as const;
+      const target = Array.from(viewer.camera_target());
+      viewer.free();
+      viewer = fresh;
+      applyPlacement();
+      viewer.set_part_state(Number(stateSlider.value));
+      if (clip) {
+        viewer.frame_clip(clip);
+        showFrame(status.clipFrame);
+      }
+      viewer.set_camera(...camera);
+      viewer.set_camera_target(target[0] ?? 0, target[1] ?? 0, target[2] ?? 0);
+      status.deviceRecoveries += 1;
+      statusLine.textContent = `ready · recovered from a lost GPU device · ${status.adapter ?? ''}`;
+      recovering = false;
+      requestRender();
+    } catch (e) {
+      fail(`device-lost: the GPU device was lost (${why}) and a new one could not be made: ${describe(e)}.\n\nReload the page to start again.`);
+    }
   };
 
   function resizeCanvas(): [number, number] {
@@ -133,7 +184,8 @@ async function main(): Promise<void> {
 
   // ---- body ----
   try {
-    viewer.set_body_glb(await fetchBytes('assets/body.glb'));
+    bodyBytes = await fetchBytes('assets/body.glb');
+    viewer.set_body_glb(bodyBytes);
     status.body = true;
   } catch (e) {
     warn(`body not shown: ${describe(e)}`);
@@ -151,13 +203,15 @@ async function main(): Promise<void> {
     legendMax.textContent = `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
   };
 
+  const uploads = new Map<string, { bytes: Uint8Array; file: string }>();
   let loadToken = 0;
   const loadObject = async (name: ObjectName): Promise<void> => {
     const token = ++loadToken;
     statusLine.textContent = `loading ${name}…`;
+    const upload = uploads.get(name);
     let bytes: Uint8Array;
     try {
-      bytes = await fetchBytes(`assets/objects/${name}.glb`);
+      bytes = upload ? upload.bytes : await fetchBytes(`assets/objects/${name}.glb`);
     } catch (e) {
       warn(`object ${name} not loaded: ${describe(e)}`);
       statusLine.textContent = `object ${name} unavailable`;
@@ -165,8 +219,11 @@ async function main(): Promise<void> {
     }
     if (token !== loadToken) return; // a newer pick won
     try {
-      viewer.set_object_glb(bytes, `${name}.glb`);
+      const source = upload ? upload.file : `${name}.glb`;
+      viewer.set_object_glb(bytes, source);
+      objectBytes = { bytes, source };
       status.object = name;
+      applyPlacement();
       stateSlider.min = String(viewer.part_state_min());
       stateSlider.max = String(viewer.part_state_max());
       stateSlider.step = String((viewer.part_state_max() - viewer.part_state_min()) / 200 || 0.001);
@@ -183,7 +240,54 @@ async function main(): Promise<void> {
   };
 
   objectSelect.addEventListener('change', () => {
-    void loadObject(objectSelect.value as ObjectName);
+    void loadObject(objectSelect.value);
+  });
+
+  // ---- upload: a GIRAF-convention object GLB, checked by the same loader generation uses ----
+  const objectFile = el<HTMLInputElement>('object-file');
+  const uploadMessage = el<HTMLParagraphElement>('upload-message');
+  const uploadSays = (message: string, bad: boolean): void => {
+    uploadMessage.textContent = message;
+    uploadMessage.hidden = false;
+    uploadMessage.classList.toggle('bad', bad);
+  };
+  const uploadObject = async (file: File): Promise<void> => {
+    status.upload = null;
+    status.uploadError = null;
+    const refuse = (problem: string): void => {
+      status.uploadError = `${file.name}: ${problem}`;
+      uploadSays(`${file.name} was not loaded: ${problem}`, true);
+      warn(status.uploadError);
+    };
+    if (file.size > MAX_UPLOAD_BYTES) return refuse(`${(file.size / 1e6).toFixed(1)} MB is over the ${MAX_UPLOAD_BYTES / 1e6 | 0} MB limit`);
+    if (file.size === 0) return refuse('the file is empty');
+    let bytes: Uint8Array;
+    try {
+      bytes = new Uint8Array(await file.arrayBuffer());
+    } catch (e) {
+      return refuse(`could not be read (${describe(e)})`);
+    }
+    // The viewer parses and checks it (GLB structure, the convention, a movable part, its BPS);
+    // on failure it keeps showing the previous object.
+    try {
+      viewer.set_object_glb(bytes, file.name);
+    } catch (e) {
+      return refuse(describe(e));
+    }
+    const name = `${UPLOAD_PREFIX}${file.name}`;
+    uploads.set(name, { bytes, file: file.name });
+    if (![...objectSelect.options].some((o) => o.value === name)) {
+      objectSelect.add(new Option(`${file.name} (uploaded)`, name));
+    }
+    objectSelect.value = name;
+    await loadObject(name);
+    status.upload = name;
+    uploadSays(`${file.name} loaded: generation uses it. A share link cannot carry an uploaded object.`, false);
+  };
+  objectFile.addEventListener('change', () => {
+    const file = objectFile.files?.[0];
+    objectFile.value = '';
+    if (file) void uploadObject(file);
   });
   stateSlider.addEventListener('input', () => {
     try {
@@ -203,11 +307,45 @@ async function main(): Promise<void> {
     requestRender();
   });
 
-  // ---- orbit camera ----
+  // ---- placement: the x / z / yaw / scale inputs, or dragging the object on the floor ----
+  const placementInputs = ['pos-x', 'pos-z', 'yaw', 'scale'].map((id) => el<HTMLInputElement>(id));
+  const placementHint = el<HTMLParagraphElement>('placement-hint');
+  function applyPlacement(): void {
+    const [x, z, yaw, scale] = placementInputs.map((i) => Number(i.value)) as [number, number, number, number];
+    try {
+      viewer.set_object_placement(x, z, yaw, scale);
+      status.placement = [x, z, yaw, scale];
+      placementHint.textContent = 'Drag the object on the floor to move it.';
+      placementHint.classList.remove('bad');
+    } catch (e) {
+      placementHint.textContent = `placement not applied: ${describe(e)}`;
+      placementHint.classList.add('bad');
+    }
+    requestRender();
+  }
+  for (const i of placementInputs) i.addEventListener('input', applyPlacement);
+
+  // Canvas pixels (what the viewer's camera uses) of a pointer event.
+  const canvasPixel = (ev: PointerEvent): [number, number] => [
+    (ev.offsetX * canvas.width) / Math.max(1, canvas.clientWidth),
+    (ev.offsetY * canvas.height) / Math.max(1, canvas.clientHeight),
+  ];
+
+  // ---- orbit camera, or drag the object ----
   let last: { x: number; y: number } | null = null;
+  let drag: { floor: [number, number]; x: number; z: number } | null = null;
   canvas.addEventListener('pointerdown', (ev) => {
     canvas.setPointerCapture(ev.pointerId);
     last = { x: ev.clientX, y: ev.clientY };
+    drag = null;
+    if (ev.button === 0 && !ev.shiftKey) {
+      const [px, py] = canvasPixel(ev);
+      const floor = viewer.floor_point(px, py);
+      if (floor.length === 2 && viewer.hits_object(px, py)) {
+        drag = { floor: [floor[0]!, floor[1]!], x: Number(placementInputs[0]!.value), z: Number(placementInputs[1]!.value) };
+        canvas.classList.add('dragging-object');
+      }
+    }
   });
   canvas.addEventListener('pointermove', (ev) => {
     if (!last || ev.buttons === 0) return;
@@ -215,6 +353,16 @@ async function main(): Promise<void> {
     const dx = ev.clientX - last.x;
     const dy = ev.clientY - last.y;
     last = { x: ev.clientX, y: ev.clientY };
+    if (drag) {
+      const [px, py] = canvasPixel(ev);
+      const floor = viewer.floor_point(px, py);
+      if (floor.length === 2) {
+        placementInputs[0]!.value = (drag.x + floor[0]! - drag.floor[0]).toFixed(2);
+        placementInputs[1]!.value = (drag.z + floor[1]! - drag.floor[1]).toFixed(2);
+        applyPlacement();
+      }
+      return;
+    }
     if (ev.shiftKey || (ev.buttons & 2) !== 0 || (ev.buttons & 4) !== 0) {
       viewer.pan(dx * dpr, dy * dpr);
     } else {
@@ -224,6 +372,8 @@ async function main(): Promise<void> {
   });
   const endDrag = (): void => {
     last = null;
+    drag = null;
+    canvas.classList.remove('dragging-object');
   };
   canvas.addEventListener('pointerup', endDrag);
   canvas.addEventListener('pointercancel', endDrag);
@@ -266,7 +416,10 @@ async function main(): Promise<void> {
     distance: 'Each dot is a basis point of the dynamic BPS, fixed to the moving part; its colour is its distance to the part\'s surface (o_d). The field moves with the part.',
     contacts: 'Lit (orange) basis points are this frame\'s contact labels: the part-surface point nearest to them is within 2 cm of a hand effector (wrist or fingertip). These are what the model learns to predict.',
     hands: 'Each basis point coloured by its distance to the nearest hand effector (the per-frame dynamic-BPS feature, same scale as the legend); white dots join each effector to its nearest basis point.',
+    surface: 'The moving part painted by how close this frame\'s hands are to each spot of its surface: yellow-white where a wrist or fingertip touches, red within a few cm, dark blue beyond 15 cm. Scrub or play to watch the grasp travel with the part.',
   };
+  // sRGB stops of the surface heatmap's ramp (shaders/static_mesh.wgsl: heat_color).
+  const SURFACE_GRADIENT = 'linear-gradient(to right, rgb(255, 238, 160) 0%, rgb(239, 79, 39) 29%, rgb(52, 63, 124) 100%)';
   contactView.addEventListener('change', () => {
     try {
       viewer.set_contact_view(contactView.value);
@@ -275,7 +428,8 @@ async function main(): Promise<void> {
       warn(describe(e));
     }
     legendText.textContent = LEGENDS[contactView.value] ?? '';
-    legendMax.textContent = contactView.value === 'hands' ? '≥ 50 cm' : `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
+    legendMax.textContent = contactView.value === 'hands' ? '≥ 50 cm' : contactView.value === 'surface' ? '≥ 15 cm' : `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
+    legendBar.style.background = contactView.value === 'surface' ? SURFACE_GRADIENT : wasm.GirafViewer.legend_gradient_css();
     requestRender();
   });
   // The locomotion mask along the clip, as a strip under the timeline.
@@ -292,30 +446,30 @@ async function main(): Promise<void> {
 
   interface Request {
     prompt: string; object: ObjectName; x: number; z: number; yaw: number; scale: number;
-    state: number; seed: number; steps: number; windows: number; guidance: number; dno: boolean;
+    state: number; distance: number; seed: number; steps: number; windows: number; guidance: number; dno: boolean;
   }
   const readRequest = (): Request => ({
     prompt: promptBox.value.trim(),
     object: objectSelect.value as ObjectName,
     x: Number(num('pos-x').value), z: Number(num('pos-z').value), yaw: Number(num('yaw').value),
-    scale: Number(num('scale').value), state: Number(stateSlider.value), seed: Math.max(0, Math.floor(Number(num('seed').value))),
+    scale: Number(num('scale').value), state: Number(stateSlider.value), distance: Number(num('distance').value), seed: Math.max(0, Math.floor(Number(num('seed').value))),
     steps: Math.floor(Number(num('steps').value)), windows: Math.floor(Number(num('windows').value)),
     guidance: Number(num('guidance').value), dno: dnoBox.checked,
   });
   // The share link: every input that decides the motion, in the URL hash.
   const toHash = (r: Request): string => '#' + new URLSearchParams({
     prompt: r.prompt, object: r.object, x: String(r.x), z: String(r.z), yaw: String(r.yaw), scale: String(r.scale),
-    state: String(r.state), seed: String(r.seed), steps: String(r.steps), windows: String(r.windows), guidance: String(r.guidance), dno: r.dno ? '1' : '0',
+    state: String(r.state), distance: String(r.distance), seed: String(r.seed), steps: String(r.steps), windows: String(r.windows), guidance: String(r.guidance), dno: r.dno ? '1' : '0',
   }).toString();
   type Shared = { [K in keyof Request]?: Request[K] | undefined };
   const fromHash = (): Shared | null => {
     if (location.hash.length < 2) return null;
     const q = new URLSearchParams(location.hash.slice(1));
     const n = (k: string): number | undefined => (q.has(k) && Number.isFinite(Number(q.get(k))) ? Number(q.get(k)) : undefined);
-    const obj = q.get('object') as ObjectName | null;
+    const obj = q.get('object');
     return {
-      prompt: q.get('prompt') ?? undefined, object: obj && OBJECTS.includes(obj) ? obj : undefined,
-      x: n('x'), z: n('z'), yaw: n('yaw'), scale: n('scale'), state: n('state'), seed: n('seed'), steps: n('steps'),
+      prompt: q.get('prompt') ?? undefined, object: isCatalog(obj) ? obj : undefined,
+      x: n('x'), z: n('z'), yaw: n('yaw'), scale: n('scale'), state: n('state'), distance: n('distance'), seed: n('seed'), steps: n('steps'),
       windows: n('windows'), guidance: n('guidance'), dno: q.get('dno') === '1',
     };
   };
@@ -409,15 +563,20 @@ async function main(): Promise<void> {
           setProgress(p.total ? p.loaded / p.total : 0, `loading the model: ${(p.loaded / 1e6).toFixed(1)} of ${(p.total / 1e6).toFixed(1)} MB${p.cached ? ` (${p.cached} of ${p.files} files from the cache)` : ''}`);
         });
       }
+      status.progressLog = [];
+      const upload = uploads.get(r.object);
+      if (upload) model.add_object_glb(upload.bytes, upload.file);
       const t0 = performance.now();
-      const next = await model.generate(r.prompt, r.object, r.x, r.z, r.yaw, r.scale, r.state, 2.0, r.seed, r.steps, r.windows, r.guidance, r.dno, '', (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
+      const next = await model.generate(r.prompt, r.object, r.x, r.z, r.yaw, r.scale, r.state, r.distance, r.seed, r.steps, r.windows, r.guidance, r.dno, '', (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
         status.generation = p.phase;
+        status.progressLog.push({ phase: p.phase, step: p.step ?? p.iteration ?? 0, t: performance.now() });
         if (p.phase === 'text') setProgress(0, 'encoding the prompt…');
         else if (p.phase === 'sampling') setProgress((p.step ?? 0) / (p.of ?? 1), `sampling: step ${p.step} of ${p.of}`);
         else if (p.phase === 'dno') setProgress(((p.iteration ?? 0) + 1) / (p.of ?? 1), `DNO: iteration ${(p.iteration ?? 0) + 1} of ${p.of}, loss ${(p.total ?? 0).toFixed(5)}`);
       });
       clip?.free();
       clip = next;
+      // An uploaded object cannot travel in a link: the hash then names no object.
       history.replaceState(null, '', toHash(r));
       status.clipFrames = clip.frames();
       status.clipRoots = Array.from(clip.root_translations());
@@ -425,6 +584,7 @@ async function main(): Promise<void> {
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
       paintPhases(clip);
+      viewer.frame_clip(clip);
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s`);
       status.generation = 'done';
       showFrame(0);
@@ -433,6 +593,12 @@ async function main(): Promise<void> {
       status.generationError = describe(e);
       setProgress(0, `failed: ${describe(e)}`);
       warn(`generation failed: ${describe(e)}`);
+      // A lost model device cannot be reused: the next Generate loads the model again (its
+      // files come from the cache).
+      if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) {
+        model?.free();
+        model = null;
+      }
     } finally {
       generateButton.disabled = false;
     }
@@ -441,7 +607,7 @@ async function main(): Promise<void> {
 
   const shared = fromHash();
   const initial = (shared?.object ?? new URLSearchParams(location.search).get('object') ?? 'microwave') as ObjectName;
-  objectSelect.value = OBJECTS.includes(initial) ? initial : 'microwave';
+  objectSelect.value = isCatalog(initial) ? initial : 'microwave';
   await loadObject(objectSelect.value as ObjectName);
   if (!status.object) {
     // Still render the body/ground so the page is usable.
@@ -456,7 +622,7 @@ async function main(): Promise<void> {
     };
     if (shared.prompt) promptBox.value = shared.prompt;
     set('pos-x', shared.x); set('pos-z', shared.z); set('yaw', shared.yaw); set('scale', shared.scale);
-    set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
+    set('distance', shared.distance); set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
     if (shared.state !== undefined) stateSlider.value = String(shared.state);
     dnoBox.checked = !!shared.dno;
     void generate();

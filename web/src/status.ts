@@ -32,14 +32,30 @@ export interface GirafStatus {
   /** Model bytes loaded, and how many of its files came from the Cache API. */
   modelBytes: number;
   modelCachedFiles: number;
-  /** The basis-point view ("distance", "contacts", "hands") and the clip's phase per frame. */
+  /** The contact view ("distance", "contacts", "hands", "surface") and the clip's phase per frame. */
   contactView: string;
   phases: string[];
+  /** The last object upload: the name generation uses ("upload:<file>"), or its error. */
+  upload: string | null;
+  uploadError: string | null;
+  /** GPU device losses seen, and how many the page recovered from. */
+  deviceLosses: number;
+  deviceRecoveries: number;
+  /** The object's placement as shown: x, z (m), yaw (°), scale. */
+  placement: [number, number, number, number];
+  /** The object's centre on the canvas in CSS pixels ([] when off screen), after each frame. */
+  objectScreen: number[];
+  /** ms from navigation start to the first rendered frame. */
+  firstFrameMs: number | null;
+  /** The last generation's progress events with their time (ms since navigation start). */
+  progressLog: { phase: string; step: number; t: number }[];
 }
 
 declare global {
   interface Window {
     __giraf: GirafStatus;
+    /** Destroys the viewer's GPU device, as a driver reset would (the recovery test). */
+    __girafLoseDevice?: () => void;
   }
 }
 
@@ -63,6 +79,14 @@ export const status: GirafStatus = {
   modelCachedFiles: 0,
   contactView: 'distance',
   phases: [],
+  upload: null,
+  uploadError: null,
+  deviceLosses: 0,
+  deviceRecoveries: 0,
+  placement: [0, 0, 0, 1],
+  objectScreen: [],
+  firstFrameMs: null,
+  progressLog: [],
 };
 
 window.__giraf = status;

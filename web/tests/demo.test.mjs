@@ -119,7 +119,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.ok(phases.every((p) => p === 'locomotion' || p === 'interaction'));
   assert.match(await page.locator('#phase-strip').evaluate((e) => e.style.background), /linear-gradient/);
   let previous = last;
-  for (const view of ['contacts', 'hands', 'distance']) {
+  for (const view of ['contacts', 'hands', 'surface', 'distance']) {
     before = (await state(page)).frames;
     await page.selectOption('#contact-view', view);
     await redrawn(page, before);
@@ -140,9 +140,79 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.equal(report.issues.numErrors, 0, errorLines(report).join('\n'));
   assert.ok(report.info.animationCount >= 1, 'the export is animated');
 
-  // The share link reproduces the motion.
+  // The share link of the first motion, opened at the end.
   const link = page.url();
   const roots = s.clipRoots;
+
+  // Drag the object on the floor: the placement inputs follow and the canvas changes.
+  {
+    const box = await page.locator('canvas').first().boundingBox();
+    const [ox, oy] = (await state(page)).objectScreen;
+    assert.ok(Number.isFinite(ox) && Number.isFinite(oy), 'the object is on screen');
+    before = (await state(page)).frames;
+    const beforeDrag = await shot(page, 'before-drag');
+    await page.mouse.move(box.x + ox, box.y + oy);
+    await page.mouse.down();
+    for (let k = 1; k <= 4; k++) await page.mouse.move(box.x + ox + 25 * k, box.y + oy + 10 * k);
+    await page.mouse.up();
+    await redrawn(page, before);
+    const moved = (await state(page)).placement;
+    t.diagnostic(`dragged the object to x ${moved[0]} m, z ${moved[1]} m`);
+    assert.ok(Math.hypot(moved[0], moved[1]) > 0.1, `the drag moved the object: ${moved}`);
+    assert.equal(Number(await page.inputValue('#pos-x')), moved[0]);
+    assert.ok(changed(beforeDrag, await shot(page, 'after-drag')) > 0.005, 'the drag changed the canvas');
+    await page.fill('#pos-x', '0');
+    await page.fill('#pos-z', '0');
+    await page.locator('#pos-z').dispatchEvent('input');
+  }
+
+  // Uploads: bad files get a message naming them, the page keeps working, a good one generates.
+  const dist_ = (p) => join(dist, p);
+  const { readFileSync } = await import('node:fs');
+  for (const [name, buffer, why] of [
+    ['broken.glb', Buffer.from('this is not a glTF file at all'), /broken\.glb was not loaded/],
+    ['person.glb', readFileSync(dist_('assets/body.glb')), /person\.glb was not loaded/],
+    ['empty.glb', Buffer.alloc(0), /empty\.glb was not loaded: the file is empty/],
+  ]) {
+    await page.setInputFiles('#object-file', { name, mimeType: 'model/gltf-binary', buffer });
+    await page.waitForFunction((n) => window.__giraf.uploadError?.startsWith(n), name, { timeout: 30_000 });
+    const message = await page.textContent('#upload-message');
+    t.diagnostic(`upload ${name}: ${message}`);
+    assert.match(message, why);
+    const st = await state(page);
+    assert.equal(st.error, null, 'a bad upload is not fatal');
+    assert.equal(st.object, 'microwave', 'the previous object stays');
+  }
+  await page.setInputFiles('#object-file', { name: 'my_drawer.glb', mimeType: 'model/gltf-binary', buffer: readFileSync(dist_('assets/objects/drawer.glb')) });
+  await page.waitForFunction(() => window.__giraf.upload === 'upload:my_drawer.glb', null, { timeout: 30_000 });
+  assert.equal(await page.inputValue('#object'), 'upload:my_drawer.glb');
+  assert.match(await page.textContent('#upload-message'), /my_drawer\.glb loaded/);
+  await page.fill('#prompt', 'a person opens the drawer with the right hand');
+  await page.click('#generate');
+  await page.waitForFunction(() => window.__giraf.generation === 'sampling' || window.__giraf.generation === 'failed', null, { timeout: 60_000, polling: 100 });
+  await untilDone(page);
+  const up = await state(page);
+  assert.equal(up.generation, 'done', `generation with the uploaded object: ${up.generationError}`);
+  assert.equal(up.object, 'upload:my_drawer.glb');
+  await shot(page, 'uploaded-drawer');
+
+  // A lost GPU device: the page builds a new viewer, restores the scene and renders again.
+  before = (await state(page)).frames;
+  await page.evaluate(() => window.__girafLoseDevice());
+  await page.waitForTimeout(300);
+  await page.selectOption('#contact-view', 'contacts');
+  await page.waitForFunction(() => window.__giraf.deviceRecoveries > 0 || !!window.__giraf.error, null, { timeout: 60_000, polling: 100 });
+  const rec = await state(page);
+  assert.equal(rec.error, null, `recovery failed: ${rec.error}`);
+  assert.equal(rec.deviceLosses, 1);
+  await redrawn(page, before);
+  const recovered = await shot(page, 'after-device-loss');
+  assert.equal((await state(page)).object, 'upload:my_drawer.glb', 'the scene came back');
+  let lit = 0;
+  for (let i = 0; i < recovered.rgba.length; i += 4) if (recovered.rgba[i] < 200) lit++;
+  assert.ok(lit / (recovered.width * recovered.height) > 0.02, 'the recovered canvas shows the scene');
+
+  // The share link reproduces the motion.
   const other = await context.newPage();
   watch(other);
   await other.goto(link, { waitUntil: 'load' });
