@@ -70,18 +70,21 @@ const CLIP_BODY_PAD: Vec3 = Vec3::new(0.5, 1.0, 0.5);
 
 #[wasm_bindgen]
 impl GirafViewer {
-    /// Creates the viewer on a canvas. Rejects with a readable message when WebGPU is missing.
-    pub async fn new(canvas: HtmlCanvasElement) -> Result<GirafViewer, JsError> {
+    /// Creates the viewer on a canvas. `backend`: "webgpu", or "webgl" (WebGL2) where the
+    /// browser has no WebGPU. Rejects with a readable message when neither works.
+    pub async fn new(canvas: HtmlCanvasElement, backend: String) -> Result<GirafViewer, JsError> {
         console_error_panic_hook::set_once();
         let width = canvas.width().max(1);
         let height = canvas.height().max(1);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::BROWSER_WEBGPU,
-            ..wgpu::InstanceDescriptor::new_without_display_handle()
-        });
+        let backends = match backend.as_str() {
+            "webgpu" => wgpu::Backends::BROWSER_WEBGPU,
+            "webgl" => wgpu::Backends::GL,
+            other => return Err(js_err(format!("unknown renderer backend {other:?}: use webgpu or webgl"))),
+        };
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor { backends, ..wgpu::InstanceDescriptor::new_without_display_handle() });
         let surface = instance
             .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
-            .map_err(|e| js_err(format!("could not create a WebGPU canvas surface: {e}")))?;
+            .map_err(|e| js_err(format!("could not create a {backend} canvas surface: {e}")))?;
         let (mut ctx, adapter) = RenderContext::new(&instance, Some(&surface), None).await.map_err(js_err)?;
         let caps = surface.get_capabilities(&adapter);
         let format = caps
@@ -548,7 +551,13 @@ pub struct GirafModel {
     start_pose: crate::skeleton::Pose,
     /// Objects the person uploaded, by the name [`GirafModel::add_object_glb`] returned.
     uploaded: std::cell::RefCell<Vec<(String, ArticulatedObject)>>,
+    /// The last prompts' embeddings, newest last: MiniLM is the slowest part of a warm
+    /// Generate on emulated WebGPU, and people re-roll the seed far more often than they edit.
+    embeddings: std::cell::RefCell<Vec<(String, Vec<f32>)>>,
 }
+
+/// Prompt embeddings kept by [`GirafModel`].
+const EMBEDDING_CACHE: usize = 16;
 
 /// Generation names an uploaded object `upload:<file name>`, never a catalog name.
 const UPLOAD_PREFIX: &str = "upload:";
@@ -561,6 +570,8 @@ async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
 impl GirafModel {
     /// `model_*`: the bundle files (config.json, stats.json, denoiser.bpk, start_pose.json);
     /// `text_*`: MiniLM's config.json, tokenizer.json, model.safetensors; `body_glb`: the body.
+    /// `backend`: "webgpu", or "cpu" (burn's pure-Rust flex device in the wasm, for browsers
+    /// without WebGPU: the same numbers, much slower).
     #[allow(clippy::too_many_arguments)]
     pub async fn new(
         model_config: &[u8],
@@ -571,13 +582,35 @@ impl GirafModel {
         text_tokenizer: &[u8],
         text_weights: &[u8],
         body_glb: &[u8],
+        backend: String,
     ) -> Result<GirafModel, JsError> {
-        let device = burn::tensor::Device::wgpu_options().init_async().await.map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?;
+        let device = match backend.as_str() {
+            "webgpu" => burn::tensor::Device::wgpu_options().init_async().await.map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?,
+            "cpu" => burn::tensor::Device::flex(),
+            other => return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu"))),
+        };
         let text = crate::text::TextEncoder::from_named_bytes(("minilm/config.json", text_config), ("minilm/tokenizer.json", text_tokenizer), ("minilm/model.safetensors", text_weights), &device).map_err(js_err)?;
         let bundle = crate::model::ModelBundle::from_bytes(model_config, model_stats, model_weights, &device).map_err(js_err)?;
         let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
         let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
-        Ok(Self { device, text, bundle, body, start_pose, uploaded: Default::default() })
+        Ok(Self { device, text, bundle, body, start_pose, uploaded: Default::default(), embeddings: Default::default() })
+    }
+
+    /// The prompt's sentence embedding, from the cache when it was embedded recently. No
+    /// RefCell borrow is held across the await.
+    async fn embed_prompt(&self, prompt: &str) -> Result<Vec<f32>, JsError> {
+        let cached = self.embeddings.borrow().iter().find(|(p, _)| p == prompt).map(|(_, e)| e.clone());
+        if let Some(e) = cached {
+            return Ok(e);
+        }
+        let e = read_back(self.text.embed(&[prompt]).map_err(js_err)?).await?;
+        let mut cache = self.embeddings.borrow_mut();
+        cache.retain(|(p, _)| p != prompt);
+        if cache.len() >= EMBEDDING_CACHE {
+            cache.remove(0);
+        }
+        cache.push((prompt.to_string(), e.clone()));
+        Ok(e)
     }
 
     /// Registers an uploaded object GLB (the GIRAF convention, docs/objects.md) for generation
@@ -628,7 +661,7 @@ impl GirafModel {
     #[allow(clippy::too_many_arguments)]
     pub async fn sample_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, steps: u32, windows: u32, guidance: f32) -> Result<Vec<f32>, JsError> {
         let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
-        let text = read_back(self.text.embed(&[prompt.trim()]).map_err(js_err)?).await?;
+        let text = self.embed_prompt(prompt.trim()).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
         let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
         opts.sample_steps = steps as usize;
@@ -647,7 +680,7 @@ impl GirafModel {
     #[allow(clippy::too_many_arguments)]
     pub async fn refine_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, windows: u32, guidance: f32, dno_config: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
         let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
-        let text = read_back(self.text.embed(&[prompt.trim()]).map_err(js_err)?).await?;
+        let text = self.embed_prompt(prompt.trim()).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
         let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
         opts.windows = windows as usize;
@@ -697,7 +730,7 @@ impl GirafModel {
         };
         let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
         report(serde_json::json!({ "phase": "text" }))?;
-        let text = read_back(self.text.embed(&[prompt.as_str()]).map_err(js_err)?).await?;
+        let text = self.embed_prompt(&prompt).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
         let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
         opts.sample_steps = steps as usize;

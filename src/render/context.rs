@@ -56,7 +56,10 @@ impl RenderContext {
         let info = adapter.get_info();
         let name = if info.name.is_empty() { "unnamed adapter" } else { info.name.as_str() };
         let adapter_info = format!("{name} ({:?})", info.backend);
-        let required_limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        // WebGL2 (the browser fallback) cannot meet the WebGPU downlevel limits; every pass fits
+        // in WebGL2's (≤ 4 KiB uniform blocks, no storage buffers).
+        let base_limits = if info.backend == wgpu::Backend::Gl { wgpu::Limits::downlevel_webgl2_defaults() } else { wgpu::Limits::downlevel_defaults() };
+        let required_limits = base_limits.using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("giraf renderer"),

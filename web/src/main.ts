@@ -2,7 +2,7 @@
 // generates motion from a prompt (model loaded on first use), with a timeline, exports and a
 // share link that reproduces the motion.
 import { status } from './status';
-import { loadModel } from './model';
+import { loadModel, type ModelBackend } from './model';
 import type { GeneratedClip, GirafModel, GirafViewer } from '../pkg/giraf.js';
 
 const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'closet'] as const;
@@ -21,6 +21,7 @@ function el<T extends HTMLElement>(id: string): T {
 
 const canvas = el<HTMLCanvasElement>('view');
 const errorBox = el<HTMLDivElement>('error');
+const notice = el<HTMLParagraphElement>('notice');
 const statusLine = el<HTMLParagraphElement>('status');
 const objectSelect = el<HTMLSelectElement>('object');
 const stateSlider = el<HTMLInputElement>('state');
@@ -58,31 +59,53 @@ function webgpuAvailable(): boolean {
   return 'gpu' in navigator && (navigator as Navigator & { gpu?: unknown }).gpu != null;
 }
 
-async function main(): Promise<void> {
-  if (!webgpuAvailable()) {
-    fail(
-      'webgpu-unavailable: this browser does not expose WebGPU (navigator.gpu is missing).\n\n' +
-        'Use a recent Chrome/Edge (113+), Safari 26+ or Firefox 141+ on a supported GPU, or ' +
-        'start Chromium with --enable-unsafe-webgpu.',
-    );
-    return;
+/** Whether WebGPU is usable here (exposed, and offering an adapter), and whether that adapter is
+ * a software one (SwiftShader, llvmpipe: the model is then faster on the wasm CPU path). */
+async function webgpuUsable(): Promise<{ ok: boolean; software: boolean; why: string }> {
+  if (!webgpuAvailable()) return { ok: false, software: false, why: 'this browser does not expose WebGPU (navigator.gpu is missing)' };
+  type Info = { vendor?: string; architecture?: string; description?: string; isFallbackAdapter?: boolean };
+  const gpu = (navigator as Navigator & { gpu?: { requestAdapter(): Promise<{ info?: Info; isFallbackAdapter?: boolean } | null> } }).gpu;
+  const adapter = gpu ? await gpu.requestAdapter().catch(() => null) : null;
+  if (adapter == null) {
+    return { ok: false, software: false, why: 'this browser exposes WebGPU but offers no GPU adapter (the GPU may be blocklisted or WebGPU disabled: see chrome://gpu)' };
   }
+  const info = adapter.info ?? {};
+  const software = !!(info.isFallbackAdapter ?? adapter.isFallbackAdapter) || /swiftshader|llvmpipe|lavapipe|software/i.test(`${info.vendor} ${info.architecture} ${info.description}`);
+  return { ok: true, software, why: '' };
+}
 
-  const gpu = (navigator as Navigator & { gpu?: { requestAdapter(): Promise<unknown> } }).gpu;
-  if (gpu && (await gpu.requestAdapter().catch(() => null)) == null) {
-    fail(
-      'webgpu-unavailable: this browser exposes WebGPU but offers no GPU adapter ' +
-        '(the GPU may be blocklisted or WebGPU disabled: see chrome://gpu).\n\n' +
-        'Try another browser, update the GPU driver, or start Chromium with --enable-unsafe-webgpu.',
-    );
-    return;
+async function main(): Promise<void> {
+  // Without WebGPU the page still works: WebGL2 draws, and the model runs on the CPU inside the
+  // wasm (burn's flex device), which is much slower. Say so, with the reason.
+  const gpu = await webgpuUsable();
+  const renderBackend = gpu.ok ? 'webgpu' : 'webgl';
+  // The model's device: WebGPU where usable, unless the person (or `?model=cpu`) picks the CPU,
+  // which is exact (the same flex code as native) and on weak or emulated GPUs even faster.
+  const backendSelect = el<HTMLSelectElement>('model-backend');
+  const asked = new URLSearchParams(location.search).get('model');
+  if (asked === 'cpu' || asked === 'webgpu' || asked === 'auto') backendSelect.value = asked;
+  if (!gpu.ok) {
+    backendSelect.value = 'cpu';
+    backendSelect.disabled = true;
+  }
+  const pickBackend = (): ModelBackend => (backendSelect.value === 'cpu' || (backendSelect.value === 'auto' && gpu.software) ? 'cpu' : 'webgpu');
+  let modelBackend: ModelBackend = pickBackend();
+  status.softwareGpu = gpu.software;
+  status.backend = `${renderBackend}+${modelBackend}`;
+  if (!gpu.ok) {
+    notice.textContent =
+      `No WebGPU: ${gpu.why}. Rendering with WebGL2 and running the model on the CPU in WebAssembly, ` +
+      'slower than a GPU: keep DDIM steps low. For the full speed use a recent Chrome/Edge (113+), ' +
+      'Safari 26+ or Firefox 141+ on a supported GPU.';
+    notice.hidden = false;
+    warn(`webgpu-unavailable: ${gpu.why}; falling back to WebGL2 + CPU`);
   }
 
   let wasm: typeof import('../pkg/giraf.js');
   try {
     wasm = await import('../pkg/giraf.js');
     await wasm.default();
-    window.__girafLoadModel = () => loadModel(wasm);
+    window.__girafLoadModel = () => loadModel(wasm, '.', undefined, modelBackend);
   } catch (e) {
     fail(`wasm-load-failed: could not load the giraf wasm module (web/pkg/). Build it first (see web/README.md).\n${describe(e)}`);
     return;
@@ -92,9 +115,14 @@ async function main(): Promise<void> {
   // Replaced by a fresh one when the GPU device is lost (see `recoverFromDeviceLoss`).
   let viewer: GirafViewer;
   try {
-    viewer = await wasm.GirafViewer.new(canvas);
+    viewer = await wasm.GirafViewer.new(canvas, renderBackend);
   } catch (e) {
-    fail(`webgpu-init-failed: ${describe(e)}`);
+    fail(
+      gpu.ok
+        ? `webgpu-init-failed: ${describe(e)}`
+        : `webgpu-unavailable: ${gpu.why}, and the WebGL2 fallback failed too (${describe(e)}).\n\n` +
+            'Use a recent Chrome/Edge (113+), Safari 26+ or Firefox 141+ on a supported GPU, or start Chromium with --enable-unsafe-webgpu.',
+    );
     return;
   }
   status.adapter = viewer.adapter_info();
@@ -137,7 +165,7 @@ async function main(): Promise<void> {
     statusLine.textContent = 'the GPU device was lost: restoring the view…';
     warn(why);
     try {
-      const fresh = await wasm.GirafViewer.new(canvas);
+      const fresh = await wasm.GirafViewer.new(canvas, renderBackend);
       const [w, h] = resizeCanvas();
       fresh.resize(w, h);
       if (bodyBytes) fresh.set_body_glb(bodyBytes);
@@ -561,7 +589,7 @@ async function main(): Promise<void> {
           status.modelBytes = p.loaded;
           status.modelCachedFiles = p.cached;
           setProgress(p.total ? p.loaded / p.total : 0, `loading the model: ${(p.loaded / 1e6).toFixed(1)} of ${(p.total / 1e6).toFixed(1)} MB${p.cached ? ` (${p.cached} of ${p.files} files from the cache)` : ''}`);
-        });
+        }, modelBackend);
       }
       status.progressLog = [];
       const upload = uploads.get(r.object);
@@ -580,6 +608,7 @@ async function main(): Promise<void> {
       history.replaceState(null, '', toHash(r));
       status.clipFrames = clip.frames();
       status.clipRoots = Array.from(clip.root_translations());
+      status.clipStates = Array.from({ length: clip.frames() }, (_, i) => clip!.object_state(i));
       timeline.max = String(clip.frames() - 1);
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
@@ -604,6 +633,13 @@ async function main(): Promise<void> {
     }
   };
   generateButton.addEventListener('click', () => void generate());
+  backendSelect.addEventListener('change', () => {
+    modelBackend = pickBackend();
+    status.backend = `${renderBackend}+${modelBackend}`;
+    // Loaded again on the next Generate, on the new device (its files come from the cache).
+    model?.free();
+    model = null;
+  });
 
   const shared = fromHash();
   const initial = (shared?.object ?? new URLSearchParams(location.search).get('object') ?? 'microwave') as ObjectName;

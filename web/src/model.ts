@@ -64,7 +64,10 @@ async function openCache(): Promise<Cache | null> {
   }
 }
 
-export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void): Promise<GirafModel> {
+/** "webgpu", or "cpu" (burn's flex device inside the wasm) where the browser has no WebGPU. */
+export type ModelBackend = 'webgpu' | 'cpu';
+
+export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void, backend: ModelBackend = 'webgpu'): Promise<GirafModel> {
   const manifestRes = await fetch(`${base}/models/manifest.json`, { cache: 'no-cache' });
   if (!manifestRes.ok) throw new Error(`${base}/models/manifest.json: HTTP ${manifestRes.status} (rebuild the page)`);
   const manifest = (await manifestRes.json()) as Manifest;
@@ -111,7 +114,7 @@ export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadPro
   };
   const files = await Promise.all(FILES.map(one));
   const [config, stats, weights, start, tConfig, tTok, tWeights, body] = files;
-  return wasm.GirafModel.new(config!, stats!, weights!, start!, tConfig!, tTok!, tWeights!, body!);
+  return wasm.GirafModel.new(config!, stats!, weights!, start!, tConfig!, tTok!, tWeights!, body!, backend);
 }
 
 declare global {

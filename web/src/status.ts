@@ -27,6 +27,8 @@ export interface GirafStatus {
   clipFrame: number;
   /** Root positions of the last clip (3 per frame), for the share-link test. */
   clipRoots: number[];
+  /** The last clip's part state per frame (radians or metres). */
+  clipStates: number[];
   /** The last generation's error message, if it failed. */
   generationError: string | null;
   /** Model bytes loaded, and how many of its files came from the Cache API. */
@@ -47,6 +49,10 @@ export interface GirafStatus {
   objectScreen: number[];
   /** ms from navigation start to the first rendered frame. */
   firstFrameMs: number | null;
+  /** "<renderer>+<model>": "webgpu+webgpu", or "webgl+cpu" without WebGPU. */
+  backend: string;
+  /** Whether the WebGPU adapter is a software one (SwiftShader, llvmpipe). */
+  softwareGpu: boolean;
   /** The last generation's progress events with their time (ms since navigation start). */
   progressLog: { phase: string; step: number; t: number }[];
 }
@@ -74,6 +80,7 @@ export const status: GirafStatus = {
   clipFrames: 0,
   clipFrame: 0,
   clipRoots: [],
+  clipStates: [],
   generationError: null,
   modelBytes: 0,
   modelCachedFiles: 0,
@@ -86,6 +93,8 @@ export const status: GirafStatus = {
   placement: [0, 0, 0, 1],
   objectScreen: [],
   firstFrameMs: null,
+  backend: '',
+  softwareGpu: false,
   progressLog: [],
 };
 

@@ -124,6 +124,17 @@ test('the page renders the body and the object with WebGPU', { timeout: READY_MS
     return a ? 'ok' : 'requestAdapter() returned null';
   });
   assert.equal(adapter, 'ok', 'WebGPU is not available in this Chromium');
+  // "auto" puts the model on the wasm CPU path exactly when the adapter is a software one.
+  const picked = await page.evaluate(async () => {
+    const a = await navigator.gpu.requestAdapter();
+    const i = a.info ?? {};
+    const software = !!(i.isFallbackAdapter ?? a.isFallbackAdapter) || /swiftshader|llvmpipe|lavapipe|software/i.test(`${i.vendor} ${i.architecture} ${i.description}`);
+    for (let k = 0; k < 100 && !window.__giraf?.backend; k++) await new Promise((r) => setTimeout(r, 50));
+    return { software, status: window.__giraf.softwareGpu, backend: window.__giraf.backend };
+  });
+  t.diagnostic(`adapter is software: ${picked.software}; model backend ${picked.backend}`);
+  assert.equal(picked.status, picked.software);
+  assert.equal(picked.backend, picked.software ? 'webgpu+cpu' : 'webgpu+webgpu');
 
   // Ready, with the body and the object loaded (or failed), and no render still pending.
   try {

@@ -63,9 +63,11 @@ test('prompt → Generate → progress → timeline → export → share link', 
 
   const page = context.pages()[0] ?? (await context.newPage());
   watch(page);
-  await page.goto(url, { waitUntil: 'load' });
+  // The model on WebGPU even on SwiftShader (where "auto" would pick the faster CPU path).
+  await page.goto(`${url}?model=webgpu`, { waitUntil: 'load' });
   await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
   assert.equal((await state(page)).error, null);
+  assert.equal((await state(page)).backend, 'webgpu+webgpu');
 
   // An empty prompt is refused with a message, not a frozen page.
   await page.fill('#prompt', '   ');
@@ -218,6 +220,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
   await other.goto(link, { waitUntil: 'load' });
   await untilDone(other);
   const s2 = await state(other);
+  assert.equal(s2.backend, 'webgpu+webgpu', 'the link keeps the model on WebGPU');
   assert.equal(s2.generation, 'done', `shared generation: ${s2.generationError}`);
   // The second tab loads the model from the Cache API.
   assert.equal(s.modelCachedFiles, 0, 'a fresh profile has nothing cached');

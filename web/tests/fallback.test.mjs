@@ -1,0 +1,105 @@
+// A browser without WebGPU (navigator.gpu hidden, and Chromium started without the WebGPU
+// flag): the page says so, draws with WebGL2, and runs the model on the CPU inside the wasm
+// (burn's flex device). That CPU path must give the native numbers: MiniLM against the
+// sentence-transformers reference, and a DDIM sample against tests/fixtures/sample_reference.json.
+// Then a Generate through the UI completes. Screenshot: artifacts/fallback-page.png.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { serveStatic } from './static-server.mjs';
+import { decodePng } from './png.mjs';
+
+const { chromium } = await import('playwright-core');
+const dist = fileURLToPath(new URL('../dist/', import.meta.url));
+const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
+const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
+const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
+// No --enable-unsafe-webgpu: WebGL2 through ANGLE on SwiftShader.
+const ARGS = ['--headless=new', '--no-sandbox', '--disable-gpu-sandbox', '--no-first-run', '--disable-background-networking',
+  '--disable-component-update', '--disable-sync', '--disable-quic', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'];
+const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
+const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
+
+test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU with native numbers', { timeout: 900_000 }, async (t) => {
+  mkdirSync(artifacts, { recursive: true });
+  const { server, url } = await serveStatic(dist);
+  const profile = mkdtempSync(join(tmpdir(), 'giraf-fallback-'));
+  const log = [];
+  let context;
+  t.after(async () => {
+    writeFileSync(join(artifacts, 'fallback-console.log'), log.join('\n') + '\n');
+    await context?.close().catch(() => {});
+    server.close();
+    rmSync(profile, { recursive: true, force: true });
+  });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1100, height: 700 } });
+  // Whatever this Chromium build ships, the page must see a browser without WebGPU.
+  await context.addInitScript(() => {
+    Object.defineProperty(Navigator.prototype, 'gpu', { get: () => undefined, configurable: true });
+  });
+  const page = context.pages()[0] ?? (await context.newPage());
+  page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
+  page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));
+  await page.goto(url, { waitUntil: 'load' });
+  await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
+  const state = () => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
+  const s0 = await state();
+  assert.equal(s0.error, null, `the page failed instead of falling back: ${s0.error}`);
+  assert.equal(s0.backend, 'webgl+cpu');
+  assert.match(s0.adapter, /Gl/, `renderer adapter ${s0.adapter}`);
+  assert.ok(await page.isVisible('#notice'), 'the notice is shown');
+  const notice = await page.textContent('#notice');
+  t.diagnostic(`notice: ${notice}`);
+  assert.match(notice, /No WebGPU/);
+  assert.match(notice, /WebGL2/);
+  assert.match(notice, /CPU/);
+
+  // The scene is drawn: the object and the body cover a good part of the canvas.
+  const png = await page.locator('canvas').first().screenshot();
+  writeFileSync(join(artifacts, 'fallback-canvas.png'), png);
+  const img = decodePng(png);
+  let drawn = 0;
+  for (let i = 0; i < img.rgba.length; i += 4) if (img.rgba[i] < 200 || img.rgba[i + 2] < 200) drawn++;
+  t.diagnostic(`WebGL2 canvas: ${((drawn / (img.width * img.height)) * 100).toFixed(1)} % of pixels are scene`);
+  assert.ok(drawn / (img.width * img.height) > 0.03, 'the WebGL2 canvas shows the scene');
+
+  // The CPU model equals the native one.
+  const picked = [0, 1, 2];
+  const out = await page.evaluate(async ({ sentences, s }) => {
+    const t = performance.now();
+    const model = await window.__girafLoadModel();
+    const loaded = performance.now() - t;
+    const emb = Array.from(await model.embed(sentences));
+    const t1 = performance.now();
+    const rows = Array.from(await model.sample_rows(s.prompt, s.object, s.placement[0], s.placement[1], s.placement[2], s.scale, s.state, s.distance, s.seed, s.steps, s.windows, s.guidance));
+    const sampled = performance.now() - t1;
+    model.free();
+    return { emb, rows, loaded, sampled };
+  }, { sentences: picked.map((i) => minilm.sentences[i]), s: sample.inputs });
+  t.diagnostic(`CPU (wasm flex): load ${out.loaded.toFixed(0)} ms, ${sample.inputs.steps} DDIM steps ${out.sampled.toFixed(0)} ms`);
+  for (let i = 0; i < picked.length; i++) {
+    const got = out.emb.slice(i * 384, (i + 1) * 384);
+    const want = minilm.embeddings[picked[i]];
+    const maxAbs = Math.max(...got.map((v, k) => Math.abs(v - want[k])));
+    assert.ok(maxAbs < 1e-3, `sentence ${i}: max |Δ| ${maxAbs}`);
+  }
+  assert.equal(out.rows.length, sample.rows.length);
+  let worst = 0;
+  for (let i = 0; i < out.rows.length; i++) worst = Math.max(worst, Math.abs(out.rows[i] - sample.rows[i]));
+  t.diagnostic(`CPU wasm vs native sample: max |Δ| = ${worst.toExponential(2)}`);
+  assert.ok(worst < sample.tolerance, `the CPU sample differs from native by ${worst}`);
+
+  // And the page's own flow completes on the fallback.
+  await page.fill('#prompt', 'a person opens the microwave with the right hand');
+  await page.fill('#steps', '4');
+  await page.fill('#windows', '1');
+  await page.click('#generate');
+  await page.waitForFunction(() => ['done', 'failed'].includes(window.__giraf.generation), null, { timeout: 600_000, polling: 250 });
+  const s1 = await state();
+  assert.equal(s1.generation, 'done', `fallback generation: ${s1.generationError}`);
+  assert.equal(s1.progress, 1);
+  await page.screenshot({ path: join(artifacts, 'fallback-page.png') });
+});
