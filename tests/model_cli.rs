@@ -126,6 +126,29 @@ fn train_a_tiny_model_from_the_cli() {
     for f in ["config.json", "stats.json", "denoiser.bpk", "loss_curve.png", "run.json", "checkpoint/optimizer.bpk", "checkpoint/history.json"] {
         assert!(run.join(f).exists(), "{f} missing");
     }
+    // The evaluation protocol with the tiny model as a method (on the train split: a 10-sequence
+    // corpus may have no test interaction), and its errors.
+    let results = dir.join("eval");
+    let md = dir.join("results.md");
+    let method = format!("tiny={}", run.display());
+    let out = giraf(&["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", &method, "--steps", "2", "--max-sequences", "2", "--out", results.to_str().unwrap(), "--results-md", md.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(results.join("results.json")).unwrap()).unwrap();
+    assert_eq!(json["methods"][0]["method"], "tiny");
+    assert_eq!(json["ground_truth"]["mpjpe_cm"], 0.0, "the recording against itself");
+    assert!(json["methods"][0]["mpjpe_cm"].as_f64().unwrap() > 0.0);
+    assert_eq!(json["samples"][1][1].as_array().unwrap().len(), 2, "two sequences, one sample each");
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(text.contains("## Table 1") && text.contains("| tiny |") && text.contains("## Hand control"), "{text}");
+    for (args, want) in [
+        (vec!["eval", "--split", "train"], "--data"),
+        (vec!["eval", "--data", data.to_str().unwrap(), "--methods", "nonsense"], "nonsense"),
+        (vec!["eval", "--data", data.to_str().unwrap(), "--split", "nope"], "nope"),
+        (vec!["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", "x=/no/such/model", "--max-sequences", "1"], "/no/such/model"),
+    ] {
+        let out = giraf(&args);
+        assert!(!out.status.success() && stderr(&out).contains(want), "{args:?}: {}", stderr(&out));
+    }
     // A typo in the config is named.
     let mut bad = config.clone();
     bad["bach_size"] = 3.into();

@@ -1,7 +1,17 @@
 //! Evaluation of generated motion. [`success`]: does a sample reach the object, touch the part and
 //! move it the way the prompt asked (the model issue's acceptance check; the fuller metric suite
 //! is issue #7). [`physical`]: penetration, contact distance and jitter with exact geometry (the
-//! DNO issue's before/after measure). [`metrics`]: issue #7's metric maths (docs/metrics.md).
+//! DNO issue's before/after measure). [`metrics`]: issue #7's metric maths (docs/metrics.md);
+//! [`protocol`]: the paper's test protocol, [`results`]: its tables (docs/results.md).
 pub mod metrics;
+/// The text–motion evaluator (embeddings for R-precision / FID / diversity / MM distance).
+pub mod evaluator;
+/// Its contrastive training and ground-truth retrieval report (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod evaluator_train;
 pub mod physical;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod protocol;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod results;
 pub mod success;

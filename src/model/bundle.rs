@@ -77,7 +77,9 @@ pub struct ModelBundle {
 }
 
 /// Loads weights into `model`, refusing partial, mismatched or corrupt files.
-pub fn load_weights(model: &mut Denoiser, weights: Vec<u8>, source: &str) -> Result<()> {
+/// Loads burnpack weights into any module (the denoiser, the evaluator), refusing partial,
+/// mismatched or corrupt files; `source` names the file in the error.
+pub fn load_weights<M: ModuleSnapshot>(model: &mut M, weights: Vec<u8>, source: &str) -> Result<()> {
     let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(weights)));
     let result = model.load_from(&mut store).map_err(|e| {
         let msg = e.to_string();
@@ -98,12 +100,13 @@ pub fn load_weights(model: &mut Denoiser, weights: Vec<u8>, source: &str) -> Res
         return Err(Error::asset(source, format!("{} tensors missing (e.g. {})", result.missing.len(), list.join(", "))));
     }
     if !result.unused.is_empty() {
-        return Err(Error::asset(source, format!("{} tensors the model does not have (e.g. {})", result.unused.len(), result.unused[0])));
+        return Err(Error::asset(source, format!("{} tensors the network does not have (e.g. {})", result.unused.len(), result.unused[0])));
     }
     Ok(())
 }
 
-pub fn weights_bytes(model: &Denoiser, source: &str) -> Result<Vec<u8>> {
+/// Serialises any module's weights as burnpack bytes.
+pub fn weights_bytes<M: ModuleSnapshot>(model: &M, source: &str) -> Result<Vec<u8>> {
     let mut store = BurnpackStore::from_bytes(None);
     model.save_into(&mut store).map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?;
     Ok(store.get_bytes().map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?.to_vec())

@@ -43,6 +43,20 @@ pub struct DenoiserConfig {
     pub bps_contact_threshold_m: f32,
     /// Probability of dropping the text condition in training (classifier-free guidance).
     pub text_dropout: f64,
+    /// What FiLM gets on locomotion frames (the paper: a learned embedding; its ablation: zeros).
+    #[serde(default)]
+    pub locomotion_embedding: LocomotionEmbedding,
+}
+
+/// The FiLM input on locomotion frames, where the object-centric channels mean nothing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LocomotionEmbedding {
+    /// A trainable embedding, init N(0, 0.02) (GIRAF).
+    #[default]
+    Learned,
+    /// Zeros ("without FiLM" in the paper's ablation).
+    Zeros,
 }
 
 impl DenoiserConfig {
@@ -63,6 +77,7 @@ impl DenoiserConfig {
             bps_motion_indices,
             bps_contact_threshold_m: 0.02,
             text_dropout: 0.1,
+            locomotion_embedding: LocomotionEmbedding::Learned,
         }
     }
 

@@ -69,7 +69,7 @@ impl DenoiserConfig {
             // noisy body ⊕ known body ⊕ known mask
             body_in: LinearConfig::new(2 * bw + 1, d).init(device),
             // noisy object-centric ⊕ known object-centric
-            object_frames: ObjectFrameEmbedding::new(2 * ow, d, device),
+            object_frames: ObjectFrameEmbedding::new(2 * ow, d, self.locomotion_embedding == super::config::LocomotionEmbedding::Zeros, device),
             frame_position: Param::from_tensor(small2([self.window_frames, d])),
             step_mlp_in: LinearConfig::new(d, d).init(device),
             step_mlp_out: LinearConfig::new(d, d).init(device),
@@ -172,6 +172,7 @@ pub(crate) mod tests {
             bps_motion_indices: vec![0, 3, 7, 11],
             bps_contact_threshold_m: 0.02,
             text_dropout: 0.1,
+            locomotion_embedding: Default::default(),
         }
     }
 

@@ -13,13 +13,17 @@ pub struct ObjectFrameEmbedding {
     pub project: Linear,
     /// The locomotion embedding, init N(0, 0.02).
     pub locomotion: Param<Tensor<1>>,
+    /// The ablation: zeros on locomotion frames instead of the embedding (which then stays
+    /// untrained and unused).
+    pub zeros_on_locomotion: bool,
 }
 
 impl ObjectFrameEmbedding {
-    pub fn new(d_in: usize, d_model: usize, device: &Device) -> Self {
+    pub fn new(d_in: usize, d_model: usize, zeros_on_locomotion: bool, device: &Device) -> Self {
         Self {
             project: LinearConfig::new(d_in, d_model).init(device),
             locomotion: Param::from_tensor(Tensor::random([d_model], Distribution::Normal(0.0, 0.02), device)),
+            zeros_on_locomotion,
         }
     }
 
@@ -30,9 +34,13 @@ impl ObjectFrameEmbedding {
     pub fn forward(&self, object_channels: Tensor<3>, locomotion_mask: Tensor<3>) -> Tensor<3> {
         let e = self.project.forward(object_channels);
         let [b, t, d] = e.dims();
-        let loco = self.locomotion.val().reshape([1, 1, d]).expand([b, t, d]);
         let m = locomotion_mask.expand([b, t, d]);
-        e * (m.clone().neg() + 1.0) + loco * m
+        let object_frames = e * (m.clone().neg() + 1.0);
+        if self.zeros_on_locomotion {
+            return object_frames;
+        }
+        let loco = self.locomotion.val().reshape([1, 1, d]).expand([b, t, d]);
+        object_frames + loco * m
     }
 }
 
@@ -67,7 +75,7 @@ mod tests {
     #[test]
     fn locomotion_frames_take_the_learned_embedding_not_zeros() {
         let device = Device::flex();
-        let emb = ObjectFrameEmbedding::new(4, 8, &device);
+        let emb = ObjectFrameEmbedding::new(4, 8, false, &device);
         let x = Tensor::<3>::random([1, 3, 4], Distribution::Normal(0.0, 1.0), &device);
         let mask = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
         let out = emb.forward(x.clone(), mask).into_data().try_to_vec::<f32>().unwrap();
@@ -79,6 +87,16 @@ mod tests {
             assert!((out[8 + c] - loco[c]).abs() < 1e-6, "frame 1 is locomotion");
             assert!((out[16 + c] - proj[16 + c]).abs() < 1e-6);
         }
+        // The ablation: the same frames, zeros on the locomotion one.
+        let zeros = ObjectFrameEmbedding { zeros_on_locomotion: true, ..emb.clone() };
+        let mask = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
+        let z = zeros.forward(Tensor::<3>::from_data(TensorData::new(proj_input(), [1, 3, 4]), &device), mask).into_data().try_to_vec::<f32>().unwrap();
+        assert!(z[8..16].iter().all(|v| *v == 0.0), "{:?}", &z[8..16]);
+        assert!(z[..8].iter().any(|v| *v != 0.0));
+    }
+
+    fn proj_input() -> Vec<f32> {
+        (0..12).map(|i| i as f32 * 0.1 - 0.5).collect()
     }
 
     #[test]

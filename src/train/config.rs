@@ -22,12 +22,15 @@ pub struct ModelShape {
     /// M: basis points per frame (farthest-point subset of the corpus's K).
     pub bps_motion_points: usize,
     pub text_dropout: f64,
+    /// FiLM's input on locomotion frames (learned: GIRAF; zeros: the "without FiLM" ablation).
+    #[serde(default)]
+    pub locomotion_embedding: crate::model::config::LocomotionEmbedding,
 }
 
 impl Default for ModelShape {
     /// The paper's network: 8 layers, latent 256.
     fn default() -> Self {
-        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1 }
+        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default() }
     }
 }
 
@@ -52,6 +55,7 @@ impl ModelShape {
             bps_motion_indices: farthest_point_subset(&basis.points, self.bps_motion_points),
             bps_contact_threshold_m: bps.contact_threshold_m,
             text_dropout: self.text_dropout,
+            locomotion_embedding: self.locomotion_embedding,
         };
         c.validate()?;
         Ok(c)
@@ -83,6 +87,21 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     pub log_every: usize,
     pub seed: u64,
+    /// The training-side ablations of issue #7 (all off: the method as the paper trains it).
+    #[serde(default)]
+    pub ablation: TrainingAblation,
+}
+
+/// Training choices the paper ablates. Each `true` turns one of its ideas off.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainingAblation {
+    /// Draw every batch from all windows alike instead of homogeneous (all-locomotion or
+    /// all-interaction) batches annealed towards interaction ("without mixed-domain batching").
+    pub mixed_batches: bool,
+    /// Leave the contact-based augmented sequences (provenance generator "augment") out of the
+    /// training and validation windows ("without augmentation").
+    pub no_augmentation: bool,
 }
 
 impl Default for TrainConfig {
@@ -106,6 +125,7 @@ impl Default for TrainConfig {
             checkpoint_every: 250,
             log_every: 10,
             seed: 0,
+            ablation: TrainingAblation::default(),
         }
     }
 }

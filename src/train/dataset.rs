@@ -48,8 +48,9 @@ pub struct WindowDataset {
 }
 
 /// Reads and featurises every sequence of `split`. `window_hop` is the distance in model frames
-/// between the starts of consecutive windows of a sequence.
-pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: usize) -> Result<WindowDataset> {
+/// between the starts of consecutive windows of a sequence; `include_augmented: false` skips
+/// the contact-based augmented sequences (the augmentation ablation).
+pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: usize, include_augmented: bool) -> Result<WindowDataset> {
     let mpath = dir.join("manifest.json");
     let manifest: Manifest = serde_json::from_slice(&crate::error::read_file(&mpath)?).map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
     if manifest.format != SHARD_FORMAT {
@@ -74,7 +75,7 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
         let path = dir.join(&shard.file);
         let bytes = crate::error::read_file(&path)?;
         let parsed = Shard::parse(&bytes, &path.display().to_string())?;
-        for entry in manifest.sequences.iter().filter(|e| e.shard == shard.file) {
+        for entry in manifest.sequences.iter().filter(|e| e.shard == shard.file && (include_augmented || e.provenance.generator != AUGMENT_GENERATOR)) {
             let frames = parsed.frames(entry.index)?;
             let labels = frames.labels.clone();
             let seq = sequence_from(entry, frames)?;
@@ -246,6 +247,23 @@ impl WindowDataset {
 pub fn interaction_probability(step: usize, total: usize, start: f64, end: f64) -> f64 {
     let a = if total <= 1 { 1.0 } else { (step as f64 / (total - 1) as f64).clamp(0.0, 1.0) };
     start + (end - start) * a
+}
+
+/// The provenance generator of contact-based augmented sequences (`data::augment`).
+pub const AUGMENT_GENERATOR: &str = "augment";
+
+/// Draws a batch from all windows alike, locomotion and interaction mixed (the mixed-domain
+/// batching ablation); returns whether it holds any interaction window.
+pub fn draw_mixed_windows(ds: &WindowDataset, batch_size: usize, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+    let (nl, ni) = (ds.locomotion_windows.len(), ds.interaction_windows.len());
+    let windows: Vec<WindowRef> = (0..batch_size)
+        .map(|_| {
+            let k = rng.below((nl + ni) as u64) as usize;
+            if k < nl { ds.locomotion_windows[k] } else { ds.interaction_windows[k - nl] }
+        })
+        .collect();
+    let any_interaction = windows.iter().any(|w| ds.interaction_windows.contains(w));
+    (any_interaction, windows)
 }
 
 /// Draws a homogeneous batch's windows: all locomotion or all interaction.

@@ -19,7 +19,7 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use super::config::TrainConfig;
-use super::dataset::{draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
+use super::dataset::{draw_mixed_windows, draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
 use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
 use crate::error::{read_file, write_file, Error, Result};
@@ -142,8 +142,9 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     write_file(&run_file, &serde_json::to_vec_pretty(config).expect("config serialises"))?;
 
     let t0 = Instant::now();
-    let train_ds = load_split(&data_dir, "train", &denoiser_config, config.window_hop)?;
-    let val_ds = load_split(&data_dir, "val", &denoiser_config, config.window_hop)?;
+    let include_augmented = !config.ablation.no_augmentation;
+    let train_ds = load_split(&data_dir, "train", &denoiser_config, config.window_hop, include_augmented)?;
+    let val_ds = load_split(&data_dir, "val", &denoiser_config, config.window_hop, include_augmented)?;
     let train_frames: usize = train_ds.sequences.iter().map(|s| s.frames).sum();
     log(&format!(
         "loaded {} train sequences ({} model frames; {} locomotion / {} interaction windows), {} val sequences in {:.1} s",
@@ -224,7 +225,11 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     while history.step < end {
         let step = history.step;
         let mut rng = step_rng(config.seed, step);
-        let (_, windows): (bool, Vec<WindowRef>) = draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng);
+        let (_, windows): (bool, Vec<WindowRef>) = if config.ablation.mixed_batches {
+            draw_mixed_windows(&train_ds, config.batch_size, &mut rng)
+        } else {
+            draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng)
+        };
         let hb = train_ds.batch(&windows, &train_opts, &mut rng);
         let batch = hb.to_device(&schedule, denoiser_config.text_dim, denoiser_config.bps_points, &device);
         device.seed(config.seed ^ (step as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
@@ -299,7 +304,7 @@ mod tests {
     fn tiny_train_config(data: &Path) -> TrainConfig {
         TrainConfig {
             data: data.display().to_string(),
-            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1 },
+            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default() },
             diffusion: crate::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
             batch_size: 4,
             steps: 8,
@@ -323,6 +328,46 @@ mod tests {
         dir
     }
 
+    /// The training ablations: without augmentation no augmented sequence is loaded (and the
+    /// corpus has some); mixed batches hold locomotion and interaction windows together, while
+    /// homogeneous ones never do.
+    #[test]
+    fn ablation_switches_change_what_training_sees() {
+        let data = small_corpus("ablation");
+        let cfg = tiny_train_config(&data);
+        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let augmented: Vec<&str> = manifest.sequences.iter().filter(|e| e.split == "train" && e.provenance.generator == super::super::dataset::AUGMENT_GENERATOR).map(|e| e.id.as_str()).collect();
+        assert!(!augmented.is_empty(), "the small corpus has augmented sequences");
+        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let all = load_split(&data, "train", &dc, 4, true).unwrap();
+        let plain = load_split(&data, "train", &dc, 4, false).unwrap();
+        assert_eq!(all.sequences.len(), plain.sequences.len() + augmented.len());
+        assert!(plain.sequences.iter().all(|q| !augmented.contains(&q.id.as_str())));
+        let mut rng = SplitMix64::new(3);
+        let kinds = |ws: &[WindowRef]| (ws.iter().any(|w| all.locomotion_windows.contains(w)), ws.iter().any(|w| all.interaction_windows.contains(w)));
+        let mut mixed_seen = false;
+        for _ in 0..20 {
+            let (_, ws) = draw_windows(&all, 16, 0.5, &mut rng);
+            let (l, i) = kinds(&ws);
+            assert!(!(l && i), "a homogeneous batch mixed kinds");
+            let (_, ws) = draw_mixed_windows(&all, 16, &mut rng);
+            let (l, i) = kinds(&ws);
+            mixed_seen |= l && i;
+        }
+        assert!(mixed_seen, "mixed batches never mixed");
+        // The switches travel in the config JSON (saved beside every checkpoint); a typo is named.
+        let with = TrainConfig { ablation: super::super::config::TrainingAblation { mixed_batches: true, no_augmentation: true }, ..cfg.clone() };
+        let json = serde_json::to_string(&with).unwrap();
+        assert_eq!(TrainConfig::parse(json.as_bytes(), "t.json").unwrap().ablation, with.ablation);
+        let mut old = serde_json::to_value(&cfg).unwrap();
+        old.as_object_mut().unwrap().remove("ablation").expect("the field is written");
+        let old = old.to_string();
+        assert_eq!(TrainConfig::parse(old.as_bytes(), "t.json").unwrap().ablation, Default::default(), "configs written before the switches still parse");
+        let typo = json.replace("mixed_batches", "mixed_batch");
+        let e = TrainConfig::parse(typo.as_bytes(), "t.json").unwrap_err().to_string();
+        assert!(e.contains("t.json"), "{e}");
+    }
+
     /// A tiny denoiser overfits one window: its x0 loss on fixed (step, noise) draws falls by
     /// more than 10×.
     #[test]
@@ -331,7 +376,7 @@ mod tests {
         let cfg = tiny_train_config(&data);
         let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
         let dc = crate::model::config::DenoiserConfig { dropout: 0.0, text_dropout: 0.0, ..cfg.model.resolve(&manifest.config.bps).unwrap() };
-        let ds = load_split(&data, "train", &dc, 4).unwrap();
+        let ds = load_split(&data, "train", &dc, 4, true).unwrap();
         let w = ds.layout.width();
         let stats = MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
         let text = fake_embed(&ds.texts).unwrap();
