@@ -272,10 +272,10 @@ struct ProtocolArgs {
     /// Only this many test sequences, spread evenly over the split (a quick look).
     #[arg(long)]
     max_sequences: Option<usize>,
-    /// The text–motion evaluator (`giraf train-evaluator`'s output) for R-precision, FID, MM
-    /// distance and diversity.
-    #[arg(long)]
-    evaluator: Option<PathBuf>,
+    /// The text–motion evaluator (`giraf eval train-evaluator`'s output) for R-precision, FID,
+    /// MM distance and diversity; "none" skips those metrics.
+    #[arg(long, default_value = "assets/evaluator")]
+    evaluator: PathBuf,
     /// DNO settings for the `+dno` methods (JSON; default: the built-in ones).
     #[arg(long)]
     dno_config: Option<PathBuf>,
@@ -287,6 +287,19 @@ struct ProtocolArgs {
 
 #[derive(Subcommand)]
 enum EvalCommand {
+    /// Train the text–motion evaluator (R-precision, FID, MM distance, diversity) on a corpus's
+    /// training split; reports its own retrieval accuracy on the test split.
+    TrainEvaluator {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long, default_value = "assets/evaluator")]
+        out: PathBuf,
+        /// Optimiser steps (default: the config's, 600).
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+    },
     /// Sample the 16 acceptance prompts (four per training object) and report the fraction that
     /// reach the object, touch the part and move it the requested way.
     Success {
@@ -452,6 +465,23 @@ fn run(cli: Cli) -> Result<()> {
             sample::run(sample::Args { prompt, object, placement, scale, state, start_pose, distance, seed, windows, steps, guidance, model, body, dno, out, rows_out })
         }
         Command::Eval { what: None, protocol } => protocol_cli::run(protocol),
+        Command::Eval { what: Some(EvalCommand::TrainEvaluator { data, out, steps, body }), .. } => {
+            let mut config = giraf::eval::evaluator::EvaluatorConfig::default();
+            if let Some(s) = steps {
+                config.steps = s;
+                config.warmup_steps = config.warmup_steps.min(s / 10);
+                config.val_every = config.val_every.min(s);
+            }
+            let body = load_body(&body)?;
+            let text = giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?;
+            let r = giraf::eval::evaluator_train::train(&data, &out, &config, &body.skeleton, &text, &mut |line| eprintln!("{line}"))?;
+            println!("wrote {}: {} parameters, {} steps (best {}), {:.0} s", out.display(), r.parameters, r.steps, r.best_step, r.wall_secs);
+            match &r.test {
+                Some(t) => println!("its own accuracy on the recorded test pairs: R-precision top-1/2/3 {:?} (chance {:?}), MM distance {:.3}", t.r_precision, t.chance, t.multimodal_distance),
+                None => println!("the corpus has too few test sequences for its own R-precision"),
+            }
+            Ok(())
+        }
         Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance }), .. } => sample::success(&model, &body, &out, steps, windows, seed, distance),
         Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
             let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
@@ -586,7 +616,13 @@ mod protocol_cli {
             all_samples.push((name.clone(), run.scores));
             clips.push((name, run.clips));
         }
-        let evaluator_json = match &a.evaluator {
+        let seen_clips = cases.iter().filter(|c| !c.held_out).count() * a.samples;
+        let wanted = a.evaluator.as_os_str() != "none";
+        if wanted && seen_clips < giraf::eval::metrics::R_PRECISION_BATCH {
+            eprintln!("note: {seen_clips} clips of seen categories are too few for R-precision (batches of {}); skipping the text–motion metrics", giraf::eval::metrics::R_PRECISION_BATCH);
+        }
+        let evaluator_dir = (wanted && seen_clips >= giraf::eval::metrics::R_PRECISION_BATCH).then_some(&a.evaluator);
+        let evaluator_json = match evaluator_dir {
             Some(dir) => {
                 let ev = giraf::eval::evaluator::Evaluator::load(dir, &device)?;
                 // The seen categories only, as the main tables; each clip is paired with its
