@@ -255,8 +255,8 @@ struct ProtocolArgs {
     methods: Vec<String>,
     #[arg(long, default_value = "assets/body.glb")]
     body: PathBuf,
-    /// Where results.json goes.
-    #[arg(long, default_value = "runs/eval")]
+    /// Where results.json (every number, per sample) goes.
+    #[arg(long, default_value = "docs/results")]
     out: PathBuf,
     /// The markdown report.
     #[arg(long, default_value = "docs/results.md")]

@@ -158,7 +158,12 @@ fn pct(n: usize, d: usize) -> String {
 pub fn markdown(r: &ResultsReport, command: &str) -> String {
     let mut s = String::new();
     s.push_str("# Results\n\n");
-    s.push_str(&format!("Regenerate with `{command}` (every number below is also in its `results.json`).\n\n"));
+    s.push_str(&format!(
+        "Regenerate with `{command}` (every number below is also in its `results.json`), on the corpus `giraf data synth --out {} --sequences {} --seed {}` writes (deterministic).\n\n",
+        r.dataset["dir"].as_str().unwrap_or("DIR"),
+        r.dataset["corpus_sequences"],
+        r.dataset["corpus_seed"]
+    ));
     s.push_str("These numbers are on **our synthetic corpus** (docs/data.md), not on the paper's ParaHome + BABEL: the paper's own numbers are not reproduced here (no copy of the paper's tables is available offline), and they would not be comparable anyway — different data, body model and test set.\n\n");
     s.push_str("## Protocol\n\n");
     s.push_str(&format!("- dataset: `{}`\n", r.dataset));
