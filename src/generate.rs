@@ -13,7 +13,7 @@ use crate::data::labels::Labeller;
 use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, FPS};
 use crate::diffusion::{Ddim, NoiseSchedule};
 use crate::error::{Error, Result};
-use crate::features::bps::{BpsConfig, DynamicBps};
+use crate::features::bps::BpsConfig;
 use crate::features::motion_features::{canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer};
 use crate::model::bundle::ModelBundle;
 use crate::model::config::OBJECT_GEOMETRY_DIM;
@@ -121,9 +121,10 @@ pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_em
     let featurizer = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
     let mut start_row = featurizer.features(&seq, &labels, &[0]);
     bundle.stats.normalize(&mut start_row);
-    let (object_distances, geometry) = match object {
-        Some(o) => (DynamicBps::new(&o.primary().mesh, bps)?.object_distances(), object_geometry(o, scene.initial_state)?),
-        None => (vec![0.0; d.bps_points], [0.0; OBJECT_GEOMETRY_DIM]),
+    let object_distances = crate::features::object_condition::object_shape_condition(d, object, scene.initial_state, None)?;
+    let geometry = match object {
+        Some(o) => object_geometry(o, scene.initial_state)?,
+        None => [0.0; OBJECT_GEOMETRY_DIM],
     };
     let world_from_canonical = canonical_frame(object, &scene.start_pose);
     let object_box = object.map(|o| {
@@ -265,7 +266,7 @@ impl<'a> WindowSampler<'a> {
             near,
             loco,
             text: rep2(Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device)),
-            od: rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.bps_points]), &device)),
+            od: rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.object_shape_dim()]), &device)),
             geom: rep2(Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device)),
             has: rep2(Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device)),
             keep: if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) },

@@ -126,15 +126,42 @@ fn train_a_tiny_model_from_the_cli() {
     for f in ["config.json", "stats.json", "denoiser.bpk", "loss_curve.png", "run.json", "checkpoint/optimizer.bpk", "checkpoint/history.json"] {
         assert!(run.join(f).exists(), "{f} missing");
     }
-    // The evaluation protocol with the tiny model as a method (on the train split: a 10-sequence
-    // corpus may have no test interaction), and its errors.
+    // The baselines train through the same command: only `model.conditioning` differs, and
+    // they have no per-frame basis points (asking for some is a named error).
+    let mut baseline_runs = Vec::new();
+    for conditioning in ["chois", "lingo"] {
+        let mut c = config.clone();
+        c["model"]["conditioning"] = conditioning.into();
+        c["model"]["bps_motion_points"] = 8.into();
+        std::fs::write(&cfg, c.to_string()).unwrap();
+        let brun = dir.join(format!("run-{conditioning}"));
+        let out = giraf(&["train", "--config", cfg.to_str().unwrap(), "--out", brun.to_str().unwrap()]);
+        assert!(!out.status.success() && stderr(&out).contains("bps_motion_points"), "{}", stderr(&out));
+        c["model"]["bps_motion_points"] = 0.into();
+        std::fs::write(&cfg, c.to_string()).unwrap();
+        let out = giraf(&["train", "--config", cfg.to_str().unwrap(), "--out", brun.to_str().unwrap()]);
+        assert!(out.status.success(), "{conditioning}: {}", stderr(&out));
+        let saved: serde_json::Value = serde_json::from_slice(&std::fs::read(brun.join("config.json")).unwrap()).unwrap();
+        assert_eq!(saved["denoiser"]["conditioning"], conditioning, "{saved}");
+        baseline_runs.push(format!("{conditioning}={}", brun.display()));
+    }
+    // DNO needs GIRAF's per-frame contacts: a baseline with +dno is refused by name.
+    let out = giraf(&["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", &format!("{}+dno", baseline_runs[0]), "--steps", "2", "--max-sequences", "1", "--out", dir.join("e2").to_str().unwrap(), "--results-md", dir.join("e2.md").to_str().unwrap()]);
+    assert!(!out.status.success() && stderr(&out).contains("chois"), "{}", stderr(&out));
+    // The evaluation protocol with the tiny model and both baselines as methods (on the train
+    // split: a 10-sequence corpus may have no test interaction), and its errors.
     let results = dir.join("eval");
     let md = dir.join("results.md");
-    let method = format!("tiny={}", run.display());
+    let method = format!("tiny={},{},{}", run.display(), baseline_runs[0], baseline_runs[1]);
     let out = giraf(&["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", &method, "--steps", "2", "--max-sequences", "2", "--out", results.to_str().unwrap(), "--results-md", md.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(results.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["methods"][0]["method"], "tiny");
+    assert_eq!(json["methods"][1]["method"], "chois");
+    assert_eq!(json["methods"][2]["method"], "lingo");
+    for m in 1..3 {
+        assert!(json["methods"][m]["mpjpe_cm"].as_f64().unwrap() > 0.0, "{}", json["methods"][m]);
+    }
     assert_eq!(json["ground_truth"]["mpjpe_cm"], 0.0, "the recording against itself");
     assert!(json["methods"][0]["mpjpe_cm"].as_f64().unwrap() > 0.0);
     assert_eq!(json["samples"][1][1].as_array().unwrap().len(), 2, "two sequences, one sample each");

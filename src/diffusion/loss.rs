@@ -66,6 +66,10 @@ pub fn x0_loss(layout: &MotionLayout, weights: &LossWeights, predicted: Tensor<3
     let mut parts = Vec::new();
     for g in Group::ALL {
         let ch = layout.group(g);
+        if ch.len == 0 {
+            // The baselines' layouts have no object-centric channels.
+            continue;
+        }
         let w = weights.weight(g);
         let mask = match g {
             Group::HandDistances | Group::Contacts => masks.interaction.clone() * masks.valid.clone(),

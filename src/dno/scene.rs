@@ -141,6 +141,11 @@ pub struct MotionTensors {
 impl DnoScene {
     pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, config: &DnoConfig, device: &Device) -> Result<Self> {
         config.validate()?;
+        let conditioning = bundle.config.denoiser.conditioning;
+        if !conditioning.has_dynamic_bps() {
+            // L_contact reads the predicted per-frame contacts, which only GIRAF's layout has.
+            return Err(crate::error::Error::invalid(format!("dno: the model's conditioning is {:?}, which predicts no per-frame contacts; DNO needs a GIRAF model", conditioning.name())));
+        }
         let layout = bundle.config.denoiser.layout();
         let w = layout.width();
         let row = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [1, 1, w]), device);

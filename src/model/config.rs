@@ -46,6 +46,43 @@ pub struct DenoiserConfig {
     /// What FiLM gets on locomotion frames (the paper: a learned embedding; its ablation: zeros).
     #[serde(default)]
     pub locomotion_embedding: LocomotionEmbedding,
+    /// How the object reaches the network: GIRAF's static + dynamic BPS with FiLM, or one of
+    /// the re-trained baselines' static conditions (which then have no per-frame object channels).
+    #[serde(default)]
+    pub conditioning: ObjectConditioning,
+}
+
+/// The object condition of a model: ours, or a baseline re-implemented on the same network so
+/// that only the conditioning differs (`docs/results.md`, "Baselines").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectConditioning {
+    /// GIRAF: the part's BPS o_d + geometry token, plus per-frame hand distances and contacts
+    /// to M basis points (dynamic BPS) fed through FiLM.
+    #[default]
+    Giraf,
+    /// CHOIS-style: the part's BPS o_d + geometry as a static token; no per-frame object
+    /// channels, no FiLM. (Also GIRAF's "without dynamic BPS" ablation: the two coincide here.)
+    Chois,
+    /// LINGO-style: an occupancy grid of the object and a hand goal (the handle centre), both in
+    /// the canonical frame, + geometry as a static token; no BPS, no per-frame object channels,
+    /// no FiLM.
+    Lingo,
+}
+
+impl ObjectConditioning {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Giraf => "giraf",
+            Self::Chois => "chois",
+            Self::Lingo => "lingo",
+        }
+    }
+
+    /// Whether the motion carries per-frame hand distances and contacts (and FiLM uses them).
+    pub fn has_dynamic_bps(self) -> bool {
+        self == Self::Giraf
+    }
 }
 
 /// The FiLM input on locomotion frames, where the object-centric channels mean nothing.
@@ -78,6 +115,16 @@ impl DenoiserConfig {
             bps_contact_threshold_m: 0.02,
             text_dropout: 0.1,
             locomotion_embedding: LocomotionEmbedding::Learned,
+            conditioning: ObjectConditioning::Giraf,
+        }
+    }
+
+    /// Width of the static object-shape condition: o_d (K values) for GIRAF and CHOIS, the
+    /// occupancy grid and hand goal for LINGO (`features::object_condition`).
+    pub fn object_shape_dim(&self) -> usize {
+        match self.conditioning {
+            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points,
+            ObjectConditioning::Lingo => crate::features::object_condition::LINGO_CONDITION_DIM,
         }
     }
 
@@ -105,8 +152,16 @@ impl DenoiserConfig {
         if !(self.fps > 0.0 && self.fps <= 30.0) || (30.0 / self.fps).fract().abs() > 1e-4 {
             return bad(format!("fps {} must divide the corpus's 30 fps", self.fps));
         }
-        if self.bps_motion_indices.is_empty() || self.bps_motion_indices.iter().any(|&i| i >= self.bps_points) {
-            return bad(format!("bps_motion_indices must be non-empty indices below bps_points {}", self.bps_points));
+        if self.bps_motion_indices.iter().any(|&i| i >= self.bps_points) {
+            return bad(format!("bps_motion_indices must be indices below bps_points {}", self.bps_points));
+        }
+        if self.conditioning.has_dynamic_bps() == self.bps_motion_indices.is_empty() {
+            return bad(format!(
+                "conditioning {:?} {} per-frame basis points (got {})",
+                self.conditioning.name(),
+                if self.conditioning.has_dynamic_bps() { "needs" } else { "has no" },
+                self.bps_motion_indices.len()
+            ));
         }
         if self.text_dim == 0 {
             return bad("text_dim must be positive".into());
@@ -155,8 +210,17 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("n_heads"));
         let bad = DenoiserConfig { bps_motion_indices: vec![64], ..c.clone() };
         assert!(bad.validate().is_err());
-        let bad = DenoiserConfig { fps: 7.0, ..c };
+        let bad = DenoiserConfig { fps: 7.0, ..c.clone() };
         assert!(bad.validate().is_err());
+        // Baselines have no per-frame points, ours needs them; old configs read as ours.
+        let bad = DenoiserConfig { conditioning: ObjectConditioning::Chois, ..c.clone() };
+        assert!(bad.validate().unwrap_err().to_string().contains("has no per-frame"));
+        DenoiserConfig { conditioning: ObjectConditioning::Lingo, bps_motion_indices: vec![], ..c.clone() }.validate().unwrap();
+        let bad = DenoiserConfig { bps_motion_indices: vec![], ..c.clone() };
+        assert!(bad.validate().unwrap_err().to_string().contains("needs per-frame"));
+        let mut old = serde_json::to_value(&c).unwrap();
+        old.as_object_mut().unwrap().remove("conditioning");
+        assert_eq!(serde_json::from_value::<DenoiserConfig>(old).unwrap().conditioning, ObjectConditioning::Giraf);
     }
 
     #[test]

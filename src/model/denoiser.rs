@@ -27,7 +27,8 @@ pub struct DenoiserInput {
     pub text: Tensor<2>,
     /// 1.0 keeps the text, 0.0 swaps in the learned null text (CFG): `[B, 1]`.
     pub text_keep: Tensor<2>,
-    /// The part's BPS o_d (normalised part frame): `[B, K]`.
+    /// The static object-shape condition (`features::object_condition`): the part's BPS o_d
+    /// (GIRAF, CHOIS-style) or occupancy + hand goal (LINGO-style): `[B, object_shape_dim]`.
     pub object_distances: Tensor<2>,
     /// Part pose, normalisation and joint in the canonical frame: `[B, OBJECT_GEOMETRY_DIM]`.
     pub object_geometry: Tensor<2>,
@@ -68,18 +69,20 @@ impl DenoiserConfig {
         Denoiser {
             // noisy body ⊕ known body ⊕ known mask
             body_in: LinearConfig::new(2 * bw + 1, d).init(device),
-            // noisy object-centric ⊕ known object-centric
-            object_frames: ObjectFrameEmbedding::new(2 * ow, d, self.locomotion_embedding == super::config::LocomotionEmbedding::Zeros, device),
+            // noisy object-centric ⊕ known object-centric (a 1-wide placeholder, never run, when
+            // the layout has no object-centric channels: the baselines)
+            object_frames: ObjectFrameEmbedding::new((2 * ow).max(1), d, self.locomotion_embedding == super::config::LocomotionEmbedding::Zeros, device),
             frame_position: Param::from_tensor(small2([self.window_frames, d])),
             step_mlp_in: LinearConfig::new(d, d).init(device),
             step_mlp_out: LinearConfig::new(d, d).init(device),
             text_in: LinearConfig::new(self.text_dim, d).init(device),
             null_text: Param::from_tensor(small1(d)),
-            object_distances_in: LinearConfig::new(self.bps_points, d).init(device),
+            object_distances_in: LinearConfig::new(self.object_shape_dim(), d).init(device),
             object_geometry_in: LinearConfig::new(OBJECT_GEOMETRY_DIM, d).init(device),
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
-            films: (0..self.n_layers).map(|_| Film::new(d, device)).collect(),
+            // No FiLM without per-frame object channels (the baselines).
+            films: if ow > 0 { (0..self.n_layers).map(|_| Film::new(d, device)).collect() } else { Vec::new() },
             layers: (0..self.n_layers).map(|_| TransformerEncoderLayer::new(&enc, device)).collect(),
             norm_out: LayerNormConfig::new(d).init(device),
             head: LinearConfig::new(d, w).init(device),
@@ -121,8 +124,10 @@ impl Denoiser {
         let body = Tensor::cat(vec![input.noisy.clone().narrow(2, 0, bw), input.known.clone().narrow(2, 0, bw), input.known_mask.clone()], 2);
         let pos = self.frame_position.val().narrow(0, 0, t).reshape([1, t, d]).expand([b, t, d]);
         let frames = self.body_in.forward(body) + pos;
-        let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.clone().narrow(2, bw, ow)], 2);
-        let film_in = self.object_frames.forward(object_channels, input.locomotion_mask);
+        let film_in = (ow > 0).then(|| {
+            let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.clone().narrow(2, bw, ow)], 2);
+            self.object_frames.forward(object_channels, input.locomotion_mask)
+        });
 
         // Condition tokens.
         let step = Tensor::<2>::from_data(TensorData::new(step_embedding(&input.steps, d), [b, d]), &device);
@@ -138,10 +143,15 @@ impl Denoiser {
 
         let c = DenoiserConfig::CONDITION_TOKENS;
         let mut h = Tensor::cat(vec![conditions, frames], 1);
-        for (film, layer) in self.films.iter().zip(&self.layers) {
-            let cond = h.clone().narrow(1, 0, c);
-            let fr = film.forward(h.narrow(1, c, t), film_in.clone());
-            h = layer.forward(Tensor::cat(vec![cond, fr], 1), None, None);
+        for (i, layer) in self.layers.iter().enumerate() {
+            h = match (&film_in, self.films.get(i)) {
+                (Some(e), Some(film)) => {
+                    let cond = h.clone().narrow(1, 0, c);
+                    let fr = film.forward(h.narrow(1, c, t), e.clone());
+                    layer.forward(Tensor::cat(vec![cond, fr], 1), None, None)
+                }
+                _ => layer.forward(h, None, None),
+            };
         }
         // Residual to the known frames: the head predicts the motion relative to the mean of
         // the known prefix (the start pose, or the previous window's tail), so an untrained or
@@ -173,6 +183,7 @@ pub(crate) mod tests {
             bps_contact_threshold_m: 0.02,
             text_dropout: 0.1,
             locomotion_embedding: Default::default(),
+            conditioning: Default::default(),
         }
     }
 
@@ -196,7 +207,7 @@ pub(crate) mod tests {
             locomotion_mask: Tensor::from_data(TensorData::new(loco, [b, t, 1]), device),
             text: n2([b, c.text_dim]),
             text_keep: Tensor::ones([b, 1], device),
-            object_distances: n2([b, c.bps_points]),
+            object_distances: n2([b, c.object_shape_dim()]),
             object_geometry: n2([b, OBJECT_GEOMETRY_DIM]),
             has_object: Tensor::ones([b, 1], device),
         }
@@ -275,6 +286,29 @@ pub(crate) mod tests {
         let mut inter2 = input;
         inter2.locomotion_mask = Tensor::zeros([1, t, 1], &device);
         assert!((body_out(m.forward(inter)) - body_out(m.forward(inter2))).abs().max().into_scalar::<f32>() > 1e-3);
+    }
+
+    /// The baselines: no per-frame object channels and no FiLM; the object reaches the output
+    /// only through the static token, whose width follows the scheme.
+    #[test]
+    fn baseline_conditionings_have_no_film_and_use_their_shape_token() {
+        use crate::model::config::ObjectConditioning;
+        let device = Device::flex();
+        for conditioning in [ObjectConditioning::Chois, ObjectConditioning::Lingo] {
+            let c = DenoiserConfig { conditioning, bps_motion_indices: vec![], ..tiny_config() };
+            c.validate().unwrap();
+            let m = c.init(&device);
+            assert!(m.films.is_empty());
+            assert_eq!(c.layout().width(), c.layout().body_width());
+            assert_eq!(m.object_distances_in.weight.dims()[0], c.object_shape_dim());
+            let a = random_input(&c, 2, 5, &device);
+            let out = m.forward(a.clone());
+            assert_eq!(out.dims(), [2, 5, c.layout().body_width()]);
+            let mut b = a.clone();
+            b.object_distances = Tensor::random([2, c.object_shape_dim()], Distribution::Normal(0.0, 1.0), &device);
+            assert!((m.forward(b) - out).abs().max().into_scalar::<f32>() > 1e-4, "{conditioning:?}: the shape token must matter");
+        }
+        assert_eq!(DenoiserConfig { conditioning: ObjectConditioning::Lingo, ..tiny_config() }.object_shape_dim(), crate::features::object_condition::LINGO_CONDITION_DIM);
     }
 
     #[test]

@@ -25,20 +25,27 @@ pub struct ModelShape {
     /// FiLM's input on locomotion frames (learned: GIRAF; zeros: the "without FiLM" ablation).
     #[serde(default)]
     pub locomotion_embedding: crate::model::config::LocomotionEmbedding,
+    /// GIRAF, or a baseline's object condition (`chois`, `lingo`; these need
+    /// `bps_motion_points: 0`).
+    #[serde(default)]
+    pub conditioning: crate::model::config::ObjectConditioning,
 }
 
 impl Default for ModelShape {
     /// The paper's network: 8 layers, latent 256.
     fn default() -> Self {
-        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default() }
+        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default() }
     }
 }
 
 impl ModelShape {
     pub fn resolve(&self, bps: &crate::features::bps::BpsConfig) -> Result<DenoiserConfig> {
         let basis = crate::features::bps::BpsBasis::sample(bps.num_points, bps.seed);
-        if self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points {
+        if self.conditioning.has_dynamic_bps() && (self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points) {
             return Err(Error::invalid(format!("bps_motion_points {} must be in 1..={}", self.bps_motion_points, bps.num_points)));
+        }
+        if !self.conditioning.has_dynamic_bps() && self.bps_motion_points != 0 {
+            return Err(Error::invalid(format!("conditioning {:?} has no per-frame basis points: set bps_motion_points to 0 (got {})", self.conditioning.name(), self.bps_motion_points)));
         }
         let c = DenoiserConfig {
             d_model: self.d_model,
@@ -56,6 +63,7 @@ impl ModelShape {
             bps_contact_threshold_m: bps.contact_threshold_m,
             text_dropout: self.text_dropout,
             locomotion_embedding: self.locomotion_embedding,
+            conditioning: self.conditioning,
         };
         c.validate()?;
         Ok(c)

@@ -11,6 +11,7 @@ use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
 use crate::diffusion::{LossMasks, NoiseSchedule};
 use crate::error::{Error, Result};
 use crate::features::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
+use crate::features::object_condition::object_shape_condition;
 use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use crate::model::denoiser::DenoiserInput;
 use crate::model::layout::MotionLayout;
@@ -86,12 +87,14 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
                 Some(o) => object_geometry(o, seq.object_states[0])?,
                 None => [0.0; OBJECT_GEOMETRY_DIM],
             };
+            let initial_state = seq.object_states.first().copied().unwrap_or(0.0);
+            let object_distances = object_shape_condition(config, object.as_ref(), initial_state, Some(&labels.object_distances))?;
             let next = text_index.len();
             let text = *text_index.entry(seq.text.clone()).or_insert(next);
             if text == ds.texts.len() {
                 ds.texts.push(seq.text.clone());
             }
-            ds.sequences.push(SequenceFeatures { id: seq.id.clone(), rows, frames: picked.len(), text, object_distances: labels.object_distances.clone(), geometry, has_object: object.is_some() });
+            ds.sequences.push(SequenceFeatures { id: seq.id.clone(), rows, frames: picked.len(), text, object_distances, geometry, has_object: object.is_some() });
         }
     }
     if ds.sequences.is_empty() {
@@ -190,7 +193,7 @@ impl WindowDataset {
     /// text dropout) comes from `rng`, so a batch is a pure function of its seed.
     pub fn batch(&self, windows: &[WindowRef], opts: &BatchOptions, rng: &mut SplitMix64) -> HostBatch {
         let (b, t, w) = (windows.len(), self.window_frames, self.layout.width());
-        let k = opts.config.bps_points;
+        let k = opts.config.object_shape_dim();
         let mut hb = HostBatch {
             b,
             t,

@@ -86,7 +86,7 @@ fn validation_loss(model: &Denoiser, ds: &WindowDataset, config: &TrainConfig, o
         let p = if v % 2 == 0 { 1.0 } else { 0.0 };
         let (_, windows) = draw_windows(ds, config.batch_size.min(32), p, &mut rng);
         let hb = ds.batch(&windows, opts, &mut rng);
-        let batch = hb.to_device(schedule, opts.config.text_dim, opts.config.bps_points, device);
+        let batch = hb.to_device(schedule, opts.config.text_dim, opts.config.object_shape_dim(), device);
         let pred = model.forward(batch.input);
         let (loss, _) = x0_loss(&opts.config.layout(), &config.loss, pred, batch.target, &batch.masks);
         total += loss.into_scalar::<f32>() as f64;
@@ -231,7 +231,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng)
         };
         let hb = train_ds.batch(&windows, &train_opts, &mut rng);
-        let batch = hb.to_device(&schedule, denoiser_config.text_dim, denoiser_config.bps_points, &device);
+        let batch = hb.to_device(&schedule, denoiser_config.text_dim, denoiser_config.object_shape_dim(), &device);
         device.seed(config.seed ^ (step as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
         let pred = model.forward(batch.input);
         let (loss, _) = x0_loss(&layout, &config.loss, pred, batch.target, &batch.masks);
@@ -304,7 +304,7 @@ mod tests {
     fn tiny_train_config(data: &Path) -> TrainConfig {
         TrainConfig {
             data: data.display().to_string(),
-            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default() },
+            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default() },
             diffusion: crate::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
             batch_size: 4,
             steps: 8,
@@ -392,7 +392,7 @@ mod tests {
             let mut total = 0.0;
             for k in 0..4 {
                 let hb = ds.batch(&window, &opts, &mut SplitMix64::new(1000 + k));
-                let b = hb.to_device(&schedule, dc.text_dim, dc.bps_points, &Device::flex());
+                let b = hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &Device::flex());
                 let (l, _) = x0_loss(&layout, &cfg.loss, m.forward(b.input), b.target, &b.masks);
                 total += l.into_scalar::<f32>() as f64;
             }
@@ -401,7 +401,7 @@ mod tests {
         let before = eval(&model.valid());
         for step in 0..300 {
             let hb = ds.batch(&window, &opts, &mut SplitMix64::new(step));
-            let b = hb.to_device(&schedule, dc.text_dim, dc.bps_points, &device);
+            let b = hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &device);
             let (loss, _) = x0_loss(&layout, &cfg.loss, model.forward(b.input), b.target, &b.masks);
             let g = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(2e-3, model, g);
