@@ -153,7 +153,7 @@ fn train_a_tiny_model_from_the_cli() {
     let results = dir.join("eval");
     let md = dir.join("results.md");
     let method = format!("tiny={},{},{}", run.display(), baseline_runs[0], baseline_runs[1]);
-    let out = giraf(&["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", &method, "--steps", "2", "--max-sequences", "2", "--out", results.to_str().unwrap(), "--results-md", md.to_str().unwrap()]);
+    let out = giraf(&["eval", "--data", data.to_str().unwrap(), "--split", "train", "--methods", &method, "--jobs", "2", "--steps", "2", "--max-sequences", "2", "--out", results.to_str().unwrap(), "--results-md", md.to_str().unwrap()]);
     assert!(out.status.success(), "{}", stderr(&out));
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(results.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["methods"][0]["method"], "tiny");

@@ -283,6 +283,10 @@ struct ProtocolArgs {
     dno_iterations: Option<usize>,
     #[arg(long, default_value_t = 8)]
     max_windows: usize,
+    /// Methods evaluated at once, each on its own thread (the numbers do not depend on it:
+    /// every sample's noise comes from its own seed).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
 }
 
 #[derive(Subcommand)]
@@ -601,17 +605,36 @@ mod protocol_cli {
         let mut summaries = Vec::new();
         let mut all_samples = vec![("recorded".to_string(), gt_scores)];
         let mut clips = Vec::new();
-        for spec in specs {
+        if a.jobs == 0 {
+            return Err(Error::invalid("--jobs must be at least 1"));
+        }
+        let evaluate = |spec: MethodSpec| -> Result<(String, giraf::eval::protocol::MethodRun)> {
             let name = spec.name.clone();
             let method = Method::load(spec, &device)?;
-            let progress = Progress::new("protocol");
             eprintln!("method {name}");
             let run = run_method(&method, &body, &cases, &geometries, &text, &options, &device, &mut |done, total, last| {
-                progress.update(done, total);
                 if done == total || done % 10 == 0 {
-                    eprintln!("  {} ({}): MPJPE {:.1} cm, contact F1 {:.2}, success {}, {:.1} s", last.id, last.category, last.mpjpe_cm, last.contact.f1(), last.success.success, last.seconds);
+                    eprintln!("  {name} {done}/{total} {} ({}): MPJPE {:.1} cm, contact F1 {:.2}, success {}, {:.1} s", last.id, last.category, last.mpjpe_cm, last.contact.f1(), last.success.success, last.seconds);
                 }
             })?;
+            Ok((name, run))
+        };
+        let mut runs = Vec::with_capacity(specs.len());
+        let mut pending = specs.into_iter();
+        loop {
+            let batch: Vec<MethodSpec> = pending.by_ref().take(a.jobs).collect();
+            if batch.is_empty() {
+                break;
+            }
+            let done: Vec<Result<_>> = std::thread::scope(|scope| {
+                let handles: Vec<_> = batch.into_iter().map(|spec| scope.spawn(|| evaluate(spec))).collect();
+                handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("an evaluation thread panicked")))).collect()
+            });
+            for r in done {
+                runs.push(r?);
+            }
+        }
+        for (name, run) in runs {
             summaries.push(summarize(&name, &run.scores));
             all_samples.push((name.clone(), run.scores));
             clips.push((name, run.clips));
