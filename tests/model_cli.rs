@@ -167,6 +167,7 @@ fn train_a_tiny_model_from_the_cli() {
     assert_eq!(json["samples"][1][1].as_array().unwrap().len(), 2, "two sequences, one sample each");
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("## Table 1") && text.contains("| tiny |") && text.contains("## Hand control"), "{text}");
+    assert!(text.contains("## Methods") && text.contains("chois conditioning, no dynamic BPS, no FiLM") && text.contains("giraf conditioning, dynamic BPS M = 8"), "{text}");
     for (args, want) in [
         (vec!["eval", "--split", "train"], "--data"),
         (vec!["eval", "--data", data.to_str().unwrap(), "--methods", "nonsense"], "nonsense"),

@@ -608,16 +608,16 @@ mod protocol_cli {
         if a.jobs == 0 {
             return Err(Error::invalid("--jobs must be at least 1"));
         }
-        let evaluate = |spec: MethodSpec| -> Result<(String, giraf::eval::protocol::MethodRun)> {
+        let evaluate = |spec: MethodSpec| -> Result<(String, String, giraf::eval::protocol::MethodRun)> {
             let name = spec.name.clone();
             let method = Method::load(spec, &device)?;
-            eprintln!("method {name}");
+            eprintln!("method {name}: {}", method.describe());
             let run = run_method(&method, &body, &cases, &geometries, &text, &options, &device, &mut |done, total, last| {
                 if done == total || done % 10 == 0 {
                     eprintln!("  {name} {done}/{total} {} ({}): MPJPE {:.1} cm, contact F1 {:.2}, success {}, {:.1} s", last.id, last.category, last.mpjpe_cm, last.contact.f1(), last.success.success, last.seconds);
                 }
             })?;
-            Ok((name, run))
+            Ok((name, method.describe(), run))
         };
         let mut runs = Vec::with_capacity(specs.len());
         let mut pending = specs.into_iter();
@@ -634,8 +634,8 @@ mod protocol_cli {
                 runs.push(r?);
             }
         }
-        for (name, run) in runs {
-            summaries.push(summarize(&name, &run.scores));
+        for (name, model, run) in runs {
+            summaries.push(giraf::eval::results::MethodSummary { model, ..summarize(&name, &run.scores) });
             all_samples.push((name.clone(), run.scores));
             clips.push((name, run.clips));
         }

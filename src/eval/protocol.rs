@@ -214,7 +214,44 @@ pub struct Method {
 impl Method {
     pub fn load(spec: MethodSpec, device: &Device) -> Result<Self> {
         let bundle = ModelBundle::load_dir(&spec.model_dir, device)?;
+        if spec.dno.is_some() && !bundle.config.denoiser.conditioning.has_dynamic_bps() {
+            return Err(Error::invalid(format!(
+                "method {:?}: {} is a {:?} model, which predicts no per-frame contacts; DNO needs a GIRAF model",
+                spec.name,
+                spec.model_dir.display(),
+                bundle.config.denoiser.conditioning.name()
+            )));
+        }
         Ok(Self { spec, bundle })
+    }
+
+    /// One line for the results' methods table: conditioning, FiLM input, network size,
+    /// training budget and switches (from the config tree saved beside the weights), and DNO.
+    pub fn describe(&self) -> String {
+        let d = &self.bundle.config.denoiser;
+        let t = &self.bundle.config.training;
+        let film = if !d.conditioning.has_dynamic_bps() {
+            "no dynamic BPS, no FiLM".to_string()
+        } else {
+            format!("dynamic BPS M = {}, FiLM locomotion input {}", d.bps_motion_indices.len(), format!("{:?}", d.locomotion_embedding).to_lowercase())
+        };
+        let steps = t["history"]["step"].as_u64().or_else(|| t["config"]["steps"].as_u64());
+        let batch = t["config"]["batch_size"].as_u64();
+        let budget = match (steps, batch) {
+            (Some(s), Some(b)) => format!("{s} steps × {b}"),
+            _ => "budget unknown".into(),
+        };
+        let ablation = &t["config"]["ablation"];
+        let mut switches = Vec::new();
+        if ablation["mixed_batches"].as_bool() == Some(true) {
+            switches.push("mixed batches");
+        }
+        if ablation["no_augmentation"].as_bool() == Some(true) {
+            switches.push("no augmentation");
+        }
+        let switches = if switches.is_empty() { String::new() } else { format!(", {}", switches.join(", ")) };
+        let dno = self.spec.dno.as_ref().map_or(String::new(), |c| format!(", DNO {} iterations", c.stages.iter().map(|s| format!("{} {}", s.iterations, s.name)).collect::<Vec<_>>().join(" + ")));
+        format!("`{}`: {} conditioning, {film}, {} layers × {}, {budget}{switches}{dno}", self.spec.model_dir.display(), d.conditioning.name(), d.n_layers, d.d_model)
     }
 
     /// Generates sample `sample` of `case` (30 fps, world frame).

@@ -45,6 +45,9 @@ pub struct CategorySuccess {
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct MethodSummary {
     pub method: String,
+    /// What the method's model is (conditioning, FiLM input, size, training budget and
+    /// switches), from its saved config tree; empty for the recorded reference.
+    pub model: String,
     pub samples: usize,
     pub mpjpe_cm: f32,
     pub mpvpe_cm: f32,
@@ -112,6 +115,7 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
     per_category.sort_by(|a, b| (a.held_out, &a.category).cmp(&(b.held_out, &b.category)));
     MethodSummary {
         method: method.to_string(),
+        model: String::new(),
         samples: seen.len(),
         mpjpe_cm: mean(seen.iter().map(|s| s.mpjpe_cm)),
         mpvpe_cm: mean(seen.iter().map(|s| s.mpvpe_cm)),
@@ -173,6 +177,11 @@ pub fn markdown(r: &ResultsReport, command: &str) -> String {
     if let Some(e) = &r.evaluator {
         s.push_str(&format!("Evaluator (text–motion embeddings for R-precision, FID, MM distance, diversity): `{e}`\n\n"));
     }
+    s.push_str("## Methods\n\n| method | model |\n|---|---|\n");
+    for m in &r.methods {
+        s.push_str(&format!("| {} | {} |\n", m.method, m.model));
+    }
+    s.push('\n');
     let rows: Vec<&MethodSummary> = std::iter::once(&r.ground_truth).chain(&r.methods).collect();
     s.push_str("## Table 1 — reconstruction and contact\n\n| method | samples | MPJPE (cm) ↓ | MPVPE (cm) ↓ | hand error (cm) ↓ | object error (cm) ↓ | contact distance (cm) ↓ | contact precision ↑ | recall ↑ | F1 ↑ | accuracy ↑ |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for m in &rows {
