@@ -168,6 +168,19 @@ fn train_a_tiny_model_from_the_cli() {
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("## Table 1") && text.contains("| tiny |") && text.contains("## Hand control"), "{text}");
     assert!(text.contains("## Methods") && text.contains("chois conditioning, no dynamic BPS, no FiLM") && text.contains("giraf conditioning, dynamic BPS M = 8"), "{text}");
+    // The drawer-height sweep with the tiny model and a baseline, and a height no drawer has.
+    let sweep_json = dir.join("heights.json");
+    let sweep_md = dir.join("heights.md");
+    let methods = format!("tiny={},{}", run.display(), baseline_runs[1]);
+    let out = giraf(&["eval", "heights", "--methods", &methods, "--heights", "0.5,1.3", "--samples", "1", "--steps", "2", "--windows", "1", "--jobs", "2", "--out", sweep_json.to_str().unwrap(), "--results-md", sweep_md.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let sweep: serde_json::Value = serde_json::from_slice(&std::fs::read(&sweep_json).unwrap()).unwrap();
+    assert_eq!(sweep["methods"][1]["method"], "lingo");
+    assert_eq!(sweep["methods"][0]["samples"].as_array().unwrap().len(), 2, "two heights, one sample each");
+    let text = std::fs::read_to_string(&sweep_md).unwrap();
+    assert!(text.contains("| 0.50* |") && text.contains("| 1.30* |") && text.contains("lingo: success"), "{text}");
+    let out = giraf(&["eval", "heights", "--methods", &methods, "--heights", "2.5", "--samples", "1", "--steps", "2", "--out", sweep_json.to_str().unwrap(), "--results-md", sweep_md.to_str().unwrap()]);
+    assert!(!out.status.success() && stderr(&out).contains("2.5"), "{}", stderr(&out));
     for (args, want) in [
         (vec!["eval", "--split", "train"], "--data"),
         (vec!["eval", "--data", data.to_str().unwrap(), "--methods", "nonsense"], "nonsense"),

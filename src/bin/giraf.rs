@@ -324,6 +324,38 @@ enum EvalCommand {
         #[arg(long, default_value_t = 1.5)]
         distance: f32,
     },
+    /// Drawer-height sweep: the default drawer rebuilt with its handle at each height, every
+    /// method prompted from the same start pose; success, contact distance and penetration per
+    /// height, in a JSON and a markdown table.
+    Heights {
+        /// `NAME=MODEL_DIR` (or `ours` for assets/model), comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "ours")]
+        methods: Vec<String>,
+        /// Handle heights, metres.
+        #[arg(long, value_delimiter = ',', default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2")]
+        heights: Vec<f32>,
+        #[arg(long, default_value_t = 4)]
+        samples: usize,
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
+        #[arg(long, default_value = "a person opens the drawer with the right hand")]
+        prompt: String,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        #[arg(long, default_value = "docs/results/heights.json")]
+        out: PathBuf,
+        #[arg(long, default_value = "docs/results-heights.md")]
+        results_md: PathBuf,
+        /// Methods run at once, each on its own thread.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+    },
     /// DNO before/after on the 16 acceptance prompts: penetration, contact distance and jitter
     /// (exact CPU geometry) and task success of the plain and the refined samples.
     Dno {
@@ -485,6 +517,9 @@ fn run(cli: Cli) -> Result<()> {
                 None => println!("the corpus has too few test sequences for its own R-precision"),
             }
             Ok(())
+        }
+        Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs }), .. } => {
+            sample::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs)
         }
         Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance }), .. } => sample::success(&model, &body, &out, steps, windows, seed, distance),
         Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
@@ -992,6 +1027,93 @@ mod sample {
         println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
         giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (120, 120))?;
         giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
+        Ok(())
+    }
+
+    /// `giraf eval heights`: the drawer-height sweep (`eval::sweep`) for each method.
+    #[allow(clippy::too_many_arguments)]
+    pub fn heights(methods: &[String], heights: &[f32], samples: usize, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt: &str, body: &Path, out: &Path, results_md: &Path, jobs: usize) -> Result<()> {
+        use giraf::eval::sweep::{drawer_height_sweep, SweepSample, TRAINING_DRAWER_HANDLE_HEIGHTS_M};
+        if samples == 0 || jobs == 0 || heights.is_empty() {
+            return Err(Error::invalid("giraf eval heights: --samples, --jobs and --heights must be non-empty / at least 1"));
+        }
+        let specs: Vec<(String, PathBuf)> = methods
+            .iter()
+            .map(|m| match m.split_once('=') {
+                Some((n, d)) if !n.is_empty() && !d.is_empty() => Ok((n.to_string(), PathBuf::from(d))),
+                None if m == "ours" => Ok(("ours".to_string(), PathBuf::from("assets/model"))),
+                _ => Err(Error::invalid(format!("--methods: {m:?}: use ours or NAME=MODEL_DIR"))),
+            })
+            .collect::<Result<_>>()?;
+        let device = Device::flex();
+        let body = giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
+        let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+        let text = encoder.embed_to_vec(&[prompt])?.remove(0);
+        let run = |(name, dir): &(String, PathBuf)| -> Result<(String, Vec<SweepSample>)> {
+            let bundle = ModelBundle::load_dir(dir, &device)?;
+            let p = dir.join("start_pose.json");
+            let p = if p.exists() { p } else { PathBuf::from("assets/model/start_pose.json") };
+            let pose = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+            let mut opts = SampleOptions::from_bundle(&bundle, seed);
+            opts.windows = windows;
+            if let Some(s) = steps {
+                opts.sample_steps = s;
+            }
+            eprintln!("heights: {name} ({})", dir.display());
+            Ok((name.clone(), drawer_height_sweep(&bundle, &body, &pose, &text, heights, samples, &opts, distance, &device)?))
+        };
+        let mut results = Vec::new();
+        for chunk in specs.chunks(jobs) {
+            let done: Vec<Result<_>> = std::thread::scope(|scope| {
+                let hs: Vec<_> = chunk.iter().map(|spec| scope.spawn(|| run(spec))).collect();
+                hs.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a sweep thread panicked")))).collect()
+            });
+            for r in done {
+                results.push(r?);
+            }
+        }
+        let command = format!(
+            "giraf eval heights --methods {} --heights {} --samples {samples}{} --windows {windows} --seed {seed} --distance {distance} --prompt {prompt:?}",
+            methods.join(","),
+            heights.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
+            steps.map_or(String::new(), |s| format!(" --steps {s}"))
+        );
+        let (lo, hi) = TRAINING_DRAWER_HANDLE_HEIGHTS_M;
+        let mut md = format!("# Drawer-height sweep\n\nRegenerate with `{command}`; every sample is in `{}`.\n\nThe default drawer rebuilt with its handle (the front's centre) at each height, the body starting {distance} m in front of it, facing it, the prompt {prompt:?}; {samples} samples per height and method. The corpus's training drawers have handles at {lo}–{hi} m (before augmentation), so heights outside are extrapolation (marked *). Success as in docs/results.md (reach ∧ a hand within 2 cm of the part on ≥ 6 frames ∧ the part opened ≥ 25 % of its range); contact distance: mean nearest-hand distance to the part over the frames it moves (– when it never moves); penetration: mean deepest body vertex, cm.\n\n", out.display());
+        md.push_str("| handle height (m) |");
+        for (name, _) in &results {
+            md.push_str(&format!(" {name}: success | {name}: contact (cm) | {name}: penetration (cm) |"));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|---|---|".repeat(results.len()));
+        md.push('\n');
+        let mean = |xs: Vec<f32>| -> String {
+            let v: Vec<f32> = xs.into_iter().filter(|x| x.is_finite()).collect();
+            if v.is_empty() { "–".into() } else { format!("{:.1}", v.iter().sum::<f32>() / v.len() as f32) }
+        };
+        for &h in heights {
+            let outside = h < lo - 1e-4 || h > hi + 1e-4;
+            md.push_str(&format!("| {h:.2}{} |", if outside { "*" } else { "" }));
+            for (_, samples) in &results {
+                let at: Vec<&SweepSample> = samples.iter().filter(|s| s.handle_height_m == h).collect();
+                let ok = at.iter().filter(|s| s.success.success).count();
+                md.push_str(&format!(" {ok}/{} | {} | {} |", at.len(), mean(at.iter().map(|s| s.contact_distance_cm).collect()), mean(at.iter().map(|s| s.penetration_cm).collect())));
+            }
+            md.push('\n');
+        }
+        md.push_str("\n| all heights |");
+        for (_, samples) in &results {
+            let ok = samples.iter().filter(|s| s.success.success).count();
+            md.push_str(&format!(" {ok}/{} | {} | {} |", samples.len(), mean(samples.iter().map(|s| s.contact_distance_cm).collect()), mean(samples.iter().map(|s| s.penetration_cm).collect())));
+        }
+        md.push('\n');
+        if let Some(d) = out.parent() {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d.display().to_string(), e))?;
+        }
+        let json = serde_json::json!({ "command": command, "methods": results.iter().map(|(n, s)| serde_json::json!({ "method": n, "samples": s })).collect::<Vec<_>>() });
+        giraf::error::write_file(out, serde_json::to_string_pretty(&json).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
+        giraf::error::write_file(results_md, md.as_bytes())?;
+        println!("{md}");
         Ok(())
     }
 
