@@ -177,7 +177,7 @@ pub fn markdown(r: &ResultsReport, command: &str) -> String {
     if let Some(e) = &r.evaluator {
         s.push_str(&format!("Evaluator (text–motion embeddings for R-precision, FID, MM distance, diversity): `{e}`\n\n"));
     }
-    s.push_str("## Methods\n\n| method | model |\n|---|---|\n");
+    s.push_str("## Methods\n\nEvery model is the same denoiser (`model::denoiser`), trained by the same `giraf train` on the same corpus; only what its config switches differs. The object reaches it as `model.conditioning` says: **giraf** — the part's BPS o_d + geometry token, and per-frame hand distances and contacts to M basis points (dynamic BPS) fed through FiLM, with a learned embedding on locomotion frames (`zeros` = the \"without FiLM\" ablation); **chois** (CHOIS-style) — the part's BPS o_d + geometry as one static token, no per-frame object channels, no FiLM (the same model is GIRAF's \"without dynamic BPS\" ablation); **lingo** (LINGO-style) — a 12³ occupancy grid of the object and a hand goal (the handle centre), both in the canonical frame, + geometry as one static token (`features::object_condition`). The baselines are re-implementations of the conditioning idea on our network, not the original systems (CHOIS also has waypoints and guidance, LINGO a body-centred occupancy per frame).\n\n| method | model |\n|---|---|\n");
     for m in &r.methods {
         s.push_str(&format!("| {} | {} |\n", m.method, m.model));
     }
