@@ -179,6 +179,7 @@ fn train_a_tiny_model_from_the_cli() {
     assert_eq!(sweep["methods"][0]["samples"].as_array().unwrap().len(), 2, "two heights, one sample each");
     let text = std::fs::read_to_string(&sweep_md).unwrap();
     assert!(text.contains("| 0.50* |") && text.contains("| 1.30* |") && text.contains("lingo: success"), "{text}");
+    assert!(dir.join("heights-lingo.png").exists() && text.contains("[lingo](heights-lingo.png)"), "{text}");
     let out = giraf(&["eval", "heights", "--methods", &methods, "--heights", "2.5", "--samples", "1", "--steps", "2", "--out", sweep_json.to_str().unwrap(), "--results-md", sweep_md.to_str().unwrap()]);
     assert!(!out.status.success() && stderr(&out).contains("2.5"), "{}", stderr(&out));
     for (args, want) in [

@@ -1110,6 +1110,17 @@ mod sample {
         if let Some(d) = out.parent() {
             std::fs::create_dir_all(d).map_err(|e| Error::io(d.display().to_string(), e))?;
         }
+        // One row per method and height (its first sample), to look at, not only count.
+        md.push_str("\nContact sheets (one row per height, lowest first; first sample of each):");
+        for (name, samples) in &results {
+            let sheet: Vec<_> = heights.iter().filter_map(|&h| samples.iter().find(|s| s.handle_height_m == h)).map(|s| (s.clip.clone(), Some(s.object.clone()))).collect();
+            let png = out.with_file_name(format!("heights-{name}.png"));
+            giraf::data::preview::write_contact_sheet(&png, &body, &sheet, 8, (120, 120))?;
+            let base = results_md.parent().unwrap_or(Path::new(""));
+            let link = png.strip_prefix(base).unwrap_or(&png);
+            md.push_str(&format!(" [{name}]({})", link.display()));
+        }
+        md.push('\n');
         let json = serde_json::json!({ "command": command, "methods": results.iter().map(|(n, s)| serde_json::json!({ "method": n, "samples": s })).collect::<Vec<_>>() });
         giraf::error::write_file(out, serde_json::to_string_pretty(&json).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
         giraf::error::write_file(results_md, md.as_bytes())?;

@@ -42,6 +42,11 @@ pub struct SweepSample {
     /// the part never moves).
     pub contact_distance_cm: f32,
     pub penetration_cm: f32,
+    /// The generated clip and its drawer (for contact sheets; not in the JSON).
+    #[serde(skip)]
+    pub clip: crate::data::sequence::MotionSequence,
+    #[serde(skip)]
+    pub object: ArticulatedObject,
 }
 
 /// Samples `samples` clips of `prompt` ("open" direction) per handle height, starting
@@ -61,7 +66,7 @@ pub fn drawer_height_sweep(bundle: &ModelBundle, body: &Body, start: &Pose, text
             let g = finish(bundle, &scene, &prepared, rows, "", seed)?;
             let r = success(&body.skeleton, &object, &g.sequence, Direction::Open)?;
             let p = physical(body, &object, &geometry, &g.sequence, 2)?;
-            out.push(SweepSample { handle_height_m: h, seed, success: r, contact_distance_cm: p.contact_distance_cm, penetration_cm: p.penetration_depth_cm });
+            out.push(SweepSample { handle_height_m: h, seed, success: r, contact_distance_cm: p.contact_distance_cm, penetration_cm: p.penetration_depth_cm, clip: g.sequence, object: object.clone() });
         }
     }
     Ok(out)
