@@ -15,6 +15,7 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serveStatic } from '../web/tests/static-server.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS } from '../web/tests/chromium.mjs';
 
 const { chromium } = await import('../web/node_modules/playwright-core/index.mjs');
 const args = process.argv.slice(2);
@@ -26,10 +27,6 @@ const STEPS = opt('steps', 10);
 const WINDOWS = opt('windows', 1);
 const CPU = args.includes('--cpu');
 const dist = fileURLToPath(new URL('../web/dist/', import.meta.url));
-const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
-const ARGS = ['--headless=new', '--no-sandbox', '--enable-unsafe-webgpu', '--disable-gpu-sandbox', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic',
-  '--use-angle=vulkan', '--enable-features=Vulkan', '--use-vulkan=swiftshader'];
 
 const wasmFile = readdirSync(join(dist, 'static')).find((f) => f.endsWith('.wasm'));
 const wasm = readFileSync(join(dist, 'static', wasmFile));
@@ -40,7 +37,7 @@ const sizeOf = (p) => statSync(join(dist, p)).size;
 
 const { server, url } = await serveStatic(dist);
 const profile = mkdtempSync(join(tmpdir(), 'giraf-bench-'));
-const context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1100, height: 700 } });
+const context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, viewport: { width: 1100, height: 700 } });
 const state = (page) => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
 const median = (xs) => {
   const s = [...xs].sort((a, b) => a - b);

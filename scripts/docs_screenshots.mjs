@@ -9,6 +9,7 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serveStatic } from '../web/tests/static-server.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS } from '../web/tests/chromium.mjs';
 
 const { chromium } = await import('../web/node_modules/playwright-core/index.mjs');
 const args = process.argv.slice(2);
@@ -23,14 +24,10 @@ const DNO = args.includes('--dno');
 const ZOOM = Number(opt('zoom', '0.6'));
 const dist = fileURLToPath(new URL('../web/dist/', import.meta.url));
 const images = fileURLToPath(new URL('../docs/images/', import.meta.url));
-const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
-const ARGS = ['--headless=new', '--no-sandbox', '--enable-unsafe-webgpu', '--disable-gpu-sandbox', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic',
-  '--use-angle=vulkan', '--enable-features=Vulkan', '--use-vulkan=swiftshader'];
 
 const { server, url } = await serveStatic(dist);
 const profile = mkdtempSync(join(tmpdir(), 'giraf-shots-'));
-const context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1280, height: 760 } });
+const context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, viewport: { width: 1280, height: 760 } });
 const state = (page) => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
 const redrawn = async (page, before) => {
   await page.waitForFunction((n) => window.__giraf.frames > n, before, { timeout: 60_000, polling: 100 });

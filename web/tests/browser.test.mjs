@@ -13,6 +13,7 @@ import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS } from './chromium.mjs';
 
 const { chromium } = await import('playwright-core').catch(() => {
   throw new Error('playwright-core is not installed in web/node_modules: run scripts/test.sh');
@@ -21,24 +22,6 @@ const { chromium } = await import('playwright-core').catch(() => {
 const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const READY_MS = Number(process.env.GIRAF_BROWSER_READY_MS ?? 180_000);
-const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
-const ARGS = [
-  '--headless=new',
-  '--no-sandbox',
-  '--enable-unsafe-webgpu',
-  '--disable-gpu-sandbox',
-  '--no-first-run',
-  '--disable-background-networking',
-  '--disable-component-update',
-  '--disable-sync',
-  '--disable-quic',
-  // Without these, headless Chromium composites in software and a WebGPU canvas comes out blank
-  // in screenshots (and in drawImage/toDataURL); with them it composites through ANGLE on
-  // Chromium's own SwiftShader Vulkan, and the canvas shows what WebGPU drew.
-  '--use-angle=vulkan',
-  '--enable-features=Vulkan',
-  '--use-vulkan=swiftshader',
-];
 
 /** Fraction of pixels whose colours differ by more than `tol` (sum of |dr|+|dg|+|db|). */
 function changed(a, b, tol = 60) {
@@ -85,7 +68,7 @@ test('the page renders the body and the object with WebGPU', { timeout: READY_MS
   context = await chromium.launchPersistentContext(profile, {
     executablePath: CHROMIUM,
     headless: true,
-    args: ARGS,
+    args: ARGS_WEBGPU_CANVAS,
     viewport: { width: 1280, height: 800 },
   });
   const page = context.pages()[0] ?? (await context.newPage());

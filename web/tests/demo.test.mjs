@@ -11,14 +11,11 @@ import { fileURLToPath } from 'node:url';
 import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
 import { validateFile, errorLines } from './validate_gltf.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS } from './chromium.mjs';
 
 const { chromium } = await import('playwright-core');
 const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
-const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
-const ARGS = ['--headless=new', '--no-sandbox', '--enable-unsafe-webgpu', '--disable-gpu-sandbox', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync', '--disable-quic',
-  '--use-angle=vulkan', '--enable-features=Vulkan', '--use-vulkan=swiftshader'];
 
 function changed(a, b, tol = 60) {
   let n = 0;
@@ -43,7 +40,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
     rmSync(profile, { recursive: true, force: true });
     rmSync(downloads, { recursive: true, force: true });
   });
-  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, acceptDownloads: true, viewport: { width: 1100, height: 700 } });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, acceptDownloads: true, viewport: { width: 1100, height: 700 } });
   const watch = (page) => {
     page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
     page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));

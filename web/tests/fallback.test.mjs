@@ -11,15 +11,12 @@ import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
+import { CHROMIUM, ARGS_WEBGL_ONLY } from './chromium.mjs';
 
 const { chromium } = await import('playwright-core');
 const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
-const CHROMIUM = process.env.GIRAF_CHROMIUM ?? '/usr/bin/chromium';
-// No --enable-unsafe-webgpu: WebGL2 through ANGLE on SwiftShader.
-const ARGS = ['--headless=new', '--no-sandbox', '--disable-gpu-sandbox', '--no-first-run', '--disable-background-networking',
-  '--disable-component-update', '--disable-sync', '--disable-quic', '--use-angle=swiftshader', '--enable-unsafe-swiftshader'];
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
 
@@ -35,7 +32,7 @@ test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU 
     server.close();
     rmSync(profile, { recursive: true, force: true });
   });
-  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS, viewport: { width: 1100, height: 700 } });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGL_ONLY, viewport: { width: 1100, height: 700 } });
   // Whatever this Chromium build ships, the page must see a browser without WebGPU.
   await context.addInitScript(() => {
     Object.defineProperty(Navigator.prototype, 'gpu', { get: () => undefined, configurable: true });
