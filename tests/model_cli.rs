@@ -168,6 +168,15 @@ fn train_a_tiny_model_from_the_cli() {
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("## Table 1") && text.contains("| tiny |") && text.contains("## Hand control"), "{text}");
     assert!(text.contains("## Methods") && text.contains("chois conditioning, no dynamic BPS, no FiLM") && text.contains("giraf conditioning, dynamic BPS M = 8"), "{text}");
+    // results.md rendered again from the JSON, against another reference; a wrong name is named.
+    let md2 = dir.join("results2.md");
+    let out = giraf(&["eval", "report", "--results", results.join("results.json").to_str().unwrap(), "--results-md", md2.to_str().unwrap(), "--reference", "chois"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text2 = std::fs::read_to_string(&md2).unwrap();
+    assert!(text2.contains("## Paired differences against chois") && text2.contains("| tiny | 2 |"), "{text2}");
+    assert!(text.contains("## Paired differences against tiny"), "{text}");
+    let out = giraf(&["eval", "report", "--results", results.join("results.json").to_str().unwrap(), "--results-md", md2.to_str().unwrap(), "--reference", "nobody"]);
+    assert!(!out.status.success() && stderr(&out).contains("nobody"), "{}", stderr(&out));
     // The drawer-height sweep with the tiny model and a baseline, and a height no drawer has.
     let sweep_json = dir.join("heights.json");
     let sweep_md = dir.join("heights.md");

@@ -287,6 +287,9 @@ struct ProtocolArgs {
     /// every sample's noise comes from its own seed).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
+    /// The method the paired-differences table is taken against (default: the first).
+    #[arg(long)]
+    reference: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -323,6 +326,16 @@ enum EvalCommand {
         /// Start distance in front of the object, metres.
         #[arg(long, default_value_t = 1.5)]
         distance: f32,
+    },
+    /// Render results.md again from a results.json (e.g. with another --reference), without
+    /// generating anything.
+    Report {
+        #[arg(long, default_value = "docs/results/results.json")]
+        results: PathBuf,
+        #[arg(long, default_value = "docs/results.md")]
+        results_md: PathBuf,
+        #[arg(long)]
+        reference: Option<String>,
     },
     /// Drawer-height sweep: the default drawer rebuilt with its handle at each height, every
     /// method prompted from the same start pose; success, contact distance and penetration per
@@ -518,6 +531,18 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Eval { what: Some(EvalCommand::Report { results, results_md, reference }), .. } => {
+            let report: giraf::eval::results::ResultsReport = serde_json::from_slice(&giraf::error::read_file(&results)?).map_err(|e| Error::invalid(format!("{}: {e}", results.display())))?;
+            if let Some(r) = &reference {
+                if !report.methods.iter().any(|m| &m.method == r) {
+                    let names: Vec<&str> = report.methods.iter().map(|m| m.method.as_str()).collect();
+                    return Err(Error::invalid(format!("{}: no method {r:?} (it has {})", results.display(), names.join(", "))));
+                }
+            }
+            giraf::error::write_file(&results_md, giraf::eval::results::markdown(&report, reference.as_deref()).as_bytes())?;
+            println!("wrote {}", results_md.display());
+            Ok(())
+        }
         Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs }), .. } => {
             sample::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs)
         }
@@ -619,6 +644,11 @@ mod protocol_cli {
         }
         let dno = sample::dno_config(a.dno_config.as_deref(), a.dno_iterations, None)?;
         let specs = a.methods.iter().map(|m| method_spec(m, &dno)).collect::<Result<Vec<_>>>()?;
+        if let Some(r) = &a.reference {
+            if !specs.iter().any(|m| &m.name == r) {
+                return Err(Error::invalid(format!("--reference {r:?} is not one of --methods")));
+            }
+        }
         let device = burn::tensor::Device::flex();
         let body = load_body(&a.body)?;
         let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
@@ -710,6 +740,7 @@ mod protocol_cli {
         };
         let command = format!("giraf eval --data {} --split {} --methods {} --samples {}{}{}", data.display(), a.split, a.methods.join(","), a.samples, a.steps.map_or(String::new(), |s| format!(" --steps {s}")), a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}")) + &a.dno_config.as_ref().map_or(String::new(), |p| format!(" --dno-config {}", p.display()));
         let report = ResultsReport {
+            command: command.clone(),
             dataset: serde_json::json!({ "dir": data.display().to_string(), "split": a.split, "sequences_in_split": sequences.len(), "cases_with_object": cases.len(), "corpus_sequences": manifest.sequences.len(), "corpus_seed": manifest.config.seed }),
             protocol: serde_json::to_value(&options).map_err(|e| Error::invalid(e.to_string()))?,
             evaluator: evaluator_json,
@@ -720,7 +751,7 @@ mod protocol_cli {
         std::fs::create_dir_all(&a.out).map_err(|e| Error::io(a.out.display().to_string(), e))?;
         let json_path = a.out.join("results.json");
         giraf::error::write_file(&json_path, serde_json::to_string_pretty(&report).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
-        giraf::error::write_file(&a.results_md, markdown(&report, &command).as_bytes())?;
+        giraf::error::write_file(&a.results_md, markdown(&report, a.reference.as_deref()).as_bytes())?;
         println!("wrote {} and {}", json_path.display(), a.results_md.display());
         for m in &report.methods {
             println!("{}: MPJPE {:.1} cm, hand {:.1} cm, contact F1 {:.3}, contact distance {:.1} cm, penetration {:.2} cm, success {:.0}%", m.method, m.mpjpe_cm, m.hand_error_cm, m.contact_f1, m.contact_distance_cm, m.penetration_cm, m.success_rate * 100.0);

@@ -204,7 +204,7 @@ pub fn contact_labels(hand_distance_m: &[[f32; 2]], threshold_m: f32) -> Result<
 
 /// The contact confusion matrix of one sequence (or, summed with [`ContactCounts::merge`], of
 /// many: pooled counts avoid the per-sequence zero-denominator conventions below).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct ContactCounts {
     pub true_positive: usize,
     pub false_positive: usize,

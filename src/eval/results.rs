@@ -3,26 +3,29 @@
 //! (frame, hand) counts of all samples before dividing, so short clips do not weigh as much
 //! as long ones. The held-out category (closet) is left out of the main tables and reported
 //! in the generalisation table.
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::data::sequence::HandUse;
 use crate::eval::metrics::ContactCounts;
 use crate::eval::protocol::SampleScores;
 
 /// Text–motion metrics of a method's clips (from the evaluator).
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Retrieval {
     /// Top-1, 2, 3 in batches of 32 (mean over shuffles), and their standard deviation.
     pub r_precision: Vec<f32>,
     pub r_precision_std: Vec<f32>,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub multimodal_distance: f32,
+    #[serde(deserialize_with = "crate::eval::results::f64_or_nan")]
     pub fid: f64,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub diversity: f32,
     pub diversity_pairs: usize,
 }
 
 /// "The text names this hand (these hands); how often does the clip use them?"
-#[derive(Clone, Copy, Debug, Default, Serialize)]
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
 pub struct HandControl {
     pub samples: usize,
     /// The named hand(s) are used (both, for "both hands").
@@ -31,7 +34,7 @@ pub struct HandControl {
     pub only_named: usize,
 }
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct CategorySuccess {
     pub category: String,
     pub held_out: bool,
@@ -42,28 +45,43 @@ pub struct CategorySuccess {
     pub direction: usize,
 }
 
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct MethodSummary {
     pub method: String,
     /// What the method's model is (conditioning, FiLM input, size, training budget and
     /// switches), from its saved config tree; empty for the recorded reference.
+    #[serde(default)]
     pub model: String,
     pub samples: usize,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub mpjpe_cm: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub mpvpe_cm: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub hand_error_cm: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub object_error_cm: f32,
     /// Mean over samples whose recording has contact.
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub contact_distance_cm: f32,
     pub contact: ContactCounts,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub contact_precision: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub contact_recall: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub contact_f1: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub contact_accuracy: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub penetration_cm: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub penetration_frequency: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub jitter_m_s2: f32,
+    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
     pub success_rate: f32,
+    #[serde(deserialize_with = "crate::eval::results::f64_or_nan")]
     pub seconds_per_sample: f64,
     pub retrieval: Option<Retrieval>,
     /// Left, right, both.
@@ -139,8 +157,11 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
 }
 
 /// Everything `giraf eval` writes (results.json) and renders (docs/results.md).
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ResultsReport {
+    /// The command line that produced it (results.md's "regenerate with").
+    #[serde(default)]
+    pub command: String,
     pub dataset: serde_json::Value,
     pub protocol: serde_json::Value,
     pub evaluator: Option<serde_json::Value>,
@@ -148,6 +169,15 @@ pub struct ResultsReport {
     pub ground_truth: MethodSummary,
     pub methods: Vec<MethodSummary>,
     pub samples: Vec<(String, Vec<SampleScores>)>,
+}
+
+/// JSON has no NaN: serde_json writes it as null, and these read null back as NaN.
+pub fn f32_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f32, D::Error> {
+    Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::NAN))
+}
+
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 fn f(x: f32, digits: usize) -> String {
@@ -159,7 +189,73 @@ fn pct(n: usize, d: usize) -> String {
 }
 
 /// docs/results.md: the protocol, then the tables (ground truth first as the reference row).
-pub fn markdown(r: &ResultsReport, command: &str) -> String {
+/// A paired difference (method − reference) over the samples both have, with a 95 % bootstrap
+/// interval (percentile, 2000 resamples of the pairs, fixed seed).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairedDifference {
+    pub mean: f64,
+    pub lo: f64,
+    pub hi: f64,
+    pub pairs: usize,
+}
+
+pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+
+/// `value(method) − value(reference)` over the seen-category samples present in both (matched
+/// by sequence id and sample index); pairs where either value is not finite are skipped.
+/// `None` with no pair.
+pub fn paired_difference(method: &[SampleScores], reference: &[SampleScores], value: impl Fn(&SampleScores) -> Option<f64>) -> Option<PairedDifference> {
+    let d: Vec<f64> = method
+        .iter()
+        .filter(|m| !m.held_out)
+        .filter_map(|m| {
+            let r = reference.iter().find(|r| r.id == m.id && r.sample == m.sample)?;
+            let (a, b) = (value(m)?, value(r)?);
+            (a.is_finite() && b.is_finite()).then_some(a - b)
+        })
+        .collect();
+    if d.is_empty() {
+        return None;
+    }
+    let n = d.len();
+    let mean = d.iter().sum::<f64>() / n as f64;
+    let mut rng = crate::rng::SplitMix64::new(0);
+    let mut means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES).map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64).collect();
+    means.sort_by(|a, b| a.total_cmp(b));
+    let at = |q: f64| means[((q * (BOOTSTRAP_RESAMPLES - 1) as f64).round() as usize).min(BOOTSTRAP_RESAMPLES - 1)];
+    Some(PairedDifference { mean, lo: at(0.025), hi: at(0.975), pairs: n })
+}
+
+/// The paired-differences table against `reference` (a method name in the report).
+fn paired_table(r: &ResultsReport, reference: &str) -> String {
+    let Some((_, base)) = r.samples.iter().find(|(n, _)| n == reference) else {
+        return String::new();
+    };
+    let cell = |d: Option<PairedDifference>, scale: f64, digits: usize| match d {
+        Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
+        None => "–".into(),
+    };
+    let mut s = format!("## Paired differences against {reference}\n\nEach method minus {reference} on the same seen-category test samples (same sequence, same sample index), the mean with a 95 % bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the pairs); • marks intervals that exclude 0. Lower is better for the distances, higher for success and F1.\n\n| method | pairs | Δ MPJPE (cm) | Δ hand error (cm) | Δ contact distance (cm) | Δ penetration (cm) | Δ contact F1 per sample | Δ success (points) |\n|---|---|---|---|---|---|---|---|\n");
+    for (name, samples) in r.samples.iter().filter(|(n, _)| n != reference && n != "recorded") {
+        let pairs = paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)).map_or(0, |d| d.pairs);
+        s.push_str(&format!(
+            "| {name} | {pairs} | {} | {} | {} | {} | {} | {} |\n",
+            cell(paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)), 1.0, 1),
+            cell(paired_difference(samples, base, |x| Some(x.hand_error_cm as f64)), 1.0, 1),
+            cell(paired_difference(samples, base, |x| x.contact_distance_cm.map(|v| v as f64)), 1.0, 1),
+            cell(paired_difference(samples, base, |x| Some(x.penetration_cm as f64)), 1.0, 2),
+            cell(paired_difference(samples, base, |x| Some(x.contact.f1() as f64)), 1.0, 3),
+            cell(paired_difference(samples, base, |x| Some(x.success.success as u8 as f64)), 100.0, 0),
+        ));
+    }
+    s.push('\n');
+    s
+}
+
+/// docs/results.md. `reference`: the method the paired differences are taken against (default:
+/// the first method).
+pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
+    let command = if r.command.is_empty() { "(the command was not recorded in this results.json)" } else { r.command.as_str() };
     let mut s = String::new();
     s.push_str("# Results\n\n");
     s.push_str(&format!(
@@ -225,6 +321,12 @@ pub fn markdown(r: &ResultsReport, command: &str) -> String {
         let h = |c: &HandControl| format!("{} / {}", pct(c.named_used, c.samples), pct(c.only_named, c.samples));
         s.push_str(&format!("| {} | {} | {} | {} |\n", m.method, h(&m.hand_control[0]), h(&m.hand_control[1]), h(&m.hand_control[2])));
     }
+    s.push('\n');
+    if let Some(reference) = reference.or_else(|| r.methods.first().map(|m| m.method.as_str())) {
+        if r.methods.len() > 1 {
+            s.push_str(&paired_table(r, reference));
+        }
+    }
     s
 }
 
@@ -282,5 +384,50 @@ mod tests {
         let closet = m.per_category.iter().find(|c| c.category == "closet").unwrap();
         assert!(closet.held_out && closet.success == 1 && closet.samples == 1);
         assert_eq!(m.per_category.last().unwrap().category, "closet", "held out listed last");
+    }
+
+    /// A constant shift is recovered exactly (interval of zero width); unmatched and held-out
+    /// samples are not paired; a noisy difference gets an interval that contains its mean.
+    #[test]
+    fn paired_differences_match_hand_made_cases() {
+        let c = ContactCounts::default();
+        let base: Vec<SampleScores> = (0..10).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 10.0 + i as f32, c, HandUse::Left, [true, false], i % 2 == 0) }).collect();
+        let mut shifted: Vec<SampleScores> = base.iter().map(|b| SampleScores { mpjpe_cm: b.mpjpe_cm + 2.0, ..b.clone() }).collect();
+        shifted.push(SampleScores { id: "only-here".into(), ..base[0].clone() });
+        shifted.push(SampleScores { id: "s1".into(), held_out: true, mpjpe_cm: 1e6, ..base[1].clone() });
+        let d = paired_difference(&shifted, &base, |x| Some(x.mpjpe_cm as f64)).unwrap();
+        assert_eq!(d.pairs, 10);
+        assert!((d.mean - 2.0).abs() < 1e-9 && (d.lo - 2.0).abs() < 1e-9 && (d.hi - 2.0).abs() < 1e-9, "{d:?}");
+        let noisy: Vec<SampleScores> = base.iter().enumerate().map(|(i, b)| SampleScores { mpjpe_cm: b.mpjpe_cm + if i % 2 == 0 { 3.0 } else { -1.0 }, ..b.clone() }).collect();
+        let d = paired_difference(&noisy, &base, |x| Some(x.mpjpe_cm as f64)).unwrap();
+        assert!((d.mean - 1.0).abs() < 1e-9 && d.lo < 1.0 && d.hi > 1.0 && d.lo >= -1.0 && d.hi <= 3.0, "{d:?}");
+        assert!(paired_difference(&noisy, &base, |_| None).is_none());
+    }
+
+    /// results.json reads back (NaN written as null comes back NaN) and renders the same
+    /// results.md, with the paired table against the first method.
+    #[test]
+    fn report_round_trips_through_json() {
+        let c = ContactCounts { true_positive: 1, false_positive: 0, true_negative: 3, false_negative: 1 };
+        let a: Vec<SampleScores> = (0..4).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true) }).collect();
+        let b: Vec<SampleScores> = a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + 1.0, ..x.clone() }).collect();
+        let mut gt = summarize("recorded", &a);
+        gt.contact_distance_cm = f32::NAN;
+        let report = ResultsReport {
+            command: "giraf eval --test".into(),
+            dataset: serde_json::json!({ "dir": "d", "corpus_sequences": 4, "corpus_seed": 0 }),
+            protocol: serde_json::json!({}),
+            evaluator: None,
+            ground_truth: gt,
+            methods: vec![summarize("one", &a), MethodSummary { model: "m".into(), ..summarize("two", &b) }],
+            samples: vec![("recorded".into(), a.clone()), ("one".into(), a), ("two".into(), b)],
+        };
+        let json = serde_json::to_string(&report).unwrap();
+        let back: ResultsReport = serde_json::from_str(&json).unwrap();
+        assert!(back.ground_truth.contact_distance_cm.is_nan());
+        let md = markdown(&back, None);
+        assert_eq!(md, markdown(&report, None));
+        assert!(md.contains("## Paired differences against one") && md.contains("| two | 4 | +1.0 [+1.0, +1.0] •"), "{md}");
+        assert!(md.contains("giraf eval --test"));
     }
 }
