@@ -738,7 +738,8 @@ mod protocol_cli {
             }
             None => None,
         };
-        let command = format!("giraf eval --data {} --split {} --methods {} --samples {}{}{}", data.display(), a.split, a.methods.join(","), a.samples, a.steps.map_or(String::new(), |s| format!(" --steps {s}")), a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}")) + &a.dno_config.as_ref().map_or(String::new(), |p| format!(" --dno-config {}", p.display()));
+        let command = format!("giraf eval --data {} --split {} --methods {} --samples {}{}{}", data.display(), a.split, a.methods.join(","), a.samples, a.steps.map_or(String::new(), |s| format!(" --steps {s}")), a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}")) + &a.dno_config.as_ref().map_or(String::new(), |p| format!(" --dno-config {}", p.display()))
+            + &a.reference.as_ref().map_or(String::new(), |r| format!(" --reference {r}"));
         let report = ResultsReport {
             command: command.clone(),
             dataset: serde_json::json!({ "dir": data.display().to_string(), "split": a.split, "sequences_in_split": sequences.len(), "cases_with_object": cases.len(), "corpus_sequences": manifest.sequences.len(), "corpus_seed": manifest.config.seed }),
