@@ -18,3 +18,13 @@ pub mod success;
 /// Generalisation sweeps outside the test split (drawer handle heights; native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod sweep;
+
+/// JSON has no NaN: serde_json writes it as null, and these read null back as NaN.
+pub fn f32_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f32, D::Error> {
+    Ok(<Option<f32> as serde::Deserialize>::deserialize(d)?.unwrap_or(f32::NAN))
+}
+
+pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+

@@ -125,29 +125,29 @@ pub struct SampleScores {
     pub seed: u64,
     pub frames_generated: usize,
     pub frames_compared: usize,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub mpjpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub mpvpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub hand_error_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub object_error_cm: f32,
     /// Per (frame, hand) contact against the recorded contacts, 5 cm rule on both.
     pub contact: ContactCounts,
     /// Mean generated hand–part distance where the recording is in contact (None: never).
     pub contact_distance_cm: Option<f32>,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetration_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetration_frequency: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub jitter_m_s2: f32,
     pub success: SuccessReport,
     /// The hand(s) the sequence's text asks for, and those the generated clip uses.
     pub hands_named: HandUse,
     pub hands_used: [bool; 2],
-    #[serde(deserialize_with = "crate::eval::results::f64_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
     pub seconds: f64,
 }
 

@@ -3,7 +3,7 @@
 //! (frame, hand) counts of all samples before dividing, so short clips do not weigh as much
 //! as long ones. The held-out category (closet) is left out of the main tables and reported
 //! in the generalisation table.
-use serde::{Deserialize, Deserializer, Serialize};
+use serde::{Deserialize, Serialize};
 
 use crate::data::sequence::HandUse;
 use crate::eval::metrics::ContactCounts;
@@ -15,11 +15,11 @@ pub struct Retrieval {
     /// Top-1, 2, 3 in batches of 32 (mean over shuffles), and their standard deviation.
     pub r_precision: Vec<f32>,
     pub r_precision_std: Vec<f32>,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub multimodal_distance: f32,
-    #[serde(deserialize_with = "crate::eval::results::f64_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
     pub fid: f64,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub diversity: f32,
     pub diversity_pairs: usize,
 }
@@ -53,35 +53,35 @@ pub struct MethodSummary {
     #[serde(default)]
     pub model: String,
     pub samples: usize,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub mpjpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub mpvpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub hand_error_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub object_error_cm: f32,
     /// Mean over samples whose recording has contact.
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub contact_distance_cm: f32,
     pub contact: ContactCounts,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub contact_precision: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub contact_recall: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub contact_f1: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub contact_accuracy: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetration_cm: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetration_frequency: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub jitter_m_s2: f32,
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub success_rate: f32,
-    #[serde(deserialize_with = "crate::eval::results::f64_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
     pub seconds_per_sample: f64,
     pub retrieval: Option<Retrieval>,
     /// Left, right, both.
@@ -169,15 +169,6 @@ pub struct ResultsReport {
     pub ground_truth: MethodSummary,
     pub methods: Vec<MethodSummary>,
     pub samples: Vec<(String, Vec<SampleScores>)>,
-}
-
-/// JSON has no NaN: serde_json writes it as null, and these read null back as NaN.
-pub fn f32_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f32, D::Error> {
-    Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::NAN))
-}
-
-pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 fn f(x: f32, digits: usize) -> String {

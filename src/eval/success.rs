@@ -35,11 +35,11 @@ pub struct SuccessReport {
     pub direction: bool,
     pub success: bool,
     /// Closest any hand came to the part, metres.
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub min_hand_distance_m: f32,
     pub contact_frames: usize,
     /// Signed part motion in the requested direction, as a fraction of the part's range.
-    #[serde(deserialize_with = "crate::eval::results::f32_or_nan")]
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub moved_fraction: f32,
     pub interaction_frames: usize,
 }
