@@ -611,6 +611,24 @@ impl Progress {
     }
 }
 
+/// `f` over `items`, at most `jobs` at once, each on its own thread; results in item order.
+fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> Result<R> + Sync) -> Result<Vec<R>> {
+    if jobs == 0 {
+        return Err(Error::invalid("--jobs must be at least 1"));
+    }
+    let mut out = Vec::with_capacity(items.len());
+    for chunk in items.chunks(jobs) {
+        let done: Vec<Result<R>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = chunk.iter().map(|item| scope.spawn(|| f(item))).collect();
+            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a worker thread panicked")))).collect()
+        });
+        for r in done {
+            out.push(r?);
+        }
+    }
+    Ok(out)
+}
+
 mod protocol_cli {
     use super::*;
     use giraf::eval::protocol::{cases_and_text, run_method, score_ground_truth, Method, MethodSpec, ProtocolOptions};
@@ -618,7 +636,7 @@ mod protocol_cli {
     use giraf::eval::physical::ObjectGeometry;
 
     /// `ours`, `ours-dno`, `NAME=DIR`, `NAME=DIR+dno`.
-    fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<MethodSpec> {
+    pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<MethodSpec> {
         let (name, target) = match text.split_once('=') {
             Some((n, t)) => (n.to_string(), t.to_string()),
             None => match text {
@@ -670,12 +688,9 @@ mod protocol_cli {
         let mut summaries = Vec::new();
         let mut all_samples = vec![("recorded".to_string(), gt_scores)];
         let mut clips = Vec::new();
-        if a.jobs == 0 {
-            return Err(Error::invalid("--jobs must be at least 1"));
-        }
-        let evaluate = |spec: MethodSpec| -> Result<(String, String, giraf::eval::protocol::MethodRun)> {
+        let evaluate = |spec: &MethodSpec| -> Result<(String, String, giraf::eval::protocol::MethodRun)> {
             let name = spec.name.clone();
-            let method = Method::load(spec, &device)?;
+            let method = Method::load(spec.clone(), &device)?;
             eprintln!("method {name}: {}", method.describe());
             let run = run_method(&method, &body, &cases, &geometries, &text, &options, &device, &mut |done, total, last| {
                 if done == total || done % 10 == 0 {
@@ -684,21 +699,7 @@ mod protocol_cli {
             })?;
             Ok((name, method.describe(), run))
         };
-        let mut runs = Vec::with_capacity(specs.len());
-        let mut pending = specs.into_iter();
-        loop {
-            let batch: Vec<MethodSpec> = pending.by_ref().take(a.jobs).collect();
-            if batch.is_empty() {
-                break;
-            }
-            let done: Vec<Result<_>> = std::thread::scope(|scope| {
-                let handles: Vec<_> = batch.into_iter().map(|spec| scope.spawn(|| evaluate(spec))).collect();
-                handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("an evaluation thread panicked")))).collect()
-            });
-            for r in done {
-                runs.push(r?);
-            }
-        }
+        let runs = in_parallel(&specs, a.jobs, evaluate)?;
         for (name, model, run) in runs {
             summaries.push(giraf::eval::results::MethodSummary { model, ..summarize(&name, &run.scores) });
             all_samples.push((name.clone(), run.scores));
@@ -1066,15 +1067,14 @@ mod sample {
     #[allow(clippy::too_many_arguments)]
     pub fn heights(methods: &[String], heights: &[f32], samples: usize, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt: &str, body: &Path, out: &Path, results_md: &Path, jobs: usize) -> Result<()> {
         use giraf::eval::sweep::{drawer_height_sweep, SweepSample, TRAINING_DRAWER_HANDLE_HEIGHTS_M};
-        if samples == 0 || jobs == 0 || heights.is_empty() {
-            return Err(Error::invalid("giraf eval heights: --samples, --jobs and --heights must be non-empty / at least 1"));
+        if samples == 0 || heights.is_empty() {
+            return Err(Error::invalid("giraf eval heights: --samples must be at least 1 and --heights non-empty"));
         }
         let specs: Vec<(String, PathBuf)> = methods
             .iter()
-            .map(|m| match m.split_once('=') {
-                Some((n, d)) if !n.is_empty() && !d.is_empty() => Ok((n.to_string(), PathBuf::from(d))),
-                None if m == "ours" => Ok(("ours".to_string(), PathBuf::from("assets/model"))),
-                _ => Err(Error::invalid(format!("--methods: {m:?}: use ours or NAME=MODEL_DIR"))),
+            .map(|m| match super::protocol_cli::method_spec(m, &giraf::dno::DnoConfig::default())? {
+                s if s.dno.is_some() => Err(Error::invalid(format!("--methods: {m:?}: the sweep samples without DNO"))),
+                s => Ok((s.name, s.model_dir)),
             })
             .collect::<Result<_>>()?;
         let device = Device::flex();
@@ -1094,16 +1094,7 @@ mod sample {
             eprintln!("heights: {name} ({})", dir.display());
             Ok((name.clone(), drawer_height_sweep(&bundle, &body, &pose, &text, heights, samples, &opts, distance, &device)?))
         };
-        let mut results = Vec::new();
-        for chunk in specs.chunks(jobs) {
-            let done: Vec<Result<_>> = std::thread::scope(|scope| {
-                let hs: Vec<_> = chunk.iter().map(|spec| scope.spawn(|| run(spec))).collect();
-                hs.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a sweep thread panicked")))).collect()
-            });
-            for r in done {
-                results.push(r?);
-            }
-        }
+        let results = super::in_parallel(&specs, jobs, run)?;
         let command = format!(
             "giraf eval heights --methods {} --heights {} --samples {samples}{} --windows {windows} --seed {seed} --distance {distance} --prompt {prompt:?}",
             methods.join(","),

@@ -222,14 +222,6 @@ pub struct Method {
 impl Method {
     pub fn load(spec: MethodSpec, device: &Device) -> Result<Self> {
         let bundle = ModelBundle::load_dir(&spec.model_dir, device)?;
-        if spec.dno.is_some() && !bundle.config.denoiser.conditioning.has_dynamic_bps() {
-            return Err(Error::invalid(format!(
-                "method {:?}: {} is a {:?} model, which predicts no per-frame contacts; DNO needs a GIRAF model",
-                spec.name,
-                spec.model_dir.display(),
-                bundle.config.denoiser.conditioning.name()
-            )));
-        }
         Ok(Self { spec, bundle })
     }
 
