@@ -39,7 +39,7 @@ fn resume_is_exact() {
     corpus(&data);
     let cfg = TrainConfig {
         data: data.display().to_string(),
-        model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default() },
+        model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default(), hand_goal: false },
         diffusion: giraf::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
         batch_size: 4,
         steps: 8,

@@ -290,6 +290,10 @@ struct ProtocolArgs {
     /// The method the paired-differences table is taken against (default: the first).
     #[arg(long)]
     reference: Option<String>,
+    /// Add these methods to the existing OUT/results.json (same data and protocol, which is
+    /// checked) instead of starting a new one; a method already there is replaced.
+    #[arg(long)]
+    append: bool,
 }
 
 #[derive(Subcommand)]
@@ -662,9 +666,15 @@ mod protocol_cli {
         }
         let dno = sample::dno_config(a.dno_config.as_deref(), a.dno_iterations, None)?;
         let specs = a.methods.iter().map(|m| method_spec(m, &dno)).collect::<Result<Vec<_>>>()?;
+        let json_path = a.out.join("results.json");
+        let earlier: Option<ResultsReport> = match a.append {
+            true => Some(serde_json::from_slice(&giraf::error::read_file(&json_path)?).map_err(|e| Error::invalid(format!("{}: {e}", json_path.display())))?),
+            false => None,
+        };
         if let Some(r) = &a.reference {
-            if !specs.iter().any(|m| &m.name == r) {
-                return Err(Error::invalid(format!("--reference {r:?} is not one of --methods")));
+            let earlier_has = earlier.as_ref().is_some_and(|e| e.methods.iter().any(|m| &m.method == r));
+            if !specs.iter().any(|m| &m.name == r) && !earlier_has {
+                return Err(Error::invalid(format!("--reference {r:?} is not one of --methods{}", if a.append { " nor of the existing results" } else { "" })));
             }
         }
         let device = burn::tensor::Device::flex();
@@ -740,7 +750,8 @@ mod protocol_cli {
             None => None,
         };
         let command = format!("giraf eval --data {} --split {} --methods {} --samples {}{}{}", data.display(), a.split, a.methods.join(","), a.samples, a.steps.map_or(String::new(), |s| format!(" --steps {s}")), a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}")) + &a.dno_config.as_ref().map_or(String::new(), |p| format!(" --dno-config {}", p.display()))
-            + &a.reference.as_ref().map_or(String::new(), |r| format!(" --reference {r}"));
+            + &a.reference.as_ref().map_or(String::new(), |r| format!(" --reference {r}"))
+            + if a.append { " --append" } else { "" };
         let report = ResultsReport {
             command: command.clone(),
             dataset: serde_json::json!({ "dir": data.display().to_string(), "split": a.split, "sequences_in_split": sequences.len(), "cases_with_object": cases.len(), "corpus_sequences": manifest.sequences.len(), "corpus_seed": manifest.config.seed }),
@@ -750,8 +761,11 @@ mod protocol_cli {
             methods: summaries,
             samples: all_samples,
         };
+        let report = match earlier {
+            Some(e) => giraf::eval::results::merge(e, report)?,
+            None => report,
+        };
         std::fs::create_dir_all(&a.out).map_err(|e| Error::io(a.out.display().to_string(), e))?;
-        let json_path = a.out.join("results.json");
         giraf::error::write_file(&json_path, serde_json::to_string_pretty(&report).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
         giraf::error::write_file(&a.results_md, markdown(&report, a.reference.as_deref()).as_bytes())?;
         println!("wrote {} and {}", json_path.display(), a.results_md.display());

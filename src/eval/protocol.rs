@@ -251,7 +251,8 @@ impl Method {
         }
         let switches = if switches.is_empty() { String::new() } else { format!(", {}", switches.join(", ")) };
         let dno = self.spec.dno.as_ref().map_or(String::new(), |c| format!(", DNO {} iterations", c.stages.iter().map(|s| format!("{} {}", s.iterations, s.name)).collect::<Vec<_>>().join(" + ")));
-        format!("`{}`: {} conditioning, {film}, {} layers × {}, {budget}{switches}{dno}", self.spec.model_dir.display(), d.conditioning.name(), d.n_layers, d.d_model)
+        let goal = if d.hand_goal { " + hand goal" } else { "" };
+        format!("`{}`: {} conditioning{goal}, {film}, {} layers × {}, {budget}{switches}{dno}", self.spec.model_dir.display(), d.conditioning.name(), d.n_layers, d.d_model)
     }
 
     /// Generates sample `sample` of `case` (30 fps, world frame).

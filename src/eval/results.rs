@@ -6,6 +6,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::data::sequence::HandUse;
+use crate::error::{Error, Result};
 use crate::eval::metrics::ContactCounts;
 use crate::eval::protocol::SampleScores;
 
@@ -171,6 +172,49 @@ pub struct ResultsReport {
     pub samples: Vec<(String, Vec<SampleScores>)>,
 }
 
+/// `giraf eval --append`: adds the methods of `new` to `base`, both from the same protocol on the
+/// same data, so that a new checkpoint is scored and paired against methods evaluated earlier
+/// without running them again (every sample's noise comes from its own seed). A method of `new`
+/// that `base` already has replaces it in place. Refuses reports whose dataset, protocol,
+/// evaluator or recorded test samples differ: their numbers would not be comparable.
+pub fn merge(base: ResultsReport, new: ResultsReport) -> Result<ResultsReport> {
+    let differs = |what: &str, a: &serde_json::Value, b: &serde_json::Value| -> Result<()> {
+        if a == b {
+            Ok(())
+        } else {
+            Err(Error::invalid(format!("--append: the existing results have another {what} ({a}) than this run ({b}); evaluate all methods again instead")))
+        }
+    };
+    differs("dataset", &base.dataset, &new.dataset)?;
+    differs("protocol", &base.protocol, &new.protocol)?;
+    differs("evaluator", &base.evaluator.clone().unwrap_or_default(), &new.evaluator.clone().unwrap_or_default())?;
+    // The recorded clips scored against themselves fingerprint the corpus: the same sequences,
+    // frame counts, contact distances and penetration, or the pairs would not be pairs.
+    let recorded = |r: &ResultsReport| -> Vec<(String, usize, usize)> { r.samples.first().map(|(_, s)| s.iter().map(|x| (x.id.clone(), x.sample, x.frames_compared)).collect()).unwrap_or_default() };
+    let close = |a: f32, b: f32| (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-4 * (1.0 + a.abs());
+    let same_values = match (base.samples.first(), new.samples.first()) {
+        (Some((_, a)), Some((_, b))) => a.iter().zip(b).all(|(x, y)| close(x.penetration_cm, y.penetration_cm) && close(x.contact_distance_cm.unwrap_or(f32::NAN), y.contact_distance_cm.unwrap_or(f32::NAN))),
+        _ => true,
+    };
+    if recorded(&base) != recorded(&new) || !same_values {
+        return Err(Error::invalid("--append: the existing results were scored on other test samples (or another corpus) than this run; evaluate all methods again instead"));
+    }
+    let mut out = base;
+    for m in new.methods {
+        let scores = new.samples.iter().find(|(n, _)| *n == m.method).map(|(_, s)| s.clone()).unwrap_or_default();
+        match out.methods.iter().position(|x| x.method == m.method) {
+            Some(i) => out.methods[i] = m.clone(),
+            None => out.methods.push(m.clone()),
+        }
+        match out.samples.iter().position(|(n, _)| *n == m.method) {
+            Some(i) => out.samples[i].1 = scores,
+            None => out.samples.push((m.method.clone(), scores)),
+        }
+    }
+    out.command = if out.command.is_empty() { new.command } else { format!("{}` then `{}", out.command, new.command) };
+    Ok(out)
+}
+
 fn f(x: f32, digits: usize) -> String {
     if x.is_finite() { format!("{x:.digits$}") } else { "–".into() }
 }
@@ -264,7 +308,7 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
     if let Some(e) = &r.evaluator {
         s.push_str(&format!("Evaluator (text–motion embeddings for R-precision, FID, MM distance, diversity): `{e}`\n\n"));
     }
-    s.push_str("## Methods\n\nEvery model is the same denoiser (`model::denoiser`), trained by the same `giraf train` on the same corpus; only what its config switches differs. The object reaches it as `model.conditioning` says: **giraf** — the part's BPS o_d + geometry token, and per-frame hand distances and contacts to M basis points (dynamic BPS) fed through FiLM, with a learned embedding on locomotion frames (`zeros` = the \"without FiLM\" ablation); **chois** (CHOIS-style) — the part's BPS o_d + geometry as one static token, no per-frame object channels, no FiLM (the same model is GIRAF's \"without dynamic BPS\" ablation); **lingo** (LINGO-style) — a 12³ occupancy grid of the object and a hand goal (the handle centre), both in the canonical frame, + geometry as one static token (`features::object_condition`). The baselines are re-implementations of the conditioning idea on our network, not the original systems (CHOIS also has waypoints and guidance, LINGO a body-centred occupancy per frame).\n\n| method | model |\n|---|---|\n");
+    s.push_str("## Methods\n\nEvery model is the same denoiser (`model::denoiser`), trained by the same `giraf train` on the same corpus; only what its config switches differs. The object reaches it as `model.conditioning` says: **giraf** — the part's BPS o_d + geometry token, and per-frame hand distances and contacts to M basis points (dynamic BPS) fed through FiLM, with a learned embedding on locomotion frames (`zeros` = the \"without FiLM\" ablation); **chois** (CHOIS-style) — the part's BPS o_d + geometry as one static token, no per-frame object channels, no FiLM (the same model is GIRAF's \"without dynamic BPS\" ablation); **lingo** (LINGO-style) — a 12³ occupancy grid of the object and a hand goal (the handle centre), both in the canonical frame, + geometry as one static token (`features::object_condition`); **+ hand goal** — that same handle centre appended to the giraf or chois static token (`hand_goal` in the config). The baselines are re-implementations of the conditioning idea on our network, not the original systems (CHOIS also has waypoints and guidance, LINGO a body-centred occupancy per frame).\n\n| method | model |\n|---|---|\n");
     for m in &r.methods {
         s.push_str(&format!("| {} | {} |\n", m.method, m.model));
     }
@@ -420,5 +464,40 @@ mod tests {
         assert_eq!(md, markdown(&report, None));
         assert!(md.contains("## Paired differences against one") && md.contains("| two | 4 | +1.0 [+1.0, +1.0] •"), "{md}");
         assert!(md.contains("giraf eval --test"));
+    }
+
+    /// Appending adds a method with its samples, replaces one of the same name in place, and
+    /// refuses results from another protocol or other test samples.
+    #[test]
+    fn merge_appends_replaces_and_refuses_other_protocols() {
+        let c = ContactCounts::default();
+        let a: Vec<SampleScores> = (0..3).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true) }).collect();
+        let shift = |d: f32| -> Vec<SampleScores> { a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + d, ..x.clone() }).collect() };
+        let report = |methods: &[(&str, Vec<SampleScores>)], command: &str| ResultsReport {
+            command: command.into(),
+            dataset: serde_json::json!({ "dir": "d" }),
+            protocol: serde_json::json!({ "steps": 50 }),
+            evaluator: None,
+            ground_truth: summarize("recorded", &a),
+            methods: methods.iter().map(|(n, s)| summarize(n, s)).collect(),
+            samples: std::iter::once(("recorded".to_string(), a.clone())).chain(methods.iter().map(|(n, s)| (n.to_string(), s.clone()))).collect(),
+        };
+        let base = report(&[("one", shift(0.0)), ("two", shift(1.0))], "giraf eval A");
+        let merged = merge(base.clone(), report(&[("three", shift(3.0)), ("one", shift(10.0))], "giraf eval B --append")).unwrap();
+        let names: Vec<&str> = merged.methods.iter().map(|m| m.method.as_str()).collect();
+        assert_eq!(names, ["one", "two", "three"]);
+        assert_eq!(merged.samples.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), ["recorded", "one", "two", "three"]);
+        assert!((merged.methods[0].mpjpe_cm - 16.0).abs() < 1e-5 && (merged.samples[1].1[0].mpjpe_cm - 15.0).abs() < 1e-5);
+        assert!((merged.methods[2].mpjpe_cm - 9.0).abs() < 1e-5);
+        assert_eq!(merged.command, "giraf eval A` then `giraf eval B --append");
+        let mut other = report(&[("three", shift(3.0))], "x");
+        other.protocol = serde_json::json!({ "steps": 20 });
+        assert!(merge(base.clone(), other).unwrap_err().to_string().contains("another protocol"));
+        let mut fewer = report(&[("three", shift(3.0))], "x");
+        fewer.samples[0].1.pop();
+        assert!(merge(base.clone(), fewer).unwrap_err().to_string().contains("other test samples"));
+        let mut other_corpus = report(&[("three", shift(3.0))], "x");
+        other_corpus.samples[0].1[1].penetration_cm += 0.5;
+        assert!(merge(base, other_corpus).unwrap_err().to_string().contains("another corpus"));
     }
 }

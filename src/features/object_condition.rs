@@ -2,7 +2,8 @@
 //! Training (`train::dataset`) and generation (`generate::prepare`) both call
 //! [`object_shape_condition`], so a baseline sees the same features in both.
 //!
-//! GIRAF and CHOIS-style take the part's BPS o_d (K distances in the normalised part frame).
+//! GIRAF and CHOIS-style take the part's BPS o_d (K distances in the normalised part frame),
+//! followed by the hand goal ([`hand_goal`], 3 values) when the config's `hand_goal` is on.
 //! LINGO-style takes, in the canonical (object-base) frame:
 //!
 //! ```text
@@ -30,8 +31,10 @@ use crate::skeleton::Pose;
 pub const OCCUPANCY_CELLS_PER_SIDE: usize = 12;
 /// Edge of one occupancy cell, metres.
 pub const OCCUPANCY_CELL_M: f32 = 0.2;
+/// Coordinates of the hand goal.
+pub const HAND_GOAL_DIM: usize = 3;
 /// Occupancy values then the 3 hand-goal coordinates.
-pub const LINGO_CONDITION_DIM: usize = OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + 3;
+pub const LINGO_CONDITION_DIM: usize = OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + HAND_GOAL_DIM;
 
 /// Centre of occupancy cell (ix, iy, iz) in the canonical frame.
 pub fn occupancy_cell_center(ix: usize, iy: usize, iz: usize) -> Vec3 {
@@ -64,14 +67,22 @@ pub fn lingo_condition(object: &ArticulatedObject, initial_state: f32) -> Result
             }
         }
     }
+    out[n * n * n..].copy_from_slice(&hand_goal(object, initial_state));
+    Ok(out)
+}
+
+/// Where the hands should go, in the canonical frame (metres): the primary part's handle centre
+/// at `initial_state`, or its bounding-box centre if it has no handle. The object's base frame
+/// has no scale, so this moves with the placement's scale and the drawer's height.
+pub fn hand_goal(object: &ArticulatedObject, initial_state: f32) -> [f32; HAND_GOAL_DIM] {
+    let state = ObjectState::from_joint_value(object.primary().joint.kind, initial_state);
+    let canon_from_world = canonical_frame(Some(object), &Pose { root_translation: Vec3::ZERO, rotations: vec![glam::Mat3::IDENTITY; NUM_JOINTS] }).inverse();
     let goal_world = object.world_handle_center(&state).unwrap_or_else(|| {
         let part = object.world_part_mesh(object.primary_part, &state);
         let (lo, hi) = part.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         (lo + hi) * 0.5
     });
-    let goal = canon_from_world.transform_point3(goal_world);
-    out[n * n * n..].copy_from_slice(&goal.to_array());
-    Ok(out)
+    canon_from_world.transform_point3(goal_world).to_array()
 }
 
 /// The shape condition of `config`'s scheme for an object at its initial state
@@ -83,13 +94,19 @@ pub fn object_shape_condition(config: &DenoiserConfig, object: Option<&Articulat
         return Ok(vec![0.0; config.object_shape_dim()]);
     };
     match config.conditioning {
-        ObjectConditioning::Giraf | ObjectConditioning::Chois => match stored_od {
-            Some(od) => Ok(od.to_vec()),
-            None => {
-                let bps = BpsConfig { num_points: config.bps_points, seed: config.bps_seed, contact_threshold_m: config.bps_contact_threshold_m };
-                Ok(DynamicBps::new(&object.primary().mesh, bps)?.object_distances())
+        ObjectConditioning::Giraf | ObjectConditioning::Chois => {
+            let mut out = match stored_od {
+                Some(od) => od.to_vec(),
+                None => {
+                    let bps = BpsConfig { num_points: config.bps_points, seed: config.bps_seed, contact_threshold_m: config.bps_contact_threshold_m };
+                    DynamicBps::new(&object.primary().mesh, bps)?.object_distances()
+                }
+            };
+            if config.hand_goal {
+                out.extend_from_slice(&hand_goal(object, initial_state));
             }
-        },
+            Ok(out)
+        }
         ObjectConditioning::Lingo => lingo_condition(object, initial_state),
     }
 }
@@ -144,5 +161,33 @@ mod tests {
         assert!(Vec3::from_slice(&closed[n3..]).distance(expect) < 1e-5);
         let moved = Vec3::from_slice(&open[n3..]).distance(Vec3::from_slice(&closed[n3..]));
         assert!((moved - 0.2).abs() < 1e-4, "the drawer travels 0.2 m, the goal {moved}");
+    }
+
+    /// With `hand_goal`, GIRAF's condition is o_d followed by the handle centre in the canonical
+    /// frame: unchanged by where the object stands and how it turns, scaled with the object.
+    #[test]
+    fn giraf_hand_goal_appends_the_canonical_handle_centre() {
+        let c = crate::model::denoiser::tests::tiny_config();
+        let goal_c = DenoiserConfig { hand_goal: true, ..c.clone() };
+        assert_eq!(goal_c.object_shape_dim(), c.object_shape_dim() + HAND_GOAL_DIM);
+        let here = drawer_at(0.0, 0.0, 0.0);
+        let od = object_shape_condition(&c, Some(&here), 0.1, None).unwrap();
+        let with = object_shape_condition(&goal_c, Some(&here), 0.1, None).unwrap();
+        assert_eq!(with.len(), goal_c.object_shape_dim());
+        assert_eq!(&with[..od.len()], &od[..]);
+        let expect = here.world_handle_center(&ObjectState::from_joint_value(here.primary().joint.kind, 0.1)).unwrap();
+        assert!(Vec3::from_slice(&with[od.len()..]).distance(expect) < 1e-5);
+        let there = object_shape_condition(&goal_c, Some(&drawer_at(1.5, -2.0, 2.0)), 0.1, None).unwrap();
+        for (a, b) in with.iter().zip(&there) {
+            assert!((a - b).abs() < 1e-4, "placement changed the canonical condition: {a} vs {b}");
+        }
+        let mut big = drawer_at(0.0, 0.0, 0.0);
+        big.placement.scale = 1.5;
+        let scaled = object_shape_condition(&goal_c, Some(&big), 0.1, None).unwrap();
+        let expect_big = big.world_handle_center(&ObjectState::from_joint_value(big.primary().joint.kind, 0.1)).unwrap();
+        assert!(Vec3::from_slice(&scaled[od.len()..]).distance(expect_big) < 1e-4);
+        assert!(Vec3::from_slice(&scaled[od.len()..]).y > Vec3::from_slice(&with[od.len()..]).y, "a bigger drawer has a higher handle");
+        let lingo = DenoiserConfig { conditioning: ObjectConditioning::Lingo, bps_motion_indices: vec![], hand_goal: true, ..c };
+        assert!(lingo.validate().unwrap_err().to_string().contains("already ends with the hand goal"));
     }
 }

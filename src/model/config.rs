@@ -50,6 +50,11 @@ pub struct DenoiserConfig {
     /// the re-trained baselines' static conditions (which then have no per-frame object channels).
     #[serde(default)]
     pub conditioning: ObjectConditioning,
+    /// Append the hand goal (the primary part's handle centre in the canonical frame, 3 values)
+    /// to GIRAF's or CHOIS-style's static shape condition, as LINGO-style has it. Off in the
+    /// shipped model; `docs/results.md` measures it.
+    #[serde(default)]
+    pub hand_goal: bool,
 }
 
 /// The object condition of a model: ours, or a baseline re-implemented on the same network so
@@ -116,14 +121,16 @@ impl DenoiserConfig {
             text_dropout: 0.1,
             locomotion_embedding: LocomotionEmbedding::Learned,
             conditioning: ObjectConditioning::Giraf,
+            hand_goal: false,
         }
     }
 
-    /// Width of the static object-shape condition: o_d (K values) for GIRAF and CHOIS, the
-    /// occupancy grid and hand goal for LINGO (`features::object_condition`).
+    /// Width of the static object-shape condition: o_d (K values, then the hand goal's 3 when
+    /// `hand_goal`) for GIRAF and CHOIS, the occupancy grid and hand goal for LINGO
+    /// (`features::object_condition`).
     pub fn object_shape_dim(&self) -> usize {
         match self.conditioning {
-            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points,
+            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points + if self.hand_goal { crate::features::object_condition::HAND_GOAL_DIM } else { 0 },
             ObjectConditioning::Lingo => crate::features::object_condition::LINGO_CONDITION_DIM,
         }
     }
@@ -162,6 +169,9 @@ impl DenoiserConfig {
                 if self.conditioning.has_dynamic_bps() { "needs" } else { "has no" },
                 self.bps_motion_indices.len()
             ));
+        }
+        if self.hand_goal && self.conditioning == ObjectConditioning::Lingo {
+            return bad("hand_goal: the lingo condition already ends with the hand goal".into());
         }
         if self.text_dim == 0 {
             return bad("text_dim must be positive".into());

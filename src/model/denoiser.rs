@@ -184,6 +184,7 @@ pub(crate) mod tests {
             text_dropout: 0.1,
             locomotion_embedding: Default::default(),
             conditioning: Default::default(),
+            hand_goal: false,
         }
     }
 

@@ -29,12 +29,15 @@ pub struct ModelShape {
     /// `bps_motion_points: 0`).
     #[serde(default)]
     pub conditioning: crate::model::config::ObjectConditioning,
+    /// Append the hand goal (handle centre) to the static shape condition (giraf, chois).
+    #[serde(default)]
+    pub hand_goal: bool,
 }
 
 impl Default for ModelShape {
     /// The paper's network: 8 layers, latent 256.
     fn default() -> Self {
-        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default() }
+        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default(), hand_goal: false }
     }
 }
 
@@ -64,6 +67,7 @@ impl ModelShape {
             text_dropout: self.text_dropout,
             locomotion_embedding: self.locomotion_embedding,
             conditioning: self.conditioning,
+            hand_goal: self.hand_goal,
         };
         c.validate()?;
         Ok(c)
