@@ -372,6 +372,10 @@ enum EvalCommand {
         /// Methods run at once, each on its own thread.
         #[arg(long, default_value_t = 1)]
         jobs: usize,
+        /// Add these methods to the existing OUT (swept with the same settings, which is
+        /// checked) instead of starting a new one; a method already there is replaced.
+        #[arg(long)]
+        append: bool,
     },
     /// DNO before/after on the 16 acceptance prompts: penetration, contact distance and jitter
     /// (exact CPU geometry) and task success of the plain and the refined samples.
@@ -547,8 +551,8 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", results_md.display());
             Ok(())
         }
-        Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs }), .. } => {
-            sample::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs)
+        Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs, append }), .. } => {
+            sample::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs, append)
         }
         Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance }), .. } => sample::success(&model, &body, &out, steps, windows, seed, distance),
         Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
@@ -1079,8 +1083,8 @@ mod sample {
 
     /// `giraf eval heights`: the drawer-height sweep (`eval::sweep`) for each method.
     #[allow(clippy::too_many_arguments)]
-    pub fn heights(methods: &[String], heights: &[f32], samples: usize, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt: &str, body: &Path, out: &Path, results_md: &Path, jobs: usize) -> Result<()> {
-        use giraf::eval::sweep::{drawer_height_sweep, SweepSample, TRAINING_DRAWER_HANDLE_HEIGHTS_M};
+    pub fn heights(methods: &[String], heights: &[f32], samples: usize, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt: &str, body: &Path, out: &Path, results_md: &Path, jobs: usize, append: bool) -> Result<()> {
+        use giraf::eval::sweep::{drawer_height_sweep, SweepSample, SweepScore, TRAINING_DRAWER_HANDLE_HEIGHTS_M};
         if samples == 0 || heights.is_empty() {
             return Err(Error::invalid("giraf eval heights: --samples must be at least 1 and --heights non-empty"));
         }
@@ -1109,20 +1113,67 @@ mod sample {
             Ok((name.clone(), drawer_height_sweep(&bundle, &body, &pose, &text, heights, samples, &opts, distance, &device)?))
         };
         let results = super::in_parallel(&specs, jobs, run)?;
-        let command = format!(
-            "giraf eval heights --methods {} --heights {} --samples {samples}{} --windows {windows} --seed {seed} --distance {distance} --prompt {prompt:?}",
-            methods.join(","),
+        // Everything but the methods: an appended sweep must have been run with the same.
+        let settings = format!(
+            "--heights {} --samples {samples}{} --windows {windows} --seed {seed} --distance {distance} --prompt {prompt:?}",
             heights.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
             steps.map_or(String::new(), |s| format!(" --steps {s}"))
         );
+        if let Some(d) = out.parent() {
+            std::fs::create_dir_all(d).map_err(|e| Error::io(d.display().to_string(), e))?;
+        }
+        // One row per method and height (its first sample), to look at, not only count.
+        let sheet_path = |name: &str| out.with_file_name(format!("heights-{name}.png"));
+        for (name, samples) in &results {
+            let sheet: Vec<_> = heights.iter().filter_map(|&h| samples.iter().find(|s| s.handle_height_m == h)).map(|s| (s.clip.clone(), Some(s.object.clone()))).collect();
+            giraf::data::preview::write_contact_sheet(&sheet_path(name), &body, &sheet, 8, (120, 120))?;
+        }
+        let mut table: Vec<(String, Vec<SweepScore>)> = Vec::new();
+        // NAME → the NAME=DIR it was given as, for the merged "regenerate with" line.
+        let mut prior_specs = std::collections::HashMap::new();
+        if append {
+            #[derive(serde::Deserialize)]
+            struct Earlier {
+                command: String,
+                methods: Vec<EarlierMethod>,
+            }
+            #[derive(serde::Deserialize)]
+            struct EarlierMethod {
+                method: String,
+                samples: Vec<SweepScore>,
+            }
+            let earlier: Earlier = serde_json::from_slice(&giraf::error::read_file(out)?).map_err(|e| Error::invalid(format!("{}: {e}", out.display())))?;
+            let earlier_settings = earlier.command.split_once(" --heights ").map(|(_, s)| format!("--heights {s}"));
+            if earlier_settings.as_deref() != Some(settings.as_str()) {
+                return Err(Error::invalid(format!("--append: {} was swept with other settings ({:?}) than this run ({settings:?}); sweep all methods again instead", out.display(), earlier.command)));
+            }
+            let listed = earlier.command.split_once("--methods ").and_then(|(_, r)| r.split(' ').next()).unwrap_or("");
+            for m in listed.split(',').filter(|m| !m.is_empty()) {
+                prior_specs.insert(m.split_once('=').map_or(m, |(k, _)| k).to_string(), m.to_string());
+            }
+            table = earlier.methods.into_iter().map(|m| (m.method, m.samples)).collect();
+        }
+        for (name, samples) in &results {
+            let scores = samples.iter().map(|s| s.score()).collect();
+            match table.iter().position(|(n, _)| n == name) {
+                Some(i) => table[i].1 = scores,
+                None => table.push((name.clone(), scores)),
+            }
+        }
+        let method_specs: Vec<String> = table.iter().map(|(n, _)| {
+            methods.iter().find(|m| m.split_once('=').map_or(m.as_str(), |(k, _)| k) == n).cloned()
+                .or_else(|| prior_specs.get(n).cloned())
+                .unwrap_or_else(|| n.clone())
+        }).collect();
+        let command = format!("giraf eval heights --methods {} {settings}", method_specs.join(","));
         let (lo, hi) = TRAINING_DRAWER_HANDLE_HEIGHTS_M;
         let mut md = format!("# Drawer-height sweep\n\nRegenerate with `{command}`; every sample is in `{}`.\n\nThe default drawer rebuilt with its handle (the front's centre) at each height, the body starting {distance} m in front of it, facing it, the prompt {prompt:?}; {samples} samples per height and method. The corpus's training drawers have handles at {lo}–{hi} m (before augmentation), so heights outside are extrapolation (marked *). Success as in docs/results.md (reach ∧ a hand within 2 cm of the part on ≥ 6 frames ∧ the part opened ≥ 25 % of its range); contact distance: mean nearest-hand distance to the part over the frames it moves (– when it never moves); penetration: mean deepest body vertex, cm.\n\n", out.display());
         md.push_str("| handle height (m) |");
-        for (name, _) in &results {
+        for (name, _) in &table {
             md.push_str(&format!(" {name}: success | {name}: contact (cm) | {name}: penetration (cm) |"));
         }
         md.push_str("\n|---|");
-        md.push_str(&"---|---|---|".repeat(results.len()));
+        md.push_str(&"---|---|---|".repeat(table.len()));
         md.push('\n');
         let mean = |xs: Vec<f32>| -> String {
             let v: Vec<f32> = xs.into_iter().filter(|x| x.is_finite()).collect();
@@ -1131,34 +1182,30 @@ mod sample {
         for &h in heights {
             let outside = h < lo - 1e-4 || h > hi + 1e-4;
             md.push_str(&format!("| {h:.2}{} |", if outside { "*" } else { "" }));
-            for (_, samples) in &results {
-                let at: Vec<&SweepSample> = samples.iter().filter(|s| s.handle_height_m == h).collect();
+            for (_, samples) in &table {
+                let at: Vec<&SweepScore> = samples.iter().filter(|s| s.handle_height_m == h).collect();
                 let ok = at.iter().filter(|s| s.success.success).count();
                 md.push_str(&format!(" {ok}/{} | {} | {} |", at.len(), mean(at.iter().map(|s| s.contact_distance_cm).collect()), mean(at.iter().map(|s| s.penetration_cm).collect())));
             }
             md.push('\n');
         }
         md.push_str("\n| all heights |");
-        for (_, samples) in &results {
+        for (_, samples) in &table {
             let ok = samples.iter().filter(|s| s.success.success).count();
             md.push_str(&format!(" {ok}/{} | {} | {} |", samples.len(), mean(samples.iter().map(|s| s.contact_distance_cm).collect()), mean(samples.iter().map(|s| s.penetration_cm).collect())));
         }
         md.push('\n');
-        if let Some(d) = out.parent() {
-            std::fs::create_dir_all(d).map_err(|e| Error::io(d.display().to_string(), e))?;
-        }
-        // One row per method and height (its first sample), to look at, not only count.
         md.push_str("\nContact sheets (one row per height, lowest first; first sample of each):");
-        for (name, samples) in &results {
-            let sheet: Vec<_> = heights.iter().filter_map(|&h| samples.iter().find(|s| s.handle_height_m == h)).map(|s| (s.clip.clone(), Some(s.object.clone()))).collect();
-            let png = out.with_file_name(format!("heights-{name}.png"));
-            giraf::data::preview::write_contact_sheet(&png, &body, &sheet, 8, (120, 120))?;
-            let base = results_md.parent().unwrap_or(Path::new(""));
-            let link = png.strip_prefix(base).unwrap_or(&png);
-            md.push_str(&format!(" [{name}]({})", link.display()));
+        for (name, _) in &table {
+            let png = sheet_path(name);
+            if png.exists() {
+                let base = results_md.parent().unwrap_or(Path::new(""));
+                let link = png.strip_prefix(base).unwrap_or(&png);
+                md.push_str(&format!(" [{name}]({})", link.display()));
+            }
         }
         md.push('\n');
-        let json = serde_json::json!({ "command": command, "methods": results.iter().map(|(n, s)| serde_json::json!({ "method": n, "samples": s })).collect::<Vec<_>>() });
+        let json = serde_json::json!({ "command": command, "methods": table.iter().map(|(n, s)| serde_json::json!({ "method": n, "samples": s })).collect::<Vec<_>>() });
         giraf::error::write_file(out, serde_json::to_string_pretty(&json).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
         giraf::error::write_file(results_md, md.as_bytes())?;
         println!("{md}");

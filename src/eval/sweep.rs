@@ -2,7 +2,7 @@
 //! heights, each prompted from the same start pose, scored with `eval::success` and
 //! `eval::physical`. The corpus draws drawer handles at 0.55 m to (body height − 0.16 m), about
 //! 0.55–0.8 m, plus the augmentation's offsets; heights outside that are extrapolation.
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::body::Body;
 use crate::data::sequence::ObjectSpec;
@@ -49,6 +49,25 @@ pub struct SweepSample {
     pub object: ArticulatedObject,
 }
 
+/// The numbers of one sweep sample: what heights.json keeps, and all its table needs, so a
+/// method swept earlier can be tabled again without its clips (`giraf eval heights --append`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepScore {
+    pub handle_height_m: f32,
+    pub seed: u64,
+    pub success: SuccessReport,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
+    pub contact_distance_cm: f32,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
+    pub penetration_cm: f32,
+}
+
+impl SweepSample {
+    pub fn score(&self) -> SweepScore {
+        SweepScore { handle_height_m: self.handle_height_m, seed: self.seed, success: self.success.clone(), contact_distance_cm: self.contact_distance_cm, penetration_cm: self.penetration_cm }
+    }
+}
+
 /// Samples `samples` clips of `prompt` ("open" direction) per handle height, starting
 /// `distance_m` in front of the drawer, facing it.
 #[allow(clippy::too_many_arguments)]
@@ -88,5 +107,22 @@ mod tests {
         }
         assert!(drawer_at_height(3.0).unwrap_err().to_string().contains("3"));
         assert!(drawer_at_height(f32::NAN).is_err());
+    }
+
+    /// heights.json as committed (NaN contact distances written as null) reads back into the
+    /// scores `--append` tables, with every method's samples.
+    #[test]
+    fn committed_sweep_json_reads_back_as_scores() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/results/heights.json");
+        let json: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+        let methods = json["methods"].as_array().unwrap();
+        assert!(!methods.is_empty());
+        for m in methods {
+            let scores: Vec<SweepScore> = serde_json::from_value(m["samples"].clone()).unwrap();
+            assert!(!scores.is_empty() && scores.iter().all(|s| (0.2..=1.8).contains(&s.handle_height_m) && s.penetration_cm.is_finite()));
+        }
+        let never_moved = SweepScore { handle_height_m: 0.5, seed: 1, success: serde_json::from_value(json["methods"][0]["samples"][0]["success"].clone()).unwrap(), contact_distance_cm: f32::NAN, penetration_cm: 0.3 };
+        let back: SweepScore = serde_json::from_str(&serde_json::to_string(&never_moved).unwrap()).unwrap();
+        assert!(back.contact_distance_cm.is_nan() && back.penetration_cm == 0.3);
     }
 }
