@@ -333,6 +333,7 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
             m.method, f(m.penetration_cm, 2), f(m.penetration_frequency, 3), f(m.jitter_m_s2, 1), f(m.success_rate * 100.0, 0) + "%", m.seconds_per_sample
         ));
     }
+    s.push_str("\ns per sample: wall-clock seconds of one generation on the machine that ran the evaluation, under whatever else it was running then (methods evaluated together share its cores); compare it only between methods of one `giraf eval` run.\n");
     s.push_str("\n## Table 3 — generalisation: success per category (test placements and scales are outside the training ranges; the closet is never seen in training)\n\n");
     let cats: Vec<(String, bool)> = r.ground_truth.per_category.iter().map(|c| (c.category.clone(), c.held_out)).collect();
     s.push_str("| method |");

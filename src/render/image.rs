@@ -92,13 +92,19 @@ pub fn compare_images(a: &RgbaImage, b: &RgbaImage, tol: u8) -> ImageDiff {
 /// Encodes RGBA8 as PNG.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn encode_png(image: &RgbaImage) -> Result<Vec<u8>> {
+    // Renders are opaque: dropping the alpha channel and letting the encoder pick a filter per
+    // row makes contact sheets a fraction of the size, with the same pixels.
+    let opaque = image.pixels.chunks_exact(4).all(|p| p[3] == 255);
     let mut out = Vec::new();
     {
         let mut encoder = png::Encoder::new(&mut out, image.width, image.height);
-        encoder.set_color(png::ColorType::Rgba);
+        encoder.set_color(if opaque { png::ColorType::Rgb } else { png::ColorType::Rgba });
         encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::Best);
+        encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut writer = encoder.write_header().map_err(|e| Error::Render(format!("PNG header: {e}")))?;
-        writer.write_image_data(&image.pixels).map_err(|e| Error::Render(format!("PNG data: {e}")))?;
+        let data = if opaque { std::borrow::Cow::Owned(image.pixels.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()) } else { std::borrow::Cow::Borrowed(&image.pixels[..]) };
+        writer.write_image_data(&data).map_err(|e| Error::Render(format!("PNG data: {e}")))?;
     }
     Ok(out)
 }
@@ -165,5 +171,30 @@ mod tests {
         write_png(&path, &a).unwrap();
         assert_eq!(read_png(&path).unwrap(), a);
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    /// An opaque image is written as RGB, a translucent one keeps its alpha, and both read back
+    /// pixel for pixel; the committed contact sheet re-encodes losslessly and no larger.
+    #[test]
+    fn png_round_trips_opaque_and_translucent() {
+        let dir = std::env::temp_dir().join(format!("giraf-png-{}", std::process::id()));
+        let opaque = RgbaImage::new(3, 2, (0..24).map(|i| if i % 4 == 3 { 255 } else { (i * 10) as u8 }).collect()).unwrap();
+        let mut translucent = opaque.clone();
+        translucent.pixels[7] = 128;
+        for (name, img, colour_type) in [("opaque.png", &opaque, 2u8), ("translucent.png", &translucent, 6)] {
+            let bytes = encode_png(img).unwrap();
+            assert_eq!(bytes[25], colour_type, "{name}: IHDR colour type");
+            write_png(dir.join(name), img).unwrap();
+            assert_eq!(read_png(dir.join(name)).unwrap().pixels, img.pixels, "{name}");
+        }
+        let sheet_path = concat!(env!("CARGO_MANIFEST_DIR"), "/docs/results/heights-ours.png");
+        let sheet = read_png(sheet_path).unwrap();
+        let again = encode_png(&sheet).unwrap();
+        write_png(dir.join("sheet.png"), &sheet).unwrap();
+        assert_eq!(read_png(dir.join("sheet.png")).unwrap().pixels, sheet.pixels);
+        let before = std::fs::metadata(sheet_path).unwrap().len() as usize;
+        assert!(again.len() <= before, "re-encoded {} bytes > committed {before}", again.len());
+        eprintln!("contact sheet: {before} → {} bytes", again.len());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
