@@ -2,7 +2,7 @@
 //! move it the way the prompt asked (the model issue's acceptance check; the fuller metric suite
 //! is issue #7). [`physical`]: penetration, contact distance and jitter with exact geometry (the
 //! DNO issue's before/after measure). [`metrics`]: issue #7's metric maths (docs/metrics.md);
-//! [`protocol`]: the paper's test protocol, [`results`]: its tables (docs/results.md); [`sweep`]: the drawer-height sweep.
+//! [`protocol`]: the paper's test protocol, [`results`]: its tables (docs/results.md), [`seeds`]: the same over training seeds; [`sweep`]: the drawer-height sweep.
 pub mod metrics;
 /// The text–motion evaluator (embeddings for R-precision / FID / diversity / MM distance).
 pub mod evaluator;
@@ -14,6 +14,9 @@ pub mod physical;
 pub mod protocol;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod results;
+/// Runs of one config from different training seeds, put together (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod seeds;
 pub mod success;
 /// Generalisation sweeps outside the test split (drawer handle heights; native only).
 #[cfg(not(target_arch = "wasm32"))]

@@ -361,6 +361,7 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
     if let Some(reference) = reference.or_else(|| r.methods.first().map(|m| m.method.as_str())) {
         if r.methods.len() > 1 {
             s.push_str(&paired_table(r, reference));
+            s.push_str(&crate::eval::seeds::markdown(r, reference));
         }
     }
     s
