@@ -287,7 +287,8 @@ struct ProtocolArgs {
     /// every sample's noise comes from its own seed).
     #[arg(long, default_value_t = 1)]
     jobs: usize,
-    /// The method the paired-differences table is taken against (default: the first).
+    /// The method the paired-differences table is taken against (default: the first); several,
+    /// comma-separated, give a table each (e.g. one per training budget).
     #[arg(long)]
     reference: Option<String>,
     /// Add these methods to the existing OUT/results.json (same data and protocol, which is
@@ -541,11 +542,17 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Eval { what: Some(EvalCommand::Report { results, results_md, reference }), .. } => {
             let report: giraf::eval::results::ResultsReport = serde_json::from_slice(&giraf::error::read_file(&results)?).map_err(|e| Error::invalid(format!("{}: {e}", results.display())))?;
-            if let Some(r) = &reference {
-                if !report.methods.iter().any(|m| &m.method == r) {
+            for r in giraf::eval::results::reference_names(&report, reference.as_deref()) {
+                if !report.methods.iter().any(|m| m.method == r) {
                     let names: Vec<&str> = report.methods.iter().map(|m| m.method.as_str()).collect();
                     return Err(Error::invalid(format!("{}: no method {r:?} (it has {})", results.display(), names.join(", "))));
                 }
+            }
+            // results.md's "regenerate with" names this rendering too, or its tables would not
+            // be what the recorded commands print.
+            let mut report = report;
+            if let Some(r) = &reference {
+                report.command = format!("{}` then `giraf eval report --reference {r}", report.command);
             }
             giraf::error::write_file(&results_md, giraf::eval::results::markdown(&report, reference.as_deref()).as_bytes())?;
             println!("wrote {}", results_md.display());
@@ -675,9 +682,9 @@ mod protocol_cli {
             true => Some(serde_json::from_slice(&giraf::error::read_file(&json_path)?).map_err(|e| Error::invalid(format!("{}: {e}", json_path.display())))?),
             false => None,
         };
-        if let Some(r) = &a.reference {
-            let earlier_has = earlier.as_ref().is_some_and(|e| e.methods.iter().any(|m| &m.method == r));
-            if !specs.iter().any(|m| &m.name == r) && !earlier_has {
+        for r in a.reference.iter().flat_map(|list| list.split(',').map(str::trim).filter(|x| !x.is_empty())) {
+            let earlier_has = earlier.as_ref().is_some_and(|e| e.methods.iter().any(|m| m.method == r));
+            if !specs.iter().any(|m| m.name == r) && !earlier_has {
                 return Err(Error::invalid(format!("--reference {r:?} is not one of --methods{}", if a.append { " nor of the existing results" } else { "" })));
             }
         }

@@ -287,8 +287,8 @@ fn paired_table(r: &ResultsReport, reference: &str) -> String {
     s
 }
 
-/// docs/results.md. `reference`: the method the paired differences are taken against (default:
-/// the first method).
+/// docs/results.md. `reference`: the method (or comma-separated methods) the paired differences
+/// are taken against (default: the first method).
 pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
     let command = if r.command.is_empty() { "(the command was not recorded in this results.json)" } else { r.command.as_str() };
     let mut s = String::new();
@@ -358,13 +358,25 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
         s.push_str(&format!("| {} | {} | {} | {} |\n", m.method, h(&m.hand_control[0]), h(&m.hand_control[1]), h(&m.hand_control[2])));
     }
     s.push('\n');
-    if let Some(reference) = reference.or_else(|| r.methods.first().map(|m| m.method.as_str())) {
-        if r.methods.len() > 1 {
+    let references = reference_names(r, reference);
+    if r.methods.len() > 1 {
+        for reference in &references {
             s.push_str(&paired_table(r, reference));
-            s.push_str(&crate::eval::seeds::markdown(r, reference));
+        }
+        if let Some(first) = references.first() {
+            s.push_str(&crate::eval::seeds::markdown(r, first));
         }
     }
     s
+}
+
+/// `--reference`: one method name or several, comma-separated (a paired table against each; the
+/// across-seeds differences against the first); none given, the first method.
+pub fn reference_names<'a>(r: &'a ResultsReport, reference: Option<&'a str>) -> Vec<&'a str> {
+    match reference {
+        Some(list) => list.split(',').map(str::trim).filter(|x| !x.is_empty()).collect(),
+        None => r.methods.first().map(|m| m.method.as_str()).into_iter().collect(),
+    }
 }
 
 #[cfg(test)]
@@ -466,6 +478,8 @@ mod tests {
         assert_eq!(md, markdown(&report, None));
         assert!(md.contains("## Paired differences against one") && md.contains("| two | 4 | +1.0 [+1.0, +1.0] •"), "{md}");
         assert!(md.contains("giraf eval --test"));
+        let both = markdown(&back, Some("one, two"));
+        assert!(both.contains("## Paired differences against one") && both.contains("## Paired differences against two") && both.contains("| one | 4 | -1.0 [-1.0, -1.0] •"), "{both}");
     }
 
     /// Appending adds a method with its samples, replaces one of the same name in place, and
