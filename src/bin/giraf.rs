@@ -682,7 +682,7 @@ mod protocol_cli {
             true => Some(serde_json::from_slice(&giraf::error::read_file(&json_path)?).map_err(|e| Error::invalid(format!("{}: {e}", json_path.display())))?),
             false => None,
         };
-        for r in a.reference.iter().flat_map(|list| list.split(',').map(str::trim).filter(|x| !x.is_empty())) {
+        for r in a.reference.iter().flat_map(|list| giraf::eval::results::split_references(list)) {
             let earlier_has = earlier.as_ref().is_some_and(|e| e.methods.iter().any(|m| m.method == r));
             if !specs.iter().any(|m| m.name == r) && !earlier_has {
                 return Err(Error::invalid(format!("--reference {r:?} is not one of --methods{}", if a.append { " nor of the existing results" } else { "" })));

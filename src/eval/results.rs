@@ -255,10 +255,26 @@ pub fn paired_difference(method: &[SampleScores], reference: &[SampleScores], va
     let n = d.len();
     let mean = d.iter().sum::<f64>() / n as f64;
     let mut rng = crate::rng::SplitMix64::new(0);
-    let mut means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES).map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64).collect();
-    means.sort_by(|a, b| a.total_cmp(b));
-    let at = |q: f64| means[((q * (BOOTSTRAP_RESAMPLES - 1) as f64).round() as usize).min(BOOTSTRAP_RESAMPLES - 1)];
-    Some(PairedDifference { mean, lo: at(0.025), hi: at(0.975), pairs: n })
+    let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES).map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64).collect();
+    Some(PairedDifference::from_resamples(mean, means, n))
+}
+
+impl PairedDifference {
+    /// The mean with the 95 % percentile interval of its bootstrap resample means.
+    pub fn from_resamples(mean: f64, mut means: Vec<f64>, pairs: usize) -> Self {
+        means.sort_by(|a, b| a.total_cmp(b));
+        let last = means.len().saturating_sub(1);
+        let at = |q: f64| means[((q * last as f64).round() as usize).min(last)];
+        Self { mean, lo: at(0.025), hi: at(0.975), pairs }
+    }
+
+    /// A results.md cell: "+mean [+lo, +hi]", with • when the interval excludes 0.
+    pub fn cell(d: Option<Self>, scale: f64, digits: usize) -> String {
+        match d {
+            Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
+            None => "–".into(),
+        }
+    }
 }
 
 /// The paired-differences table against `reference` (a method name in the report).
@@ -266,10 +282,7 @@ fn paired_table(r: &ResultsReport, reference: &str) -> String {
     let Some((_, base)) = r.samples.iter().find(|(n, _)| n == reference) else {
         return String::new();
     };
-    let cell = |d: Option<PairedDifference>, scale: f64, digits: usize| match d {
-        Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
-        None => "–".into(),
-    };
+    let cell = PairedDifference::cell;
     let mut s = format!("## Paired differences against {reference}\n\nEach method minus {reference} on the same seen-category test samples (same sequence, same sample index), the mean with a 95 % bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the pairs); • marks intervals that exclude 0. Lower is better for the distances, higher for success and F1.\n\n| method | pairs | Δ MPJPE (cm) | Δ hand error (cm) | Δ contact distance (cm) | Δ penetration (cm) | Δ contact F1 per sample | Δ success (points) |\n|---|---|---|---|---|---|---|---|\n");
     for (name, samples) in r.samples.iter().filter(|(n, _)| n != reference && n != "recorded") {
         let pairs = paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)).map_or(0, |d| d.pairs);
@@ -374,9 +387,14 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
 /// across-seeds differences against the first); none given, the first method.
 pub fn reference_names<'a>(r: &'a ResultsReport, reference: Option<&'a str>) -> Vec<&'a str> {
     match reference {
-        Some(list) => list.split(',').map(str::trim).filter(|x| !x.is_empty()).collect(),
+        Some(list) => split_references(list),
         None => r.methods.first().map(|m| m.method.as_str()).into_iter().collect(),
     }
+}
+
+/// The names in a `--reference` list ("a, b" → ["a", "b"]).
+pub fn split_references(list: &str) -> Vec<&str> {
+    list.split(',').map(str::trim).filter(|x| !x.is_empty()).collect()
 }
 
 #[cfg(test)]

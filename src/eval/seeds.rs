@@ -35,8 +35,8 @@ pub struct SeedGroup<'a> {
     pub runs: Vec<&'a MethodSummary>,
 }
 
-/// The methods of `r` grouped by (stem, model description apart from the run directory), in order of first appearance, with
-/// groups of one run included. A `-seedK` run whose description differs from its stem's is
+/// The methods of `r` grouped by (stem, model description apart from the run directory), in
+/// order of first appearance, with groups of one run included. A `-seedK` run whose description differs from its stem's is
 /// another config and gets a group of its own.
 pub fn seed_groups(r: &ResultsReport) -> Vec<SeedGroup<'_>> {
     let mut groups: Vec<SeedGroup<'_>> = Vec::new();
@@ -92,15 +92,13 @@ pub fn seed_level_difference(method: &[&[SampleScores]], reference: &[&[SampleSc
     let mean = stat(&all_keys, &all_m, &all_r);
     let mut rng = crate::rng::SplitMix64::new(0);
     let mut draw = |len: usize| -> Vec<usize> { (0..len).map(|_| rng.below(len as u64) as usize).collect() };
-    let mut means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+    let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
             let (mr, rr) = (draw(method.len()), draw(reference.len()));
             stat(&draw(n), &mr, &rr)
         })
         .collect();
-    means.sort_by(|a, b| a.total_cmp(b));
-    let at = |q: f64| means[((q * (BOOTSTRAP_RESAMPLES - 1) as f64).round() as usize).min(BOOTSTRAP_RESAMPLES - 1)];
-    Some(PairedDifference { mean, lo: at(0.025), hi: at(0.975), pairs: n })
+    Some(PairedDifference::from_resamples(mean, means, n))
 }
 
 fn spread(runs: &[&MethodSummary], value: impl Fn(&MethodSummary) -> Option<f64>, digits: usize, scale: f64, unit: &str) -> String {
@@ -143,17 +141,14 @@ pub fn markdown(r: &ResultsReport, reference: &str) -> String {
         s.push('\n');
         return s;
     };
-    let compared: Vec<&SeedGroup<'_>> = groups.iter().filter(|g| g.runs.len() > 1 && g.stem != base.stem).collect();
+    let compared: Vec<&SeedGroup<'_>> = groups.iter().filter(|g| g.runs.len() > 1 && !std::ptr::eq(*g, base)).collect();
     if compared.is_empty() {
         s.push('\n');
         return s;
     }
     let scores = |g: &SeedGroup<'_>| -> Vec<&[SampleScores]> { g.runs.iter().filter_map(|m| r.samples.iter().find(|(n, _)| *n == m.method).map(|(_, v)| v.as_slice())).collect() };
     let base_scores = scores(base);
-    let cell = |d: Option<PairedDifference>, scale: f64, digits: usize| match d {
-        Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
-        None => "–".into(),
-    };
+    let cell = PairedDifference::cell;
     s.push_str(&format!(
         "\nDifferences against the {} runs of {} ({}), per test sample averaged over each config's runs; the 95 % interval resamples the runs of both configs and then the samples ({BOOTSTRAP_RESAMPLES} two-level bootstrap resamples; with two runs a config it still underestimates seed noise). • marks intervals that exclude 0. Configs with several runs only.\n\n| config | runs | pairs | Δ MPJPE (cm) | Δ hand error (cm) | Δ contact distance (cm) | Δ penetration (cm) | Δ contact F1 per sample | Δ success (points) |\n|---|---|---|---|---|---|---|---|---|\n",
         base.runs.len(),
@@ -245,8 +240,8 @@ mod tests {
         assert!(seed_level_difference(&[&a], &[], |x| Some(x.mpjpe_cm as f64)).is_none());
     }
 
-    /// Runs group by stem and model description (not by run directory); the section lists each run's value and the
-    /// two-level differences against the reference's config.
+    /// Runs group by stem and model description (not by run directory); the section lists each
+    /// run's value and the two-level differences against the reference's config.
     #[test]
     fn seed_section_groups_runs_of_one_config() {
         let (a, b, r0, r1, other) = (scores(|_| 10.0), scores(|_| 20.0), scores(|_| 15.0), scores(|_| 15.0), scores(|_| 99.0));
