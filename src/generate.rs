@@ -84,6 +84,11 @@ pub struct Prepared {
     pub world_from_canonical: glam::Affine3A,
     /// Bounds of the object (base + part at the initial state) in the canonical frame.
     pub object_box: Option<(Vec3, Vec3)>,
+    /// The body the clip is decoded for (the hands that hold the part).
+    pub skeleton: Skeleton,
+    /// Decode the part's motion gated by the hands (`object::hand_coupling`); off only to
+    /// measure what the network alone generates.
+    pub hand_coupling: bool,
 }
 
 pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_embedding: &[f32]) -> Result<Prepared> {
@@ -135,7 +140,7 @@ pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_em
             (lo.min(q), hi.max(q))
         })
     });
-    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical, object_box })
+    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical, object_box, skeleton: skeleton.clone(), hand_coupling: true })
 }
 
 /// Standard normal noise for window `w` of a seed, drawn on the host so that every device
@@ -307,8 +312,9 @@ impl<'a> WindowSampler<'a> {
             object_distances: self.od.clone(),
             object_geometry: self.geom.clone(),
             has_object: self.has.clone(),
+            dropout: None,
         };
-        let out = self.bundle.denoiser.forward(input);
+        let out = self.bundle.denoiser.forward_split(input, crate::model::denoiser::inference_threads());
         let x0 = if self.guided {
             let c = out.clone().narrow(0, 0, 1);
             let u = out.narrow(0, 1, 1);
@@ -490,6 +496,10 @@ pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows
         });
         states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
     }
+    if let (Some((_, o)), true) = (&scene.object, prepared.hand_coupling) {
+        let measure = crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
+        states = crate::object::hand_coupling::couple_states(&measure, &poses, &states);
+    }
     let has_object = scene.object.is_some();
     let sequence = MotionSequence {
         id: format!("sample-{seed}"),
@@ -669,6 +679,7 @@ pub(crate) mod tests {
                 object_distances: Tensor::from_data(TensorData::new(p.object_distances.clone(), [1, 16]), &device),
                 object_geometry: Tensor::from_data(TensorData::new(p.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device),
                 has_object: Tensor::ones([1, 1], &device),
+                dropout: None,
             });
             let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
             loco = locomotion_mask_from(near.flags(x0.clone(), &layout));

@@ -16,6 +16,9 @@
 //! - [`dno`]: diffusion noise optimisation (contact, collision, smoothness) through DDIM.
 //! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
+//! - `bench` (native): sampling and training timings, ours beside a PyTorch replica.
+#[cfg(not(target_arch = "wasm32"))]
+pub mod bench;
 pub mod body;
 pub mod data;
 pub mod demo_scene;

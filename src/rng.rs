@@ -40,6 +40,22 @@ impl SplitMix64 {
         let u2 = self.next_f64();
         ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
     }
+
+    /// Appends `n` standard normals to `out`, using both values of each Box–Muller pair (half
+    /// the logarithms and uniforms of `n` calls to [`SplitMix64::normal`]).
+    pub fn fill_normal(&mut self, out: &mut Vec<f32>, n: usize) {
+        out.reserve(n);
+        let end = out.len() + n;
+        while out.len() < end {
+            let u1 = self.next_f64().max(1e-300);
+            let (s, c) = (std::f64::consts::TAU * self.next_f64()).sin_cos();
+            let r = (-2.0 * u1.ln()).sqrt();
+            out.push((r * c) as f32);
+            if out.len() < end {
+                out.push((r * s) as f32);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -55,5 +71,18 @@ mod tests {
             assert_eq!(x, b.next_f64());
             assert!((0.0..1.0).contains(&x));
         }
+    }
+
+    #[test]
+    fn fill_normal_has_unit_moments_and_odd_lengths() {
+        let mut r = SplitMix64::new(3);
+        let mut v = Vec::new();
+        r.fill_normal(&mut v, 200_001);
+        assert_eq!(v.len(), 200_001);
+        let n = v.len() as f64;
+        let mean = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = v.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n;
+        let kurt = v.iter().map(|&x| (x as f64 - mean).powi(4)).sum::<f64>() / n / var / var;
+        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.01 && (kurt - 3.0).abs() < 0.05, "{mean} {var} {kurt}");
     }
 }

@@ -1,8 +1,8 @@
 //! Training resumes exactly: stopping at a checkpoint and continuing gives the same losses and
-//! the same network as one uninterrupted run. Its own test binary (one test, one thread) because
-//! dropout masks and initial weights come from the tensor backend's process-wide RNG, which the
-//! trainer seeds per step; tests running beside it in the library's harness would draw from it
-//! too.
+//! the same network as one uninterrupted run; splitting the batch over another number of
+//! threads changes them by float rounding only. Its own test binary because the initial weights
+//! come from the tensor backend's process-wide RNG, which the trainer seeds; tests running
+//! beside it in the library's harness would draw from it too.
 use std::path::{Path, PathBuf};
 
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
@@ -26,10 +26,14 @@ fn corpus(dir: &Path) {
     giraf::data::corpus::synthesize_corpus(&body.skeleton, dir, &cfg, &mut |_, _| {}).unwrap();
 }
 
-fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> giraf::Result<TrainHistory> {
+fn run_threads(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>, threads: usize) -> giraf::Result<TrainHistory> {
     let mut embed = fake_embed;
     let mut log = |_: &str| {};
-    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log, device: Device::flex() })
+    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log, device: Device::flex(), threads })
+}
+
+fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> giraf::Result<TrainHistory> {
+    run_threads(cfg, data, out, stop_at, 2)
 }
 
 #[test]
@@ -59,6 +63,11 @@ fn resume_is_exact() {
     assert_eq!(ha.step, 8);
     assert_eq!(ha.train_loss, hb.train_loss);
     assert_eq!(ha.val_loss, hb.val_loss);
+    // One thread instead of two: the same batches, masks and objective, summed in another order.
+    let hc = run_threads(&cfg, &data, &data.join("run-c"), None, 1).unwrap();
+    for ((s, x), (_, y)) in ha.train_loss.iter().zip(&hc.train_loss) {
+        assert!((x - y).abs() <= 1e-4 * x.abs(), "step {s}: loss {x} with 2 threads, {y} with 1");
+    }
     // Same weights: the burnpack bytes also hold parameter ids, which differ per run, so compare
     // the networks' outputs bit for bit.
     let device = Device::flex();
@@ -79,6 +88,7 @@ fn resume_is_exact() {
         object_distances: r2([1, 64]),
         object_geometry: r2([1, giraf::model::OBJECT_GEOMETRY_DIM]),
         has_object: Tensor::ones([1, 1], &device),
+        dropout: None,
     };
     let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input)).abs().max().into_scalar::<f32>();
     assert_eq!(d, 0.0, "weights differ after resume");

@@ -66,6 +66,10 @@ enum Command {
         /// cpu (burn flex), wgpu (needs `--features native-gpu`) or cuda (`--features native-cuda`).
         #[arg(long, default_value = "cpu")]
         device: String,
+        /// Threads each step's batch is split over (default: every core). Changes the result by
+        /// float rounding only, so a run may resume with another count.
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        threads: usize,
     },
     /// Sample a motion from a prompt: an animated glTF (body + object) and the raw motion (JSON).
     Sample {
@@ -331,6 +335,14 @@ enum EvalCommand {
         /// Start distance in front of the object, metres.
         #[arg(long, default_value_t = 1.5)]
         distance: f32,
+        /// acceptance (the training templates' wording) or paraphrase (16 prompts worded
+        /// unlike them).
+        #[arg(long, default_value = "acceptance")]
+        prompts: String,
+        /// Decode the part's motion as the network generates it, without gating it by the
+        /// hands (to measure the network alone).
+        #[arg(long)]
+        no_hand_coupling: bool,
     },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
@@ -421,6 +433,35 @@ enum BenchCommand {
         #[arg(long, default_value_t = 1)]
         repeat: usize,
     },
+    /// Training windows/s and the guided DDIM step, ours and the PyTorch eager replica
+    /// (scripts/reference/denoiser_torch.py) of the same network, in alternating rounds.
+    Train {
+        #[arg(long, default_value = "assets/model/train.json")]
+        config: PathBuf,
+        /// Corpus (overrides the config's `data`).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// The bundle whose guided DDIM step is timed (same shape as the config's network).
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        /// Python with torch (scripts/reference/setup_torch.sh makes one).
+        #[arg(long, default_value = ".cache/torch-venv/bin/python")]
+        python: PathBuf,
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Timed training steps per round.
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+        /// DDIM steps per timed sampling.
+        #[arg(long, default_value_t = 20)]
+        ddim_steps: usize,
+        /// Threads for both (the trainer's batch split; torch.set_num_threads).
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        threads: usize,
+        /// Write the rounds as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Dynamic-BPS time per frame on an object's primary part.
     Bps {
         #[arg(long, default_value = "refrigerator")]
@@ -467,6 +508,17 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Bench { what: BenchCommand::Sample { model, steps, repeat } } => sample::bench(&model, steps, repeat),
+        Command::Bench { what: BenchCommand::Train { config, data, model, python, rounds, steps, ddim_steps, threads, json } } => {
+            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+            let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
+            let options = giraf::bench::ComparisonOptions { config: cfg, data, model, body: PathBuf::from("assets/body.glb"), python, script: PathBuf::from("scripts/reference/denoiser_torch.py"), rounds, steps, ddim_steps, threads };
+            let cmp = giraf::bench::compare_with_pytorch(&options, &mut |m| eprintln!("{m}"))?;
+            if let Some(path) = json {
+                giraf::error::write_file(&path, serde_json::to_string_pretty(&cmp).expect("serialises").as_bytes())?;
+            }
+            println!("{}", cmp.summary());
+            Ok(())
+        }
         Command::Bench { what: BenchCommand::Bps { object, points, frames } } => {
             let category = giraf::object::ObjectCategory::from_name(&object)?;
             let obj = giraf::object::ArticulatedObject::from_catalog(category, &giraf::object::CatalogParams::default_for(category))?;
@@ -488,7 +540,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Data { what } => data::run(what),
-        Command::Train { config, data, out, time_limit_mins, stop_at, device } => {
+        Command::Train { config, data, out, time_limit_mins, stop_at, device, threads } => {
             let device = training_device(&device)?;
             let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
             let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
@@ -506,7 +558,7 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(out)
             };
             let mut log = |m: &str| eprintln!("{m}");
-            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log, device })?;
+            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log, device, threads })?;
             println!(
                 "{}: step {}/{}, last train loss {:.4}, last val loss {}, {:.1} min of training in total",
                 out.display(),
@@ -561,7 +613,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs, append }), .. } => {
             sample::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs, append)
         }
-        Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance }), .. } => sample::success(&model, &body, &out, steps, windows, seed, distance),
+        Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance, prompts, no_hand_coupling }), .. } => sample::success(&model, &body, &out, steps, windows, seed, distance, &prompts, !no_hand_coupling),
         Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
             let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
             sample::dno_eval(&model, &body, &out, windows, seed, distance, config, &pick, stride)
@@ -1047,8 +1099,14 @@ mod sample {
     }
 
     #[allow(clippy::too_many_arguments)]
-    pub fn success(model: &Path, body: &Path, out: &Path, steps: Option<usize>, windows: usize, seed: u64, distance: f32) -> Result<()> {
-        use giraf::eval::success::{acceptance_prompts, measure, Direction};
+    #[allow(clippy::too_many_arguments)]
+    pub fn success(model: &Path, body: &Path, out: &Path, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt_set: &str, hand_coupling: bool) -> Result<()> {
+        use giraf::eval::success::{acceptance_prompts, measure, paraphrase_prompts, Direction};
+        let prompts = match prompt_set {
+            "acceptance" => acceptance_prompts(),
+            "paraphrase" => paraphrase_prompts(),
+            other => return Err(Error::invalid(format!("--prompts {other:?}: expected acceptance or paraphrase"))),
+        };
         let device = Device::flex();
         let bundle = ModelBundle::load_dir(model, &device)?;
         let body = giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
@@ -1058,11 +1116,12 @@ mod sample {
         let mut rows_out = Vec::new();
         let mut sheet = Vec::new();
         let mut ok = 0;
-        println!("| # | object | prompt | reach | contact | direction | min hand–part (cm) | contact frames | moved (of range) |\n|---|---|---|---|---|---|---|---|---|");
-        for (i, (name, prompt, direction, start_fraction)) in acceptance_prompts().into_iter().enumerate() {
+        println!("| # | object | prompt | reach | contact | direction | held | min hand–part (cm) | contact frames | moved (of range) | unheld travel |\n|---|---|---|---|---|---|---|---|---|---|---|");
+        for (i, (name, prompt, direction, start_fraction)) in prompts.into_iter().enumerate() {
             let scene = acceptance_scene(&pose, name, start_fraction, distance)?;
             let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
-            let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+            let mut prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+            prepared.hand_coupling = hand_coupling;
             let mut opts = SampleOptions::from_bundle(&bundle, seed + i as u64);
             opts.windows = windows;
             if let Some(s) = steps {
@@ -1077,14 +1136,16 @@ mod sample {
             giraf::export::gltf_animation::write_sequence_glb(&file, &body, Some(obj), &g.sequence)?;
             giraf::error::write_file(file.with_extension("json"), giraf::generate::motion_json(&g, &scene, opts.seed).to_string().as_bytes())?;
             let yn = |b: bool| if b { "yes" } else { "no" };
-            println!("| {i} | {name} | {prompt} | {} | {} | {} | {:.1} | {} | {:.2} |", yn(r.reach), yn(r.contact), yn(r.direction), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction);
+            println!("| {i} | {name} | {prompt} | {} | {} | {} | {} | {:.1} | {} | {:.2} | {:.2} |", yn(r.reach), yn(r.contact), yn(r.direction), yn(r.held), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction, r.unheld_travel_fraction);
             rows_out.push(serde_json::json!({ "object": name, "prompt": prompt, "direction": direction, "seed": opts.seed, "report": r }));
             sheet.push((g.sequence.clone(), Some(obj.clone())));
         }
         let n = rows_out.len();
-        println!("\nsuccess: {ok}/{n} = {:.0}% (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way)", 100.0 * ok as f64 / n as f64);
+        let close: Vec<&serde_json::Value> = rows_out.iter().filter(|r| r["direction"] == "close").collect();
+        let close_ok = close.iter().filter(|r| r["report"]["success"] == true).count();
+        println!("\nsuccess: {ok}/{n} = {:.0}%, closing {close_ok}/{} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {prompt_set}; hand coupling: {}", 100.0 * ok as f64 / n as f64, close.len(), if hand_coupling { "on" } else { "off" });
         giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (120, 120))?;
-        giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
+        giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "prompts": prompt_set, "hand_coupling": hand_coupling, "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
         Ok(())
     }
 
@@ -1322,47 +1383,23 @@ mod sample {
     }
 
     pub fn bench(model: &Path, steps: Option<usize>, repeat: usize) -> Result<()> {
-        let device = Device::flex();
-        let bundle = ModelBundle::load_dir(model, &device)?;
-        let body = giraf::body::Body::from_glb(&giraf::error::read_file("assets/body.glb")?, "assets/body.glb")?;
-        let category = giraf::object::ObjectCategory::Refrigerator;
-        let spec = giraf::data::sequence::ObjectSpec::catalog(category, giraf::object::CatalogParams::default_for(category));
-        let object = spec.build_catalog(giraf::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
-        let p = model.join("start_pose.json");
-        let start = place_facing(&giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?, &object, 2.0, 0.0);
-        let scene = Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start };
-        let text = vec![0.05f32; bundle.config.denoiser.text_dim];
-        let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
-        let mut opts = SampleOptions::from_bundle(&bundle, 0);
-        opts.windows = 1;
-        if let Some(s) = steps {
-            opts.sample_steps = s;
-        }
-        let mut times = Vec::new();
-        for _ in 0..repeat.max(1) {
-            let t = std::time::Instant::now();
-            let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
-            times.push(t.elapsed().as_secs_f64());
-            assert!(!rows.is_empty());
-        }
-        times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let t = giraf::bench::sampling(model, Path::new("assets/body.glb"), steps, repeat)?;
+        let bundle = ModelBundle::load_dir(model, &Device::flex())?;
         let d = &bundle.config.denoiser;
-        let guided = (opts.guidance_scale - 1.0).abs() > 1e-6;
-        let flops = giraf::model::flops::forward_flops(d, d.window_frames) * if guided { 2 } else { 1 };
-        use burn::module::Module;
+        let calls = if t.guided { 2 } else { 1 };
+        let call_flops = giraf::model::flops::forward_flops(d, d.window_frames) as f64;
         println!(
-            "model {}: {} parameters, {} layers, d_model {}, window {} frames; {:.1} MFLOP per denoiser call, {} calls per step (guidance {}) = {:.1} MFLOP per DDIM step",
+            "model {}: {} parameters, {} layers, d_model {}, window {} frames; {:.1} MFLOP per denoiser call, {calls} calls per step (guidance {}) = {:.1} MFLOP per DDIM step",
             model.display(),
-            bundle.denoiser.num_params(),
+            t.parameters,
             d.n_layers,
             d.d_model,
             d.window_frames,
-            giraf::model::flops::forward_flops(d, d.window_frames) as f64 / 1e6,
-            if guided { 2 } else { 1 },
-            opts.guidance_scale,
-            flops as f64 / 1e6
+            call_flops / 1e6,
+            bundle.config.diffusion.guidance_scale,
+            call_flops * calls as f64 / 1e6
         );
-        println!("one window, {} DDIM steps on the native CPU (flex): median {:.2} s over {} runs ({:.1} ms per step)", opts.sample_steps, times[times.len() / 2], times.len(), times[times.len() / 2] * 1e3 / opts.sample_steps as f64);
+        println!("one window, {} DDIM steps on the native CPU (flex): median {:.2} s over {} runs ({:.1} ms per step)", t.steps, t.median_secs, t.repeats, t.step_ms());
         Ok(())
     }
 }

@@ -5,5 +5,5 @@ pub mod loss;
 pub mod schedule;
 
 pub use ddim::{ddim_timesteps, Ddim};
-pub use loss::{x0_loss, LossMasks, LossWeights};
+pub use loss::{x0_loss, FrameCounts, LossMasks, LossWeights};
 pub use schedule::{DiffusionConfig, NoiseSchedule};

@@ -421,7 +421,7 @@ mod tests {
             penetration_cm: 0.5,
             penetration_frequency: 0.1,
             jitter_m_s2: 2.0,
-            success: SuccessReport { reach: true, contact: success, direction: success, success, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, interaction_frames: 1 },
+            success: SuccessReport { reach: true, contact: success, direction: success, held: true, success, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, unheld_travel_fraction: 0.0, interaction_frames: 1 },
             hands_named: hands,
             hands_used: used,
             seconds: 1.0,

@@ -203,7 +203,7 @@ mod tests {
                 penetration_cm: 0.5,
                 penetration_frequency: 0.1,
                 jitter_m_s2: 2.0,
-                success: SuccessReport { reach: true, contact: true, direction: true, success: true, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, interaction_frames: 1 },
+                success: SuccessReport { reach: true, contact: true, direction: true, held: true, success: true, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, unheld_travel_fraction: 0.0, interaction_frames: 1 },
                 hands_named: HandUse::None,
                 hands_used: [false; 2],
                 seconds: 1.0,

@@ -7,7 +7,10 @@
 //! - **contact**: a hand's effectors are within [`CONTACT_M`] of the part on at least
 //!   [`CONTACT_FRAMES`] frames;
 //! - **direction**: the part moves at least [`MOVE_FRACTION`] of its range the requested way
-//!   (open: above the start; close: below it).
+//!   (open: above the start; close: below it);
+//! - **held**: at most [`MAX_UNHELD_TRAVEL`] of the part's travel happens on frames where no
+//!   hand is within 5 cm of it (`object::hand_coupling::unheld_travel_fraction`): a door that
+//!   swings open while the hands hang by the body has not been opened by the person.
 use serde::Serialize;
 
 use crate::data::labels::Labeller;
@@ -20,6 +23,7 @@ use crate::skeleton::Skeleton;
 pub const CONTACT_M: f32 = 0.02;
 pub const CONTACT_FRAMES: usize = 6;
 pub const MOVE_FRACTION: f32 = 0.25;
+pub const MAX_UNHELD_TRAVEL: f32 = 0.2;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -33,6 +37,9 @@ pub struct SuccessReport {
     pub reach: bool,
     pub contact: bool,
     pub direction: bool,
+    /// Share of the part's travel with no hand within 5 cm is at most [`MAX_UNHELD_TRAVEL`].
+    #[serde(default = "yes")]
+    pub held: bool,
     pub success: bool,
     /// Closest any hand came to the part, metres.
     #[serde(deserialize_with = "crate::eval::f32_or_nan")]
@@ -41,7 +48,14 @@ pub struct SuccessReport {
     /// Signed part motion in the requested direction, as a fraction of the part's range.
     #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub moved_fraction: f32,
+    /// Share of the part's travel with no hand within 5 cm (reports written before it read 0).
+    #[serde(default)]
+    pub unheld_travel_fraction: f32,
     pub interaction_frames: usize,
+}
+
+fn yes() -> bool {
+    true
 }
 
 pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequence, direction: Direction) -> Result<SuccessReport> {
@@ -57,8 +71,30 @@ pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequ
         Direction::Open => seq.object_states.iter().copied().fold(f32::MIN, f32::max) - s0,
         Direction::Close => s0 - seq.object_states.iter().copied().fold(f32::MAX, f32::min),
     } / range;
-    let (reach, contact, dir) = (interaction_frames > 0, contact_frames >= CONTACT_FRAMES, moved >= MOVE_FRACTION);
-    Ok(SuccessReport { reach, contact, direction: dir, success: reach && contact && dir, min_hand_distance_m: min_hand, contact_frames, moved_fraction: moved, interaction_frames })
+    let hands = crate::object::hand_coupling::HandPartDistance::new(skeleton, object)?;
+    let unheld = crate::object::hand_coupling::unheld_travel_fraction(&hands, &seq.poses, &seq.object_states);
+    let (reach, contact, dir, held) = (interaction_frames > 0, contact_frames >= CONTACT_FRAMES, moved >= MOVE_FRACTION, unheld <= MAX_UNHELD_TRAVEL);
+    Ok(SuccessReport { reach, contact, direction: dir, held, success: reach && contact && dir && held, min_hand_distance_m: min_hand, contact_frames, moved_fraction: moved, unheld_travel_fraction: unheld, interaction_frames })
+}
+
+/// 16 prompts worded unlike the training templates (imperatives, other verbs and nouns, the
+/// hand named differently), four per training object in the same roles as
+/// [`acceptance_prompts`]: open right, open left, open with both hands, close right from 70 %.
+pub fn paraphrase_prompts() -> Vec<(&'static str, String, Direction, f32)> {
+    let rows: [(&str, [&str; 4]); 4] = [
+        ("drawer", ["pull the drawer out using your right hand", "slide the drawer open with the left hand", "go to the drawer and pull it open with both hands", "push the drawer shut with your right hand"]),
+        ("microwave", ["swing the microwave door open with your right hand", "use the left hand to open up the microwave", "step up to the microwave and open its door with both hands", "shut the microwave door using the right hand"]),
+        ("refrigerator", ["swing the fridge door open with your right hand", "pull the refrigerator door open with your left hand", "approach the refrigerator and open it using both hands", "push the fridge door closed with your right hand"]),
+        ("washing_machine", ["open the washer door with your right hand", "with the left hand, pull the washing machine door open", "walk up to the washer and open its door with both hands", "shut the washer door with your right hand"]),
+    ];
+    let mut v = Vec::new();
+    for (obj, prompts) in rows {
+        for (k, p) in prompts.into_iter().enumerate() {
+            let (direction, start) = if k == 3 { (Direction::Close, 0.7) } else { (Direction::Open, 0.0) };
+            v.push((obj, p.to_string(), direction, start));
+        }
+    }
+    v
 }
 
 /// The 16 acceptance prompts: four per training object (open right, open left, walk-up-and-open

@@ -2,12 +2,13 @@
 //! one token per frame, with FiLM from the per-frame object-centric channels (or the locomotion
 //! embedding) before every layer. It predicts the clean motion x0 (see `diffusion::loss` for why).
 use burn::module::{Module, Param};
-use burn::nn::transformer::{TransformerEncoderConfig, TransformerEncoderLayer};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::silu;
 use burn::tensor::{Device, Distribution, Tensor, TensorData};
 
 use super::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
+use super::dropout::DropoutSeed;
+use super::encoder_layer::{EncoderLayer, EncoderLayerConfig};
 use super::film::{Film, ObjectFrameEmbedding};
 
 /// Everything the denoiser sees for a batch of B windows of T frames with W channels.
@@ -34,6 +35,8 @@ pub struct DenoiserInput {
     pub object_geometry: Tensor<2>,
     /// 1.0 when the window has an object: `[B, 1]`.
     pub has_object: Tensor<2>,
+    /// Dropout masks for this step (training only); `None` runs the network deterministically.
+    pub dropout: Option<DropoutSeed>,
 }
 
 #[derive(Module, Debug)]
@@ -50,7 +53,7 @@ pub struct Denoiser {
     pub no_object: Param<Tensor<1>>,
     pub condition_type: Param<Tensor<2>>,
     pub films: Vec<Film>,
-    pub layers: Vec<TransformerEncoderLayer>,
+    pub layers: Vec<EncoderLayer>,
     pub norm_out: LayerNorm,
     pub head: Linear,
     /// Channel split: body channels `[0, body_width)`, object-centric `[body_width, width)`.
@@ -65,7 +68,7 @@ impl DenoiserConfig {
         let (w, bw, ow, d) = (layout.width(), layout.body_width(), layout.object_width(), self.d_model);
         let small2 = |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 0.02), device);
         let small1 = |len: usize| Tensor::<1>::random([len], Distribution::Normal(0.0, 0.02), device);
-        let enc = TransformerEncoderConfig::new(d, self.d_ff, self.n_heads, self.n_layers).with_dropout(self.dropout).with_norm_first(true);
+        let enc = EncoderLayerConfig { d_model: d, d_ff: self.d_ff, n_heads: self.n_heads, dropout: self.dropout };
         Denoiser {
             // noisy body ⊕ known body ⊕ known mask
             body_in: LinearConfig::new(2 * bw + 1, d).init(device),
@@ -83,7 +86,7 @@ impl DenoiserConfig {
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
             // No FiLM without per-frame object channels (the baselines).
             films: if ow > 0 { (0..self.n_layers).map(|_| Film::new(d, device)).collect() } else { Vec::new() },
-            layers: (0..self.n_layers).map(|_| TransformerEncoderLayer::new(&enc, device)).collect(),
+            layers: (0..self.n_layers).map(|i| enc.init(i, device)).collect(),
             norm_out: LayerNormConfig::new(d).init(device),
             head: LinearConfig::new(d, w).init(device),
             body_width: bw,
@@ -109,13 +112,73 @@ pub fn step_embedding(steps: &[usize], dim: usize) -> Vec<f32> {
     out
 }
 
+impl DenoiserInput {
+    /// Windows `start..start + len` of the batch.
+    pub fn windows(&self, start: usize, len: usize) -> DenoiserInput {
+        DenoiserInput {
+            noisy: self.noisy.clone().narrow(0, start, len),
+            steps: self.steps[start..start + len].to_vec(),
+            known: self.known.clone().narrow(0, start, len),
+            known_mask: self.known_mask.clone().narrow(0, start, len),
+            locomotion_mask: self.locomotion_mask.clone().narrow(0, start, len),
+            text: self.text.clone().narrow(0, start, len),
+            text_keep: self.text_keep.clone().narrow(0, start, len),
+            object_distances: self.object_distances.clone().narrow(0, start, len),
+            object_geometry: self.object_geometry.clone().narrow(0, start, len),
+            has_object: self.has_object.clone().narrow(0, start, len),
+            dropout: self.dropout.map(|d| crate::model::dropout::DropoutSeed { first_window: d.first_window + start, ..d }),
+        }
+    }
+}
+
+/// Threads [`Denoiser::forward_split`] uses: every core natively, one in the browser (wasm has
+/// no threads here).
+pub fn inference_threads() -> usize {
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    }
+    #[cfg(target_arch = "wasm32")]
+    {
+        1
+    }
+}
+
 impl Denoiser {
+    /// [`Denoiser::forward`] with the batch's windows split over up to `threads` threads.
+    /// burn's CPU device runs an op on the calling thread only, so a guided step (the
+    /// conditional and unconditional window) would otherwise leave a core idle. On an autodiff
+    /// device (DNO) the parts would share graph nodes, which burn serialises, so it runs whole.
+    ///
+    /// # Shapes
+    /// - as [`Denoiser::forward`]
+    pub fn forward_split(&self, input: DenoiserInput, threads: usize) -> Tensor<3> {
+        let b = input.steps.len();
+        if threads <= 1 || b <= 1 || input.noisy.device().is_autodiff() || cfg!(target_arch = "wasm32") {
+            return self.forward(input);
+        }
+        let parts = threads.min(b);
+        let ranges: Vec<(usize, usize)> = (0..parts).map(|p| (p * b / parts, (p + 1) * b / parts - p * b / parts)).collect();
+        let outputs: Vec<Tensor<3>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = ranges
+                .iter()
+                .map(|&(start, len)| {
+                    let part = input.windows(start, len);
+                    scope.spawn(move || self.forward(part))
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().expect("a denoiser thread panicked")).collect()
+        });
+        Tensor::cat(outputs, 0)
+    }
+
     /// Predicts the clean normalised motion.
     ///
     /// # Shapes
     /// - returns `[B, T, W]` with T ≤ `window_frames`
     pub fn forward(&self, input: DenoiserInput) -> Tensor<3> {
         let device = input.noisy.device();
+        let seed = input.dropout;
         let [b, t, w] = input.noisy.dims();
         assert_eq!(w, self.width, "denoiser: input has {w} channels, the layout has {}", self.width);
         let d = self.d_model;
@@ -148,9 +211,9 @@ impl Denoiser {
                 (Some(e), Some(film)) => {
                     let cond = h.clone().narrow(1, 0, c);
                     let fr = film.forward(h.narrow(1, c, t), e.clone());
-                    layer.forward(Tensor::cat(vec![cond, fr], 1), None, None)
+                    layer.forward(Tensor::cat(vec![cond, fr], 1), seed)
                 }
-                _ => layer.forward(h, None, None),
+                _ => layer.forward(h, seed),
             };
         }
         // Residual to the known frames: the head predicts the motion relative to the mean of
@@ -211,6 +274,7 @@ pub(crate) mod tests {
             object_distances: n2([b, c.object_shape_dim()]),
             object_geometry: n2([b, OBJECT_GEOMETRY_DIM]),
             has_object: Tensor::ones([b, 1], device),
+            dropout: None,
         }
     }
 
@@ -237,20 +301,21 @@ pub(crate) mod tests {
         let m = c.init(&device);
         let input = random_input(&c, 2, 6, &device);
         let both = m.forward(input.clone()).narrow(0, 0, 1);
-        let first = DenoiserInput {
-            noisy: input.noisy.narrow(0, 0, 1),
-            steps: vec![input.steps[0]],
-            known: input.known.narrow(0, 0, 1),
-            known_mask: input.known_mask.narrow(0, 0, 1),
-            locomotion_mask: input.locomotion_mask.narrow(0, 0, 1),
-            text: input.text.narrow(0, 0, 1),
-            text_keep: input.text_keep.narrow(0, 0, 1),
-            object_distances: input.object_distances.narrow(0, 0, 1),
-            object_geometry: input.object_geometry.narrow(0, 0, 1),
-            has_object: input.has_object.narrow(0, 0, 1),
-        };
+        let first = input.windows(0, 1);
         let alone = m.forward(first);
         assert!((both - alone).abs().max().into_scalar::<f32>() < 1e-5);
+    }
+
+    /// Splitting the batch over threads computes what the whole batch does.
+    #[test]
+    fn forward_split_equals_forward() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let m = c.init(&device);
+        let input = random_input(&c, 3, 6, &device);
+        let whole = m.forward(input.clone());
+        let split = m.forward_split(input, 2);
+        assert!((whole - split).abs().max().into_scalar::<f32>() < 1e-5);
     }
 
     /// On locomotion frames the object-centric inputs do not reach the output through FiLM: the

@@ -75,6 +75,12 @@ impl Group {
     pub fn is_object_centric(self) -> bool {
         matches!(self, Group::HandDistances | Group::Contacts)
     }
+
+    /// Groups whose frame-to-frame change is motion (the velocity loss): the body's pose and
+    /// the object's state, not the flags or the derived distances.
+    pub fn is_kinematic(self) -> bool {
+        matches!(self, Group::RootTranslation | Group::Rotations6d | Group::Effectors | Group::ObjectState)
+    }
 }
 
 /// The motion layout for a given number of per-frame basis points.

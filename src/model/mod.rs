@@ -3,6 +3,8 @@
 pub mod bundle;
 pub mod config;
 pub mod denoiser;
+pub mod dropout;
+pub mod encoder_layer;
 pub mod film;
 pub mod flops;
 pub mod layout;

@@ -99,9 +99,13 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
     pub log_every: usize,
     pub seed: u64,
-    /// The training-side ablations of issue #7 (all off: the method as the paper trains it).
+    /// The training-side ablations (all off: the method as the paper trains it).
     #[serde(default)]
     pub ablation: TrainingAblation,
+    /// Decay of the moving average of the weights that the run ships and validates
+    /// (`train::ema`); 0 ships the last step's weights (configs written before it read as 0).
+    #[serde(default)]
+    pub ema_decay: f64,
 }
 
 /// Training choices the paper ablates. Each `true` turns one of its ideas off.
@@ -138,6 +142,7 @@ impl Default for TrainConfig {
             log_every: 10,
             seed: 0,
             ablation: TrainingAblation::default(),
+            ema_decay: 0.0,
         }
     }
 }
@@ -157,6 +162,9 @@ impl TrainConfig {
         }
         if !(self.lr_max > 0.0 && self.lr_min > 0.0 && self.lr_min <= self.lr_max) {
             return Err(Error::invalid(format!("need 0 < lr_min ≤ lr_max (got {} / {})", self.lr_min, self.lr_max)));
+        }
+        if !(0.0..1.0).contains(&self.ema_decay) {
+            return Err(Error::invalid(format!("ema_decay must be in [0, 1) (got {})", self.ema_decay)));
         }
         if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
             return Err(Error::invalid("p_interaction_start and p_interaction_end must be probabilities"));

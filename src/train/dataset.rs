@@ -8,7 +8,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::data::corpus::Manifest;
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
-use crate::diffusion::{LossMasks, NoiseSchedule};
+use crate::diffusion::{FrameCounts, LossMasks, NoiseSchedule};
 use crate::error::{Error, Result};
 use crate::features::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
 use crate::features::object_condition::object_shape_condition;
@@ -137,6 +137,10 @@ pub struct HostBatch {
     pub object_distances: Vec<f32>,
     pub object_geometry: Vec<f32>,
     pub has_object: Vec<f32>,
+    /// Frames each loss group averages over. [`WindowDataset::batch`] counts this batch's own;
+    /// a sub-batch of a split step carries the whole batch's, so that the sub-batch losses (and
+    /// gradients) add up to the whole batch's.
+    pub counts: FrameCounts,
 }
 
 /// A batch on a device: the denoiser input (already noised), the clean target and loss masks.
@@ -160,6 +164,7 @@ impl HostBatch {
             valid: t3(&self.valid, 1),
             interaction: (locomotion_mask.clone().neg() + 1.0) * has_object.clone().reshape([b, 1, 1]).expand([b, t, 1]),
             has_object: has_object.clone().reshape([b, 1, 1]),
+            counts: Some(self.counts),
         };
         let input = DenoiserInput {
             noisy,
@@ -172,6 +177,7 @@ impl HostBatch {
             object_distances: t2(&self.object_distances, k),
             object_geometry: t2(&self.object_geometry, OBJECT_GEOMETRY_DIM),
             has_object,
+            dropout: None,
         };
         Batch { input, target, masks }
     }
@@ -188,10 +194,41 @@ pub struct BatchOptions<'a> {
     pub text_dropout: bool,
 }
 
+/// The generator of one window's random draws in a batch: a function of the batch seed and the
+/// window's index in the whole batch only, so a batch assembled in parts (one per training
+/// thread) is bit-identical to one assembled whole.
+fn window_rng(batch_seed: u64, window: usize) -> SplitMix64 {
+    let mut r = SplitMix64::new(batch_seed ^ (window as u64).wrapping_mul(0xD6E8_FEB8_6659_FD93));
+    r.next_u64();
+    r
+}
+
 impl WindowDataset {
-    /// Assembles the given windows. Everything random (diffusion step, noise, prefix length,
-    /// text dropout) comes from `rng`, so a batch is a pure function of its seed.
-    pub fn batch(&self, windows: &[WindowRef], opts: &BatchOptions, rng: &mut SplitMix64) -> HostBatch {
+    /// Frames each loss group averages over in a batch of these windows.
+    pub fn frame_counts(&self, windows: &[WindowRef]) -> FrameCounts {
+        let mut c = FrameCounts::default();
+        for &(si, start) in windows {
+            let s = &self.sequences[si as usize];
+            let end = (start as usize + self.window_frames).min(s.frames);
+            c.pairs += end.saturating_sub(start as usize + 1) as f32;
+            for f in start as usize..end {
+                c.valid += 1.0;
+                if s.has_object {
+                    c.object += 1.0;
+                    if !s.locomotion(&self.layout, f) {
+                        c.interaction += 1.0;
+                    }
+                }
+            }
+        }
+        c
+    }
+
+    /// Assembles the given windows, which sit at `first_window..` in their whole batch.
+    /// Everything random (diffusion step, noise, prefix length, text dropout) comes from the
+    /// window's own generator ([`window_rng`]), so a batch is a pure function of its seed and
+    /// assembling it in parts gives the same rows.
+    pub fn batch(&self, windows: &[WindowRef], first_window: usize, batch_seed: u64, opts: &BatchOptions) -> HostBatch {
         let (b, t, w) = (windows.len(), self.window_frames, self.layout.width());
         let k = opts.config.object_shape_dim();
         let mut hb = HostBatch {
@@ -209,8 +246,10 @@ impl WindowDataset {
             object_distances: Vec::with_capacity(b * k),
             object_geometry: Vec::with_capacity(b * OBJECT_GEOMETRY_DIM),
             has_object: Vec::with_capacity(b),
+            counts: self.frame_counts(windows),
         };
         for (bi, &(si, start)) in windows.iter().enumerate() {
+            let mut rng = window_rng(batch_seed, first_window + bi);
             let s = &self.sequences[si as usize];
             let start = start as usize;
             for f in 0..t {
@@ -239,8 +278,8 @@ impl WindowDataset {
             hb.object_distances.extend_from_slice(&s.object_distances);
             hb.object_geometry.extend_from_slice(&s.geometry);
             hb.has_object.push(if s.has_object { 1.0 } else { 0.0 });
+            rng.fill_normal(&mut hb.noise, t * w);
         }
-        hb.noise = (0..b * t * w).map(|_| rng.normal()).collect();
         hb
     }
 }

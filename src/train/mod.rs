@@ -2,6 +2,8 @@
 //! checkpoints and resume, and the loss-curve plot.
 pub mod config;
 pub mod dataset;
+pub mod ema;
+pub mod parallel_step;
 pub mod plot;
 pub mod trainer;
 

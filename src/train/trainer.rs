@@ -13,13 +13,16 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::AdamConfig;
+#[cfg(test)]
+use burn::optim::GradientsParams;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use super::config::TrainConfig;
 use super::dataset::{draw_mixed_windows, draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
+use super::parallel_step::{step_gradients, StepInputs};
 use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
 use crate::error::{read_file, write_file, Error, Result};
@@ -59,6 +62,9 @@ pub struct TrainOptions<'a> {
     /// Where to train (without autodiff; the trainer wraps it): `Device::flex()` on the CPU, a
     /// burn GPU device with the `native-gpu` / `native-cuda` features.
     pub device: Device,
+    /// Threads a step's batch is split over (`parallel_step`); not part of the run's config,
+    /// since it changes the result by float rounding only.
+    pub threads: usize,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -85,7 +91,7 @@ fn validation_loss(model: &Denoiser, ds: &WindowDataset, config: &TrainConfig, o
         let mut rng = SplitMix64::new(0x76616c ^ v as u64);
         let p = if v % 2 == 0 { 1.0 } else { 0.0 };
         let (_, windows) = draw_windows(ds, config.batch_size.min(32), p, &mut rng);
-        let hb = ds.batch(&windows, opts, &mut rng);
+        let hb = ds.batch(&windows, 0, rng.next_u64(), opts);
         let batch = hb.to_device(schedule, opts.config.text_dim, opts.config.object_shape_dim(), device);
         let pred = model.forward(batch.input);
         let (loss, _) = x0_loss(&opts.config.layout(), &config.loss, pred, batch.target, &batch.masks);
@@ -94,13 +100,31 @@ fn validation_loss(model: &Denoiser, ds: &WindowDataset, config: &TrainConfig, o
     total / config.val_batches.max(1) as f64
 }
 
-fn save_checkpoint(out: &Path, model: &Denoiser, optim: &burn::optim::ModuleOptimizer, history: &TrainHistory, model_config: &ModelConfig, stats: &MotionStats) -> Result<()> {
+/// The weights a run ships and validates: the moving average where the config keeps one.
+fn shipped<'a>(model: &'a Denoiser, ema: Option<&'a Denoiser>) -> std::borrow::Cow<'a, Denoiser> {
+    match ema {
+        Some(e) => std::borrow::Cow::Borrowed(e),
+        None => std::borrow::Cow::Owned(model.valid()),
+    }
+}
+
+const EMA_FILE: &str = "ema.bpk";
+
+fn save_checkpoint(out: &Path, model: &Denoiser, ema: Option<&Denoiser>, optim: &burn::optim::ModuleOptimizer, history: &TrainHistory, model_config: &ModelConfig, stats: &MotionStats) -> Result<()> {
     let ck = out.join("checkpoint");
     let tmp = out.join("checkpoint.tmp");
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|e| Error::io(tmp.display().to_string(), e))?;
     let weights = weights_bytes(model, &tmp.join(WEIGHTS_FILE).display().to_string())?;
     write_file(tmp.join(WEIGHTS_FILE), &weights)?;
+    let weights = match ema {
+        Some(e) => {
+            let bytes = weights_bytes(e, &tmp.join(EMA_FILE).display().to_string())?;
+            write_file(tmp.join(EMA_FILE), &bytes)?;
+            bytes
+        }
+        None => weights,
+    };
     optim.save(tmp.join("optimizer.bpk")).map_err(|e| Error::io(tmp.join("optimizer.bpk").display().to_string(), std::io::Error::other(format!("{e:?}"))))?;
     write_file(tmp.join("history.json"), &serde_json::to_vec(history).expect("history serialises"))?;
     // Swap in atomically enough: a crash leaves either the old or the new checkpoint whole.
@@ -124,7 +148,7 @@ fn save_checkpoint(out: &Path, model: &Denoiser, optim: &burn::optim::ModuleOpti
 /// Trains (or resumes) a run. Returns the history at the end of this session.
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
     config.validate()?;
-    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log, device: base_device } = options;
+    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log, device: base_device, threads } = options;
     let manifest_path = data_dir.join("manifest.json");
     let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(&manifest_path)?).map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
     let denoiser_config = config.model.resolve(&manifest.config.bps)?;
@@ -199,6 +223,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     device.seed(config.seed);
     let mut model = denoiser_config.init(&device);
     let mut optim = AdamConfig::new().init();
+    let mut ema: Option<Denoiser> = None;
     let mut history = TrainHistory { train_windows: (train_ds.locomotion_windows.len(), train_ds.interaction_windows.len()), train_sequences: train_ds.sequences.len(), train_frames, ..Default::default() };
     let ck = out.join("checkpoint");
     if ck.join("history.json").exists() {
@@ -206,6 +231,15 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let r = model.load_from(&mut store).map_err(|e| Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), e.to_string()))?;
         if !r.missing.is_empty() || !r.errors.is_empty() {
             return Err(Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), "checkpoint does not fit the config"));
+        }
+        if config.ema_decay > 0.0 {
+            let mut e = denoiser_config.init(&base_device);
+            let path = ck.join(EMA_FILE);
+            let r = e.load_from(&mut BurnpackStore::from_file(&path)).map_err(|err| Error::asset(path.display().to_string(), err.to_string()))?;
+            if !r.missing.is_empty() || !r.errors.is_empty() {
+                return Err(Error::asset(path.display().to_string(), "the weight average does not fit the config"));
+            }
+            ema = Some(e);
         }
         optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}")))?;
         history = serde_json::from_slice(&read_file(ck.join("history.json"))?).map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
@@ -230,17 +264,24 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         } else {
             draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng)
         };
-        let hb = train_ds.batch(&windows, &train_opts, &mut rng);
-        let batch = hb.to_device(&schedule, denoiser_config.text_dim, denoiser_config.object_shape_dim(), &device);
-        device.seed(config.seed ^ (step as u64).wrapping_mul(0x2545_f491_4f6c_dd1d));
-        let pred = model.forward(batch.input);
-        let (loss, _) = x0_loss(&layout, &config.loss, pred, batch.target, &batch.masks);
-        let loss_value = loss.clone().into_scalar::<f32>() as f64;
+        let inputs = StepInputs {
+            dataset: &train_ds,
+            windows: &windows,
+            batch_seed: rng.next_u64(),
+            dropout_seed: config.seed ^ (step as u64).wrapping_mul(0x2545_f491_4f6c_dd1d),
+            options: &train_opts,
+            schedule: &schedule,
+            loss: &config.loss,
+        };
+        let (grads, loss_value) = step_gradients(&model, &inputs, threads, &device);
         if !loss_value.is_finite() {
             return Err(Error::invalid(format!("training diverged: loss {loss_value} at step {step}")));
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(config.learning_rate(step), model, grads);
+        if config.ema_decay > 0.0 {
+            let e = ema.take().unwrap_or_else(|| model.valid());
+            ema = Some(super::ema::update(e, &model, config.ema_decay, step));
+        }
         history.step += 1;
         history.windows_seen += windows.len();
         history.train_loss.push((history.step, loss_value));
@@ -270,12 +311,12 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             loss_since = (0.0, 0);
         }
         if history.step % config.val_every == 0 || history.step == config.steps {
-            let v = validation_loss(&model.valid(), &val_ds, config, &val_opts, &schedule, &base_device);
+            let v = validation_loss(&shipped(&model, ema.as_ref()), &val_ds, config, &val_opts, &schedule, &base_device);
             history.val_loss.push((history.step, v));
             log(&format!("step {} validation loss {v:.4}", history.step));
         }
         if history.step % config.checkpoint_every == 0 || last {
-            save_checkpoint(&out, &model, &optim, &history, &model_config, &stats)?;
+            save_checkpoint(&out, &model, ema.as_ref(), &optim, &history, &model_config, &stats)?;
         }
         if out_of_time {
             log(&format!("time limit reached at step {}; resume with the same command", history.step));
@@ -391,7 +432,7 @@ mod tests {
         let eval = |m: &Denoiser| -> f64 {
             let mut total = 0.0;
             for k in 0..4 {
-                let hb = ds.batch(&window, &opts, &mut SplitMix64::new(1000 + k));
+                let hb = ds.batch(&window, 0, 1000 + k, &opts);
                 let b = hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &Device::flex());
                 let (l, _) = x0_loss(&layout, &cfg.loss, m.forward(b.input), b.target, &b.masks);
                 total += l.into_scalar::<f32>() as f64;
@@ -400,7 +441,7 @@ mod tests {
         };
         let before = eval(&model.valid());
         for step in 0..300 {
-            let hb = ds.batch(&window, &opts, &mut SplitMix64::new(step));
+            let hb = ds.batch(&window, 0, step, &opts);
             let b = hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &device);
             let (loss, _) = x0_loss(&layout, &cfg.loss, model.forward(b.input), b.target, &b.masks);
             let g = GradientsParams::from_grads(loss.backward(), &model);
