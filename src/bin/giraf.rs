@@ -1099,7 +1099,6 @@ mod sample {
     }
 
     #[allow(clippy::too_many_arguments)]
-    #[allow(clippy::too_many_arguments)]
     pub fn success(model: &Path, body: &Path, out: &Path, steps: Option<usize>, windows: usize, seed: u64, distance: f32, prompt_set: &str, hand_coupling: bool) -> Result<()> {
         use giraf::eval::success::{acceptance_prompts, measure, paraphrase_prompts, Direction};
         let prompts = match prompt_set {
