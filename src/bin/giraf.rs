@@ -1115,7 +1115,8 @@ mod sample {
         let mut rows_out = Vec::new();
         let mut sheet = Vec::new();
         let mut ok = 0;
-        println!("| # | object | prompt | reach | contact | direction | held | min hand–part (cm) | contact frames | moved (of range) | unheld travel |\n|---|---|---|---|---|---|---|---|---|---|---|");
+        let mut jitters = Vec::new();
+        println!("| # | object | prompt | reach | contact | direction | held | min hand–part (cm) | contact frames | moved (of range) | unheld travel | jitter (m/s²) |\n|---|---|---|---|---|---|---|---|---|---|---|---|");
         for (i, (name, prompt, direction, start_fraction)) in prompts.into_iter().enumerate() {
             let scene = acceptance_scene(&pose, name, start_fraction, distance)?;
             let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
@@ -1130,21 +1131,23 @@ mod sample {
             let g = finish(&bundle, &scene, &prepared, rows, &prompt, opts.seed)?;
             let obj = &scene.object.as_ref().expect("has object").1;
             let r = measure(&body.skeleton, obj, &g.sequence, direction)?;
+            let jitter = giraf::eval::physical::jitter(&body, &g.sequence);
+            jitters.push(jitter as f64);
             ok += r.success as usize;
             let file = out.join(format!("{i:02}-{name}-{}.glb", if direction == Direction::Open { "open" } else { "close" }));
             giraf::export::gltf_animation::write_sequence_glb(&file, &body, Some(obj), &g.sequence)?;
             giraf::error::write_file(file.with_extension("json"), giraf::generate::motion_json(&g, &scene, opts.seed).to_string().as_bytes())?;
             let yn = |b: bool| if b { "yes" } else { "no" };
-            println!("| {i} | {name} | {prompt} | {} | {} | {} | {} | {:.1} | {} | {:.2} | {:.2} |", yn(r.reach), yn(r.contact), yn(r.direction), yn(r.held), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction, r.unheld_travel_fraction);
-            rows_out.push(serde_json::json!({ "object": name, "prompt": prompt, "direction": direction, "seed": opts.seed, "report": r }));
+            println!("| {i} | {name} | {prompt} | {} | {} | {} | {} | {:.1} | {} | {:.2} | {:.2} | {jitter:.1} |", yn(r.reach), yn(r.contact), yn(r.direction), yn(r.held), r.min_hand_distance_m * 100.0, r.contact_frames, r.moved_fraction, r.unheld_travel_fraction);
+            rows_out.push(serde_json::json!({ "object": name, "prompt": prompt, "direction": direction, "seed": opts.seed, "report": r, "jitter_m_s2": jitter }));
             sheet.push((g.sequence.clone(), Some(obj.clone())));
         }
         let n = rows_out.len();
         let close: Vec<&serde_json::Value> = rows_out.iter().filter(|r| r["direction"] == "close").collect();
         let close_ok = close.iter().filter(|r| r["report"]["success"] == true).count();
-        println!("\nsuccess: {ok}/{n} = {:.0}%, closing {close_ok}/{} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {prompt_set}; hand coupling: {}", 100.0 * ok as f64 / n as f64, close.len(), if hand_coupling { "on" } else { "off" });
+        println!("\nsuccess: {ok}/{n} = {:.0}%, closing {close_ok}/{} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {prompt_set}; hand coupling: {}; mean jitter {:.1} m/s²", 100.0 * ok as f64 / n as f64, close.len(), if hand_coupling { "on" } else { "off" }, jitters.iter().sum::<f64>() / jitters.len().max(1) as f64);
         giraf::data::preview::write_contact_sheet(out.join("contact_sheet.png"), &body, &sheet, 8, (120, 120))?;
-        giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "prompts": prompt_set, "hand_coupling": hand_coupling, "success": ok, "total": n, "samples": rows_out }).to_string().as_bytes())?;
+        giraf::error::write_file(out.join("success.json"), serde_json::json!({ "model": model.display().to_string(), "prompts": prompt_set, "hand_coupling": hand_coupling, "success": ok, "total": n, "closing_success": close_ok, "mean_jitter_m_s2": jitters.iter().sum::<f64>() / jitters.len().max(1) as f64, "samples": rows_out }).to_string().as_bytes())?;
         Ok(())
     }
 
