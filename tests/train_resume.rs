@@ -90,11 +90,34 @@ fn resume_is_exact() {
         has_object: Tensor::ones([1, 1], &device),
         dropout: None,
     };
-    let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input)).abs().max().into_scalar::<f32>();
+    let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input.clone())).abs().max().into_scalar::<f32>();
     assert_eq!(d, 0.0, "weights differ after resume");
     assert!(a.join("loss_curve.png").exists() && a.join("checkpoint/optimizer.bpk").exists());
     // A different config in the same directory is refused.
-    let e = run(&TrainConfig { batch_size: 5, ..cfg }, &data, &a, None).unwrap_err().to_string();
+    let e = run(&TrainConfig { batch_size: 5, ..cfg.clone() }, &data, &a, None).unwrap_err().to_string();
     assert!(e.contains("different config"), "{e}");
+
+    // A run started from run A's bundle: with a learning rate of ~0 it keeps A's network and
+    // A's normalisation, and its bundle names the parent's weights.
+    let tiny_lr = TrainConfig { init_from: Some(a.display().to_string()), steps: 2, warmup_steps: 1, lr_max: 1e-20, lr_min: 1e-20, ema_decay: 0.5, ..cfg.clone() };
+    let d_dir = data.join("run-d");
+    let hd = run(&tiny_lr, &data, &d_dir, None).unwrap();
+    assert_eq!(hd.step, 2);
+    let md = giraf::model::ModelBundle::load_dir(&d_dir, &device).unwrap();
+    assert_eq!(md.stats.mean, ma.stats.mean);
+    assert_eq!(md.stats.std, ma.stats.std);
+    let d = (ma.denoiser.forward(input.clone()) - md.denoiser.forward(input.clone())).abs().max().into_scalar::<f32>();
+    assert!(d < 1e-5, "a run from A's weights at lr 1e-20 drifted by {d}");
+    let sha = md.config.training["init_from"]["weights_sha256"].as_str().unwrap().to_string();
+    assert_eq!(sha.len(), 64);
+    // The first step of a run from A's weights has A's validation loss, not a fresh network's.
+    let fresh = run(&TrainConfig { steps: 2, warmup_steps: 1, lr_max: 1e-20, lr_min: 1e-20, ema_decay: 0.5, ..cfg.clone() }, &data, &data.join("run-e"), None).unwrap();
+    assert!(hd.train_loss[0].1 < fresh.train_loss[0].1, "init {} vs fresh {}", hd.train_loss[0].1, fresh.train_loss[0].1);
+    // A bundle of another shape is refused with the file named.
+    let other = TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };
+    let e = run(&other, &data, &data.join("run-f"), None).unwrap_err().to_string();
+    assert!(e.contains("config.json") && e.contains("differs"), "{e}");
+    let e = run(&TrainConfig { init_from: Some(data.join("nowhere").display().to_string()), ..tiny_lr }, &data, &data.join("run-g"), None).unwrap_err().to_string();
+    assert!(e.contains("nowhere"), "{e}");
     let _ = std::fs::remove_dir_all(&data);
 }

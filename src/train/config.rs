@@ -106,6 +106,13 @@ pub struct TrainConfig {
     /// (`train::ema`); 0 ships the last step's weights (configs written before it read as 0).
     #[serde(default)]
     pub ema_decay: f64,
+    /// A model bundle directory (config.json, stats.json, denoiser.bpk; e.g. `assets/model`)
+    /// that a fresh run starts from: its weights (and weight average), its normalisation
+    /// statistics; the optimiser and the schedule start afresh. This is how a shipped model is
+    /// trained further from what the repository holds. Ignored when the run resumes from its
+    /// own checkpoint.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_from: Option<String>,
 }
 
 /// Training choices the paper ablates. Each `true` turns one of its ideas off.
@@ -143,6 +150,7 @@ impl Default for TrainConfig {
             seed: 0,
             ablation: TrainingAblation::default(),
             ema_decay: 0.0,
+            init_from: None,
         }
     }
 }

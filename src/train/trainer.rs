@@ -27,7 +27,7 @@ use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
 use crate::error::{read_file, write_file, Error, Result};
 use crate::features::motion_features::MotionStats;
-use crate::model::bundle::{weights_bytes, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
+use crate::model::bundle::{weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
 use crate::model::denoiser::Denoiser;
 use crate::rng::SplitMix64;
 
@@ -182,7 +182,14 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
 
     let layout = denoiser_config.layout();
     let stats_path = out.join(STATS_FILE);
-    let stats = if out.join("checkpoint").exists() && stats_path.exists() {
+    let resuming = out.join("checkpoint").join("history.json").exists();
+    // A run started from a bundle keeps that bundle's normalisation: its weights expect it.
+    let init_dir = if resuming { None } else { config.init_from.as_ref().map(std::path::PathBuf::from) };
+    let stats_source = match &init_dir {
+        Some(d) => Some(d.join(STATS_FILE)),
+        None => Some(stats_path.clone()).filter(|p| resuming && p.exists()),
+    };
+    let stats = if let Some(stats_path) = stats_source {
         let s: MotionStats = serde_json::from_slice(&read_file(&stats_path)?).map_err(|e| Error::invalid(format!("{}: {e}", stats_path.display())))?;
         s.validate(layout.width(), &stats_path.display().to_string())?;
         s
@@ -244,6 +251,21 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}")))?;
         history = serde_json::from_slice(&read_file(ck.join("history.json"))?).map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
         log(&format!("resuming at step {} of {}", history.step, config.steps));
+    } else if let Some(dir) = &init_dir {
+        let bundle = ModelBundle::load_dir(dir, &base_device)?;
+        if serde_json::to_value(&bundle.config.denoiser).ok() != serde_json::to_value(&denoiser_config).ok() {
+            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features)", dir.join(CONFIG_FILE).display())));
+        }
+        let weights = read_file(dir.join(WEIGHTS_FILE))?;
+        crate::model::bundle::load_weights(&mut model, weights, &dir.join(WEIGHTS_FILE).display().to_string())?;
+        if config.ema_decay > 0.0 {
+            ema = Some(bundle.denoiser);
+        }
+        use sha2::Digest;
+        let digest = sha2::Sha256::digest(read_file(dir.join(WEIGHTS_FILE))?);
+        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+        model_config.training["init_from"] = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
+        log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
     }
     log(&format!("model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}", model.num_params(), denoiser_config.n_layers, denoiser_config.d_model, denoiser_config.window_frames, denoiser_config.fps, config.batch_size));
 
