@@ -11,6 +11,7 @@ use web_sys::HtmlCanvasElement;
 use crate::body::Body;
 use crate::demo_scene::{self, LoadedObject, BODY_COLOR, DISTANCE_COLORMAP};
 use crate::features::bps::BpsConfig;
+use crate::generate::request::UPLOAD_PREFIX;
 use crate::object::{ArticulatedObject, JointKind};
 use crate::render::{OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
 
@@ -20,6 +21,20 @@ const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
 
 fn js_err(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())
+}
+
+/// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
+#[wasm_bindgen]
+pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
+    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?.share_fragment())
+}
+
+/// The request JSON of a share-link fragment (this form or the older `prompt=…&x=…` one);
+/// a malformed or out-of-range link is refused with the field named.
+#[wasm_bindgen]
+pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
+    let r = crate::generate::Request::from_share_fragment(fragment).map_err(js_err)?;
+    serde_json::to_string(&r).map_err(js_err)
 }
 
 #[wasm_bindgen(start)]
@@ -559,8 +574,6 @@ pub struct GirafModel {
 /// Prompt embeddings kept by [`GirafModel`].
 const EMBEDDING_CACHE: usize = 16;
 
-/// Generation names an uploaded object `upload:<file name>`, never a catalog name.
-const UPLOAD_PREFIX: &str = "upload:";
 
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
     t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.try_to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
@@ -636,57 +649,39 @@ impl GirafModel {
         read_back(self.text.embed(&refs).map_err(js_err)?).await
     }
 
-    fn scene(&self, object: &str, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32) -> Result<crate::generate::Scene, JsError> {
-        let placement = crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
-        placement.validate("placement").map_err(js_err)?;
-        let (spec, obj) = if let Some(file_name) = object.strip_prefix(UPLOAD_PREFIX) {
-            let uploaded = self.uploaded.borrow();
-            let (_, o) = uploaded.iter().find(|(n, _)| n == object).ok_or_else(|| js_err(format!("no uploaded object named {file_name:?}: upload it first")))?;
-            let mut o = o.clone();
-            o.placement = placement;
-            let stem = file_name.strip_suffix(".glb").unwrap_or(file_name);
-            (crate::data::sequence::ObjectSpec::Glb { name: stem.to_string(), path: file_name.to_string() }, o)
-        } else {
-            let category = crate::object::ObjectCategory::from_name(object).map_err(js_err)?;
-            let spec = crate::data::sequence::ObjectSpec::catalog(category, crate::object::CatalogParams::default_for(category));
-            let obj = spec.build_catalog(placement).map_err(js_err)?;
-            (spec, obj)
-        };
-        let start_pose = crate::generate::place_facing(&self.start_pose, &obj, distance, 0.0);
-        Ok(crate::generate::Scene { object: Some((spec, obj)), initial_state: state, start_pose })
+    /// The request of a JSON string from the page (`generate::Request`), and its scene.
+    fn request(&self, request_json: &str) -> Result<(crate::generate::Request, crate::generate::Scene), JsError> {
+        let request = crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
+        let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(js_err)?;
+        Ok((request, scene))
     }
 
-    /// Generates a clip and returns its *normalised* model rows (frames × channels), the same
-    /// numbers `giraf sample` computes natively for the same inputs and seed.
-    #[allow(clippy::too_many_arguments)]
-    pub async fn sample_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, steps: u32, windows: u32, guidance: f32) -> Result<Vec<f32>, JsError> {
-        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
-        let text = self.embed_prompt(prompt.trim()).await?;
+    /// Generates a clip for a request JSON (`generate::Request`, without DNO) and returns its
+    /// *normalised* model rows (frames × channels), the same numbers `giraf sample` computes
+    /// natively for the same request.
+    pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
+        let (request, scene) = self.request(&request_json)?;
+        let text = self.embed_prompt(request.prompt()).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
-        opts.sample_steps = steps as usize;
-        opts.windows = windows as usize;
-        opts.guidance_scale = guidance;
+        let opts = request.options(&self.bundle).map_err(js_err)?;
         let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device).map_err(js_err)?;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
     }
 
-    /// Samples and refines a clip with DNO on WebGPU (the same loop as `giraf sample --dno`),
-    /// returning the normalised rows of the regenerated clip. `dno_config`: a DNO config JSON
-    /// (docs/dno.md; "" for the defaults). `progress` is called after every iteration with
+    /// Samples and refines a clip with DNO on WebGPU (the same loop as `giraf sample --dno`)
+    /// for a request JSON whose `dno` holds the settings (absent: the defaults), returning the
+    /// normalised rows of the regenerated clip. `progress` is called after every iteration with
     /// `{iteration, of, stage, stage_name, learning_rate, total, contact, collision, smooth}`;
     /// each iteration awaits its four loss values, nothing else is read back.
-    #[allow(clippy::too_many_arguments)]
-    pub async fn refine_rows(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, windows: u32, guidance: f32, dno_config: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
-        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
-        let text = self.embed_prompt(prompt.trim()).await?;
+    pub async fn refine_rows(&self, request_json: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
+        let (request, scene) = self.request(&request_json)?;
+        let text = self.embed_prompt(request.prompt()).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
-        opts.windows = windows as usize;
-        opts.guidance_scale = guidance;
+        let opts = request.options(&self.bundle).map_err(js_err)?;
+        let config = request.dno.clone().unwrap_or_default();
         let rows = self
-            .dno_rows(&scene, &prepared, &opts, &dno_config, |json| {
+            .dno_rows(&scene, &prepared, &opts, config, |json| {
                 let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
                 progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
             })
@@ -698,8 +693,7 @@ impl GirafModel {
     /// The DNO loop of the page: every iteration awaits its four losses and reports
     /// `{phase: "dno", iteration, of, stage, stage_name, learning_rate, total, contact, collision,
     /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
-    async fn dno_rows(&self, scene: &crate::generate::Scene, prepared: &crate::generate::Prepared, opts: &crate::generate::SampleOptions, dno_config: &str, mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>) -> Result<burn::tensor::Tensor<3>, JsError> {
-        let config = if dno_config.trim().is_empty() { crate::dno::DnoConfig::default() } else { crate::dno::DnoConfig::parse(dno_config.as_bytes(), "dno_config").map_err(js_err)? };
+    async fn dno_rows(&self, scene: &crate::generate::Scene, prepared: &crate::generate::Prepared, opts: &crate::generate::SampleOptions, config: crate::dno::DnoConfig, mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>) -> Result<burn::tensor::Tensor<3>, JsError> {
         let total = config.total_iterations();
         let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, scene, prepared, opts, config, &self.device).map_err(js_err)?;
         while let Some(values) = run.step().map_err(js_err)? {
@@ -712,33 +706,24 @@ impl GirafModel {
         run.regenerate().map_err(js_err)
     }
 
-    /// The page's generation: embeds the prompt, samples (reporting `{phase: "sampling", step,
-    /// of}` after each DDIM step, once the GPU has finished it) or, with `dno`, samples and
-    /// refines (`{phase: "dno", iteration, of, ...losses}`), then decodes the clip.
-    #[allow(clippy::too_many_arguments)]
-    pub async fn generate(&self, prompt: String, object: String, x: f32, z: f32, yaw_deg: f32, scale: f32, state: f32, distance: f32, seed: u32, steps: u32, windows: u32, guidance: f32, dno: bool, dno_config: String, progress: js_sys::Function) -> Result<GeneratedClip, JsError> {
-        let prompt = prompt.trim().to_string();
-        if prompt.is_empty() {
-            return Err(js_err("the prompt is empty"));
-        }
-        if prompt.chars().count() > 1000 {
-            return Err(js_err(format!("the prompt has {} characters; at most 1000", prompt.chars().count())));
-        }
+    /// The page's generation of a request JSON (`generate::Request`): embeds the prompt,
+    /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
+    /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
+    /// iteration, of, ...losses}`), then decodes the clip.
+    pub async fn generate(&self, request_json: String, progress: js_sys::Function) -> Result<GeneratedClip, JsError> {
         let report = |json: serde_json::Value| -> Result<(), JsError> {
             let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
             progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("progress callback threw: {e:?}")))
         };
-        let scene = self.scene(&object, x, z, yaw_deg, scale, state, distance)?;
+        let (request, scene) = self.request(&request_json)?;
+        let prompt = request.prompt().to_string();
+        let seed = request.seed;
         report(serde_json::json!({ "phase": "text" }))?;
         let text = self.embed_prompt(&prompt).await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let mut opts = crate::generate::SampleOptions::from_bundle(&self.bundle, seed as u64);
-        opts.sample_steps = steps as usize;
-        opts.windows = windows as usize;
-        opts.guidance_scale = guidance;
-        opts.validate(&self.bundle).map_err(js_err)?;
-        let rows = if dno {
-            self.dno_rows(&scene, &prepared, &opts, &dno_config, report).await?
+        let opts = request.options(&self.bundle).map_err(js_err)?;
+        let rows = if let Some(config) = request.dno.clone() {
+            self.dno_rows(&scene, &prepared, &opts, config, report).await?
         } else {
             let noise = crate::generate::clip_noise(&self.bundle, &opts, &self.device);
             let mut sampler = crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts).map_err(js_err)?;
@@ -753,8 +738,9 @@ impl GirafModel {
         };
         let [_, f, w] = rows.dims();
         let rows = read_back(rows.reshape([f, w])).await?;
-        let generated = crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed as u64).map_err(js_err)?;
-        let motion = crate::generate::motion_json(&generated, &scene, seed as u64);
+        let generated = crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed).map_err(js_err)?;
+        let mut motion = crate::generate::motion_json(&generated, &scene, seed);
+        motion["request"] = serde_json::to_value(&request).map_err(|e| js_err(e.to_string()))?;
         let stride = self.bundle.config.denoiser.frame_stride();
         Ok(GeneratedClip { object: scene.object.as_ref().map(|(_, o)| o.clone()), body: self.body.clone(), generated, stride, motion })
     }

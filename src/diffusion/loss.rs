@@ -13,8 +13,10 @@ use crate::model::layout::{Group, MotionLayout};
 
 /// Per-group weights: each group's loss is a mean over its own channels, so a group's weight
 /// does not depend on how many channels it has (hand distances are 12·M wide, the object state 1).
+/// A weight a config leaves out takes its default (below), so adding a loss term never breaks
+/// a saved config; a misspelt one is refused.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct LossWeights {
     pub root_translation: f32,
     pub rotations_6d: f32,
@@ -25,8 +27,8 @@ pub struct LossWeights {
     pub contacts: f32,
     /// Velocity term (MDM's geometric loss, in normalised units): the squared error of the
     /// frame-to-frame change of every kinematic group (`Group::is_kinematic`), each group a mean
-    /// over its channels, the groups averaged. Configs written before it existed read as 0.
-    #[serde(default)]
+    /// over its channels, the groups averaged. Off by default (configs written before it read
+    /// as 0).
     pub velocity: f32,
 }
 
@@ -264,5 +266,15 @@ mod tests {
         assert!((got - expect).abs() < 1e-4 * expect, "{got} vs {expect}");
         let shifted: Vec<f32> = q.iter().map(|v| v + 0.7).collect();
         assert!(velocity_loss(&layout, t3(&shifted), t3(&q), &masks).into_scalar::<f32>() < 1e-6);
+    }
+
+    /// Absent weights take their defaults (a config written before a term existed still
+    /// reads); a misspelt weight is refused with its name.
+    #[test]
+    fn loss_weights_default_what_a_config_leaves_out() {
+        let w: LossWeights = serde_json::from_str(r#"{"effectors": 2.0}"#).unwrap();
+        assert_eq!(w, LossWeights { effectors: 2.0, ..LossWeights::default() });
+        let e = serde_json::from_str::<LossWeights>(r#"{"efectors": 2.0}"#).unwrap_err().to_string();
+        assert!(e.contains("efectors"), "{e}");
     }
 }

@@ -1,8 +1,12 @@
-//! Evaluation of generated motion. [`success`]: does a sample reach the object, touch the part and
-//! move it the way the prompt asked (the model issue's acceptance check; the fuller metric suite
-//! is issue #7). [`physical`]: penetration, contact distance and jitter with exact geometry (the
-//! DNO issue's before/after measure). [`metrics`]: issue #7's metric maths (docs/metrics.md);
-//! [`protocol`]: the paper's test protocol, [`results`]: its tables (docs/results.md), [`seeds`]: the same over training seeds; [`sweep`]: the drawer-height sweep.
+//! Evaluation of generated motion. [`success`]: does a sample reach the object, touch the part
+//! and move it the way the prompt asked, with the part held. [`physical`]: penetration, contact
+//! distance and jitter with exact geometry. [`metrics`]: the metric maths (docs/metrics.md).
+//! [`protocol`]: the paper's test protocol, scoring into [`scores`]' records; [`results`]: its
+//! tables (docs/results.md); [`seeds`]: the same over training seeds; [`sweep`]: the
+//! drawer-height sweep.
+/// The 16-prompt acceptance check (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod acceptance;
 pub mod metrics;
 /// The text–motion evaluator (embeddings for R-precision / FID / diversity / MM distance).
 pub mod evaluator;
@@ -14,6 +18,9 @@ pub mod physical;
 pub mod protocol;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod results;
+/// The records results.json holds (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod scores;
 /// Runs of one config from different training seeds, put together (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod seeds;

@@ -13,12 +13,13 @@ use serde::Serialize;
 
 use crate::body::Body;
 use crate::data::labels::Labeller;
-use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec};
+use crate::data::sequence::{Action, MotionSequence, ObjectSpec};
 use crate::dno::DnoConfig;
 use crate::error::{Error, Result};
-use crate::eval::metrics::{self, ContactCounts, ContactUnit, CONTACT_THRESHOLD_M};
+use crate::eval::metrics::{self, ContactUnit, CONTACT_THRESHOLD_M};
 use crate::eval::physical::{self, ObjectGeometry};
-use crate::eval::success::{self, Direction, SuccessReport};
+use crate::eval::success::{self, Direction};
+pub use crate::eval::scores::SampleScores;
 use crate::features::bps::BpsConfig;
 use crate::generate::{finish, prepare, sample_clip, SampleOptions, Scene};
 use crate::model::ModelBundle;
@@ -112,43 +113,6 @@ pub fn windows_for(frames_30: usize, window: usize, overlap: usize, stride: usiz
     let model_frames = (frames_30.saturating_sub(1)).div_ceil(stride.max(1)) + 1;
     let w = if model_frames <= window { 1 } else { 1 + (model_frames - window).div_ceil(step) };
     w.clamp(1, max_windows.max(1))
-}
-
-/// Everything measured on one generated sample.
-#[derive(Clone, Debug, Serialize, serde::Deserialize)]
-pub struct SampleScores {
-    pub id: String,
-    pub category: String,
-    pub held_out: bool,
-    pub text: String,
-    pub sample: usize,
-    pub seed: u64,
-    pub frames_generated: usize,
-    pub frames_compared: usize,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub mpjpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub mpvpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub hand_error_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub object_error_cm: f32,
-    /// Per (frame, hand) contact against the recorded contacts, 5 cm rule on both.
-    pub contact: ContactCounts,
-    /// Mean generated hand–part distance where the recording is in contact (None: never).
-    pub contact_distance_cm: Option<f32>,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub penetration_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub penetration_frequency: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub jitter_m_s2: f32,
-    pub success: SuccessReport,
-    /// The hand(s) the sequence's text asks for, and those the generated clip uses.
-    pub hands_named: HandUse,
-    pub hands_used: [bool; 2],
-    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
-    pub seconds: f64,
 }
 
 /// Per-frame hand–part distances of a clip (metres, [left, right]).
@@ -329,13 +293,13 @@ pub fn cases_and_text(sequences: &[MotionSequence], encoder: &TextEncoder) -> Re
 /// recorded clips' embeddings `reference`: R-precision (top-1/2/3 in batches of 32, mean over
 /// the evaluator's 20 seeded shuffles, as its own ground-truth report), MM distance, FID, and
 /// diversity over min(300, clips) pairs. Needs at least 32 clips.
-pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], reference: &[Vec<f32>], seed: u64) -> Result<crate::eval::results::Retrieval> {
+pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], reference: &[Vec<f32>], seed: u64) -> Result<crate::eval::scores::Retrieval> {
     if motion.len() < metrics::R_PRECISION_BATCH {
         return Err(Error::invalid(format!("text–motion metrics need at least {} clips (got {}): evaluate more sequences", metrics::R_PRECISION_BATCH, motion.len())));
     }
     let r = crate::eval::evaluator::retrieval(text, motion, text_ids, crate::eval::evaluator::RETRIEVAL_REPEATS, seed)?;
     let pairs = metrics::DIVERSITY_PAIRS.min(motion.len());
-    Ok(crate::eval::results::Retrieval {
+    Ok(crate::eval::scores::Retrieval {
         r_precision: r.r_precision,
         r_precision_std: r.r_precision_std,
         multimodal_distance: r.multimodal_distance,
@@ -354,6 +318,7 @@ pub fn score_ground_truth(body: &Body, cases: &[TestCase], geometries: &[ObjectG
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::data::sequence::HandUse;
 
     /// Window counts cover the recording: 60-frame windows at stride 2 with overlap 8 give 119
     /// frames for one window and 52 more model frames (104 at 30 fps) per extra window.

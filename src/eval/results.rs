@@ -3,92 +3,11 @@
 //! (frame, hand) counts of all samples before dividing, so short clips do not weigh as much
 //! as long ones. The held-out category (closet) is left out of the main tables and reported
 //! in the generalisation table.
-use serde::{Deserialize, Serialize};
 
 use crate::data::sequence::HandUse;
 use crate::error::{Error, Result};
 use crate::eval::metrics::ContactCounts;
-use crate::eval::protocol::SampleScores;
-
-/// Text–motion metrics of a method's clips (from the evaluator).
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct Retrieval {
-    /// Top-1, 2, 3 in batches of 32 (mean over shuffles), and their standard deviation.
-    pub r_precision: Vec<f32>,
-    pub r_precision_std: Vec<f32>,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub multimodal_distance: f32,
-    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
-    pub fid: f64,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub diversity: f32,
-    pub diversity_pairs: usize,
-}
-
-/// "The text names this hand (these hands); how often does the clip use them?"
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize)]
-pub struct HandControl {
-    pub samples: usize,
-    /// The named hand(s) are used (both, for "both hands").
-    pub named_used: usize,
-    /// Exactly the named hand(s), no other.
-    pub only_named: usize,
-}
-
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct CategorySuccess {
-    pub category: String,
-    pub held_out: bool,
-    pub samples: usize,
-    pub success: usize,
-    pub reach: usize,
-    pub contact: usize,
-    pub direction: usize,
-}
-
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct MethodSummary {
-    pub method: String,
-    /// What the method's model is (conditioning, FiLM input, size, training budget and
-    /// switches), from its saved config tree; empty for the recorded reference.
-    #[serde(default)]
-    pub model: String,
-    pub samples: usize,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub mpjpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub mpvpe_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub hand_error_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub object_error_cm: f32,
-    /// Mean over samples whose recording has contact.
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub contact_distance_cm: f32,
-    pub contact: ContactCounts,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub contact_precision: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub contact_recall: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub contact_f1: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub contact_accuracy: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub penetration_cm: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub penetration_frequency: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub jitter_m_s2: f32,
-    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
-    pub success_rate: f32,
-    #[serde(deserialize_with = "crate::eval::f64_or_nan")]
-    pub seconds_per_sample: f64,
-    pub retrieval: Option<Retrieval>,
-    /// Left, right, both.
-    pub hand_control: [HandControl; 3],
-    pub per_category: Vec<CategorySuccess>,
-}
+pub use crate::eval::scores::{CategorySuccess, HandControl, MethodSummary, PairedDifference, ResultsReport, Retrieval, SampleScores, BOOTSTRAP_RESAMPLES};
 
 fn mean(xs: impl Iterator<Item = f32>) -> f32 {
     let (s, n) = xs.filter(|x| x.is_finite()).fold((0.0f64, 0usize), |(s, n), x| (s + x as f64, n + 1));
@@ -157,21 +76,6 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
     }
 }
 
-/// Everything `giraf eval` writes (results.json) and renders (docs/results.md).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ResultsReport {
-    /// The command line that produced it (results.md's "regenerate with").
-    #[serde(default)]
-    pub command: String,
-    pub dataset: serde_json::Value,
-    pub protocol: serde_json::Value,
-    pub evaluator: Option<serde_json::Value>,
-    /// The recorded test sequences scored as if generated (reference row).
-    pub ground_truth: MethodSummary,
-    pub methods: Vec<MethodSummary>,
-    pub samples: Vec<(String, Vec<SampleScores>)>,
-}
-
 /// `giraf eval --append`: adds the methods of `new` to `base`, both from the same protocol on the
 /// same data, so that a new checkpoint is scored and paired against methods evaluated earlier
 /// without running them again (every sample's noise comes from its own seed). A method of `new`
@@ -224,18 +128,6 @@ fn pct(n: usize, d: usize) -> String {
 }
 
 /// docs/results.md: the protocol, then the tables (ground truth first as the reference row).
-/// A paired difference (method − reference) over the samples both have, with a 95 % bootstrap
-/// interval (percentile, 2000 resamples of the pairs, fixed seed).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairedDifference {
-    pub mean: f64,
-    pub lo: f64,
-    pub hi: f64,
-    pub pairs: usize,
-}
-
-pub const BOOTSTRAP_RESAMPLES: usize = 2000;
-
 /// `value(method) − value(reference)` over the seen-category samples present in both (matched
 /// by sequence id and sample index); pairs where either value is not finite are skipped.
 /// `None` with no pair.
@@ -257,24 +149,6 @@ pub fn paired_difference(method: &[SampleScores], reference: &[SampleScores], va
     let mut rng = crate::rng::SplitMix64::new(0);
     let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES).map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64).collect();
     Some(PairedDifference::from_resamples(mean, means, n))
-}
-
-impl PairedDifference {
-    /// The mean with the 95 % percentile interval of its bootstrap resample means.
-    pub fn from_resamples(mean: f64, mut means: Vec<f64>, pairs: usize) -> Self {
-        means.sort_by(|a, b| a.total_cmp(b));
-        let last = means.len().saturating_sub(1);
-        let at = |q: f64| means[((q * last as f64).round() as usize).min(last)];
-        Self { mean, lo: at(0.025), hi: at(0.975), pairs }
-    }
-
-    /// A results.md cell: "+mean [+lo, +hi]", with • when the interval excludes 0.
-    pub fn cell(d: Option<Self>, scale: f64, digits: usize) -> String {
-        match d {
-            Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
-            None => "–".into(),
-        }
-    }
 }
 
 /// The paired-differences table against `reference` (a method name in the report).

@@ -4,8 +4,7 @@
 //! budget two seeds of one config differ by as much as any two methods do, and the single-run
 //! paired intervals in `results` see only test-sample noise, so these tables put the runs of a
 //! config together: their mean and spread, and differences whose interval also resamples runs.
-use crate::eval::protocol::SampleScores;
-use crate::eval::results::{MethodSummary, PairedDifference, ResultsReport, BOOTSTRAP_RESAMPLES};
+use crate::eval::scores::{MethodSummary, PairedDifference, ResultsReport, SampleScores, BOOTSTRAP_RESAMPLES};
 
 const SEED_SUFFIX: &str = "-seed";
 

@@ -27,14 +27,10 @@ use crate::object::{ArticulatedObject, ObjectState};
 use crate::skeleton::joints::NUM_JOINTS;
 use crate::skeleton::Pose;
 
-/// Cells per side of the LINGO-style occupancy grid.
-pub const OCCUPANCY_CELLS_PER_SIDE: usize = 12;
+// The condition widths are the network's input sizes, so they live with its config.
+pub use crate::model::config::{HAND_GOAL_DIM, LINGO_CONDITION_DIM, OCCUPANCY_CELLS_PER_SIDE};
 /// Edge of one occupancy cell, metres.
 pub const OCCUPANCY_CELL_M: f32 = 0.2;
-/// Coordinates of the hand goal.
-pub const HAND_GOAL_DIM: usize = 3;
-/// Occupancy values then the 3 hand-goal coordinates.
-pub const LINGO_CONDITION_DIM: usize = OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + HAND_GOAL_DIM;
 
 /// Centre of occupancy cell (ix, iy, iz) in the canonical frame.
 pub fn occupancy_cell_center(ix: usize, iy: usize, iz: usize) -> Vec3 {

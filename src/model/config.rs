@@ -8,6 +8,12 @@ use crate::error::{Error, Result};
 
 /// Width of the object-geometry condition vector (see `generate::object_geometry`).
 pub const OBJECT_GEOMETRY_DIM: usize = 24;
+/// Coordinates of the hand goal (`features::object_condition::hand_goal`).
+pub const HAND_GOAL_DIM: usize = 3;
+/// Cells per side of the LINGO-style occupancy grid (`features::object_condition`).
+pub const OCCUPANCY_CELLS_PER_SIDE: usize = 12;
+/// Occupancy values then the 3 hand-goal coordinates.
+pub const LINGO_CONDITION_DIM: usize = OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + HAND_GOAL_DIM;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -130,8 +136,8 @@ impl DenoiserConfig {
     /// (`features::object_condition`).
     pub fn object_shape_dim(&self) -> usize {
         match self.conditioning {
-            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points + if self.hand_goal { crate::features::object_condition::HAND_GOAL_DIM } else { 0 },
-            ObjectConditioning::Lingo => crate::features::object_condition::LINGO_CONDITION_DIM,
+            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points + if self.hand_goal { HAND_GOAL_DIM } else { 0 },
+            ObjectConditioning::Lingo => LINGO_CONDITION_DIM,
         }
     }
 

@@ -472,34 +472,39 @@ async function main(): Promise<void> {
     status.phases = Array.from({ length: n }, (_, i) => c.phase(i));
   };
 
+  // One generation, exactly as the crate's `generate::Request` reads it (serde, unknown fields
+  // refused): the page, the share link and the motion JSON all carry this.
   interface Request {
-    prompt: string; object: ObjectName; x: number; z: number; yaw: number; scale: number;
-    state: number; distance: number; seed: number; steps: number; windows: number; guidance: number; dno: boolean;
+    prompt: string; object: ObjectName; placement: { x: number; z: number; yaw_deg: number }; scale: number;
+    state: number; distance: number; seed: number; steps: number; windows: number; guidance: number;
+    dno?: Record<string, never>;
   }
-  const readRequest = (): Request => ({
-    prompt: promptBox.value.trim(),
-    object: objectSelect.value as ObjectName,
-    x: Number(num('pos-x').value), z: Number(num('pos-z').value), yaw: Number(num('yaw').value),
-    scale: Number(num('scale').value), state: Number(stateSlider.value), distance: Number(num('distance').value), seed: Math.max(0, Math.floor(Number(num('seed').value))),
-    steps: Math.floor(Number(num('steps').value)), windows: Math.floor(Number(num('windows').value)),
-    guidance: Number(num('guidance').value), dno: dnoBox.checked,
-  });
-  // The share link: every input that decides the motion, in the URL hash.
-  const toHash = (r: Request): string => '#' + new URLSearchParams({
-    prompt: r.prompt, object: r.object, x: String(r.x), z: String(r.z), yaw: String(r.yaw), scale: String(r.scale),
-    state: String(r.state), distance: String(r.distance), seed: String(r.seed), steps: String(r.steps), windows: String(r.windows), guidance: String(r.guidance), dno: r.dno ? '1' : '0',
-  }).toString();
-  type Shared = { [K in keyof Request]?: Request[K] | undefined };
+  const readRequest = (): Request => {
+    const r: Request = {
+      prompt: promptBox.value.trim(),
+      object: objectSelect.value as ObjectName,
+      placement: { x: Number(num('pos-x').value), z: Number(num('pos-z').value), yaw_deg: Number(num('yaw').value) },
+      scale: Number(num('scale').value), state: Number(stateSlider.value), distance: Number(num('distance').value), seed: Math.max(0, Math.floor(Number(num('seed').value))),
+      steps: Math.floor(Number(num('steps').value)), windows: Math.floor(Number(num('windows').value)),
+      guidance: Number(num('guidance').value),
+    };
+    if (dnoBox.checked) r.dno = {};
+    return r;
+  };
+  // The share link: the request, serialised by the crate (`Request::share_fragment`).
+  const toHash = (r: Request): string => '#' + wasm.share_fragment(JSON.stringify(r));
+  type Shared = Partial<Request>;
   const fromHash = (): Shared | null => {
     if (location.hash.length < 2) return null;
-    const q = new URLSearchParams(location.hash.slice(1));
-    const n = (k: string): number | undefined => (q.has(k) && Number.isFinite(Number(q.get(k))) ? Number(q.get(k)) : undefined);
-    const obj = q.get('object');
-    return {
-      prompt: q.get('prompt') ?? undefined, object: isCatalog(obj) ? obj : undefined,
-      x: n('x'), z: n('z'), yaw: n('yaw'), scale: n('scale'), state: n('state'), distance: n('distance'), seed: n('seed'), steps: n('steps'),
-      windows: n('windows'), guidance: n('guidance'), dno: q.get('dno') === '1',
-    };
+    try {
+      const r = JSON.parse(wasm.request_from_share_fragment(location.hash)) as Shared;
+      // An uploaded object cannot travel in a link: the page's default object stands in.
+      if (!isCatalog(r.object ?? null)) delete r.object;
+      return r;
+    } catch (e) {
+      warn(`share link not used: ${describe(e)}`);
+      return null;
+    }
   };
 
   const showFrame = (i: number): void => {
@@ -580,7 +585,7 @@ async function main(): Promise<void> {
     generateButton.disabled = true;
     try {
       if (r.object !== status.object) await loadObject(r.object);
-      viewer.set_object_placement(r.x, r.z, r.yaw, r.scale);
+      viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       viewer.set_part_state(r.state);
       if (!model) {
         status.generation = 'loading-model';
@@ -595,7 +600,7 @@ async function main(): Promise<void> {
       const upload = uploads.get(r.object);
       if (upload) model.add_object_glb(upload.bytes, upload.file);
       const t0 = performance.now();
-      const next = await model.generate(r.prompt, r.object, r.x, r.z, r.yaw, r.scale, r.state, r.distance, r.seed, r.steps, r.windows, r.guidance, r.dno, '', (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
+      const next = await model.generate(JSON.stringify(r), (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
         status.generation = p.phase;
         status.progressLog.push({ phase: p.phase, step: p.step ?? p.iteration ?? 0, t: performance.now() });
         if (p.phase === 'text') setProgress(0, 'encoding the prompt…');
@@ -657,7 +662,7 @@ async function main(): Promise<void> {
       if (v !== undefined) num(id).value = String(v);
     };
     if (shared.prompt) promptBox.value = shared.prompt;
-    set('pos-x', shared.x); set('pos-z', shared.z); set('yaw', shared.yaw); set('scale', shared.scale);
+    set('pos-x', shared.placement?.x); set('pos-z', shared.placement?.z); set('yaw', shared.placement?.yaw_deg); set('scale', shared.scale);
     set('distance', shared.distance); set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
     if (shared.state !== undefined) stateSlider.value = String(shared.state);
     dnoBox.checked = !!shared.dno;

@@ -71,12 +71,12 @@ test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU 
     const loaded = performance.now() - t;
     const emb = Array.from(await model.embed(sentences));
     const t1 = performance.now();
-    const rows = Array.from(await model.sample_rows(s.prompt, s.object, s.placement[0], s.placement[1], s.placement[2], s.scale, s.state, s.distance, s.seed, s.steps, s.windows, s.guidance));
+    const rows = Array.from(await model.sample_rows(JSON.stringify(s)));
     const sampled = performance.now() - t1;
     model.free();
     return { emb, rows, loaded, sampled };
-  }, { sentences: picked.map((i) => minilm.sentences[i]), s: sample.inputs });
-  t.diagnostic(`CPU (wasm flex): load ${out.loaded.toFixed(0)} ms, ${sample.inputs.steps} DDIM steps ${out.sampled.toFixed(0)} ms`);
+  }, { sentences: picked.map((i) => minilm.sentences[i]), s: sample.request });
+  t.diagnostic(`CPU (wasm flex): load ${out.loaded.toFixed(0)} ms, ${sample.request.steps} DDIM steps ${out.sampled.toFixed(0)} ms`);
   for (let i = 0; i < picked.length; i++) {
     const got = out.emb.slice(i * 384, (i + 1) * 384);
     const want = minilm.embeddings[picked[i]];

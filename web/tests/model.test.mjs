@@ -18,7 +18,6 @@ const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
 const dnoRef = JSON.parse(readFileSync(join(fixtures, 'dno_web_reference.json'), 'utf8'));
-const dnoConfig = readFileSync(join(fixtures, 'dno_web_config.json'), 'utf8');
 
 const cosine = (a, b) => {
   let d = 0, na = 0, nb = 0;
@@ -50,22 +49,21 @@ test('MiniLM and the denoiser on WebGPU match the native references', { timeout:
   const picked = [0, 1, 2, 3, 6, 8, 11, 13];
   const sentences = picked.map((i) => minilm.sentences[i]);
   const t0 = Date.now();
-  const out = await page.evaluate(async ({ sentences, s, dno, dnoConfig }) => {
+  const out = await page.evaluate(async ({ sentences, s, dno }) => {
     const t = performance.now();
     const model = await window.__girafLoadModel();
     const loaded = performance.now() - t;
     const emb = Array.from(await model.embed(sentences));
     const embedded = performance.now() - t - loaded;
-    const rows = Array.from(await model.sample_rows(s.prompt, s.object, s.placement[0], s.placement[1], s.placement[2], s.scale, s.state, s.distance, s.seed, s.steps, s.windows, s.guidance));
+    const rows = Array.from(await model.sample_rows(JSON.stringify(s)));
     const sampled = performance.now() - t - loaded - embedded;
     // DNO on WebGPU: the page's loop awaits each iteration's losses, nothing else.
     const reports = [];
-    const d = dno.inputs;
     const t1 = performance.now();
-    const refined = Array.from(await model.refine_rows(d.prompt, d.object, d.placement[0], d.placement[1], d.placement[2], d.scale, d.state, d.distance, d.seed, d.windows, d.guidance, dnoConfig, (r) => reports.push(r)));
+    const refined = Array.from(await model.refine_rows(JSON.stringify(dno.request), (r) => reports.push(r)));
     return { emb, rows, width: model.width(), loaded, embedded, sampled, refined: refined.length, reports, refineMs: performance.now() - t1 };
-  }, { sentences, s: sample.inputs, dno: dnoRef, dnoConfig });
-  t.diagnostic(`load ${out.loaded.toFixed(0)} ms, ${sentences.length} embeddings ${out.embedded.toFixed(0)} ms, sampling (${sample.inputs.steps} steps) ${out.sampled.toFixed(0)} ms, total ${Date.now() - t0} ms`);
+  }, { sentences, s: sample.request, dno: dnoRef });
+  t.diagnostic(`load ${out.loaded.toFixed(0)} ms, ${sentences.length} embeddings ${out.embedded.toFixed(0)} ms, sampling (${sample.request.steps} steps) ${out.sampled.toFixed(0)} ms, total ${Date.now() - t0} ms`);
 
   for (let i = 0; i < sentences.length; i++) {
     const got = out.emb.slice(i * 384, (i + 1) * 384);

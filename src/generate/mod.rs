@@ -22,7 +22,14 @@ use crate::object::ArticulatedObject;
 use crate::rng::SplitMix64;
 use crate::skeleton::{Pose, Skeleton};
 
+pub mod request;
+pub use request::{PlacementRequest, Request, StartPose};
+
+/// Most chained windows a generation may ask for.
+pub const MAX_WINDOWS: usize = 64;
+
 /// What the person starts from.
+#[derive(Debug)]
 pub struct Scene {
     /// The object (its spec is kept for the output sequence) and its placement inside.
     pub object: Option<(ObjectSpec, ArticulatedObject)>,
@@ -57,8 +64,8 @@ impl SampleOptions {
         if !self.guidance_scale.is_finite() || !(0.0..=20.0).contains(&self.guidance_scale) {
             return Err(Error::invalid(format!("guidance scale {} must be in [0, 20]", self.guidance_scale)));
         }
-        if self.windows == 0 || self.windows > 64 {
-            return Err(Error::invalid(format!("windows {} must be in 1..=64", self.windows)));
+        if self.windows == 0 || self.windows > MAX_WINDOWS {
+            return Err(Error::invalid(format!("windows {} must be in 1..={MAX_WINDOWS}", self.windows)));
         }
         if self.chain_overlap == 0 || self.chain_overlap > d.max_prefix_frames {
             return Err(Error::invalid(format!("chain overlap {} must be in 1..={}", self.chain_overlap, d.max_prefix_frames)));
@@ -543,32 +550,13 @@ pub fn place_facing(pose: &Pose, object: &ArticulatedObject, distance_m: f32, la
 /// Reads a start pose: `{"root_translation": [x, y, z], "rotations_6d": [52 × 6]}` (world frame,
 /// root rotation included, the skeleton's joint order).
 pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct StartPose {
-        root_translation: [f32; 3],
-        rotations_6d: Vec<f32>,
-    }
     let p: StartPose = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
-    let n = crate::skeleton::joints::NUM_JOINTS;
-    if p.rotations_6d.len() != n * 6 {
-        return Err(Error::invalid(format!("start pose {source}: rotations_6d has {} values, expected {}", p.rotations_6d.len(), n * 6)));
-    }
-    if p.rotations_6d.iter().chain(&p.root_translation).any(|v| !v.is_finite()) {
-        return Err(Error::invalid(format!("start pose {source}: values must be finite")));
-    }
-    let pose = Pose {
-        root_translation: Vec3::from_array(p.root_translation),
-        rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(p.rotations_6d[j * 6..j * 6 + 6].try_into().unwrap())).collect(),
-    };
-    MotionSequence::validate_pose(&pose, &format!("start pose {source}"))?;
-    Ok(pose)
+    p.to_pose(source)
 }
 
 /// The start-pose JSON of a pose (inverse of [`read_start_pose`]).
 pub fn start_pose_json(pose: &Pose) -> serde_json::Value {
-    let r: Vec<f32> = pose.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect();
-    serde_json::json!({ "root_translation": pose.root_translation.to_array(), "rotations_6d": r })
+    serde_json::to_value(StartPose::from_pose(pose)).expect("a pose serialises")
 }
 
 /// The raw motion of a generated clip: 30 fps poses and states, plus the model-rate predictions.

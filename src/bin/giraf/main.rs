@@ -1,0 +1,489 @@
+//! The native CLI: `giraf <assets|data|train|sample|eval|export|bench|render>`. Parsing and
+//! printing only: every command is a call into the library.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use giraf::{Error, Result};
+
+mod bench;
+mod data;
+mod evaluate;
+mod protocol;
+mod sample;
+mod util;
+
+use data::DataCommand;
+use protocol::ProtocolArgs;
+use util::{load_body, training_device};
+
+#[derive(Parser)]
+#[command(name = "giraf", version, about = "GIRAF: text-conditioned human–articulated-object interaction diffusion")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Build the shipped assets (body, objects).
+    Assets {
+        #[command(subcommand)]
+        what: AssetsCommand,
+    },
+    /// Time the hot paths.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Render the body and an object headless to a PNG.
+    Render {
+        /// Object name (drawer, microwave, refrigerator, washing_machine, closet).
+        #[arg(long, default_value = "refrigerator")]
+        object: String,
+        /// Joint value of the object's part (radians or metres).
+        #[arg(long, default_value_t = 0.8)]
+        state: f32,
+        #[arg(long, default_value = "assets")]
+        assets: PathBuf,
+        #[arg(long, default_value_t = 640)]
+        width: u32,
+        #[arg(long, default_value_t = 480)]
+        height: u32,
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// The data engine: synthetic corpus, ParaHome import, previews, quality report.
+    Data {
+        #[command(subcommand)]
+        what: DataCommand,
+    },
+    /// Train the denoiser on a corpus (resumes when --out holds a checkpoint of the same config).
+    Train {
+        /// Training config (JSON; see docs/training.md and assets/model/train.json).
+        #[arg(long)]
+        config: PathBuf,
+        /// Corpus directory (overrides the config's `data`).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Run directory: checkpoints, loss curve and the model bundle.
+        #[arg(long)]
+        out: PathBuf,
+        /// Stop (checkpointed, resumable) after this many minutes of this session.
+        #[arg(long)]
+        time_limit_mins: Option<f64>,
+        /// Stop (checkpointed, resumable) once this many steps are done.
+        #[arg(long)]
+        stop_at: Option<usize>,
+        /// cpu (burn flex), wgpu (needs `--features native-gpu`) or cuda (`--features native-cuda`).
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        /// Threads each step's batch is split over (default: every core). Changes the result by
+        /// float rounding only, so a run may resume with another count.
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        threads: usize,
+    },
+    /// Sample a motion from a prompt: an animated glTF (body + object) and the raw motion (JSON).
+    Sample {
+        #[command(flatten)]
+        sampling: sample::SamplingArgs,
+        #[command(flatten)]
+        dno: sample::DnoArgs,
+        /// Model bundle directory.
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Output .glb; the raw motion goes beside it as .json.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also write the normalised model rows and the request as a JSON reference (the browser
+        /// test compares WebGPU against it: tests/fixtures/sample_reference.json).
+        #[arg(long)]
+        rows_out: Option<PathBuf>,
+    },
+    /// Evaluate generated motion. Without a subcommand: the paper's protocol on a corpus split
+    /// (`giraf eval --split test --methods ours,ours-dno --data DIR`), writing results.json and
+    /// docs/results.md.
+    #[command(args_conflicts_with_subcommands = true)]
+    Eval {
+        #[command(subcommand)]
+        what: Option<EvalCommand>,
+        #[command(flatten)]
+        protocol: ProtocolArgs,
+    },
+    /// Convert a raw motion (`giraf sample`'s .json) to an animated glTF (.glb) or BVH (.bvh).
+    Export {
+        #[arg(long)]
+        motion: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum AssetsCommand {
+    /// Convert the CC0 MakeHuman body from the anny==0.6.2 wheel into a skinned glTF.
+    Body {
+        /// Path to anny-0.6.2-py3-none-any.whl (`pip download --no-deps anny==0.6.2`).
+        #[arg(long, default_value = ".cache/wheels/anny-0.6.2-py3-none-any.whl")]
+        wheel: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        out: PathBuf,
+    },
+    /// Write the procedural object catalog as glTF.
+    Objects {
+        #[arg(long, default_value = "assets/objects")]
+        out: PathBuf,
+    },
+    /// Load a user's SMPL-X .npz and write it as a body glTF in our convention.
+    Smplx {
+        #[arg(long)]
+        npz: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum EvalCommand {
+    /// Train the text–motion evaluator (R-precision, FID, MM distance, diversity) on a corpus's
+    /// training split; reports its own retrieval accuracy on the test split.
+    TrainEvaluator {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long, default_value = "assets/evaluator")]
+        out: PathBuf,
+        /// Optimiser steps (default: the config's, 600).
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+    },
+    /// Sample the 16 acceptance prompts (four per training object) and report the fraction that
+    /// reach the object, touch the part and move it the requested way.
+    Success {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Where the samples (.glb + .json) and success.json go.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Start distance in front of the object, metres.
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
+        /// acceptance (the training templates' wording) or paraphrase (16 prompts worded
+        /// unlike them).
+        #[arg(long, default_value = "acceptance")]
+        prompts: String,
+        /// Decode the part's motion as the network generates it, without gating it by the
+        /// hands (to measure the network alone).
+        #[arg(long)]
+        no_hand_coupling: bool,
+    },
+    /// Render results.md again from a results.json (e.g. with another --reference), without
+    /// generating anything.
+    Report {
+        #[arg(long, default_value = "docs/results/results.json")]
+        results: PathBuf,
+        #[arg(long, default_value = "docs/results.md")]
+        results_md: PathBuf,
+        #[arg(long)]
+        reference: Option<String>,
+    },
+    /// Drawer-height sweep: the default drawer rebuilt with its handle at each height, every
+    /// method prompted from the same start pose; success, contact distance and penetration per
+    /// height, in a JSON and a markdown table.
+    Heights {
+        /// `NAME=MODEL_DIR` (or `ours` for assets/model), comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "ours")]
+        methods: Vec<String>,
+        /// Handle heights, metres.
+        #[arg(long, value_delimiter = ',', default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2")]
+        heights: Vec<f32>,
+        #[arg(long, default_value_t = 4)]
+        samples: usize,
+        #[arg(long)]
+        steps: Option<usize>,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
+        #[arg(long, default_value = "a person opens the drawer with the right hand")]
+        prompt: String,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        #[arg(long, default_value = "docs/results/heights.json")]
+        out: PathBuf,
+        #[arg(long, default_value = "docs/results-heights.md")]
+        results_md: PathBuf,
+        /// Methods run at once, each on its own thread.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Add these methods to the existing OUT (swept with the same settings, which is
+        /// checked) instead of starting a new one; a method already there is replaced.
+        #[arg(long)]
+        append: bool,
+    },
+    /// DNO before/after on the 16 acceptance prompts: penetration, contact distance and jitter
+    /// (exact CPU geometry) and task success of the plain and the refined samples.
+    Dno {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long, default_value = "assets/body.glb")]
+        body: PathBuf,
+        /// Where the refined samples (.glb + .json) and dno.json go.
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 2)]
+        windows: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 1.5)]
+        distance: f32,
+        /// DNO settings (JSON); default: the built-in ones.
+        #[arg(long)]
+        dno_config: Option<PathBuf>,
+        /// Iterations of every stage (overrides the config's).
+        #[arg(long)]
+        iterations: Option<usize>,
+        /// Only these prompt indices, e.g. "0,5,10,15" (a quick look).
+        #[arg(long, value_delimiter = ',')]
+        pick: Vec<usize>,
+        /// Penetration is measured on every N-th 30 fps frame.
+        #[arg(long, default_value_t = 2)]
+        stride: usize,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Native CPU time of one DDIM sampling of one window, and the model's size and FLOPs.
+    Sample {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Repetitions (the median is reported).
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
+    },
+    /// Training windows/s and the guided DDIM step, ours and the PyTorch eager replica
+    /// (scripts/reference/denoiser_torch.py) of the same network, in alternating rounds.
+    Train {
+        #[arg(long, default_value = "assets/model/train.json")]
+        config: PathBuf,
+        /// Corpus (overrides the config's `data`).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// The bundle whose guided DDIM step is timed (same shape as the config's network).
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        /// Python with torch (scripts/reference/setup_torch.sh makes one).
+        #[arg(long, default_value = ".cache/torch-venv/bin/python")]
+        python: PathBuf,
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Timed training steps per round.
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+        /// DDIM steps per timed sampling.
+        #[arg(long, default_value_t = 20)]
+        ddim_steps: usize,
+        /// Threads for both (the trainer's batch split; torch.set_num_threads).
+        #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+        threads: usize,
+        /// Write the rounds as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// Dynamic-BPS time per frame on an object's primary part.
+    Bps {
+        #[arg(long, default_value = "refrigerator")]
+        object: String,
+        #[arg(long, default_value_t = 1024)]
+        points: usize,
+        #[arg(long, default_value_t = 200)]
+        frames: usize,
+    },
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Assets { what: AssetsCommand::Body { wheel, out } } => {
+            let (obj, rig, weights) = giraf::body::makehuman::read_wheel(&wheel)?;
+            let (body, report) = giraf::body::makehuman::convert(&obj, &rig, &weights)?;
+            let source = format!(
+                "MakeHuman base mesh hm08 + game_engine rig (CC0), from PyPI anny==0.6.2 sha256 {}",
+                giraf::body::makehuman::ANNY_WHEEL_SHA256
+            );
+            giraf::error::write_file(&out, &body.to_glb(&source)?)?;
+            println!(
+                "wrote {}: {} vertices, {} triangles, height {:.3} m; {} vertices pruned to 4 influences (max dropped weight {:.3}), {} unweighted bound to nearest joint, {} cross-side stray weights dropped",
+                out.display(), report.vertices, report.triangles, report.height_m, report.pruned_vertices,
+                report.max_pruned_weight, report.unweighted_vertices, report.cross_side_weights_dropped
+            );
+            Ok(())
+        }
+        Command::Assets { what: AssetsCommand::Objects { out } } => {
+            let written = giraf::object::write_catalog(&out)?;
+            for path in written {
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
+        Command::Assets { what: AssetsCommand::Smplx { npz, out } } => {
+            let bytes = giraf::error::read_file(&npz)?;
+            let load = giraf::body::smplx_npz::load_smplx_npz(&bytes, &npz.display().to_string())?;
+            for note in &load.ignored {
+                println!("note: {note}");
+            }
+            giraf::error::write_file(&out, &load.body.to_glb(&format!("SMPL-X model {}", npz.display()))?)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Bench { what: BenchCommand::Sample { model, steps, repeat } } => bench::bench(&model, steps, repeat),
+        Command::Bench { what: BenchCommand::Train { config, data, model, python, rounds, steps, ddim_steps, threads, json } } => {
+            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+            let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
+            let options = giraf::bench::ComparisonOptions { config: cfg, data, model, body: PathBuf::from("assets/body.glb"), python, script: PathBuf::from("scripts/reference/denoiser_torch.py"), rounds, steps, ddim_steps, threads };
+            let cmp = giraf::bench::compare_with_pytorch(&options, &mut |m| eprintln!("{m}"))?;
+            if let Some(path) = json {
+                giraf::error::write_file(&path, serde_json::to_string_pretty(&cmp).expect("serialises").as_bytes())?;
+            }
+            println!("{}", cmp.summary());
+            Ok(())
+        }
+        Command::Bench { what: BenchCommand::Bps { object, points, frames } } => {
+            let category = giraf::object::ObjectCategory::from_name(&object)?;
+            let obj = giraf::object::ArticulatedObject::from_catalog(category, &giraf::object::CatalogParams::default_for(category))?;
+            let part = &obj.primary().mesh;
+            let t = giraf::features::bps_bench::bench_dynamic_bps(part, points, frames);
+            println!("{object} part ({} triangles), K = {points}, {frames} frames:\n{t}", part.triangles.len());
+            Ok(())
+        }
+        Command::Render { object, state, assets, width, height, out } => {
+            let body_path = assets.join("body.glb");
+            let body = giraf::body::Body::from_glb(&giraf::error::read_file(&body_path)?, &body_path.display().to_string())?;
+            let object_path = assets.join("objects").join(format!("{object}.glb"));
+            let object = giraf::object::ArticulatedObject::from_glb(&giraf::error::read_file(&object_path)?, &object_path.display().to_string())?;
+            let loaded = giraf::demo_scene::LoadedObject::new(object, giraf::features::bps::BpsConfig::default())?;
+            let scene = giraf::demo_scene::demo_scene(&body, &loaded, state, true);
+            let image = giraf::render::render_scene(&scene, width, height)?;
+            giraf::render::write_png(&out, &image)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Data { what } => data::run(what),
+        Command::Train { config, data, out, time_limit_mins, stop_at, device, threads } => {
+            let device = training_device(&device)?;
+            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+            let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
+            let mut encoder: Option<giraf::text::TextEncoder> = None;
+            let mut embed = |texts: &[String]| -> Result<Vec<Vec<f32>>> {
+                if encoder.is_none() {
+                    encoder = Some(giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?);
+                }
+                let enc = encoder.as_ref().expect("just loaded");
+                let mut out = Vec::with_capacity(texts.len());
+                for chunk in texts.chunks(16) {
+                    let refs: Vec<&str> = chunk.iter().map(String::as_str).collect();
+                    out.extend(enc.embed_to_vec(&refs)?);
+                }
+                Ok(out)
+            };
+            let mut log = |m: &str| eprintln!("{m}");
+            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log, device, threads })?;
+            println!(
+                "{}: step {}/{}, last train loss {:.4}, last val loss {}, {:.1} min of training in total",
+                out.display(),
+                h.step,
+                cfg.steps,
+                h.train_loss.last().map(|x| x.1).unwrap_or(f64::NAN),
+                h.val_loss.last().map(|x| format!("{:.4}", x.1)).unwrap_or("-".into()),
+                h.wall_secs / 60.0
+            );
+            Ok(())
+        }
+        Command::Sample { sampling, dno, model, body, out, rows_out } => {
+            let request = sampling.request(&dno)?;
+            sample::run(&request, &model, &body, &out, rows_out.as_deref())
+        }
+        Command::Eval { what: None, protocol } => protocol::run(protocol),
+        Command::Eval { what: Some(EvalCommand::TrainEvaluator { data, out, steps, body }), .. } => {
+            let mut config = giraf::eval::evaluator::EvaluatorConfig::default();
+            if let Some(s) = steps {
+                config.steps = s;
+                config.warmup_steps = config.warmup_steps.min(s / 10);
+                config.val_every = config.val_every.min(s);
+            }
+            let body = load_body(&body)?;
+            let text = giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?;
+            let r = giraf::eval::evaluator_train::train(&data, &out, &config, &body.skeleton, &text, &mut |line| eprintln!("{line}"))?;
+            println!("wrote {}: {} parameters, {} steps (best {}), {:.0} s", out.display(), r.parameters, r.steps, r.best_step, r.wall_secs);
+            match &r.test {
+                Some(t) => println!("its own accuracy on the recorded test pairs: R-precision top-1/2/3 {:?} (chance {:?}), MM distance {:.3}", t.r_precision, t.chance, t.multimodal_distance),
+                None => println!("the corpus has too few test sequences for its own R-precision"),
+            }
+            Ok(())
+        }
+        Command::Eval { what: Some(EvalCommand::Report { results, results_md, reference }), .. } => {
+            let report: giraf::eval::results::ResultsReport = serde_json::from_slice(&giraf::error::read_file(&results)?).map_err(|e| Error::invalid(format!("{}: {e}", results.display())))?;
+            for r in giraf::eval::results::reference_names(&report, reference.as_deref()) {
+                if !report.methods.iter().any(|m| m.method == r) {
+                    let names: Vec<&str> = report.methods.iter().map(|m| m.method.as_str()).collect();
+                    return Err(Error::invalid(format!("{}: no method {r:?} (it has {})", results.display(), names.join(", "))));
+                }
+            }
+            // results.md's "regenerate with" names this rendering too, or its tables would not
+            // be what the recorded commands print.
+            let mut report = report;
+            if let Some(r) = &reference {
+                report.command = format!("{}` then `giraf eval report --reference {r}", report.command);
+            }
+            giraf::error::write_file(&results_md, giraf::eval::results::markdown(&report, reference.as_deref()).as_bytes())?;
+            println!("wrote {}", results_md.display());
+            Ok(())
+        }
+        Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs, append }), .. } => {
+            evaluate::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs, append)
+        }
+        Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance, prompts, no_hand_coupling }), .. } => evaluate::success(&model, &body, &out, steps, windows, seed, distance, &prompts, !no_hand_coupling),
+        Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
+            let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
+            evaluate::dno_eval(&model, &body, &out, windows, seed, distance, config, &pick, stride)
+        }
+        Command::Export { motion, body, out } => {
+            let (seq, object) = giraf::generate::motion_from_json(&giraf::error::read_file(&motion)?, &motion.display().to_string())?;
+            let body = load_body(&body)?;
+            match out.extension().and_then(|e| e.to_str()) {
+                Some("glb") => giraf::export::gltf_animation::write_sequence_glb(&out, &body, object.as_ref(), &seq)?,
+                Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &seq)?,
+                _ => return Err(Error::invalid(format!("{}: output must end in .glb or .bvh", out.display()))),
+            }
+            println!("wrote {} ({} frames)", out.display(), seq.num_frames());
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

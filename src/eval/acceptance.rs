@@ -1,0 +1,183 @@
+//! The acceptance check: 16 prompts (four per training object: open with the right hand, with
+//! the left, walk over and open with both, close with the right from 70 % open), each sampled
+//! from the model's standing pose in front of the catalog object and measured by
+//! [`success::measure`] and [`physical::jitter`]. `giraf eval success` prints and writes what
+//! [`run`] returns.
+use burn::tensor::Device;
+use serde::Serialize;
+
+use crate::body::Body;
+use crate::error::{Error, Result};
+use crate::eval::physical;
+use crate::eval::success::{self, Direction, SuccessReport};
+use crate::generate::{finish, prepare, sample_clip, Generated, Request, Scene};
+use crate::model::ModelBundle;
+use crate::skeleton::Pose;
+use crate::text::TextEncoder;
+
+/// Which wording of the 16 prompts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PromptSet {
+    /// The training templates' wording (`success::acceptance_prompts`).
+    Acceptance,
+    /// Worded unlike them (`success::paraphrase_prompts`).
+    Paraphrase,
+}
+
+impl PromptSet {
+    pub fn from_name(name: &str) -> Result<Self> {
+        match name {
+            "acceptance" => Ok(Self::Acceptance),
+            "paraphrase" => Ok(Self::Paraphrase),
+            other => Err(Error::invalid(format!("prompt set {other:?}: expected acceptance or paraphrase"))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Acceptance => "acceptance",
+            Self::Paraphrase => "paraphrase",
+        }
+    }
+
+    /// `(object, prompt, direction, start fraction of the part's range)`.
+    pub fn prompts(self) -> Vec<(&'static str, String, Direction, f32)> {
+        match self {
+            Self::Acceptance => success::acceptance_prompts(),
+            Self::Paraphrase => success::paraphrase_prompts(),
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct AcceptanceOptions {
+    pub prompts: PromptSet,
+    /// DDIM steps (None: the model's).
+    pub steps: Option<usize>,
+    pub windows: usize,
+    /// Prompt `i` samples with seed `seed + i`.
+    pub seed: u64,
+    /// Metres between the object's front and the person.
+    pub distance: f32,
+    /// Gate the part's motion by the hands (`object::hand_coupling`), as the product decodes.
+    pub hand_coupling: bool,
+}
+
+/// One prompt's sample and its measures.
+pub struct AcceptanceSample {
+    pub index: usize,
+    pub object: &'static str,
+    pub direction: Direction,
+    pub request: Request,
+    pub scene: Scene,
+    pub generated: Generated,
+    pub report: SuccessReport,
+    pub jitter_m_s2: f32,
+}
+
+pub struct AcceptanceReport {
+    pub options: AcceptanceOptions,
+    pub samples: Vec<AcceptanceSample>,
+}
+
+impl AcceptanceReport {
+    pub fn successes(&self) -> usize {
+        self.samples.iter().filter(|s| s.report.success).count()
+    }
+
+    /// (successes, samples) among the close prompts.
+    pub fn closing(&self) -> (usize, usize) {
+        let close: Vec<_> = self.samples.iter().filter(|s| s.direction == Direction::Close).collect();
+        (close.iter().filter(|s| s.report.success).count(), close.len())
+    }
+
+    pub fn mean_jitter_m_s2(&self) -> f64 {
+        self.samples.iter().map(|s| s.jitter_m_s2 as f64).sum::<f64>() / self.samples.len().max(1) as f64
+    }
+
+    /// The markdown table's header.
+    pub const TABLE_HEADER: &'static str = "| # | object | prompt | reach | contact | direction | held | min hand–part (cm) | contact frames | moved (of range) | unheld travel | jitter (m/s²) |\n|---|---|---|---|---|---|---|---|---|---|---|---|";
+
+    /// One sample's row of the table.
+    pub fn table_row(s: &AcceptanceSample) -> String {
+        let yn = |b: bool| if b { "yes" } else { "no" };
+        let r = &s.report;
+        format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {:.1} | {} | {:.2} | {:.2} | {:.1} |",
+            s.index,
+            s.object,
+            s.request.prompt(),
+            yn(r.reach),
+            yn(r.contact),
+            yn(r.direction),
+            yn(r.held),
+            r.min_hand_distance_m * 100.0,
+            r.contact_frames,
+            r.moved_fraction,
+            r.unheld_travel_fraction,
+            s.jitter_m_s2
+        )
+    }
+
+    pub fn summary(&self) -> String {
+        let n = self.samples.len();
+        let ok = self.successes();
+        let (close_ok, close_n) = self.closing();
+        format!(
+            "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; mean jitter {:.1} m/s²",
+            100.0 * ok as f64 / n.max(1) as f64,
+            self.options.prompts.name(),
+            if self.options.hand_coupling { "on" } else { "off" },
+            self.mean_jitter_m_s2()
+        )
+    }
+
+    /// success.json.
+    pub fn to_json(&self, model: &str) -> serde_json::Value {
+        let (close_ok, _) = self.closing();
+        let samples: Vec<_> = self.samples.iter().map(|s| serde_json::json!({ "object": s.object, "prompt": s.request.prompt(), "direction": s.direction, "seed": s.request.seed, "request": s.request, "report": s.report, "jitter_m_s2": s.jitter_m_s2 })).collect();
+        serde_json::json!({
+            "model": model,
+            "prompts": self.options.prompts,
+            "hand_coupling": self.options.hand_coupling,
+            "success": self.successes(),
+            "total": self.samples.len(),
+            "closing_success": close_ok,
+            "mean_jitter_m_s2": self.mean_jitter_m_s2(),
+            "samples": samples,
+        })
+    }
+}
+
+/// The request of one acceptance prompt: the catalog object at the origin, its part at
+/// `start_fraction` of its range, the person `distance` m in front of it, facing it.
+pub fn prompt_request(object: &str, prompt: &str, start_fraction: f32, distance: f32, seed: u64) -> Result<Request> {
+    let category = crate::object::ObjectCategory::from_name(object)?;
+    let state = crate::object::ArticulatedObject::from_catalog(category, &crate::object::CatalogParams::default_for(category))?.primary().joint.limits.1 * start_fraction;
+    Ok(Request { prompt: prompt.into(), object: object.into(), state, distance, seed, ..Request::default() })
+}
+
+/// Samples and measures every prompt of `options.prompts` on the CPU; `on_sample` sees each
+/// sample as soon as it is measured.
+pub fn run(bundle: &ModelBundle, body: &Body, encoder: &TextEncoder, standing: &Pose, options: &AcceptanceOptions, mut on_sample: impl FnMut(&AcceptanceSample) -> Result<()>) -> Result<AcceptanceReport> {
+    let device = Device::flex();
+    let mut samples = Vec::new();
+    for (index, (object, prompt, direction, start_fraction)) in options.prompts.prompts().into_iter().enumerate() {
+        let request = Request { steps: options.steps, windows: options.windows, ..prompt_request(object, &prompt, start_fraction, options.distance, options.seed + index as u64)? };
+        let scene = request.scene(standing, &[])?;
+        let opts = request.options(bundle)?;
+        let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
+        let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
+        prepared.hand_coupling = options.hand_coupling;
+        let rows = sample_clip(bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let generated = finish(bundle, &scene, &prepared, rows, request.prompt(), opts.seed)?;
+        let obj = &scene.object.as_ref().expect("a request scene has an object").1;
+        let report = success::measure(&body.skeleton, obj, &generated.sequence, direction)?;
+        let jitter_m_s2 = physical::jitter(body, &generated.sequence);
+        let sample = AcceptanceSample { index, object, direction, request, scene, generated, report, jitter_m_s2 };
+        on_sample(&sample)?;
+        samples.push(sample);
+    }
+    Ok(AcceptanceReport { options: options.clone(), samples })
+}

@@ -1,0 +1,434 @@
+//! The one description of a generation. The CLI's flags, the page's inputs, a share link and the
+//! `request` field of the motion JSON are all a [`Request`]; it is validated in one place and
+//! turned into the [`Scene`] and the [`SampleOptions`] in one place, so the CLI and the page
+//! cannot place the person, cap the prompt or read a number differently.
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use super::{place_facing, SampleOptions, Scene};
+use crate::data::sequence::{MotionSequence, ObjectSpec};
+use crate::dno::DnoConfig;
+use crate::error::{Error, Result};
+use crate::model::bundle::ModelBundle;
+use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
+use crate::skeleton::Pose;
+
+/// Longest prompt, in characters: MiniLM reads at most 256 tokens; a paragraph is a mistake.
+pub const MAX_PROMPT_CHARS: usize = 1000;
+/// Farthest start from the object's front, in metres (the training walks start 1.2–4 m away).
+pub const MAX_START_DISTANCE_M: f32 = 20.0;
+/// Object scales a person can mean (a toy fridge to a warehouse door).
+pub const SCALE_RANGE: (f32, f32) = (0.1, 10.0);
+/// Largest share-link fragment read: a request is a few hundred bytes; 1 MB links are refused.
+pub const MAX_SHARE_FRAGMENT_BYTES: usize = 16 * 1024;
+/// Objects uploaded in the page are named `upload:<file name>`, never a catalog name.
+pub const UPLOAD_PREFIX: &str = "upload:";
+
+/// Where the object stands: metres on the floor and degrees about +y.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlacementRequest {
+    pub x: f32,
+    pub z: f32,
+    pub yaw_deg: f32,
+}
+
+/// A start pose in the start-pose JSON layout (world frame, the skeleton's joint order).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartPose {
+    pub root_translation: [f32; 3],
+    /// 6 values per joint.
+    pub rotations_6d: Vec<f32>,
+}
+
+impl StartPose {
+    pub fn from_pose(pose: &Pose) -> Self {
+        Self { root_translation: pose.root_translation.to_array(), rotations_6d: pose.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect() }
+    }
+
+    pub fn to_pose(&self, source: &str) -> Result<Pose> {
+        let n = crate::skeleton::joints::NUM_JOINTS;
+        if self.rotations_6d.len() != n * 6 {
+            return Err(Error::invalid(format!("start pose {source}: rotations_6d has {} values, expected {}", self.rotations_6d.len(), n * 6)));
+        }
+        if self.rotations_6d.iter().chain(&self.root_translation).any(|v| !v.is_finite()) {
+            return Err(Error::invalid(format!("start pose {source}: values must be finite")));
+        }
+        let pose = Pose {
+            root_translation: Vec3::from_array(self.root_translation),
+            rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(self.rotations_6d[j * 6..j * 6 + 6].try_into().expect("6 values"))).collect(),
+        };
+        MotionSequence::validate_pose(&pose, &format!("start pose {source}"))?;
+        Ok(pose)
+    }
+}
+
+/// Everything that decides a generated motion. Absent fields take the defaults below, so a
+/// share link or a script names only what it changes; unknown fields are refused.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Request {
+    pub prompt: String,
+    /// A catalog name (drawer, microwave, refrigerator, washing_machine, closet) or
+    /// `upload:<file name>` for an object uploaded in the page.
+    pub object: String,
+    pub placement: PlacementRequest,
+    /// Uniform object scale.
+    pub scale: f32,
+    /// Joint value of the movable part at the start (radians for doors, metres for drawers).
+    pub state: f32,
+    /// Metres between the object's front and the person, who faces it. Ignored with a
+    /// `start_pose`.
+    pub distance: f32,
+    /// An explicit start pose instead of the model's standing pose placed `distance` in front.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_pose: Option<StartPose>,
+    pub seed: u64,
+    /// DDIM steps (default: the model's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steps: Option<usize>,
+    /// Chained windows.
+    pub windows: usize,
+    /// Classifier-free guidance scale (default: the model's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guidance: Option<f32>,
+    /// Refine with diffusion noise optimisation using these settings.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dno: Option<DnoConfig>,
+}
+
+impl Default for Request {
+    fn default() -> Self {
+        Self {
+            prompt: String::new(),
+            object: "microwave".into(),
+            placement: PlacementRequest::default(),
+            scale: 1.0,
+            state: 0.0,
+            distance: 2.0,
+            start_pose: None,
+            seed: 0,
+            steps: None,
+            windows: 2,
+            guidance: None,
+            dno: None,
+        }
+    }
+}
+
+fn check(ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::invalid(problem()))
+    }
+}
+
+impl Request {
+    /// Parses and validates a request JSON; errors name `source`.
+    pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
+        let r: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        r.validate().map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        Ok(r)
+    }
+
+    /// The prompt as the model reads it.
+    pub fn prompt(&self) -> &str {
+        self.prompt.trim()
+    }
+
+    /// Everything that can be checked without the model: prompt length, object name, finite
+    /// numbers in range, window count, DNO settings.
+    pub fn validate(&self) -> Result<()> {
+        let chars = self.prompt().chars().count();
+        check(chars > 0, || "the prompt is empty".into())?;
+        check(chars <= MAX_PROMPT_CHARS, || format!("the prompt has {chars} characters; at most {MAX_PROMPT_CHARS}"))?;
+        match self.object.strip_prefix(UPLOAD_PREFIX) {
+            Some(file) => check(!file.is_empty(), || format!("object {:?}: an upload needs a file name", self.object))?,
+            None => {
+                ObjectCategory::from_name(&self.object)?;
+            }
+        }
+        self.placement().validate("placement")?;
+        let (lo, hi) = SCALE_RANGE;
+        check((lo..=hi).contains(&self.scale), || format!("scale {} must be in [{lo}, {hi}]", self.scale))?;
+        check(self.state.is_finite(), || format!("initial state {} is not finite", self.state))?;
+        check((0.0..=MAX_START_DISTANCE_M).contains(&self.distance), || format!("distance {} m must be in [0, {MAX_START_DISTANCE_M}]", self.distance))?;
+        check((1..=super::MAX_WINDOWS).contains(&self.windows), || format!("windows {} must be in 1..={}", self.windows, super::MAX_WINDOWS))?;
+        check(self.steps != Some(0), || "steps must be at least 1".into())?;
+        if let Some(g) = self.guidance {
+            check(g.is_finite() && (0.0..=20.0).contains(&g), || format!("guidance scale {g} must be in [0, 20]"))?;
+        }
+        if let Some(p) = &self.start_pose {
+            p.to_pose("of the request")?;
+        }
+        if let Some(d) = &self.dno {
+            d.validate()?;
+        }
+        Ok(())
+    }
+
+    pub fn placement(&self) -> Placement {
+        Placement { position_xz: [self.placement.x, self.placement.z], yaw_rad: self.placement.yaw_deg.to_radians(), scale: self.scale }
+    }
+
+    /// The object of the request: a catalog object at its default size, or one of `uploads`
+    /// (`(name, object)` pairs, named `upload:<file name>`), placed as requested.
+    pub fn object(&self, uploads: &[(String, ArticulatedObject)]) -> Result<(ObjectSpec, ArticulatedObject)> {
+        let placement = self.placement();
+        placement.validate("placement")?;
+        if let Some(file) = self.object.strip_prefix(UPLOAD_PREFIX) {
+            let (_, o) = uploads.iter().find(|(n, _)| *n == self.object).ok_or_else(|| Error::invalid(format!("no uploaded object named {file:?}: upload it first")))?;
+            let mut o = o.clone();
+            o.placement = placement;
+            let stem = file.strip_suffix(".glb").unwrap_or(file);
+            return Ok((ObjectSpec::Glb { name: stem.to_string(), path: file.to_string() }, o));
+        }
+        let category = ObjectCategory::from_name(&self.object)?;
+        let spec = ObjectSpec::catalog(category, CatalogParams::default_for(category));
+        let object = spec.build_catalog(placement)?;
+        Ok((spec, object))
+    }
+
+    /// The scene: the object, its part at `state`, and the person — the explicit start pose, or
+    /// `standing` placed `distance` in front of the object, facing it.
+    pub fn scene(&self, standing: &Pose, uploads: &[(String, ArticulatedObject)]) -> Result<Scene> {
+        self.validate()?;
+        let (spec, object) = self.object(uploads)?;
+        let start_pose = match &self.start_pose {
+            Some(p) => p.to_pose("of the request")?,
+            None => place_facing(standing, &object, self.distance, 0.0),
+        };
+        Ok(Scene { object: Some((spec, object)), initial_state: self.state, start_pose })
+    }
+
+    /// The sampling settings: the model's, with the request's steps, guidance and windows.
+    /// With DNO the final regeneration uses the DNO config's steps (see `dno::DnoRun`).
+    pub fn options(&self, bundle: &ModelBundle) -> Result<SampleOptions> {
+        let mut o = SampleOptions::from_bundle(bundle, self.seed);
+        o.windows = self.windows;
+        if let Some(s) = self.steps {
+            o.sample_steps = s;
+        }
+        if let Some(g) = self.guidance {
+            o.guidance_scale = g;
+        }
+        o.validate(bundle)?;
+        Ok(o)
+    }
+
+    /// The URL fragment (without `#`) of a share link: `r=` and the percent-encoded JSON.
+    pub fn share_fragment(&self) -> String {
+        let json = serde_json::to_string(self).expect("a request serialises");
+        format!("r={}", percent_encode(&json))
+    }
+
+    /// Reads a share-link fragment (with or without `#`): the `r=<JSON>` form, or the older
+    /// `prompt=…&object=…&x=…` form links were shared in before requests existed.
+    pub fn from_share_fragment(fragment: &str) -> Result<Self> {
+        let f = fragment.strip_prefix('#').unwrap_or(fragment);
+        check(f.len() <= MAX_SHARE_FRAGMENT_BYTES, || format!("the share link is {} bytes; at most {MAX_SHARE_FRAGMENT_BYTES}", f.len()))?;
+        let mut r = Request::default();
+        let mut json = None;
+        let mut legacy = false;
+        for pair in f.split('&').filter(|p| !p.is_empty()) {
+            let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
+            let v = percent_decode(v).map_err(|e| Error::invalid(format!("share link field {k:?}: {e}")))?;
+            let num = |v: &str| -> Result<f32> {
+                v.trim().parse::<f32>().ok().filter(|x| x.is_finite()).ok_or_else(|| Error::invalid(format!("share link field {k:?}: {v:?} is not a finite number")))
+            };
+            let count = |v: &str| -> Result<usize> { v.trim().parse::<usize>().map_err(|_| Error::invalid(format!("share link field {k:?}: {v:?} is not a whole number"))) };
+            match k {
+                "r" => json = Some(v),
+                "prompt" => r.prompt = v,
+                "object" => r.object = v,
+                "x" => r.placement.x = num(&v)?,
+                "z" => r.placement.z = num(&v)?,
+                "yaw" => r.placement.yaw_deg = num(&v)?,
+                "scale" => r.scale = num(&v)?,
+                "state" => r.state = num(&v)?,
+                "distance" => r.distance = num(&v)?,
+                "seed" => r.seed = v.trim().parse::<u64>().map_err(|_| Error::invalid(format!("share link field \"seed\": {v:?} is not a whole number")))?,
+                "steps" => r.steps = Some(count(&v)?),
+                "windows" => r.windows = count(&v)?,
+                "guidance" => r.guidance = Some(num(&v)?),
+                "dno" => r.dno = (v == "1").then(DnoConfig::default),
+                other => return Err(Error::invalid(format!("share link: unknown field {other:?}"))),
+            }
+            legacy |= k != "r";
+        }
+        let r = match (json, legacy) {
+            (Some(j), false) => serde_json::from_str(&j).map_err(|e| Error::invalid(format!("share link: {e}")))?,
+            (None, true) => r,
+            (Some(_), true) => return Err(Error::invalid("share link: both a request and separate fields")),
+            (None, false) => return Err(Error::invalid("share link: empty")),
+        };
+        r.validate().map_err(|e| Error::invalid(format!("share link: {e}")))?;
+        Ok(r)
+    }
+}
+
+/// Percent-encodes everything but RFC 3986's unreserved characters.
+fn percent_encode(s: &str) -> String {
+    let mut out = String::with_capacity(s.len() * 3 / 2);
+    for b in s.bytes() {
+        if b.is_ascii_alphanumeric() || b"-_.~".contains(&b) {
+            out.push(b as char);
+        } else {
+            out.push_str(&format!("%{b:02X}"));
+        }
+    }
+    out
+}
+
+/// Decodes `%XX` escapes and `+` (a space, as URLSearchParams writes it) into UTF-8.
+fn percent_decode(s: &str) -> std::result::Result<String, String> {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        match b[i] {
+            b'%' => {
+                let hex = b.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok()).and_then(|h| u8::from_str_radix(h, 16).ok());
+                out.push(hex.ok_or_else(|| format!("bad escape at byte {i}"))?);
+                i += 3;
+            }
+            b'+' => {
+                out.push(b' ');
+                i += 1;
+            }
+            c => {
+                out.push(c);
+                i += 1;
+            }
+        }
+    }
+    String::from_utf8(out).map_err(|_| "not UTF-8".to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request() -> Request {
+        Request { prompt: "  open the fridge with the left hand ".into(), object: "refrigerator".into(), placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 }, seed: 7, steps: Some(20), ..Request::default() }
+    }
+
+    #[test]
+    fn defaults_fill_absent_fields_and_unknown_fields_are_refused() {
+        let r = Request::parse(br#"{"prompt": "open the drawer", "object": "drawer"}"#, "r.json").unwrap();
+        assert_eq!(r, Request { prompt: "open the drawer".into(), object: "drawer".into(), ..Request::default() });
+        let e = Request::parse(br#"{"prompt": "open it", "objet": "drawer"}"#, "r.json").unwrap_err().to_string();
+        assert!(e.contains("r.json") && e.contains("objet"), "{e}");
+        // JSON round trip.
+        let json = serde_json::to_string(&request()).unwrap();
+        assert_eq!(Request::parse(json.as_bytes(), "x").unwrap(), request());
+    }
+
+    #[test]
+    fn validation_names_the_problem() {
+        let bad = |f: &dyn Fn(&mut Request), needle: &str| {
+            let mut r = request();
+            f(&mut r);
+            let e = r.validate().unwrap_err().to_string();
+            assert!(e.contains(needle), "{needle}: {e}");
+        };
+        bad(&|r| r.prompt = "   ".into(), "empty");
+        bad(&|r| r.prompt = "x".repeat(MAX_PROMPT_CHARS + 1), "characters");
+        bad(&|r| r.object = "sofa".into(), "sofa");
+        bad(&|r| r.object = UPLOAD_PREFIX.into(), "file name");
+        bad(&|r| r.placement.x = f32::NAN, "placement");
+        bad(&|r| r.scale = 0.0, "scale");
+        bad(&|r| r.scale = 1e9, "scale");
+        bad(&|r| r.state = f32::INFINITY, "state");
+        bad(&|r| r.distance = -1.0, "distance");
+        bad(&|r| r.distance = 1e6, "distance");
+        bad(&|r| r.windows = 0, "windows");
+        bad(&|r| r.windows = 100, "windows");
+        bad(&|r| r.steps = Some(0), "steps");
+        bad(&|r| r.guidance = Some(-1.0), "guidance");
+        bad(&|r| r.start_pose = Some(StartPose { root_translation: [0.0; 3], rotations_6d: vec![1.0; 5] }), "rotations_6d");
+        bad(&|r| r.dno = Some(DnoConfig { ddim_steps: 0, ..DnoConfig::default() }), "ddim_steps");
+        assert!(request().validate().is_ok());
+        // 1000 characters of any script are fine; the count is in characters, not bytes.
+        Request { prompt: "ö".repeat(MAX_PROMPT_CHARS), ..request() }.validate().unwrap();
+    }
+
+    #[test]
+    fn scene_places_the_person_facing_the_object_or_at_the_given_pose() {
+        let rig = crate::data::rig::tests::test_rig();
+        let standing = rig.skeleton.rest_pose();
+        let r = request();
+        let s = r.scene(&standing, &[]).unwrap();
+        let (spec, object) = s.object.as_ref().unwrap();
+        assert_eq!(*spec, ObjectSpec::catalog(ObjectCategory::Refrigerator, CatalogParams::default_for(ObjectCategory::Refrigerator)));
+        assert_eq!(object.placement, Placement { position_xz: [0.5, -1.0], yaw_rad: 30f32.to_radians(), scale: 1.0 });
+        assert_eq!(s.start_pose, place_facing(&standing, object, r.distance, 0.0));
+        assert_eq!(s.initial_state, 0.0);
+        // An explicit start pose is used as it is.
+        let mut moved = standing.clone();
+        moved.root_translation += Vec3::new(3.0, 0.0, 1.0);
+        let with = Request { start_pose: Some(StartPose::from_pose(&moved)), ..r.clone() };
+        let s2 = with.scene(&standing, &[]).unwrap();
+        assert!((s2.start_pose.root_translation - moved.root_translation).length() < 1e-6);
+        // Uploads are found by name and placed; a missing one is named.
+        let uploaded = vec![("upload:box.glb".to_string(), object.clone())];
+        let up = Request { object: "upload:box.glb".into(), placement: PlacementRequest { x: 2.0, z: 0.0, yaw_deg: 0.0 }, ..r.clone() };
+        let s3 = up.scene(&standing, &uploaded).unwrap();
+        assert_eq!(s3.object.as_ref().unwrap().0, ObjectSpec::Glb { name: "box".into(), path: "box.glb".into() });
+        assert_eq!(s3.object.as_ref().unwrap().1.placement.position_xz, [2.0, 0.0]);
+        let e = Request { object: "upload:other.glb".into(), ..r }.scene(&standing, &uploaded).unwrap_err().to_string();
+        assert!(e.contains("other.glb"), "{e}");
+    }
+
+    #[test]
+    fn options_take_the_models_defaults_and_the_requests_overrides() {
+        let b = crate::generate::tests::tiny_bundle(2.0);
+        let o = Request { steps: None, guidance: None, windows: 3, seed: 5, ..request() }.options(&b).unwrap();
+        assert_eq!((o.sample_steps, o.guidance_scale, o.windows, o.seed), (b.config.diffusion.sample_steps, 2.0, 3, 5));
+        let o = Request { steps: Some(4), guidance: Some(1.0), ..request() }.options(&b).unwrap();
+        assert_eq!((o.sample_steps, o.guidance_scale), (4, 1.0));
+        let e = Request { steps: Some(100_000), ..request() }.options(&b).unwrap_err().to_string();
+        assert!(e.contains("sample steps"), "{e}");
+    }
+
+    #[test]
+    fn share_links_round_trip_and_old_links_still_open() {
+        let r = Request { dno: Some(DnoConfig::default()), prompt: "öffne den Kühlschrank & <script>alert(1)</script> #1 100%".into(), ..request() };
+        let f = r.share_fragment();
+        assert!(f.starts_with("r=") && f.bytes().all(|b| b.is_ascii_alphanumeric() || b"-_.~%=".contains(&b)), "{f}");
+        assert_eq!(Request::from_share_fragment(&format!("#{f}")).unwrap(), r);
+        // The form the page wrote before (URLSearchParams: '+' for spaces).
+        let old = "#prompt=a+person+opens+the+drawer&object=drawer&x=0.5&z=-1&yaw=30&scale=1&state=0&distance=2&seed=3&steps=50&windows=2&guidance=2&dno=0";
+        let o = Request::from_share_fragment(old).unwrap();
+        assert_eq!(o, Request { prompt: "a person opens the drawer".into(), object: "drawer".into(), placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 }, seed: 3, steps: Some(50), windows: 2, guidance: Some(2.0), ..Request::default() });
+        assert!(Request::from_share_fragment("prompt=open+it&object=drawer&dno=1").unwrap().dno.is_some());
+    }
+
+    #[test]
+    fn hostile_share_links_are_refused_with_a_reason() {
+        for (f, needle) in [
+            ("", "empty"),
+            ("#", "empty"),
+            ("r=%7Bnot%20json", "share link"),
+            ("r=%ZZ", "escape"),
+            ("r=%C3", "UTF-8"),
+            ("prompt=open&object=sofa", "sofa"),
+            ("prompt=open&object=drawer&x=NaN", "finite"),
+            ("prompt=open&object=drawer&x=1e39", "finite"),
+            ("prompt=open&object=drawer&windows=-1", "whole number"),
+            ("prompt=open&object=drawer&windows=1000", "windows"),
+            ("prompt=open&object=drawer&seed=-5", "seed"),
+            ("prompt=open&object=drawer&evil=1", "unknown field"),
+            ("prompt=&object=drawer", "empty"),
+            ("r=%7B%7D&prompt=x", "both"),
+        ] {
+            let e = Request::from_share_fragment(f).unwrap_err().to_string();
+            assert!(e.contains(needle), "{f:?}: {e}");
+        }
+        let huge = format!("prompt={}&object=drawer", "a".repeat(1 << 20));
+        let e = Request::from_share_fragment(&huge).unwrap_err().to_string();
+        assert!(e.contains("bytes"), "{e}");
+    }
+}
