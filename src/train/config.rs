@@ -113,6 +113,13 @@ pub struct TrainConfig {
     /// own checkpoint.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_from: Option<String>,
+    /// How interaction windows are drawn (`train::dataset::WindowSampling`; default uniform).
+    #[serde(default, skip_serializing_if = "is_uniform_sampling")]
+    pub window_sampling: crate::train::dataset::WindowSampling,
+}
+
+fn is_uniform_sampling(s: &crate::train::dataset::WindowSampling) -> bool {
+    *s == crate::train::dataset::WindowSampling::default()
 }
 
 /// Training choices the paper ablates. Each `true` turns one of its ideas off.
@@ -151,6 +158,7 @@ impl Default for TrainConfig {
             ablation: TrainingAblation::default(),
             ema_decay: 0.0,
             init_from: None,
+            window_sampling: Default::default(),
         }
     }
 }
@@ -174,6 +182,7 @@ impl TrainConfig {
         if !(0.0..1.0).contains(&self.ema_decay) {
             return Err(Error::invalid(format!("ema_decay must be in [0, 1) (got {})", self.ema_decay)));
         }
+        self.window_sampling.validate()?;
         if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
             return Err(Error::invalid("p_interaction_start and p_interaction_end must be probabilities"));
         }

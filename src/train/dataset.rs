@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
 
 use crate::data::corpus::Manifest;
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
@@ -46,6 +47,9 @@ pub struct WindowDataset {
     pub texts: Vec<String>,
     pub locomotion_windows: Vec<WindowRef>,
     pub interaction_windows: Vec<WindowRef>,
+    /// Per sequence with interaction windows, its range in `interaction_windows` (they are
+    /// stored sequence by sequence).
+    pub interaction_runs: Vec<std::ops::Range<usize>>,
 }
 
 /// Reads and featurises every sequence of `split`. `window_hop` is the distance in model frames
@@ -70,7 +74,7 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
     let featurizer = MotionFeaturizer::new(config.bps_points, config.bps_seed, &config.bps_motion_indices);
     let layout = featurizer.layout.clone();
     let stride = config.frame_stride();
-    let mut ds = WindowDataset { layout: layout.clone(), window_frames: config.window_frames, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: Vec::new(), interaction_windows: Vec::new() };
+    let mut ds = WindowDataset { layout: layout.clone(), window_frames: config.window_frames, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: Vec::new(), interaction_windows: Vec::new(), interaction_runs: Vec::new() };
     let mut text_index = std::collections::HashMap::new();
     for shard in manifest.shards.iter().filter(|s| s.split == split) {
         let path = dir.join(&shard.file);
@@ -101,6 +105,7 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
         return Err(Error::invalid(format!("{}: no sequences in split {split:?}", dir.display())));
     }
     for (si, s) in ds.sequences.iter().enumerate() {
+        let run_start = ds.interaction_windows.len();
         let last_start = s.frames.saturating_sub(config.window_frames);
         let mut start = 0;
         loop {
@@ -116,6 +121,9 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
                 break;
             }
             start = (start + window_hop.max(1)).min(last_start);
+        }
+        if ds.interaction_windows.len() > run_start {
+            ds.interaction_runs.push(run_start..ds.interaction_windows.len());
         }
     }
     Ok(ds)
@@ -321,9 +329,101 @@ pub fn draw_windows(ds: &WindowDataset, batch_size: usize, p_interaction: f64, r
     (interaction, (0..batch_size).map(|_| pool[rng.below(pool.len() as u64) as usize]).collect())
 }
 
+/// How training draws its interaction windows (the defaults: uniformly over all windows).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WindowSampling {
+    /// Draw a sequence uniformly, then one of its interaction windows: every sequence weighs the
+    /// same however long it is. Uniform over windows, the long take-out / put-in clips hold
+    /// half the interaction windows and the short close clips a tenth.
+    pub per_sequence: bool,
+    /// Share of interaction-batch windows that start at the first frame of an object sequence.
+    /// Generation always starts there — a person standing away from the object, the part at its
+    /// start state — which uniform sampling draws for one window in about twenty-five.
+    pub start_fraction: f64,
+}
+
+impl WindowSampling {
+    pub fn validate(&self) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.start_fraction) {
+            return Err(Error::invalid(format!("window_sampling.start_fraction {} must be in [0, 1]", self.start_fraction)));
+        }
+        Ok(())
+    }
+
+    fn is_uniform(&self) -> bool {
+        !self.per_sequence && self.start_fraction == 0.0
+    }
+}
+
+/// [`draw_windows`] with `sampling` applied to interaction batches. The uniform default draws
+/// exactly what [`draw_windows`] does, so runs made before the option resume unchanged.
+pub fn draw_training_windows(ds: &WindowDataset, batch_size: usize, p_interaction: f64, sampling: &WindowSampling, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+    if sampling.is_uniform() || ds.interaction_runs.is_empty() {
+        return draw_windows(ds, batch_size, p_interaction, rng);
+    }
+    let interaction = ds.locomotion_windows.is_empty() || rng.next_f64() < p_interaction;
+    if !interaction {
+        return (false, (0..batch_size).map(|_| ds.locomotion_windows[rng.below(ds.locomotion_windows.len() as u64) as usize]).collect());
+    }
+    let windows = (0..batch_size)
+        .map(|_| {
+            let run = &ds.interaction_runs[rng.below(ds.interaction_runs.len() as u64) as usize];
+            let first = ds.interaction_windows[run.start];
+            if rng.next_f64() < sampling.start_fraction {
+                // The sequence's own first frame, even when its first window is all walking.
+                (first.0, 0)
+            } else if sampling.per_sequence {
+                ds.interaction_windows[run.start + rng.below(run.len() as u64) as usize]
+            } else {
+                ds.interaction_windows[rng.below(ds.interaction_windows.len() as u64) as usize]
+            }
+        })
+        .collect();
+    (true, windows)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Per-sequence draws weigh sequences alike; start draws begin at frame 0; the uniform
+    /// default is exactly `draw_windows`.
+    #[test]
+    fn window_sampling_weighs_sequences_and_starts() {
+        let mut ds = WindowDataset { layout: MotionLayout::new(2), window_frames: 4, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: vec![(9, 0)], interaction_windows: Vec::new(), interaction_runs: Vec::new() };
+        // Sequence 0 has 1 interaction window, sequence 1 has 99.
+        ds.interaction_windows.push((0, 8));
+        ds.interaction_runs.push(0..1);
+        for k in 0..99 {
+            ds.interaction_windows.push((1, 4 * k));
+        }
+        ds.interaction_runs.push(1..100);
+        let count = |sampling: &WindowSampling| {
+            let mut rng = SplitMix64::new(5);
+            let (mut seq0, mut starts, mut n) = (0, 0, 0);
+            for _ in 0..200 {
+                let (inter, ws) = draw_training_windows(&ds, 16, 1.0, sampling, &mut rng);
+                assert!(inter);
+                for w in ws {
+                    seq0 += (w.0 == 0) as usize;
+                    starts += (w.1 == 0) as usize;
+                    n += 1;
+                }
+            }
+            (seq0 as f64 / n as f64, starts as f64 / n as f64)
+        };
+        let (seq0, _) = count(&WindowSampling::default());
+        assert!(seq0 < 0.03, "uniform over windows: {seq0}");
+        let (seq0, _) = count(&WindowSampling { per_sequence: true, start_fraction: 0.0 });
+        assert!((seq0 - 0.5).abs() < 0.05, "per sequence: {seq0}");
+        let (_, starts) = count(&WindowSampling { per_sequence: true, start_fraction: 0.3 });
+        // 0.3 drawn as starts, plus sequence 1's own first window now and then.
+        assert!((0.27..0.36).contains(&starts), "start share {starts}");
+        let (mut a, mut b) = (SplitMix64::new(1), SplitMix64::new(1));
+        assert_eq!(draw_training_windows(&ds, 8, 0.5, &WindowSampling::default(), &mut a), draw_windows(&ds, 8, 0.5, &mut b));
+        assert!(WindowSampling { start_fraction: 1.5, ..Default::default() }.validate().is_err());
+    }
 
     #[test]
     fn annealing_runs_from_balanced_to_interaction_heavy() {

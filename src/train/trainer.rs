@@ -21,7 +21,7 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use super::config::TrainConfig;
-use super::dataset::{draw_mixed_windows, draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
+use super::dataset::{draw_mixed_windows, draw_training_windows, draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
 use super::parallel_step::{step_gradients, StepInputs};
 use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
@@ -284,7 +284,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let (_, windows): (bool, Vec<WindowRef>) = if config.ablation.mixed_batches {
             draw_mixed_windows(&train_ds, config.batch_size, &mut rng)
         } else {
-            draw_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &mut rng)
+            draw_training_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &config.window_sampling, &mut rng)
         };
         let inputs = StepInputs {
             dataset: &train_ds,

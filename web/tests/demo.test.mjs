@@ -94,7 +94,15 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.equal(s.progress, 1);
   assert.ok(progress.some((p) => p > 0 && p < 1), `intermediate progress was reported: ${JSON.stringify(progress.slice(0, 20))}`);
   assert.equal(s.clipFrames, 119, 'one 60-frame window at 15 fps → 119 frames at 30 fps');
-  assert.match(page.url(), /#.*prompt=a\+person\+opens/);
+  // The share link is the request (`generate::Request`) the page generated from.
+  const hash = new URL(page.url()).hash;
+  assert.match(hash, /^#r=/);
+  const shared = JSON.parse(decodeURIComponent(hash.slice(3)));
+  assert.equal(shared.prompt, 'a person opens the microwave with the right hand');
+  assert.equal(shared.object, 'microwave');
+  assert.equal(shared.windows, 1);
+  assert.equal(shared.seed, 3);
+  assert.equal(shared.steps, 2);
   assert.match(await page.textContent('#frame-label'), /frame 1 \/ 119/);
 
   // Scrub: the last frame looks different from the first.
@@ -228,4 +236,27 @@ test('prompt → Generate → progress → timeline → export → share link', 
   for (let i = 0; i < roots.length; i++) worst = Math.max(worst, Math.abs(roots[i] - s2.clipRoots[i]));
   t.diagnostic(`share link: max root difference ${worst.toExponential(2)} m`);
   assert.ok(worst < 1e-4, `the share link gave another motion (max |Δ| ${worst} m)`);
+
+  // Hostile links: a malformed one is refused with a warning and generates nothing; markup in a
+  // valid link's prompt stays text.
+  const hostile = await context.newPage();
+  watch(hostile);
+  const base = link.split('#')[0];
+  await hostile.goto(`${base}#prompt=open&object=drawer&x=NaN&evil=%3Cimg%20src%3Dx%3E`, { waitUntil: 'load' });
+  await hostile.waitForFunction(() => window.__giraf.warnings.some((w) => /share link not used/.test(w)) || !!window.__giraf.error, null, { timeout: 120_000, polling: 200 });
+  const h = await state(hostile);
+  assert.equal(h.error, null);
+  assert.equal(h.generation, 'idle', 'a refused link generates nothing');
+  t.diagnostic(`refused link: ${h.warnings.find((w) => /share link/.test(w))}`);
+  const markup = '<img src=x onerror="window.__pwned=1">';
+  const frag = `r=${encodeURIComponent(JSON.stringify({ prompt: markup, object: 'drawer', steps: 1, windows: 1 }))}`;
+  await hostile.close();
+  // (A new tab: changing only the hash of an open page is not a load.)
+  const marked = await context.newPage();
+  watch(marked);
+  await marked.goto(`${base}#${frag}`, { waitUntil: 'load' });
+  await marked.waitForFunction((m) => document.querySelector('#prompt')?.value === m || !!window.__giraf.error, markup, { timeout: 120_000, polling: 200 });
+  assert.equal(await marked.inputValue('#prompt'), markup, 'the prompt is the link\'s text');
+  assert.equal(await marked.evaluate(() => document.querySelectorAll('img').length + (window.__pwned ?? 0)), 0, 'no markup from the link was rendered');
+  await marked.close();
 });
