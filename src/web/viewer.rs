@@ -1,9 +1,4 @@
-//! The wasm-bindgen face of the crate, nothing else: a `GirafViewer` that owns a WebGPU canvas
-//! renderer and turns the body/object GLBs the page fetched into renderer data.
-//!
-//! The page owns fetching (bytes in, never URLs). Nothing here blocks or reads the GPU back:
-//! adapter/device creation is awaited, rendering only encodes and submits.
-
+//! `GirafViewer`: the WebGPU (or WebGL2) canvas renderer of the page.
 use glam::{Mat4, Vec3};
 use wasm_bindgen::prelude::*;
 use web_sys::HtmlCanvasElement;
@@ -11,36 +6,14 @@ use web_sys::HtmlCanvasElement;
 use crate::body::Body;
 use crate::demo_scene::{self, LoadedObject, BODY_COLOR, DISTANCE_COLORMAP};
 use crate::features::bps::BpsConfig;
-use crate::generate::request::UPLOAD_PREFIX;
 use crate::object::{ArticulatedObject, JointKind};
 use crate::render::{OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
+
+use super::{js_err, GeneratedClip};
 
 /// BPS basis points drawn (the paper's K).
 const BPS_POINTS: usize = 1024;
 const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
-
-fn js_err(e: impl std::fmt::Display) -> JsError {
-    JsError::new(&e.to_string())
-}
-
-/// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
-#[wasm_bindgen]
-pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
-    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?.share_fragment())
-}
-
-/// The request JSON of a share-link fragment (this form or the older `prompt=…&x=…` one);
-/// a malformed or out-of-range link is refused with the field named.
-#[wasm_bindgen]
-pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
-    let r = crate::generate::Request::from_share_fragment(fragment).map_err(js_err)?;
-    serde_json::to_string(&r).map_err(js_err)
-}
-
-#[wasm_bindgen(start)]
-pub fn start() {
-    console_error_panic_hook::set_once();
-}
 
 /// The loaded body: its rest mesh on the GPU and its rest skinning matrices.
 struct BodyState {
@@ -446,63 +419,6 @@ impl GirafViewer {
     }
 }
 
-/// A generated clip in the page: 30 fps poses and object states, the model-rate predictions,
-/// and its exports. Made by [`GirafModel::generate`].
-#[wasm_bindgen]
-pub struct GeneratedClip {
-    generated: crate::generate::Generated,
-    object: Option<ArticulatedObject>,
-    body: Body,
-    stride: usize,
-    motion: serde_json::Value,
-}
-
-#[wasm_bindgen]
-impl GeneratedClip {
-    /// Frames at 30 fps.
-    pub fn frames(&self) -> u32 {
-        self.generated.sequence.num_frames() as u32
-    }
-
-    pub fn fps(&self) -> f32 {
-        self.generated.sequence.fps
-    }
-
-    /// "locomotion" or "interaction": the model's predicted phase at 30 fps frame `frame`.
-    pub fn phase(&self, frame: u32) -> String {
-        let f = &self.generated.frames;
-        let i = (frame as usize / self.stride).min(f.len() - 1);
-        if f[i].locomotion { "locomotion".into() } else { "interaction".into() }
-    }
-
-    /// Joint value of the part at 30 fps frame `frame` (radians or metres).
-    pub fn object_state(&self, frame: u32) -> f32 {
-        let s = &self.generated.sequence.object_states;
-        s.get((frame as usize).min(s.len().saturating_sub(1))).copied().unwrap_or(0.0)
-    }
-
-    /// Root (pelvis) positions, 3 per 30 fps frame, world metres: what the share-link test
-    /// compares.
-    pub fn root_translations(&self) -> Vec<f32> {
-        self.generated.sequence.poses.iter().flat_map(|p| p.root_translation.to_array()).collect()
-    }
-
-    /// Animated glTF (body + object), ready to download.
-    pub fn to_glb(&self) -> Result<Vec<u8>, JsError> {
-        crate::export::gltf_animation::sequence_to_glb(&self.body, self.object.as_ref(), &self.generated.sequence).map_err(js_err)
-    }
-
-    /// The body animation as BVH text.
-    pub fn to_bvh(&self) -> Result<String, JsError> {
-        crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence).map_err(js_err)
-    }
-
-    /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).
-    pub fn motion_json(&self) -> String {
-        self.motion.to_string()
-    }
-}
-
 impl GirafViewer {
     /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
     fn update_points(&mut self) -> Result<(), JsError> {
@@ -552,201 +468,5 @@ impl GirafViewer {
             (None, None) => {}
         }
         bounds
-    }
-}
-
-/// The generative model in the page: MiniLM + the denoiser on burn's WebGPU device. The page
-/// fetches the files and hands over bytes; every tensor read is awaited (`into_data_async`).
-#[wasm_bindgen]
-pub struct GirafModel {
-    device: burn::tensor::Device,
-    text: crate::text::TextEncoder,
-    bundle: crate::model::ModelBundle,
-    body: Body,
-    start_pose: crate::skeleton::Pose,
-    /// Objects the person uploaded, by the name [`GirafModel::add_object_glb`] returned.
-    uploaded: std::cell::RefCell<Vec<(String, ArticulatedObject)>>,
-    /// The last prompts' embeddings, newest last: MiniLM is the slowest part of a warm
-    /// Generate on emulated WebGPU, and people re-roll the seed far more often than they edit.
-    embeddings: std::cell::RefCell<Vec<(String, Vec<f32>)>>,
-}
-
-/// Prompt embeddings kept by [`GirafModel`].
-const EMBEDDING_CACHE: usize = 16;
-
-
-async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
-    t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.try_to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
-}
-
-#[wasm_bindgen]
-impl GirafModel {
-    /// `model_*`: the bundle files (config.json, stats.json, denoiser.bpk, start_pose.json);
-    /// `text_*`: MiniLM's config.json, tokenizer.json, model.safetensors; `body_glb`: the body.
-    /// `backend`: "webgpu", or "cpu" (burn's pure-Rust flex device in the wasm, for browsers
-    /// without WebGPU: the same numbers, much slower).
-    #[allow(clippy::too_many_arguments)]
-    pub async fn new(
-        model_config: &[u8],
-        model_stats: &[u8],
-        model_weights: Vec<u8>,
-        start_pose: &[u8],
-        text_config: &[u8],
-        text_tokenizer: &[u8],
-        text_weights: &[u8],
-        body_glb: &[u8],
-        backend: String,
-    ) -> Result<GirafModel, JsError> {
-        let device = match backend.as_str() {
-            "webgpu" => burn::tensor::Device::wgpu_options().init_async().await.map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?,
-            "cpu" => burn::tensor::Device::flex(),
-            other => return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu"))),
-        };
-        let text = crate::text::TextEncoder::from_named_bytes(("minilm/config.json", text_config), ("minilm/tokenizer.json", text_tokenizer), ("minilm/model.safetensors", text_weights), &device).map_err(js_err)?;
-        let bundle = crate::model::ModelBundle::from_bytes(model_config, model_stats, model_weights, &device).map_err(js_err)?;
-        let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
-        let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
-        Ok(Self { device, text, bundle, body, start_pose, uploaded: Default::default(), embeddings: Default::default() })
-    }
-
-    /// The prompt's sentence embedding, from the cache when it was embedded recently. No
-    /// RefCell borrow is held across the await.
-    async fn embed_prompt(&self, prompt: &str) -> Result<Vec<f32>, JsError> {
-        let cached = self.embeddings.borrow().iter().find(|(p, _)| p == prompt).map(|(_, e)| e.clone());
-        if let Some(e) = cached {
-            return Ok(e);
-        }
-        let e = read_back(self.text.embed(&[prompt]).map_err(js_err)?).await?;
-        let mut cache = self.embeddings.borrow_mut();
-        cache.retain(|(p, _)| p != prompt);
-        if cache.len() >= EMBEDDING_CACHE {
-            cache.remove(0);
-        }
-        cache.push((prompt.to_string(), e.clone()));
-        Ok(e)
-    }
-
-    /// Registers an uploaded object GLB (the GIRAF convention, docs/objects.md) for generation
-    /// and returns the name to pass as `object`: `upload:<file_name>`. A file that is not a GLB,
-    /// breaks the convention or has no usable movable part is refused with its name and the
-    /// problem. Uploading the same file name again replaces it.
-    pub fn add_object_glb(&self, bytes: &[u8], file_name: String) -> Result<String, JsError> {
-        let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(js_err)?;
-        let d = &self.bundle.config.denoiser;
-        // The same BPS the model will compute, so an object it cannot featurise fails here.
-        crate::features::bps::DynamicBps::new(&object.primary().mesh, BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m })
-            .map_err(|e| js_err(format!("{file_name}: {e}")))?;
-        let name = format!("{UPLOAD_PREFIX}{file_name}");
-        let mut uploaded = self.uploaded.borrow_mut();
-        uploaded.retain(|(n, _)| *n != name);
-        uploaded.push((name.clone(), object));
-        Ok(name)
-    }
-
-    /// Sentence embeddings, `prompts.len() × 384` values.
-    pub async fn embed(&self, prompts: Vec<String>) -> Result<Vec<f32>, JsError> {
-        let refs: Vec<&str> = prompts.iter().map(String::as_str).collect();
-        read_back(self.text.embed(&refs).map_err(js_err)?).await
-    }
-
-    /// The request of a JSON string from the page (`generate::Request`), and its scene.
-    fn request(&self, request_json: &str) -> Result<(crate::generate::Request, crate::generate::Scene), JsError> {
-        let request = crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
-        let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(js_err)?;
-        Ok((request, scene))
-    }
-
-    /// Generates a clip for a request JSON (`generate::Request`, without DNO) and returns its
-    /// *normalised* model rows (frames × channels), the same numbers `giraf sample` computes
-    /// natively for the same request.
-    pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
-        let (request, scene) = self.request(&request_json)?;
-        let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device).map_err(js_err)?;
-        let [_, f, w] = rows.dims();
-        read_back(rows.reshape([f, w])).await
-    }
-
-    /// Samples and refines a clip with DNO on WebGPU (the same loop as `giraf sample --dno`)
-    /// for a request JSON whose `dno` holds the settings (absent: the defaults), returning the
-    /// normalised rows of the regenerated clip. `progress` is called after every iteration with
-    /// `{iteration, of, stage, stage_name, learning_rate, total, contact, collision, smooth}`;
-    /// each iteration awaits its four loss values, nothing else is read back.
-    pub async fn refine_rows(&self, request_json: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
-        let (request, scene) = self.request(&request_json)?;
-        let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let config = request.dno.clone().unwrap_or_default();
-        let rows = self
-            .dno_rows(&scene, &prepared, &opts, config, |json| {
-                let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
-                progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
-            })
-            .await?;
-        let [_, f, w] = rows.dims();
-        read_back(rows.reshape([f, w])).await
-    }
-
-    /// The DNO loop of the page: every iteration awaits its four losses and reports
-    /// `{phase: "dno", iteration, of, stage, stage_name, learning_rate, total, contact, collision,
-    /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
-    async fn dno_rows(&self, scene: &crate::generate::Scene, prepared: &crate::generate::Prepared, opts: &crate::generate::SampleOptions, config: crate::dno::DnoConfig, mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>) -> Result<burn::tensor::Tensor<3>, JsError> {
-        let total = config.total_iterations();
-        let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, scene, prepared, opts, config, &self.device).map_err(js_err)?;
-        while let Some(values) = run.step().map_err(js_err)? {
-            let values = read_back(values.reshape([1, 4])).await?;
-            let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values)).map_err(|e| js_err(e.to_string()))?;
-            json["phase"] = "dno".into();
-            json["of"] = total.into();
-            report(json)?;
-        }
-        run.regenerate().map_err(js_err)
-    }
-
-    /// The page's generation of a request JSON (`generate::Request`): embeds the prompt,
-    /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
-    /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
-    /// iteration, of, ...losses}`), then decodes the clip.
-    pub async fn generate(&self, request_json: String, progress: js_sys::Function) -> Result<GeneratedClip, JsError> {
-        let report = |json: serde_json::Value| -> Result<(), JsError> {
-            let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
-            progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("progress callback threw: {e:?}")))
-        };
-        let (request, scene) = self.request(&request_json)?;
-        let prompt = request.prompt().to_string();
-        let seed = request.seed;
-        report(serde_json::json!({ "phase": "text" }))?;
-        let text = self.embed_prompt(&prompt).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let rows = if let Some(config) = request.dno.clone() {
-            self.dno_rows(&scene, &prepared, &opts, config, report).await?
-        } else {
-            let noise = crate::generate::clip_noise(&self.bundle, &opts, &self.device);
-            let mut sampler = crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts).map_err(js_err)?;
-            let total = sampler.total_steps();
-            while sampler.step() {
-                if let Some(x0) = sampler.latest() {
-                    read_back(x0.narrow(1, 0, 1).narrow(2, 0, 1).reshape([1, 1])).await?;
-                }
-                report(serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }))?;
-            }
-            sampler.finish()
-        };
-        let [_, f, w] = rows.dims();
-        let rows = read_back(rows.reshape([f, w])).await?;
-        let generated = crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed).map_err(js_err)?;
-        let mut motion = crate::generate::motion_json(&generated, &scene, seed);
-        motion["request"] = serde_json::to_value(&request).map_err(|e| js_err(e.to_string()))?;
-        let stride = self.bundle.config.denoiser.frame_stride();
-        Ok(GeneratedClip { object: scene.object.as_ref().map(|(_, o)| o.clone()), body: self.body.clone(), generated, stride, motion })
-    }
-
-    /// Channels per model frame.
-    pub fn width(&self) -> usize {
-        self.bundle.config.denoiser.layout().width()
     }
 }

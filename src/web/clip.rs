@@ -1,0 +1,64 @@
+//! `GeneratedClip`: a generated motion in the page and its exports.
+use wasm_bindgen::prelude::*;
+
+use crate::body::Body;
+use crate::object::ArticulatedObject;
+
+use super::js_err;
+
+/// A generated clip in the page: 30 fps poses and object states, the model-rate predictions,
+/// and its exports. Made by [`GirafModel::generate`].
+#[wasm_bindgen]
+pub struct GeneratedClip {
+    pub(super) generated: crate::generate::Generated,
+    pub(super) object: Option<ArticulatedObject>,
+    pub(super) body: Body,
+    pub(super) stride: usize,
+    pub(super) motion: serde_json::Value,
+}
+
+#[wasm_bindgen]
+impl GeneratedClip {
+    /// Frames at 30 fps.
+    pub fn frames(&self) -> u32 {
+        self.generated.sequence.num_frames() as u32
+    }
+
+    pub fn fps(&self) -> f32 {
+        self.generated.sequence.fps
+    }
+
+    /// "locomotion" or "interaction": the model's predicted phase at 30 fps frame `frame`.
+    pub fn phase(&self, frame: u32) -> String {
+        let f = &self.generated.frames;
+        let i = (frame as usize / self.stride).min(f.len() - 1);
+        if f[i].locomotion { "locomotion".into() } else { "interaction".into() }
+    }
+
+    /// Joint value of the part at 30 fps frame `frame` (radians or metres).
+    pub fn object_state(&self, frame: u32) -> f32 {
+        let s = &self.generated.sequence.object_states;
+        s.get((frame as usize).min(s.len().saturating_sub(1))).copied().unwrap_or(0.0)
+    }
+
+    /// Root (pelvis) positions, 3 per 30 fps frame, world metres: what the share-link test
+    /// compares.
+    pub fn root_translations(&self) -> Vec<f32> {
+        self.generated.sequence.poses.iter().flat_map(|p| p.root_translation.to_array()).collect()
+    }
+
+    /// Animated glTF (body + object), ready to download.
+    pub fn to_glb(&self) -> Result<Vec<u8>, JsError> {
+        crate::export::gltf_animation::sequence_to_glb(&self.body, self.object.as_ref(), &self.generated.sequence).map_err(js_err)
+    }
+
+    /// The body animation as BVH text.
+    pub fn to_bvh(&self) -> Result<String, JsError> {
+        crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence).map_err(js_err)
+    }
+
+    /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).
+    pub fn motion_json(&self) -> String {
+        self.motion.to_string()
+    }
+}

@@ -1,0 +1,42 @@
+//! The wasm-bindgen face of the crate, nothing else: a `GirafViewer` that owns a WebGPU canvas
+//! renderer and turns the body/object GLBs the page fetched into renderer data.
+//!
+//! The page owns fetching (bytes in, never URLs). Nothing here blocks or reads the GPU back:
+//! adapter/device creation is awaited, rendering only encodes and submits.
+//!
+//! One face per file: [`viewer`] (the canvas renderer), [`model`] (MiniLM + the denoiser),
+//! [`clip`] (a generated clip and its exports). What they compute is the library's, tested
+//! natively; these files only translate between JavaScript and it.
+
+use wasm_bindgen::prelude::*;
+
+mod clip;
+mod model;
+mod viewer;
+
+pub use clip::GeneratedClip;
+pub use model::GirafModel;
+pub use viewer::GirafViewer;
+
+pub(crate) fn js_err(e: impl std::fmt::Display) -> JsError {
+    JsError::new(&e.to_string())
+}
+
+/// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
+#[wasm_bindgen]
+pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
+    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?.share_fragment())
+}
+
+/// The request JSON of a share-link fragment (this form or the older `prompt=…&x=…` one);
+/// a malformed or out-of-range link is refused with the field named.
+#[wasm_bindgen]
+pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
+    let r = crate::generate::Request::from_share_fragment(fragment).map_err(js_err)?;
+    serde_json::to_string(&r).map_err(js_err)
+}
+
+#[wasm_bindgen(start)]
+pub fn start() {
+    console_error_panic_hook::set_once();
+}
