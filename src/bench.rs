@@ -40,15 +40,32 @@ impl SamplingTiming {
 }
 
 /// Times `repeat` samplings of one window with the bundle's guidance on the native CPU.
-pub fn sampling(model: &Path, body_glb: &Path, steps: Option<usize>, repeat: usize) -> Result<SamplingTiming> {
+pub fn sampling(
+    model: &Path,
+    body_glb: &Path,
+    steps: Option<usize>,
+    repeat: usize,
+) -> Result<SamplingTiming> {
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;
     let body = crate::body::Body::from_glb(&read_file(body_glb)?, &body_glb.display().to_string())?;
     let category = crate::object::ObjectCategory::Refrigerator;
-    let spec = crate::data::sequence::ObjectSpec::catalog(category, crate::object::CatalogParams::default_for(category));
-    let object = spec.build_catalog(crate::object::Placement { position_xz: [0.0, 0.0], yaw_rad: 0.0, scale: 1.0 })?;
+    let spec = crate::data::sequence::ObjectSpec::catalog(
+        category,
+        crate::object::CatalogParams::default_for(category),
+    );
+    let object = spec.build_catalog(crate::object::Placement {
+        position_xz: [0.0, 0.0],
+        yaw_rad: 0.0,
+        scale: 1.0,
+    })?;
     let p = model.join("start_pose.json");
-    let start = place_facing(&read_start_pose(&read_file(&p)?, &p.display().to_string())?, &object, 2.0, 0.0);
+    let start = place_facing(
+        &read_start_pose(&read_file(&p)?, &p.display().to_string())?,
+        &object,
+        2.0,
+        0.0,
+    );
     let scene = Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start };
     let text = vec![0.05f32; bundle.config.denoiser.text_dim];
     let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
@@ -60,7 +77,10 @@ pub fn sampling(model: &Path, body_glb: &Path, steps: Option<usize>, repeat: usi
     let mut times = Vec::new();
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
-        let rows = sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let rows = sample_clip(&bundle, &prepared, &opts, &device)?
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| Error::invalid(format!("{e:?}")))?;
         times.push(t.elapsed().as_secs_f64());
         if rows.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("sampling produced non-finite values"));
@@ -69,7 +89,11 @@ pub fn sampling(model: &Path, body_glb: &Path, steps: Option<usize>, repeat: usi
     times.sort_by(f64::total_cmp);
     Ok(SamplingTiming {
         parameters: bundle.denoiser.num_params(),
-        steps: crate::diffusion::ddim_timesteps(bundle.config.diffusion.train_steps, opts.sample_steps).len(),
+        steps: crate::diffusion::ddim_timesteps(
+            bundle.config.diffusion.train_steps,
+            opts.sample_steps,
+        )
+        .len(),
         guided: (opts.guidance_scale - 1.0).abs() > 1e-6,
         median_secs: times[times.len() / 2],
         repeats: times.len(),
@@ -90,13 +114,22 @@ impl TrainingBench {
     /// do not change the cost).
     pub fn load(config: &TrainConfig, data: &Path) -> Result<Self> {
         let mpath = data.join("manifest.json");
-        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(&mpath)?).map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&read_file(&mpath)?)
+                .map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
         let denoiser = config.model.resolve(&manifest.config.bps)?;
         let dataset = load_split(data, "train", &denoiser, config.window_hop, true)?;
         let w = dataset.layout.width();
-        let stats = MotionStats::from_rows(w, dataset.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let stats = MotionStats::from_rows(
+            w,
+            dataset.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)),
+        );
         let mut rng = SplitMix64::new(1);
-        let text = dataset.texts.iter().map(|_| (0..denoiser.text_dim).map(|_| rng.normal() * 0.05).collect()).collect();
+        let text = dataset
+            .texts
+            .iter()
+            .map(|_| (0..denoiser.text_dim).map(|_| rng.normal() * 0.05).collect())
+            .collect();
         Ok(Self { config: config.clone(), denoiser, dataset, stats, text })
     }
 
@@ -112,7 +145,13 @@ impl TrainingBench {
         let mut model = self.denoiser.init(&device);
         let mut optim = AdamConfig::new().init();
         let schedule = NoiseSchedule::cosine(self.config.diffusion.train_steps);
-        let options = BatchOptions { config: &self.denoiser, stats: &self.stats, train_steps: self.config.diffusion.train_steps, text_embeddings: &self.text, text_dropout: true };
+        let options = BatchOptions {
+            config: &self.denoiser,
+            stats: &self.stats,
+            train_steps: self.config.diffusion.train_steps,
+            text_embeddings: &self.text,
+            text_dropout: true,
+        };
         let mut start = Instant::now();
         for step in 0..warmup + steps {
             if step == warmup {
@@ -120,7 +159,15 @@ impl TrainingBench {
             }
             let mut rng = SplitMix64::new(step as u64);
             let (_, windows) = draw_windows(&self.dataset, self.config.batch_size, 0.7, &mut rng);
-            let inputs = StepInputs { dataset: &self.dataset, windows: &windows, batch_seed: rng.next_u64(), dropout_seed: step as u64, options: &options, schedule: &schedule, loss: &self.config.loss };
+            let inputs = StepInputs {
+                dataset: &self.dataset,
+                windows: &windows,
+                batch_seed: rng.next_u64(),
+                dropout_seed: step as u64,
+                options: &options,
+                schedule: &schedule,
+                loss: &self.config.loss,
+            };
             let (grads, _) = step_gradients(&model, &inputs, threads, &device);
             model = optim.step(self.config.lr_max, model, grads);
         }
@@ -128,7 +175,13 @@ impl TrainingBench {
     }
 
     /// The shapes the PyTorch replica builds (its `SHAPE_JSON`).
-    pub fn reference_shape(&self, train_steps: usize, warmup: usize, ddim_steps: usize, threads: usize) -> serde_json::Value {
+    pub fn reference_shape(
+        &self,
+        train_steps: usize,
+        warmup: usize,
+        ddim_steps: usize,
+        threads: usize,
+    ) -> serde_json::Value {
         let d = &self.denoiser;
         let layout = d.layout();
         let groups: Vec<serde_json::Value> = Group::ALL
@@ -166,18 +219,29 @@ pub struct TorchTiming {
 }
 
 /// Runs the replica with `python` (a venv with torch; see scripts/reference/README.md).
-pub fn run_torch_reference(python: &Path, script: &Path, shape: &serde_json::Value) -> Result<TorchTiming> {
+pub fn run_torch_reference(
+    python: &Path,
+    script: &Path,
+    shape: &serde_json::Value,
+) -> Result<TorchTiming> {
     let out = std::process::Command::new(python)
         .arg(script)
         .arg(shape.to_string())
         .output()
         .map_err(|e| Error::io(python.display().to_string(), e))?;
     if !out.status.success() {
-        return Err(Error::invalid(format!("{} {} failed: {}", python.display(), script.display(), String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or(""))));
+        return Err(Error::invalid(format!(
+            "{} {} failed: {}",
+            python.display(),
+            script.display(),
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        )));
     }
     let stdout = String::from_utf8_lossy(&out.stdout);
     let line = stdout.lines().last().unwrap_or("");
-    serde_json::from_str(line).map_err(|e| Error::invalid(format!("{}: unexpected output {line:?}: {e}", script.display())))
+    serde_json::from_str(line).map_err(|e| {
+        Error::invalid(format!("{}: unexpected output {line:?}: {e}", script.display()))
+    })
 }
 
 /// Both sides of the comparison, one entry per round.
@@ -203,7 +267,8 @@ fn median(v: &[f64]) -> f64 {
 impl TrainerComparison {
     pub fn summary(&self) -> String {
         let ours_w = median(&self.ours_windows_per_sec);
-        let torch_w = median(&self.torch.iter().map(|t| t.train_windows_per_sec).collect::<Vec<_>>());
+        let torch_w =
+            median(&self.torch.iter().map(|t| t.train_windows_per_sec).collect::<Vec<_>>());
         let ours_d = median(&self.ours_guided_ddim_step_ms);
         let torch_d = median(&self.torch.iter().map(|t| t.guided_ddim_step_ms).collect::<Vec<_>>());
         let version = self.torch.first().map_or("?", |t| t.torch.as_str());
@@ -246,17 +311,29 @@ pub struct ComparisonOptions {
 }
 
 /// Ours and the replica, alternating, `rounds` times each.
-pub fn compare_with_pytorch(o: &ComparisonOptions, log: &mut dyn FnMut(&str)) -> Result<TrainerComparison> {
+pub fn compare_with_pytorch(
+    o: &ComparisonOptions,
+    log: &mut dyn FnMut(&str),
+) -> Result<TrainerComparison> {
     let bench = TrainingBench::load(&o.config, &o.data)?;
     let parameters = bench.denoiser().init(&Device::flex()).num_params();
     let shape = bench.reference_shape(o.steps, 3, o.ddim_steps * 4, o.threads);
-    let mut cmp = TrainerComparison { parameters, threads: o.threads, ours_windows_per_sec: Vec::new(), ours_guided_ddim_step_ms: Vec::new(), torch: Vec::new() };
+    let mut cmp = TrainerComparison {
+        parameters,
+        threads: o.threads,
+        ours_windows_per_sec: Vec::new(),
+        ours_guided_ddim_step_ms: Vec::new(),
+        torch: Vec::new(),
+    };
     for round in 0..o.rounds.max(1) {
         let w = bench.windows_per_sec(3, o.steps, o.threads);
         let s = sampling(&o.model, &o.body, Some(o.ddim_steps), 3)?;
         let t = run_torch_reference(&o.python, &o.script, &shape)?;
         if t.parameters.abs_diff(parameters) * 1000 > parameters {
-            return Err(Error::invalid(format!("the PyTorch replica has {} parameters, ours {parameters}: not the same network", t.parameters)));
+            return Err(Error::invalid(format!(
+                "the PyTorch replica has {} parameters, ours {parameters}: not the same network",
+                t.parameters
+            )));
         }
         log(&format!("round {}: giraf {w:.1} windows/s, {:.2} ms per guided step; PyTorch {:.1} windows/s, {:.2} ms", round + 1, s.step_ms(), t.train_windows_per_sec, t.guided_ddim_step_ms));
         cmp.ours_windows_per_sec.push(w);

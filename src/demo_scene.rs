@@ -10,11 +10,11 @@ use crate::error::Result;
 use crate::features::bps::{BpsConfig, DynamicBps};
 use crate::geometry::TriMesh;
 use crate::object::{ArticulatedObject, ObjectState};
-use crate::skeleton::NUM_HAND_EFFECTORS;
 use crate::render::{
     distance_color, Colormap, GroundStyle, OrbitCamera, PointInstance, Scene, SkinnedMeshData,
     SkinnedMeshInstance, StaticMeshData, StaticMeshInstance, SurfaceHeat,
 };
+use crate::skeleton::NUM_HAND_EFFECTORS;
 
 pub const BODY_COLOR: [f32; 4] = [0.80, 0.66, 0.56, 1.0];
 pub const BASE_COLOR: [f32; 4] = [0.74, 0.75, 0.78, 1.0];
@@ -59,7 +59,9 @@ impl LoadedObject {
     /// world ← part transform of every part at `value` of the primary joint.
     pub fn world_from_parts(&self, value: f32) -> Vec<Mat4> {
         let state = self.state(value);
-        (0..self.object.parts.len()).map(|i| Mat4::from(self.object.world_from_part(i, &state))).collect()
+        (0..self.object.parts.len())
+            .map(|i| Mat4::from(self.object.world_from_part(i, &state)))
+            .collect()
     }
 
     /// World bounds of base and parts at `value`.
@@ -71,14 +73,17 @@ impl LoadedObject {
     pub fn bps_points(&self, value: f32) -> Vec<PointInstance> {
         let state = self.state(value);
         let world_from_part = self.object.world_from_part(self.object.primary_part, &state);
-        let size = (0.045 * self.bps.normalization.scale * self.object.placement.scale).clamp(0.006, 0.03);
+        let size =
+            (0.045 * self.bps.normalization.scale * self.object.placement.scale).clamp(0.006, 0.03);
         self.bps
             .basis
             .points
             .iter()
             .zip(&self.distances_m)
             .map(|(&q, &d)| PointInstance {
-                position: world_from_part.transform_point3(self.bps.normalization.denormalize(q)).to_array(),
+                position: world_from_part
+                    .transform_point3(self.bps.normalization.denormalize(q))
+                    .to_array(),
                 color: distance_color(DISTANCE_COLORMAP, d, self.max_distance_m),
                 size,
             })
@@ -94,38 +99,71 @@ impl LoadedObject {
     ///   its nearest basis point;
     /// - [`ContactView::Distance`]: o_d, as [`Self::bps_points`];
     /// - [`ContactView::Surface`]: no points (the heatmap is painted on the part instead).
-    pub fn contact_points(&self, value: f32, effectors: &[Vec3; NUM_HAND_EFFECTORS], view: ContactView) -> Vec<PointInstance> {
+    pub fn contact_points(
+        &self,
+        value: f32,
+        effectors: &[Vec3; NUM_HAND_EFFECTORS],
+        view: ContactView,
+    ) -> Vec<PointInstance> {
         if view == ContactView::Distance {
             return self.bps_points(value);
         }
         let state = self.state(value);
         let world_from_part = self.object.world_from_part(self.object.primary_part, &state);
         let part_from_world = world_from_part.inverse();
-        let size = (0.045 * self.bps.normalization.scale * self.object.placement.scale).clamp(0.006, 0.03);
-        let world: Vec<Vec3> = self.bps.basis.points.iter().map(|&q| world_from_part.transform_point3(self.bps.normalization.denormalize(q))).collect();
+        let size =
+            (0.045 * self.bps.normalization.scale * self.object.placement.scale).clamp(0.006, 0.03);
+        let world: Vec<Vec3> = self
+            .bps
+            .basis
+            .points
+            .iter()
+            .map(|&q| world_from_part.transform_point3(self.bps.normalization.denormalize(q)))
+            .collect();
         match view {
             ContactView::Contacts => {
-                let canon = effectors.map(|p| self.bps.normalization.normalize(part_from_world.transform_point3(p)));
-                let labels = self.bps.contact_labels(&canon, self.bps.config.contact_threshold_m / self.object.placement.scale);
+                let canon = effectors
+                    .map(|p| self.bps.normalization.normalize(part_from_world.transform_point3(p)));
+                let labels = self.bps.contact_labels(
+                    &canon,
+                    self.bps.config.contact_threshold_m / self.object.placement.scale,
+                );
                 world
                     .iter()
                     .zip(labels)
-                    .map(|(&p, lit)| PointInstance { position: p.to_array(), color: if lit { CONTACT_LIT } else { CONTACT_UNLIT }, size: if lit { size * 1.6 } else { size * 0.6 } })
+                    .map(|(&p, lit)| PointInstance {
+                        position: p.to_array(),
+                        color: if lit { CONTACT_LIT } else { CONTACT_UNLIT },
+                        size: if lit { size * 1.6 } else { size * 0.6 },
+                    })
                     .collect()
             }
             ContactView::HandDistance => {
                 let mut out: Vec<PointInstance> = world
                     .iter()
                     .map(|&p| {
-                        let d = effectors.iter().map(|e| e.distance(p)).fold(f32::INFINITY, f32::min);
-                        PointInstance { position: p.to_array(), color: distance_color(DISTANCE_COLORMAP, d, HAND_VIEW_MAX_M), size }
+                        let d =
+                            effectors.iter().map(|e| e.distance(p)).fold(f32::INFINITY, f32::min);
+                        PointInstance {
+                            position: p.to_array(),
+                            color: distance_color(DISTANCE_COLORMAP, d, HAND_VIEW_MAX_M),
+                            size,
+                        }
                     })
                     .collect();
                 for e in effectors {
-                    let nearest = world.iter().copied().min_by(|a, b| a.distance_squared(*e).total_cmp(&b.distance_squared(*e))).expect("the basis is not empty");
+                    let nearest = world
+                        .iter()
+                        .copied()
+                        .min_by(|a, b| a.distance_squared(*e).total_cmp(&b.distance_squared(*e)))
+                        .expect("the basis is not empty");
                     for k in 1..LINE_DOTS {
                         let t = k as f32 / LINE_DOTS as f32;
-                        out.push(PointInstance { position: e.lerp(nearest, t).to_array(), color: LINE_COLOR, size: size * 0.45 });
+                        out.push(PointInstance {
+                            position: e.lerp(nearest, t).to_array(),
+                            color: LINE_COLOR,
+                            size: size * 0.45,
+                        });
                     }
                 }
                 out
@@ -139,7 +177,8 @@ impl LoadedObject {
     /// colour; each rides in the frame [`Self::mesh_frames`] names.
     pub fn static_meshes(&self, value: f32) -> Vec<StaticMeshInstance> {
         let o = &self.object;
-        let split = |mesh: &TriMesh, handle: usize| crate::object::articulated::split_handle(mesh, handle);
+        let split =
+            |mesh: &TriMesh, handle: usize| crate::object::articulated::split_handle(mesh, handle);
         let mut pieces = Vec::new();
         let (base, base_handle) = split(&o.base, o.base_handle_triangles);
         pieces.push(static_mesh(&base, BASE_COLOR));
@@ -279,7 +318,11 @@ pub fn framing(bounds: (Vec3, Vec3)) -> (OrbitCamera, GroundStyle) {
     let camera = OrbitCamera::framing(lo, hi, VIEW_YAW, VIEW_PITCH);
     let center = 0.5 * (lo + hi);
     let extent = (hi - lo).max_element();
-    let ground = GroundStyle { center: [center.x, center.z], radius: (2.5 * extent).max(3.0), ..GroundStyle::default() };
+    let ground = GroundStyle {
+        center: [center.x, center.z],
+        radius: (2.5 * extent).max(3.0),
+        ..GroundStyle::default()
+    };
     (camera, ground)
 }
 
@@ -294,7 +337,11 @@ pub fn demo_scene(body: &Body, object: &LoadedObject, value: f32, show_points: b
         camera,
         skinned_meshes: vec![SkinnedMeshInstance {
             mesh: skinned_mesh(body),
-            world_from_bind: body.rest_skinning_matrices().iter().map(|m| world_from_body * *m).collect(),
+            world_from_bind: body
+                .rest_skinning_matrices()
+                .iter()
+                .map(|m| world_from_body * *m)
+                .collect(),
             color: BODY_COLOR,
         }],
         static_meshes: object.static_meshes(value),
@@ -314,12 +361,22 @@ mod tests {
     /// nearest-effector distances, plus 9 dots per effector line.
     #[test]
     fn contact_views_match_brute_force() {
-        let mut obj = ArticulatedObject::from_catalog(ObjectCategory::Microwave, &CatalogParams::default_for(ObjectCategory::Microwave)).unwrap();
+        let mut obj = ArticulatedObject::from_catalog(
+            ObjectCategory::Microwave,
+            &CatalogParams::default_for(ObjectCategory::Microwave),
+        )
+        .unwrap();
         obj.placement = Placement { position_xz: [0.4, -0.7], yaw_rad: 0.6, scale: 1.3 };
-        let loaded = LoadedObject::new(obj, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
+        let loaded =
+            LoadedObject::new(obj, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
         let value = 0.5;
         let w = loaded.object.world_from_part(loaded.object.primary_part, &loaded.state(value));
-        let surface: Vec<Vec3> = loaded.bps.nearest_surface_points().iter().map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q))).collect();
+        let surface: Vec<Vec3> = loaded
+            .bps
+            .nearest_surface_points()
+            .iter()
+            .map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q)))
+            .collect();
         let mut eff = [Vec3::splat(10.0); NUM_HAND_EFFECTORS];
         eff[3] = surface[17] + Vec3::new(0.005, 0.0, 0.0);
         let pts = loaded.contact_points(value, &eff, ContactView::Contacts);
@@ -332,17 +389,34 @@ mod tests {
         }
         let hands = loaded.contact_points(value, &eff, ContactView::HandDistance);
         assert_eq!(hands.len(), 256 + NUM_HAND_EFFECTORS * (LINE_DOTS - 1));
-        let basis: Vec<Vec3> = loaded.bps.basis.points.iter().map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q))).collect();
+        let basis: Vec<Vec3> = loaded
+            .bps
+            .basis
+            .points
+            .iter()
+            .map(|q| w.transform_point3(loaded.bps.normalization.denormalize(*q)))
+            .collect();
         for (k, b) in basis.iter().enumerate() {
             let d = eff.iter().map(|e| e.distance(*b)).fold(f32::INFINITY, f32::min);
             assert_eq!(hands[k].color, distance_color(DISTANCE_COLORMAP, d, HAND_VIEW_MAX_M));
             assert!(Vec3::from_array(hands[k].position).distance(*b) < 1e-5);
         }
-        assert_eq!(loaded.contact_points(value, &eff, ContactView::Distance).len(), loaded.bps_points(value).len());
+        assert_eq!(
+            loaded.contact_points(value, &eff, ContactView::Distance).len(),
+            loaded.bps_points(value).len()
+        );
         assert_eq!(ContactView::parse("hands"), Some(ContactView::HandDistance));
         assert_eq!(ContactView::parse("x"), None);
         assert!(loaded.contact_points(value, &eff, ContactView::Surface).is_empty());
-        let heated: Vec<Option<usize>> = loaded.mesh_frames().into_iter().zip(loaded.primary_part_meshes()).filter(|(_, h)| *h).map(|(f, _)| f).collect();
-        assert!(!heated.is_empty() && heated.iter().all(|f| *f == Some(loaded.object.primary_part)));
+        let heated: Vec<Option<usize>> = loaded
+            .mesh_frames()
+            .into_iter()
+            .zip(loaded.primary_part_meshes())
+            .filter(|(_, h)| *h)
+            .map(|(f, _)| f)
+            .collect();
+        assert!(
+            !heated.is_empty() && heated.iter().all(|f| *f == Some(loaded.object.primary_part))
+        );
     }
 }

@@ -6,7 +6,10 @@ use giraf::geometry::{SdfGrid, SdfGridConfig, TriMesh, WindingNumber};
 use giraf::object::{ArticulatedObject, ObjectCategory, ObjectState};
 
 fn brute_force_distance(mesh: &TriMesh, p: glam::Vec3) -> f32 {
-    (0..mesh.triangles.len()).map(|t| point_triangle_distance_sq(p, mesh.triangle(t))).fold(f32::INFINITY, f32::min).sqrt()
+    (0..mesh.triangles.len())
+        .map(|t| point_triangle_distance_sq(p, mesh.triangle(t)))
+        .fold(f32::INFINITY, f32::min)
+        .sqrt()
 }
 
 fn shipped(category: ObjectCategory) -> ArticulatedObject {
@@ -25,7 +28,12 @@ fn bps_object_distances_equal_brute_force_on_every_catalog_part() {
             assert_eq!(od.len(), 1024);
             for (k, &q) in bps.basis.points.iter().enumerate() {
                 let expect = brute_force_distance(normalized, q);
-                assert!((od[k] - expect).abs() < 1e-5, "{} part {i} point {k}: {} vs {expect}", category.name(), od[k]);
+                assert!(
+                    (od[k] - expect).abs() < 1e-5,
+                    "{} part {i} point {k}: {} vs {expect}",
+                    category.name(),
+                    od[k]
+                );
             }
         }
     }
@@ -35,7 +43,11 @@ fn bps_object_distances_equal_brute_force_on_every_catalog_part() {
 fn sdf_sign_is_right_on_grid_nodes_of_every_catalog_object() {
     for category in ObjectCategory::all() {
         let mesh = shipped(category).world_mesh(&ObjectState::CLOSED);
-        let grid = SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 20, ..SdfGridConfig::default() }).unwrap();
+        let grid = SdfGrid::from_mesh(
+            &mesh,
+            &SdfGridConfig { resolution: 20, ..SdfGridConfig::default() },
+        )
+        .unwrap();
         let winding = WindingNumber::new(&mesh).unwrap();
         let [nx, ny, nz] = grid.dims;
         let mut inside_nodes = 0;
@@ -48,8 +60,18 @@ fn sdf_sign_is_right_on_grid_nodes_of_every_catalog_object() {
                     if exact < 1e-4 {
                         continue; // on the surface the sign is a tie
                     }
-                    assert_eq!(v < 0.0, winding.is_inside(p), "{} node {p}: sdf {v}", category.name());
-                    assert!((v.abs() - exact).abs() < 1e-5, "{} node {p}: |sdf| {} vs {exact}", category.name(), v.abs());
+                    assert_eq!(
+                        v < 0.0,
+                        winding.is_inside(p),
+                        "{} node {p}: sdf {v}",
+                        category.name()
+                    );
+                    assert!(
+                        (v.abs() - exact).abs() < 1e-5,
+                        "{} node {p}: |sdf| {} vs {exact}",
+                        category.name(),
+                        v.abs()
+                    );
                     inside_nodes += (v < 0.0) as usize;
                 }
             }

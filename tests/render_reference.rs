@@ -25,7 +25,8 @@ fn repo(p: &str) -> PathBuf {
 }
 
 fn load() -> (Body, LoadedObject) {
-    let body = Body::from_glb(&std::fs::read(repo("assets/body.glb")).unwrap(), "assets/body.glb").unwrap();
+    let body = Body::from_glb(&std::fs::read(repo("assets/body.glb")).unwrap(), "assets/body.glb")
+        .unwrap();
     let fridge = ArticulatedObject::from_glb(
         &std::fs::read(repo("assets/objects/refrigerator.glb")).unwrap(),
         "assets/objects/refrigerator.glb",
@@ -38,7 +39,8 @@ fn load() -> (Body, LoadedObject) {
 fn body_and_refrigerator_match_reference() {
     let (body, fridge) = load();
     let scene = demo_scene(&body, &fridge, DOOR_OPEN_RAD, true);
-    let image = render_scene(&scene, WIDTH, HEIGHT).expect("headless render (needs a Vulkan driver: mesa-vulkan-drivers)");
+    let image = render_scene(&scene, WIDTH, HEIGHT)
+        .expect("headless render (needs a Vulkan driver: mesa-vulkan-drivers)");
     std::fs::create_dir_all(repo("artifacts")).unwrap();
     write_png(repo("artifacts/render_reference_actual.png"), &image).unwrap();
 
@@ -62,7 +64,8 @@ fn body_and_refrigerator_match_reference() {
         write_png(&reference_path, &image).unwrap();
         return;
     }
-    let reference = read_png(&reference_path).expect("reference image (regenerate with GIRAF_UPDATE_REFERENCE=1)");
+    let reference = read_png(&reference_path)
+        .expect("reference image (regenerate with GIRAF_UPDATE_REFERENCE=1)");
     let diff = compare_images(&image, &reference, CHANNEL_TOLERANCE);
     assert!(
         diff.within(MAX_DIFFERING_FRACTION),

@@ -13,7 +13,9 @@ fn fake_embed(texts: &[String]) -> giraf::Result<Vec<Vec<f32>>> {
     Ok(texts
         .iter()
         .map(|t| {
-            let mut rng = SplitMix64::new(t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+            let mut rng = SplitMix64::new(
+                t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
+            );
             (0..384).map(|_| rng.normal() * 0.05).collect()
         })
         .collect())
@@ -22,17 +24,47 @@ fn fake_embed(texts: &[String]) -> giraf::Result<Vec<Vec<f32>>> {
 fn corpus(dir: &Path) {
     let bytes = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap();
     let body = giraf::body::Body::from_glb(&bytes, "assets/body.glb").unwrap();
-    let cfg = giraf::data::corpus::CorpusConfig { sequences: 12, seed: 5, threads: 2, shard_sequences: 6, bps: giraf::features::bps::BpsConfig { num_points: 64, ..Default::default() }, ..Default::default() };
+    let cfg = giraf::data::corpus::CorpusConfig {
+        sequences: 12,
+        seed: 5,
+        threads: 2,
+        shard_sequences: 6,
+        bps: giraf::features::bps::BpsConfig { num_points: 64, ..Default::default() },
+        ..Default::default()
+    };
     giraf::data::corpus::synthesize_corpus(&body.skeleton, dir, &cfg, &mut |_, _| {}).unwrap();
 }
 
-fn run_threads(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>, threads: usize) -> giraf::Result<TrainHistory> {
+fn run_threads(
+    cfg: &TrainConfig,
+    data: &Path,
+    out: &Path,
+    stop_at: Option<usize>,
+    threads: usize,
+) -> giraf::Result<TrainHistory> {
     let mut embed = fake_embed;
     let mut log = |_: &str| {};
-    train(cfg, TrainOptions { data_dir: data.to_path_buf(), out: out.to_path_buf(), stop_at, time_limit_secs: None, embed: &mut embed, log: &mut log, device: Device::flex(), threads })
+    train(
+        cfg,
+        TrainOptions {
+            data_dir: data.to_path_buf(),
+            out: out.to_path_buf(),
+            stop_at,
+            time_limit_secs: None,
+            embed: &mut embed,
+            log: &mut log,
+            device: Device::flex(),
+            threads,
+        },
+    )
 }
 
-fn run(cfg: &TrainConfig, data: &Path, out: &Path, stop_at: Option<usize>) -> giraf::Result<TrainHistory> {
+fn run(
+    cfg: &TrainConfig,
+    data: &Path,
+    out: &Path,
+    stop_at: Option<usize>,
+) -> giraf::Result<TrainHistory> {
     run_threads(cfg, data, out, stop_at, 2)
 }
 
@@ -43,8 +75,26 @@ fn resume_is_exact() {
     corpus(&data);
     let cfg = TrainConfig {
         data: data.display().to_string(),
-        model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default(), hand_goal: false },
-        diffusion: giraf::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
+        model: ModelShape {
+            d_model: 32,
+            n_layers: 2,
+            n_heads: 4,
+            d_ff: 64,
+            dropout: 0.1,
+            window_frames: 16,
+            fps: 15.0,
+            max_prefix_frames: 4,
+            bps_motion_points: 8,
+            text_dropout: 0.1,
+            locomotion_embedding: Default::default(),
+            conditioning: Default::default(),
+            hand_goal: false,
+        },
+        diffusion: giraf::diffusion::DiffusionConfig {
+            train_steps: 100,
+            sample_steps: 10,
+            guidance_scale: 1.0,
+        },
         batch_size: 4,
         steps: 8,
         warmup_steps: 2,
@@ -81,7 +131,10 @@ fn resume_is_exact() {
         noisy: r3([1, n, w]),
         steps: vec![40],
         known: r3([1, n, w]),
-        known_mask: Tensor::from_data(TensorData::new((0..n).map(|i| (i == 0) as u8 as f32).collect::<Vec<_>>(), [1, n, 1]), &device),
+        known_mask: Tensor::from_data(
+            TensorData::new((0..n).map(|i| (i == 0) as u8 as f32).collect::<Vec<_>>(), [1, n, 1]),
+            &device,
+        ),
         locomotion_mask: Tensor::zeros([1, n, 1], &device),
         text: r2([1, 384]),
         text_keep: Tensor::ones([1, 1], &device),
@@ -90,34 +143,76 @@ fn resume_is_exact() {
         has_object: Tensor::ones([1, 1], &device),
         dropout: None,
     };
-    let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input.clone())).abs().max().into_scalar::<f32>();
+    let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input.clone()))
+        .abs()
+        .max()
+        .into_scalar::<f32>();
     assert_eq!(d, 0.0, "weights differ after resume");
     assert!(a.join("loss_curve.png").exists() && a.join("checkpoint/optimizer.bpk").exists());
     // A different config in the same directory is refused.
-    let e = run(&TrainConfig { batch_size: 5, ..cfg.clone() }, &data, &a, None).unwrap_err().to_string();
+    let e = run(&TrainConfig { batch_size: 5, ..cfg.clone() }, &data, &a, None)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("different config"), "{e}");
 
     // A run started from run A's bundle: with a learning rate of ~0 it keeps A's network and
     // A's normalisation, and its bundle names the parent's weights.
-    let tiny_lr = TrainConfig { init_from: Some(a.display().to_string()), steps: 2, warmup_steps: 1, lr_max: 1e-20, lr_min: 1e-20, ema_decay: 0.5, ..cfg.clone() };
+    let tiny_lr = TrainConfig {
+        init_from: Some(a.display().to_string()),
+        steps: 2,
+        warmup_steps: 1,
+        lr_max: 1e-20,
+        lr_min: 1e-20,
+        ema_decay: 0.5,
+        ..cfg.clone()
+    };
     let d_dir = data.join("run-d");
     let hd = run(&tiny_lr, &data, &d_dir, None).unwrap();
     assert_eq!(hd.step, 2);
     let md = giraf::model::ModelBundle::load_dir(&d_dir, &device).unwrap();
     assert_eq!(md.stats.mean, ma.stats.mean);
     assert_eq!(md.stats.std, ma.stats.std);
-    let d = (ma.denoiser.forward(input.clone()) - md.denoiser.forward(input.clone())).abs().max().into_scalar::<f32>();
+    let d = (ma.denoiser.forward(input.clone()) - md.denoiser.forward(input.clone()))
+        .abs()
+        .max()
+        .into_scalar::<f32>();
     assert!(d < 1e-5, "a run from A's weights at lr 1e-20 drifted by {d}");
     let sha = md.config.training["init_from"]["weights_sha256"].as_str().unwrap().to_string();
     assert_eq!(sha.len(), 64);
     // The first step of a run from A's weights has A's validation loss, not a fresh network's.
-    let fresh = run(&TrainConfig { steps: 2, warmup_steps: 1, lr_max: 1e-20, lr_min: 1e-20, ema_decay: 0.5, ..cfg.clone() }, &data, &data.join("run-e"), None).unwrap();
-    assert!(hd.train_loss[0].1 < fresh.train_loss[0].1, "init {} vs fresh {}", hd.train_loss[0].1, fresh.train_loss[0].1);
+    let fresh = run(
+        &TrainConfig {
+            steps: 2,
+            warmup_steps: 1,
+            lr_max: 1e-20,
+            lr_min: 1e-20,
+            ema_decay: 0.5,
+            ..cfg.clone()
+        },
+        &data,
+        &data.join("run-e"),
+        None,
+    )
+    .unwrap();
+    assert!(
+        hd.train_loss[0].1 < fresh.train_loss[0].1,
+        "init {} vs fresh {}",
+        hd.train_loss[0].1,
+        fresh.train_loss[0].1
+    );
     // A bundle of another shape is refused with the file named.
-    let other = TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };
+    let other =
+        TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };
     let e = run(&other, &data, &data.join("run-f"), None).unwrap_err().to_string();
     assert!(e.contains("config.json") && e.contains("differs"), "{e}");
-    let e = run(&TrainConfig { init_from: Some(data.join("nowhere").display().to_string()), ..tiny_lr }, &data, &data.join("run-g"), None).unwrap_err().to_string();
+    let e = run(
+        &TrainConfig { init_from: Some(data.join("nowhere").display().to_string()), ..tiny_lr },
+        &data,
+        &data.join("run-g"),
+        None,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("nowhere"), "{e}");
     let _ = std::fs::remove_dir_all(&data);
 }

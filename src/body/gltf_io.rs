@@ -13,7 +13,7 @@ use crate::error::Result;
 use crate::geometry::TriMesh;
 use crate::gltf::{read_glb, GlbBuilder, Material, Node, Primitive};
 use crate::skeleton::{
-    hand_effector_sites, EffectorSite, SkinWeights, Skeleton, FINGERTIP_NAMES, JOINT_NAMES,
+    hand_effector_sites, EffectorSite, Skeleton, SkinWeights, FINGERTIP_NAMES, JOINT_NAMES,
     NUM_JOINTS, PARENTS,
 };
 
@@ -34,8 +34,9 @@ impl Body {
         );
         // Joint nodes first (parents precede children in GIRAF order, so indices are stable).
         let offsets = self.skeleton.rest_offsets();
-        let joint_nodes: Vec<usize> =
-            (0..NUM_JOINTS).map(|j| b.add_node(Node::named(JOINT_NAMES[j]).translation(offsets[j]))).collect();
+        let joint_nodes: Vec<usize> = (0..NUM_JOINTS)
+            .map(|j| b.add_node(Node::named(JOINT_NAMES[j]).translation(offsets[j])))
+            .collect();
         for j in 1..NUM_JOINTS {
             b.add_child(joint_nodes[PARENTS[j] as usize], joint_nodes[j]);
         }
@@ -77,15 +78,18 @@ impl Body {
         let mut rest = vec![None; NUM_JOINTS];
         for n in &skin_joints {
             let name = n.name().unwrap_or("");
-            let j = crate::skeleton::joint_index(name)
-                .ok_or_else(|| doc.error(format!("skin joint {name:?} is not one of the 52 SMPL-X joint names")))?;
+            let j = crate::skeleton::joint_index(name).ok_or_else(|| {
+                doc.error(format!("skin joint {name:?} is not one of the 52 SMPL-X joint names"))
+            })?;
             rest[j] = Some(world[n.index()].transform_point3(Vec3::ZERO));
             slot_to_joint.push(j as u16);
         }
         let rest: Vec<Vec3> = rest
             .iter()
             .enumerate()
-            .map(|(j, p)| p.ok_or_else(|| doc.error(format!("skin has no joint {}", JOINT_NAMES[j]))))
+            .map(|(j, p)| {
+                p.ok_or_else(|| doc.error(format!("skin has no joint {}", JOINT_NAMES[j])))
+            })
             .collect::<Result<_>>()?;
         let tips: Vec<Vec3> = FINGERTIP_NAMES
             .iter()
@@ -103,8 +107,12 @@ impl Body {
             let what = format!("body mesh primitive {p}");
             let part = doc.primitive_mesh(&prim, &what)?;
             let n = part.positions.len();
-            let joints = prim.get(&::gltf::Semantic::Joints(0)).ok_or_else(|| doc.error(format!("{what}: no JOINTS_0")))?;
-            let weights = prim.get(&::gltf::Semantic::Weights(0)).ok_or_else(|| doc.error(format!("{what}: no WEIGHTS_0")))?;
+            let joints = prim
+                .get(&::gltf::Semantic::Joints(0))
+                .ok_or_else(|| doc.error(format!("{what}: no JOINTS_0")))?;
+            let weights = prim
+                .get(&::gltf::Semantic::Weights(0))
+                .ok_or_else(|| doc.error(format!("{what}: no WEIGHTS_0")))?;
             let js = doc.read_u32_rows(&joints, 4)?;
             let ws = doc.read_f32_rows(&weights, 4)?;
             if js.len() != n * 4 || ws.len() != n * 4 {
@@ -114,9 +122,11 @@ impl Body {
                 let mut jv = [0u16; 4];
                 for k in 0..4 {
                     let slot = js[v * 4 + k] as usize;
-                    jv[k] = *slot_to_joint
-                        .get(slot)
-                        .ok_or_else(|| doc.error(format!("{what}: vertex {v} uses skin slot {slot} past the joints")))?;
+                    jv[k] = *slot_to_joint.get(slot).ok_or_else(|| {
+                        doc.error(format!(
+                            "{what}: vertex {v} uses skin slot {slot} past the joints"
+                        ))
+                    })?;
                 }
                 sk.joints.push(jv);
                 sk.weights.push([ws[v * 4], ws[v * 4 + 1], ws[v * 4 + 2], ws[v * 4 + 3]]);

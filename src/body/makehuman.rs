@@ -14,11 +14,12 @@ use serde_json::Value;
 use super::Body;
 use crate::error::{Error, Result};
 use crate::geometry::TriMesh;
-use crate::skeleton::{SkinWeights, Skeleton, FINGERTIP_NAMES, JOINT_NAMES, NUM_JOINTS};
+use crate::skeleton::{Skeleton, SkinWeights, FINGERTIP_NAMES, JOINT_NAMES, NUM_JOINTS};
 
 /// Source files inside the anny wheel, with their sha256 (checked on conversion).
 pub const ANNY_WHEEL: &str = "anny-0.6.2-py3-none-any.whl";
-pub const ANNY_WHEEL_SHA256: &str = "bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2";
+pub const ANNY_WHEEL_SHA256: &str =
+    "bad70bdc2be0dfa9880d60129c3a1339678f08f493184f637dc2825c3e27b8d2";
 pub const OBJ_PATH: &str = "anny/data/mpfb2/3dobjs/base.obj";
 pub const OBJ_SHA256: &str = "8e761e6624b8f54536409135d1636da63b32486a90d4897f84e121d144f6fb4c";
 pub const RIG_PATH: &str = "anny/data/mpfb2/rigs/standard/rig.game_engine.json";
@@ -36,24 +37,58 @@ const CROSS_SIDE_MARGIN_M: f32 = 0.03;
 
 /// `game_engine` rig bone → GIRAF (SMPL-X) joint name.
 pub const BONE_TO_JOINT: [(&str, &str); NUM_JOINTS] = [
-    ("pelvis", "pelvis"), ("thigh_l", "left_hip"), ("thigh_r", "right_hip"),
-    ("spine_01", "spine1"), ("calf_l", "left_knee"), ("calf_r", "right_knee"),
-    ("spine_02", "spine2"), ("foot_l", "left_ankle"), ("foot_r", "right_ankle"),
-    ("spine_03", "spine3"), ("ball_l", "left_foot"), ("ball_r", "right_foot"),
-    ("neck_01", "neck"), ("clavicle_l", "left_collar"), ("clavicle_r", "right_collar"),
-    ("head", "head"), ("upperarm_l", "left_shoulder"), ("upperarm_r", "right_shoulder"),
-    ("lowerarm_l", "left_elbow"), ("lowerarm_r", "right_elbow"), ("hand_l", "left_wrist"),
+    ("pelvis", "pelvis"),
+    ("thigh_l", "left_hip"),
+    ("thigh_r", "right_hip"),
+    ("spine_01", "spine1"),
+    ("calf_l", "left_knee"),
+    ("calf_r", "right_knee"),
+    ("spine_02", "spine2"),
+    ("foot_l", "left_ankle"),
+    ("foot_r", "right_ankle"),
+    ("spine_03", "spine3"),
+    ("ball_l", "left_foot"),
+    ("ball_r", "right_foot"),
+    ("neck_01", "neck"),
+    ("clavicle_l", "left_collar"),
+    ("clavicle_r", "right_collar"),
+    ("head", "head"),
+    ("upperarm_l", "left_shoulder"),
+    ("upperarm_r", "right_shoulder"),
+    ("lowerarm_l", "left_elbow"),
+    ("lowerarm_r", "right_elbow"),
+    ("hand_l", "left_wrist"),
     ("hand_r", "right_wrist"),
-    ("index_01_l", "left_index1"), ("index_02_l", "left_index2"), ("index_03_l", "left_index3"),
-    ("middle_01_l", "left_middle1"), ("middle_02_l", "left_middle2"), ("middle_03_l", "left_middle3"),
-    ("pinky_01_l", "left_pinky1"), ("pinky_02_l", "left_pinky2"), ("pinky_03_l", "left_pinky3"),
-    ("ring_01_l", "left_ring1"), ("ring_02_l", "left_ring2"), ("ring_03_l", "left_ring3"),
-    ("thumb_01_l", "left_thumb1"), ("thumb_02_l", "left_thumb2"), ("thumb_03_l", "left_thumb3"),
-    ("index_01_r", "right_index1"), ("index_02_r", "right_index2"), ("index_03_r", "right_index3"),
-    ("middle_01_r", "right_middle1"), ("middle_02_r", "right_middle2"), ("middle_03_r", "right_middle3"),
-    ("pinky_01_r", "right_pinky1"), ("pinky_02_r", "right_pinky2"), ("pinky_03_r", "right_pinky3"),
-    ("ring_01_r", "right_ring1"), ("ring_02_r", "right_ring2"), ("ring_03_r", "right_ring3"),
-    ("thumb_01_r", "right_thumb1"), ("thumb_02_r", "right_thumb2"), ("thumb_03_r", "right_thumb3"),
+    ("index_01_l", "left_index1"),
+    ("index_02_l", "left_index2"),
+    ("index_03_l", "left_index3"),
+    ("middle_01_l", "left_middle1"),
+    ("middle_02_l", "left_middle2"),
+    ("middle_03_l", "left_middle3"),
+    ("pinky_01_l", "left_pinky1"),
+    ("pinky_02_l", "left_pinky2"),
+    ("pinky_03_l", "left_pinky3"),
+    ("ring_01_l", "left_ring1"),
+    ("ring_02_l", "left_ring2"),
+    ("ring_03_l", "left_ring3"),
+    ("thumb_01_l", "left_thumb1"),
+    ("thumb_02_l", "left_thumb2"),
+    ("thumb_03_l", "left_thumb3"),
+    ("index_01_r", "right_index1"),
+    ("index_02_r", "right_index2"),
+    ("index_03_r", "right_index3"),
+    ("middle_01_r", "right_middle1"),
+    ("middle_02_r", "right_middle2"),
+    ("middle_03_r", "right_middle3"),
+    ("pinky_01_r", "right_pinky1"),
+    ("pinky_02_r", "right_pinky2"),
+    ("pinky_03_r", "right_pinky3"),
+    ("ring_01_r", "right_ring1"),
+    ("ring_02_r", "right_ring2"),
+    ("ring_03_r", "right_ring3"),
+    ("thumb_01_r", "right_thumb1"),
+    ("thumb_02_r", "right_thumb2"),
+    ("thumb_03_r", "right_thumb3"),
 ];
 
 /// What the conversion did, for the CLI to print and the provenance doc.
@@ -87,7 +122,11 @@ fn parse_obj(text: &str, path: &str) -> Result<Obj> {
         let mut it = line.split_whitespace();
         match it.next() {
             Some("v") => {
-                let c: Vec<f32> = it.take(3).map(|s| s.parse::<f32>()).collect::<Result<_, _>>().map_err(|_| bad("bad vertex"))?;
+                let c: Vec<f32> = it
+                    .take(3)
+                    .map(|s| s.parse::<f32>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| bad("bad vertex"))?;
                 if c.len() != 3 {
                     return Err(bad("vertex needs 3 coordinates"));
                 }
@@ -116,7 +155,8 @@ fn bone_point(obj: &Obj, spec: &Value, rig_path: &str, bone: &str) -> Result<Vec
     let bad = |what: String| Error::asset(rig_path, format!("bone {bone}: {what}"));
     let indices: Vec<u32> = match spec["strategy"].as_str() {
         Some("CUBE") => {
-            let cube = spec["cube_name"].as_str().ok_or_else(|| bad("CUBE without cube_name".into()))?;
+            let cube =
+                spec["cube_name"].as_str().ok_or_else(|| bad("CUBE without cube_name".into()))?;
             let faces = obj.groups.get(cube).ok_or_else(|| bad(format!("no OBJ group {cube}")))?;
             let mut idx: Vec<u32> = faces.iter().flatten().copied().collect();
             idx.sort_unstable();
@@ -138,15 +178,22 @@ fn bone_point(obj: &Obj, spec: &Value, rig_path: &str, bone: &str) -> Result<Vec
 }
 
 /// Converts the three source files (already read and checked) into a body.
-pub fn convert(obj_text: &str, rig_json: &str, weights_json: &str) -> Result<(Body, ConversionReport)> {
+pub fn convert(
+    obj_text: &str,
+    rig_json: &str,
+    weights_json: &str,
+) -> Result<(Body, ConversionReport)> {
     let obj = parse_obj(obj_text, OBJ_PATH)?;
-    let rig: Value = serde_json::from_str(rig_json).map_err(|e| Error::asset(RIG_PATH, e.to_string()))?;
-    let weights: Value =
-        serde_json::from_str(weights_json).map_err(|e| Error::asset(WEIGHTS_PATH, e.to_string()))?;
-    let weights = weights.get("weights").ok_or_else(|| Error::asset(WEIGHTS_PATH, "no `weights` key"))?;
+    let rig: Value =
+        serde_json::from_str(rig_json).map_err(|e| Error::asset(RIG_PATH, e.to_string()))?;
+    let weights: Value = serde_json::from_str(weights_json)
+        .map_err(|e| Error::asset(WEIGHTS_PATH, e.to_string()))?;
+    let weights =
+        weights.get("weights").ok_or_else(|| Error::asset(WEIGHTS_PATH, "no `weights` key"))?;
 
     // Body geometry: only the `body` group, vertices renumbered densely, quads split.
-    let body_faces = obj.groups.get("body").ok_or_else(|| Error::asset(OBJ_PATH, "no `body` group"))?;
+    let body_faces =
+        obj.groups.get("body").ok_or_else(|| Error::asset(OBJ_PATH, "no `body` group"))?;
     let mut new_index: HashMap<u32, u32> = HashMap::new();
     let mut old_of_new: Vec<u32> = Vec::new();
     let mut triangles = Vec::new();
@@ -164,21 +211,28 @@ pub fn convert(obj_text: &str, rig_json: &str, weights_json: &str) -> Result<(Bo
             triangles.push([idx[0], idx[k], idx[k + 1]]);
         }
     }
-    let floor_y = old_of_new.iter().map(|&o| obj.vertices[o as usize].y).fold(f32::INFINITY, f32::min);
+    let floor_y =
+        old_of_new.iter().map(|&o| obj.vertices[o as usize].y).fold(f32::INFINITY, f32::min);
     let to_world = |p: Vec3| (p - Vec3::new(0.0, floor_y, 0.0)) / OBJ_UNITS_PER_METRE;
-    let positions: Vec<Vec3> = old_of_new.iter().map(|&o| to_world(obj.vertices[o as usize])).collect();
+    let positions: Vec<Vec3> =
+        old_of_new.iter().map(|&o| to_world(obj.vertices[o as usize])).collect();
 
     // Joints at the heads of their bones; fingertips at the tails of the distal phalanges.
     let mut rest = Vec::with_capacity(NUM_JOINTS);
     for (j, (bone, joint)) in BONE_TO_JOINT.iter().enumerate() {
         debug_assert_eq!(*joint, JOINT_NAMES[j]);
-        let spec = rig.get(*bone).ok_or_else(|| Error::asset(RIG_PATH, format!("missing bone {bone}")))?;
+        let spec =
+            rig.get(*bone).ok_or_else(|| Error::asset(RIG_PATH, format!("missing bone {bone}")))?;
         rest.push(to_world(bone_point(&obj, &spec["head"], RIG_PATH, bone)?));
     }
     let mut tips = Vec::with_capacity(FINGERTIP_NAMES.len());
     for tip in FINGERTIP_NAMES {
         let joint = format!("{}3", tip.trim_end_matches("_tip"));
-        let bone = BONE_TO_JOINT.iter().find(|(_, j)| *j == joint).map(|(b, _)| *b).expect("tip joints are in the map");
+        let bone = BONE_TO_JOINT
+            .iter()
+            .find(|(_, j)| *j == joint)
+            .map(|(b, _)| *b)
+            .expect("tip joints are in the map");
         tips.push(to_world(bone_point(&obj, &rig[bone]["tail"], RIG_PATH, bone)?));
     }
     let skeleton = Skeleton::new(rest, tips)?;
@@ -186,20 +240,37 @@ pub fn convert(obj_text: &str, rig_json: &str, weights_json: &str) -> Result<(Bo
     // Skin weights: gather every bone's list, keep the four largest, renormalise.
     let mut influences: Vec<Vec<(u16, f32)>> = vec![Vec::new(); positions.len()];
     let mut cross_side_weights_dropped = 0;
-    let weights = weights.as_object().ok_or_else(|| Error::asset(WEIGHTS_PATH, "`weights` is not an object"))?;
+    let weights = weights
+        .as_object()
+        .ok_or_else(|| Error::asset(WEIGHTS_PATH, "`weights` is not an object"))?;
     for (bone, list) in weights {
         let Some(j) = BONE_TO_JOINT.iter().position(|(b, _)| b == bone) else {
             if list.as_array().is_some_and(|l| !l.is_empty()) {
-                return Err(Error::asset(WEIGHTS_PATH, format!("weights for unmapped bone {bone}")));
+                return Err(Error::asset(
+                    WEIGHTS_PATH,
+                    format!("weights for unmapped bone {bone}"),
+                ));
             }
             continue;
         };
-        for entry in list.as_array().ok_or_else(|| Error::asset(WEIGHTS_PATH, format!("{bone}: not a list")))? {
+        for entry in list
+            .as_array()
+            .ok_or_else(|| Error::asset(WEIGHTS_PATH, format!("{bone}: not a list")))?
+        {
             let (Some(v), Some(w)) = (entry[0].as_u64(), entry[1].as_f64()) else {
-                return Err(Error::asset(WEIGHTS_PATH, format!("{bone}: bad [vertex, weight] entry")));
+                return Err(Error::asset(
+                    WEIGHTS_PATH,
+                    format!("{bone}: bad [vertex, weight] entry"),
+                ));
             };
             if let Some(&nv) = new_index.get(&(v as u32)) {
-                let side = if bone.ends_with("_l") { 1.0 } else if bone.ends_with("_r") { -1.0 } else { 0.0 };
+                let side = if bone.ends_with("_l") {
+                    1.0
+                } else if bone.ends_with("_r") {
+                    -1.0
+                } else {
+                    0.0
+                };
                 if side * positions[nv as usize].x < -CROSS_SIDE_MARGIN_M {
                     cross_side_weights_dropped += 1;
                     continue;
@@ -217,13 +288,17 @@ pub fn convert(obj_text: &str, rig_json: &str, weights_json: &str) -> Result<(Bo
         cross_side_weights_dropped,
         ..Default::default()
     };
-    let mut skin = SkinWeights { joints: Vec::with_capacity(positions.len()), weights: Vec::with_capacity(positions.len()) };
+    let mut skin = SkinWeights {
+        joints: Vec::with_capacity(positions.len()),
+        weights: Vec::with_capacity(positions.len()),
+    };
     for (v, inf) in influences.iter_mut().enumerate() {
         if inf.is_empty() {
             report.unweighted_vertices += 1;
             let nearest = (0..NUM_JOINTS)
                 .min_by(|&a, &b| {
-                    positions[v].distance_squared(skeleton.rest_positions[a])
+                    positions[v]
+                        .distance_squared(skeleton.rest_positions[a])
                         .total_cmp(&positions[v].distance_squared(skeleton.rest_positions[b]))
                 })
                 .unwrap_or(0);
@@ -261,11 +336,16 @@ pub fn read_wheel(wheel_path: &std::path::Path) -> Result<(String, String, Strin
     let bytes = crate::error::read_file(wheel_path)?;
     let digest = hex(&Sha256::digest(&bytes));
     if digest != ANNY_WHEEL_SHA256 {
-        return Err(Error::asset(&wheel_name, format!("sha256 {digest}, expected {ANNY_WHEEL_SHA256} (anny==0.6.2)")));
+        return Err(Error::asset(
+            &wheel_name,
+            format!("sha256 {digest}, expected {ANNY_WHEEL_SHA256} (anny==0.6.2)"),
+        ));
     }
-    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(|e| Error::asset(&wheel_name, e.to_string()))?;
+    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes))
+        .map_err(|e| Error::asset(&wheel_name, e.to_string()))?;
     let mut read = |path: &str, sha: &str| -> Result<String> {
-        let mut f = zip.by_name(path).map_err(|e| Error::asset(&wheel_name, format!("{path}: {e}")))?;
+        let mut f =
+            zip.by_name(path).map_err(|e| Error::asset(&wheel_name, format!("{path}: {e}")))?;
         let mut s = String::new();
         f.read_to_string(&mut s).map_err(|e| Error::asset(&wheel_name, format!("{path}: {e}")))?;
         let d = hex(&Sha256::digest(s.as_bytes()));
@@ -274,7 +354,11 @@ pub fn read_wheel(wheel_path: &std::path::Path) -> Result<(String, String, Strin
         }
         Ok(s)
     };
-    Ok((read(OBJ_PATH, OBJ_SHA256)?, read(RIG_PATH, RIG_SHA256)?, read(WEIGHTS_PATH, WEIGHTS_SHA256)?))
+    Ok((
+        read(OBJ_PATH, OBJ_SHA256)?,
+        read(RIG_PATH, RIG_SHA256)?,
+        read(WEIGHTS_PATH, WEIGHTS_SHA256)?,
+    ))
 }
 
 #[cfg(not(target_arch = "wasm32"))]

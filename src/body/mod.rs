@@ -10,7 +10,7 @@ use glam::{Mat4, Vec3};
 
 use crate::error::{Error, Result};
 use crate::geometry::TriMesh;
-use crate::skeleton::{forward_kinematics, Pose, SkinWeights, Skeleton, NUM_JOINTS};
+use crate::skeleton::{forward_kinematics, Pose, Skeleton, SkinWeights, NUM_JOINTS};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Body {
@@ -35,11 +35,15 @@ impl Body {
         }
         for (v, (js, ws)) in skin.joints.iter().zip(&skin.weights).enumerate() {
             if js.iter().any(|&j| j as usize >= NUM_JOINTS) {
-                return Err(Error::invalid(format!("body: vertex {v} names a joint past {NUM_JOINTS}")));
+                return Err(Error::invalid(format!(
+                    "body: vertex {v} names a joint past {NUM_JOINTS}"
+                )));
             }
             let s: f32 = ws.iter().sum();
             if !s.is_finite() || (s - 1.0).abs() > 1e-3 || ws.iter().any(|&w| w < 0.0) {
-                return Err(Error::invalid(format!("body: vertex {v} skin weights {ws:?} do not sum to 1")));
+                return Err(Error::invalid(format!(
+                    "body: vertex {v} skin weights {ws:?} do not sum to 1"
+                )));
             }
         }
         let normals = mesh.vertex_normals();
@@ -57,7 +61,11 @@ impl Body {
 
     /// Posed vertices on the CPU.
     pub fn posed_vertices(&self, pose: &Pose) -> Vec<Vec3> {
-        crate::skeleton::skin_vertices(&self.mesh.positions, &self.skin, &self.skinning_matrices(pose))
+        crate::skeleton::skin_vertices(
+            &self.mesh.positions,
+            &self.skin,
+            &self.skinning_matrices(pose),
+        )
     }
 }
 

@@ -15,13 +15,16 @@ use glam::Vec3;
 use super::Body;
 use crate::error::{Error, Result};
 use crate::geometry::TriMesh;
-use crate::skeleton::{hand_effector_sites, EffectorSite, SkinWeights, Skeleton, NUM_JOINTS, PARENTS, SMPLX_INDEX};
+use crate::skeleton::{
+    hand_effector_sites, EffectorSite, Skeleton, SkinWeights, NUM_JOINTS, PARENTS, SMPLX_INDEX,
+};
 
 const SMPLX_JOINTS: usize = 55;
 const SMPLX_VERTICES: usize = 10475;
 const SMPLX_HEAD: usize = 15;
 /// SMPL-X fingertip vertex ids (`smplx.vertex_ids["smplx"]`), in `FINGERTIP_NAMES` order.
-const SMPLX_FINGERTIP_VERTICES: [usize; 10] = [4933, 5058, 5286, 5169, 5361, 7669, 7794, 8022, 7905, 8079];
+const SMPLX_FINGERTIP_VERTICES: [usize; 10] =
+    [4933, 5058, 5286, 5169, 5361, 7669, 7794, 8022, 7905, 8079];
 
 /// A loaded SMPL-X body and what of the file was not used.
 pub struct SmplxLoad {
@@ -42,11 +45,15 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
     }
     let (header_len, start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        2 | 3 if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        2 | 3 if bytes.len() >= 12 => {
+            (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
+        }
         v => return Err(bad(&format!("unsupported .npy version {v}"))),
     };
-    let header = std::str::from_utf8(bytes.get(start..start + header_len).ok_or_else(|| bad("truncated header"))?)
-        .map_err(|_| bad("header is not text"))?;
+    let header = std::str::from_utf8(
+        bytes.get(start..start + header_len).ok_or_else(|| bad("truncated header"))?,
+    )
+    .map_err(|_| bad("header is not text"))?;
     let field = |key: &str| -> Option<&str> {
         let i = header.find(&format!("'{key}'"))? + key.len() + 2;
         Some(header[i..].trim_start_matches([':', ' ']))
@@ -76,7 +83,11 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
         d => return Err(bad(&format!("unsupported dtype {d}"))),
     };
     if body.len() < count * size {
-        return Err(bad(&format!("truncated: {count} elements need {} bytes, have {}", count * size, body.len())));
+        return Err(bad(&format!(
+            "truncated: {count} elements need {} bytes, have {}",
+            count * size,
+            body.len()
+        )));
     }
     Ok(NpyArray { shape, data: body[..count * size].chunks_exact(size).map(conv).collect() })
 }
@@ -99,7 +110,8 @@ pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
     let jr = get("J_regressor")?;
     let kt = get("kintree_table")?;
     let n = v.shape.first().copied().unwrap_or(0);
-    let check = |ok: bool, what: &str| if ok { Ok(()) } else { Err(Error::asset(path, what.to_string())) };
+    let check =
+        |ok: bool, what: &str| if ok { Ok(()) } else { Err(Error::asset(path, what.to_string())) };
     check(v.shape == [n, 3] && n > 0, "v_template must be (V, 3)")?;
     check(f.shape.len() == 2 && f.shape[1] == 3, "f must be (F, 3)")?;
     check(w.shape == [n, SMPLX_JOINTS], "weights must be (V, 55)")?;
@@ -107,21 +119,21 @@ pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
     check(kt.shape == [2, SMPLX_JOINTS], "kintree_table must be (2, 55)")?;
     for j in 0..NUM_JOINTS {
         let parent = kt.data[SMPLX_INDEX[j]];
-        let expect = if PARENTS[j] < 0 { None } else { Some(SMPLX_INDEX[PARENTS[j] as usize] as f64) };
+        let expect =
+            if PARENTS[j] < 0 { None } else { Some(SMPLX_INDEX[PARENTS[j] as usize] as f64) };
         if let Some(e) = expect {
             check(parent == e, "kintree_table is not SMPL-X's kinematic tree")?;
         }
     }
 
-    let vert = |i: usize| Vec3::new(v.data[i * 3] as f32, v.data[i * 3 + 1] as f32, v.data[i * 3 + 2] as f32);
+    let vert = |i: usize| {
+        Vec3::new(v.data[i * 3] as f32, v.data[i * 3 + 1] as f32, v.data[i * 3 + 2] as f32)
+    };
     let floor = (0..n).map(|i| vert(i).y).fold(f32::INFINITY, f32::min);
     let lift = Vec3::new(0.0, -floor, 0.0);
     let positions: Vec<Vec3> = (0..n).map(|i| vert(i) + lift).collect();
-    let triangles: Vec<[u32; 3]> = f
-        .data
-        .chunks_exact(3)
-        .map(|t| [t[0] as u32, t[1] as u32, t[2] as u32])
-        .collect();
+    let triangles: Vec<[u32; 3]> =
+        f.data.chunks_exact(3).map(|t| [t[0] as u32, t[1] as u32, t[2] as u32]).collect();
     let joints55: Vec<Vec3> = (0..SMPLX_JOINTS)
         .map(|j| (0..n).map(|i| positions[i] * jr.data[j * n + i] as f32).sum())
         .collect();
@@ -139,9 +151,8 @@ pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
         })
         .collect();
 
-    let giraf_of_smplx = |s: usize| -> usize {
-        SMPLX_INDEX.iter().position(|&x| x == s).unwrap_or(SMPLX_HEAD)
-    };
+    let giraf_of_smplx =
+        |s: usize| -> usize { SMPLX_INDEX.iter().position(|&x| x == s).unwrap_or(SMPLX_HEAD) };
     let mut skin = SkinWeights { joints: Vec::with_capacity(n), weights: Vec::with_capacity(n) };
     for i in 0..n {
         let mut dense = [0f32; NUM_JOINTS];
@@ -175,9 +186,12 @@ mod tests {
     fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
         let shape_s = match shape.len() {
             1 => format!("({},)", shape[0]),
-            _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+            _ => {
+                format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "))
+            }
         };
-        let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_s}, }}");
+        let mut header =
+            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_s}, }}");
         while (10 + header.len() + 1) % 64 != 0 {
             header.push(' ');
         }
@@ -196,8 +210,9 @@ mod tests {
     /// A tiny SMPL-X-shaped model: one triangle per joint, each vertex bound to its joint.
     fn tiny_model() -> Vec<u8> {
         let parents55: [i64; 55] = [
-            -1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15, 20, 25, 26, 20, 28,
-            29, 20, 31, 32, 20, 34, 35, 20, 37, 38, 21, 40, 41, 21, 43, 44, 21, 46, 47, 21, 49, 50, 21, 52, 53,
+            -1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 15, 15, 15,
+            20, 25, 26, 20, 28, 29, 20, 31, 32, 20, 34, 35, 20, 37, 38, 21, 40, 41, 21, 43, 44, 21,
+            46, 47, 21, 49, 50, 21, 52, 53,
         ];
         let n = 55 * 3;
         let mut v = vec![0f64; n * 3];
@@ -224,7 +239,8 @@ mod tests {
         let mut buf = Vec::new();
         {
             let mut z = zip::ZipWriter::new(std::io::Cursor::new(&mut buf));
-            let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+            let opts = zip::write::SimpleFileOptions::default()
+                .compression_method(zip::CompressionMethod::Stored);
             for (name, bytes) in [
                 ("v_template.npy", npy("<f8", &[n, 3], &f64s(&v))),
                 ("f.npy", npy("<i4", &[n / 3, 3], &f)),
@@ -250,7 +266,11 @@ mod tests {
         // Joint j regresses to the mean of its triangle; soles lifted to y = 0.
         let j = crate::skeleton::joint_index("left_wrist").unwrap();
         let expect = Vec3::new(0.2 + 0.01 / 3.0, 0.5 + 0.4 + 0.01 / 3.0 - 0.5, 0.0);
-        assert!(body.skeleton.rest_positions[j].abs_diff_eq(expect, 1e-5), "{}", body.skeleton.rest_positions[j]);
+        assert!(
+            body.skeleton.rest_positions[j].abs_diff_eq(expect, 1e-5),
+            "{}",
+            body.skeleton.rest_positions[j]
+        );
         // Jaw (SMPL-X 22) weights fold into the head.
         let head = crate::skeleton::joint_index("head").unwrap() as u16;
         assert_eq!(body.skin.joints[22 * 3][0], head);

@@ -12,7 +12,8 @@ fn repo(path: &str) -> PathBuf {
 }
 
 pub(crate) fn shipped_body() -> Body {
-    let bytes = crate::error::read_file(repo("assets/body.glb")).expect("assets/body.glb is committed");
+    let bytes =
+        crate::error::read_file(repo("assets/body.glb")).expect("assets/body.glb is committed");
     Body::from_glb(&bytes, "assets/body.glb").unwrap()
 }
 
@@ -23,7 +24,11 @@ fn wheel() -> Option<PathBuf> {
     if p.exists() {
         return Some(p);
     }
-    assert!(std::env::var_os("GIRAF_REQUIRE_WHEEL").is_none(), "{} missing: run scripts/setup.sh", p.display());
+    assert!(
+        std::env::var_os("GIRAF_REQUIRE_WHEEL").is_none(),
+        "{} missing: run scripts/setup.sh",
+        p.display()
+    );
     eprintln!("skipping: {} not present (run scripts/setup.sh)", p.display());
     None
 }
@@ -44,9 +49,17 @@ fn assert_bodies_equal(a: &Body, b: &Body) {
     let stale = "assets/body.glb is stale: rerun `giraf assets body`";
     assert!(a.mesh == b.mesh, "{stale}: mesh differs");
     assert!(a.skin == b.skin, "{stale}: skin differs");
-    let close = |x: &[Vec3], y: &[Vec3]| x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.abs_diff_eq(*q, 1e-6));
-    assert!(close(&a.skeleton.rest_positions, &b.skeleton.rest_positions), "{stale}: joints differ");
-    assert!(close(&a.skeleton.fingertip_rest_positions, &b.skeleton.fingertip_rest_positions), "{stale}: tips differ");
+    let close = |x: &[Vec3], y: &[Vec3]| {
+        x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.abs_diff_eq(*q, 1e-6))
+    };
+    assert!(
+        close(&a.skeleton.rest_positions, &b.skeleton.rest_positions),
+        "{stale}: joints differ"
+    );
+    assert!(
+        close(&a.skeleton.fingertip_rest_positions, &b.skeleton.fingertip_rest_positions),
+        "{stale}: tips differ"
+    );
 }
 
 #[test]
@@ -74,7 +87,8 @@ fn shipped_body_is_anatomically_laid_out() {
     let eff = fk.hand_effectors(s);
     for (i, name) in HAND_EFFECTOR_NAMES.iter().enumerate() {
         if name.ends_with("_tip") {
-            let wrist = if name.starts_with("left") { Hand::Left.wrist() } else { Hand::Right.wrist() };
+            let wrist =
+                if name.starts_with("left") { Hand::Left.wrist() } else { Hand::Right.wrist() };
             let d = eff[i].distance(s.rest_positions[wrist]);
             assert!((0.04..0.25).contains(&d), "{name} is {d} m from its wrist");
         }
@@ -95,7 +109,8 @@ fn glb_round_trip_is_exact() {
 fn bending_the_left_elbow_moves_only_the_left_arm() {
     let body = shipped_body();
     let mut pose = body.skeleton.rest_pose();
-    pose.rotations[joint_index("left_elbow").unwrap()] = Mat3::from_quat(Quat::from_rotation_y(1.2));
+    pose.rotations[joint_index("left_elbow").unwrap()] =
+        Mat3::from_quat(Quat::from_rotation_y(1.2));
     let posed = body.posed_vertices(&pose);
     let rest = &body.mesh.positions;
     let elbow = body.skeleton.rest_positions[joint_index("left_elbow").unwrap()];
@@ -144,11 +159,24 @@ fn shipped_body_skins_the_same_on_glam_and_tensors() {
     pose.root_translation += Vec3::new(0.2, 0.0, -0.1);
     let rot: Vec<f32> = pose.rotations.iter().flat_map(|m| m.transpose().to_cols_array()).collect();
     let rot = Tensor::<4>::from_data(TensorData::new(rot, [1, NUM_JOINTS, 3, 3]), &device);
-    let root = Tensor::<2>::from_data(TensorData::new(pose.root_translation.to_array().to_vec(), [1, 3]), &device);
+    let root = Tensor::<2>::from_data(
+        TensorData::new(pose.root_translation.to_array().to_vec(), [1, 3]),
+        &device,
+    );
     let fk = crate::skeleton::forward_kinematics_tensor(&body.skeleton, rot, root);
-    let skin = crate::skeleton::SkinTensors::new(&body.skeleton, &body.mesh.positions, &body.skin, &device);
-    let got = crate::skeleton::skin_vertices_tensor(&skin, &fk).into_data().try_to_vec::<f32>().unwrap();
+    let skin = crate::skeleton::SkinTensors::new(
+        &body.skeleton,
+        &body.mesh.positions,
+        &body.skin,
+        &device,
+    );
+    let got =
+        crate::skeleton::skin_vertices_tensor(&skin, &fk).into_data().try_to_vec::<f32>().unwrap();
     let expect = body.posed_vertices(&pose);
-    let max = expect.iter().enumerate().map(|(v, p)| (0..3).map(|c| (got[v * 3 + c] - p[c]).abs()).fold(0.0, f32::max)).fold(0.0, f32::max);
+    let max = expect
+        .iter()
+        .enumerate()
+        .map(|(v, p)| (0..3).map(|c| (got[v * 3 + c] - p[c]).abs()).fold(0.0, f32::max))
+        .fold(0.0, f32::max);
     assert!(max < 1e-5, "max vertex difference {max}");
 }

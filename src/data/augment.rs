@@ -11,7 +11,9 @@
 use glam::{Mat3, Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::ik::{arm_chain, set_world_rotation, solve_ccd, solve_leg, world_frames, CcdSettings, Effector};
+use super::ik::{
+    arm_chain, set_world_rotation, solve_ccd, solve_leg, world_frames, CcdSettings, Effector,
+};
 use super::limits::JointLimits;
 use super::rig::Rig;
 use super::sequence::{MotionSequence, ObjectSpec, Provenance};
@@ -20,8 +22,8 @@ use crate::error::{Error, Result};
 use crate::geometry::Bvh;
 use crate::object::{ArticulatedObject, CatalogParams, JointKind, ObjectCategory, ObjectState};
 use crate::rng::SplitMix64;
-use crate::skeleton::joints::{Hand, NUM_HAND_EFFECTORS};
 use crate::skeleton::forward_kinematics;
+use crate::skeleton::joints::{Hand, NUM_HAND_EFFECTORS};
 
 /// Grid extent (x, y, z) and resolution, metres.
 pub const GRID_EXTENT_M: [f32; 3] = [0.1, 0.2, 0.7];
@@ -55,7 +57,12 @@ impl Augmentation {
 
 /// The transformed object and the catalog parameters it was built with (the height change is
 /// dropped when the object's shape cannot take it).
-fn transformed_object(category: ObjectCategory, params: &CatalogParams, object: &ArticulatedObject, aug: &Augmentation) -> Result<(ArticulatedObject, CatalogParams)> {
+fn transformed_object(
+    category: ObjectCategory,
+    params: &CatalogParams,
+    object: &ArticulatedObject,
+    aug: &Augmentation,
+) -> Result<(ArticulatedObject, CatalogParams)> {
     let mut p = *params;
     p.scale *= aug.scale;
     let dy = aug.offset[1];
@@ -80,24 +87,40 @@ fn transformed_object(category: ObjectCategory, params: &CatalogParams, object: 
     let yaw = object.placement.yaw_rad;
     let d = Quat::from_rotation_y(yaw) * Vec3::new(aug.offset[0], 0.0, aug.offset[2]);
     o.placement = object.placement;
-    o.placement.position_xz = [object.placement.position_xz[0] + d.x, object.placement.position_xz[1] + d.z];
+    o.placement.position_xz =
+        [object.placement.position_xz[0] + d.x, object.placement.position_xz[1] + d.z];
     Ok((o, p))
 }
 
 /// Augments `seq` (whose object is the catalog object `object`). Returns the new sequence and
 /// object, or an error if the sequence has no contacts to map or no catalog object.
-pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &ArticulatedObject, aug: &Augmentation, id: String) -> Result<(MotionSequence, ArticulatedObject)> {
+pub fn augment(
+    rig: &Rig,
+    limits: &JointLimits,
+    seq: &MotionSequence,
+    object: &ArticulatedObject,
+    aug: &Augmentation,
+    id: String,
+) -> Result<(MotionSequence, ArticulatedObject)> {
     seq.validate()?;
     let Some((ObjectSpec::Catalog { category, params }, _)) = &seq.object else {
-        return Err(Error::invalid(format!("sequence {:?}: augmentation needs a catalog object", seq.id)));
+        return Err(Error::invalid(format!(
+            "sequence {:?}: augmentation needs a catalog object",
+            seq.id
+        )));
     };
     let category = ObjectCategory::from_name(category)?;
     let (new_obj, final_params) = transformed_object(category, params, object, aug)?;
     let kind = object.primary().joint.kind;
     let n = seq.num_frames();
     // The joint value maps with the part: drawer travel scales, door angles do not.
-    let value_scale = if kind == JointKind::Prismatic { new_obj.primary().joint.limits.1 / object.primary().joint.limits.1.max(1e-6) } else { 1.0 };
-    let new_states: Vec<f32> = seq.object_states.iter().map(|v| new_obj.primary().joint.clamp(v * value_scale)).collect();
+    let value_scale = if kind == JointKind::Prismatic {
+        new_obj.primary().joint.limits.1 / object.primary().joint.limits.1.max(1e-6)
+    } else {
+        1.0
+    };
+    let new_states: Vec<f32> =
+        seq.object_states.iter().map(|v| new_obj.primary().joint.clamp(v * value_scale)).collect();
 
     // 1. Contacts: per frame and hand, the wrist frame relative to the nearest part point.
     let part_bvh = Bvh::build(&object.primary().mesh)?;
@@ -124,9 +147,13 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
             }
         }
     }
-    let contact_frames: Vec<usize> = (0..n).filter(|&i| contact[i].iter().any(|c| c.is_some())).collect();
+    let contact_frames: Vec<usize> =
+        (0..n).filter(|&i| contact[i].iter().any(|c| c.is_some())).collect();
     let Some(&first) = contact_frames.first() else {
-        return Err(Error::invalid(format!("sequence {:?}: no hand–object contact to map", seq.id)));
+        return Err(Error::invalid(format!(
+            "sequence {:?}: no hand–object contact to map",
+            seq.id
+        )));
     };
     // Mapped wrist target for a contact: the contact point scales with the part, the hand keeps
     // its offset and orientation relative to the part.
@@ -158,7 +185,8 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
     let shift = shift / count.max(1) as f32;
     let shift_xz = Vec2::new(shift.x, shift.z);
     let ramp_end = first;
-    let weight = |i: usize| if i >= ramp_end { 1.0 } else { min_jerk(i as f32 / ramp_end.max(1) as f32) };
+    let weight =
+        |i: usize| if i >= ramp_end { 1.0 } else { min_jerk(i as f32 / ramp_end.max(1) as f32) };
     // 3. Feet: each plant moves rigidly by the shift at its middle frame; swings blend.
     let mut foot_shift = vec![[Vec2::ZERO; 2]; n];
     for leg in 0..2 {
@@ -211,12 +239,23 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
             let fs = foot_shift[i][leg];
             let target = opos[l.ankle] + Vec3::new(fs.x, 0.0, fs.y);
             let pole = orot[l.knee] * Vec3::Z;
-            solve_leg(rig, limits, &mut pose, leg, target, orot[l.ankle], Vec3::new(pole.x, 0.0, pole.z));
+            solve_leg(
+                rig,
+                limits,
+                &mut pose,
+                leg,
+                target,
+                orot[l.ankle],
+                Vec3::new(pole.x, 0.0, pole.z),
+            );
             set_world_rotation(limits, &mut pose, l.toe, orot[l.toe]);
         }
         // With both hands working, the spine is left to the gait so one hand's solve cannot
         // pull the other off its target.
-        let both = (0..2).all(|h| (i.saturating_sub(blend_frames)..(i + blend_frames + 1).min(n)).any(|k| contact[k][h].is_some()));
+        let both = (0..2).all(|h| {
+            (i.saturating_sub(blend_frames)..(i + blend_frames + 1).min(n))
+                .any(|k| contact[k][h].is_some())
+        });
         for hand in Hand::BOTH {
             let h = hand as usize;
             let wrist = rig.arms[h].wrist;
@@ -224,22 +263,38 @@ pub fn augment(rig: &Rig, limits: &JointLimits, seq: &MotionSequence, object: &A
             let (target, rot, on_contact) = if let Some(m) = mapped(i, h) {
                 (m.0, m.1, true)
             } else {
-                let near = (i.saturating_sub(blend_frames)..(i + blend_frames + 1).min(n)).filter(|&k| contact[k][h].is_some()).min_by_key(|&k| k.abs_diff(i));
+                let near = (i.saturating_sub(blend_frames)..(i + blend_frames + 1).min(n))
+                    .filter(|&k| contact[k][h].is_some())
+                    .min_by_key(|&k| k.abs_diff(i));
                 let Some(k) = near else { continue };
                 let (ok_rot, ok_pos) = world_frames(rig, &seq.poses[k]);
                 let m = mapped(k, h).expect("contact frame");
-                let residual = m.0 - (ok_pos[wrist] + Vec3::new(shift_xz.x, 0.0, shift_xz.y) * weight(k));
+                let residual =
+                    m.0 - (ok_pos[wrist] + Vec3::new(shift_xz.x, 0.0, shift_xz.y) * weight(k));
                 let rot_delta = m.1 * ok_rot[wrist].transpose();
                 let u = 1.0 - min_jerk(k.abs_diff(i) as f32 / (blend_frames + 1) as f32);
                 let r = Mat3::from_quat(Quat::IDENTITY.slerp(Quat::from_mat3(&rot_delta), u));
-                (opos[wrist] + Vec3::new(shift_xz.x, 0.0, shift_xz.y) * w + residual * u, r * orot[wrist], false)
+                (
+                    opos[wrist] + Vec3::new(shift_xz.x, 0.0, shift_xz.y) * w + residual * u,
+                    r * orot[wrist],
+                    false,
+                )
             };
             let full = arm_chain(rig, hand);
             let chain = if both { &full[..3] } else { &full[..] };
             // Solve for the knuckles rather than the wrist: if the wrist's limits bend the
             // hand's orientation, the grip point still lands on the contact.
             let knuckles = rig.arms[h].knuckles_from_wrist;
-            let err = solve_ccd(rig, limits, &mut pose, chain, Effector { joint: wrist, offset: knuckles }, target + rot * knuckles, Some(rot), CcdSettings { iterations: 60, tolerance_m: 5e-4 });
+            let err = solve_ccd(
+                rig,
+                limits,
+                &mut pose,
+                chain,
+                Effector { joint: wrist, offset: knuckles },
+                target + rot * knuckles,
+                Some(rot),
+                CcdSettings { iterations: 60, tolerance_m: 5e-4 },
+            );
             if on_contact {
                 max_hand_error = max_hand_error.max(err);
             }
@@ -289,19 +344,29 @@ mod tests {
         let cfg = BpsConfig { num_points: 64, ..BpsConfig::default() };
         let mut rng = SplitMix64::new(21);
         for seed in [4u64, 7, 12] {
-            let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            let (seq, obj) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
             let aug = Augmentation::sample(&mut rng, (0.9, 1.1));
             let (aseq, aobj) = augment(&rig, &limits, &seq, &obj, &aug, "a".into()).unwrap();
-            assert_eq!(aobj, aseq.catalog_object().unwrap().unwrap(), "the stored spec rebuilds the object");
-            let before = Labeller::new(&rig.skeleton, Some(&obj), &cfg).unwrap().label(&seq).unwrap();
-            let after = Labeller::new(&rig.skeleton, Some(&aobj), &cfg).unwrap().label(&aseq).unwrap();
+            assert_eq!(
+                aobj,
+                aseq.catalog_object().unwrap().unwrap(),
+                "the stored spec rebuilds the object"
+            );
+            let before =
+                Labeller::new(&rig.skeleton, Some(&obj), &cfg).unwrap().label(&seq).unwrap();
+            let after =
+                Labeller::new(&rig.skeleton, Some(&aobj), &cfg).unwrap().label(&aseq).unwrap();
             let mut worst: f32 = 0.0;
             let mut frames = 0;
             for i in 0..seq.num_frames() {
                 for h in 0..2 {
                     if before.hand_part_distance[i][h] < CONTACT_DISTANCE_M {
-                        let dd = (after.hand_part_distance[i][h] - before.hand_part_distance[i][h]).abs();
-                        if dd > 0.01 { eprintln!("  frame {i} hand {h}: before {:.4} after {:.4} state {:.3}->{:.3} seg {:?}", before.hand_part_distance[i][h], after.hand_part_distance[i][h], seq.object_states[i], aseq.object_states[i], seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.clone())); }
+                        let dd = (after.hand_part_distance[i][h] - before.hand_part_distance[i][h])
+                            .abs();
+                        if dd > 0.01 {
+                            eprintln!("  frame {i} hand {h}: before {:.4} after {:.4} state {:.3}->{:.3} seg {:?}", before.hand_part_distance[i][h], after.hand_part_distance[i][h], seq.object_states[i], aseq.object_states[i], seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.clone()));
+                        }
                         worst = worst.max(dd);
                         frames += 1;
                     }

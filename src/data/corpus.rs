@@ -22,7 +22,9 @@ use super::sequence::{MotionSequence, FPS};
 use super::shard::{write_shard, Record, SequenceEntry, SHARD_FORMAT};
 use super::stats::{FeatureStats, StatsAccumulator};
 use super::synth::{sample_interaction, sample_locomotion, Split, TRAIN_SCALE_RANGE};
-use super::text::{APPROACH_PHRASES, HAND_PHRASES, LOCOMOTION_TEMPLATES, OBJECT_PHRASES, TEMPLATES};
+use super::text::{
+    APPROACH_PHRASES, HAND_PHRASES, LOCOMOTION_TEMPLATES, OBJECT_PHRASES, TEMPLATES,
+};
 use crate::error::{Error, Result};
 use crate::features::BpsConfig;
 use crate::object::ArticulatedObject;
@@ -74,7 +76,11 @@ pub enum JobKind {
     Locomotion,
     Interaction,
     /// An augmented copy of the interaction with seed `parent_seed`.
-    Augmented { parent_seed: u64, parent_id: String, augmentation: Augmentation },
+    Augmented {
+        parent_seed: u64,
+        parent_id: String,
+        augmentation: Augmentation,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -101,7 +107,11 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
     for (split, count) in [(Split::Train, n_train), (Split::Val, n_val), (Split::Test, n_test)] {
         let loco = ((count as f32) * config.locomotion_fraction).round() as usize;
         let inter = count - loco;
-        let aug = if split == Split::Train { ((inter as f32) * config.augmented_fraction).round() as usize } else { 0 };
+        let aug = if split == Split::Train {
+            ((inter as f32) * config.augmented_fraction).round() as usize
+        } else {
+            0
+        };
         let base = inter - aug;
         let mut bases: Vec<(u64, String)> = Vec::new();
         for k in 0..count {
@@ -112,8 +122,16 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
             } else if k < loco + base || bases.is_empty() {
                 ("synth", JobKind::Interaction)
             } else {
-                let (parent_seed, parent_id): (u64, String) = bases[(k - loco - base) % bases.len()].clone();
-                ("aug", JobKind::Augmented { parent_seed, parent_id, augmentation: Augmentation::sample(&mut rng, TRAIN_SCALE_RANGE) })
+                let (parent_seed, parent_id): (u64, String) =
+                    bases[(k - loco - base) % bases.len()].clone();
+                (
+                    "aug",
+                    JobKind::Augmented {
+                        parent_seed,
+                        parent_id,
+                        augmentation: Augmentation::sample(&mut rng, TRAIN_SCALE_RANGE),
+                    },
+                )
             };
             let id = format!("{}-{prefix}-{k:05}", split.name());
             if kind == JobKind::Interaction {
@@ -126,15 +144,22 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
 }
 
 /// Runs one job.
-pub fn run_job(rig: &Rig, limits: &JointLimits, job: &Job) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+pub fn run_job(
+    rig: &Rig,
+    limits: &JointLimits,
+    job: &Job,
+) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
     match &job.kind {
-        JobKind::Locomotion => Ok((sample_locomotion(rig, limits, job.id.clone(), job.seed)?, None)),
+        JobKind::Locomotion => {
+            Ok((sample_locomotion(rig, limits, job.id.clone(), job.seed)?, None))
+        }
         JobKind::Interaction => {
             let (s, o) = sample_interaction(rig, limits, job.id.clone(), job.seed, job.split)?;
             Ok((s, Some(o)))
         }
         JobKind::Augmented { parent_seed, parent_id, augmentation } => {
-            let (parent, obj) = sample_interaction(rig, limits, parent_id.clone(), *parent_seed, job.split)?;
+            let (parent, obj) =
+                sample_interaction(rig, limits, parent_id.clone(), *parent_seed, job.split)?;
             let (s, o) = augment(rig, limits, &parent, &obj, augmentation, job.id.clone())?;
             Ok((s, Some(o)))
         }
@@ -197,7 +222,15 @@ pub struct CorpusWriter {
 impl CorpusWriter {
     pub fn new(out: &Path, config: CorpusConfig) -> Result<Self> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
-        Ok(Self { out: out.to_path_buf(), config, buffers: Default::default(), shard_counts: Default::default(), shards: Vec::new(), entries: Vec::new(), stats: StatsAccumulator::new() })
+        Ok(Self {
+            out: out.to_path_buf(),
+            config,
+            buffers: Default::default(),
+            shard_counts: Default::default(),
+            shards: Vec::new(),
+            entries: Vec::new(),
+            stats: StatsAccumulator::new(),
+        })
     }
 
     pub fn push(&mut self, record: Record) -> Result<()> {
@@ -242,7 +275,12 @@ impl CorpusWriter {
                 provenance: s.provenance.clone(),
             });
         }
-        self.shards.push(ShardEntry { file, split: split.to_string(), sequences: records.len(), frames });
+        self.shards.push(ShardEntry {
+            file,
+            split: split.to_string(),
+            sequences: records.len(),
+            frames,
+        });
         Ok(())
     }
 
@@ -253,7 +291,10 @@ impl CorpusWriter {
             self.flush(&s)?;
         }
         let stats: FeatureStats = self.stats.finish();
-        crate::error::write_file(self.out.join("stats.json"), serde_json::to_string_pretty(&stats).unwrap().as_bytes())?;
+        crate::error::write_file(
+            self.out.join("stats.json"),
+            serde_json::to_string_pretty(&stats).unwrap().as_bytes(),
+        )?;
         let mut counts = serde_json::Map::new();
         let mut durations = serde_json::Map::new();
         let mut count_by = |key: &str, f: &dyn Fn(&SequenceEntry) -> String| {
@@ -266,13 +307,29 @@ impl CorpusWriter {
         count_by("split", &|e| e.split.clone());
         count_by("action", &|e| e.action.name().into());
         count_by("hands", &|e| e.hands.name().into());
-        count_by("object", &|e| e.object.as_ref().map(|o| o.category().to_string()).unwrap_or_else(|| "none".into()));
+        count_by("object", &|e| {
+            e.object.as_ref().map(|o| o.category().to_string()).unwrap_or_else(|| "none".into())
+        });
         count_by("generator", &|e| e.provenance.generator.clone());
-        count_by("split_object", &|e| format!("{}/{}", e.split, e.object.as_ref().map(|o| o.category().to_string()).unwrap_or_else(|| "none".into())));
+        count_by("split_object", &|e| {
+            format!(
+                "{}/{}",
+                e.split,
+                e.object
+                    .as_ref()
+                    .map(|o| o.category().to_string())
+                    .unwrap_or_else(|| "none".into())
+            )
+        });
         let total: f32 = self.entries.iter().map(|e| e.frames as f32 / e.fps).sum();
         durations.insert("total".into(), total.into());
         for split in ["train", "val", "test"] {
-            let d: f32 = self.entries.iter().filter(|e| e.split == split).map(|e| e.frames as f32 / e.fps).sum();
+            let d: f32 = self
+                .entries
+                .iter()
+                .filter(|e| e.split == split)
+                .map(|e| e.frames as f32 / e.fps)
+                .sum();
             durations.insert(split.into(), d.into());
         }
         let manifest = Manifest {
@@ -289,25 +346,43 @@ impl CorpusWriter {
             stats_file: "stats.json".into(),
             generation,
         };
-        crate::error::write_file(self.out.join("manifest.json"), serde_json::to_string_pretty(&manifest).unwrap().as_bytes())?;
+        crate::error::write_file(
+            self.out.join("manifest.json"),
+            serde_json::to_string_pretty(&manifest).unwrap().as_bytes(),
+        )?;
         Ok(manifest)
     }
 }
 
 /// Labels a sequence for storage.
-pub fn record(skeleton: &Skeleton, seq: MotionSequence, object: Option<&ArticulatedObject>, split: &str, bps: &BpsConfig) -> Result<Record> {
+pub fn record(
+    skeleton: &Skeleton,
+    seq: MotionSequence,
+    object: Option<&ArticulatedObject>,
+    split: &str,
+    bps: &BpsConfig,
+) -> Result<Record> {
     let labels = Labeller::new(skeleton, object, bps)?.label(&seq)?;
     Ok(Record { sequence: seq, labels, split: split.to_string() })
 }
 
 /// Generates the synthetic corpus into `out`. `progress(done, total)` is called as jobs finish.
-pub fn synthesize_corpus(skeleton: &Skeleton, out: &Path, config: &CorpusConfig, progress: &mut dyn FnMut(usize, usize)) -> Result<Manifest> {
+pub fn synthesize_corpus(
+    skeleton: &Skeleton,
+    out: &Path,
+    config: &CorpusConfig,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Manifest> {
     let started = std::time::Instant::now();
     let rig = Rig::new(skeleton);
     let limits = JointLimits::new(&rig);
     let jobs = plan(config);
     let total = jobs.len();
-    let threads = if config.threads == 0 { std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1) } else { config.threads };
+    let threads = if config.threads == 0 {
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+    } else {
+        config.threads
+    };
     let next = AtomicUsize::new(0);
     let mut writer = CorpusWriter::new(out, config.clone())?;
     let (tx, rx) = mpsc::sync_channel::<(usize, Result<Record>)>(threads * 4);
@@ -322,8 +397,12 @@ pub fn synthesize_corpus(skeleton: &Skeleton, out: &Path, config: &CorpusConfig,
                 }
                 let job = &jobs[i];
                 let r = run_job(rig, limits, job)
-                    .and_then(|(s, o)| record(&rig.skeleton, s, o.as_ref(), job.split.name(), &config.bps))
-                    .map_err(|e| Error::invalid(format!("job {} (seed {}): {e}", job.id, job.seed)));
+                    .and_then(|(s, o)| {
+                        record(&rig.skeleton, s, o.as_ref(), job.split.name(), &config.bps)
+                    })
+                    .map_err(|e| {
+                        Error::invalid(format!("job {} (seed {}): {e}", job.id, job.seed))
+                    });
                 if tx.send((i, r)).is_err() {
                     break;
                 }
@@ -360,9 +439,14 @@ pub fn synthesize_corpus(skeleton: &Skeleton, out: &Path, config: &CorpusConfig,
 pub fn read_corpus(dir: &Path, split: Option<&str>) -> Result<(Manifest, Vec<MotionSequence>)> {
     let mpath = dir.join("manifest.json");
     let bytes = crate::error::read_file(&mpath)?;
-    let manifest: Manifest = serde_json::from_slice(&bytes).map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
+    let manifest: Manifest = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
     if manifest.format != SHARD_FORMAT {
-        return Err(Error::invalid(format!("{}: format {:?}, expected {SHARD_FORMAT:?}", mpath.display(), manifest.format)));
+        return Err(Error::invalid(format!(
+            "{}: format {:?}, expected {SHARD_FORMAT:?}",
+            mpath.display(),
+            manifest.format
+        )));
     }
     let mut out = Vec::new();
     for shard in &manifest.shards {
@@ -391,7 +475,14 @@ mod tests {
     }
 
     fn small_config(threads: usize) -> CorpusConfig {
-        CorpusConfig { sequences: 16, seed: 3, threads, shard_sequences: 5, bps: BpsConfig { num_points: 64, ..BpsConfig::default() }, ..CorpusConfig::default() }
+        CorpusConfig {
+            sequences: 16,
+            seed: 3,
+            threads,
+            shard_sequences: 5,
+            bps: BpsConfig { num_points: 64, ..BpsConfig::default() },
+            ..CorpusConfig::default()
+        }
     }
 
     #[test]
@@ -401,11 +492,17 @@ mod tests {
         let count = |s: Split| jobs.iter().filter(|j| j.split == s).count();
         assert_eq!((count(Split::Train), count(Split::Val), count(Split::Test)), (246, 24, 30));
         assert!(jobs.iter().any(|j| matches!(j.kind, JobKind::Augmented { .. })));
-        assert!(jobs.iter().all(|j| !matches!(j.kind, JobKind::Augmented { .. }) || j.split == Split::Train));
+        assert!(jobs
+            .iter()
+            .all(|j| !matches!(j.kind, JobKind::Augmented { .. }) || j.split == Split::Train));
         // Objects of train/val interactions are never closets (sampling is per split).
         let rig = test_rig();
         let limits = JointLimits::new(&rig);
-        for j in jobs.iter().filter(|j| j.split != Split::Test && j.kind == JobKind::Interaction).take(12) {
+        for j in jobs
+            .iter()
+            .filter(|j| j.split != Split::Test && j.kind == JobKind::Interaction)
+            .take(12)
+        {
             let (s, _) = run_job(&rig, &limits, j).unwrap();
             assert_ne!(s.object.unwrap().0.category(), "closet");
         }
@@ -421,10 +518,21 @@ mod tests {
         let mb = synthesize_corpus(&rig.skeleton, &b, &small_config(2), &mut |_, _| {}).unwrap();
         assert_eq!(ma.shards.len(), mb.shards.len());
         for s in &ma.shards {
-            assert!(std::fs::read(a.join(&s.file)).unwrap() == std::fs::read(b.join(&s.file)).unwrap(), "{} differs between 1 and 2 threads", s.file);
+            assert!(
+                std::fs::read(a.join(&s.file)).unwrap() == std::fs::read(b.join(&s.file)).unwrap(),
+                "{} differs between 1 and 2 threads",
+                s.file
+            );
         }
-        assert_eq!(serde_json::to_value(&ma.sequences).unwrap(), serde_json::to_value(&mb.sequences).unwrap());
-        assert!(std::fs::read(a.join("stats.json")).unwrap() == std::fs::read(b.join("stats.json")).unwrap(), "stats differ");
+        assert_eq!(
+            serde_json::to_value(&ma.sequences).unwrap(),
+            serde_json::to_value(&mb.sequences).unwrap()
+        );
+        assert!(
+            std::fs::read(a.join("stats.json")).unwrap()
+                == std::fs::read(b.join("stats.json")).unwrap(),
+            "stats differ"
+        );
         let (manifest, seqs) = read_corpus(&a, None).unwrap();
         assert_eq!(seqs.len(), 16);
         assert!(manifest.counts["split"]["test"].as_u64().unwrap() > 0);
@@ -443,17 +551,25 @@ mod tests {
                 }
             }
             // Stored labels equal freshly computed ones.
-            let path = a.join(&manifest.sequences.iter().find(|e| e.id == stored.id).unwrap().shard);
+            let path =
+                a.join(&manifest.sequences.iter().find(|e| e.id == stored.id).unwrap().shard);
             let bytes = std::fs::read(&path).unwrap();
             let shard = super::super::shard::Shard::parse(&bytes, "t").unwrap();
             let entry = manifest.sequences.iter().find(|e| e.id == stored.id).unwrap();
             let frames = shard.frames(entry.index).unwrap();
-            let labels = Labeller::new(&rig.skeleton, obj.as_ref(), &small_config(1).bps).unwrap().label(&fresh).unwrap();
+            let labels = Labeller::new(&rig.skeleton, obj.as_ref(), &small_config(1).bps)
+                .unwrap()
+                .label(&fresh)
+                .unwrap();
             assert_eq!(frames.labels.contact, labels.contact);
             assert_eq!(frames.labels.locomotion, labels.locomotion);
         }
-        let stats: super::super::stats::FeatureStats = serde_json::from_slice(&std::fs::read(a.join("stats.json")).unwrap()).unwrap();
-        assert_eq!(stats.sequences, manifest.sequences.iter().filter(|e| e.split == "train").count());
+        let stats: super::super::stats::FeatureStats =
+            serde_json::from_slice(&std::fs::read(a.join("stats.json")).unwrap()).unwrap();
+        assert_eq!(
+            stats.sequences,
+            manifest.sequences.iter().filter(|e| e.split == "train").count()
+        );
         let _ = std::fs::remove_dir_all(&a);
         let _ = std::fs::remove_dir_all(&b);
     }
@@ -464,7 +580,13 @@ mod tests {
         let d = temp_dir("bad");
         let err = read_corpus(&d, None).unwrap_err().to_string();
         assert!(err.contains("manifest.json"), "{err}");
-        let m = synthesize_corpus(&rig.skeleton, &d, &CorpusConfig { sequences: 3, ..small_config(1) }, &mut |_, _| {}).unwrap();
+        let m = synthesize_corpus(
+            &rig.skeleton,
+            &d,
+            &CorpusConfig { sequences: 3, ..small_config(1) },
+            &mut |_, _| {},
+        )
+        .unwrap();
         let shard = d.join(&m.shards[0].file);
         let bytes = std::fs::read(&shard).unwrap();
         // Truncated.
@@ -475,7 +597,8 @@ mod tests {
         let mut nan = bytes.clone();
         let n = u64::from_le_bytes(nan[..8].try_into().unwrap()) as usize;
         let header: serde_json::Value = serde_json::from_slice(&nan[8..8 + n]).unwrap();
-        let start = header["root_translation"]["data_offsets"][0].as_u64().unwrap() as usize + 8 + n;
+        let start =
+            header["root_translation"]["data_offsets"][0].as_u64().unwrap() as usize + 8 + n;
         nan[start..start + 4].copy_from_slice(&f32::NAN.to_le_bytes());
         std::fs::write(&shard, &nan).unwrap();
         let err = read_corpus(&d, None).unwrap_err().to_string();

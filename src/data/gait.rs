@@ -45,7 +45,15 @@ pub struct BodyStyle {
 
 impl Default for BodyStyle {
     fn default() -> Self {
-        Self { arm_swing: 1.0, foot_half_width: 0.095, lean: 0.0, elbow: 0.0, cadence_scale: 1.0, finger_curl: 0.3, toe_out: 0.1 }
+        Self {
+            arm_swing: 1.0,
+            foot_half_width: 0.095,
+            lean: 0.0,
+            elbow: 0.0,
+            cadence_scale: 1.0,
+            finger_curl: 0.3,
+            toe_out: 0.1,
+        }
     }
 }
 
@@ -159,7 +167,11 @@ fn params_for(kind: GaitKind, speed: f32, style: &BodyStyle) -> GaitParams {
         lean: p.lean * (0.4 + 0.6 * moving) + style.lean,
         arm_amplitude: p.arm_amplitude * style.arm_swing * moving,
         elbow_bend: p.elbow_bend * (0.5 + 0.5 * moving) + style.elbow,
-        pelvis_drop: if kind == GaitKind::CrouchWalk { p.pelvis_drop } else { 0.015 + (p.pelvis_drop - 0.015) * moving },
+        pelvis_drop: if kind == GaitKind::CrouchWalk {
+            p.pelvis_drop
+        } else {
+            0.015 + (p.pelvis_drop - 0.015) * moving
+        },
         ..p
     }
 }
@@ -213,7 +225,8 @@ fn home(pos: Vec2, heading: f32, half_width: f32, toe_out: f32, foot: usize) -> 
 /// Pass 1: plan the footsteps of `plan`.
 pub fn plan_steps(plan: &RootPlan, style: &BodyStyle) -> Vec<Step> {
     let n = plan.len();
-    let params: Vec<GaitParams> = plan.frames.iter().map(|f| params_for(f.gait, f.speed, style)).collect();
+    let params: Vec<GaitParams> =
+        plan.frames.iter().map(|f| params_for(f.gait, f.speed, style)).collect();
     let home_at = |i: usize, foot: usize| {
         let i = i.min(n - 1);
         let f = &plan.frames[i];
@@ -232,7 +245,11 @@ pub fn plan_steps(plan: &RootPlan, style: &BodyStyle) -> Vec<Step> {
         // Cadence from the speed the body will have during this step, not the current one, so
         // the first step out of a standstill is a real step.
         let ahead = (i + (0.3 * FPS) as usize).min(n - 1);
-        let p = params_for(plan.frames[ahead].gait, plan.frames[i..=ahead].iter().map(|f| f.speed).fold(0.0, f32::max), style);
+        let p = params_for(
+            plan.frames[ahead].gait,
+            plan.frames[i..=ahead].iter().map(|f| f.speed).fold(0.0, f32::max),
+            style,
+        );
         let period = 1.0 / p.cadence;
         let period_frames = (period * FPS).round() as usize;
         let swing_frames = ((p.swing_fraction * 2.0 * period * FPS).round() as usize).max(7);
@@ -289,7 +306,15 @@ pub fn plan_steps(plan: &RootPlan, style: &BodyStyle) -> Vec<Step> {
         if off.length() > reach {
             to = h_land + off.normalize() * reach;
         }
-        steps.push(Step { foot, lift: i, land, from: plant[foot].0, from_yaw: plant[foot].1, to, to_yaw });
+        steps.push(Step {
+            foot,
+            lift: i,
+            land,
+            from: plant[foot].0,
+            from_yaw: plant[foot].1,
+            to,
+            to_yaw,
+        });
         plant[foot] = (to, to_yaw);
         swing_until[foot] = land + 2;
         last_foot = Some(foot);
@@ -325,7 +350,13 @@ struct FootFrame {
 }
 
 /// Pass 2: foot trajectories for all frames.
-fn foot_frames(rig: &Rig, plan: &RootPlan, steps: &[Step], style: &BodyStyle, foot: usize) -> Vec<FootFrame> {
+fn foot_frames(
+    rig: &Rig,
+    plan: &RootPlan,
+    steps: &[Step],
+    style: &BodyStyle,
+    foot: usize,
+) -> Vec<FootFrame> {
     let n = plan.len();
     let leg = &rig.legs[foot];
     let ball = leg.ball_from_ankle;
@@ -367,8 +398,17 @@ fn foot_frames(rig: &Rig, plan: &RootPlan, steps: &[Step], style: &BodyStyle, fo
             let ankle = a0.lerp(a1, e) + Vec3::Y * lift;
             let yaw = s.from_yaw + angle_diff(s.from_yaw, s.to_yaw) * e;
             // Pitch: heel-up at lift-off → slightly toe-up mid-swing → strike pitch at landing.
-            let pitch = if u < 0.5 { -toe_off + (toe_off + 0.1) * min_jerk(u / 0.5) } else { 0.1 + (strike - 0.1) * min_jerk((u - 0.5) / 0.5) };
-            out.push(FootFrame { ankle, rot: foot_rotation(yaw, pitch), toe: foot_rotation(yaw, pitch * 0.5), planted: false });
+            let pitch = if u < 0.5 {
+                -toe_off + (toe_off + 0.1) * min_jerk(u / 0.5)
+            } else {
+                0.1 + (strike - 0.1) * min_jerk((u - 0.5) / 0.5)
+            };
+            out.push(FootFrame {
+                ankle,
+                rot: foot_rotation(yaw, pitch),
+                toe: foot_rotation(yaw, pitch * 0.5),
+                planted: false,
+            });
             continue;
         }
         // Planted: on the last landed step's target (or the start).
@@ -379,16 +419,25 @@ fn foot_frames(rig: &Rig, plan: &RootPlan, steps: &[Step], style: &BodyStyle, fo
             None => (first_pos, first_yaw, None),
         };
         let rollin = 4usize;
-        let heel_off = ((0.18 * 2.0 / params_for(f.gait, f.speed, style).cadence) * FPS).round() as usize;
+        let heel_off =
+            ((0.18 * 2.0 / params_for(f.gait, f.speed, style).cadence) * FPS).round() as usize;
         let (ankle, rot, toe) = match (landed_at, next) {
             (Some(l), _) if i < l + rollin => {
                 let pitch = strike * (1.0 - min_jerk((i - l) as f32 / rollin as f32));
-                (ankle_heel_pivot(g, yaw, pitch), foot_rotation(yaw, pitch), foot_rotation(yaw, pitch))
+                (
+                    ankle_heel_pivot(g, yaw, pitch),
+                    foot_rotation(yaw, pitch),
+                    foot_rotation(yaw, pitch),
+                )
             }
             (_, Some(nx)) if nx.lift <= i + heel_off && nx.lift > i => {
                 let w = 1.0 - (nx.lift - i) as f32 / heel_off.max(1) as f32;
                 let pitch = -toe_off * min_jerk(w);
-                (ankle_ball_pivot(g, yaw, pitch), foot_rotation(yaw, pitch), Mat3::from_rotation_y(yaw))
+                (
+                    ankle_ball_pivot(g, yaw, pitch),
+                    foot_rotation(yaw, pitch),
+                    Mat3::from_rotation_y(yaw),
+                )
             }
             _ => (to_vec3(g, ankle_h), Mat3::from_rotation_y(yaw), Mat3::from_rotation_y(yaw)),
         };
@@ -403,7 +452,8 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
     let n = plan.len();
     let steps = plan_steps(plan, style);
     let feet = [foot_frames(rig, plan, &steps, style, 0), foot_frames(rig, plan, &steps, style, 1)];
-    let params: Vec<GaitParams> = plan.frames.iter().map(|f| params_for(f.gait, f.speed, style)).collect();
+    let params: Vec<GaitParams> =
+        plan.frames.iter().map(|f| params_for(f.gait, f.speed, style)).collect();
     let series = |f: &dyn Fn(&GaitParams) -> f32, tau: f32| {
         let mut v: Vec<f32> = params.iter().map(f).collect();
         smooth_series(&mut v, tau);
@@ -426,7 +476,8 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
     let mut sway_z = vec![0.0f32; n];
     for i in 0..n {
         let f = plan.frames[i];
-        let support: Vec<Vec3> = (0..2).filter(|&ft| feet[ft][i].planted).map(|ft| feet[ft][i].ankle).collect();
+        let support: Vec<Vec3> =
+            (0..2).filter(|&ft| feet[ft][i].planted).map(|ft| feet[ft][i].ankle).collect();
         if support.is_empty() {
             continue;
         }
@@ -525,23 +576,39 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
         pose.root_translation = Vec3::new(f.pos.x + sway_x[i], height[i], f.pos.y + sway_z[i]);
         // The pelvis turns partly toward where the feet point (turning on the spot), so the
         // hips need not twist past their range.
-        let planted_yaws: Vec<f32> = (0..2).filter(|&ft| feet[ft][i].planted).map(|ft| {
-            let fw = feet[ft][i].rot * Vec3::Z;
-            fw.x.atan2(fw.z)
-        }).collect();
+        let planted_yaws: Vec<f32> = (0..2)
+            .filter(|&ft| feet[ft][i].planted)
+            .map(|ft| {
+                let fw = feet[ft][i].rot * Vec3::Z;
+                fw.x.atan2(fw.z)
+            })
+            .collect();
         let feet_yaw = match planted_yaws.len() {
             0 => f.heading,
             1 => planted_yaws[0],
             _ => planted_yaws[0] + angle_diff(planted_yaws[0], planted_yaws[1]) * 0.5,
         };
         let twist = -twist_gain[i] * fwd_split[i] + 0.5 * angle_diff(f.heading, feet_yaw);
-        let list = 0.25 * (bob[i] / 0.03).clamp(-1.0, 1.0) * 0.05 * if fwd_split[i] > 0.0 { 1.0 } else { -1.0 };
+        let list = 0.25
+            * (bob[i] / 0.03).clamp(-1.0, 1.0)
+            * 0.05
+            * if fwd_split[i] > 0.0 { 1.0 } else { -1.0 };
         let total_lean = lean[i] + extra_lean[i];
-        pose.rotations[0] = Mat3::from_rotation_y(f.heading + twist) * Mat3::from_rotation_x(total_lean * 0.25) * Mat3::from_rotation_z(list);
+        pose.rotations[0] = Mat3::from_rotation_y(f.heading + twist)
+            * Mat3::from_rotation_x(total_lean * 0.25)
+            * Mat3::from_rotation_z(list);
         for leg in 0..2 {
             let ff = feet[leg][i];
             let pole = ff.rot * Vec3::Z + pose.rotations[0] * Vec3::Z;
-            let err = solve_leg(rig, limits, &mut pose, leg, ff.ankle, ff.rot, Vec3::new(pole.x, 0.0, pole.z));
+            let err = solve_leg(
+                rig,
+                limits,
+                &mut pose,
+                leg,
+                ff.ankle,
+                ff.rot,
+                Vec3::new(pole.x, 0.0, pole.z),
+            );
             if err > max_leg_error_m {
                 max_leg_error_m = err;
                 worst_leg_frame = i;
@@ -551,7 +618,12 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
         // Spine: finish the lean and counter-rotate the chest against the pelvis twist.
         let shares = [0.4, 0.3, 0.3];
         for (k, &s) in spine.iter().enumerate() {
-            pose.rotations[s] = limits.clamp(s, Mat3::from_rotation_y(-twist * 0.9 * shares[k] - 0.0) * Mat3::from_rotation_x(total_lean * 0.75 * shares[k]) * Mat3::from_rotation_z(-list * shares[k]));
+            pose.rotations[s] = limits.clamp(
+                s,
+                Mat3::from_rotation_y(-twist * 0.9 * shares[k] - 0.0)
+                    * Mat3::from_rotation_x(total_lean * 0.75 * shares[k])
+                    * Mat3::from_rotation_z(-list * shares[k]),
+            );
         }
         // Head: keep the gaze level (or on the look target).
         let (rot, pos) = world_frames(rig, &pose);
@@ -568,7 +640,9 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
         set_world_rotation(limits, &mut pose, head, want);
         // Arms.
         for hand in Hand::BOTH {
-            let swing = arm_amp[i] * (fwd_split[i] / 0.3).clamp(-1.0, 1.0) * if hand == Hand::Left { -1.0 } else { 1.0 };
+            let swing = arm_amp[i]
+                * (fwd_split[i] / 0.3).clamp(-1.0, 1.0)
+                * if hand == Hand::Left { -1.0 } else { 1.0 };
             relaxed_arm(rig, limits, &mut pose, hand, swing, elbow[i], style.finger_curl);
         }
         poses.push(pose);
@@ -579,7 +653,15 @@ pub fn solve(rig: &Rig, limits: &JointLimits, plan: &RootPlan, style: &BodyStyle
 
 /// A hanging, swinging arm: shoulder flexion `swing` (radians, + forward), total elbow bend
 /// `elbow` (radians from straight), palm toward the thigh, relaxed fingers.
-pub fn relaxed_arm(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, swing: f32, elbow: f32, finger_curl: f32) {
+pub fn relaxed_arm(
+    rig: &Rig,
+    limits: &JointLimits,
+    pose: &mut Pose,
+    hand: Hand,
+    swing: f32,
+    elbow: f32,
+    finger_curl: f32,
+) {
     let a = &rig.arms[hand as usize];
     let (rot, _) = world_frames(rig, pose);
     let chest = rot[j("spine3")];
@@ -611,8 +693,13 @@ pub fn relaxed_arm(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand,
     }
     set_world_rotation(limits, pose, a.wrist, want);
     for finger in 0..5 {
-        let c = if finger == 4 { finger_curl * 0.5 } else { finger_curl * (1.0 + 0.25 * (finger as f32 - 1.0).max(0.0) / 2.0) };
-        let spread = [0.05, 0.0, -0.1, -0.05, 0.0][finger] * if hand == Hand::Left { 1.0 } else { 1.0 };
+        let c = if finger == 4 {
+            finger_curl * 0.5
+        } else {
+            finger_curl * (1.0 + 0.25 * (finger as f32 - 1.0).max(0.0) / 2.0)
+        };
+        let spread =
+            [0.05, 0.0, -0.1, -0.05, 0.0][finger] * if hand == Hand::Left { 1.0 } else { 1.0 };
         set_finger(rig, limits, pose, hand, finger, c.min(1.0), spread);
     }
 }
@@ -635,8 +722,11 @@ mod tests {
                     let (_, p1) = world_frames(&rig, &m.poses[i]);
                     let l = &rig.legs[leg];
                     // Ball or heel: at least one of them is fixed on every stance frame.
-                    let ball = Vec2::new(p1[l.toe].x - p0[l.toe].x, p1[l.toe].z - p0[l.toe].z).length();
-                    let ank = Vec2::new(p1[l.ankle].x - p0[l.ankle].x, p1[l.ankle].z - p0[l.ankle].z).length();
+                    let ball =
+                        Vec2::new(p1[l.toe].x - p0[l.toe].x, p1[l.toe].z - p0[l.toe].z).length();
+                    let ank =
+                        Vec2::new(p1[l.ankle].x - p0[l.ankle].x, p1[l.ankle].z - p0[l.ankle].z)
+                            .length();
                     worst_slide = worst_slide.max(ball.min(ank + 0.0));
                 }
             }
@@ -648,7 +738,12 @@ mod tests {
 
     #[test]
     fn walks_and_turns_with_planted_feet() {
-        for (gait, speed) in [(GaitKind::Walk, 1.3), (GaitKind::Run, 3.5), (GaitKind::CrouchWalk, 0.6), (GaitKind::Jog, 2.4)] {
+        for (gait, speed) in [
+            (GaitKind::Walk, 1.3),
+            (GaitKind::Run, 3.5),
+            (GaitKind::CrouchWalk, 0.6),
+            (GaitKind::Jog, 2.4),
+        ] {
             let mut plan = RootPlan::start(Vec2::ZERO, 0.0);
             plan.walk_to(Vec2::new(2.0, 4.0), 1.2, gait, speed, Facing::Forward, None);
             plan.hold(0.5, 0.0, 0.0, None);

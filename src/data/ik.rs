@@ -45,7 +45,12 @@ fn parent_world(pose: &Pose, joint: usize) -> Mat3 {
 
 /// Sets `joint`'s local rotation so that its world rotation is `world` (as far as its limits
 /// allow). Returns the clamped local rotation.
-pub fn set_world_rotation(limits: &JointLimits, pose: &mut Pose, joint: usize, world: Mat3) -> Mat3 {
+pub fn set_world_rotation(
+    limits: &JointLimits,
+    pose: &mut Pose,
+    joint: usize,
+    world: Mat3,
+) -> Mat3 {
     let local = orthonormalize(parent_world(pose, joint).transpose() * world);
     let clamped = limits.clamp(joint, local);
     pose.rotations[joint] = clamped;
@@ -56,13 +61,23 @@ pub fn set_world_rotation(limits: &JointLimits, pose: &mut Pose, joint: usize, w
 /// twist stay 0): places the ankle at `ankle_target`, the knee toward `pole` (a world direction,
 /// typically the foot's forward), and the foot at world rotation `foot_world`. The pelvis
 /// rotation must already be set. Returns the remaining ankle error in metres.
-pub fn solve_leg(rig: &Rig, limits: &JointLimits, pose: &mut Pose, leg: usize, ankle_target: Vec3, foot_world: Mat3, pole: Vec3) -> f32 {
+pub fn solve_leg(
+    rig: &Rig,
+    limits: &JointLimits,
+    pose: &mut Pose,
+    leg: usize,
+    ankle_target: Vec3,
+    foot_world: Mat3,
+    pole: Vec3,
+) -> f32 {
     let l = &rig.legs[leg];
     let knee_lim = limits.limits[l.knee].expect("knees are limited");
     let hip_world_pos = pose.root_translation + pose.rotations[0] * rig.hip_from_pelvis[leg];
     let knee_rel = rig.rest(l.knee) - rig.rest(l.hip);
     let shin = rig.rest(l.ankle) - rig.rest(l.knee);
-    let ankle_rel = |theta: f32| knee_rel + knee_lim.compose(JointAngles { flex: theta, side: 0.0, twist: 0.0 }) * shin;
+    let ankle_rel = |theta: f32| {
+        knee_rel + knee_lim.compose(JointAngles { flex: theta, side: 0.0, twist: 0.0 }) * shin
+    };
     let want = (ankle_target - hip_world_pos).length();
     let (lo_t, hi_t) = (knee_lim.flex.0.max(0.0), knee_lim.flex.1);
     // d(theta) falls monotonically from (nearly) straight to fully bent.
@@ -87,7 +102,8 @@ pub fn solve_leg(rig: &Rig, limits: &JointLimits, pose: &mut Pose, leg: usize, a
     let hip_local = set_world_rotation(limits, pose, l.hip, hip_world);
     pose.rotations[l.knee] = knee_local;
     let knee_world = pose.rotations[0] * hip_local * knee_local;
-    pose.rotations[l.ankle] = limits.clamp(l.ankle, orthonormalize(knee_world.transpose() * foot_world));
+    pose.rotations[l.ankle] =
+        limits.clamp(l.ankle, orthonormalize(knee_world.transpose() * foot_world));
     let (_, pos) = world_frames(rig, pose);
     pos[l.ankle].distance(ankle_target)
 }
@@ -201,7 +217,15 @@ fn finger_curl(c: f32, thumb: bool) -> [f32; 3] {
 
 /// Sets finger `finger` (index in FINGERS order) of `hand` to curl `c` with `spread` radians of
 /// side rotation at its base.
-pub fn set_finger(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, finger: usize, c: f32, spread: f32) {
+pub fn set_finger(
+    rig: &Rig,
+    limits: &JointLimits,
+    pose: &mut Pose,
+    hand: Hand,
+    finger: usize,
+    c: f32,
+    spread: f32,
+) {
     let joints = rig.finger_joints(hand)[finger];
     let flex = finger_curl(c, finger == 4);
     for (k, &jt) in joints.iter().enumerate() {
@@ -231,7 +255,16 @@ pub const TIP_SKIN_M: f32 = 0.004;
 /// whose fingertip is nearest to `target` (the handle). If no curl is clear of the obstacle,
 /// the one nearest the target is used. Returns each finger's curl.
 #[allow(clippy::too_many_arguments)]
-pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Hand, obstacle: &dyn Fn(Vec3) -> f32, target: &dyn Fn(Vec3) -> f32, start: f32, max_curl: f32) -> [f32; 5] {
+pub fn grasp_surface(
+    rig: &Rig,
+    limits: &JointLimits,
+    pose: &mut Pose,
+    hand: Hand,
+    obstacle: &dyn Fn(Vec3) -> f32,
+    target: &dyn Fn(Vec3) -> f32,
+    start: f32,
+    max_curl: f32,
+) -> [f32; 5] {
     let mut out = [max_curl; 5];
     let steps = 40;
     for (finger, curl) in out.iter_mut().enumerate() {
@@ -243,7 +276,9 @@ pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Han
             let pts = finger_points(rig, pose, hand, finger);
             // Joints and the middle of every phalanx keep their skin depth off the surface.
             let mids = [(pts[0] + pts[1]) * 0.5, (pts[1] + pts[2]) * 0.5, (pts[2] + pts[3]) * 0.5];
-            let clear = pts[1..3].iter().chain(mids.iter()).all(|p| obstacle(*p) >= FINGER_SKIN_M - 1e-4) && obstacle(pts[3]) >= TIP_SKIN_M - 1e-4;
+            let clear =
+                pts[1..3].iter().chain(mids.iter()).all(|p| obstacle(*p) >= FINGER_SKIN_M - 1e-4)
+                    && obstacle(pts[3]) >= TIP_SKIN_M - 1e-4;
             let d = target(pts[3]);
             if clear && best_clear.is_none_or(|(bd, _)| d < bd) {
                 best_clear = Some((d, c));
@@ -258,7 +293,6 @@ pub fn grasp_surface(rig: &Rig, limits: &JointLimits, pose: &mut Pose, hand: Han
     }
     out
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -289,9 +323,22 @@ mod tests {
             let wrist = rig.arms[hand as usize].wrist;
             let target = gp[wrist];
             let mut pose = rig.skeleton.rest_pose();
-            let err = solve_ccd(&rig, &limits, &mut pose, &arm_chain(&rig, hand), Effector { joint: wrist, offset: Vec3::ZERO }, target, None, CcdSettings { iterations: 200, tolerance_m: 1e-4 });
+            let err = solve_ccd(
+                &rig,
+                &limits,
+                &mut pose,
+                &arm_chain(&rig, hand),
+                Effector { joint: wrist, offset: Vec3::ZERO },
+                target,
+                None,
+                CcdSettings { iterations: 200, tolerance_m: 1e-4 },
+            );
             worst = worst.max(err);
-            assert!(limits.violations(&pose).is_empty(), "limits violated: {:?}", limits.violations(&pose));
+            assert!(
+                limits.violations(&pose).is_empty(),
+                "limits violated: {:?}",
+                limits.violations(&pose)
+            );
         }
         assert!(worst < 0.005, "worst CCD error {worst} m");
     }
@@ -306,10 +353,22 @@ mod tests {
             pose.root_translation = Vec3::new(0.0, rng.uniform(0.62, 0.86), 0.0);
             let leg = (rng.next_u64() % 2) as usize;
             let side = if leg == 0 { 1.0 } else { -1.0 };
-            let target = Vec3::new(side * rng.uniform(0.06, 0.16), rig.legs[leg].ankle_height, rng.uniform(-0.25, 0.3));
+            let target = Vec3::new(
+                side * rng.uniform(0.06, 0.16),
+                rig.legs[leg].ankle_height,
+                rng.uniform(-0.25, 0.3),
+            );
             let err = solve_leg(&rig, &limits, &mut pose, leg, target, Mat3::IDENTITY, Vec3::Z);
             assert!(err < 0.005, "ankle error {err}");
-            assert!(limits.violations(&pose).is_empty(), "{:?}", limits.violations(&pose).iter().map(|(j, _)| limits.describe(*j, pose.rotations[*j])).collect::<Vec<_>>());
+            assert!(
+                limits.violations(&pose).is_empty(),
+                "{:?}",
+                limits
+                    .violations(&pose)
+                    .iter()
+                    .map(|(j, _)| limits.describe(*j, pose.rotations[*j]))
+                    .collect::<Vec<_>>()
+            );
         }
     }
 }

@@ -18,7 +18,9 @@
 use glam::{Mat3, Quat, Vec2, Vec3};
 
 use super::gait::{solve, BodyStyle};
-use super::ik::{arm_chain, grasp_surface, set_finger, solve_ccd, world_frames, CcdSettings, Effector};
+use super::ik::{
+    arm_chain, grasp_surface, set_finger, solve_ccd, world_frames, CcdSettings, Effector,
+};
 use super::limits::JointLimits;
 use super::rig::{aim, Rig};
 use super::sequence::{Action, HandUse, Segment, FPS};
@@ -51,7 +53,10 @@ impl HandleGeometry {
         let part = object.primary();
         let mesh = part.handle_mesh();
         if mesh.triangles.is_empty() {
-            return Err(Error::invalid(format!("object {:?}: primary part {:?} has no handle triangles", object.name, part.name)));
+            return Err(Error::invalid(format!(
+                "object {:?}: primary part {:?} has no handle triangles",
+                object.name, part.name
+            )));
         }
         let (lo, hi) = mesh
             .triangles
@@ -60,9 +65,20 @@ impl HandleGeometry {
             .map(|&i| mesh.positions[i as usize])
             .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), p| (lo.min(p), hi.max(p)));
         let ext = hi - lo;
-        let (axis, half_length, thickness) = if ext.y >= ext.x { (Vec3::Y, ext.y * 0.5, ext.x) } else { (Vec3::X, ext.x * 0.5, ext.y) };
+        let (axis, half_length, thickness) = if ext.y >= ext.x {
+            (Vec3::Y, ext.y * 0.5, ext.x)
+        } else {
+            (Vec3::X, ext.x * 0.5, ext.y)
+        };
         let c = (lo + hi) * 0.5;
-        Ok(Self { center: Vec3::new(c.x, c.y, hi.z - thickness * 0.5), axis, outward: Vec3::Z, half_thickness: thickness * 0.5, half_length, mesh })
+        Ok(Self {
+            center: Vec3::new(c.x, c.y, hi.z - thickness * 0.5),
+            axis,
+            outward: Vec3::Z,
+            half_thickness: thickness * 0.5,
+            half_length,
+            mesh,
+        })
     }
 }
 
@@ -130,7 +146,15 @@ pub const GRASP_BETA_RAD: f32 = 1.15;
 
 /// World grasp frame (wrist position, wrist world rotation) for `hand` holding the handle at
 /// `grasp` (part rest frame) under `state`.
-fn grasp_frame(rig: &Rig, object: &ArticulatedObject, h: &HandleGeometry, grasp: Vec3, state: &ObjectState, hand: Hand, shoulder: Vec3) -> (Vec3, Mat3) {
+fn grasp_frame(
+    rig: &Rig,
+    object: &ArticulatedObject,
+    h: &HandleGeometry,
+    grasp: Vec3,
+    state: &ObjectState,
+    hand: Hand,
+    shoulder: Vec3,
+) -> (Vec3, Mat3) {
     let t = object.world_from_part(object.primary_part, state);
     let g = t.transform_point3(grasp);
     let a = t.transform_vector3(h.axis).normalize();
@@ -202,7 +226,14 @@ impl Script {
 
 /// Builds the interaction. The object must be a catalog-like object with a handle on its
 /// primary part.
-pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, spec: &InteractionSpec, style: &BodyStyle, rng: &mut SplitMix64) -> Result<Synthesized> {
+pub fn synthesize(
+    rig: &Rig,
+    limits: &JointLimits,
+    object: &ArticulatedObject,
+    spec: &InteractionSpec,
+    style: &BodyStyle,
+    rng: &mut SplitMix64,
+) -> Result<Synthesized> {
     if spec.action == Action::Locomotion || spec.hands == HandUse::None {
         return Err(Error::invalid("interaction spec needs an object action and a hand"));
     }
@@ -224,9 +255,12 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     let world_from_base = object.world_from_base();
     let front_n = world_from_base.transform_vector3(Vec3::Z).normalize();
     let n_xz = Vec2::new(front_n.x, front_n.z).normalize();
-    let grasp_world = |v: f32, hand: usize| object.world_from_part(object.primary_part, &state(v)).transform_point3(grasp_points[hand]);
+    let grasp_world = |v: f32, hand: usize| {
+        object.world_from_part(object.primary_part, &state(v)).transform_point3(grasp_points[hand])
+    };
     let grasp_mid = |v: f32| {
-        let used: Vec<Vec3> = (0..2).filter(|&k| hands_used[k]).map(|k| grasp_world(v, k)).collect();
+        let used: Vec<Vec3> =
+            (0..2).filter(|&k| hands_used[k]).map(|k| grasp_world(v, k)).collect();
         used.iter().fold(Vec3::ZERO, |a, b| a + *b) / used.len() as f32
     };
     let handle_height = grasp_mid(0.0).y;
@@ -284,10 +318,20 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
         }
     };
     // For revolute doors the body cannot follow past ~70° around the hinge.
-    let open_value = if kind == JointKind::Revolute { open_value.min(phi0 + 1.22 - delta).max(0.5f32.min(hi)) } else { open_value };
+    let open_value = if kind == JointKind::Revolute {
+        open_value.min(phi0 + 1.22 - delta).max(0.5f32.min(hi))
+    } else {
+        open_value
+    };
     // Reaching inside needs the door well out of the way.
-    let open_value = if matches!(spec.action, Action::TakeOut | Action::PutIn) && kind == JointKind::Revolute { open_value.max((1.5f32).min(hi)) } else { open_value };
-    let initial = if spec.action == Action::Close { open_value } else { spec.initial_value.clamp(lo, hi) };
+    let open_value =
+        if matches!(spec.action, Action::TakeOut | Action::PutIn) && kind == JointKind::Revolute {
+            open_value.max((1.5f32).min(hi))
+        } else {
+            open_value
+        };
+    let initial =
+        if spec.action == Action::Close { open_value } else { spec.initial_value.clamp(lo, hi) };
 
     // Start of the approach.
     let front_point = {
@@ -315,44 +359,48 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     s.sync();
 
     // Grasp, move the part, release: reused for open and close.
-    let grab_move_release = |s: &mut Script, rng: &mut SplitMix64, from: f32, to: f32, label: &str| {
-        let t0 = s.plan.len();
-        s.plan.hold(rng.uniform(0.55, 0.85), crouch, lean, look(from));
-        s.sync();
-        s.ramp(hands_used, t0, HandMode::ToHandle);
-        s.segment(t0, "reach");
-        let t1 = s.plan.len();
-        // Long enough for the part's travel and for the feet to follow the stance path at a
-        // comfortable shuffle (≤ 0.55 m/s).
-        let path_len: f32 = (0..20).map(|k| {
-            let a = stance_at(from + (to - from) * k as f32 / 20.0).0;
-            let b = stance_at(from + (to - from) * (k + 1) as f32 / 20.0).0;
-            a.distance(b)
-        }).sum();
-        // A minimum-jerk profile peaks at 1.875× its mean speed.
-        let move_secs = (spec.move_secs * ((to - from).abs() / (hi - lo).max(1e-3)).max(0.35)).max(path_len * 1.875 / 0.55);
-        let n = secs(move_secs);
-        let mut targets = Vec::with_capacity(n);
-        let mut values = Vec::with_capacity(n);
-        for k in 1..=n {
-            let v = from + (to - from) * min_jerk(k as f32 / n as f32);
-            let (p, hd) = stance_at(v);
-            targets.push((p, hd, crouch, lean));
-            values.push(v);
-        }
-        s.plan.follow(&targets, look(to));
-        s.states.extend(values);
-        s.sync();
-        s.segment(t1, label);
-        let t2 = s.plan.len();
-        s.plan.hold(rng.uniform(0.1, 0.3), crouch, lean, look(to));
-        s.sync();
-        let t3 = s.plan.len();
-        s.plan.hold(rng.uniform(0.45, 0.7), crouch * 0.5, lean * 0.5, look(to));
-        s.sync();
-        s.ramp(hands_used, t3, HandMode::FromHandle);
-        s.segment(t2, "release");
-    };
+    let grab_move_release =
+        |s: &mut Script, rng: &mut SplitMix64, from: f32, to: f32, label: &str| {
+            let t0 = s.plan.len();
+            s.plan.hold(rng.uniform(0.55, 0.85), crouch, lean, look(from));
+            s.sync();
+            s.ramp(hands_used, t0, HandMode::ToHandle);
+            s.segment(t0, "reach");
+            let t1 = s.plan.len();
+            // Long enough for the part's travel and for the feet to follow the stance path at a
+            // comfortable shuffle (≤ 0.55 m/s).
+            let path_len: f32 = (0..20)
+                .map(|k| {
+                    let a = stance_at(from + (to - from) * k as f32 / 20.0).0;
+                    let b = stance_at(from + (to - from) * (k + 1) as f32 / 20.0).0;
+                    a.distance(b)
+                })
+                .sum();
+            // A minimum-jerk profile peaks at 1.875× its mean speed.
+            let move_secs = (spec.move_secs * ((to - from).abs() / (hi - lo).max(1e-3)).max(0.35))
+                .max(path_len * 1.875 / 0.55);
+            let n = secs(move_secs);
+            let mut targets = Vec::with_capacity(n);
+            let mut values = Vec::with_capacity(n);
+            for k in 1..=n {
+                let v = from + (to - from) * min_jerk(k as f32 / n as f32);
+                let (p, hd) = stance_at(v);
+                targets.push((p, hd, crouch, lean));
+                values.push(v);
+            }
+            s.plan.follow(&targets, look(to));
+            s.states.extend(values);
+            s.sync();
+            s.segment(t1, label);
+            let t2 = s.plan.len();
+            s.plan.hold(rng.uniform(0.1, 0.3), crouch, lean, look(to));
+            s.sync();
+            let t3 = s.plan.len();
+            s.plan.hold(rng.uniform(0.45, 0.7), crouch * 0.5, lean * 0.5, look(to));
+            s.sync();
+            s.ramp(hands_used, t3, HandMode::FromHandle);
+            s.segment(t2, "release");
+        };
 
     match spec.action {
         Action::Open => {
@@ -415,7 +463,14 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
             if let Some(w) = around {
                 s.plan.shift_to(w, heading_of(door_pos - w), 0.5, 0.0, 0.0, look(open_value));
             }
-            s.plan.shift_to(door_pos, door_heading, rng.uniform(0.8, 1.2), crouch, lean, look(open_value));
+            s.plan.shift_to(
+                door_pos,
+                door_heading,
+                rng.uniform(0.8, 1.2),
+                crouch,
+                lean,
+                look(open_value),
+            );
             s.sync();
             s.segment(t, "step_to_door");
             grab_move_release(&mut s, rng, open_value, 0.0, "close");
@@ -425,8 +480,17 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
     if spec.step_back {
         t = s.plan.len();
         let last = s.plan.last();
-        let back = last.pos + n_xz * rng.uniform(0.35, 0.8) + body_left(last.heading) * rng.uniform(-0.3, 0.3);
-        s.plan.walk_to(back, last.heading + rng.uniform(-0.4, 0.4), GaitKind::Walk, 0.6, Facing::Fixed(last.heading), None);
+        let back = last.pos
+            + n_xz * rng.uniform(0.35, 0.8)
+            + body_left(last.heading) * rng.uniform(-0.3, 0.3);
+        s.plan.walk_to(
+            back,
+            last.heading + rng.uniform(-0.4, 0.4),
+            GaitKind::Walk,
+            0.6,
+            Facing::Fixed(last.heading),
+            None,
+        );
         s.sync();
         s.segment(t, "step_back");
     }
@@ -459,12 +523,28 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                 }
                 let arm = &rig.arms[hi_];
                 let (_, pos_now) = world_frames(rig, &poses[i]);
-                let (grasp_pos, grasp_rot) = grasp_frame(rig, object, &h, grasp_points[hi_], &st, hand, pos_now[arm.shoulder]);
-                let outward = object.world_from_part(object.primary_part, &st).transform_vector3(h.outward).normalize();
+                let (grasp_pos, grasp_rot) = grasp_frame(
+                    rig,
+                    object,
+                    &h,
+                    grasp_points[hi_],
+                    &st,
+                    hand,
+                    pos_now[arm.shoulder],
+                );
+                let outward = object
+                    .world_from_part(object.primary_part, &st)
+                    .transform_vector3(h.outward)
+                    .normalize();
                 let (free_w, free_r) = (free_pos[arm.wrist], free_rot[arm.wrist]);
                 let inside_target = {
                     let d = (-outward).normalize();
-                    let r = aim(arm.hand_dir, arm.palm_normal, (d - Vec3::Y * 0.3).normalize(), -Vec3::Y);
+                    let r = aim(
+                        arm.hand_dir,
+                        arm.palm_normal,
+                        (d - Vec3::Y * 0.3).normalize(),
+                        -Vec3::Y,
+                    );
                     (inside_open - r * arm.knuckles_from_wrist, r)
                 };
                 let pre = |target: Vec3| target + outward * 0.08;
@@ -480,18 +560,44 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                     (p, Mat3::from_quat(q))
                 };
                 let (target, finger_w, fist) = match mode {
-                    HandMode::ToHandle(u) => (blend((free_w, free_r), (grasp_pos, grasp_rot), pre(grasp_pos), u), ((u - 0.7) / 0.3).clamp(0.0, 1.0), false),
+                    HandMode::ToHandle(u) => (
+                        blend((free_w, free_r), (grasp_pos, grasp_rot), pre(grasp_pos), u),
+                        ((u - 0.7) / 0.3).clamp(0.0, 1.0),
+                        false,
+                    ),
                     HandMode::OnHandle => ((grasp_pos, grasp_rot), 1.0, false),
-                    HandMode::FromHandle(u) => (blend((free_w, free_r), (grasp_pos, grasp_rot), pre(grasp_pos), 1.0 - u), 1.0 - (u / 0.3).clamp(0.0, 1.0), false),
-                    HandMode::ToInside(u) => (blend((free_w, free_r), inside_target, pre(inside_target.0), u), ((u - 0.8) / 0.2).clamp(0.0, 1.0), true),
-                    HandMode::FromInside(u) => (blend((free_w, free_r), inside_target, pre(inside_target.0), 1.0 - u), 1.0, true),
+                    HandMode::FromHandle(u) => (
+                        blend((free_w, free_r), (grasp_pos, grasp_rot), pre(grasp_pos), 1.0 - u),
+                        1.0 - (u / 0.3).clamp(0.0, 1.0),
+                        false,
+                    ),
+                    HandMode::ToInside(u) => (
+                        blend((free_w, free_r), inside_target, pre(inside_target.0), u),
+                        ((u - 0.8) / 0.2).clamp(0.0, 1.0),
+                        true,
+                    ),
+                    HandMode::FromInside(u) => (
+                        blend((free_w, free_r), inside_target, pre(inside_target.0), 1.0 - u),
+                        1.0,
+                        true,
+                    ),
                     HandMode::Free => unreachable!(),
                 };
                 let chain = arm_chain(rig, hand);
                 // Both hands: a first pass lets the spine help each reach, a second pass with
                 // arms only puts each hand back on its target.
-                let chain: Vec<(usize, f32)> = if both && pass == 1 { chain[..3].to_vec() } else { chain.to_vec() };
-                let err = solve_ccd(rig, limits, &mut poses[i], &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, target.0, Some(target.1), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
+                let chain: Vec<(usize, f32)> =
+                    if both && pass == 1 { chain[..3].to_vec() } else { chain.to_vec() };
+                let err = solve_ccd(
+                    rig,
+                    limits,
+                    &mut poses[i],
+                    &chain,
+                    Effector { joint: arm.wrist, offset: Vec3::ZERO },
+                    target.0,
+                    Some(target.1),
+                    CcdSettings { iterations: 45, tolerance_m: 5e-4 },
+                );
                 if pass + 1 < if both { 2 } else { 1 } {
                     continue;
                 }
@@ -508,17 +614,37 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                         Some(c) if mode != HandMode::ToHandle(1.0) => c,
                         _ => {
                             let mut probe = poses[i].clone();
-                            let part_from_world = object.world_from_part(object.primary_part, &st).inverse();
+                            let part_from_world =
+                                object.world_from_part(object.primary_part, &st).inverse();
                             let scale = object.placement.scale;
                             // Fingers stop on whatever they meet first: the bar or the part
                             // behind and beside it.
-                            let dist = |p: Vec3| part_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
-                            let to_handle = |p: Vec3| handle_bvh.closest_point(part_from_world.transform_point3(p)).distance * scale;
+                            let dist = |p: Vec3| {
+                                part_bvh.closest_point(part_from_world.transform_point3(p)).distance
+                                    * scale
+                            };
+                            let to_handle = |p: Vec3| {
+                                handle_bvh
+                                    .closest_point(part_from_world.transform_point3(p))
+                                    .distance
+                                    * scale
+                            };
                             let mut probe_pose = probe.clone();
                             // Solve the grasp at the grasp target (not the blended pose).
-                            solve_ccd(rig, limits, &mut probe_pose, &chain, Effector { joint: arm.wrist, offset: Vec3::ZERO }, grasp_pos, Some(grasp_rot), CcdSettings { iterations: 45, tolerance_m: 5e-4 });
+                            solve_ccd(
+                                rig,
+                                limits,
+                                &mut probe_pose,
+                                &chain,
+                                Effector { joint: arm.wrist, offset: Vec3::ZERO },
+                                grasp_pos,
+                                Some(grasp_rot),
+                                CcdSettings { iterations: 45, tolerance_m: 5e-4 },
+                            );
                             probe = probe_pose;
-                            let c = grasp_surface(rig, limits, &mut probe, hand, &dist, &to_handle, 0.0, 0.95);
+                            let c = grasp_surface(
+                                rig, limits, &mut probe, hand, &dist, &to_handle, 0.0, 0.95,
+                            );
                             if matches!(mode, HandMode::OnHandle | HandMode::ToHandle(_)) {
                                 grasp_curls[hi_] = Some(c);
                             }
@@ -530,14 +656,30 @@ pub fn synthesize(rig: &Rig, limits: &JointLimits, object: &ArticulatedObject, s
                     let relaxed = if f == 4 { style.finger_curl * 0.5 } else { style.finger_curl };
                     // Open the hand on the way in, then close onto the target.
                     let open = relaxed * 0.2;
-                    let cf = if finger_w <= 0.0 { relaxed + (open - relaxed) * min_jerk(match mode { HandMode::ToHandle(u) | HandMode::ToInside(u) => (u / 0.7).min(1.0), HandMode::FromHandle(u) | HandMode::FromInside(u) => 1.0 - ((u - 0.3) / 0.7).clamp(0.0, 1.0), _ => 1.0 }) } else { open + (c - open) * finger_w };
+                    let cf = if finger_w <= 0.0 {
+                        relaxed
+                            + (open - relaxed)
+                                * min_jerk(match mode {
+                                    HandMode::ToHandle(u) | HandMode::ToInside(u) => {
+                                        (u / 0.7).min(1.0)
+                                    }
+                                    HandMode::FromHandle(u) | HandMode::FromInside(u) => {
+                                        1.0 - ((u - 0.3) / 0.7).clamp(0.0, 1.0)
+                                    }
+                                    _ => 1.0,
+                                })
+                    } else {
+                        open + (c - open) * finger_w
+                    };
                     set_finger(rig, limits, &mut poses[i], hand, f, cf, 0.0);
                 }
             }
         }
     }
     if let Some((i, _)) = s.states.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(Error::invalid(format!("interaction produced a non-finite object state at frame {i}")));
+        return Err(Error::invalid(format!(
+            "interaction produced a non-finite object state at frame {i}"
+        )));
     }
     Ok(Synthesized {
         poses,

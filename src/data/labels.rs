@@ -49,11 +49,19 @@ pub struct Labeller<'a> {
 }
 
 impl<'a> Labeller<'a> {
-    pub fn new(skeleton: &'a Skeleton, object: Option<&'a ArticulatedObject>, config: &BpsConfig) -> Result<Self> {
+    pub fn new(
+        skeleton: &'a Skeleton,
+        object: Option<&'a ArticulatedObject>,
+        config: &BpsConfig,
+    ) -> Result<Self> {
         let (bps, base_bvh, part_bvh) = match object {
             Some(o) => {
                 let part = &o.primary().mesh;
-                (Some(DynamicBps::new(part, config.clone())?), Some(Bvh::build(&o.world_base_mesh())?), Some(Bvh::build(part)?))
+                (
+                    Some(DynamicBps::new(part, config.clone())?),
+                    Some(Bvh::build(&o.world_base_mesh())?),
+                    Some(Bvh::build(part)?),
+                )
             }
             None => (None, None, None),
         };
@@ -63,7 +71,10 @@ impl<'a> Labeller<'a> {
     pub fn label(&self, seq: &MotionSequence) -> Result<FrameLabels> {
         seq.validate()?;
         if seq.object.is_some() != self.object.is_some() {
-            return Err(Error::invalid(format!("sequence {:?}: labeller object does not match the sequence", seq.id)));
+            return Err(Error::invalid(format!(
+                "sequence {:?}: labeller object does not match the sequence",
+                seq.id
+            )));
         }
         let n = seq.num_frames();
         let k = self.num_points;
@@ -74,7 +85,11 @@ impl<'a> Labeller<'a> {
             locomotion: Vec::with_capacity(n),
             hand_part_distance: Vec::with_capacity(n),
             world_from_part: Vec::with_capacity(n),
-            object_distances: self.bps.as_ref().map(|b| b.object_distances()).unwrap_or_else(|| vec![0.0; k]),
+            object_distances: self
+                .bps
+                .as_ref()
+                .map(|b| b.object_distances())
+                .unwrap_or_else(|| vec![0.0; k]),
         };
         for (i, pose) in seq.poses.iter().enumerate() {
             let fk = forward_kinematics(self.skeleton, pose);
@@ -88,17 +103,20 @@ impl<'a> Labeller<'a> {
                 out.world_from_part.push(Affine3A::IDENTITY);
                 continue;
             };
-            let state = ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
+            let state =
+                ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
             let world_from_part = obj.world_from_part(obj.primary_part, &state);
             let part_from_world = world_from_part.inverse();
             let scale = obj.placement.scale;
-            let canon = eff.map(|p| bps.normalization.normalize(part_from_world.transform_point3(p)));
+            let canon =
+                eff.map(|p| bps.normalization.normalize(part_from_world.transform_point3(p)));
             out.contact.push(bps.contact_labels(&canon, bps.config.contact_threshold_m / scale));
             out.effectors_canonical.push(canon);
             let part_bvh = self.part_bvh.as_ref().expect("built with the object");
             let mut hand = [f32::INFINITY; 2];
             for (e, p) in eff.iter().enumerate() {
-                let d = part_bvh.closest_point(part_from_world.transform_point3(*p)).distance * scale;
+                let d =
+                    part_bvh.closest_point(part_from_world.transform_point3(*p)).distance * scale;
                 let h = e / (NUM_HAND_EFFECTORS / 2);
                 hand[h] = hand[h].min(d);
             }
@@ -107,7 +125,12 @@ impl<'a> Labeller<'a> {
             let base_bvh = self.base_bvh.as_ref().expect("built with the object");
             let near = fk.positions().iter().any(|&p| {
                 base_bvh.closest_point_within(p, LOCOMOTION_DISTANCE_M).is_some()
-                    || part_bvh.closest_point_within(part_from_world.transform_point3(p), LOCOMOTION_DISTANCE_M / scale).is_some()
+                    || part_bvh
+                        .closest_point_within(
+                            part_from_world.transform_point3(p),
+                            LOCOMOTION_DISTANCE_M / scale,
+                        )
+                        .is_some()
             });
             out.locomotion.push(!near);
             out.world_from_part.push(world_from_part);
@@ -118,7 +141,9 @@ impl<'a> Labeller<'a> {
 
 /// Packs booleans 8 per byte, least significant bit first (the shard's `contact_bits` layout).
 pub fn pack_bits(bits: &[bool]) -> Vec<u8> {
-    bits.chunks(8).map(|c| c.iter().enumerate().fold(0u8, |acc, (i, &b)| acc | ((b as u8) << i))).collect()
+    bits.chunks(8)
+        .map(|c| c.iter().enumerate().fold(0u8, |acc, (i, &b)| acc | ((b as u8) << i)))
+        .collect()
 }
 
 /// Inverse of [`pack_bits`] for `len` booleans.
@@ -153,15 +178,25 @@ mod tests {
         let bps = labeller.bps.as_ref().unwrap();
         let mut contacts = 0;
         for i in (0..seq.num_frames()).step_by(9) {
-            let state = ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
+            let state =
+                ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
             let world_part = obj.world_part_mesh(obj.primary_part, &state);
             // Hand distance by brute force over the world part mesh.
             for h in 0..2 {
                 let brute = labels.effectors[i][h * 6..h * 6 + 6]
                     .iter()
-                    .map(|p| (0..world_part.triangles.len()).map(|t| point_triangle_distance_sq(*p, world_part.triangle(t))).fold(f32::INFINITY, f32::min).sqrt())
+                    .map(|p| {
+                        (0..world_part.triangles.len())
+                            .map(|t| point_triangle_distance_sq(*p, world_part.triangle(t)))
+                            .fold(f32::INFINITY, f32::min)
+                            .sqrt()
+                    })
                     .fold(f32::INFINITY, f32::min);
-                assert!((brute - labels.hand_part_distance[i][h]).abs() < 1e-4, "frame {i} hand {h}: {brute} vs {}", labels.hand_part_distance[i][h]);
+                assert!(
+                    (brute - labels.hand_part_distance[i][h]).abs() < 1e-4,
+                    "frame {i} hand {h}: {brute} vs {}",
+                    labels.hand_part_distance[i][h]
+                );
             }
             // Contact label k: the nearest part point of basis point k (brute force in the
             // normalized frame) within 2 cm of any effector (world units).
@@ -177,19 +212,39 @@ mod tests {
                         best_p = q;
                     }
                 }
-                let world_near = obj.world_from_part(obj.primary_part, &state).transform_point3(bps.normalization.denormalize(best_p));
-                let brute = labels.effectors[i].iter().any(|e| e.distance(world_near) <= cfg.contact_threshold_m);
+                let world_near = obj
+                    .world_from_part(obj.primary_part, &state)
+                    .transform_point3(bps.normalization.denormalize(best_p));
+                let brute = labels.effectors[i]
+                    .iter()
+                    .any(|e| e.distance(world_near) <= cfg.contact_threshold_m);
                 // Ties between equidistant triangles can pick different nearest points; allow
                 // a disagreement only within 1 mm of the threshold.
                 if brute != labels.contact[i][kk] {
-                    let d = labels.effectors[i].iter().map(|e| e.distance(world_near)).fold(f32::INFINITY, f32::min);
-                    assert!((d - cfg.contact_threshold_m).abs() < 1e-3, "frame {i} point {kk}: brute {brute}, labels {}", labels.contact[i][kk]);
+                    let d = labels.effectors[i]
+                        .iter()
+                        .map(|e| e.distance(world_near))
+                        .fold(f32::INFINITY, f32::min);
+                    assert!(
+                        (d - cfg.contact_threshold_m).abs() < 1e-3,
+                        "frame {i} point {kk}: brute {brute}, labels {}",
+                        labels.contact[i][kk]
+                    );
                 }
             }
         }
         let hc = &seq.hand_contact;
-        let grasp: Vec<f32> = (0..seq.num_frames()).flat_map(|i| (0..2usize).filter(move |&h| hc[i][h]).map(move |h| (i, h))).map(|(i, h)| labels.hand_part_distance[i][h]).collect();
-        eprintln!("{} grasp frames, hand-part distance mean {:.4} max {:.4}; text {}", grasp.len(), grasp.iter().sum::<f32>() / grasp.len().max(1) as f32, grasp.iter().cloned().fold(0.0, f32::max), seq.text);
+        let grasp: Vec<f32> = (0..seq.num_frames())
+            .flat_map(|i| (0..2usize).filter(move |&h| hc[i][h]).map(move |h| (i, h)))
+            .map(|(i, h)| labels.hand_part_distance[i][h])
+            .collect();
+        eprintln!(
+            "{} grasp frames, hand-part distance mean {:.4} max {:.4}; text {}",
+            grasp.len(),
+            grasp.iter().sum::<f32>() / grasp.len().max(1) as f32,
+            grasp.iter().cloned().fold(0.0, f32::max),
+            seq.text
+        );
         contacts += labels.contact.iter().flatten().filter(|c| **c).count();
         assert!(contacts > 0, "the sequence has contact frames");
         assert!(labels.locomotion[0], "starts far from the object");

@@ -129,7 +129,11 @@ impl JointLimit {
             (t, 2.0 * v.dot(self.twist_axis).atan2(q.w))
         };
         let swing = (q * twist_q.inverse()).to_scaled_axis();
-        JointAngles { flex: swing.dot(self.flex_axis), side: swing.dot(self.side_axis), twist: wrap(twist) }
+        JointAngles {
+            flex: swing.dot(self.flex_axis),
+            side: swing.dot(self.side_axis),
+            twist: wrap(twist),
+        }
     }
 
     pub fn compose(&self, a: JointAngles) -> Mat3 {
@@ -186,7 +190,13 @@ impl JointLimits {
         let deg = std::f32::consts::PI / 180.0;
         for r in LIMIT_TABLE {
             for side in ["left", "right"] {
-                let name = if r.joint.starts_with("left_") { r.joint.replacen("left", side, 1) } else if side == "left" { r.joint.to_string() } else { continue };
+                let name = if r.joint.starts_with("left_") {
+                    r.joint.replacen("left", side, 1)
+                } else if side == "left" {
+                    r.joint.to_string()
+                } else {
+                    continue;
+                };
                 let mirror = side == "right";
                 let jt = j(&name);
                 let child = r.child.map(|c| j(&c.replacen("left", side, 1)));
@@ -219,7 +229,14 @@ impl JointLimits {
                 flex = (flex - twist_axis * flex.dot(twist_axis)).normalize();
                 let side_axis = twist_axis.cross(flex);
                 let rad = |(lo, hi): (f32, f32)| (lo * deg, hi * deg);
-                limits[jt] = Some(JointLimit { twist_axis, flex_axis: flex, side_axis, flex: rad(r.flex), side: rad(r.side), twist: rad(r.twist) });
+                limits[jt] = Some(JointLimit {
+                    twist_axis,
+                    flex_axis: flex,
+                    side_axis,
+                    flex: rad(r.flex),
+                    side: rad(r.side),
+                    twist: rad(r.twist),
+                });
             }
         }
         Self { limits }
@@ -283,7 +300,9 @@ mod tests {
         let lim = JointLimits::new(&test_rig());
         assert!(lim.limits[0].is_none());
         for jt in 1..NUM_JOINTS {
-            let l = lim.limits[jt].as_ref().unwrap_or_else(|| panic!("{} has no limit", JOINT_NAMES[jt]));
+            let l = lim.limits[jt]
+                .as_ref()
+                .unwrap_or_else(|| panic!("{} has no limit", JOINT_NAMES[jt]));
             assert!(l.twist_axis.dot(l.flex_axis).abs() < 1e-5 && l.side_axis.is_normalized());
         }
     }
@@ -295,10 +314,19 @@ mod tests {
         for _ in 0..500 {
             let jt = 1 + (rng.next_u64() % (NUM_JOINTS as u64 - 1)) as usize;
             let l = lim.limits[jt].unwrap();
-            let a = JointAngles { flex: rng.uniform(-1.0, 1.0), side: rng.uniform(-0.8, 0.8), twist: rng.uniform(-1.5, 1.5) };
+            let a = JointAngles {
+                flex: rng.uniform(-1.0, 1.0),
+                side: rng.uniform(-0.8, 0.8),
+                twist: rng.uniform(-1.5, 1.5),
+            };
             let m = l.compose(a);
             let b = l.angles(m);
-            assert!((a.flex - b.flex).abs() < 1e-4 && (a.side - b.side).abs() < 1e-4 && (a.twist - b.twist).abs() < 1e-4, "{a:?} {b:?}");
+            assert!(
+                (a.flex - b.flex).abs() < 1e-4
+                    && (a.side - b.side).abs() < 1e-4
+                    && (a.twist - b.twist).abs() < 1e-4,
+                "{a:?} {b:?}"
+            );
             let c = l.clamp(m);
             assert!(l.violation(c) < 1e-4, "{}", lim.describe(jt, c));
         }

@@ -101,7 +101,9 @@ use std::path::{Path, PathBuf};
 use glam::{DMat3, DMat4, DQuat, DVec3, Mat3, Vec3};
 use serde_pickle::{DeOptions, HashableValue, Value};
 
-use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, Segment, FPS};
+use crate::data::sequence::{
+    Action, HandUse, MotionSequence, ObjectSpec, Provenance, Segment, FPS,
+};
 use crate::error::{read_file, Error, Result};
 use crate::object::{ArticulatedObject, CatalogParams, JointKind, ObjectCategory, Placement};
 use crate::skeleton::joints::{Hand, NUM_JOINTS, PARENTS};
@@ -145,7 +147,10 @@ const J_RIGHT_MIDDLE1: usize = 40;
 /// Loads one ParaHome sequence folder (see the module docs for the files it reads). The id is
 /// `parahome-<folder name>`.
 pub fn load_sequence(dir: &Path, body_skeleton: &Skeleton) -> Result<MotionSequence> {
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "sequence".into());
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "sequence".into());
     load(dir, None, &format!("parahome-{name}"), body_skeleton)
 }
 
@@ -189,7 +194,10 @@ pub fn sequence_dirs(root: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     walk(root, 0, &mut out)?;
     if out.is_empty() {
-        return Err(err(root, "holds no ParaHome sequence folder (one with object_transformations.pkl or smplx_seq/)"));
+        return Err(err(
+            root,
+            "holds no ParaHome sequence folder (one with object_transformations.pkl or smplx_seq/)",
+        ));
     }
     out.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
     Ok(out)
@@ -228,7 +236,9 @@ fn require(path: &Path, why: &str) -> Result<()> {
 }
 
 fn file_name(path: &Path) -> String {
-    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string())
+    path.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string())
 }
 
 fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<MotionSequence> {
@@ -247,13 +257,19 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
     let frames_from = (frames, file_name(&pose_path));
 
     let jp_path = dir.join("joint_positions.pkl");
-    let jp = if jp_path.is_file() { Some(read_joint_positions(&jp_path, &frames_from)?) } else { None };
+    let jp =
+        if jp_path.is_file() { Some(read_joint_positions(&jp_path, &frames_from)?) } else { None };
 
     let fit_up = UpAxis::vote(fit.aa.iter().map(|aa| axis_angle(aa[0]) * DVec3::Y));
     let up = match &jp {
         Some(jp) => {
-            let jp_up = UpAxis::vote(jp.iter().map(|f| f[JP_HEAD] - f[JP_PELVIS]))
-                .ok_or_else(|| err(&jp_path, "head (6) and pelvis (0) coincide on every frame; the up axis is unknown"))?;
+            let jp_up =
+                UpAxis::vote(jp.iter().map(|f| f[JP_HEAD] - f[JP_PELVIS])).ok_or_else(|| {
+                    err(
+                        &jp_path,
+                        "head (6) and pelvis (0) coincide on every frame; the up axis is unknown",
+                    )
+                })?;
             if let Some(fu) = fit_up {
                 if fu != jp_up {
                     return Err(err(
@@ -270,7 +286,8 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
             }
             jp_up
         }
-        None => fit_up.ok_or_else(|| err(&pose_path, "global_orient is empty; the up axis is unknown"))?,
+        None => fit_up
+            .ok_or_else(|| err(&pose_path, "global_orient is empty; the up axis is unknown"))?,
     };
     let c = up.to_y_up();
 
@@ -280,9 +297,13 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
     };
     let q = rest_difference(skel);
     let mut poses: Vec<Pose> = (0..frames)
-        .map(|f| Pose { root_translation: (c * pelvis_data[f]).as_vec3(), rotations: retarget_frame(&fit.aa[f], c, &q) })
+        .map(|f| Pose {
+            root_translation: (c * pelvis_data[f]).as_vec3(),
+            rotations: retarget_frame(&fit.aa[f], c, &q),
+        })
         .collect();
-    let mut joints: Vec<Vec<Vec3>> = poses.iter().map(|p| forward_kinematics(skel, p).positions()).collect();
+    let mut joints: Vec<Vec<Vec3>> =
+        poses.iter().map(|p| forward_kinematics(skel, p).positions()).collect();
     let dy = floor_offset(skel, &joints);
     for p in &mut poses {
         p.root_translation.y += dy;
@@ -299,7 +320,9 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
         .iter()
         .map(|n| dir.join(n))
         .find(|p| p.is_file())
-        .ok_or_else(|| err(&dir.join("text_annotation.json"), "is missing (and so is text_annotations.json)"))?;
+        .ok_or_else(|| {
+            err(&dir.join("text_annotation.json"), "is missing (and so is text_annotations.json)")
+        })?;
     let annotations = read_annotations(&ann_path)?;
     let mut segments: Vec<Segment> = annotations
         .iter()
@@ -316,7 +339,9 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
             _ => Some(s),
         })
         .map(|s| s.label.clone())
-        .ok_or_else(|| err(&ann_path, format!("no annotation overlaps the sequence's {frames} frames")))?;
+        .ok_or_else(|| {
+            err(&ann_path, format!("no annotation overlaps the sequence's {frames} frames"))
+        })?;
     let text_hands = parse_hands(&text);
 
     // --- Object -----------------------------------------------------------------------------
@@ -327,11 +352,13 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
     let tracks = read_object_transforms(&ot_path, &frames_from)?;
     let channels = read_joint_states(&js_path, &frames_from)?;
     let in_scene_path = dir.join("object_in_scene.json");
-    let in_scene = if in_scene_path.is_file() { Some(read_object_in_scene(&in_scene_path)?) } else { None };
+    let in_scene =
+        if in_scene_path.is_file() { Some(read_object_in_scene(&in_scene_path)?) } else { None };
 
     let mut detail = format!("{}; up={}; floor_offset_m={dy:.4}", dir.display(), up.name());
     let mut hand_contact = vec![[false; 2]; frames];
-    let (object, object_states, action, hands) = match choose_channel(&channels, in_scene.as_ref()) {
+    let (object, object_states, action, hands) = match choose_channel(&channels, in_scene.as_ref())
+    {
         None => (None, Vec::new(), Action::Locomotion, HandUse::None),
         Some(ch) => {
             let (spec, obj) = resolve_object(&ch, dir, root, &js_path)?;
@@ -362,12 +389,23 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
                 .collect();
 
             let base_key = format!("{}_base", ch.object);
-            let base = tracks.get(&base_key).and_then(|t| t.iter().flatten().next().copied()).ok_or_else(|| {
-                err(&ot_path, format!("has no {base_key:?} transform on any frame (keys: {})", list_keys(tracks.keys())))
-            })?;
+            let base = tracks
+                .get(&base_key)
+                .and_then(|t| t.iter().flatten().next().copied())
+                .ok_or_else(|| {
+                    err(
+                        &ot_path,
+                        format!(
+                            "has no {base_key:?} transform on any frame (keys: {})",
+                            list_keys(tracks.keys())
+                        ),
+                    )
+                })?;
             let interacting: Vec<usize> = (0..frames).filter(|&f| moving[f]).collect();
-            let around: Vec<usize> = if interacting.is_empty() { (0..frames).collect() } else { interacting };
-            let person = around.iter().map(|&f| pelvis_data[f]).sum::<DVec3>() / around.len() as f64;
+            let around: Vec<usize> =
+                if interacting.is_empty() { (0..frames).collect() } else { interacting };
+            let person =
+                around.iter().map(|&f| pelvis_data[f]).sum::<DVec3>() / around.len() as f64;
             let placement = placement_from_base(base, c, c.transpose() * DVec3::Y, person);
 
             let (part_key, part_track) = part_track(&tracks, &ch.object, ch.part.as_deref())
@@ -378,7 +416,10 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
                 .map(|m| to_ours(m.w_axis.truncate()))
                 .collect();
             let wrists: Vec<[Vec3; 2]> = match &jp {
-                Some(jp) => jp.iter().map(|f| [to_ours(f[JP_LEFT_WRIST]), to_ours(f[JP_RIGHT_WRIST])]).collect(),
+                Some(jp) => jp
+                    .iter()
+                    .map(|f| [to_ours(f[JP_LEFT_WRIST]), to_ours(f[JP_RIGHT_WRIST])])
+                    .collect(),
                 None => joints.iter().map(|j| [j[J_LEFT_WRIST], j[J_RIGHT_WRIST]]).collect(),
             };
             for f in 0..frames {
@@ -428,7 +469,8 @@ fn load(dir: &Path, root: Option<&Path>, id: &str, skel: &Skeleton) -> Result<Mo
         segments,
         provenance: Provenance { generator: "parahome".into(), seed: 0, parent: None, detail },
     };
-    seq.validate().map_err(|e| err(dir, format!("{dir_name} produced an invalid sequence: {e}")))?;
+    seq.validate()
+        .map_err(|e| err(dir, format!("{dir_name} produced an invalid sequence: {e}")))?;
     Ok(seq)
 }
 
@@ -650,7 +692,8 @@ fn foot_contacts(skel: &Skeleton, joints: &[Vec<Vec3>]) -> Vec<[bool; 2]> {
         .map(|f| {
             [[J_LEFT_ANKLE, J_LEFT_FOOT], [J_RIGHT_ANKLE, J_RIGHT_FOOT]].map(|side| {
                 side.iter().any(|&j| {
-                    joints[f][j].y - skel.rest_positions[j].y < FOOT_HEIGHT_M && speed(f, j) < FOOT_SPEED_MPS
+                    joints[f][j].y - skel.rest_positions[j].y < FOOT_HEIGHT_M
+                        && speed(f, j) < FOOT_SPEED_MPS
                 })
             })
         })
@@ -682,7 +725,8 @@ impl UpAxis {
             };
             counts[2 * k + usize::from(d[k] < 0.0)] += 1;
         }
-        let (best, &n) = counts.iter().enumerate().max_by_key(|&(i, &n)| (n, std::cmp::Reverse(i)))?;
+        let (best, &n) =
+            counts.iter().enumerate().max_by_key(|&(i, &n)| (n, std::cmp::Reverse(i)))?;
         (n > 0).then_some(UpAxis { axis: best / 2, positive: best % 2 == 0 })
     }
 
@@ -747,7 +791,8 @@ fn choose_channel(
 
 /// The catalog category a ParaHome object name stands for.
 fn catalog_category(name: &str) -> Option<ObjectCategory> {
-    let n: String = name.chars().filter(|c| c.is_ascii_alphanumeric()).collect::<String>().to_ascii_lowercase();
+    let n: String =
+        name.chars().filter(|c| c.is_ascii_alphanumeric()).collect::<String>().to_ascii_lowercase();
     if n.contains("refrigerator") || n.contains("fridge") || n.contains("freezer") {
         Some(ObjectCategory::Refrigerator)
     } else if n.contains("microwave") {
@@ -786,7 +831,10 @@ fn resolve_object(
             if file.is_file() {
                 let bytes = read_file(&file)?;
                 let obj = ArticulatedObject::from_glb(&bytes, &file.display().to_string())?;
-                return Ok((ObjectSpec::Glb { name: ch.object.clone(), path: format!("objects/{n}") }, obj));
+                return Ok((
+                    ObjectSpec::Glb { name: ch.object.clone(), path: format!("objects/{n}") },
+                    obj,
+                ));
             }
         }
     }
@@ -802,7 +850,12 @@ fn resolve_object(
 }
 
 /// Cross-checks an optional `joint_info.pkl` entry for `object` against the object we built.
-fn check_joint_info(dir: &Path, root: Option<&Path>, object: &str, obj: &ArticulatedObject) -> Result<()> {
+fn check_joint_info(
+    dir: &Path,
+    root: Option<&Path>,
+    object: &str,
+    obj: &ArticulatedObject,
+) -> Result<()> {
     let Some(path) = std::iter::once(dir)
         .chain(ancestors(dir, root))
         .map(|d| d.join("joint_info.pkl"))
@@ -812,25 +865,38 @@ fn check_joint_info(dir: &Path, root: Option<&Path>, object: &str, obj: &Articul
     };
     let v = load_pickle(&path)?;
     let Value::Dict(d) = &v else {
-        return Err(err(&path, format!("top level is {} but a dict object → part → info was expected", kind_of(&v))));
+        return Err(err(
+            &path,
+            format!("top level is {} but a dict object → part → info was expected", kind_of(&v)),
+        ));
     };
     let Some(entry) = get(d, object) else { return Ok(()) };
     let Value::Dict(parts) = entry else {
-        return Err(err(&path, format!("{object}: {} where a dict part → info was expected", kind_of(entry))));
+        return Err(err(
+            &path,
+            format!("{object}: {} where a dict part → info was expected", kind_of(entry)),
+        ));
     };
     let want = obj.primary().joint.kind;
     for (pk, info) in parts {
         let part = key_str(pk).unwrap_or_default();
         let Value::Dict(info) = info else {
-            return Err(err(&path, format!("{object}/{part}: {} where a dict was expected", kind_of(info))));
+            return Err(err(
+                &path,
+                format!("{object}/{part}: {} where a dict was expected", kind_of(info)),
+            ));
         };
         for field in ["axis", "pivot"] {
             if let Some(v) = get(info, field) {
-                let a = to_array(v).map_err(|e| err(&path, format!("{object}/{part}/{field}: {e}")))?;
+                let a =
+                    to_array(v).map_err(|e| err(&path, format!("{object}/{part}/{field}: {e}")))?;
                 if a.data.len() != 3 || a.data.iter().any(|x| !x.is_finite()) {
                     return Err(err(
                         &path,
-                        format!("{object}/{part}/{field} has shape {} (need 3 finite values)", shape_str(&a.shape)),
+                        format!(
+                            "{object}/{part}/{field} has shape {} (need 3 finite values)",
+                            shape_str(&a.shape)
+                        ),
                     ));
                 }
             }
@@ -842,7 +908,8 @@ fn check_joint_info(dir: &Path, root: Option<&Path>, object: &str, obj: &Articul
         let parsed = kind.as_deref().and_then(|k| {
             if ["revolute", "rotation", "rotational", "hinge"].iter().any(|w| k.contains(w)) {
                 Some(JointKind::Revolute)
-            } else if ["prismatic", "slide", "sliding", "translation"].iter().any(|w| k.contains(w)) {
+            } else if ["prismatic", "slide", "sliding", "translation"].iter().any(|w| k.contains(w))
+            {
                 Some(JointKind::Prismatic)
             } else {
                 None
@@ -881,14 +948,18 @@ fn part_track<'a>(
     let prefix = format!("{object}_");
     let motion = |t: &[Option<DMat4>]| -> f64 {
         let Some(base) = base else { return 0.0 };
-        let rel: Vec<DMat4> =
-            t.iter().zip(base).filter_map(|(p, b)| Some(b.as_ref()?.inverse() * *p.as_ref()?)).collect();
+        let rel: Vec<DMat4> = t
+            .iter()
+            .zip(base)
+            .filter_map(|(p, b)| Some(b.as_ref()?.inverse() * *p.as_ref()?))
+            .collect();
         let Some(first) = rel.first() else { return 0.0 };
         rel.iter()
             .map(|r| {
                 let d = first.inverse() * *r;
                 let rot = DMat3::from_mat4(d);
-                let cos = ((rot.x_axis.x + rot.y_axis.y + rot.z_axis.z - 1.0) * 0.5).clamp(-1.0, 1.0);
+                let cos =
+                    ((rot.x_axis.x + rot.y_axis.y + rot.z_axis.z - 1.0) * 0.5).clamp(-1.0, 1.0);
                 d.w_axis.truncate().length() + cos.acos()
             })
             .fold(0.0, f64::max)
@@ -912,7 +983,9 @@ fn part_track<'a>(
 fn placement_from_base(base: DMat4, c: DMat3, up: DVec3, person: DVec3) -> Placement {
     let r = DMat3::from_mat4(base);
     let cols = [r.x_axis, r.y_axis, r.z_axis].map(|a| a.normalize_or_zero());
-    let k_up = (0..3).max_by(|&a, &b| cols[a].dot(up).abs().total_cmp(&cols[b].dot(up).abs())).unwrap_or(2);
+    let k_up = (0..3)
+        .max_by(|&a, &b| cols[a].dot(up).abs().total_cmp(&cols[b].dot(up).abs()))
+        .unwrap_or(2);
     let origin = base.w_axis.truncate();
     let to_person = person - origin;
     let to_person = to_person - up * to_person.dot(up);
@@ -938,7 +1011,11 @@ fn placement_from_base(base: DMat4, c: DMat3, up: DVec3, person: DVec3) -> Place
 // ---------------------------------------------------------------------------------------------
 
 fn words(text: &str) -> Vec<String> {
-    text.to_lowercase().split(|c: char| !c.is_alphanumeric()).filter(|w| !w.is_empty()).map(String::from).collect()
+    text.to_lowercase()
+        .split(|c: char| !c.is_alphanumeric())
+        .filter(|w| !w.is_empty())
+        .map(String::from)
+        .collect()
 }
 
 /// Whether a word from `first` is followed (anywhere later) by a word from `then`.
@@ -951,12 +1028,19 @@ fn followed(w: &[String], first: &[&str], then: &[&str]) -> bool {
 fn parse_action(text: &str) -> Option<Action> {
     let w = words(text);
     let has = |opts: &[&str]| w.iter().any(|x| opts.contains(&x.as_str()));
-    if followed(&w, &["take", "takes", "taking", "took", "get", "gets", "getting", "pull", "pulls"], &["out"])
-        || has(&["remove", "removes", "removing"])
+    if followed(
+        &w,
+        &["take", "takes", "taking", "took", "get", "gets", "getting", "pull", "pulls"],
+        &["out"],
+    ) || has(&["remove", "removes", "removing"])
     {
         return Some(Action::TakeOut);
     }
-    if followed(&w, &["put", "puts", "putting", "place", "places", "placing", "load", "loads"], &["in", "into", "inside"]) {
+    if followed(
+        &w,
+        &["put", "puts", "putting", "place", "places", "placing", "load", "loads"],
+        &["in", "into", "inside"],
+    ) {
         return Some(Action::PutIn);
     }
     let open = has(&["open", "opens", "opening", "opened"]);
@@ -1016,7 +1100,8 @@ fn read_smplx_pose(path: &Path) -> Result<SmplxFit> {
         ));
     };
     let field = |name: &str| -> Result<Array> {
-        let v = get(d, name).ok_or_else(|| err(path, format!("has no {name:?} entry (keys: {})", dict_keys(d))))?;
+        let v = get(d, name)
+            .ok_or_else(|| err(path, format!("has no {name:?} entry (keys: {})", dict_keys(d))))?;
         to_array(v).map_err(|e| err(path, format!("{name}: {e}")))
     };
     let go = field("global_orient")?;
@@ -1035,7 +1120,11 @@ fn read_smplx_pose(path: &Path) -> Result<SmplxFit> {
         frames_of(&l, path, "left_hand_pose", Some(&n), &[15, 3])?;
         let r = field("right_hand_pose")?;
         frames_of(&r, path, "right_hand_pose", Some(&n), &[15, 3])?;
-        (0..f).flat_map(|i| l.data[i * 45..(i + 1) * 45].iter().chain(&r.data[i * 45..(i + 1) * 45]).copied()).collect()
+        (0..f)
+            .flat_map(|i| {
+                l.data[i * 45..(i + 1) * 45].iter().chain(&r.data[i * 45..(i + 1) * 45]).copied()
+            })
+            .collect()
     } else {
         return Err(err(path, format!("has no \"hand_pose\" entry (keys: {})", dict_keys(d))));
     };
@@ -1065,39 +1154,57 @@ fn read_joint_positions(path: &Path, frames: &(usize, String)) -> Result<Vec<Vec
         .collect())
 }
 
-fn read_object_transforms(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<String, Vec<Option<DMat4>>>> {
+fn read_object_transforms(
+    path: &Path,
+    frames: &(usize, String),
+) -> Result<BTreeMap<String, Vec<Option<DMat4>>>> {
     let v = load_pickle(path)?;
     let n = frames.0;
     let mut out: BTreeMap<String, Vec<Option<DMat4>>> = BTreeMap::new();
-    let per_frame = |out: &mut BTreeMap<String, Vec<Option<DMat4>>>, f: usize, fv: &Value| -> Result<()> {
-        match fv {
-            Value::None => Ok(()),
-            Value::Dict(d) => {
-                for (k, m) in d {
-                    let key = key_str(k).ok_or_else(|| err(path, format!("frame {f}: a non-string key {k:?}")))?;
-                    let what = format!("frame {f}, {key}");
-                    if let Some(m) = mat4(path, &what, m)? {
-                        out.entry(key).or_insert_with(|| vec![None; n])[f] = Some(m);
+    let per_frame =
+        |out: &mut BTreeMap<String, Vec<Option<DMat4>>>, f: usize, fv: &Value| -> Result<()> {
+            match fv {
+                Value::None => Ok(()),
+                Value::Dict(d) => {
+                    for (k, m) in d {
+                        let key = key_str(k).ok_or_else(|| {
+                            err(path, format!("frame {f}: a non-string key {k:?}"))
+                        })?;
+                        let what = format!("frame {f}, {key}");
+                        if let Some(m) = mat4(path, &what, m)? {
+                            out.entry(key).or_insert_with(|| vec![None; n])[f] = Some(m);
+                        }
                     }
+                    Ok(())
                 }
-                Ok(())
+                other => Err(err(
+                    path,
+                    format!(
+                        "frame {f}: {} where a dict \"<obj>_<part>\" → 4×4 was expected",
+                        kind_of(other)
+                    ),
+                )),
             }
-            other => Err(err(path, format!("frame {f}: {} where a dict \"<obj>_<part>\" → 4×4 was expected", kind_of(other)))),
-        }
-    };
+        };
     match &v {
         Value::Dict(d) if is_frame_keyed(d) => {
             for (k, fv) in d {
                 let f = frame_key(k).unwrap_or(usize::MAX);
                 if f >= n {
-                    return Err(err(path, format!("has frame {f} but {} has {n} frames", frames.1)));
+                    return Err(err(
+                        path,
+                        format!("has frame {f} but {} has {n} frames", frames.1),
+                    ));
                 }
                 per_frame(&mut out, f, fv)?;
             }
         }
         Value::List(items) | Value::Tuple(items) => {
             if items.len() != n {
-                return Err(err(path, format!("has {} frames but {} has {n}", items.len(), frames.1)));
+                return Err(err(
+                    path,
+                    format!("has {} frames but {} has {n}", items.len(), frames.1),
+                ));
             }
             for (f, fv) in items.iter().enumerate() {
                 per_frame(&mut out, f, fv)?;
@@ -1122,7 +1229,13 @@ fn read_object_transforms(path: &Path, frames: &(usize, String)) -> Result<BTree
             }
         }
         other => {
-            return Err(err(path, format!("top level is {} but per-frame or per-object transforms were expected", kind_of(other))))
+            return Err(err(
+                path,
+                format!(
+                    "top level is {} but per-frame or per-object transforms were expected",
+                    kind_of(other)
+                ),
+            ))
         }
     }
     Ok(out)
@@ -1141,13 +1254,19 @@ fn mat4(path: &Path, what: &str, v: &Value) -> Result<Option<DMat4>> {
     }
     let a = to_array(v).map_err(|e| err(path, format!("{what}: {e}")))?;
     if a.data.len() != 16 {
-        return Err(err(path, format!("{what} has shape {} but (4, 4) was expected", shape_str(&a.shape))));
+        return Err(err(
+            path,
+            format!("{what} has shape {} but (4, 4) was expected", shape_str(&a.shape)),
+        ));
     }
     check_finite(&a, path, what, 16)?;
     Ok(Some(row_major_mat4(&a.data)))
 }
 
-fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<String, Vec<Option<f64>>>> {
+fn read_joint_states(
+    path: &Path,
+    frames: &(usize, String),
+) -> Result<BTreeMap<String, Vec<Option<f64>>>> {
     let v = load_pickle(path)?;
     let n = frames.0;
     let mut out: BTreeMap<String, Vec<Option<f64>>> = BTreeMap::new();
@@ -1157,20 +1276,32 @@ fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<S
         }
         let a = to_array(v).map_err(|e| err(path, format!("{what}: {e}")))?;
         if a.data.len() != 1 {
-            return Err(err(path, format!("{what} has shape {} but one value was expected", shape_str(&a.shape))));
+            return Err(err(
+                path,
+                format!("{what} has shape {} but one value was expected", shape_str(&a.shape)),
+            ));
         }
         check_finite(&a, path, what, 1)?;
         Ok(Some(a.data[0]))
     };
     // A per-frame entry: object → value, or object → part → value.
-    let per_frame = |out: &mut BTreeMap<String, Vec<Option<f64>>>, f: usize, fv: &Value| -> Result<()> {
+    let per_frame = |out: &mut BTreeMap<String, Vec<Option<f64>>>,
+                     f: usize,
+                     fv: &Value|
+     -> Result<()> {
         match fv {
             Value::None => Ok(()),
             Value::Dict(d) => {
                 for (k, x) in d {
-                    let obj = key_str(k).ok_or_else(|| err(path, format!("frame {f}: a non-string key {k:?}")))?;
+                    let obj = key_str(k)
+                        .ok_or_else(|| err(path, format!("frame {f}: a non-string key {k:?}")))?;
                     let parts: Vec<(String, &Value)> = match x {
-                        Value::Dict(p) => p.iter().map(|(pk, pv)| (format!("{obj}_{}", key_str(pk).unwrap_or_default()), pv)).collect(),
+                        Value::Dict(p) => p
+                            .iter()
+                            .map(|(pk, pv)| {
+                                (format!("{obj}_{}", key_str(pk).unwrap_or_default()), pv)
+                            })
+                            .collect(),
                         _ => vec![(obj.clone(), x)],
                     };
                     for (key, pv) in parts {
@@ -1181,51 +1312,71 @@ fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<S
                 }
                 Ok(())
             }
-            other => Err(err(path, format!("frame {f}: {} where a dict object → state was expected", kind_of(other)))),
+            other => Err(err(
+                path,
+                format!("frame {f}: {} where a dict object → state was expected", kind_of(other)),
+            )),
         }
     };
     // A whole series for `key`: (F,), (F, 1), (F, k) or a list with None for absent frames.
-    let series = |out: &mut BTreeMap<String, Vec<Option<f64>>>, key: &str, t: &Value| -> Result<()> {
-        if let Value::List(items) = t {
-            if items.len() == n && items.iter().any(|x| matches!(x, Value::None)) {
-                let vals =
-                    items.iter().enumerate().map(|(f, x)| scalar(&format!("{key}, frame {f}"), x)).collect::<Result<_>>()?;
-                out.insert(key.to_string(), vals);
-                return Ok(());
+    let series =
+        |out: &mut BTreeMap<String, Vec<Option<f64>>>, key: &str, t: &Value| -> Result<()> {
+            if let Value::List(items) = t {
+                if items.len() == n && items.iter().any(|x| matches!(x, Value::None)) {
+                    let vals = items
+                        .iter()
+                        .enumerate()
+                        .map(|(f, x)| scalar(&format!("{key}, frame {f}"), x))
+                        .collect::<Result<_>>()?;
+                    out.insert(key.to_string(), vals);
+                    return Ok(());
+                }
             }
-        }
-        let a = to_array(t).map_err(|e| err(path, format!("{key}: {e}")))?;
-        if a.shape.first() != Some(&n) {
-            let found = a.shape.first().map_or("no".to_string(), |f| f.to_string());
-            return Err(err(
-                path,
-                format!("{key} has shape {} ({found} frames) but {} has {n} frames", shape_str(&a.shape), frames.1),
-            ));
-        }
-        let k = a.shape[1..].iter().product::<usize>();
-        check_finite(&a, path, key, k)?;
-        if k == 1 {
-            out.insert(key.to_string(), a.data.iter().map(|&x| Some(x)).collect());
-        } else {
-            for c in 0..k {
-                out.insert(format!("{key}_part{}", c + 1), (0..n).map(|f| Some(a.data[f * k + c])).collect());
+            let a = to_array(t).map_err(|e| err(path, format!("{key}: {e}")))?;
+            if a.shape.first() != Some(&n) {
+                let found = a.shape.first().map_or("no".to_string(), |f| f.to_string());
+                return Err(err(
+                    path,
+                    format!(
+                        "{key} has shape {} ({found} frames) but {} has {n} frames",
+                        shape_str(&a.shape),
+                        frames.1
+                    ),
+                ));
             }
-        }
-        Ok(())
-    };
+            let k = a.shape[1..].iter().product::<usize>();
+            check_finite(&a, path, key, k)?;
+            if k == 1 {
+                out.insert(key.to_string(), a.data.iter().map(|&x| Some(x)).collect());
+            } else {
+                for c in 0..k {
+                    out.insert(
+                        format!("{key}_part{}", c + 1),
+                        (0..n).map(|f| Some(a.data[f * k + c])).collect(),
+                    );
+                }
+            }
+            Ok(())
+        };
     match &v {
         Value::Dict(d) if is_frame_keyed(d) => {
             for (k, fv) in d {
                 let f = frame_key(k).unwrap_or(usize::MAX);
                 if f >= n {
-                    return Err(err(path, format!("has frame {f} but {} has {n} frames", frames.1)));
+                    return Err(err(
+                        path,
+                        format!("has frame {f} but {} has {n} frames", frames.1),
+                    ));
                 }
                 per_frame(&mut out, f, fv)?;
             }
         }
         Value::List(items) | Value::Tuple(items) => {
             if items.len() != n {
-                return Err(err(path, format!("has {} frames but {} has {n}", items.len(), frames.1)));
+                return Err(err(
+                    path,
+                    format!("has {} frames but {} has {n}", items.len(), frames.1),
+                ));
             }
             for (f, fv) in items.iter().enumerate() {
                 per_frame(&mut out, f, fv)?;
@@ -1240,7 +1391,10 @@ fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<S
                         for (fk, x) in inner {
                             let f = frame_key(fk).unwrap_or(usize::MAX);
                             if f >= n {
-                                return Err(err(path, format!("{obj} has frame {f} but {} has {n} frames", frames.1)));
+                                return Err(err(
+                                    path,
+                                    format!("{obj} has frame {f} but {} has {n} frames", frames.1),
+                                ));
                             }
                             vals[f] = scalar(&format!("{obj}, frame {f}"), x)?;
                         }
@@ -1248,7 +1402,9 @@ fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<S
                     }
                     Value::Dict(parts) => {
                         for (pk, pv) in parts {
-                            let part = key_str(pk).ok_or_else(|| err(path, format!("{obj}: a non-string key {pk:?}")))?;
+                            let part = key_str(pk).ok_or_else(|| {
+                                err(path, format!("{obj}: a non-string key {pk:?}"))
+                            })?;
                             series(&mut out, &format!("{obj}_{part}"), pv)?;
                         }
                     }
@@ -1257,7 +1413,13 @@ fn read_joint_states(path: &Path, frames: &(usize, String)) -> Result<BTreeMap<S
             }
         }
         other => {
-            return Err(err(path, format!("top level is {} but joint states per object or per frame were expected", kind_of(other))))
+            return Err(err(
+                path,
+                format!(
+                    "top level is {} but joint states per object or per frame were expected",
+                    kind_of(other)
+                ),
+            ))
         }
     }
     Ok(out)
@@ -1277,12 +1439,16 @@ fn read_json(path: &Path) -> Result<serde_json::Value> {
 
 fn read_annotations(path: &Path) -> Result<Vec<Annotation>> {
     let j = read_json(path)?;
-    let obj = j.as_object().ok_or_else(|| err(path, "top level is not an object {\"start end\": text}"))?;
+    let obj = j
+        .as_object()
+        .ok_or_else(|| err(path, "top level is not an object {\"start end\": text}"))?;
     let mut out = Vec::new();
     for (k, v) in obj {
-        let nums: Vec<&str> = k.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).collect();
+        let nums: Vec<&str> =
+            k.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).collect();
         let parsed: Option<Vec<usize>> = nums.iter().map(|s| s.parse().ok()).collect();
-        let Some([start, end]) = parsed.as_deref().and_then(|p| <[usize; 2]>::try_from(p).ok()) else {
+        let Some([start, end]) = parsed.as_deref().and_then(|p| <[usize; 2]>::try_from(p).ok())
+        else {
             return Err(err(path, format!("key {k:?} is not \"<start> <end>\" frame numbers")));
         };
         if end < start {
@@ -1290,7 +1456,9 @@ fn read_annotations(path: &Path) -> Result<Vec<Annotation>> {
         }
         let text = match v {
             serde_json::Value::String(s) => s.clone(),
-            serde_json::Value::Array(a) => a.iter().find_map(|x| x.as_str().map(String::from)).unwrap_or_default(),
+            serde_json::Value::Array(a) => {
+                a.iter().find_map(|x| x.as_str().map(String::from)).unwrap_or_default()
+            }
             _ => String::new(),
         };
         let text = text.trim().to_lowercase();
@@ -1315,7 +1483,9 @@ fn read_object_in_scene(path: &Path) -> Result<BTreeMap<String, bool>> {
                 (k, present)
             })
             .collect()),
-        serde_json::Value::Array(a) => Ok(a.iter().filter_map(|x| x.as_str()).map(|s| (s.to_string(), true)).collect()),
+        serde_json::Value::Array(a) => {
+            Ok(a.iter().filter_map(|x| x.as_str()).map(|s| (s.to_string(), true)).collect())
+        }
         _ => Err(err(path, "is neither {name: bool} nor [names]")),
     }
 }
@@ -1346,18 +1516,31 @@ fn load_pickle(path: &Path) -> Result<Value> {
             "is a zip archive (a torch.save file?), not a plain pickle; re-save it with pickle.dump of numpy arrays or lists",
         ));
     }
-    serde_pickle::value_from_slice(&bytes, DeOptions::new().replace_unresolved_globals().keep_restore_state())
-        .map_err(|e| err(path, format!("cannot be decoded as a pickle: {e}")))
+    serde_pickle::value_from_slice(
+        &bytes,
+        DeOptions::new().replace_unresolved_globals().keep_restore_state(),
+    )
+    .map_err(|e| err(path, format!("cannot be decoded as a pickle: {e}")))
 }
 
 /// Checks `a` is (F, *inner) — any shape whose first axis is frames and whose other axes
 /// multiply to the same count, so (F, 63) and (F, 21, 3) both pass — finite, with F matching
 /// `expect` (count, where it comes from). Returns F.
-fn frames_of(a: &Array, path: &Path, what: &str, expect: Option<&(usize, String)>, inner: &[usize]) -> Result<usize> {
+fn frames_of(
+    a: &Array,
+    path: &Path,
+    what: &str,
+    expect: Option<&(usize, String)>,
+    inner: &[usize],
+) -> Result<usize> {
     let want: usize = inner.iter().product();
-    let expected = format!("(F, {})", inner.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", "));
+    let expected =
+        format!("(F, {})", inner.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", "));
     if a.shape.is_empty() || a.shape[1..].iter().product::<usize>() != want {
-        return Err(err(path, format!("{what} has shape {} but {expected} was expected", shape_str(&a.shape))));
+        return Err(err(
+            path,
+            format!("{what} has shape {} but {expected} was expected", shape_str(&a.shape)),
+        ));
     }
     let f = a.shape[0];
     if let Some((n, from)) = expect {
@@ -1373,7 +1556,10 @@ fn check_finite(a: &Array, path: &Path, what: &str, per_frame: usize) -> Result<
     if let Some(i) = a.data.iter().position(|x| !x.is_finite()) {
         let kind = if a.data[i].is_nan() { "NaN" } else { "Inf" };
         let per = per_frame.max(1);
-        return Err(err(path, format!("{what} has a {kind} at frame {} (value {} of that frame)", i / per, i % per)));
+        return Err(err(
+            path,
+            format!("{what} has a {kind} at frame {} (value {} of that frame)", i / per, i % per),
+        ));
     }
     Ok(())
 }
@@ -1415,7 +1601,8 @@ fn is_frame_keyed(d: &BTreeMap<HashableValue, Value>) -> bool {
 }
 
 fn get<'a>(d: &'a BTreeMap<HashableValue, Value>, key: &str) -> Option<&'a Value> {
-    d.get(&HashableValue::String(key.to_string())).or_else(|| d.get(&HashableValue::Bytes(key.as_bytes().to_vec())))
+    d.get(&HashableValue::String(key.to_string()))
+        .or_else(|| d.get(&HashableValue::Bytes(key.as_bytes().to_vec())))
 }
 
 fn dict_keys(d: &BTreeMap<HashableValue, Value>) -> String {
@@ -1460,7 +1647,11 @@ fn nested(items: &[Value]) -> std::result::Result<Array, String> {
         match &inner {
             None => inner = Some(a.shape),
             Some(s) if *s != a.shape => {
-                return Err(format!("ragged nesting: item {i} has shape {} but item 0 has {}", shape_str(&a.shape), shape_str(s)))
+                return Err(format!(
+                    "ragged nesting: item {i} has shape {} but item 0 has {}",
+                    shape_str(&a.shape),
+                    shape_str(s)
+                ))
             }
             _ => {}
         }
@@ -1505,21 +1696,27 @@ fn strides_of(v: &Value) -> Option<Vec<i64>> {
 fn special_array(items: &[Value]) -> std::result::Result<Option<Array>, String> {
     match items {
         [Value::I64(_), shape @ Value::Tuple(_), dtype, Value::Bool(fortran), raw @ (Value::Bytes(_) | Value::List(_))]
-        | [shape @ Value::Tuple(_), dtype, Value::Bool(fortran), raw @ (Value::Bytes(_) | Value::List(_))] => {
-            let shape = shape_of(shape).ok_or("a numpy array whose shape is not a tuple of ints")?;
+        | [shape @ Value::Tuple(_), dtype, Value::Bool(fortran), raw @ (Value::Bytes(_) | Value::List(_))] =>
+        {
+            let shape =
+                shape_of(shape).ok_or("a numpy array whose shape is not a tuple of ints")?;
             numpy_array(shape, &parse_dtype(dtype), *fortran, raw).map(Some)
         }
         [raw @ Value::Bytes(_), dtype, shape @ Value::Tuple(_), Value::String(order)] => {
-            let shape = shape_of(shape).ok_or("a numpy buffer whose shape is not a tuple of ints")?;
+            let shape =
+                shape_of(shape).ok_or("a numpy buffer whose shape is not a tuple of ints")?;
             numpy_array(shape, &parse_dtype(dtype), order == "F", raw).map(Some)
         }
-        [Value::Tuple(storage), Value::I64(offset), size @ Value::Tuple(_), stride @ Value::Tuple(_), Value::Bool(_), ..] => {
+        [Value::Tuple(storage), Value::I64(offset), size @ Value::Tuple(_), stride @ Value::Tuple(_), Value::Bool(_), ..] =>
+        {
             let [Value::Bytes(bytes)] = storage.as_slice() else {
                 return Err("a torch tensor whose storage is not embedded bytes (persistent storage is not supported)".into());
             };
             let shape = shape_of(size).ok_or("a torch tensor whose size is not a tuple of ints")?;
-            let strides = strides_of(stride).ok_or("a torch tensor whose stride is not a tuple of ints")?;
-            let offset = usize::try_from(*offset).map_err(|_| "a torch tensor with a negative storage offset")?;
+            let strides =
+                strides_of(stride).ok_or("a torch tensor whose stride is not a tuple of ints")?;
+            let offset = usize::try_from(*offset)
+                .map_err(|_| "a torch tensor with a negative storage offset")?;
             let storage = torch_storage(bytes)?;
             gather(&storage, offset, &shape, &strides).map(|data| Some(Array { shape, data }))
         }
@@ -1549,21 +1746,32 @@ fn parse_dtype(v: &Value) -> Dtype {
             Some('<' | '|' | '=') => (false, &s[1..]),
             _ => (false, s),
         };
-        Dtype { kind: rest.chars().next(), size: rest.get(1..).and_then(|d| d.parse().ok()), big_endian }
+        Dtype {
+            kind: rest.chars().next(),
+            size: rest.get(1..).and_then(|d| d.parse().ok()),
+            big_endian,
+        }
     }
     match v {
         Value::String(s) => from_str(s),
         Value::Tuple(items) | Value::List(items) => match items.as_slice() {
             [Value::String(s), ..] => from_str(s),
             [Value::Bytes(b), ..] => from_str(&String::from_utf8_lossy(b)),
-            [Value::I64(_), Value::String(order), ..] => Dtype { big_endian: order == ">", ..Dtype::default() },
+            [Value::I64(_), Value::String(order), ..] => {
+                Dtype { big_endian: order == ">", ..Dtype::default() }
+            }
             _ => Dtype::default(),
         },
         _ => Dtype::default(),
     }
 }
 
-fn numpy_array(shape: Vec<usize>, dtype: &Dtype, fortran: bool, raw: &Value) -> std::result::Result<Array, String> {
+fn numpy_array(
+    shape: Vec<usize>,
+    dtype: &Dtype,
+    fortran: bool,
+    raw: &Value,
+) -> std::result::Result<Array, String> {
     let count: usize = shape.iter().product();
     let data = match raw {
         Value::Bytes(b) => decode_raw(b, count, dtype)?,
@@ -1571,7 +1779,11 @@ fn numpy_array(shape: Vec<usize>, dtype: &Dtype, fortran: bool, raw: &Value) -> 
             let d: Option<Vec<f64>> = items.iter().map(number).collect();
             let d = d.ok_or("a numpy object array holding non-numbers")?;
             if d.len() != count {
-                return Err(format!("a numpy object array of {} items for shape {}", d.len(), shape_str(&shape)));
+                return Err(format!(
+                    "a numpy object array of {} items for shape {}",
+                    d.len(),
+                    shape_str(&shape)
+                ));
             }
             d
         }
@@ -1592,7 +1804,12 @@ fn numpy_array(shape: Vec<usize>, dtype: &Dtype, fortran: bool, raw: &Value) -> 
 }
 
 /// Elements of a strided view, in C order.
-fn gather(data: &[f64], offset: usize, shape: &[usize], strides: &[i64]) -> std::result::Result<Vec<f64>, String> {
+fn gather(
+    data: &[f64],
+    offset: usize,
+    shape: &[usize],
+    strides: &[i64],
+) -> std::result::Result<Vec<f64>, String> {
     if shape.len() != strides.len() {
         return Err(format!("{} sizes but {} strides", shape.len(), strides.len()));
     }
@@ -1628,7 +1845,10 @@ fn decode_raw(raw: &[u8], count: usize, dt: &Dtype) -> std::result::Result<Vec<f
         None => return Err(format!("{} bytes of array data for {count} elements", raw.len())),
     };
     if !matches!(size, 1 | 2 | 4 | 8) || raw.len() != size * count {
-        return Err(format!("{} bytes of array data for {count} elements of {size} bytes", raw.len()));
+        return Err(format!(
+            "{} bytes of array data for {count} elements of {size} bytes",
+            raw.len()
+        ));
     }
     let words: Vec<u64> = raw
         .chunks_exact(size)
@@ -1714,7 +1934,11 @@ fn torch_storage(b: &[u8]) -> std::result::Result<Vec<f64>, String> {
         })
         .ok_or("a torch tensor whose storage bytes do not end in a data block (not the legacy torch.save layout)")?;
     let raw = &b[start + 8..];
-    decode_raw(raw, raw.len() / size, &Dtype { kind: Some(kind), size: Some(size), big_endian: false })
+    decode_raw(
+        raw,
+        raw.len() / size,
+        &Dtype { kind: Some(kind), size: Some(size), big_endian: false },
+    )
 }
 
 #[cfg(test)]
@@ -1773,7 +1997,8 @@ mod tests {
         list((0..4).map(|r| list((0..4).map(|c| fv(t[r * 4 + c])))))
     }
     fn write_plain(path: &Path, v: &Value) {
-        crate::error::write_file(path, &serde_pickle::value_to_vec(v, SerOptions::new()).unwrap()).unwrap();
+        crate::error::write_file(path, &serde_pickle::value_to_vec(v, SerOptions::new()).unwrap())
+            .unwrap();
     }
 
     /// Hand-assembled pickles as CPython writes numpy arrays: protocol 2 (`GLOBAL`, `BINPUT`,
@@ -2035,7 +2260,9 @@ mod tests {
             let mut rng = SplitMix64::new(7);
             let base: Vec<DVec3> = (0..NUM_JOINTS)
                 .map(|_| {
-                    let axis = DVec3::new(rng.normal() as f64, rng.normal() as f64, rng.normal() as f64).normalize();
+                    let axis =
+                        DVec3::new(rng.normal() as f64, rng.normal() as f64, rng.normal() as f64)
+                            .normalize();
                     axis * rng.uniform(0.05, 0.4) as f64
                 })
                 .collect();
@@ -2052,7 +2279,8 @@ mod tests {
                     a
                 })
                 .collect();
-            let pelvis: Vec<DVec3> = (0..F).map(|f| DVec3::new(0.1, 0.93, 0.3 + 0.004 * f as f64)).collect();
+            let pelvis: Vec<DVec3> =
+                (0..F).map(|f| DVec3::new(0.1, 0.93, 0.3 + 0.004 * f as f64)).collect();
 
             // The fridge 1.2 m ahead, its front turned 0.35 rad off facing the person.
             let psi = PI - 0.35;
@@ -2065,18 +2293,26 @@ mod tests {
             let r_base = world * local.transpose();
             let base_m = DMat4::from_mat3_translation(r_base, d * origin);
             let door = |s: f64| {
-                DMat4::from_mat3_translation(r_base * DMat3::from_axis_angle(lu, s), d * (origin + DVec3::Y * 1.0))
+                DMat4::from_mat3_translation(
+                    r_base * DMat3::from_axis_angle(lu, s),
+                    d * (origin + DVec3::Y * 1.0),
+                )
             };
             let mw_base = DMat4::from_translation(d * DVec3::new(-1.5, 0.9, 1.0));
-            let cup = |f: usize| DMat4::from_translation(d * DVec3::new(0.5, 0.8, 0.2 + 0.01 * f as f64));
+            let cup =
+                |f: usize| DMat4::from_translation(d * DVec3::new(0.5, 0.8, 0.2 + 0.01 * f as f64));
             let mw_states: Vec<f64> = (0..F).map(|f| if f % 2 == 0 { 0.0 } else { 0.05 }).collect();
 
             // SMPL-X fit: a dict of float32 numpy arrays, protocol 2.
             let flat = |r: std::ops::Range<usize>| -> Vec<f32> {
-                aa.iter().flat_map(|a| a[r.clone()].iter().flat_map(|v| v.as_vec3().to_array())).collect()
+                aa.iter()
+                    .flat_map(|a| a[r.clone()].iter().flat_map(|v| v.as_vec3().to_array()))
+                    .collect()
             };
-            let transl: Vec<f32> =
-                pelvis.iter().flat_map(|p| (d * *p - SMPLX_NEUTRAL_PELVIS).as_vec3().to_array()).collect();
+            let transl: Vec<f32> = pelvis
+                .iter()
+                .flat_map(|p| (d * *p - SMPLX_NEUTRAL_PELVIS).as_vec3().to_array())
+                .collect();
             let pose = Pk::new(false).dict_of_f32(&[
                 ("body_pose", vec![F, 63], flat(1..22)),
                 ("global_orient", vec![F, 3], flat(0..1)),
@@ -2086,7 +2322,10 @@ mod tests {
             crate::error::write_file(fit.join("smplx_pose.pkl"), &pose).unwrap();
             write_plain(
                 &fit.join("smplx_params.pkl"),
-                &dict([("beta".into(), list((0..10).map(|_| fv(0.0)))), ("gender".into(), Value::String("male".into()))]),
+                &dict([
+                    ("beta".into(), list((0..10).map(|_| fv(0.0)))),
+                    ("gender".into(), Value::String("male".into())),
+                ]),
             );
 
             // Joint positions: a float64 numpy array, protocol 4. Pelvis, head above it, the right
@@ -2124,13 +2363,15 @@ mod tests {
                 pk.out.push(b'(');
                 for (k, ms) in &keyed {
                     pk.str(k);
-                    let data: Vec<f64> = ms.iter().flat_map(|m| m.transpose().to_cols_array()).collect();
+                    let data: Vec<f64> =
+                        ms.iter().flat_map(|m| m.transpose().to_cols_array()).collect();
                     pk.f64_array(&[F, 4, 4], &data);
                 }
                 pk.out.push(b'u');
                 crate::error::write_file(&ot, &pk.finish()).unwrap();
             } else {
-                let frames = (0..F).map(|f| dict(keyed.iter().map(|(k, ms)| (k.clone(), mat_value(ms[f])))));
+                let frames =
+                    (0..F).map(|f| dict(keyed.iter().map(|(k, ms)| (k.clone(), mat_value(ms[f])))));
                 write_plain(&ot, &list(frames));
             }
 
@@ -2146,7 +2387,8 @@ mod tests {
             );
             crate::error::write_file(
                 seq.join("object_in_scene.json"),
-                format!(r#"{{"{obj}": true, "microwave": true, "cup": true, "cabinet": true}}"#).as_bytes(),
+                format!(r#"{{"{obj}": true, "microwave": true, "cup": true, "cabinet": true}}"#)
+                    .as_bytes(),
             )
             .unwrap();
             crate::error::write_file(
@@ -2166,10 +2408,19 @@ mod tests {
             };
             write_plain(
                 &root.join("joint_info.pkl"),
-                &dict([("refrigerator".into(), info([0.0, 0.0, 1.0])), ("microwave".into(), info([0.0, 0.0, 1.0]))]),
+                &dict([
+                    ("refrigerator".into(), info([0.0, 0.0, 1.0])),
+                    ("microwave".into(), info([0.0, 0.0, 1.0])),
+                ]),
             );
 
-            Truth { dir: seq, aa, pelvis, yaw: front.x.atan2(front.z), base_xz: [origin.x, origin.z] }
+            Truth {
+                dir: seq,
+                aa,
+                pelvis,
+                yaw: front.x.atan2(front.z),
+                base_xz: [origin.x, origin.z],
+            }
         }
     }
 
@@ -2202,7 +2453,11 @@ mod tests {
         assert_eq!(seq.num_frames(), F);
         assert_eq!(seq.fps, 30.0);
         assert_eq!(seq.provenance.generator, "parahome");
-        assert!(seq.provenance.detail.starts_with(&truth.dir.display().to_string()), "{}", seq.provenance.detail);
+        assert!(
+            seq.provenance.detail.starts_with(&truth.dir.display().to_string()),
+            "{}",
+            seq.provenance.detail
+        );
 
         // Pelvis path: xz as captured, y shifted by one constant, the lowest foot at rest height.
         let dy = seq.poses[0].root_translation.y as f64 - truth.pelvis[0].y;
@@ -2216,25 +2471,42 @@ mod tests {
             .iter()
             .flat_map(|p| {
                 let pos = forward_kinematics(&skel, p).positions();
-                [J_LEFT_ANKLE, J_RIGHT_ANKLE, J_LEFT_FOOT, J_RIGHT_FOOT].map(|k| pos[k].y - skel.rest_positions[k].y)
+                [J_LEFT_ANKLE, J_RIGHT_ANKLE, J_LEFT_FOOT, J_RIGHT_FOOT]
+                    .map(|k| pos[k].y - skel.rest_positions[k].y)
             })
             .fold(f32::INFINITY, f32::min);
         assert!(lowest.abs() < 1e-4, "lowest foot {lowest}");
 
         // Retargeting keeps world bone directions: arms along ±x in the T-pose, legs and spine as
         // ours, fingers rigid with the hand.
-        let rest = |a: usize, b: usize| (skel.rest_positions[b] - skel.rest_positions[a]).as_dvec3().normalize();
-        let left_hand = DQuat::from_rotation_arc(DVec3::X, rest(j("left_wrist"), j("left_middle1")));
-        let right_hand = DQuat::from_rotation_arc(-DVec3::X, rest(j("right_wrist"), j("right_middle1")));
+        let rest = |a: usize, b: usize| {
+            (skel.rest_positions[b] - skel.rest_positions[a]).as_dvec3().normalize()
+        };
+        let left_hand =
+            DQuat::from_rotation_arc(DVec3::X, rest(j("left_wrist"), j("left_middle1")));
+        let right_hand =
+            DQuat::from_rotation_arc(-DVec3::X, rest(j("right_wrist"), j("right_middle1")));
         let bones: Vec<(usize, usize, DVec3)> = vec![
             (j("left_shoulder"), j("left_elbow"), DVec3::X),
             (j("left_elbow"), j("left_wrist"), DVec3::X),
             (j("right_shoulder"), j("right_elbow"), -DVec3::X),
             (j("right_elbow"), j("right_wrist"), -DVec3::X),
             (j("left_wrist"), j("left_middle1"), DVec3::X),
-            (j("right_wrist"), j("right_index1"), right_hand.inverse() * rest(j("right_wrist"), j("right_index1"))),
-            (j("left_index2"), j("left_index3"), left_hand.inverse() * rest(j("left_index2"), j("left_index3"))),
-            (j("right_thumb1"), j("right_thumb2"), right_hand.inverse() * rest(j("right_thumb1"), j("right_thumb2"))),
+            (
+                j("right_wrist"),
+                j("right_index1"),
+                right_hand.inverse() * rest(j("right_wrist"), j("right_index1")),
+            ),
+            (
+                j("left_index2"),
+                j("left_index3"),
+                left_hand.inverse() * rest(j("left_index2"), j("left_index3")),
+            ),
+            (
+                j("right_thumb1"),
+                j("right_thumb2"),
+                right_hand.inverse() * rest(j("right_thumb1"), j("right_thumb2")),
+            ),
             (j("left_knee"), j("left_ankle"), rest(j("left_knee"), j("left_ankle"))),
             (j("right_hip"), j("right_knee"), rest(j("right_hip"), j("right_knee"))),
             (j("spine1"), j("spine2"), rest(j("spine1"), j("spine2"))),
@@ -2267,8 +2539,12 @@ mod tests {
         assert_eq!(seq.text, "open refrigerator");
         assert_eq!(seq.action, Action::Open);
         assert_eq!(seq.hands, HandUse::Right);
-        let labels: Vec<_> = seq.segments.iter().map(|s| (s.start, s.end, s.label.as_str())).collect();
-        assert_eq!(labels, [(0, 5, "open refrigerator"), (5, 8, "take out ingredients from refrigerator")]);
+        let labels: Vec<_> =
+            seq.segments.iter().map(|s| (s.start, s.end, s.label.as_str())).collect();
+        assert_eq!(
+            labels,
+            [(0, 5, "open refrigerator"), (5, 8, "take out ingredients from refrigerator")]
+        );
         assert_eq!(seq.hand_contact, vec![[false, true]; F]);
         assert_eq!(seq.foot_contact.len(), F);
         assert!(seq.foot_contact.iter().flatten().any(|&c| c), "{:?}", seq.foot_contact);
@@ -2344,7 +2620,11 @@ mod tests {
         assert!((seq.object_states[F - 1] - hi).abs() < 1e-6);
         let clamped = (0..F).filter(|&f| 0.3 * f as f64 > hi as f64 + 1e-6).count();
         assert!(seq.provenance.detail.contains("sign_flipped=true"), "{}", seq.provenance.detail);
-        assert!(seq.provenance.detail.contains(&format!("clamped_states={clamped}")), "{}", seq.provenance.detail);
+        assert!(
+            seq.provenance.detail.contains(&format!("clamped_states={clamped}")),
+            "{}",
+            seq.provenance.detail
+        );
     }
 
     #[test]
@@ -2355,10 +2635,14 @@ mod tests {
         fx.states = (0..F).map(|f| 0.05 * f as f64).collect();
         let truth = fx.write(&tmp.0, "s1");
         let drawer = ArticulatedObject::catalog(ObjectCategory::Drawer);
-        crate::error::write_file(tmp.0.join("objects/cabinet2.glb"), &drawer.to_glb().unwrap()).unwrap();
+        crate::error::write_file(tmp.0.join("objects/cabinet2.glb"), &drawer.to_glb().unwrap())
+            .unwrap();
         let seqs = load_root(&tmp.0, &skeleton()).unwrap();
         let (spec, _) = seqs[0].object.as_ref().unwrap();
-        assert_eq!(spec, &ObjectSpec::Glb { name: "cabinet2".into(), path: "objects/cabinet2.glb".into() });
+        assert_eq!(
+            spec,
+            &ObjectSpec::Glb { name: "cabinet2".into(), path: "objects/cabinet2.glb".into() }
+        );
         let hi = drawer.primary().joint.limits.1;
         assert!(seqs[0].object_states.iter().all(|&s| s <= hi + 1e-6));
         let _ = truth;
@@ -2388,7 +2672,12 @@ mod tests {
         let frame = list((0..72).map(|_| list([fv(0.0), fv(0.0), fv(1.0)])));
         write_plain(&truth.dir.join("joint_positions.pkl"), &list((0..F).map(|_| frame.clone())));
         let e = load_err(&truth.dir);
-        assert!(e.contains("joint_positions.pkl") && e.contains("(8, 72, 3)") && e.contains("(F, 73, 3)"), "{e}");
+        assert!(
+            e.contains("joint_positions.pkl")
+                && e.contains("(8, 72, 3)")
+                && e.contains("(F, 73, 3)"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -2396,9 +2685,17 @@ mod tests {
         let tmp = TempDir::new("frames");
         let truth = Fixture::new(Z_UP).write(&tmp.0, "s1");
         let frame = list((0..JP_JOINTS).map(|_| list([fv(0.0), fv(0.0), fv(1.0)])));
-        write_plain(&truth.dir.join("joint_positions.pkl"), &list((0..F - 1).map(|_| frame.clone())));
+        write_plain(
+            &truth.dir.join("joint_positions.pkl"),
+            &list((0..F - 1).map(|_| frame.clone())),
+        );
         let e = load_err(&truth.dir);
-        assert!(e.contains("joint_positions.pkl") && e.contains("7 frames") && e.contains("smplx_pose.pkl"), "{e}");
+        assert!(
+            e.contains("joint_positions.pkl")
+                && e.contains("7 frames")
+                && e.contains("smplx_pose.pkl"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -2415,7 +2712,10 @@ mod tests {
         ]);
         crate::error::write_file(tmp.0.join("smplx_seq/s1/smplx_pose.pkl"), &pose).unwrap();
         let e = load_err(&truth.dir);
-        assert!(e.contains("smplx_pose.pkl") && e.contains("body_pose") && e.contains("NaN at frame 2"), "{e}");
+        assert!(
+            e.contains("smplx_pose.pkl") && e.contains("body_pose") && e.contains("NaN at frame 2"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -2425,7 +2725,12 @@ mod tests {
         fx.object = "cabinet2".into();
         let truth = fx.write(&tmp.0, "s1");
         let e = load_err(&truth.dir);
-        assert!(e.contains("joint_states.pkl") && e.contains("\"cabinet2\"") && e.contains("refrigerator"), "{e}");
+        assert!(
+            e.contains("joint_states.pkl")
+                && e.contains("\"cabinet2\"")
+                && e.contains("refrigerator"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -2461,8 +2766,11 @@ mod tests {
     // ---- the array decoder ----------------------------------------------------------------
 
     fn decode(bytes: &[u8]) -> Array {
-        let v = serde_pickle::value_from_slice(bytes, DeOptions::new().replace_unresolved_globals().keep_restore_state())
-            .unwrap();
+        let v = serde_pickle::value_from_slice(
+            bytes,
+            DeOptions::new().replace_unresolved_globals().keep_restore_state(),
+        )
+        .unwrap();
         to_array(&v).unwrap()
     }
 
@@ -2482,7 +2790,10 @@ mod tests {
         pk.f32_array(&[2], &[1.5, -2.0]);
         pk.f32_array(&[2], &[3.0, 4.25]);
         pk.out.push(b'e');
-        assert_eq!(decode(&pk.finish()), Array { shape: vec![2, 2], data: vec![1.5, -2.0, 3.0, 4.25] });
+        assert_eq!(
+            decode(&pk.finish()),
+            Array { shape: vec![2, 2], data: vec![1.5, -2.0, 3.0, 4.25] }
+        );
     }
 
     #[test]
@@ -2497,19 +2808,30 @@ mod tests {
             ])
         };
         let order3 = |o: &str| {
-            Value::Tuple(vec![Value::I64(3), Value::String(o.into()), Value::None, Value::None, Value::None])
+            Value::Tuple(vec![
+                Value::I64(3),
+                Value::String(o.into()),
+                Value::None,
+                Value::None,
+                Value::None,
+            ])
         };
         // Fortran order: column-major bytes of [[0, 1, 2], [3, 4, 5]].
-        let raw: Vec<u8> = [0.0f64, 3.0, 1.0, 4.0, 2.0, 5.0].iter().flat_map(|x| x.to_le_bytes()).collect();
+        let raw: Vec<u8> =
+            [0.0f64, 3.0, 1.0, 4.0, 2.0, 5.0].iter().flat_map(|x| x.to_le_bytes()).collect();
         let a = to_array(&state(order3("<"), true, raw)).unwrap();
         assert_eq!(a.data, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
         // Big-endian float32 from a memoised dtype ('>f4', False, True).
         let raw: Vec<u8> = (0..6).flat_map(|i| (i as f32 + 0.5).to_be_bytes()).collect();
-        let dt = Value::Tuple(vec![Value::String(">f4".into()), Value::Bool(false), Value::Bool(true)]);
+        let dt =
+            Value::Tuple(vec![Value::String(">f4".into()), Value::Bool(false), Value::Bool(true)]);
         assert_eq!(to_array(&state(dt, false, raw)).unwrap().data, [0.5, 1.5, 2.5, 3.5, 4.5, 5.5]);
         // An int64 array with an unknown dtype reads as integers, not denormal floats.
         let raw: Vec<u8> = [0i64, 1, -2, 3, 4, 5].iter().flat_map(|x| x.to_le_bytes()).collect();
-        assert_eq!(to_array(&state(order3("<"), false, raw)).unwrap().data, [0.0, 1.0, -2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(
+            to_array(&state(order3("<"), false, raw)).unwrap().data,
+            [0.0, 1.0, -2.0, 3.0, 4.0, 5.0]
+        );
         // A size mismatch is an error, not a panic.
         assert!(to_array(&state(order3("<"), false, vec![0; 7])).unwrap_err().contains("7 bytes"));
         // Protocol 5: _frombuffer(buffer, dtype, shape, order) arguments.
@@ -2562,7 +2884,10 @@ mod tests {
         pk.put();
         pk.out.push(b'R');
         pk.put();
-        assert_eq!(decode(&pk.finish()), Array { shape: vec![2, 2], data: vec![1.0, 3.0, 2.0, 4.0] });
+        assert_eq!(
+            decode(&pk.finish()),
+            Array { shape: vec![2, 2], data: vec![1.0, 3.0, 2.0, 4.0] }
+        );
     }
 
     #[test]
@@ -2570,7 +2895,10 @@ mod tests {
         assert_eq!(parse_action("take out ingredients from refrigerator"), Some(Action::TakeOut));
         assert_eq!(parse_action("put ingredients in microwave"), Some(Action::PutIn));
         assert_eq!(parse_action("put pan on gas stove"), None);
-        assert_eq!(parse_action("a person opens the fridge and closes it"), Some(Action::OpenClose));
+        assert_eq!(
+            parse_action("a person opens the fridge and closes it"),
+            Some(Action::OpenClose)
+        );
         assert_eq!(parse_action("close drawer"), Some(Action::Close));
         assert_eq!(parse_hands("open the door with the left hand"), Some(HandUse::Left));
         assert_eq!(parse_hands("open it with both hands"), Some(HandUse::Both));

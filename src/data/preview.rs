@@ -20,7 +20,9 @@ use glam::{Mat4, Vec3};
 
 use super::MotionSequence;
 use crate::body::Body;
-use crate::demo_scene::{framing, skinned_mesh, static_mesh, BASE_COLOR, BODY_COLOR, HANDLE_COLOR, PART_COLOR};
+use crate::demo_scene::{
+    framing, skinned_mesh, static_mesh, BASE_COLOR, BODY_COLOR, HANDLE_COLOR, PART_COLOR,
+};
 use crate::error::{Error, Result};
 use crate::object::articulated::split_handle;
 use crate::object::{ArticulatedObject, ObjectState};
@@ -60,7 +62,9 @@ pub fn sample_frames(num_frames: usize, count: usize) -> Vec<usize> {
     match (num_frames, count) {
         (0, _) | (_, 0) => Vec::new(),
         (n, 1) => vec![(n - 1) / 2],
-        (n, c) => (0..c).map(|i| ((i * (n - 1)) as f64 / (c - 1) as f64).round() as usize).collect(),
+        (n, c) => {
+            (0..c).map(|i| ((i * (n - 1)) as f64 / (c - 1) as f64).round() as usize).collect()
+        }
     }
 }
 
@@ -85,12 +89,16 @@ pub fn contact_sheet(
         return Err(Error::invalid("contact sheet: frames_per_row must be at least 1"));
     }
     if tw < MIN_TILE_SIDE || th < MIN_TILE_SIDE {
-        return Err(Error::invalid(format!("contact sheet: tile {tw}×{th} is smaller than {MIN_TILE_SIDE}×{MIN_TILE_SIDE}")));
+        return Err(Error::invalid(format!(
+            "contact sheet: tile {tw}×{th} is smaller than {MIN_TILE_SIDE}×{MIN_TILE_SIDE}"
+        )));
     }
     let sheet_w = u64::from(tw) * frames_per_row as u64;
     let sheet_h = u64::from(th) * items.len() as u64;
     if sheet_w > u64::from(MAX_SHEET_SIDE) || sheet_h > u64::from(MAX_SHEET_SIDE) {
-        return Err(Error::invalid(format!("contact sheet of {sheet_w}×{sheet_h} pixels exceeds {MAX_SHEET_SIDE} a side")));
+        return Err(Error::invalid(format!(
+            "contact sheet of {sheet_w}×{sheet_h} pixels exceeds {MAX_SHEET_SIDE} a side"
+        )));
     }
     for (seq, object) in items {
         seq.validate()?;
@@ -107,7 +115,8 @@ pub fn contact_sheet(
         }
     }
     let (sheet_w, sheet_h) = (sheet_w as u32, sheet_h as u32);
-    let mut sheet = RgbaImage::new(sheet_w, sheet_h, vec![255; sheet_w as usize * sheet_h as usize * 4])?;
+    let mut sheet =
+        RgbaImage::new(sheet_w, sheet_h, vec![255; sheet_w as usize * sheet_h as usize * 4])?;
 
     let labels = segment_labels(items);
     let mut headless = HeadlessRenderer::new(tw, th)?;
@@ -128,7 +137,8 @@ pub fn contact_sheet(
             let r = &mut headless.renderer;
             r.set_skinning_matrices(body_mesh, &body.skinning_matrices(&seq.poses[f]))?;
             if let Some(o) = object {
-                let state = ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[f]);
+                let state =
+                    ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[f]);
                 for &(id, frame) in &pieces {
                     let m = match frame {
                         Some(i) => o.world_from_part(i, &state),
@@ -174,14 +184,21 @@ struct RowView {
 }
 
 impl RowView {
-    fn new(body: &Body, seq: &MotionSequence, object: Option<&ArticulatedObject>, frames: &[usize], tile: (u32, u32)) -> Self {
+    fn new(
+        body: &Body,
+        seq: &MotionSequence,
+        object: Option<&ArticulatedObject>,
+        frames: &[usize],
+        tile: (u32, u32),
+    ) -> Self {
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
         let mut grow = |p: Vec3| {
             lo = lo.min(p);
             hi = hi.max(p);
         };
-        let feet = [joint_index("left_foot").expect("joint"), joint_index("right_foot").expect("joint")];
+        let feet =
+            [joint_index("left_foot").expect("joint"), joint_index("right_foot").expect("joint")];
         let mut foot_at = vec![[Vec3::ZERO; 2]; seq.num_frames()];
         for (f, pose) in seq.poses.iter().enumerate() {
             let joints = forward_kinematics(&body.skeleton, pose).positions();
@@ -194,7 +211,8 @@ impl RowView {
         for &f in frames {
             body.posed_vertices(&seq.poses[f]).into_iter().for_each(&mut grow);
             if let Some(o) = object {
-                let state = ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[f]);
+                let state =
+                    ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[f]);
                 let (a, b) = o.world_mesh(&state).bounds();
                 grow(a);
                 grow(b);
@@ -220,10 +238,15 @@ impl RowView {
                 }
                 let p = foot_at[(start + f - 1) / 2][side];
                 let size = 2.5 * path_size;
-                plants.push(PointInstance { position: [p.x, 0.5 * size, p.z], color: FOOT_COLORS[side], size });
+                plants.push(PointInstance {
+                    position: [p.x, 0.5 * size, p.z],
+                    color: FOOT_COLORS[side],
+                    size,
+                });
             }
         }
-        let pelvis_floor = seq.root_path().iter().map(|p| Vec3::new(p.x, 0.5 * path_size, p.z)).collect();
+        let pelvis_floor =
+            seq.root_path().iter().map(|p| Vec3::new(p.x, 0.5 * path_size, p.z)).collect();
         Self { camera, ground, pelvis_floor, plants, path_size }
     }
 
@@ -326,7 +349,10 @@ fn segment_labels(items: &[(MotionSequence, Option<ArticulatedObject>)]) -> Vec<
 }
 
 fn segment_color(labels: &[&str], label: &str) -> [u8; 3] {
-    labels.iter().position(|&l| l == label).map_or(NO_SEGMENT, |i| SEGMENT_PALETTE[i % SEGMENT_PALETTE.len()])
+    labels
+        .iter()
+        .position(|&l| l == label)
+        .map_or(NO_SEGMENT, |i| SEGMENT_PALETTE[i % SEGMENT_PALETTE.len()])
 }
 
 /// The sequence's timeline across the bottom of a tile, at `frame`.
@@ -345,7 +371,11 @@ fn draw_progress_bar(
     let tick = ((frame as f64 + 0.5) / n as f64 * w as f64) as u32;
     for x in 0..w {
         let f = frame_at(x);
-        let base = seq.segments.iter().find(|s| (s.start..s.end).contains(&f)).map_or(NO_SEGMENT, |s| segment_color(labels, &s.label));
+        let base = seq
+            .segments
+            .iter()
+            .find(|s| (s.start..s.end).contains(&f))
+            .map_or(NO_SEGMENT, |s| segment_color(labels, &s.label));
         let c = if f > frame { base.map(|c| (c as u16 + 2 * 255).div_ceil(3) as u8) } else { base };
         let c = if x.abs_diff(tick.min(w - 1)) <= 1 { [20, 20, 20] } else { c };
         fill(img, (x0 + x, top), (1, bar_h), c);
@@ -355,7 +385,9 @@ fn draw_progress_bar(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::export::gltf_animation::tests::{placed_object, repo, shipped_body, synthetic_sequence};
+    use crate::export::gltf_animation::tests::{
+        placed_object, repo, shipped_body, synthetic_sequence,
+    };
     use crate::object::ObjectCategory;
     use crate::render::compare_images;
 
@@ -430,22 +462,33 @@ mod tests {
         }
         let items = vec![(open, Some(fridge)), (walk, None)];
         let tile_px = (96, 128);
-        let sheet = contact_sheet(&body, &items, 4, tile_px).expect("headless render (is a Vulkan driver such as lavapipe installed?)");
+        let sheet = contact_sheet(&body, &items, 4, tile_px)
+            .expect("headless render (is a Vulkan driver such as lavapipe installed?)");
         crate::render::write_png(repo("target/test-artifacts/contact_sheet.png"), &sheet).unwrap();
         assert_eq!((sheet.width, sheet.height), (4 * 96, 2 * 128));
-        let tiles: Vec<Vec<RgbaImage>> = (0..2).map(|r| (0..4).map(|c| tile(&sheet, r, c, tile_px)).collect()).collect();
+        let tiles: Vec<Vec<RgbaImage>> =
+            (0..2).map(|r| (0..4).map(|c| tile(&sheet, r, c, tile_px)).collect()).collect();
         for (r, row) in tiles.iter().enumerate() {
             for c in 1..4 {
                 let d = compare_images(&row[c - 1], &row[c], 12);
-                assert!(d.differing_fraction() > 0.01, "row {r}: tiles {} and {c} look the same: {d:?}", c - 1);
+                assert!(
+                    d.differing_fraction() > 0.01,
+                    "row {r}: tiles {} and {c} look the same: {d:?}",
+                    c - 1
+                );
             }
             // Something is drawn: most of a tile is not the white sheet background.
-            let white = row[0].pixels.chunks_exact(4).filter(|p| p[..3].iter().all(|&v| v == 255)).count();
+            let white =
+                row[0].pixels.chunks_exact(4).filter(|p| p[..3].iter().all(|&v| v == 255)).count();
             assert!(white < (tile_px.0 * tile_px.1 / 2) as usize, "row {r}: {white} white pixels");
         }
         assert!(compare_images(&tiles[0][0], &tiles[1][0], 12).differing_fraction() > 0.01);
         // The progress tick moves right across a row.
-        let tick_x = |t: &RgbaImage| (0..t.width).find(|&x| t.pixel(x as i64, t.height as i64 - 1).unwrap()[..3] == [20, 20, 20]).unwrap();
+        let tick_x = |t: &RgbaImage| {
+            (0..t.width)
+                .find(|&x| t.pixel(x as i64, t.height as i64 - 1).unwrap()[..3] == [20, 20, 20])
+                .unwrap()
+        };
         let ticks: Vec<u32> = tiles[0].iter().map(tick_x).collect();
         assert!(ticks.windows(2).all(|w| w[0] < w[1]), "{ticks:?}");
     }

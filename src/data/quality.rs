@@ -26,8 +26,8 @@ use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::geometry::{Aabb, Bvh, TriMesh, WindingNumber};
 use crate::object::{ArticulatedObject, ObjectState};
-use crate::skeleton::joints::{JOINT_NAMES, LEFT_WRIST, NUM_HAND_EFFECTORS};
 use crate::skeleton::forward_kinematics;
+use crate::skeleton::joints::{JOINT_NAMES, LEFT_WRIST, NUM_HAND_EFFECTORS};
 
 #[cfg(not(target_arch = "wasm32"))]
 use std::time::Instant;
@@ -51,7 +51,12 @@ pub struct QualityOptions {
 
 impl Default for QualityOptions {
     fn default() -> Self {
-        Self { penetration_frame_stride: 5, penetration_threshold_m: 0.005, skating_height_m: 0.05, threads: 0 }
+        Self {
+            penetration_frame_stride: 5,
+            penetration_threshold_m: 0.005,
+            skating_height_m: 0.05,
+            threads: 0,
+        }
     }
 }
 
@@ -135,14 +140,23 @@ fn keep_worst(slot: &mut Option<Worst>, cand: &Option<Worst>) {
     let better = match slot {
         None => true,
         // Ties go to the smaller (sequence, frame) so merged reports do not depend on order.
-        Some(w) => c.value > w.value || (c.value == w.value && (&c.sequence, c.frame) < (&w.sequence, w.frame)),
+        Some(w) => {
+            c.value > w.value
+                || (c.value == w.value && (&c.sequence, c.frame) < (&w.sequence, w.frame))
+        }
     };
     if better {
         *slot = Some(c.clone());
     }
 }
 
-fn offer(slot: &mut Option<Worst>, value: f32, seq: &str, frame: usize, what: impl FnOnce() -> String) {
+fn offer(
+    slot: &mut Option<Worst>,
+    value: f32,
+    seq: &str,
+    frame: usize,
+    what: impl FnOnce() -> String,
+) {
     if value > 0.0 && slot.as_ref().is_none_or(|w| value > w.value) {
         *slot = Some(Worst { value, sequence: seq.to_string(), frame, what: what() });
     }
@@ -288,7 +302,9 @@ fn body_bound(body: &Body) -> BodyBound {
     let rest = &body.skeleton.rest_positions;
     let mut max_reach: f32 = 0.0;
     let mut max_weight_error: f32 = 0.0;
-    for (v, (js, ws)) in body.mesh.positions.iter().zip(body.skin.joints.iter().zip(&body.skin.weights)) {
+    for (v, (js, ws)) in
+        body.mesh.positions.iter().zip(body.skin.joints.iter().zip(&body.skin.weights))
+    {
         for k in 0..4 {
             if ws[k] != 0.0 {
                 max_reach = max_reach.max(v.distance(rest[js[k] as usize]));
@@ -334,7 +350,14 @@ impl Solid {
         let bvh = Bvh::build(mesh)?;
         let pieces = closed_pieces(mesh)
             .into_iter()
-            .map(|m| Ok((Aabb::from_points(m.triangles.iter().flatten().map(|&i| m.positions[i as usize])), WindingNumber::new(&m)?)))
+            .map(|m| {
+                Ok((
+                    Aabb::from_points(
+                        m.triangles.iter().flatten().map(|&i| m.positions[i as usize]),
+                    ),
+                    WindingNumber::new(&m)?,
+                ))
+            })
             .collect::<Result<Vec<_>>>()?;
         Ok(Self { bvh, pieces })
     }
@@ -416,7 +439,11 @@ impl<'a> ObjectGeometry<'a> {
         let base = Solid::new(&object.base)?;
         let parts = object.parts.iter().map(|p| Solid::new(&p.mesh)).collect::<Result<Vec<_>>>()?;
         let primary = object.primary();
-        let handle = if primary.handle_triangles > 0 { Some(Bvh::build(&primary.handle_mesh())?) } else { None };
+        let handle = if primary.handle_triangles > 0 {
+            Some(Bvh::build(&primary.handle_mesh())?)
+        } else {
+            None
+        };
         Ok(Self { object, base, parts, handle })
     }
 }
@@ -441,7 +468,10 @@ fn dominant_joint(body: &Body, v: usize) -> &'static str {
 }
 
 fn parse_detail(detail: &str, key: &str) -> Option<f32> {
-    detail.split_whitespace().find_map(|t| t.strip_prefix(key)?.strip_prefix('=')?.parse::<f32>().ok()).filter(|v| v.is_finite())
+    detail
+        .split_whitespace()
+        .find_map(|t| t.strip_prefix(key)?.strip_prefix('=')?.parse::<f32>().ok())
+        .filter(|v| v.is_finite())
 }
 
 fn horizontal(a: Vec3, b: Vec3) -> f32 {
@@ -463,7 +493,12 @@ fn measure_one(
     let built;
     let object = match (&seq.object, object) {
         (None, None) => None,
-        (None, Some(_)) => return Err(Error::invalid(format!("sequence {:?} has no object but one was given", seq.id))),
+        (None, Some(_)) => {
+            return Err(Error::invalid(format!(
+                "sequence {:?} has no object but one was given",
+                seq.id
+            )))
+        }
         (Some((_, placement)), Some(o)) => {
             if o.placement != *placement {
                 return Err(Error::invalid(format!("sequence {:?}: object placement {:?} differs from the sequence's {placement:?}", seq.id, o.placement)));
@@ -478,11 +513,18 @@ fn measure_one(
     let stride = opts.penetration_frame_stride.max(1);
     let skel = &rig.skeleton;
     let n = seq.num_frames();
-    let mut r = QualityReport { options: *opts, sequences: 1, frames: n, hours: seq.duration_secs() as f64 / 3600.0, ..Default::default() };
+    let mut r = QualityReport {
+        options: *opts,
+        sequences: 1,
+        frames: n,
+        hours: seq.duration_secs() as f64 / 3600.0,
+        ..Default::default()
+    };
     let counts = Counts { sequences: 1, frames: n, hours: r.hours, frame_share: 0.0 };
     r.by_action.insert(seq.action.name().into(), counts.clone());
     r.by_hands.insert(seq.hands.name().into(), counts.clone());
-    let category = seq.object.as_ref().map(|(s, _)| s.category().to_string()).unwrap_or_else(|| "none".into());
+    let category =
+        seq.object.as_ref().map(|(s, _)| s.category().to_string()).unwrap_or_else(|| "none".into());
     r.by_category.insert(category, counts);
     if let Some(v) = parse_detail(&seq.provenance.detail, "max_leg_error_m") {
         r.ik_leg_error_cm.push(v * 100.0);
@@ -509,7 +551,9 @@ fn measure_one(
             r.limit_violations += v.len();
             r.limit_violation_frames += 1;
             for (jt, rad) in v {
-                offer(&mut r.limit_worst, rad.to_degrees(), &seq.id, i, || JOINT_NAMES[jt].to_string());
+                offer(&mut r.limit_worst, rad.to_degrees(), &seq.id, i, || {
+                    JOINT_NAMES[jt].to_string()
+                });
             }
         }
 
@@ -527,9 +571,17 @@ fn measure_one(
                 if seq.foot_contact[i - 1][l] && seq.foot_contact[i][l] {
                     let (ball_flat, heel_flat) = flat_height[l];
                     let use_ball = ball.y - ball_flat <= heel.y - heel_flat;
-                    let d = if use_ball { horizontal(pball, ball) } else { horizontal(pheel, heel) } * 100.0;
+                    let d =
+                        if use_ball { horizontal(pball, ball) } else { horizontal(pheel, heel) }
+                            * 100.0;
                     r.skating_stance_cm.push(d);
-                    offer(&mut r.skating_stance_worst, d, &seq.id, i, || format!("{} {}", ["left", "right"][l], if use_ball { "ball" } else { "heel" }));
+                    offer(&mut r.skating_stance_worst, d, &seq.id, i, || {
+                        format!(
+                            "{} {}",
+                            ["left", "right"][l],
+                            if use_ball { "ball" } else { "heel" }
+                        )
+                    });
                 }
                 if ball.y < opts.skating_height_m && pball.y < opts.skating_height_m {
                     r.skating_low_foot_cm.push(horizontal(pball, ball) * 100.0);
@@ -546,7 +598,8 @@ fn measure_one(
         let obj = g.object;
         let scale = obj.placement.scale;
         let state = ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
-        let world_from_part: Vec<Affine3A> = (0..obj.parts.len()).map(|k| obj.world_from_part(k, &state)).collect();
+        let world_from_part: Vec<Affine3A> =
+            (0..obj.parts.len()).map(|k| obj.world_from_part(k, &state)).collect();
         let part_from_world: Vec<Affine3A> = world_from_part.iter().map(|m| m.inverse()).collect();
         let pp = obj.primary_part;
         let primary_bvh = &g.parts[pp].bvh;
@@ -554,8 +607,19 @@ fn measure_one(
         // Locomotion mask (labels.rs semantics: base and primary part).
         let base_from_world = obj.world_from_base().inverse();
         let near = pos.iter().any(|&p| {
-            g.base.bvh.closest_point_within(base_from_world.transform_point3(p), LOCOMOTION_DISTANCE_M / scale).is_some()
-                || primary_bvh.closest_point_within(part_from_world[pp].transform_point3(p), LOCOMOTION_DISTANCE_M / scale).is_some()
+            g.base
+                .bvh
+                .closest_point_within(
+                    base_from_world.transform_point3(p),
+                    LOCOMOTION_DISTANCE_M / scale,
+                )
+                .is_some()
+                || primary_bvh
+                    .closest_point_within(
+                        part_from_world[pp].transform_point3(p),
+                        LOCOMOTION_DISTANCE_M / scale,
+                    )
+                    .is_some()
         });
         if near {
             r.interaction_frames += 1;
@@ -571,14 +635,26 @@ fn measure_one(
                 if !seq.hand_contact[i][h] {
                     continue;
                 }
-                let local: Vec<Vec3> = eff[h * per_hand..(h + 1) * per_hand].iter().map(|&p| part_from_world[pp].transform_point3(p)).collect();
-                let nearest = |bvh: &Bvh| local.iter().map(|&p| bvh.closest_point(p).distance).fold(f32::INFINITY, f32::min) * scale * 100.0;
+                let local: Vec<Vec3> = eff[h * per_hand..(h + 1) * per_hand]
+                    .iter()
+                    .map(|&p| part_from_world[pp].transform_point3(p))
+                    .collect();
+                let nearest = |bvh: &Bvh| {
+                    local
+                        .iter()
+                        .map(|&p| bvh.closest_point(p).distance)
+                        .fold(f32::INFINITY, f32::min)
+                        * scale
+                        * 100.0
+                };
                 r.hand_part_cm.push(nearest(primary_bvh));
                 match &g.handle {
                     Some(hb) => {
                         let d = nearest(hb);
                         r.hand_handle_cm.push(d);
-                        offer(&mut r.hand_handle_worst, d, &seq.id, i, || ["left", "right"][h].to_string());
+                        offer(&mut r.hand_handle_worst, d, &seq.id, i, || {
+                            ["left", "right"][h].to_string()
+                        });
                     }
                     None => r.grasp_frames_without_handle += 1,
                 }
@@ -590,10 +666,17 @@ fn measure_one(
             continue;
         }
         let world_from_base = obj.world_from_base();
-        let object_box = g.parts.iter().zip(&world_from_part).fold(transformed_box(&g.base.bvh.bounds(), &world_from_base), |b, (s, m)| b.union(transformed_box(&s.bvh.bounds(), m)));
+        let object_box = g
+            .parts
+            .iter()
+            .zip(&world_from_part)
+            .fold(transformed_box(&g.base.bvh.bounds(), &world_from_base), |b, (s, m)| {
+                b.union(transformed_box(&s.bvh.bounds(), m))
+            });
         let margin = bound_margin(bound, &pos);
         let joints_box = Aabb::from_points(pos.iter().copied());
-        let body_box = Aabb::new(joints_box.min - Vec3::splat(margin), joints_box.max + Vec3::splat(margin));
+        let body_box =
+            Aabb::new(joints_box.min - Vec3::splat(margin), joints_box.max + Vec3::splat(margin));
         let (mut frame_max, mut frame_body_max): (f32, f32) = (0.0, 0.0);
         let mut deepest: Option<(usize, &str)> = None;
         let mut deepest_body: Option<(usize, &str)> = None;
@@ -623,20 +706,38 @@ fn measure_one(
         r.penetration_depth_cm.push(frame_max * 100.0);
         r.penetration_body_depth_cm.push(frame_body_max * 100.0);
         if let Some((vi, mesh)) = deepest {
-            offer(&mut r.penetration_worst, frame_max * 100.0, &seq.id, i, || format!("{} vertex {vi} in the {mesh}", dominant_joint(body, vi)));
+            offer(&mut r.penetration_worst, frame_max * 100.0, &seq.id, i, || {
+                format!("{} vertex {vi} in the {mesh}", dominant_joint(body, vi))
+            });
         }
         if frame_body_max > threshold {
             if let Some((vi, mesh)) = deepest_body {
-                let phase = seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.as_str()).unwrap_or("-");
-                let cat = seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
-                *r.penetration_body_causes.entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi))).or_default() += 1;
+                let phase = seq
+                    .segments
+                    .iter()
+                    .find(|g| g.start <= i && i < g.end)
+                    .map(|g| g.label.as_str())
+                    .unwrap_or("-");
+                let cat =
+                    seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
+                *r.penetration_body_causes
+                    .entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi)))
+                    .or_default() += 1;
             }
         }
         if frame_max > threshold {
             if let Some((vi, mesh)) = deepest {
-                let phase = seq.segments.iter().find(|g| g.start <= i && i < g.end).map(|g| g.label.as_str()).unwrap_or("-");
-                let cat = seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
-                *r.penetration_causes.entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi))).or_default() += 1;
+                let phase = seq
+                    .segments
+                    .iter()
+                    .find(|g| g.start <= i && i < g.end)
+                    .map(|g| g.label.as_str())
+                    .unwrap_or("-");
+                let cat =
+                    seq.object.as_ref().map(|o| o.0.category().to_string()).unwrap_or_default();
+                *r.penetration_causes
+                    .entry(format!("{cat} {phase} {} in the {mesh}", dominant_joint(body, vi)))
+                    .or_default() += 1;
             }
             r.penetrating_frames += 1;
             r.penetrating_vertices += deep_vertices;
@@ -650,7 +751,12 @@ fn measure_one(
 /// object rebuilt from the sequence). Runs `opts.threads` workers over interleaved sequences and
 /// merges their reports. Errors on an invalid sequence, or an object given for a sequence
 /// without one.
-pub fn measure(body: &Body, limits: &JointLimits, items: &[(MotionSequence, Option<ArticulatedObject>)], opts: &QualityOptions) -> Result<QualityReport> {
+pub fn measure(
+    body: &Body,
+    limits: &JointLimits,
+    items: &[(MotionSequence, Option<ArticulatedObject>)],
+    opts: &QualityOptions,
+) -> Result<QualityReport> {
     let t0 = Instant::now();
     let rig = Rig::new(&body.skeleton);
     let bound = body_bound(body);
@@ -658,7 +764,16 @@ pub fn measure(body: &Body, limits: &JointLimits, items: &[(MotionSequence, Opti
     let run = |worker: usize, workers: usize| -> Result<QualityReport> {
         let mut r = QualityReport { options: *opts, ..Default::default() };
         for (seq, obj) in items.iter().skip(worker).step_by(workers) {
-            r.merge(&measure_one(body, &rig, &bound, &hand_vertex, limits, seq, obj.as_ref(), opts)?);
+            r.merge(&measure_one(
+                body,
+                &rig,
+                &bound,
+                &hand_vertex,
+                limits,
+                seq,
+                obj.as_ref(),
+                opts,
+            )?);
         }
         Ok(r)
     };
@@ -694,11 +809,18 @@ impl QualityReport {
         if self.sequences == 0 {
             self.options = other.options;
         }
-        debug_assert!(other.sequences == 0 || self.options == other.options, "merging reports measured with different options");
+        debug_assert!(
+            other.sequences == 0 || self.options == other.options,
+            "merging reports measured with different options"
+        );
         self.sequences += other.sequences;
         self.frames += other.frames;
         self.hours += other.hours;
-        for (mine, theirs) in [(&mut self.by_action, &other.by_action), (&mut self.by_hands, &other.by_hands), (&mut self.by_category, &other.by_category)] {
+        for (mine, theirs) in [
+            (&mut self.by_action, &other.by_action),
+            (&mut self.by_hands, &other.by_hands),
+            (&mut self.by_category, &other.by_category),
+        ] {
             for (k, c) in theirs {
                 mine.entry(k.clone()).or_default().add(c);
             }
@@ -742,8 +864,10 @@ impl QualityReport {
             }
         }
         self.locomotion_share = self.locomotion_frames as f64 / frames;
-        self.penetration_frequency = self.penetrating_frames as f64 / self.penetration_depth_cm.n().max(1) as f64;
-        self.penetrating_vertices_per_frame = self.penetrating_vertices as f64 / self.penetrating_frames.max(1) as f64;
+        self.penetration_frequency =
+            self.penetrating_frames as f64 / self.penetration_depth_cm.n().max(1) as f64;
+        self.penetrating_vertices_per_frame =
+            self.penetrating_vertices as f64 / self.penetrating_frames.max(1) as f64;
     }
 
     /// A Markdown summary for docs/data.md: the metrics against their targets, then the shares.
@@ -757,48 +881,134 @@ impl QualityReport {
         let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---|");
         let row = |s: &mut String, name: &str, d: &Dist, unit: &str, target: Option<f32>| {
             let ok = match target {
-                Some(t) if d.n() > 0 => if d.percentile(0.95) < t { "yes" } else { "**no**" },
+                Some(t) if d.n() > 0 => {
+                    if d.percentile(0.95) < t {
+                        "yes"
+                    } else {
+                        "**no**"
+                    }
+                }
                 Some(_) => "n/a",
                 None => "",
             };
             let t = target.map(|t| format!("< {t} {unit}")).unwrap_or_default();
-            let _ = writeln!(s, "| {name} | {} | {:.3} | {:.3} | {:.3} | {t} | {ok} |", d.n(), d.mean(), d.percentile(0.95), d.max());
+            let _ = writeln!(
+                s,
+                "| {name} | {} | {:.3} | {:.3} | {:.3} | {t} | {ok} |",
+                d.n(),
+                d.mean(),
+                d.percentile(0.95),
+                d.max()
+            );
         };
-        row(&mut s, "foot skating, stance frames (ball or heel contact point), cm/frame", &self.skating_stance_cm, "cm/frame", Some(1.0));
-        row(&mut s, &format!("foot skating, foot joint below {:.0} cm (data-only), cm/frame", o.skating_height_m * 100.0), &self.skating_low_foot_cm, "cm/frame", None);
-        row(&mut s, "hand-to-handle distance while grasping, cm", &self.hand_handle_cm, "cm", Some(1.0));
+        row(
+            &mut s,
+            "foot skating, stance frames (ball or heel contact point), cm/frame",
+            &self.skating_stance_cm,
+            "cm/frame",
+            Some(1.0),
+        );
+        row(
+            &mut s,
+            &format!(
+                "foot skating, foot joint below {:.0} cm (data-only), cm/frame",
+                o.skating_height_m * 100.0
+            ),
+            &self.skating_low_foot_cm,
+            "cm/frame",
+            None,
+        );
+        row(
+            &mut s,
+            "hand-to-handle distance while grasping, cm",
+            &self.hand_handle_cm,
+            "cm",
+            Some(1.0),
+        );
         row(&mut s, "hand-to-part distance while grasping, cm", &self.hand_part_cm, "cm", None);
-        row(&mut s, &format!("penetration depth, max per frame (frame stride {}), cm", o.penetration_frame_stride), &self.penetration_depth_cm, "cm", Some(1.0));
-        row(&mut s, "penetration depth, body without hands, max per frame, cm", &self.penetration_body_depth_cm, "cm", None);
+        row(
+            &mut s,
+            &format!(
+                "penetration depth, max per frame (frame stride {}), cm",
+                o.penetration_frame_stride
+            ),
+            &self.penetration_depth_cm,
+            "cm",
+            Some(1.0),
+        );
+        row(
+            &mut s,
+            "penetration depth, body without hands, max per frame, cm",
+            &self.penetration_body_depth_cm,
+            "cm",
+            None,
+        );
         row(&mut s, "generator leg IK error per sequence, cm", &self.ik_leg_error_cm, "cm", None);
         row(&mut s, "generator hand IK error per sequence, cm", &self.ik_hand_error_cm, "cm", None);
         let _ = writeln!(s);
         let _ = writeln!(s, "- Penetrating frames (max depth > {:.1} cm): {} of {} measured ({:.1}%), {:.1} vertices deeper than the threshold per penetrating frame; {} frames skinned, the rest culled by the body-box bound.",
             o.penetration_threshold_m * 100.0, self.penetrating_frames, self.penetration_depth_cm.n(), 100.0 * self.penetration_frequency, self.penetrating_vertices_per_frame, self.penetration_frames_skinned);
-        let worst = |w: &Option<Worst>, unit: &str| w.as_ref().map(|w| format!("{:.2} {unit} ({}, frame {}, {})", w.value, w.sequence, w.frame, w.what)).unwrap_or_else(|| "none".into());
-        let _ = writeln!(s, "- Joint-limit violations: {} (frame, joint) pairs on {} frames (target 0); worst {}.", self.limit_violations, self.limit_violation_frames, worst(&self.limit_worst, "°"));
-        let _ = writeln!(s, "- Worst stance skating {}; worst hand–handle {}; worst penetration {}.", worst(&self.skating_stance_worst, "cm"), worst(&self.hand_handle_worst, "cm"), worst(&self.penetration_worst, "cm"));
+        let worst = |w: &Option<Worst>, unit: &str| {
+            w.as_ref()
+                .map(|w| {
+                    format!("{:.2} {unit} ({}, frame {}, {})", w.value, w.sequence, w.frame, w.what)
+                })
+                .unwrap_or_else(|| "none".into())
+        };
+        let _ = writeln!(
+            s,
+            "- Joint-limit violations: {} (frame, joint) pairs on {} frames (target 0); worst {}.",
+            self.limit_violations,
+            self.limit_violation_frames,
+            worst(&self.limit_worst, "°")
+        );
+        let _ = writeln!(
+            s,
+            "- Worst stance skating {}; worst hand–handle {}; worst penetration {}.",
+            worst(&self.skating_stance_worst, "cm"),
+            worst(&self.hand_handle_worst, "cm"),
+            worst(&self.penetration_worst, "cm")
+        );
         if !self.penetration_causes.is_empty() {
             let mut causes: Vec<_> = self.penetration_causes.iter().collect();
             causes.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            let top: Vec<String> = causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
+            let top: Vec<String> =
+                causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
             let _ = writeln!(s, "- Most frequent penetration causes (object, phase, deepest vertex's joint, mesh): {}.", top.join("; "));
         }
         if !self.penetration_body_causes.is_empty() {
             let mut causes: Vec<_> = self.penetration_body_causes.iter().collect();
             causes.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            let top: Vec<String> = causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
-            let _ = writeln!(s, "- Most frequent body (non-hand) penetration causes: {}.", top.join("; "));
+            let top: Vec<String> =
+                causes.iter().take(10).map(|(k, v)| format!("{k} ({v})")).collect();
+            let _ = writeln!(
+                s,
+                "- Most frequent body (non-hand) penetration causes: {}.",
+                top.join("; ")
+            );
         }
         if self.grasp_frames_without_handle > 0 {
-            let _ = writeln!(s, "- {} grasp hand-frames had no handle to measure against.", self.grasp_frames_without_handle);
+            let _ = writeln!(
+                s,
+                "- {} grasp hand-frames had no handle to measure against.",
+                self.grasp_frames_without_handle
+            );
         }
         let _ = writeln!(s, "- Measured in {:.1} s.\n", self.measure_secs);
-        for (title, map) in [("action", &self.by_action), ("hands", &self.by_hands), ("object", &self.by_category)] {
+        for (title, map) in
+            [("action", &self.by_action), ("hands", &self.by_hands), ("object", &self.by_category)]
+        {
             let _ = writeln!(s, "| {title} | sequences | frames | hours | share of frames |");
             let _ = writeln!(s, "|---|---:|---:|---:|---:|");
             for (k, c) in map {
-                let _ = writeln!(s, "| {k} | {} | {} | {:.3} | {:.1}% |", c.sequences, c.frames, c.hours, 100.0 * c.frame_share);
+                let _ = writeln!(
+                    s,
+                    "| {k} | {} | {} | {:.3} | {:.1}% |",
+                    c.sequences,
+                    c.frames,
+                    c.hours,
+                    100.0 * c.frame_share
+                );
             }
             let _ = writeln!(s);
         }
@@ -817,7 +1027,11 @@ mod tests {
     use crate::skeleton::Pose;
 
     fn body() -> Body {
-        Body::from_glb(&std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap(), "body").unwrap()
+        Body::from_glb(
+            &std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap(),
+            "body",
+        )
+        .unwrap()
     }
 
     fn opts() -> QualityOptions {
@@ -825,7 +1039,12 @@ mod tests {
     }
 
     /// A sequence of `poses` with every foot flagged planted and the given grasp flags.
-    fn seq(poses: Vec<Pose>, object: Option<(ObjectCategory, Placement)>, states: Vec<f32>, hands: Vec<[bool; 2]>) -> MotionSequence {
+    fn seq(
+        poses: Vec<Pose>,
+        object: Option<(ObjectCategory, Placement)>,
+        states: Vec<f32>,
+        hands: Vec<[bool; 2]>,
+    ) -> MotionSequence {
         let n = poses.len();
         MotionSequence {
             id: "t".into(),
@@ -839,7 +1058,12 @@ mod tests {
             hand_contact: hands,
             foot_contact: vec![[true; 2]; n],
             segments: vec![Segment { start: 0, end: n, label: "x".into() }],
-            provenance: Provenance { generator: "test".into(), seed: 0, parent: None, detail: String::new() },
+            provenance: Provenance {
+                generator: "test".into(),
+                seed: 0,
+                parent: None,
+                detail: String::new(),
+            },
         }
     }
 
@@ -855,7 +1079,10 @@ mod tests {
         for v in 1..=100 {
             a.push(v as f32);
         }
-        assert_eq!((a.percentile(0.95), a.percentile(0.5), a.max(), a.mean()), (95.0, 50.0, 100.0, 50.5));
+        assert_eq!(
+            (a.percentile(0.95), a.percentile(0.5), a.max(), a.mean()),
+            (95.0, 50.0, 100.0, 50.5)
+        );
         let mut b = Dist::default();
         b.push(1000.0);
         a.merge(&b);
@@ -870,22 +1097,53 @@ mod tests {
         let rig = Rig::new(&body.skeleton);
         let limits = JointLimits::new(&rig);
         let rest = body.skeleton.rest_pose();
-        let slide: Vec<Pose> = (0..10).map(|i| Pose { root_translation: rest.root_translation + Vec3::X * 0.02 * i as f32, ..rest.clone() }).collect();
-        let r = measure(&body, &limits, &[(seq(slide, None, vec![], vec![[false; 2]; 10]), None)], &opts()).unwrap();
+        let slide: Vec<Pose> = (0..10)
+            .map(|i| Pose {
+                root_translation: rest.root_translation + Vec3::X * 0.02 * i as f32,
+                ..rest.clone()
+            })
+            .collect();
+        let r = measure(
+            &body,
+            &limits,
+            &[(seq(slide, None, vec![], vec![[false; 2]; 10]), None)],
+            &opts(),
+        )
+        .unwrap();
         assert_eq!(r.skating_stance_cm.n(), 18);
-        assert!((r.skating_stance_cm.mean() - 2.0).abs() < 1e-3 && (r.skating_stance_cm.max() - 2.0).abs() < 1e-3, "{:?}", r.skating_stance_cm);
+        assert!(
+            (r.skating_stance_cm.mean() - 2.0).abs() < 1e-3
+                && (r.skating_stance_cm.max() - 2.0).abs() < 1e-3,
+            "{:?}",
+            r.skating_stance_cm
+        );
         let ball_height = rig.rest(rig.legs[0].toe).y;
-        eprintln!("rest ball height {ball_height:.4} m, ankle height {:.4} m", rig.legs[0].ankle_height);
+        eprintln!(
+            "rest ball height {ball_height:.4} m, ankle height {:.4} m",
+            rig.legs[0].ankle_height
+        );
         if ball_height < 0.05 {
-            assert!((r.skating_low_foot_cm.mean() - 2.0).abs() < 1e-3 && r.skating_low_foot_cm.n() == 18);
+            assert!(
+                (r.skating_low_foot_cm.mean() - 2.0).abs() < 1e-3
+                    && r.skating_low_foot_cm.n() == 18
+            );
         }
         assert_eq!(r.locomotion_frames, 10);
 
         let still = vec![rest.clone(); 10];
-        let r = measure(&body, &limits, &[(seq(still, None, vec![], vec![[false; 2]; 10]), None)], &opts()).unwrap();
+        let r = measure(
+            &body,
+            &limits,
+            &[(seq(still, None, vec![], vec![[false; 2]; 10]), None)],
+            &opts(),
+        )
+        .unwrap();
         assert_eq!(r.skating_stance_cm.max(), 0.0);
         assert_eq!(r.skating_low_foot_cm.max(), 0.0);
-        assert_eq!((r.limit_violations, r.penetration_depth_cm.n(), r.hand_handle_cm.n()), (0, 0, 0));
+        assert_eq!(
+            (r.limit_violations, r.penetration_depth_cm.n(), r.hand_handle_cm.n()),
+            (0, 0, 0)
+        );
         assert!(r.skating_stance_worst.is_none());
     }
 
@@ -909,9 +1167,15 @@ mod tests {
         let mut pose = body.skeleton.rest_pose();
         let eff = forward_kinematics(&body.skeleton, &pose).hand_effectors(&body.skeleton);
         // Left hand: effectors 0..6; the one farthest along −n.
-        let e = eff[..6].iter().copied().max_by(|a, b| (-n).dot(*a).total_cmp(&(-n).dot(*b))).unwrap();
+        let e =
+            eff[..6].iter().copied().max_by(|a, b| (-n).dot(*a).total_cmp(&(-n).dot(*b))).unwrap();
         pose.root_translation += target - e;
-        let s = seq(vec![pose], Some((ObjectCategory::Refrigerator, placement)), vec![state_value], vec![[true, false]]);
+        let s = seq(
+            vec![pose],
+            Some((ObjectCategory::Refrigerator, placement)),
+            vec![state_value],
+            vec![[true, false]],
+        );
         let r = measure(&body, &limits, &[(s, Some(obj))], &opts()).unwrap();
         assert_eq!(r.hand_handle_cm.n(), 1);
         assert!((r.hand_handle_cm.mean() - 0.7).abs() < 2e-3, "{}", r.hand_handle_cm.mean());
@@ -938,28 +1202,72 @@ mod tests {
         let placement = Placement { position_xz: [0.0, 1.0], yaw_rad: 0.0, scale: 1.0 };
         let obj = object(ObjectCategory::WashingMachine, placement);
         let p = CatalogParams::default_for(ObjectCategory::WashingMachine);
-        let (lo, hi) = (Vec3::new(-p.width / 2.0, 0.0, 1.0 - p.depth / 2.0), Vec3::new(p.width / 2.0, p.height, 1.0 + p.depth / 2.0));
+        let (lo, hi) = (
+            Vec3::new(-p.width / 2.0, 0.0, 1.0 - p.depth / 2.0),
+            Vec3::new(p.width / 2.0, p.height, 1.0 + p.depth / 2.0),
+        );
         let rest = body.skeleton.rest_pose();
         let verts = body.posed_vertices(&rest);
         // The frontmost vertex at mid height, well inside the face: pushed 3 cm through it.
-        let v = verts.iter().copied().filter(|v| (0.2..p.height - 0.2).contains(&v.y) && v.x.abs() < p.width / 2.0 - 0.2).max_by(|a, b| a.z.total_cmp(&b.z)).unwrap();
+        let v = verts
+            .iter()
+            .copied()
+            .filter(|v| (0.2..p.height - 0.2).contains(&v.y) && v.x.abs() < p.width / 2.0 - 0.2)
+            .max_by(|a, b| a.z.total_cmp(&b.z))
+            .unwrap();
         let shift = Vec3::Z * (lo.z + 0.03 - v.z);
         let overlap = Pose { root_translation: rest.root_translation + shift, ..rest.clone() };
         let expected = verts.iter().map(|&q| box_depth(q + shift, lo, hi)).fold(0.0, f32::max);
-        let expected_count = verts.iter().filter(|&&q| box_depth(q + shift, lo, hi) > 0.005).count();
+        let expected_count =
+            verts.iter().filter(|&&q| box_depth(q + shift, lo, hi) > 0.005).count();
         assert!(expected >= 0.03 - 1e-5, "{expected}");
         // Standing inside the machine, and far from it.
-        let inside = Pose { root_translation: Vec3::new(0.0, rest.root_translation.y, 1.0), ..rest.clone() };
-        let far = Pose { root_translation: Vec3::new(0.0, rest.root_translation.y, -2.0), ..rest.clone() };
-        let mk = |pose: Pose| (seq(vec![pose], Some((ObjectCategory::WashingMachine, placement)), vec![0.0], vec![[false; 2]]), Some(obj.clone()));
+        let inside =
+            Pose { root_translation: Vec3::new(0.0, rest.root_translation.y, 1.0), ..rest.clone() };
+        let far = Pose {
+            root_translation: Vec3::new(0.0, rest.root_translation.y, -2.0),
+            ..rest.clone()
+        };
+        let mk = |pose: Pose| {
+            (
+                seq(
+                    vec![pose],
+                    Some((ObjectCategory::WashingMachine, placement)),
+                    vec![0.0],
+                    vec![[false; 2]],
+                ),
+                Some(obj.clone()),
+            )
+        };
         let r = measure(&body, &limits, &[mk(overlap)], &opts()).unwrap();
-        assert!((r.penetration_depth_cm.max() - expected * 100.0).abs() < 1e-3, "{} vs {}", r.penetration_depth_cm.max(), expected * 100.0);
+        assert!(
+            (r.penetration_depth_cm.max() - expected * 100.0).abs() < 1e-3,
+            "{} vs {}",
+            r.penetration_depth_cm.max(),
+            expected * 100.0
+        );
         assert_eq!((r.penetrating_frames, r.penetrating_vertices), (1, expected_count));
-        eprintln!("overlap: depth {:.3} cm, {} vertices deeper than 5 mm", r.penetration_depth_cm.max(), r.penetrating_vertices);
+        eprintln!(
+            "overlap: depth {:.3} cm, {} vertices deeper than 5 mm",
+            r.penetration_depth_cm.max(),
+            r.penetrating_vertices
+        );
         let r = measure(&body, &limits, &[mk(inside)], &opts()).unwrap();
-        assert!(r.penetration_depth_cm.max() > 5.0 && r.penetration_frequency == 1.0, "{:?}", r.penetration_depth_cm);
+        assert!(
+            r.penetration_depth_cm.max() > 5.0 && r.penetration_frequency == 1.0,
+            "{:?}",
+            r.penetration_depth_cm
+        );
         let r = measure(&body, &limits, &[mk(far)], &opts()).unwrap();
-        assert_eq!((r.penetration_depth_cm.n(), r.penetration_depth_cm.max(), r.penetration_frequency, r.penetration_frames_skinned), (1, 0.0, 0.0, 0));
+        assert_eq!(
+            (
+                r.penetration_depth_cm.n(),
+                r.penetration_depth_cm.max(),
+                r.penetration_frequency,
+                r.penetration_frames_skinned
+            ),
+            (1, 0.0, 0.0, 0)
+        );
         assert_eq!(r.locomotion_frames, 1);
     }
 
@@ -977,7 +1285,11 @@ mod tests {
                 let whole = WindingNumber::new(mesh).unwrap();
                 let b = solid.bvh.bounds();
                 for _ in 0..3000 {
-                    let p = Vec3::new(rng.uniform(b.min.x, b.max.x), rng.uniform(b.min.y, b.max.y), rng.uniform(b.min.z, b.max.z));
+                    let p = Vec3::new(
+                        rng.uniform(b.min.x, b.max.x),
+                        rng.uniform(b.min.y, b.max.y),
+                        rng.uniform(b.min.z, b.max.z),
+                    );
                     if solid.bvh.closest_point(p).distance < 1e-4 {
                         continue;
                     }
@@ -996,8 +1308,18 @@ mod tests {
         let mut pose = body.skeleton.rest_pose();
         let knee = j("left_knee");
         let l = limits.limits[knee].unwrap();
-        pose.rotations[knee] = l.compose(JointAngles { flex: l.flex.1 + 20f32.to_radians(), side: 0.0, twist: 0.0 });
-        let r = measure(&body, &limits, &[(seq(vec![body.skeleton.rest_pose(), pose], None, vec![], vec![[false; 2]; 2]), None)], &opts()).unwrap();
+        pose.rotations[knee] =
+            l.compose(JointAngles { flex: l.flex.1 + 20f32.to_radians(), side: 0.0, twist: 0.0 });
+        let r = measure(
+            &body,
+            &limits,
+            &[(
+                seq(vec![body.skeleton.rest_pose(), pose], None, vec![], vec![[false; 2]; 2]),
+                None,
+            )],
+            &opts(),
+        )
+        .unwrap();
         assert_eq!((r.limit_violations, r.limit_violation_frames), (1, 1));
         let w = r.limit_worst.unwrap();
         assert!((w.value - 20.0).abs() < 0.05 && w.what == "left_knee" && w.frame == 1, "{w:?}");
@@ -1008,12 +1330,15 @@ mod tests {
         let body = body();
         let rig = Rig::new(&body.skeleton);
         let limits = JointLimits::new(&rig);
-        let items: Vec<_> = (0..3u64).map(|k| (sample_locomotion(&rig, &limits, format!("l{k}"), 50 + k).unwrap(), None)).collect();
+        let items: Vec<_> = (0..3u64)
+            .map(|k| (sample_locomotion(&rig, &limits, format!("l{k}"), 50 + k).unwrap(), None))
+            .collect();
         let o = QualityOptions { threads: 1, ..Default::default() };
         let whole = measure(&body, &limits, &items, &o).unwrap();
         let mut merged = measure(&body, &limits, &items[..1], &o).unwrap();
         merged.merge(&measure(&body, &limits, &items[1..], &o).unwrap());
-        let threaded = measure(&body, &limits, &items, &QualityOptions { threads: 2, ..o }).unwrap();
+        let threaded =
+            measure(&body, &limits, &items, &QualityOptions { threads: 2, ..o }).unwrap();
         for r in [&mut merged, &mut threaded.clone()] {
             r.measure_secs = whole.measure_secs;
             r.options = whole.options;
@@ -1050,7 +1375,9 @@ mod tests {
         let t = Instant::now();
         let mut items: Vec<(MotionSequence, Option<ArticulatedObject>)> = (0..3u64)
             .map(|k| {
-                let (s, o) = sample_interaction(&rig, &limits, format!("synth-{k}"), 1000 + k, Split::Train).unwrap();
+                let (s, o) =
+                    sample_interaction(&rig, &limits, format!("synth-{k}"), 1000 + k, Split::Train)
+                        .unwrap();
                 (s, Some(o))
             })
             .collect();
@@ -1064,7 +1391,11 @@ mod tests {
                 eprintln!("{}", serde_json::to_string_pretty(&r).unwrap());
             }
             assert_eq!(r.sequences, 4);
-            assert!(r.hand_handle_cm.n() > 0 && r.skating_stance_cm.n() > 0 && r.penetration_depth_cm.n() > 0);
+            assert!(
+                r.hand_handle_cm.n() > 0
+                    && r.skating_stance_cm.n() > 0
+                    && r.penetration_depth_cm.n() > 0
+            );
             assert_eq!(r.locomotion_frames + r.interaction_frames, r.frames);
             assert!(r.interaction_frames > 0);
         }

@@ -70,7 +70,12 @@ impl Rig {
         let rp = &skeleton.rest_positions;
         let offsets = skeleton.rest_offsets();
         let leg = |side: &str| {
-            let (hip, knee, ankle, toe) = (j(&format!("{side}_hip")), j(&format!("{side}_knee")), j(&format!("{side}_ankle")), j(&format!("{side}_foot")));
+            let (hip, knee, ankle, toe) = (
+                j(&format!("{side}_hip")),
+                j(&format!("{side}_knee")),
+                j(&format!("{side}_ankle")),
+                j(&format!("{side}_foot")),
+            );
             let ankle_height = rp[ankle].y - rp[toe].y.min(0.0);
             LegRig {
                 hip,
@@ -86,7 +91,12 @@ impl Rig {
         };
         let arm = |hand: Hand| {
             let side = hand.name();
-            let (collar, shoulder, elbow, wrist) = (j(&format!("{side}_collar")), j(&format!("{side}_shoulder")), j(&format!("{side}_elbow")), hand.wrist());
+            let (collar, shoulder, elbow, wrist) = (
+                j(&format!("{side}_collar")),
+                j(&format!("{side}_shoulder")),
+                j(&format!("{side}_elbow")),
+                hand.wrist(),
+            );
             let upper = rp[elbow] - rp[shoulder];
             let fore = rp[wrist] - rp[elbow];
             let middle1 = rp[j(&format!("{side}_middle1"))];
@@ -201,7 +211,12 @@ pub(crate) mod tests {
         let rig = test_rig();
         let mut rng = crate::rng::SplitMix64::new(3);
         let rotations: Vec<Mat3> = (0..NUM_JOINTS)
-            .map(|_| Mat3::from_axis_angle(Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize(), rng.uniform(-1.0, 1.0)))
+            .map(|_| {
+                Mat3::from_axis_angle(
+                    Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize(),
+                    rng.uniform(-1.0, 1.0),
+                )
+            })
             .collect();
         let pose = crate::skeleton::Pose { root_translation: Vec3::new(0.3, 0.9, -0.2), rotations };
         let fk = crate::skeleton::forward_kinematics(&rig.skeleton, &pose).positions();

@@ -113,13 +113,14 @@ impl ObjectSpec {
     pub fn build_catalog(&self, placement: Placement) -> Result<ArticulatedObject> {
         match self {
             ObjectSpec::Catalog { category, params } => {
-                let mut o = ArticulatedObject::from_catalog(ObjectCategory::from_name(category)?, params)?;
+                let mut o =
+                    ArticulatedObject::from_catalog(ObjectCategory::from_name(category)?, params)?;
                 o.placement = placement;
                 Ok(o)
             }
-            ObjectSpec::Glb { path, .. } => {
-                Err(Error::invalid(format!("object {path:?} is a GLB; load it with ObjectSpec::load")))
-            }
+            ObjectSpec::Glb { path, .. } => Err(Error::invalid(format!(
+                "object {path:?} is a GLB; load it with ObjectSpec::load"
+            ))),
         }
     }
 
@@ -201,21 +202,25 @@ impl MotionSequence {
         }
         for (i, p) in self.poses.iter().enumerate() {
             if p.rotations.len() != NUM_JOINTS {
-                return Err(what(format!("frame {i}: {} rotations, expected {NUM_JOINTS}", p.rotations.len())));
+                return Err(what(format!(
+                    "frame {i}: {} rotations, expected {NUM_JOINTS}",
+                    p.rotations.len()
+                )));
             }
             if !p.root_translation.is_finite() {
                 return Err(what(format!("frame {i}: root translation is not finite")));
             }
             for (j, r) in p.rotations.iter().enumerate() {
                 if !is_rotation(r) {
-                    return Err(what(format!("frame {i}: rotation of {} is not a rotation matrix", JOINT_NAMES[j])));
+                    return Err(what(format!(
+                        "frame {i}: rotation of {} is not a rotation matrix",
+                        JOINT_NAMES[j]
+                    )));
                 }
             }
         }
-        let per_frame = [
-            ("hand_contact", self.hand_contact.len()),
-            ("foot_contact", self.foot_contact.len()),
-        ];
+        let per_frame =
+            [("hand_contact", self.hand_contact.len()), ("foot_contact", self.foot_contact.len())];
         for (name, n) in per_frame {
             if n != f {
                 return Err(what(format!("{name} has {n} frames, poses have {f}")));
@@ -223,7 +228,10 @@ impl MotionSequence {
         }
         match &self.object {
             Some(_) if self.object_states.len() != f => {
-                return Err(what(format!("object_states has {} frames, poses have {f}", self.object_states.len())))
+                return Err(what(format!(
+                    "object_states has {} frames, poses have {f}",
+                    self.object_states.len()
+                )))
             }
             None if !self.object_states.is_empty() => {
                 return Err(what("has object states but no object".into()))
@@ -238,7 +246,10 @@ impl MotionSequence {
         }
         for s in &self.segments {
             if s.start >= s.end || s.end > f {
-                return Err(what(format!("segment {:?} [{}, {}) is outside [0, {f})", s.label, s.start, s.end)));
+                return Err(what(format!(
+                    "segment {:?} [{}, {}) is outside [0, {f})",
+                    s.label, s.start, s.end
+                )));
             }
         }
         Ok(())
@@ -247,13 +258,19 @@ impl MotionSequence {
     /// Checks one pose: 52 finite rotation matrices and a finite root.
     pub fn validate_pose(p: &Pose, what: &str) -> Result<()> {
         if p.rotations.len() != NUM_JOINTS {
-            return Err(Error::invalid(format!("{what}: {} rotations, expected {NUM_JOINTS}", p.rotations.len())));
+            return Err(Error::invalid(format!(
+                "{what}: {} rotations, expected {NUM_JOINTS}",
+                p.rotations.len()
+            )));
         }
         if !p.root_translation.is_finite() {
             return Err(Error::invalid(format!("{what}: root translation is not finite")));
         }
         if let Some(j) = p.rotations.iter().position(|r| !is_rotation(r)) {
-            return Err(Error::invalid(format!("{what}: rotation of {} is not a rotation matrix", JOINT_NAMES[j])));
+            return Err(Error::invalid(format!(
+                "{what}: rotation of {} is not a rotation matrix",
+                JOINT_NAMES[j]
+            )));
         }
         Ok(())
     }

@@ -71,19 +71,35 @@ pub fn write_shard(records: &[&Record], num_points: usize) -> Result<Vec<u8>> {
     let total: usize = records.iter().map(|r| r.sequence.num_frames()).sum();
     let kb = num_points.div_ceil(8);
     let mut offsets: Vec<i64> = vec![0];
-    let (mut root, mut rot, mut state, mut eff, mut effc, mut dist, mut wfp) =
-        (Vec::with_capacity(total * 3), Vec::with_capacity(total * NUM_JOINTS * 6), Vec::with_capacity(total), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut bits, mut loco, mut hand, mut foot) = (Vec::with_capacity(total * kb), Vec::new(), Vec::new(), Vec::new());
+    let (mut root, mut rot, mut state, mut eff, mut effc, mut dist, mut wfp) = (
+        Vec::with_capacity(total * 3),
+        Vec::with_capacity(total * NUM_JOINTS * 6),
+        Vec::with_capacity(total),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
+    let (mut bits, mut loco, mut hand, mut foot) =
+        (Vec::with_capacity(total * kb), Vec::new(), Vec::new(), Vec::new());
     let mut od = Vec::new();
     for r in records {
         let s = &r.sequence;
         let l = &r.labels;
         let n = s.num_frames();
         if l.effectors.len() != n || l.contact.len() != n {
-            return Err(Error::invalid(format!("sequence {:?}: labels cover {} frames, sequence has {n}", s.id, l.effectors.len())));
+            return Err(Error::invalid(format!(
+                "sequence {:?}: labels cover {} frames, sequence has {n}",
+                s.id,
+                l.effectors.len()
+            )));
         }
         if l.object_distances.len() != num_points {
-            return Err(Error::invalid(format!("sequence {:?}: o_d has {} points, the shard stores {num_points}", s.id, l.object_distances.len())));
+            return Err(Error::invalid(format!(
+                "sequence {:?}: o_d has {} points, the shard stores {num_points}",
+                s.id,
+                l.object_distances.len()
+            )));
         }
         offsets.push(offsets.last().unwrap() + n as i64);
         for i in 0..n {
@@ -130,13 +146,20 @@ pub fn write_shard(records: &[&Record], num_points: usize) -> Result<Vec<u8>> {
     ];
     let views = owned
         .iter()
-        .map(|(name, dt, shape, data)| Ok((name.to_string(), TensorView::new(*dt, shape.clone(), data).map_err(|e| Error::invalid(format!("shard tensor {name}: {e}")))?)))
+        .map(|(name, dt, shape, data)| {
+            Ok((
+                name.to_string(),
+                TensorView::new(*dt, shape.clone(), data)
+                    .map_err(|e| Error::invalid(format!("shard tensor {name}: {e}")))?,
+            ))
+        })
         .collect::<Result<Vec<_>>>()?;
     // One metadata entry only: safetensors writes the metadata map in hash order, and the
     // shard bytes must not depend on it (K is read back from `object_distances`' shape).
     let mut info = HashMap::new();
     info.insert("format".to_string(), SHARD_FORMAT.to_string());
-    safetensors::serialize(views, Some(info)).map_err(|e| Error::invalid(format!("serializing shard: {e}")))
+    safetensors::serialize(views, Some(info))
+        .map_err(|e| Error::invalid(format!("serializing shard: {e}")))
 }
 
 /// The per-frame arrays of one stored sequence.
@@ -160,10 +183,14 @@ pub struct Shard<'a> {
 impl<'a> Shard<'a> {
     pub fn parse(bytes: &'a [u8], name: &str) -> Result<Self> {
         let bad = |m: String| Error::invalid(format!("shard {name}: {m}"));
-        let (_, meta) = SafeTensors::read_metadata(bytes).map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+        let (_, meta) = SafeTensors::read_metadata(bytes)
+            .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
         let info = meta.metadata().clone().unwrap_or_default();
         if info.get("format").map(String::as_str) != Some(SHARD_FORMAT) {
-            return Err(bad(format!("format tag {:?}, expected {SHARD_FORMAT:?}", info.get("format"))));
+            return Err(bad(format!(
+                "format tag {:?}, expected {SHARD_FORMAT:?}",
+                info.get("format")
+            )));
         }
         let tensors = SafeTensors::deserialize(bytes).map_err(|e| bad(format!("{e}")))?;
         let num_points = match tensors.tensor("object_distances").map(|t| t.shape().to_vec()) {
@@ -172,7 +199,8 @@ impl<'a> Shard<'a> {
         };
         let mut shard = Self { tensors, name: name.to_string(), offsets: Vec::new(), num_points };
         let off = shard.tensor("frame_offsets", Dtype::I64, None)?;
-        let offsets: Vec<i64> = off.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect();
+        let offsets: Vec<i64> =
+            off.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap())).collect();
         if offsets.first() != Some(&0) || offsets.windows(2).any(|w| w[1] < w[0]) {
             return Err(bad("frame_offsets must start at 0 and not decrease".into()));
         }
@@ -194,7 +222,11 @@ impl<'a> Shard<'a> {
         ] {
             shard.tensor(t, dt, Some(total * per))?;
         }
-        shard.tensor("object_distances", Dtype::F32, Some((shard.offsets.len() - 1) * num_points))?;
+        shard.tensor(
+            "object_distances",
+            Dtype::F32,
+            Some((shard.offsets.len() - 1) * num_points),
+        )?;
         Ok(shard)
     }
 
@@ -203,14 +235,25 @@ impl<'a> Shard<'a> {
     }
 
     fn tensor(&self, name: &str, dtype: Dtype, elements: Option<usize>) -> Result<&'a [u8]> {
-        let t = self.tensors.tensor(name).map_err(|e| Error::invalid(format!("shard {}: tensor {name}: {e}", self.name)))?;
+        let t = self
+            .tensors
+            .tensor(name)
+            .map_err(|e| Error::invalid(format!("shard {}: tensor {name}: {e}", self.name)))?;
         if t.dtype() != dtype {
-            return Err(Error::invalid(format!("shard {}: tensor {name} has dtype {:?}, expected {dtype:?}", self.name, t.dtype())));
+            return Err(Error::invalid(format!(
+                "shard {}: tensor {name} has dtype {:?}, expected {dtype:?}",
+                self.name,
+                t.dtype()
+            )));
         }
         if let Some(n) = elements {
             let got: usize = t.shape().iter().product();
             if got != n {
-                return Err(Error::invalid(format!("shard {}: tensor {name} has {got} elements ({:?}), expected {n}", self.name, t.shape())));
+                return Err(Error::invalid(format!(
+                    "shard {}: tensor {name} has {got} elements ({:?}), expected {n}",
+                    self.name,
+                    t.shape()
+                )));
             }
         }
         Ok(t.data())
@@ -218,9 +261,16 @@ impl<'a> Shard<'a> {
 
     fn floats(&self, name: &str, range: std::ops::Range<usize>, per: usize) -> Result<Vec<f32>> {
         let d = self.tensor(name, Dtype::F32, None)?;
-        let v: Vec<f32> = d[range.start * per * 4..range.end * per * 4].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+        let v: Vec<f32> = d[range.start * per * 4..range.end * per * 4]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(Error::invalid(format!("shard {}: tensor {name} has a non-finite value at element {}", self.name, range.start * per + i)));
+            return Err(Error::invalid(format!(
+                "shard {}: tensor {name} has a non-finite value at element {}",
+                self.name,
+                range.start * per + i
+            )));
         }
         Ok(v)
     }
@@ -233,7 +283,11 @@ impl<'a> Shard<'a> {
     /// Frames of sequence `s`.
     pub fn frames(&self, s: usize) -> Result<StoredFrames> {
         if s >= self.num_sequences() {
-            return Err(Error::invalid(format!("shard {}: no sequence {s} (has {})", self.name, self.num_sequences())));
+            return Err(Error::invalid(format!(
+                "shard {}: no sequence {s} (has {})",
+                self.name,
+                self.num_sequences()
+            )));
         }
         let r = self.offsets[s]..self.offsets[s + 1];
         let n = r.len();
@@ -254,19 +308,32 @@ impl<'a> Shard<'a> {
         let poses = (0..n)
             .map(|i| Pose {
                 root_translation: v3(&root, i),
-                rotations: (0..NUM_JOINTS).map(|jt| matrix_from_6d(rot[(i * NUM_JOINTS + jt) * 6..][..6].try_into().unwrap())).collect(),
+                rotations: (0..NUM_JOINTS)
+                    .map(|jt| {
+                        matrix_from_6d(rot[(i * NUM_JOINTS + jt) * 6..][..6].try_into().unwrap())
+                    })
+                    .collect(),
             })
             .collect();
         let labels = FrameLabels {
             effectors: (0..n).map(|i| std::array::from_fn(|e| v3(&eff, i * 12 + e))).collect(),
-            effectors_canonical: (0..n).map(|i| std::array::from_fn(|e| v3(&effc, i * 12 + e))).collect(),
-            contact: (0..n).map(|i| unpack_bits(&bits[i * kb..(i + 1) * kb], self.num_points)).collect(),
+            effectors_canonical: (0..n)
+                .map(|i| std::array::from_fn(|e| v3(&effc, i * 12 + e)))
+                .collect(),
+            contact: (0..n)
+                .map(|i| unpack_bits(&bits[i * kb..(i + 1) * kb], self.num_points))
+                .collect(),
             locomotion: loco.iter().map(|&b| b == 1).collect(),
             hand_part_distance: (0..n).map(|i| [dist[i * 2], dist[i * 2 + 1]]).collect(),
             world_from_part: (0..n)
                 .map(|i| {
                     let w = &wfp[i * 12..(i + 1) * 12];
-                    Affine3A::from_mat3_translation(Mat3::from_cols_array(&[w[0], w[4], w[8], w[1], w[5], w[9], w[2], w[6], w[10]]), Vec3::new(w[3], w[7], w[11]))
+                    Affine3A::from_mat3_translation(
+                        Mat3::from_cols_array(&[
+                            w[0], w[4], w[8], w[1], w[5], w[9], w[2], w[6], w[10],
+                        ]),
+                        Vec3::new(w[3], w[7], w[11]),
+                    )
                 })
                 .collect(),
             object_distances: od,
@@ -286,7 +353,12 @@ pub fn sequence_from(entry: &SequenceEntry, frames: StoredFrames) -> Result<Moti
     let object = match (&entry.object, entry.placement) {
         (Some(o), Some(p)) => Some((o.clone(), p)),
         (None, _) => None,
-        (Some(_), None) => return Err(Error::invalid(format!("manifest entry {:?}: object without placement", entry.id))),
+        (Some(_), None) => {
+            return Err(Error::invalid(format!(
+                "manifest entry {:?}: object without placement",
+                entry.id
+            )))
+        }
     };
     let has_object = object.is_some();
     let seq = MotionSequence {
@@ -304,7 +376,12 @@ pub fn sequence_from(entry: &SequenceEntry, frames: StoredFrames) -> Result<Moti
         provenance: entry.provenance.clone(),
     };
     if seq.num_frames() != entry.frames {
-        return Err(Error::invalid(format!("sequence {:?}: manifest says {} frames, shard has {}", entry.id, entry.frames, seq.num_frames())));
+        return Err(Error::invalid(format!(
+            "sequence {:?}: manifest says {} frames, shard has {}",
+            entry.id,
+            entry.frames,
+            seq.num_frames()
+        )));
     }
     seq.validate()?;
     Ok(seq)

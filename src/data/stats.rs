@@ -43,12 +43,18 @@ pub fn feature_len() -> usize {
 /// world ← canonical frame of a sequence.
 pub fn canonical_frame(seq: &MotionSequence) -> Affine3A {
     match &seq.object {
-        Some((_, p)) => Affine3A::from_rotation_translation(glam::Quat::from_rotation_y(p.yaw_rad), Vec3::new(p.position_xz[0], 0.0, p.position_xz[1])),
+        Some((_, p)) => Affine3A::from_rotation_translation(
+            glam::Quat::from_rotation_y(p.yaw_rad),
+            Vec3::new(p.position_xz[0], 0.0, p.position_xz[1]),
+        ),
         None => {
             let p0 = &seq.poses[0];
             let f = p0.rotations[0] * Vec3::Z;
             let yaw = f.x.atan2(f.z);
-            Affine3A::from_rotation_translation(glam::Quat::from_rotation_y(yaw), Vec3::new(p0.root_translation.x, 0.0, p0.root_translation.z))
+            Affine3A::from_rotation_translation(
+                glam::Quat::from_rotation_y(yaw),
+                Vec3::new(p0.root_translation.x, 0.0, p0.root_translation.z),
+            )
         }
     }
 }
@@ -122,7 +128,12 @@ impl StatsAccumulator {
     pub fn finish(&self) -> FeatureStats {
         let n = self.frames.max(1) as f64;
         let mean: Vec<f32> = self.sum.iter().map(|s| (s / n) as f32).collect();
-        let std = self.sum_sq.iter().zip(&self.sum).map(|(q, s)| (((q / n) - (s / n).powi(2)).max(0.0).sqrt() as f32).max(STD_FLOOR)).collect();
+        let std = self
+            .sum_sq
+            .iter()
+            .zip(&self.sum)
+            .map(|(q, s)| (((q / n) - (s / n).powi(2)).max(0.0).sqrt() as f32).max(STD_FLOOR))
+            .collect();
         FeatureStats {
             layout: feature_layout(),
             mean,

@@ -43,7 +43,10 @@ pub const TRAIN_PLACEMENT_RADIUS: (f32, f32) = (0.0, 1.5);
 pub const TEST_PLACEMENT_RADIUS: (f32, f32) = (1.8, 3.0);
 
 /// Draws a catalog object for `split`. Closets only appear in the test split.
-pub fn sample_object(rng: &mut SplitMix64, split: Split) -> (ObjectCategory, CatalogParams, Placement) {
+pub fn sample_object(
+    rng: &mut SplitMix64,
+    split: Split,
+) -> (ObjectCategory, CatalogParams, Placement) {
     use ObjectCategory::*;
     let cats: &[ObjectCategory] = match split {
         Split::Test => &[Drawer, Microwave, Refrigerator, WashingMachine, Closet, Closet],
@@ -85,7 +88,11 @@ pub fn sample_object(rng: &mut SplitMix64, split: Split) -> (ObjectCategory, Cat
     };
     let r = rng.uniform(r0, r1);
     let a = rng.uniform(-std::f32::consts::PI, std::f32::consts::PI);
-    let placement = Placement { position_xz: [r * a.cos(), r * a.sin()], yaw_rad: rng.uniform(-std::f32::consts::PI, std::f32::consts::PI), scale: 1.0 };
+    let placement = Placement {
+        position_xz: [r * a.cos(), r * a.sin()],
+        yaw_rad: rng.uniform(-std::f32::consts::PI, std::f32::consts::PI),
+        scale: 1.0,
+    };
     (cat, p, placement)
 }
 
@@ -102,14 +109,33 @@ fn pick<T: Copy>(rng: &mut SplitMix64, xs: &[(T, f32)]) -> T {
 }
 
 /// One synthetic interaction sequence.
-pub fn sample_interaction(rig: &Rig, limits: &JointLimits, id: String, seed: u64, split: Split) -> Result<(MotionSequence, ArticulatedObject)> {
+pub fn sample_interaction(
+    rig: &Rig,
+    limits: &JointLimits,
+    id: String,
+    seed: u64,
+    split: Split,
+) -> Result<(MotionSequence, ArticulatedObject)> {
     let mut rng = SplitMix64::new(seed);
     let (cat, params, placement) = sample_object(&mut rng, split);
     let mut object = ArticulatedObject::from_catalog(cat, &params)?;
     object.placement = placement;
-    let action = pick(&mut rng, &[(Action::Open, 3.0), (Action::Close, 2.0), (Action::OpenClose, 2.0), (Action::TakeOut, 1.5), (Action::PutIn, 1.5)]);
-    let hands = pick(&mut rng, &[(HandUse::Right, 0.45), (HandUse::Left, 0.35), (HandUse::Both, 0.2)]);
-    let gait = pick(&mut rng, &[(GaitKind::Walk, 0.85), (GaitKind::Jog, 0.1), (GaitKind::CrouchWalk, 0.05)]);
+    let action = pick(
+        &mut rng,
+        &[
+            (Action::Open, 3.0),
+            (Action::Close, 2.0),
+            (Action::OpenClose, 2.0),
+            (Action::TakeOut, 1.5),
+            (Action::PutIn, 1.5),
+        ],
+    );
+    let hands =
+        pick(&mut rng, &[(HandUse::Right, 0.45), (HandUse::Left, 0.35), (HandUse::Both, 0.2)]);
+    let gait = pick(
+        &mut rng,
+        &[(GaitKind::Walk, 0.85), (GaitKind::Jog, 0.1), (GaitKind::CrouchWalk, 0.05)],
+    );
     let (v0, v1) = gait.speed_range();
     let (lo, hi) = object.primary().joint.limits;
     let spec = InteractionSpec {
@@ -129,8 +155,21 @@ pub fn sample_interaction(rig: &Rig, limits: &JointLimits, id: String, seed: u64
     let style = BodyStyle::sample(&mut rng);
     let syn = synthesize(rig, limits, &object, &spec, &style, &mut rng)?;
     let text = interaction_text(&mut rng, action, cat.name(), hands, spec.start_distance > 2.0);
-    let seg = syn.segments.iter().find(|g| g.start <= syn.worst_leg_frame && syn.worst_leg_frame < g.end).map(|g| g.label.as_str()).unwrap_or("");
-    let detail = format!("action={} hands={} gait={} max_leg_error_m={:.4} (frame {} {seg}) max_hand_error_m={:.4}", action.name(), hands.name(), gait.name(), syn.max_leg_error_m, syn.worst_leg_frame, syn.max_hand_error_m);
+    let seg = syn
+        .segments
+        .iter()
+        .find(|g| g.start <= syn.worst_leg_frame && syn.worst_leg_frame < g.end)
+        .map(|g| g.label.as_str())
+        .unwrap_or("");
+    let detail = format!(
+        "action={} hands={} gait={} max_leg_error_m={:.4} (frame {} {seg}) max_hand_error_m={:.4}",
+        action.name(),
+        hands.name(),
+        gait.name(),
+        syn.max_leg_error_m,
+        syn.worst_leg_frame,
+        syn.max_hand_error_m
+    );
     let seq = MotionSequence {
         id,
         fps: FPS,
@@ -150,12 +189,31 @@ pub fn sample_interaction(rig: &Rig, limits: &JointLimits, id: String, seed: u64
 
 /// One synthetic locomotion clip (BABEL-like): a few legs of walking, jogging, running,
 /// crouch-walking, side-stepping, turning and stopping.
-pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64) -> Result<MotionSequence> {
+pub fn sample_locomotion(
+    rig: &Rig,
+    limits: &JointLimits,
+    id: String,
+    seed: u64,
+) -> Result<MotionSequence> {
     let mut rng = SplitMix64::new(seed);
-    let mut plan = RootPlan::start(Vec2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)), rng.uniform(-3.1, 3.1));
-    let gait = pick(&mut rng, &[(GaitKind::Walk, 0.5), (GaitKind::Jog, 0.2), (GaitKind::Run, 0.15), (GaitKind::CrouchWalk, 0.15)]);
+    let mut plan = RootPlan::start(
+        Vec2::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)),
+        rng.uniform(-3.1, 3.1),
+    );
+    let gait = pick(
+        &mut rng,
+        &[
+            (GaitKind::Walk, 0.5),
+            (GaitKind::Jog, 0.2),
+            (GaitKind::Run, 0.15),
+            (GaitKind::CrouchWalk, 0.15),
+        ],
+    );
     let style = BodyStyle::sample(&mut rng);
-    let kind = pick(&mut rng, &[("straight", 0.3), ("curve", 0.3), ("turn", 0.15), ("side", 0.15), ("back", 0.1)]);
+    let kind = pick(
+        &mut rng,
+        &[("straight", 0.3), ("curve", 0.3), ("turn", 0.15), ("side", 0.15), ("back", 0.1)],
+    );
     let (v0, v1) = gait.speed_range();
     let speed = rng.uniform(v0, v1);
     let mut segments = Vec::new();
@@ -164,14 +222,23 @@ pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64)
     match kind {
         "straight" | "curve" => {
             let dist = rng.uniform(2.5, 6.0) * if gait == GaitKind::Run { 1.5 } else { 1.0 };
-            let bend = if kind == "curve" { rng.uniform(0.6, 1.6) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 } } else { rng.uniform(-0.15, 0.15) };
+            let bend = if kind == "curve" {
+                rng.uniform(0.6, 1.6) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 }
+            } else {
+                rng.uniform(-0.15, 0.15)
+            };
             let dir = Vec2::from_angle(-bend * 0.5).rotate(facing(start.heading));
             let target = start.pos + dir * dist;
             plan.walk_to(target, start.heading - bend, gait, speed, Facing::Forward, None);
             path_text = if kind == "curve" {
-                if bend > 0.0 { " in a curve to the right and stops" } else { " in a curve to the left and stops" }
+                if bend > 0.0 {
+                    " in a curve to the right and stops"
+                } else {
+                    " in a curve to the left and stops"
+                }
             } else {
-                [" forward and stops", " straight ahead", " forward, then comes to a stop"][(rng.next_u64() % 3) as usize]
+                [" forward and stops", " straight ahead", " forward, then comes to a stop"]
+                    [(rng.next_u64() % 3) as usize]
             };
             if rng.next_f64() < 0.4 {
                 let turn = rng.uniform(1.5, 3.1) * if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
@@ -184,19 +251,44 @@ pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64)
             plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
             plan.turn_to(start.heading + turn, 1.0, None);
             let h = plan.last().heading;
-            plan.walk_to(plan.last().pos + facing(h) * rng.uniform(1.5, 3.0), h, GaitKind::Walk, rng.uniform(0.9, 1.4), Facing::Forward, None);
-            path_text = if turn > 0.0 { " after turning around to the left" } else { " after turning around to the right" };
+            plan.walk_to(
+                plan.last().pos + facing(h) * rng.uniform(1.5, 3.0),
+                h,
+                GaitKind::Walk,
+                rng.uniform(0.9, 1.4),
+                Facing::Forward,
+                None,
+            );
+            path_text = if turn > 0.0 {
+                " after turning around to the left"
+            } else {
+                " after turning around to the right"
+            };
         }
         "side" => {
             let f = facing(start.heading);
             let left = Vec2::new(f.y, -f.x);
             let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
-            plan.walk_to(start.pos + left * sign * rng.uniform(1.0, 2.0), start.heading, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(start.heading), None);
+            plan.walk_to(
+                start.pos + left * sign * rng.uniform(1.0, 2.0),
+                start.heading,
+                GaitKind::Shuffle,
+                rng.uniform(0.4, 0.6),
+                Facing::Fixed(start.heading),
+                None,
+            );
             path_text = if sign > 0.0 { " sideways to the left" } else { " sideways to the right" };
         }
         _ => {
             let f = facing(start.heading);
-            plan.walk_to(start.pos - f * rng.uniform(1.0, 2.0), start.heading, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(start.heading), None);
+            plan.walk_to(
+                start.pos - f * rng.uniform(1.0, 2.0),
+                start.heading,
+                GaitKind::Shuffle,
+                rng.uniform(0.4, 0.6),
+                Facing::Fixed(start.heading),
+                None,
+            );
             path_text = " backwards";
         }
     }
@@ -218,7 +310,16 @@ pub fn sample_locomotion(rig: &Rig, limits: &JointLimits, id: String, seed: u64)
         hand_contact: vec![[false; 2]; n],
         foot_contact: motion.foot_contact,
         segments,
-        provenance: Provenance { generator: "synth".into(), seed, parent: None, detail: format!("locomotion kind={kind} gait={} max_leg_error_m={:.4}", gait.name(), motion.max_leg_error_m) },
+        provenance: Provenance {
+            generator: "synth".into(),
+            seed,
+            parent: None,
+            detail: format!(
+                "locomotion kind={kind} gait={} max_leg_error_m={:.4}",
+                gait.name(),
+                motion.max_leg_error_m
+            ),
+        },
     })
 }
 
@@ -234,7 +335,8 @@ mod tests {
             let mut rng = SplitMix64::new(split as u64);
             for _ in 0..1500 {
                 let (cat, params, _) = sample_object(&mut rng, split);
-                ArticulatedObject::from_catalog(cat, &params).unwrap_or_else(|e| panic!("{split:?}: {e}"));
+                ArticulatedObject::from_catalog(cat, &params)
+                    .unwrap_or_else(|e| panic!("{split:?}: {e}"));
                 assert!(split == Split::Test || cat != ObjectCategory::Closet);
             }
         }
@@ -248,52 +350,114 @@ mod tests {
         let limits = JointLimits::new(&rig);
         let mut items = Vec::new();
         for k in 0..6u64 {
-            let (seq, obj) = sample_interaction(&rig, &limits, format!("s{k}"), 1000 + k, Split::Train).unwrap();
+            let (seq, obj) =
+                sample_interaction(&rig, &limits, format!("s{k}"), 1000 + k, Split::Train).unwrap();
             seq.validate().unwrap();
-            eprintln!("{}: {} frames, '{}', {}", seq.id, seq.num_frames(), seq.text, seq.provenance.detail);
+            eprintln!(
+                "{}: {} frames, '{}', {}",
+                seq.id,
+                seq.num_frames(),
+                seq.text,
+                seq.provenance.detail
+            );
             items.push((seq, Some(obj)));
         }
         let loco = sample_locomotion(&rig, &limits, "l0".into(), 77).unwrap();
-        eprintln!("{}: {} frames, '{}', {}", loco.id, loco.num_frames(), loco.text, loco.provenance.detail);
+        eprintln!(
+            "{}: {} frames, '{}', {}",
+            loco.id,
+            loco.num_frames(),
+            loco.text,
+            loco.provenance.detail
+        );
         items.push((loco, None));
         // Diagnostics: GIRAF_SCAN=1,2,3 prints each seed's IK errors and worst phase;
         // GIRAF_WRITE_PREVIEW=1 writes contact sheets to /tmp.
         if std::env::var("GIRAF_SCAN").is_ok() {
-            for k in std::env::var("GIRAF_SCAN").unwrap().split(',').map(|x| x.parse::<u64>().unwrap()) {
-                let (seq, _) = sample_interaction(&rig, &limits, format!("s{k}"), 5000 + k, Split::Train).unwrap();
-                eprintln!("scan {}: {} | {}", seq.id, seq.provenance.detail, seq.object.as_ref().unwrap().0.category());
+            for k in
+                std::env::var("GIRAF_SCAN").unwrap().split(',').map(|x| x.parse::<u64>().unwrap())
+            {
+                let (seq, _) =
+                    sample_interaction(&rig, &limits, format!("s{k}"), 5000 + k, Split::Train)
+                        .unwrap();
+                eprintln!(
+                    "scan {}: {} | {}",
+                    seq.id,
+                    seq.provenance.detail,
+                    seq.object.as_ref().unwrap().0.category()
+                );
             }
         }
         if let Ok(path) = std::env::var("GIRAF_WRITE_GRASP") {
             // One large frame per interaction, a third of the way into its first grasp.
-            let frames: Vec<_> = items.iter().filter(|(s, _)| s.object.is_some()).take(3).map(|(s, o)| {
-                let held: Vec<usize> = (0..s.num_frames()).filter(|&i| s.hand_contact[i].iter().any(|c| *c)).collect();
-                let i = held[held.len() / 3];
-                let mut c = s.clone();
-                c.poses = vec![s.poses[i].clone()];
-                c.object_states = vec![s.object_states[i]];
-                c.hand_contact = vec![s.hand_contact[i]];
-                c.foot_contact = vec![s.foot_contact[i]];
-                c.segments = vec![Segment { start: 0, end: 1, label: "grasp".into() }];
-                (c, o.clone())
-            }).collect();
-            crate::data::preview::write_contact_sheet(&path, &body, &frames, 1, (700, 800)).unwrap();
+            let frames: Vec<_> = items
+                .iter()
+                .filter(|(s, _)| s.object.is_some())
+                .take(3)
+                .map(|(s, o)| {
+                    let held: Vec<usize> = (0..s.num_frames())
+                        .filter(|&i| s.hand_contact[i].iter().any(|c| *c))
+                        .collect();
+                    let i = held[held.len() / 3];
+                    let mut c = s.clone();
+                    c.poses = vec![s.poses[i].clone()];
+                    c.object_states = vec![s.object_states[i]];
+                    c.hand_contact = vec![s.hand_contact[i]];
+                    c.foot_contact = vec![s.foot_contact[i]];
+                    c.segments = vec![Segment { start: 0, end: 1, label: "grasp".into() }];
+                    (c, o.clone())
+                })
+                .collect();
+            crate::data::preview::write_contact_sheet(&path, &body, &frames, 1, (700, 800))
+                .unwrap();
         }
         if std::env::var("GIRAF_WRITE_PREVIEW").is_ok() {
-            crate::data::preview::write_contact_sheet("/tmp/giraf_preview.png", &body, &items, 8, (160, 200)).unwrap();
+            crate::data::preview::write_contact_sheet(
+                "/tmp/giraf_preview.png",
+                &body,
+                &items,
+                8,
+                (160, 200),
+            )
+            .unwrap();
             // Close-ups of the interaction part.
-            let close: Vec<_> = items.iter().filter(|(s, _)| s.object.is_some()).map(|(s, o)| {
-                let start = s.segments.iter().find(|g| g.label == "reach").map(|g| g.start.saturating_sub(5)).unwrap_or(0);
-                let mut c = s.clone();
-                let r = start..s.num_frames();
-                c.poses = s.poses[r.clone()].to_vec();
-                c.object_states = s.object_states[r.clone()].to_vec();
-                c.hand_contact = s.hand_contact[r.clone()].to_vec();
-                c.foot_contact = s.foot_contact[r.clone()].to_vec();
-                c.segments = s.segments.iter().filter(|g| g.end > start).map(|g| Segment { start: g.start.max(start) - start, end: g.end - start, label: g.label.clone() }).collect();
-                (c, o.clone())
-            }).collect();
-            crate::data::preview::write_contact_sheet("/tmp/giraf_close.png", &body, &close, 6, (220, 260)).unwrap();
+            let close: Vec<_> = items
+                .iter()
+                .filter(|(s, _)| s.object.is_some())
+                .map(|(s, o)| {
+                    let start = s
+                        .segments
+                        .iter()
+                        .find(|g| g.label == "reach")
+                        .map(|g| g.start.saturating_sub(5))
+                        .unwrap_or(0);
+                    let mut c = s.clone();
+                    let r = start..s.num_frames();
+                    c.poses = s.poses[r.clone()].to_vec();
+                    c.object_states = s.object_states[r.clone()].to_vec();
+                    c.hand_contact = s.hand_contact[r.clone()].to_vec();
+                    c.foot_contact = s.foot_contact[r.clone()].to_vec();
+                    c.segments = s
+                        .segments
+                        .iter()
+                        .filter(|g| g.end > start)
+                        .map(|g| Segment {
+                            start: g.start.max(start) - start,
+                            end: g.end - start,
+                            label: g.label.clone(),
+                        })
+                        .collect();
+                    (c, o.clone())
+                })
+                .collect();
+            crate::data::preview::write_contact_sheet(
+                "/tmp/giraf_close.png",
+                &body,
+                &close,
+                6,
+                (220, 260),
+            )
+            .unwrap();
         }
     }
 }

@@ -134,7 +134,15 @@ impl RootPlan {
     /// A plan starting at `pos` facing `heading`, standing.
     pub fn start(pos: Vec2, heading: f32) -> Self {
         Self {
-            frames: vec![RootFrame { pos, heading, gait: GaitKind::Walk, speed: 0.0, crouch: 0.0, lean: 0.0, look_at: None }],
+            frames: vec![RootFrame {
+                pos,
+                heading,
+                gait: GaitKind::Walk,
+                speed: 0.0,
+                crouch: 0.0,
+                lean: 0.0,
+                look_at: None,
+            }],
         }
     }
 
@@ -161,7 +169,15 @@ impl RootPlan {
     /// Walks along a smooth (cubic Hermite) path to `target`, ending facing `final_heading`
     /// and standing still: accelerates at the gait's comfortable rate to `cruise` m/s, then
     /// decelerates to stop on the target.
-    pub fn walk_to(&mut self, target: Vec2, final_heading: f32, gait: GaitKind, cruise: f32, facing_mode: Facing, look_at: Option<Vec3>) {
+    pub fn walk_to(
+        &mut self,
+        target: Vec2,
+        final_heading: f32,
+        gait: GaitKind,
+        cruise: f32,
+        facing_mode: Facing,
+        look_at: Option<Vec3>,
+    ) {
         let start = self.last();
         let chord = target - start.pos;
         let dist = chord.length();
@@ -182,7 +198,10 @@ impl RootPlan {
         let (t0, t1) = (move_dir0 * k, move_dir1 * k);
         let hermite = |u: f32| {
             let (u2, u3) = (u * u, u * u * u);
-            start.pos * (2.0 * u3 - 3.0 * u2 + 1.0) + t0 * (u3 - 2.0 * u2 + u) + target * (-2.0 * u3 + 3.0 * u2) + t1 * (u3 - u2)
+            start.pos * (2.0 * u3 - 3.0 * u2 + 1.0)
+                + t0 * (u3 - 2.0 * u2 + u)
+                + target * (-2.0 * u3 + 3.0 * u2)
+                + t1 * (u3 - u2)
         };
         // Arc-length table.
         let samples = 200;
@@ -228,7 +247,15 @@ impl RootPlan {
                 }
                 Facing::Fixed(h) => h + angle_diff(h, final_heading) * min_jerk(progress),
             };
-            self.push(RootFrame { pos: p, heading, gait, speed: v, crouch: start.crouch * (1.0 - min_jerk(progress)), lean: start.lean * (1.0 - min_jerk(progress)), look_at: look_at.or(start.look_at) });
+            self.push(RootFrame {
+                pos: p,
+                heading,
+                gait,
+                speed: v,
+                crouch: start.crouch * (1.0 - min_jerk(progress)),
+                lean: start.lean * (1.0 - min_jerk(progress)),
+                look_at: look_at.or(start.look_at),
+            });
         }
         let last = self.last();
         if angle_diff(last.heading, final_heading).abs() > 0.05 {
@@ -247,7 +274,13 @@ impl RootPlan {
         let n = (secs * FPS).round().max(1.0) as usize;
         for i in 1..=n {
             let u = min_jerk(i as f32 / n as f32);
-            self.push(RootFrame { heading: last.heading + diff * u, speed: 0.0, gait: GaitKind::Shuffle, look_at: look_at.or(last.look_at), ..last });
+            self.push(RootFrame {
+                heading: last.heading + diff * u,
+                speed: 0.0,
+                gait: GaitKind::Shuffle,
+                look_at: look_at.or(last.look_at),
+                ..last
+            });
         }
     }
 
@@ -260,12 +293,28 @@ impl RootPlan {
             prev = pos;
             // Faster repositioning is walking, not shuffling.
             let gait = if speed > 0.45 { GaitKind::Walk } else { GaitKind::Shuffle };
-            self.push(RootFrame { pos, heading, gait, speed, crouch, lean, look_at: look_at.or(self.last().look_at) });
+            self.push(RootFrame {
+                pos,
+                heading,
+                gait,
+                speed,
+                crouch,
+                lean,
+                look_at: look_at.or(self.last().look_at),
+            });
         }
     }
 
     /// Moves to `pos` / `heading` with a minimum-jerk profile over `secs` (small repositioning).
-    pub fn shift_to(&mut self, pos: Vec2, heading: f32, secs: f32, crouch: f32, lean: f32, look_at: Option<Vec3>) {
+    pub fn shift_to(
+        &mut self,
+        pos: Vec2,
+        heading: f32,
+        secs: f32,
+        crouch: f32,
+        lean: f32,
+        look_at: Option<Vec3>,
+    ) {
         let last = self.last();
         // Slow enough for the feet: the minimum-jerk peak (1.875× mean) stays under 0.55 m/s.
         let secs = secs.max(last.pos.distance(pos) * 1.875 / 0.55);
@@ -274,7 +323,12 @@ impl RootPlan {
         let targets: Vec<_> = (1..=n)
             .map(|i| {
                 let u = min_jerk(i as f32 / n as f32);
-                (last.pos.lerp(pos, u), last.heading + diff * u, last.crouch + (crouch - last.crouch) * u, last.lean + (lean - last.lean) * u)
+                (
+                    last.pos.lerp(pos, u),
+                    last.heading + diff * u,
+                    last.crouch + (crouch - last.crouch) * u,
+                    last.lean + (lean - last.lean) * u,
+                )
             })
             .collect();
         self.follow(&targets, look_at);

@@ -11,7 +11,11 @@ pub fn ddim_timesteps(train_steps: usize, sample_steps: usize) -> Vec<usize> {
     if s == 1 {
         return vec![train_steps - 1];
     }
-    let mut v: Vec<usize> = (0..s).map(|i| (((s - 1 - i) as f64) * (train_steps - 1) as f64 / (s - 1) as f64).round() as usize).collect();
+    let mut v: Vec<usize> = (0..s)
+        .map(|i| {
+            (((s - 1 - i) as f64) * (train_steps - 1) as f64 / (s - 1) as f64).round() as usize
+        })
+        .collect();
     v.dedup();
     v
 }
@@ -36,7 +40,11 @@ impl<'a> Ddim<'a> {
 
     /// Runs the whole chain from `noise` (x_T) and returns the final x̂0. `predict(x_t, t, i)`
     /// gets the current sample, its training step and the index of the DDIM step.
-    pub fn sample(&self, noise: Tensor<3>, mut predict: impl FnMut(Tensor<3>, usize, usize) -> Tensor<3>) -> Tensor<3> {
+    pub fn sample(
+        &self,
+        noise: Tensor<3>,
+        mut predict: impl FnMut(Tensor<3>, usize, usize) -> Tensor<3>,
+    ) -> Tensor<3> {
         let mut x = noise;
         let n = self.timesteps.len();
         for i in 0..n {

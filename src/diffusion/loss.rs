@@ -34,7 +34,16 @@ pub struct LossWeights {
 
 impl Default for LossWeights {
     fn default() -> Self {
-        Self { root_translation: 1.0, rotations_6d: 1.0, effectors: 1.0, object_state: 1.0, locomotion: 0.25, hand_distances: 0.5, contacts: 0.5, velocity: 0.0 }
+        Self {
+            root_translation: 1.0,
+            rotations_6d: 1.0,
+            effectors: 1.0,
+            object_state: 1.0,
+            locomotion: 0.25,
+            hand_distances: 0.5,
+            contacts: 0.5,
+            velocity: 0.0,
+        }
     }
 }
 
@@ -83,9 +92,17 @@ pub struct FrameCounts {
 ///
 /// # Shapes
 /// - `predicted`, `target`: `[B, T, W]`
-pub fn x0_loss(layout: &MotionLayout, weights: &LossWeights, predicted: Tensor<3>, target: Tensor<3>, masks: &LossMasks) -> (Tensor<1>, Vec<(Group, Tensor<1>)>) {
+pub fn x0_loss(
+    layout: &MotionLayout,
+    weights: &LossWeights,
+    predicted: Tensor<3>,
+    target: Tensor<3>,
+    masks: &LossMasks,
+) -> (Tensor<1>, Vec<(Group, Tensor<1>)>) {
     let [b, t, _] = predicted.dims();
-    let velocity = (weights.velocity != 0.0 && t > 1).then(|| velocity_loss(layout, predicted.clone(), target.clone(), masks) * weights.velocity);
+    let velocity = (weights.velocity != 0.0 && t > 1).then(|| {
+        velocity_loss(layout, predicted.clone(), target.clone(), masks) * weights.velocity
+    });
     let sq = (predicted - target).powi_scalar(2);
     let mut total: Option<Tensor<1>> = None;
     let mut parts = Vec::new();
@@ -97,7 +114,9 @@ pub fn x0_loss(layout: &MotionLayout, weights: &LossWeights, predicted: Tensor<3
         }
         let w = weights.weight(g);
         let mask = match g {
-            Group::HandDistances | Group::Contacts => masks.interaction.clone() * masks.valid.clone(),
+            Group::HandDistances | Group::Contacts => {
+                masks.interaction.clone() * masks.valid.clone()
+            }
             Group::ObjectState => masks.has_object.clone().expand([b, t, 1]) * masks.valid.clone(),
             _ => masks.valid.clone(),
         };
@@ -124,22 +143,31 @@ pub fn x0_loss(layout: &MotionLayout, weights: &LossWeights, predicted: Tensor<3
         }
     }
     let total = total.expect("at least one loss weight is non-zero");
-    (match velocity {
-        Some(v) => total + v,
-        None => total,
-    }, parts)
+    (
+        match velocity {
+            Some(v) => total + v,
+            None => total,
+        },
+        parts,
+    )
 }
 
 /// The velocity term of [`LossWeights::velocity`] (unweighted).
 ///
 /// # Shapes
 /// - `predicted`, `target`: `[B, T, W]` with T ≥ 2 → `[1]`
-pub fn velocity_loss(layout: &MotionLayout, predicted: Tensor<3>, target: Tensor<3>, masks: &LossMasks) -> Tensor<1> {
+pub fn velocity_loss(
+    layout: &MotionLayout,
+    predicted: Tensor<3>,
+    target: Tensor<3>,
+    masks: &LossMasks,
+) -> Tensor<1> {
     let t = predicted.dims()[1];
     let change = |x: Tensor<3>| x.clone().narrow(1, 1, t - 1) - x.narrow(1, 0, t - 1);
     let sq = (change(predicted) - change(target)).powi_scalar(2);
     let pairs = masks.valid.clone().narrow(1, 1, t - 1) * masks.valid.clone().narrow(1, 0, t - 1); // [B, T-1, 1]
-    let groups: Vec<Group> = Group::ALL.into_iter().filter(|g| g.is_kinematic() && layout.group(*g).len > 0).collect();
+    let groups: Vec<Group> =
+        Group::ALL.into_iter().filter(|g| g.is_kinematic() && layout.group(*g).len > 0).collect();
     let mut sum: Option<Tensor<1>> = None;
     for &g in &groups {
         let ch = layout.group(g);
@@ -178,7 +206,13 @@ mod tests {
             counts: None,
         };
         let weights = LossWeights::default();
-        let (total, _) = x0_loss(&layout, &weights, Tensor::from_data(TensorData::new(p.clone(), [b, t, w]), &device), Tensor::from_data(TensorData::new(q.clone(), [b, t, w]), &device), &masks);
+        let (total, _) = x0_loss(
+            &layout,
+            &weights,
+            Tensor::from_data(TensorData::new(p.clone(), [b, t, w]), &device),
+            Tensor::from_data(TensorData::new(q.clone(), [b, t, w]), &device),
+            &masks,
+        );
         let mut expect = 0.0f64;
         for g in Group::ALL {
             let ch = layout.group(g);
@@ -221,11 +255,31 @@ mod tests {
         let dot = |a: &[f32], m: &[f32]| a.iter().zip(m).map(|(x, y)| x * y).sum::<f32>();
         let has_frames: Vec<f32> = (0..b * t).map(|i| has[i / t]).collect();
         let inter_obj: Vec<f32> = inter.iter().zip(&has_frames).map(|(a, h)| a * h).collect();
-        let counts = FrameCounts { valid: valid.iter().sum(), interaction: dot(&valid, &inter_obj), object: dot(&valid, &has_frames), ..Default::default() };
+        let counts = FrameCounts {
+            valid: valid.iter().sum(),
+            interaction: dot(&valid, &inter_obj),
+            object: dot(&valid, &has_frames),
+            ..Default::default()
+        };
         let part = |lo: usize, n: usize, counts: Option<FrameCounts>| {
-            let t3 = |v: &[f32], c: usize| Tensor::<3>::from_data(TensorData::new(v[lo * t * c..(lo + n) * t * c].to_vec(), [n, t, c]), &device);
-            let masks = LossMasks { valid: t3(&valid, 1), interaction: t3(&inter_obj, 1), has_object: Tensor::from_data(TensorData::new(has[lo..lo + n].to_vec(), [n, 1, 1]), &device), counts };
-            x0_loss(&layout, &LossWeights::default(), t3(&p, w), t3(&q, w), &masks).0.into_scalar::<f32>()
+            let t3 = |v: &[f32], c: usize| {
+                Tensor::<3>::from_data(
+                    TensorData::new(v[lo * t * c..(lo + n) * t * c].to_vec(), [n, t, c]),
+                    &device,
+                )
+            };
+            let masks = LossMasks {
+                valid: t3(&valid, 1),
+                interaction: t3(&inter_obj, 1),
+                has_object: Tensor::from_data(
+                    TensorData::new(has[lo..lo + n].to_vec(), [n, 1, 1]),
+                    &device,
+                ),
+                counts,
+            };
+            x0_loss(&layout, &LossWeights::default(), t3(&p, w), t3(&q, w), &masks)
+                .0
+                .into_scalar::<f32>()
         };
         let whole = part(0, b, None);
         assert!((part(0, b, Some(counts)) - whole).abs() < 1e-6 * whole);
@@ -242,8 +296,14 @@ mod tests {
         let p: Vec<f32> = (0..b * t * w).map(|i| ((i * 37) % 11) as f32 * 0.1).collect();
         let q: Vec<f32> = (0..b * t * w).map(|i| ((i * 13) % 7) as f32 * 0.2).collect();
         let valid = vec![1.0f32, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0];
-        let masks = LossMasks { valid: Tensor::from_data(TensorData::new(valid.clone(), [b, t, 1]), &device), interaction: Tensor::ones([b, t, 1], &device), has_object: Tensor::ones([b, 1, 1], &device), counts: None };
-        let t3 = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [b, t, w]), &device);
+        let masks = LossMasks {
+            valid: Tensor::from_data(TensorData::new(valid.clone(), [b, t, 1]), &device),
+            interaction: Tensor::ones([b, t, 1], &device),
+            has_object: Tensor::ones([b, 1, 1], &device),
+            counts: None,
+        };
+        let t3 =
+            |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [b, t, w]), &device);
         let got = velocity_loss(&layout, t3(&p), t3(&q), &masks).into_scalar::<f32>() as f64;
         let groups: Vec<Group> = Group::ALL.into_iter().filter(|g| g.is_kinematic()).collect();
         let (mut num, mut pairs) = (0.0f64, 0.0f64);
@@ -256,7 +316,8 @@ mod tests {
                     let mut s = 0.0;
                     for c in ch.range() {
                         let at = |v: &[f32], f: usize| v[(bi * t + f) * w + c] as f64;
-                        s += ((at(&p, ti + 1) - at(&p, ti)) - (at(&q, ti + 1) - at(&q, ti))).powi(2);
+                        s +=
+                            ((at(&p, ti + 1) - at(&p, ti)) - (at(&q, ti + 1) - at(&q, ti))).powi(2);
                     }
                     num += m * s / ch.len as f64 / groups.len() as f64;
                 }
@@ -274,7 +335,8 @@ mod tests {
     fn loss_weights_default_what_a_config_leaves_out() {
         let w: LossWeights = serde_json::from_str(r#"{"effectors": 2.0}"#).unwrap();
         assert_eq!(w, LossWeights { effectors: 2.0, ..LossWeights::default() });
-        let e = serde_json::from_str::<LossWeights>(r#"{"efectors": 2.0}"#).unwrap_err().to_string();
+        let e =
+            serde_json::from_str::<LossWeights>(r#"{"efectors": 2.0}"#).unwrap_err().to_string();
         assert!(e.contains("efectors"), "{e}");
     }
 }

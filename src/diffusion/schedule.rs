@@ -28,8 +28,14 @@ impl DiffusionConfig {
         if self.train_steps < 2 || self.sample_steps == 0 || self.sample_steps > self.train_steps {
             return Err(Error::invalid(format!("diffusion config: need train_steps ≥ 2 and 1 ≤ sample_steps ≤ train_steps (got {} / {})", self.train_steps, self.sample_steps)));
         }
-        if !self.guidance_scale.is_finite() || self.guidance_scale < 0.0 || self.guidance_scale > 20.0 {
-            return Err(Error::invalid(format!("diffusion config: guidance_scale {} must be in [0, 20]", self.guidance_scale)));
+        if !self.guidance_scale.is_finite()
+            || self.guidance_scale < 0.0
+            || self.guidance_scale > 20.0
+        {
+            return Err(Error::invalid(format!(
+                "diffusion config: guidance_scale {} must be in [0, 20]",
+                self.guidance_scale
+            )));
         }
         Ok(())
     }
@@ -44,7 +50,9 @@ pub struct NoiseSchedule {
 impl NoiseSchedule {
     pub fn cosine(train_steps: usize) -> Self {
         let s = 0.008;
-        let f = |t: f64| ((t / train_steps as f64 + s) / (1.0 + s) * std::f64::consts::FRAC_PI_2).cos().powi(2);
+        let f = |t: f64| {
+            ((t / train_steps as f64 + s) / (1.0 + s) * std::f64::consts::FRAC_PI_2).cos().powi(2)
+        };
         let mut alpha_bar = Vec::with_capacity(train_steps);
         let mut prod = 1.0;
         for t in 0..train_steps {
@@ -73,8 +81,10 @@ impl NoiseSchedule {
         let device = x0.device();
         let a: Vec<f32> = steps.iter().map(|&s| self.alpha_bar[s].sqrt() as f32).collect();
         let s: Vec<f32> = steps.iter().map(|&s| (1.0 - self.alpha_bar[s]).sqrt() as f32).collect();
-        let a = Tensor::<3>::from_data(burn::tensor::TensorData::new(a, [b, 1, 1]), &device).expand([b, t, w]);
-        let s = Tensor::<3>::from_data(burn::tensor::TensorData::new(s, [b, 1, 1]), &device).expand([b, t, w]);
+        let a = Tensor::<3>::from_data(burn::tensor::TensorData::new(a, [b, 1, 1]), &device)
+            .expand([b, t, w]);
+        let s = Tensor::<3>::from_data(burn::tensor::TensorData::new(s, [b, 1, 1]), &device)
+            .expand([b, t, w]);
         x0 * a + noise * s
     }
 }
@@ -98,8 +108,13 @@ mod tests {
     fn config_validation() {
         DiffusionConfig::default().validate().unwrap();
         assert!(DiffusionConfig { sample_steps: 0, ..Default::default() }.validate().is_err());
-        assert!(DiffusionConfig { guidance_scale: f32::NAN, ..Default::default() }.validate().is_err());
-        let e = serde_json::from_str::<DiffusionConfig>(r#"{"train_steps":10,"sample_steps":2,"guidance_scale":1,"eta":0}"#).unwrap_err();
+        assert!(DiffusionConfig { guidance_scale: f32::NAN, ..Default::default() }
+            .validate()
+            .is_err());
+        let e = serde_json::from_str::<DiffusionConfig>(
+            r#"{"train_steps":10,"sample_steps":2,"guidance_scale":1,"eta":0}"#,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("eta"));
     }
 }

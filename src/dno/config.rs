@@ -65,11 +65,19 @@ impl Default for DnoConfig {
             ddim_steps: 10,
             final_steps: None,
             stages: vec![
-                DnoStage { name: "contact".into(), iterations: 20, weights: LossWeights { contact: 1.0, collision: 0.0, smooth: 0.0 } },
+                DnoStage {
+                    name: "contact".into(),
+                    iterations: 20,
+                    weights: LossWeights { contact: 1.0, collision: 0.0, smooth: 0.0 },
+                },
                 // Stage 2 keeps the contact term (else it undoes stage 1); the collision weight
                 // lifts a mean per-vertex penetration of ~1e-4 m to the contact term's ~1e-2 m²
                 // scale; smoothness at 0.05 keeps jitter below the plain sample's (docs/dno.md).
-                DnoStage { name: "collision".into(), iterations: 20, weights: LossWeights { contact: 1.0, collision: 100.0, smooth: 0.05 } },
+                DnoStage {
+                    name: "collision".into(),
+                    iterations: 20,
+                    weights: LossWeights { contact: 1.0, collision: 100.0, smooth: 0.05 },
+                },
             ],
             learning_rate: 0.05,
             warmup_fraction: 0.1,
@@ -87,7 +95,8 @@ impl Default for DnoConfig {
 
 impl DnoConfig {
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
-        let c: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("DNO config {source}: {e}")))?;
+        let c: Self = serde_json::from_slice(bytes)
+            .map_err(|e| Error::invalid(format!("DNO config {source}: {e}")))?;
         c.validate().map_err(|e| Error::invalid(format!("DNO config {source}: {e}")))?;
         Ok(c)
     }
@@ -95,7 +104,10 @@ impl DnoConfig {
     pub fn validate(&self) -> Result<()> {
         let bad = |m: String| Err(Error::invalid(m));
         if self.ddim_steps == 0 || self.ddim_steps > 200 {
-            return bad(format!("ddim_steps {} must be in 1..=200 (memory grows with it)", self.ddim_steps));
+            return bad(format!(
+                "ddim_steps {} must be in 1..=200 (memory grows with it)",
+                self.ddim_steps
+            ));
         }
         if self.final_steps == Some(0) {
             return bad("final_steps must be at least 1".into());
@@ -115,10 +127,15 @@ impl DnoConfig {
         }
         let unit = [self.warmup_fraction, self.final_lr_fraction, self.adam_beta1, self.adam_beta2];
         if unit.iter().any(|v| !v.is_finite() || !(0.0..1.0).contains(v)) {
-            return bad("warmup_fraction, final_lr_fraction and the Adam betas must be in [0, 1)".into());
+            return bad(
+                "warmup_fraction, final_lr_fraction and the Adam betas must be in [0, 1)".into()
+            );
         }
         if self.collision_vertices == 0 || self.sdf_resolution < 4 || self.sdf_resolution > 160 {
-            return bad(format!("collision_vertices must be ≥ 1 and sdf_resolution in 4..=160 (got {}, {})", self.collision_vertices, self.sdf_resolution));
+            return bad(format!(
+                "collision_vertices must be ≥ 1 and sdf_resolution in 4..=160 (got {}, {})",
+                self.collision_vertices, self.sdf_resolution
+            ));
         }
         Ok(())
     }
@@ -174,10 +191,16 @@ mod tests {
 
     #[test]
     fn bad_configs_are_named_errors() {
-        assert!(DnoConfig::parse(br#"{"ddim_steps": 0}"#, "x.json").unwrap_err().to_string().contains("x.json"));
+        assert!(DnoConfig::parse(br#"{"ddim_steps": 0}"#, "x.json")
+            .unwrap_err()
+            .to_string()
+            .contains("x.json"));
         assert!(DnoConfig::parse(br#"{"learning_rate": -1}"#, "x.json").is_err());
         assert!(DnoConfig::parse(br#"{"stages": []}"#, "x.json").is_err());
-        assert!(DnoConfig::parse(br#"{"typo": 1}"#, "x.json").unwrap_err().to_string().contains("typo"));
+        assert!(DnoConfig::parse(br#"{"typo": 1}"#, "x.json")
+            .unwrap_err()
+            .to_string()
+            .contains("typo"));
         let c = DnoConfig::parse(br#"{"ddim_steps": 4}"#, "x.json").unwrap();
         assert_eq!(c.stages.len(), 2);
     }

@@ -9,7 +9,6 @@ use crate::skeleton::NUM_HAND_EFFECTORS;
 /// Effectors per hand: wrist + five fingertips (see `HAND_EFFECTOR_NAMES`).
 const EFFECTORS_PER_HAND: usize = NUM_HAND_EFFECTORS / 2;
 
-
 /// The three loss values of one evaluation, `[1]` each.
 #[derive(Clone, Debug)]
 pub struct LossTerms {
@@ -25,7 +24,11 @@ pub struct LossTerms {
 fn pairwise_sq(a: Tensor<3>, b: Tensor<3>) -> Tensor<3> {
     let [f, na, _] = a.dims();
     let [_, nb, _] = b.dims();
-    (a.unsqueeze_dim::<4>(2).expand([f, na, nb, 3]) - b.unsqueeze_dim::<4>(1).expand([f, na, nb, 3])).powi_scalar(2).sum_dim(3).reshape([f, na, nb])
+    (a.unsqueeze_dim::<4>(2).expand([f, na, nb, 3])
+        - b.unsqueeze_dim::<4>(1).expand([f, na, nb, 3]))
+    .powi_scalar(2)
+    .sum_dim(3)
+    .reshape([f, na, nb])
 }
 
 /// Per hand, the smallest value over its effectors: `[F, 12, K]` → `[F, 2, K]`.
@@ -38,7 +41,11 @@ fn per_hand_min(x: Tensor<3>) -> Tensor<3> {
 /// hand h at frame f). A vertex is a contact vertex of a hand when one of the hand's predicted
 /// effectors is within the contact radius of it, both taken at the predicted object state.
 /// Detached: labels say *where* contact should be; the loss must not win by moving them away.
-pub fn predicted_contact_labels(object: &ObjectTensors, motion: &MotionTensors, radius_m: f32) -> Tensor<3> {
+pub fn predicted_contact_labels(
+    object: &ObjectTensors,
+    motion: &MotionTensors,
+    radius_m: f32,
+) -> Tensor<3> {
     let [f, k] = [motion.state.dims()[0], object.contact_vertices.dims()[0]];
     let state = motion.state.clone().detach();
     let hands = object.canonical_to_part(motion.predicted_effectors.clone(), state);
@@ -55,7 +62,10 @@ pub fn contact_loss(scene: &DnoScene, motion: &MotionTensors, labels: &Tensor<3>
     let device = motion.state.device();
     let Some(object) = &scene.object else { return Tensor::zeros([1], &device) };
     let labels = labels.clone();
-    let verts = object.part_to_canonical(object.contact_vertices.clone().unsqueeze_dim::<3>(0), motion.state.clone()); // [F, K, 3]
+    let verts = object.part_to_canonical(
+        object.contact_vertices.clone().unsqueeze_dim::<3>(0),
+        motion.state.clone(),
+    ); // [F, K, 3]
     let d2 = per_hand_min(pairwise_sq(motion.effectors.clone(), verts)); // [F, 2, K]
     (d2 * labels.clone()).sum().div(labels.sum().clamp_min(1.0))
 }
@@ -81,7 +91,11 @@ pub fn smooth_loss(motion: &MotionTensors) -> Tensor<1> {
 
 /// The three losses; `labels` are the contact labels to hold ([`predicted_contact_labels`]).
 pub fn all_losses(scene: &DnoScene, motion: &MotionTensors, labels: &Tensor<3>) -> LossTerms {
-    LossTerms { contact: contact_loss(scene, motion, labels), collision: collision_loss(scene, motion), smooth: smooth_loss(motion) }
+    LossTerms {
+        contact: contact_loss(scene, motion, labels),
+        collision: collision_loss(scene, motion),
+        smooth: smooth_loss(motion),
+    }
 }
 
 /// The labels of a scene: [`predicted_contact_labels`], or an empty `[F, 2, 1]` set without an

@@ -18,6 +18,6 @@ pub mod scene;
 mod tests;
 
 pub use config::{DnoConfig, DnoStage, LossWeights};
-pub use run::{DnoRun, IterationReport};
 #[cfg(not(target_arch = "wasm32"))]
 pub use run::{refine, Refined};
+pub use run::{DnoRun, IterationReport};

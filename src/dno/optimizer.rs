@@ -34,13 +34,28 @@ impl NoiseAdam {
     /// unit norm, so the step size is set by the learning rate alone and a loss with a tiny
     /// magnitude (millimetres of penetration) moves the noise as much as a large one.
     pub fn normalise(grads: Vec<Tensor<3>>) -> Vec<Tensor<3>> {
-        let sq = grads.iter().map(|g| g.clone().powi_scalar(2).sum()).reduce(|a, b| a + b).expect("at least one window");
+        let sq = grads
+            .iter()
+            .map(|g| g.clone().powi_scalar(2).sum())
+            .reduce(|a, b| a + b)
+            .expect("at least one window");
         let norm = sq.sqrt().add_scalar(NORM_EPS);
-        grads.into_iter().map(|g| { let dims = g.dims(); g.div(norm.clone().reshape([1, 1, 1]).expand(dims)) }).collect()
+        grads
+            .into_iter()
+            .map(|g| {
+                let dims = g.dims();
+                g.div(norm.clone().reshape([1, 1, 1]).expand(dims))
+            })
+            .collect()
     }
 
     /// One Adam step on `params` with (already normalised) `grads`.
-    pub fn step(&mut self, params: Vec<Tensor<3>>, grads: Vec<Tensor<3>>, learning_rate: f32) -> Vec<Tensor<3>> {
+    pub fn step(
+        &mut self,
+        params: Vec<Tensor<3>>,
+        grads: Vec<Tensor<3>>,
+        learning_rate: f32,
+    ) -> Vec<Tensor<3>> {
         self.t += 1;
         let (b1, b2) = (self.beta1, self.beta2);
         let c1 = 1.0 - b1.powi(self.t);
@@ -49,7 +64,8 @@ impl NoiseAdam {
         for (i, (p, g)) in params.into_iter().zip(grads).enumerate() {
             let m = self.m[i].clone().mul_scalar(b1) + g.clone().mul_scalar(1.0 - b1);
             let v = self.v[i].clone().mul_scalar(b2) + g.powi_scalar(2).mul_scalar(1.0 - b2);
-            let update = m.clone().div_scalar(c1) / v.clone().div_scalar(c2).sqrt().add_scalar(self.epsilon);
+            let update =
+                m.clone().div_scalar(c1) / v.clone().div_scalar(c2).sqrt().add_scalar(self.epsilon);
             out.push(p - update.mul_scalar(learning_rate));
             self.m[i] = m;
             self.v[i] = v;
@@ -108,7 +124,10 @@ mod tests {
             }
         }
         let got = read(&p[0]);
-        assert!((got[0] as f64 - want[0]).abs() < 1e-5 && (got[1] as f64 - want[1]).abs() < 1e-5, "{got:?} vs {want:?}");
+        assert!(
+            (got[0] as f64 - want[0]).abs() < 1e-5 && (got[1] as f64 - want[1]).abs() < 1e-5,
+            "{got:?} vs {want:?}"
+        );
     }
 
     #[test]

@@ -53,18 +53,46 @@ pub struct DnoRun<'a> {
 
 impl<'a> DnoRun<'a> {
     /// Starts from the seed's noise (`options.seed`), the same x_T plain sampling uses.
-    pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &'a Prepared, options: &SampleOptions, config: DnoConfig, device: &Device) -> Result<Self> {
+    pub fn new(
+        bundle: &ModelBundle,
+        body: &Body,
+        scene: &Scene,
+        prepared: &'a Prepared,
+        options: &SampleOptions,
+        config: DnoConfig,
+        device: &Device,
+    ) -> Result<Self> {
         config.validate()?;
         options.validate(bundle)?;
         let solver = SampleOptions { sample_steps: config.ddim_steps, ..options.clone() };
-        let final_options = SampleOptions { sample_steps: config.final_steps.unwrap_or(config.ddim_steps), ..options.clone() };
+        let final_options = SampleOptions {
+            sample_steps: config.final_steps.unwrap_or(config.ddim_steps),
+            ..options.clone()
+        };
         solver.validate(bundle)?;
         final_options.validate(bundle)?;
         let dno_scene = DnoScene::new(bundle, body, scene, &config, device)?;
         let noise = clip_noise(bundle, options, device);
-        let adam = NoiseAdam::new(&noise, config.adam_beta1, config.adam_beta2, config.adam_epsilon);
-        let bundle = ModelBundle { config: bundle.config.clone(), stats: bundle.stats.clone(), denoiser: bundle.denoiser.valid() };
-        Ok(Self { bundle, prepared, scene: dno_scene, start_norms: norms(&noise), labels: None, noise, adam, config, solver, final_options, iteration: 0 })
+        let adam =
+            NoiseAdam::new(&noise, config.adam_beta1, config.adam_beta2, config.adam_epsilon);
+        let bundle = ModelBundle {
+            config: bundle.config.clone(),
+            stats: bundle.stats.clone(),
+            denoiser: bundle.denoiser.valid(),
+        };
+        Ok(Self {
+            bundle,
+            prepared,
+            scene: dno_scene,
+            start_norms: norms(&noise),
+            labels: None,
+            noise,
+            adam,
+            config,
+            solver,
+            final_options,
+            iteration: 0,
+        })
     }
 
     pub fn iterations_done(&self) -> usize {
@@ -81,10 +109,15 @@ impl<'a> DnoRun<'a> {
     pub fn losses(&mut self, z: Vec<Tensor<3>>, k: usize) -> Result<(Tensor<1>, LossTerms)> {
         let x = sample_clip_from_noise(&self.bundle, self.prepared, z, &self.solver)?;
         let motion = self.scene.decode(x);
-        let labels = self.labels.get_or_insert_with(|| scene_contact_labels(&self.scene, &motion).inner()).clone();
+        let labels = self
+            .labels
+            .get_or_insert_with(|| scene_contact_labels(&self.scene, &motion).inner())
+            .clone();
         let terms = all_losses(&self.scene, &motion, &labels);
         let w = self.config.stages[k].weights;
-        let total = terms.contact.clone().mul_scalar(w.contact) + terms.collision.clone().mul_scalar(w.collision) + terms.smooth.clone().mul_scalar(w.smooth);
+        let total = terms.contact.clone().mul_scalar(w.contact)
+            + terms.collision.clone().mul_scalar(w.collision)
+            + terms.smooth.clone().mul_scalar(w.smooth);
         Ok((total, terms))
     }
 
@@ -97,16 +130,28 @@ impl<'a> DnoRun<'a> {
         }
         let stage = &self.config.stages[k];
         let lr = self.config.learning_rate_at(i, stage.iterations);
-        let z: Vec<Tensor<3>> = self.noise.iter().map(|n| n.clone().autodiff().require_grad()).collect();
+        let z: Vec<Tensor<3>> =
+            self.noise.iter().map(|n| n.clone().autodiff().require_grad()).collect();
         let (total, terms) = self.losses(z.clone(), k)?;
-        let report = Tensor::cat(vec![total.clone(), terms.contact, terms.collision, terms.smooth], 0).detach().inner();
+        let report =
+            Tensor::cat(vec![total.clone(), terms.contact, terms.collision, terms.smooth], 0)
+                .detach()
+                .inner();
         let grads = total.backward();
         let g: Vec<Tensor<3>> = z
             .iter()
-            .map(|zi| zi.grad(&grads).map(|g| g.inner()).ok_or_else(|| Error::invalid("DNO: the loss does not depend on the noise")))
+            .map(|zi| {
+                zi.grad(&grads)
+                    .map(|g| g.inner())
+                    .ok_or_else(|| Error::invalid("DNO: the loss does not depend on the noise"))
+            })
             .collect::<Result<_>>()?;
         let updated = self.adam.step(self.noise.clone(), NoiseAdam::normalise(g), lr);
-        self.noise = if self.config.keep_noise_norm { rescale_to(updated, &self.start_norms) } else { updated };
+        self.noise = if self.config.keep_noise_norm {
+            rescale_to(updated, &self.start_norms)
+        } else {
+            updated
+        };
         self.iteration += 1;
         Ok(Some(report))
     }
@@ -121,7 +166,8 @@ impl<'a> DnoRun<'a> {
     /// with the run's contact labels (those of the clip itself before the first iteration).
     pub fn evaluate(&self, rows: Tensor<3>) -> Tensor<1> {
         let motion = self.scene.decode(rows);
-        let labels = self.labels.clone().unwrap_or_else(|| scene_contact_labels(&self.scene, &motion));
+        let labels =
+            self.labels.clone().unwrap_or_else(|| scene_contact_labels(&self.scene, &motion));
         let t = all_losses(&self.scene, &motion, &labels);
         Tensor::cat(vec![t.contact, t.collision, t.smooth], 0)
     }
@@ -130,7 +176,16 @@ impl<'a> DnoRun<'a> {
     pub fn report(&self, iteration: usize, values: &[f32]) -> IterationReport {
         let (k, i) = self.config.locate(iteration).unwrap_or((self.config.stages.len() - 1, 0));
         let s = &self.config.stages[k];
-        IterationReport { iteration, stage: k, stage_name: s.name.clone(), learning_rate: self.config.learning_rate_at(i, s.iterations), total: values[0], contact: values[1], collision: values[2], smooth: values[3] }
+        IterationReport {
+            iteration,
+            stage: k,
+            stage_name: s.name.clone(),
+            learning_rate: self.config.learning_rate_at(i, s.iterations),
+            total: values[0],
+            contact: values[1],
+            collision: values[2],
+            smooth: values[3],
+        }
     }
 }
 
@@ -148,8 +203,21 @@ pub struct Refined {
 
 /// Native convenience: runs every iteration (synchronous reads), then regenerates.
 #[cfg(not(target_arch = "wasm32"))]
-pub fn refine(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &Prepared, options: &SampleOptions, config: DnoConfig, device: &Device, mut on_iteration: impl FnMut(&IterationReport)) -> Result<Refined> {
-    let read = |t: Tensor<1>| t.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("DNO: reading losses: {e:?}")));
+pub fn refine(
+    bundle: &ModelBundle,
+    body: &Body,
+    scene: &Scene,
+    prepared: &Prepared,
+    options: &SampleOptions,
+    config: DnoConfig,
+    device: &Device,
+    mut on_iteration: impl FnMut(&IterationReport),
+) -> Result<Refined> {
+    let read = |t: Tensor<1>| {
+        t.into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| Error::invalid(format!("DNO: reading losses: {e:?}")))
+    };
     let mut run = DnoRun::new(bundle, body, scene, prepared, options, config, device)?;
     let before = read(run.evaluate(run.regenerate()?))?;
     let mut iterations = Vec::new();
@@ -162,6 +230,15 @@ pub fn refine(bundle: &ModelBundle, body: &Body, scene: &Scene, prepared: &Prepa
     let secs = t0.elapsed().as_secs_f64() / iterations.len().max(1) as f64;
     let rows = run.regenerate()?;
     let after = read(run.evaluate(rows.clone()))?;
-    let rows = rows.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("DNO: reading the clip: {e:?}")))?;
-    Ok(Refined { rows, iterations, before: [before[0], before[1], before[2]], after: [after[0], after[1], after[2]], seconds_per_iteration: secs })
+    let rows = rows
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("DNO: reading the clip: {e:?}")))?;
+    Ok(Refined {
+        rows,
+        iterations,
+        before: [before[0], before[1], before[2]],
+        after: [after[0], after[1], after[2]],
+        seconds_per_iteration: secs,
+    })
 }

@@ -18,7 +18,10 @@ use crate::geometry::{SdfGrid, SdfGridConfig, SdfGridTensor};
 use crate::model::bundle::ModelBundle;
 use crate::model::layout::MotionLayout;
 use crate::object::JointKind;
-use crate::skeleton::{matrix_from_6d_tensor, skin_vertices_tensor, SkeletonTensors, SkinTensors, NUM_HAND_EFFECTORS, NUM_JOINTS};
+use crate::skeleton::{
+    matrix_from_6d_tensor, skin_vertices_tensor, SkeletonTensors, SkinTensors, NUM_HAND_EFFECTORS,
+    NUM_JOINTS,
+};
 
 /// The movable part's joint and the object's geometry as tensors.
 #[derive(Clone, Debug)]
@@ -57,7 +60,11 @@ impl ObjectTensors {
         let points = points.expand([f, n, 3]);
         let moved = match self.kind {
             JointKind::Revolute => self.rotate_about_pivot(points, state),
-            JointKind::Prismatic => points + self.axis_tensor(&state.device()).reshape([1, 1, 3]).expand([f, n, 3]) * state.reshape([f, 1, 1]).expand([f, n, 3]),
+            JointKind::Prismatic => {
+                points
+                    + self.axis_tensor(&state.device()).reshape([1, 1, 3]).expand([f, n, 3])
+                        * state.reshape([f, 1, 1]).expand([f, n, 3])
+            }
         };
         moved.mul_scalar(self.scale)
     }
@@ -68,7 +75,11 @@ impl ObjectTensors {
         let unscaled = points.div_scalar(self.scale);
         match self.kind {
             JointKind::Revolute => self.rotate_about_pivot(unscaled, state.neg()),
-            JointKind::Prismatic => unscaled - self.axis_tensor(&state.device()).reshape([1, 1, 3]).expand([f, n, 3]) * state.reshape([f, 1, 1]).expand([f, n, 3]),
+            JointKind::Prismatic => {
+                unscaled
+                    - self.axis_tensor(&state.device()).reshape([1, 1, 3]).expand([f, n, 3])
+                        * state.reshape([f, 1, 1]).expand([f, n, 3])
+            }
         }
     }
 
@@ -84,8 +95,16 @@ impl ObjectTensors {
     /// - `points`: `[F, N, 3]`, `state`: `[F]` → two `[F, N]`
     pub fn signed_distances(&self, points: Tensor<3>, state: Tensor<1>) -> (Tensor<2>, Tensor<2>) {
         let [f, n, _] = points.dims();
-        let base = self.base_sdf.sample(self.canonical_to_base(points.clone()).reshape([f * n, 3])).reshape([f, n]).mul_scalar(self.scale);
-        let part = self.part_sdf.sample(self.canonical_to_part(points, state).reshape([f * n, 3])).reshape([f, n]).mul_scalar(self.scale);
+        let base = self
+            .base_sdf
+            .sample(self.canonical_to_base(points.clone()).reshape([f * n, 3]))
+            .reshape([f, n])
+            .mul_scalar(self.scale);
+        let part = self
+            .part_sdf
+            .sample(self.canonical_to_part(points, state).reshape([f * n, 3]))
+            .reshape([f, n])
+            .mul_scalar(self.scale);
         (base, part)
     }
 
@@ -97,7 +116,10 @@ impl ObjectTensors {
     fn rotate_about_pivot(&self, points: Tensor<3>, angle: Tensor<1>) -> Tensor<3> {
         let [f, n, _] = points.dims();
         let device = points.device();
-        let pivot = Tensor::<1>::from_data(TensorData::new(self.pivot.to_array().to_vec(), [3]), &device).reshape([1, 1, 3]).expand([f, n, 3]);
+        let pivot =
+            Tensor::<1>::from_data(TensorData::new(self.pivot.to_array().to_vec(), [3]), &device)
+                .reshape([1, 1, 3])
+                .expand([f, n, 3]);
         let u = points - pivot.clone();
         let flat = u.clone().reshape([f * n, 3]);
         let cross = flat.clone().matmul(self.cross.clone()).reshape([f, n, 3]);
@@ -139,7 +161,13 @@ pub struct MotionTensors {
 }
 
 impl DnoScene {
-    pub fn new(bundle: &ModelBundle, body: &Body, scene: &Scene, config: &DnoConfig, device: &Device) -> Result<Self> {
+    pub fn new(
+        bundle: &ModelBundle,
+        body: &Body,
+        scene: &Scene,
+        config: &DnoConfig,
+        device: &Device,
+    ) -> Result<Self> {
         config.validate()?;
         let conditioning = bundle.config.denoiser.conditioning;
         if !conditioning.has_dynamic_bps() {
@@ -148,25 +176,45 @@ impl DnoScene {
         }
         let layout = bundle.config.denoiser.layout();
         let w = layout.width();
-        let row = |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [1, 1, w]), device);
+        let row =
+            |v: &[f32]| Tensor::<3>::from_data(TensorData::new(v.to_vec(), [1, 1, w]), device);
         let skeleton = SkeletonTensors::new(&body.skeleton, device);
-        let subset = crate::model::config::farthest_point_subset(&body.mesh.positions, config.collision_vertices);
+        let subset = crate::model::config::farthest_point_subset(
+            &body.mesh.positions,
+            config.collision_vertices,
+        );
         let rest: Vec<Vec3> = subset.iter().map(|&i| body.mesh.positions[i]).collect();
-        let weights = crate::skeleton::SkinWeights { joints: subset.iter().map(|&i| body.skin.joints[i]).collect(), weights: subset.iter().map(|&i| body.skin.weights[i]).collect() };
+        let weights = crate::skeleton::SkinWeights {
+            joints: subset.iter().map(|&i| body.skin.joints[i]).collect(),
+            weights: subset.iter().map(|&i| body.skin.weights[i]).collect(),
+        };
         let skin = SkinTensors::new(&body.skeleton, &rest, &weights, device);
         let object = match &scene.object {
             None => None,
             Some((_, o)) => {
                 let part = o.primary();
-                let grid = SdfGridConfig { resolution: config.sdf_resolution, ..SdfGridConfig::default() };
-                let base_sdf = SdfGrid::from_mesh(&o.base, &grid).map_err(|e| Error::invalid(format!("DNO: SDF of {:?}'s base: {e}", o.name)))?;
-                let part_sdf = SdfGrid::from_mesh(&part.mesh, &grid).map_err(|e| Error::invalid(format!("DNO: SDF of {:?}'s part: {e}", o.name)))?;
+                let grid =
+                    SdfGridConfig { resolution: config.sdf_resolution, ..SdfGridConfig::default() };
+                let base_sdf = SdfGrid::from_mesh(&o.base, &grid)
+                    .map_err(|e| Error::invalid(format!("DNO: SDF of {:?}'s base: {e}", o.name)))?;
+                let part_sdf = SdfGrid::from_mesh(&part.mesh, &grid)
+                    .map_err(|e| Error::invalid(format!("DNO: SDF of {:?}'s part: {e}", o.name)))?;
                 let d = &bundle.config.denoiser;
-                let bps = DynamicBps::new(&part.mesh, BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m })?;
+                let bps = DynamicBps::new(
+                    &part.mesh,
+                    BpsConfig {
+                        num_points: d.bps_points,
+                        seed: d.bps_seed,
+                        contact_threshold_m: d.bps_contact_threshold_m,
+                    },
+                )?;
                 let norm = bps.normalization;
-                let verts: Vec<Vec3> = bps.nearest_surface_points().iter().map(|q| norm.denormalize(*q)).collect();
+                let verts: Vec<Vec3> =
+                    bps.nearest_surface_points().iter().map(|q| norm.denormalize(*q)).collect();
                 let a = part.joint.axis.normalize();
-                let m3 = |m: [f32; 9]| Tensor::<2>::from_data(TensorData::new(m.to_vec(), [3, 3]), device);
+                let m3 = |m: [f32; 9]| {
+                    Tensor::<2>::from_data(TensorData::new(m.to_vec(), [3, 3]), device)
+                };
                 Some(ObjectTensors {
                     kind: part.joint.kind,
                     scale: o.placement.scale,
@@ -174,26 +222,54 @@ impl DnoScene {
                     pivot: part.joint.pivot,
                     axis: a,
                     cross: m3([0.0, a.z, -a.y, -a.z, 0.0, a.x, a.y, -a.x, 0.0]),
-                    outer: m3([a.x * a.x, a.x * a.y, a.x * a.z, a.y * a.x, a.y * a.y, a.y * a.z, a.z * a.x, a.z * a.y, a.z * a.z]),
+                    outer: m3([
+                        a.x * a.x,
+                        a.x * a.y,
+                        a.x * a.z,
+                        a.y * a.x,
+                        a.y * a.y,
+                        a.y * a.z,
+                        a.z * a.x,
+                        a.z * a.y,
+                        a.z * a.z,
+                    ]),
                     base_sdf: base_sdf.to_tensor(device),
                     part_sdf: part_sdf.to_tensor(device),
                     contact_vertices: crate::features::bps_tensor::points_tensor(&verts, device),
                 })
             }
         };
-        Ok(Self { layout, mean: row(&bundle.stats.mean), std: row(&bundle.stats.std), skeleton, skin, object, contact_radius_m: config.contact_radius_m })
+        Ok(Self {
+            layout,
+            mean: row(&bundle.stats.mean),
+            std: row(&bundle.stats.std),
+            skeleton,
+            skin,
+            object,
+            contact_radius_m: config.contact_radius_m,
+        })
     }
 
     /// Normalised clip `[1, F, W]` → canonical-frame motion quantities.
     pub fn decode(&self, x: Tensor<3>) -> MotionTensors {
         let [_, f, w] = x.dims();
-        let x = (x * self.std.clone().expand([1, f, w]) + self.mean.clone().expand([1, f, w])).reshape([f, w]);
+        let x = (x * self.std.clone().expand([1, f, w]) + self.mean.clone().expand([1, f, w]))
+            .reshape([f, w]);
         let l = &self.layout;
         let root = x.clone().narrow(1, l.root_translation.offset, 3);
-        let rot = matrix_from_6d_tensor(x.clone().narrow(1, l.rotations_6d.offset, l.rotations_6d.len).reshape([f * NUM_JOINTS, 6])).reshape([f, NUM_JOINTS, 3, 3]);
+        let rot = matrix_from_6d_tensor(
+            x.clone()
+                .narrow(1, l.rotations_6d.offset, l.rotations_6d.len)
+                .reshape([f * NUM_JOINTS, 6]),
+        )
+        .reshape([f, NUM_JOINTS, 3, 3]);
         let frames = self.skeleton.forward_kinematics(rot, root);
         let effectors = self.skeleton.hand_effectors(&frames);
-        let predicted_effectors = x.clone().narrow(1, l.effectors.offset, l.effectors.len).reshape([f, NUM_HAND_EFFECTORS, 3]).detach();
+        let predicted_effectors = x
+            .clone()
+            .narrow(1, l.effectors.offset, l.effectors.len)
+            .reshape([f, NUM_HAND_EFFECTORS, 3])
+            .detach();
         let raw_state = x.narrow(1, l.object_state.offset, 1).reshape([f]);
         let state = match &self.object {
             Some(o) => raw_state.clamp(o.limits.0, o.limits.1),

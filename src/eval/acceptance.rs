@@ -30,7 +30,9 @@ impl PromptSet {
         match name {
             "acceptance" => Ok(Self::Acceptance),
             "paraphrase" => Ok(Self::Paraphrase),
-            other => Err(Error::invalid(format!("prompt set {other:?}: expected acceptance or paraphrase"))),
+            other => Err(Error::invalid(format!(
+                "prompt set {other:?}: expected acceptance or paraphrase"
+            ))),
         }
     }
 
@@ -88,12 +90,14 @@ impl AcceptanceReport {
 
     /// (successes, samples) among the close prompts.
     pub fn closing(&self) -> (usize, usize) {
-        let close: Vec<_> = self.samples.iter().filter(|s| s.direction == Direction::Close).collect();
+        let close: Vec<_> =
+            self.samples.iter().filter(|s| s.direction == Direction::Close).collect();
         (close.iter().filter(|s| s.report.success).count(), close.len())
     }
 
     pub fn mean_jitter_m_s2(&self) -> f64 {
-        self.samples.iter().map(|s| s.jitter_m_s2 as f64).sum::<f64>() / self.samples.len().max(1) as f64
+        self.samples.iter().map(|s| s.jitter_m_s2 as f64).sum::<f64>()
+            / self.samples.len().max(1) as f64
     }
 
     /// The markdown table's header.
@@ -152,30 +156,81 @@ impl AcceptanceReport {
 
 /// The request of one acceptance prompt: the catalog object at the origin, its part at
 /// `start_fraction` of its range, the person `distance` m in front of it, facing it.
-pub fn prompt_request(object: &str, prompt: &str, start_fraction: f32, distance: f32, seed: u64) -> Result<Request> {
+pub fn prompt_request(
+    object: &str,
+    prompt: &str,
+    start_fraction: f32,
+    distance: f32,
+    seed: u64,
+) -> Result<Request> {
     let category = crate::object::ObjectCategory::from_name(object)?;
-    let state = crate::object::ArticulatedObject::from_catalog(category, &crate::object::CatalogParams::default_for(category))?.primary().joint.limits.1 * start_fraction;
-    Ok(Request { prompt: prompt.into(), object: object.into(), state, distance, seed, ..Request::default() })
+    let state = crate::object::ArticulatedObject::from_catalog(
+        category,
+        &crate::object::CatalogParams::default_for(category),
+    )?
+    .primary()
+    .joint
+    .limits
+    .1 * start_fraction;
+    Ok(Request {
+        prompt: prompt.into(),
+        object: object.into(),
+        state,
+        distance,
+        seed,
+        ..Request::default()
+    })
 }
 
 /// Samples and measures every prompt of `options.prompts` on the CPU; `on_sample` sees each
 /// sample as soon as it is measured.
-pub fn run(bundle: &ModelBundle, body: &Body, encoder: &TextEncoder, standing: &Pose, options: &AcceptanceOptions, mut on_sample: impl FnMut(&AcceptanceSample) -> Result<()>) -> Result<AcceptanceReport> {
+pub fn run(
+    bundle: &ModelBundle,
+    body: &Body,
+    encoder: &TextEncoder,
+    standing: &Pose,
+    options: &AcceptanceOptions,
+    mut on_sample: impl FnMut(&AcceptanceSample) -> Result<()>,
+) -> Result<AcceptanceReport> {
     let device = Device::flex();
     let mut samples = Vec::new();
-    for (index, (object, prompt, direction, start_fraction)) in options.prompts.prompts().into_iter().enumerate() {
-        let request = Request { steps: options.steps, windows: options.windows, ..prompt_request(object, &prompt, start_fraction, options.distance, options.seed + index as u64)? };
+    for (index, (object, prompt, direction, start_fraction)) in
+        options.prompts.prompts().into_iter().enumerate()
+    {
+        let request = Request {
+            steps: options.steps,
+            windows: options.windows,
+            ..prompt_request(
+                object,
+                &prompt,
+                start_fraction,
+                options.distance,
+                options.seed + index as u64,
+            )?
+        };
         let scene = request.scene(standing, &[])?;
         let opts = request.options(bundle)?;
         let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
         let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
         prepared.hand_coupling = options.hand_coupling;
-        let rows = sample_clip(bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let rows = sample_clip(bundle, &prepared, &opts, &device)?
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| Error::invalid(format!("{e:?}")))?;
         let generated = finish(bundle, &scene, &prepared, rows, request.prompt(), opts.seed)?;
         let obj = &scene.object.as_ref().expect("a request scene has an object").1;
         let report = success::measure(&body.skeleton, obj, &generated.sequence, direction)?;
         let jitter_m_s2 = physical::jitter(body, &generated.sequence);
-        let sample = AcceptanceSample { index, object, direction, request, scene, generated, report, jitter_m_s2 };
+        let sample = AcceptanceSample {
+            index,
+            object,
+            direction,
+            request,
+            scene,
+            generated,
+            report,
+            jitter_m_s2,
+        };
         on_sample(&sample)?;
         samples.push(sample);
     }

@@ -23,7 +23,9 @@
 use std::ops::Range;
 
 use burn::module::Module;
-use burn::nn::transformer::{TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput};
+use burn::nn::transformer::{
+    TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
+};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::gelu;
 use burn::tensor::{Bool, Device, Tensor, TensorData};
@@ -188,11 +190,19 @@ impl EvaluatorConfig {
         if !(self.fps.is_finite() && self.fps > 0.0) {
             return bad(format!("fps {} must be > 0", self.fps));
         }
-        if self.max_frames == 0 || self.d_model == 0 || self.n_layers == 0 || self.d_ff == 0 || self.text_hidden == 0 {
+        if self.max_frames == 0
+            || self.d_model == 0
+            || self.n_layers == 0
+            || self.d_ff == 0
+            || self.text_hidden == 0
+        {
             return bad("max_frames, d_model, n_layers, d_ff and text_hidden must be > 0".into());
         }
         if self.n_heads == 0 || !self.d_model.is_multiple_of(self.n_heads) {
-            return bad(format!("d_model {} must be a multiple of n_heads {}", self.d_model, self.n_heads));
+            return bad(format!(
+                "d_model {} must be a multiple of n_heads {}",
+                self.d_model, self.n_heads
+            ));
         }
         if self.temporal_merges > 8 {
             return bad(format!("temporal_merges {} is more than 8", self.temporal_merges));
@@ -204,7 +214,10 @@ impl EvaluatorConfig {
             return bad(format!("temperature {} must be > 0", self.temperature));
         }
         if self.batch_size < 2 {
-            return bad(format!("batch_size {} must be ≥ 2 (a contrastive batch needs negatives)", self.batch_size));
+            return bad(format!(
+                "batch_size {} must be ≥ 2 (a contrastive batch needs negatives)",
+                self.batch_size
+            ));
         }
         if self.steps == 0 || self.val_every == 0 || self.log_every == 0 {
             return bad("steps, val_every and log_every must be > 0".into());
@@ -235,8 +248,13 @@ impl EvaluatorConfig {
         EvaluatorModel {
             motion: MotionEncoder {
                 frame_in: LinearConfig::new(FRAME_WIDTH, d).init(device),
-                merges: (0..self.temporal_merges).map(|_| LinearConfig::new(2 * d, d).init(device)).collect(),
-                encoder: TransformerEncoderConfig::new(d, self.d_ff, self.n_heads, self.n_layers).with_dropout(self.dropout).with_norm_first(true).init(device),
+                merges: (0..self.temporal_merges)
+                    .map(|_| LinearConfig::new(2 * d, d).init(device))
+                    .collect(),
+                encoder: TransformerEncoderConfig::new(d, self.d_ff, self.n_heads, self.n_layers)
+                    .with_dropout(self.dropout)
+                    .with_norm_first(true)
+                    .init(device),
                 norm_out: LayerNormConfig::new(d).init(device),
                 head: LinearConfig::new(d, EMBEDDING_DIM).init(device),
                 d_model: d,
@@ -274,7 +292,11 @@ impl FeatureStats {
         }
         let n = frames as f64;
         let mean: Vec<f32> = sum.iter().map(|s| (s / n) as f32).collect();
-        let std = sq.iter().zip(&sum).map(|(q, s)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(MIN_FEATURE_STD)).collect();
+        let std = sq
+            .iter()
+            .zip(&sum)
+            .map(|(q, s)| ((q / n - (s / n).powi(2)).max(0.0).sqrt() as f32).max(MIN_FEATURE_STD))
+            .collect();
         Ok(Self { mean, std })
     }
 
@@ -282,8 +304,13 @@ impl FeatureStats {
         if self.mean.len() != FRAME_WIDTH || self.std.len() != FRAME_WIDTH {
             return Err(Error::asset(source, format!("feature statistics have {} / {} channels, the evaluator's frames have {FRAME_WIDTH}", self.mean.len(), self.std.len())));
         }
-        if self.mean.iter().any(|m| !m.is_finite()) || self.std.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(Error::asset(source, "feature statistics are not finite or have a std ≤ 0"));
+        if self.mean.iter().any(|m| !m.is_finite())
+            || self.std.iter().any(|s| !(s.is_finite() && *s > 0.0))
+        {
+            return Err(Error::asset(
+                source,
+                "feature statistics are not finite or have a std ≤ 0",
+            ));
         }
         Ok(())
     }
@@ -302,14 +329,24 @@ pub struct EvaluatorFile {
 
 impl EvaluatorFile {
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
-        let f: Self = serde_json::from_slice(bytes).map_err(|e| Error::asset(source, format!("not a giraf evaluator config: {e}")))?;
+        let f: Self = serde_json::from_slice(bytes)
+            .map_err(|e| Error::asset(source, format!("not a giraf evaluator config: {e}")))?;
         if f.format != EVALUATOR_FORMAT {
-            return Err(Error::asset(source, format!("format {:?}, expected {EVALUATOR_FORMAT:?}", f.format)));
+            return Err(Error::asset(
+                source,
+                format!("format {:?}, expected {EVALUATOR_FORMAT:?}", f.format),
+            ));
         }
         f.config.validate().map_err(|e| Error::asset(source, e.to_string()))?;
         f.stats.validate(source)?;
         if f.text_encoder.dim != TEXT_EMBEDDING_DIM {
-            return Err(Error::asset(source, format!("text encoder dim {}, the evaluator takes {TEXT_EMBEDDING_DIM}", f.text_encoder.dim)));
+            return Err(Error::asset(
+                source,
+                format!(
+                    "text encoder dim {}, the evaluator takes {TEXT_EMBEDDING_DIM}",
+                    f.text_encoder.dim
+                ),
+            ));
         }
         Ok(f)
     }
@@ -345,7 +382,10 @@ pub fn heading(pose: &Pose, joints: &[Vec3]) -> f32 {
 /// Canonical positions are `R_y(−yaw₀) · (p − (x₀, 0, z₀))`; heights are kept.
 pub fn canonical_frame(first_pose: &Pose, first_joints: &[Vec3]) -> (Quat, Vec3) {
     let yaw = heading(first_pose, first_joints);
-    (Quat::from_rotation_y(yaw), Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z))
+    (
+        Quat::from_rotation_y(yaw),
+        Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z),
+    )
 }
 
 fn check_sequence(seq: &MotionSequence) -> Result<()> {
@@ -358,7 +398,10 @@ fn check_sequence(seq: &MotionSequence) -> Result<()> {
     }
     for (i, p) in seq.poses.iter().enumerate() {
         if p.rotations.len() != NUM_JOINTS {
-            return what(format!("frame {i} has {} rotations, expected {NUM_JOINTS}", p.rotations.len()));
+            return what(format!(
+                "frame {i} has {} rotations, expected {NUM_JOINTS}",
+                p.rotations.len()
+            ));
         }
         if !p.root_translation.is_finite() || p.rotations.iter().any(|r| !r.is_finite()) {
             return what(format!("frame {i} is not finite"));
@@ -370,7 +413,11 @@ fn check_sequence(seq: &MotionSequence) -> Result<()> {
 /// The frame features of one clip: FK on the frames needed, canonicalisation, resampling from
 /// the clip's fps to `config.fps` (linear in time; from 30 to 15 fps this is exactly every
 /// second frame), cropping to the first `config.max_frames` resampled frames.
-pub fn sequence_features(skeleton: &Skeleton, seq: &MotionSequence, config: &EvaluatorConfig) -> Result<SequenceFeatures> {
+pub fn sequence_features(
+    skeleton: &Skeleton,
+    seq: &MotionSequence,
+    config: &EvaluatorConfig,
+) -> Result<SequenceFeatures> {
     check_sequence(seq)?;
     let n_src = seq.poses.len();
     let ratio = seq.fps as f64 / config.fps as f64;
@@ -406,7 +453,10 @@ pub fn sequence_features(skeleton: &Skeleton, seq: &MotionSequence, config: &Eva
         frames.push((joints, angle_diff(yaw0, yaw)));
     }
     if frames.iter().any(|(j, y)| !y.is_finite() || j.iter().any(|p| !p.is_finite())) {
-        return Err(Error::invalid(format!("evaluator: sequence {:?}: forward kinematics gave non-finite joints", seq.id)));
+        return Err(Error::invalid(format!(
+            "evaluator: sequence {:?}: forward kinematics gave non-finite joints",
+            seq.id
+        )));
     }
     let l = FRAME_LAYOUT;
     let fps = config.fps;
@@ -416,9 +466,11 @@ pub fn sequence_features(skeleton: &Skeleton, seq: &MotionSequence, config: &Eva
         let to_heading = Mat3::from_rotation_y(-*yaw);
         let pelvis = joints[PELVIS];
         for (j, p) in joints.iter().enumerate() {
-            row[l.positions.offset + 3 * j..l.positions.offset + 3 * j + 3].copy_from_slice(&p.to_array());
+            row[l.positions.offset + 3 * j..l.positions.offset + 3 * j + 3]
+                .copy_from_slice(&p.to_array());
             let local = to_heading * Vec3::new(p.x - pelvis.x, p.y, p.z - pelvis.z);
-            row[l.local_positions.offset + 3 * j..l.local_positions.offset + 3 * j + 3].copy_from_slice(&local.to_array());
+            row[l.local_positions.offset + 3 * j..l.local_positions.offset + 3 * j + 3]
+                .copy_from_slice(&local.to_array());
         }
         // Backward differences; the first frame takes the second's so a clip does not start
         // with a spurious stop.
@@ -492,7 +544,9 @@ impl MotionEncoder {
             valid.iter_mut().for_each(|v| *v = v.div_ceil(2));
         }
         let n = h.dims()[1];
-        let pos = Tensor::<2>::from_data(TensorData::new(sinusoid(n, d), [n, d]), &device).reshape([1, n, d]).expand([b, n, d]);
+        let pos = Tensor::<2>::from_data(TensorData::new(sinusoid(n, d), [n, d]), &device)
+            .reshape([1, n, d])
+            .expand([b, n, d]);
         let pad: Vec<bool> = valid.iter().flat_map(|&v| (0..n).map(move |i| i >= v)).collect();
         let keep: Vec<f32> = pad.iter().map(|&p| if p { 0.0 } else { 1.0 }).collect();
         let pad = Tensor::<2, Bool>::from_data(TensorData::new(pad, [b, n]), &device);
@@ -534,7 +588,12 @@ pub struct EvaluatorModel {
 ///
 /// # Shapes
 /// - `motion`, `text`: `[B, E]`; returns `[1]`
-pub fn info_nce(motion: Tensor<2>, text: Tensor<2>, text_ids: &[usize], temperature: f32) -> Tensor<1> {
+pub fn info_nce(
+    motion: Tensor<2>,
+    text: Tensor<2>,
+    text_ids: &[usize],
+    temperature: f32,
+) -> Tensor<1> {
     let device = motion.device();
     let b = text_ids.len();
     let logits = text.matmul(motion.transpose()) / temperature; // [text, motion]
@@ -560,7 +619,10 @@ pub fn info_nce(motion: Tensor<2>, text: Tensor<2>, text_ids: &[usize], temperat
 
 fn read_rows(t: Tensor<2>) -> Result<Vec<Vec<f32>>> {
     let [_, d] = t.dims();
-    let flat = t.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("evaluator: reading embeddings back: {e:?}")))?;
+    let flat = t
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("evaluator: reading embeddings back: {e:?}")))?;
     Ok(flat.chunks(d).map(<[f32]>::to_vec).collect())
 }
 
@@ -582,7 +644,12 @@ impl Evaluator {
     }
 
     /// From the bytes of config.json and evaluator.bpk; `names` are what errors call them.
-    pub fn from_bytes(config_json: &[u8], weights: Vec<u8>, names: (&str, &str), device: &Device) -> Result<Self> {
+    pub fn from_bytes(
+        config_json: &[u8],
+        weights: Vec<u8>,
+        names: (&str, &str),
+        device: &Device,
+    ) -> Result<Self> {
         let file = EvaluatorFile::parse(config_json, names.0)?;
         let mut model = file.config.init(device);
         load_weights(&mut model, weights, names.1)?;
@@ -594,14 +661,22 @@ impl Evaluator {
     pub fn load(dir: &std::path::Path, device: &Device) -> Result<Self> {
         let (c, w) = (dir.join(CONFIG_FILE), dir.join(WEIGHTS_FILE));
         let (cn, wn) = (c.display().to_string(), w.display().to_string());
-        Self::from_bytes(&crate::error::read_file(&c)?, crate::error::read_file(&w)?, (&cn, &wn), device)
+        Self::from_bytes(
+            &crate::error::read_file(&c)?,
+            crate::error::read_file(&w)?,
+            (&cn, &wn),
+            device,
+        )
     }
 
     /// Writes config.json and evaluator.bpk into `dir`.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn save(&self, dir: &std::path::Path) -> Result<()> {
         let w = dir.join(WEIGHTS_FILE);
-        crate::error::write_file(dir.join(CONFIG_FILE), &serde_json::to_vec_pretty(&self.file).expect("evaluator config serialises"))?;
+        crate::error::write_file(
+            dir.join(CONFIG_FILE),
+            &serde_json::to_vec_pretty(&self.file).expect("evaluator config serialises"),
+        )?;
         crate::error::write_file(&w, &weights_bytes(&self.model, &w.display().to_string())?)
     }
 
@@ -614,8 +689,15 @@ impl Evaluator {
     }
 
     /// Unit motion embeddings ([`EMBEDDING_DIM`] each) of clips of any length and frame rate.
-    pub fn embed_motions(&self, skeleton: &Skeleton, seqs: &[&MotionSequence]) -> Result<Vec<Vec<f32>>> {
-        let feats = seqs.iter().map(|s| sequence_features(skeleton, s, &self.file.config)).collect::<Result<Vec<_>>>()?;
+    pub fn embed_motions(
+        &self,
+        skeleton: &Skeleton,
+        seqs: &[&MotionSequence],
+    ) -> Result<Vec<Vec<f32>>> {
+        let feats = seqs
+            .iter()
+            .map(|s| sequence_features(skeleton, s, &self.file.config))
+            .collect::<Result<Vec<_>>>()?;
         self.embed_features(&feats.iter().collect::<Vec<_>>())
     }
 
@@ -642,12 +724,21 @@ impl Evaluator {
 
 /// Normalised features padded (by repeating each clip's last frame) to the longest clip:
 /// `([B, T, FRAME_WIDTH], lengths)`.
-pub fn motion_batch(feats: &[&SequenceFeatures], stats: &FeatureStats, device: &Device) -> Result<(Tensor<3>, Vec<usize>)> {
+pub fn motion_batch(
+    feats: &[&SequenceFeatures],
+    stats: &FeatureStats,
+    device: &Device,
+) -> Result<(Tensor<3>, Vec<usize>)> {
     if feats.is_empty() {
         return Err(Error::invalid("evaluator: no motions to embed"));
     }
-    if let Some(f) = feats.iter().find(|f| f.frames == 0 || f.rows.len() != f.frames * FRAME_WIDTH) {
-        return Err(Error::invalid(format!("evaluator: feature rows of {} values for {} frames of {FRAME_WIDTH}", f.rows.len(), f.frames)));
+    if let Some(f) = feats.iter().find(|f| f.frames == 0 || f.rows.len() != f.frames * FRAME_WIDTH)
+    {
+        return Err(Error::invalid(format!(
+            "evaluator: feature rows of {} values for {} frames of {FRAME_WIDTH}",
+            f.rows.len(),
+            f.frames
+        )));
     }
     let t = feats.iter().map(|f| f.frames).max().expect("non-empty");
     let mut data = Vec::with_capacity(feats.len() * t * FRAME_WIDTH);
@@ -655,7 +746,9 @@ pub fn motion_batch(feats: &[&SequenceFeatures], stats: &FeatureStats, device: &
         for k in 0..t {
             let r = k.min(f.frames - 1);
             let row = &f.rows[r * FRAME_WIDTH..(r + 1) * FRAME_WIDTH];
-            data.extend(row.iter().zip(stats.mean.iter().zip(&stats.std)).map(|(x, (m, s))| (x - m) / s));
+            data.extend(
+                row.iter().zip(stats.mean.iter().zip(&stats.std)).map(|(x, (m, s))| (x - m) / s),
+            );
         }
     }
     let lengths = feats.iter().map(|f| f.frames).collect();
@@ -667,8 +760,15 @@ pub fn text_batch(rows: &[Vec<f32>], device: &Device) -> Result<Tensor<2>> {
     if rows.is_empty() {
         return Err(Error::invalid("evaluator: no texts to embed"));
     }
-    if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != TEXT_EMBEDDING_DIM || r.iter().any(|v| !v.is_finite())) {
-        return Err(Error::invalid(format!("evaluator: text embedding {i} has {} values (need {TEXT_EMBEDDING_DIM}, finite)", r.len())));
+    if let Some((i, r)) = rows
+        .iter()
+        .enumerate()
+        .find(|(_, r)| r.len() != TEXT_EMBEDDING_DIM || r.iter().any(|v| !v.is_finite()))
+    {
+        return Err(Error::invalid(format!(
+            "evaluator: text embedding {i} has {} values (need {TEXT_EMBEDDING_DIM}, finite)",
+            r.len()
+        )));
     }
     let flat: Vec<f32> = rows.iter().flatten().copied().collect();
     Ok(Tensor::from_data(TensorData::new(flat, [rows.len(), TEXT_EMBEDDING_DIM]), device))
@@ -709,10 +809,21 @@ fn euclid(a: &[f32], b: &[f32]) -> f64 {
 /// [`RetrievalReport`] of pairs `(text[i], motion[i])`; `text_ids[i]` identifies identical texts.
 /// Orders are shuffled with [`SplitMix64`] seeded `seed + r` for `r < repeats` (the corpus
 /// stores locomotion and interactions in blocks, which would otherwise make every batch one kind).
-pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], repeats: usize, seed: u64) -> Result<RetrievalReport> {
+pub fn retrieval(
+    text: &[Vec<f32>],
+    motion: &[Vec<f32>],
+    text_ids: &[usize],
+    repeats: usize,
+    seed: u64,
+) -> Result<RetrievalReport> {
     let (n, batch, k) = (text.len(), R_PRECISION_BATCH, R_PRECISION_TOP_K);
     if text_ids.len() != n || motion.len() != n {
-        return Err(Error::invalid(format!("retrieval: {} texts, {} motions, {} text ids", n, motion.len(), text_ids.len())));
+        return Err(Error::invalid(format!(
+            "retrieval: {} texts, {} motions, {} text ids",
+            n,
+            motion.len(),
+            text_ids.len()
+        )));
     }
     if repeats == 0 {
         return Err(Error::invalid("retrieval: repeats must be > 0"));
@@ -733,7 +844,8 @@ pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], rep
         for b in 0..n / batch {
             let idx = &order[b * batch..(b + 1) * batch];
             for &i in idx {
-                let mut d: Vec<(f64, usize)> = idx.iter().map(|&j| (euclid(&text[i], &motion[j]), j)).collect();
+                let mut d: Vec<(f64, usize)> =
+                    idx.iter().map(|&j| (euclid(&text[i], &motion[j]), j)).collect();
                 d.sort_by(|a, b| a.0.total_cmp(&b.0));
                 for (kk, s) in same.iter_mut().enumerate() {
                     *s += d[..=kk].iter().any(|&(_, j)| text_ids[j] == text_ids[i]) as usize as f64;
@@ -745,8 +857,13 @@ pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], rep
         debug_assert_eq!(counted, n / batch * batch);
     }
     let total = (repeats * (n / batch) * batch) as f64;
-    let mean: Vec<f32> = (0..k).map(|kk| strict.iter().map(|s| s[kk]).sum::<f32>() / repeats as f32).collect();
-    let std: Vec<f32> = (0..k).map(|kk| (strict.iter().map(|s| (s[kk] - mean[kk]).powi(2)).sum::<f32>() / repeats as f32).sqrt()).collect();
+    let mean: Vec<f32> =
+        (0..k).map(|kk| strict.iter().map(|s| s[kk]).sum::<f32>() / repeats as f32).collect();
+    let std: Vec<f32> = (0..k)
+        .map(|kk| {
+            (strict.iter().map(|s| (s[kk] - mean[kk]).powi(2)).sum::<f32>() / repeats as f32).sqrt()
+        })
+        .collect();
     let shifted: Vec<&[f32]> = (0..n).map(|i| motion[(i + 1) % n].as_slice()).collect();
     let t: Vec<&[f32]> = text.iter().map(Vec::as_slice).collect();
     let m: Vec<&[f32]> = motion.iter().map(Vec::as_slice).collect();
@@ -776,13 +893,40 @@ pub(crate) mod tests {
     }
 
     pub fn tiny_config() -> EvaluatorConfig {
-        EvaluatorConfig { max_frames: 48, d_model: 32, n_layers: 1, n_heads: 4, d_ff: 64, dropout: 0.0, temporal_merges: 2, text_hidden: 32, batch_size: 8, steps: 30, warmup_steps: 3, lr_max: 3e-3, lr_min: 3e-4, val_every: 10, log_every: 10, ..EvaluatorConfig::default() }
+        EvaluatorConfig {
+            max_frames: 48,
+            d_model: 32,
+            n_layers: 1,
+            n_heads: 4,
+            d_ff: 64,
+            dropout: 0.0,
+            temporal_merges: 2,
+            text_hidden: 32,
+            batch_size: 8,
+            steps: 30,
+            warmup_steps: 3,
+            lr_max: 3e-3,
+            lr_min: 3e-4,
+            val_every: 10,
+            log_every: 10,
+            ..EvaluatorConfig::default()
+        }
     }
 
     /// A 30 fps clip: the pelvis walks from `start` toward `yaw` at `speed` m/s (turning at
     /// `turn` rad/s), and the left or right shoulder swings up by `arm` radians over the clip.
     #[allow(clippy::too_many_arguments)]
-    pub fn clip(skeleton: &Skeleton, id: &str, text: &str, frames: usize, start: Vec3, yaw: f32, speed: f32, turn: f32, arm: (usize, f32)) -> MotionSequence {
+    pub fn clip(
+        skeleton: &Skeleton,
+        id: &str,
+        text: &str,
+        frames: usize,
+        start: Vec3,
+        yaw: f32,
+        speed: f32,
+        turn: f32,
+        arm: (usize, f32),
+    ) -> MotionSequence {
         let rest = skeleton.rest_pose();
         let mut p = Vec3::new(start.x, rest.root_translation.y, start.z);
         let poses: Vec<Pose> = (0..frames)
@@ -790,7 +934,8 @@ pub(crate) mod tests {
                 let t = f as f32 / 30.0;
                 let h = yaw + turn * t;
                 let mut pose = rest.clone();
-                pose.rotations[PELVIS] = Mat3::from_rotation_y(h) * Mat3::from_rotation_x(0.1 * (6.0 * t).sin());
+                pose.rotations[PELVIS] =
+                    Mat3::from_rotation_y(h) * Mat3::from_rotation_x(0.1 * (6.0 * t).sin());
                 pose.rotations[arm.0] = Mat3::from_rotation_z(arm.1 * f as f32 / frames as f32);
                 pose.rotations[4] = Mat3::from_rotation_x(0.4 * (6.0 * t).sin());
                 pose.rotations[5] = Mat3::from_rotation_x(-0.4 * (6.0 * t).sin());
@@ -811,7 +956,12 @@ pub(crate) mod tests {
             hand_contact: vec![[false; 2]; frames],
             foot_contact: vec![[true; 2]; frames],
             segments: vec![Segment { start: 0, end: frames, label: "x".into() }],
-            provenance: Provenance { generator: "test".into(), seed: 0, parent: None, detail: String::new() },
+            provenance: Provenance {
+                generator: "test".into(),
+                seed: 0,
+                parent: None,
+                detail: String::new(),
+            },
         }
     }
 
@@ -819,10 +969,20 @@ pub(crate) mod tests {
     fn untrained(sk: &Skeleton, seqs: &[&MotionSequence], config: EvaluatorConfig) -> Evaluator {
         let device = Device::flex();
         device.seed(3);
-        let feats: Vec<SequenceFeatures> = seqs.iter().map(|s| sequence_features(sk, s, &config).unwrap()).collect();
+        let feats: Vec<SequenceFeatures> =
+            seqs.iter().map(|s| sequence_features(sk, s, &config).unwrap()).collect();
         let stats = FeatureStats::from_features(&feats).unwrap();
         let model = config.init(&device);
-        Evaluator::new(EvaluatorFile { format: EVALUATOR_FORMAT.into(), config, stats, text_encoder: Default::default() }, model, &device)
+        Evaluator::new(
+            EvaluatorFile {
+                format: EVALUATOR_FORMAT.into(),
+                config,
+                stats,
+                text_encoder: Default::default(),
+            },
+            model,
+            &device,
+        )
     }
 
     fn max_diff(a: &[Vec<f32>], b: &[Vec<f32>]) -> f32 {
@@ -874,8 +1034,13 @@ pub(crate) mod tests {
         // merges are causal, attention masks padded keys and the pool ignores padded tokens.
         let f = sequence_features(&sk, &short, ev.config()).unwrap();
         let (x, lengths) = motion_batch(&[&f], &ev.file.stats, ev.device()).unwrap();
-        let garbage = Tensor::<3>::random([1, 30, FRAME_WIDTH], burn::tensor::Distribution::Normal(0.0, 3.0), ev.device());
-        let e = read_rows(ev.model.motion.forward(Tensor::cat(vec![x, garbage], 1), &lengths)).unwrap();
+        let garbage = Tensor::<3>::random(
+            [1, 30, FRAME_WIDTH],
+            burn::tensor::Distribution::Normal(0.0, 3.0),
+            ev.device(),
+        );
+        let e =
+            read_rows(ev.model.motion.forward(Tensor::cat(vec![x, garbage], 1), &lengths)).unwrap();
         assert!(max_diff(&alone, &e) < 1e-5, "{}", max_diff(&alone, &e));
         // Longer than max_frames (48 at 15 fps) is cropped.
         assert_eq!(sequence_features(&sk, &long, ev.config()).unwrap().frames, 45);
@@ -886,11 +1051,21 @@ pub(crate) mod tests {
     #[test]
     fn infonce_prefers_matched_pairs_and_masks_duplicate_texts() {
         let device = Device::flex();
-        let unit = |rows: &[[f32; 3]]| l2_normalize(Tensor::<2>::from_data(TensorData::new(rows.iter().flatten().copied().collect::<Vec<f32>>(), [rows.len(), 3]), &device));
+        let unit = |rows: &[[f32; 3]]| {
+            l2_normalize(Tensor::<2>::from_data(
+                TensorData::new(
+                    rows.iter().flatten().copied().collect::<Vec<f32>>(),
+                    [rows.len(), 3],
+                ),
+                &device,
+            ))
+        };
         let text = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0]];
         let motion = [[0.9, 0.1, 0.0], [0.1, 0.9, 0.1], [0.0, 0.2, 0.9], [0.7, 0.6, 0.1]];
         let shuffled = [motion[1], motion[2], motion[3], motion[0]];
-        let loss = |m: &[[f32; 3]], ids: &[usize]| info_nce(unit(m), unit(&text), ids, 0.1).into_scalar::<f32>();
+        let loss = |m: &[[f32; 3]], ids: &[usize]| {
+            info_nce(unit(m), unit(&text), ids, 0.1).into_scalar::<f32>()
+        };
         let (matched, wrong) = (loss(&motion, &[0, 1, 2, 3]), loss(&shuffled, &[0, 1, 2, 3]));
         assert!(matched < wrong - 1.0, "matched {matched} vs shuffled {wrong}");
         // Two clips with one text: swapping their motions costs nothing once they are not
@@ -906,7 +1081,8 @@ pub(crate) mod tests {
         let sk = skeleton();
         let a = clip(&sk, "a", "t", 30, Vec3::ZERO, 0.0, 1.0, 0.0, (16, 1.0));
         let ev = untrained(&sk, &[&a], tiny_config());
-        let dir = std::env::temp_dir().join(format!("giraf-evaluator-files-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("giraf-evaluator-files-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         ev.save(&dir).unwrap();
         let back = Evaluator::load(&dir, &Device::flex()).unwrap();

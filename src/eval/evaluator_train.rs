@@ -20,7 +20,9 @@ use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use super::evaluator::{
-    info_nce, load_weights, motion_batch, retrieval, sequence_features, text_batch, weights_bytes, Evaluator, EvaluatorConfig, EvaluatorFile, FeatureStats, RetrievalReport, SequenceFeatures, EVALUATOR_FORMAT, REPORT_FILE, RETRIEVAL_REPEATS, TEXT_EMBEDDING_DIM, WEIGHTS_FILE,
+    info_nce, load_weights, motion_batch, retrieval, sequence_features, text_batch, weights_bytes,
+    Evaluator, EvaluatorConfig, EvaluatorFile, FeatureStats, RetrievalReport, SequenceFeatures,
+    EVALUATOR_FORMAT, REPORT_FILE, RETRIEVAL_REPEATS, TEXT_EMBEDDING_DIM, WEIGHTS_FILE,
 };
 use super::metrics::R_PRECISION_BATCH;
 use crate::data::corpus::read_corpus;
@@ -121,7 +123,9 @@ struct TextCache {
 }
 
 fn step_rng(seed: u64, step: usize) -> SplitMix64 {
-    SplitMix64::new(SplitMix64::new(seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)).next_u64())
+    SplitMix64::new(
+        SplitMix64::new(seed ^ (step as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)).next_u64(),
+    )
 }
 
 /// `count` distinct indices below `n` (partial Fisher–Yates).
@@ -137,10 +141,20 @@ fn sample_indices(rng: &mut SplitMix64, n: usize, count: usize) -> Vec<usize> {
 
 /// Mean InfoNCE of embedded pairs in consecutive batches of `batch` (a last batch of one pair,
 /// which has no negatives, is skipped).
-fn embedded_loss(motion: &[Vec<f32>], text: &[Vec<f32>], ids: &[usize], batch: usize, temperature: f32, device: &Device) -> Option<f64> {
+fn embedded_loss(
+    motion: &[Vec<f32>],
+    text: &[Vec<f32>],
+    ids: &[usize],
+    batch: usize,
+    temperature: f32,
+    device: &Device,
+) -> Option<f64> {
     let rows = |r: &[Vec<f32>]| {
         let d = r[0].len();
-        Tensor::<2>::from_data(TensorData::new(r.iter().flatten().copied().collect::<Vec<f32>>(), [r.len(), d]), device)
+        Tensor::<2>::from_data(
+            TensorData::new(r.iter().flatten().copied().collect::<Vec<f32>>(), [r.len(), d]),
+            device,
+        )
     };
     let (mut sum, mut n) = (0.0f64, 0usize);
     for start in (0..motion.len()).step_by(batch) {
@@ -148,7 +162,13 @@ fn embedded_loss(motion: &[Vec<f32>], text: &[Vec<f32>], ids: &[usize], batch: u
         if end - start < 2 {
             continue;
         }
-        let l = info_nce(rows(&motion[start..end]), rows(&text[start..end]), &ids[start..end], temperature).into_scalar::<f32>() as f64;
+        let l = info_nce(
+            rows(&motion[start..end]),
+            rows(&text[start..end]),
+            &ids[start..end],
+            temperature,
+        )
+        .into_scalar::<f32>() as f64;
         sum += l * (end - start) as f64;
         n += end - start;
     }
@@ -159,19 +179,40 @@ fn embedded_loss(motion: &[Vec<f32>], text: &[Vec<f32>], ids: &[usize], batch: u
 /// weights of the best validation (mean strict R-precision over top-1/2/3; validation loss when
 /// val is smaller than one R-precision batch) and the history. `device` is a plain device (the
 /// training runs on its autodiff twin).
-pub fn fit(train: &PreparedSplit, val: &PreparedSplit, config: &EvaluatorConfig, device: &Device, progress: &mut dyn FnMut(&str)) -> Result<(Evaluator, FitHistory)> {
+pub fn fit(
+    train: &PreparedSplit,
+    val: &PreparedSplit,
+    config: &EvaluatorConfig,
+    device: &Device,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Evaluator, FitHistory)> {
     config.validate()?;
     if train.len() < 2 {
-        return Err(Error::invalid(format!("evaluator training: {} training sequences, need at least 2", train.len())));
+        return Err(Error::invalid(format!(
+            "evaluator training: {} training sequences, need at least 2",
+            train.len()
+        )));
     }
     let stats = FeatureStats::from_features(&train.features)?;
-    let file = EvaluatorFile { format: EVALUATOR_FORMAT.into(), config: config.clone(), stats: stats.clone(), text_encoder: TextEncoderRef::default() };
+    let file = EvaluatorFile {
+        format: EVALUATOR_FORMAT.into(),
+        config: config.clone(),
+        stats: stats.clone(),
+        text_encoder: TextEncoderRef::default(),
+    };
     let ad = device.clone().autodiff();
     ad.seed(config.seed);
     let mut model = config.init(&ad);
     let mut optim = AdamConfig::new().init();
     let mut history = FitHistory { parameters: model.num_params(), ..Default::default() };
-    progress(&format!("evaluator: {} parameters, {} train / {} val pairs, batch {}, {} steps", history.parameters, train.len(), val.len(), config.batch_size, config.steps));
+    progress(&format!(
+        "evaluator: {} parameters, {} train / {} val pairs, batch {}, {} steps",
+        history.parameters,
+        train.len(),
+        val.len(),
+        config.batch_size,
+        config.steps
+    ));
     let started = Instant::now();
     let mut best: Option<(f64, Vec<u8>)> = None;
     let mut window = Instant::now();
@@ -188,14 +229,17 @@ pub fn fit(train: &PreparedSplit, val: &PreparedSplit, config: &EvaluatorConfig,
         let loss = info_nce(m, t, &ids, config.temperature);
         let value = loss.clone().into_scalar::<f32>() as f64;
         if !value.is_finite() {
-            return Err(Error::invalid(format!("evaluator training diverged: loss {value} at step {step}")));
+            return Err(Error::invalid(format!(
+                "evaluator training diverged: loss {value} at step {step}"
+            )));
         }
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         model = optim.step(config.learning_rate(step), model, grads);
         history.train_loss.push(value);
         let done = step + 1;
         if done % config.log_every == 0 || done == config.steps {
-            let recent = &history.train_loss[history.train_loss.len().saturating_sub(config.log_every)..];
+            let recent =
+                &history.train_loss[history.train_loss.len().saturating_sub(config.log_every)..];
             let per_step = window.elapsed().as_secs_f64() / recent.len() as f64;
             progress(&format!(
                 "evaluator step {done}/{} loss {:.4} lr {:.2e} {:.2} s/step eta {:.1} min",
@@ -212,8 +256,15 @@ pub fn fit(train: &PreparedSplit, val: &PreparedSplit, config: &EvaluatorConfig,
             let point = validate(&ev, val, done)?;
             // Higher is better: R-precision when there is a batch of it, else minus the loss.
             // (−∞ without either: the last validation wins.)
-            let score = if point.r_precision.is_empty() { point.loss.map_or(f64::NEG_INFINITY, |l| -l) } else { point.r_precision.iter().map(|&r| r as f64).sum::<f64>() };
-            progress(&format!("evaluator step {done} validation loss {:?} R-precision {:?}", point.loss, point.r_precision));
+            let score = if point.r_precision.is_empty() {
+                point.loss.map_or(f64::NEG_INFINITY, |l| -l)
+            } else {
+                point.r_precision.iter().map(|&r| r as f64).sum::<f64>()
+            };
+            progress(&format!(
+                "evaluator step {done} validation loss {:?} R-precision {:?}",
+                point.loss, point.r_precision
+            ));
             if best.as_ref().is_none_or(|(s, _)| score >= *s) {
                 best = Some((score, weights_bytes(&model.valid(), "evaluator weights")?));
                 history.best_step = done;
@@ -234,8 +285,19 @@ fn validate(ev: &Evaluator, val: &PreparedSplit, step: usize) -> Result<Validati
     }
     let motion = ev.embed_features(&val.features.iter().collect::<Vec<_>>())?;
     let text = ev.embed_texts(&val.text)?;
-    let loss = embedded_loss(&motion, &text, &val.text_ids, ev.config().batch_size, ev.config().temperature, ev.device());
-    let r_precision = if val.len() >= R_PRECISION_BATCH { retrieval(&text, &motion, &val.text_ids, VALIDATION_REPEATS, 0)?.r_precision } else { vec![] };
+    let loss = embedded_loss(
+        &motion,
+        &text,
+        &val.text_ids,
+        ev.config().batch_size,
+        ev.config().temperature,
+        ev.device(),
+    );
+    let r_precision = if val.len() >= R_PRECISION_BATCH {
+        retrieval(&text, &motion, &val.text_ids, VALIDATION_REPEATS, 0)?.r_precision
+    } else {
+        vec![]
+    };
     Ok(ValidationPoint { step, loss, r_precision })
 }
 
@@ -250,18 +312,36 @@ pub fn split_retrieval(ev: &Evaluator, split: &PreparedSplit) -> Result<Option<R
 }
 
 /// MiniLM embeddings of every distinct text, from `out/text_embeddings.json` where it has them.
-fn embed_corpus_texts(texts: &[String], out: &Path, embed: &mut TextEmbedder, progress: &mut dyn FnMut(&str)) -> Result<BTreeMap<String, Vec<f32>>> {
+fn embed_corpus_texts(
+    texts: &[String],
+    out: &Path,
+    embed: &mut TextEmbedder,
+    progress: &mut dyn FnMut(&str),
+) -> Result<BTreeMap<String, Vec<f32>>> {
     let path = out.join(TEXT_CACHE_FILE);
     let cache: TextCache = if path.exists() {
-        serde_json::from_slice(&read_file(&path)?).map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?
+        serde_json::from_slice(&read_file(&path)?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?
     } else {
         TextCache::default()
     };
-    if cache.texts.len() != cache.embeddings.len() || cache.embeddings.iter().any(|e| e.len() != TEXT_EMBEDDING_DIM) {
-        return Err(Error::invalid(format!("{}: texts and {TEXT_EMBEDDING_DIM}-D embeddings do not pair up; delete it to re-embed", path.display())));
+    if cache.texts.len() != cache.embeddings.len()
+        || cache.embeddings.iter().any(|e| e.len() != TEXT_EMBEDDING_DIM)
+    {
+        return Err(Error::invalid(format!(
+            "{}: texts and {TEXT_EMBEDDING_DIM}-D embeddings do not pair up; delete it to re-embed",
+            path.display()
+        )));
     }
-    let mut map: BTreeMap<String, Vec<f32>> = cache.texts.into_iter().zip(cache.embeddings).collect();
-    let missing: Vec<String> = texts.iter().filter(|t| !map.contains_key(*t)).cloned().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let mut map: BTreeMap<String, Vec<f32>> =
+        cache.texts.into_iter().zip(cache.embeddings).collect();
+    let missing: Vec<String> = texts
+        .iter()
+        .filter(|t| !map.contains_key(*t))
+        .cloned()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     if !missing.is_empty() {
         let t = Instant::now();
         let e = embed(&missing)?;
@@ -270,35 +350,77 @@ fn embed_corpus_texts(texts: &[String], out: &Path, embed: &mut TextEmbedder, pr
         }
         map.extend(missing.iter().cloned().zip(e));
         let (texts, embeddings) = map.iter().map(|(k, v)| (k.clone(), v.clone())).unzip();
-        write_file(&path, &serde_json::to_vec(&TextCache { texts, embeddings }).expect("cache serialises"))?;
-        progress(&format!("evaluator: embedded {} distinct texts in {:.1} s", missing.len(), t.elapsed().as_secs_f64()));
+        write_file(
+            &path,
+            &serde_json::to_vec(&TextCache { texts, embeddings }).expect("cache serialises"),
+        )?;
+        progress(&format!(
+            "evaluator: embedded {} distinct texts in {:.1} s",
+            missing.len(),
+            t.elapsed().as_secs_f64()
+        ));
     }
     Ok(map)
 }
 
 /// Features and text embeddings of sequences; `ids` numbers distinct texts across splits.
-pub fn prepare(skeleton: &Skeleton, seqs: &[MotionSequence], texts: &BTreeMap<String, Vec<f32>>, config: &EvaluatorConfig) -> Result<PreparedSplit> {
+pub fn prepare(
+    skeleton: &Skeleton,
+    seqs: &[MotionSequence],
+    texts: &BTreeMap<String, Vec<f32>>,
+    config: &EvaluatorConfig,
+) -> Result<PreparedSplit> {
     let ids: BTreeMap<&String, usize> = texts.keys().enumerate().map(|(i, t)| (t, i)).collect();
     // FK dominates; two threads split the sequences.
     let half = seqs.len().div_ceil(2).max(1);
     let features = std::thread::scope(|s| {
-        let parts: Vec<_> = seqs.chunks(half).map(|c| s.spawn(move || c.iter().map(|q| sequence_features(skeleton, q, config)).collect::<Result<Vec<_>>>())).collect();
-        parts.into_iter().map(|h| h.join().expect("feature thread")).collect::<Result<Vec<Vec<_>>>>()
+        let parts: Vec<_> = seqs
+            .chunks(half)
+            .map(|c| {
+                s.spawn(move || {
+                    c.iter()
+                        .map(|q| sequence_features(skeleton, q, config))
+                        .collect::<Result<Vec<_>>>()
+                })
+            })
+            .collect();
+        parts
+            .into_iter()
+            .map(|h| h.join().expect("feature thread"))
+            .collect::<Result<Vec<Vec<_>>>>()
     })?
     .into_iter()
     .flatten()
     .collect();
-    let lookup = |q: &MotionSequence| texts.get(&q.text).ok_or_else(|| Error::invalid(format!("sequence {:?}: text {:?} was not embedded", q.id, q.text)));
+    let lookup = |q: &MotionSequence| {
+        texts.get(&q.text).ok_or_else(|| {
+            Error::invalid(format!("sequence {:?}: text {:?} was not embedded", q.id, q.text))
+        })
+    };
     Ok(PreparedSplit {
         features,
         text: seqs.iter().map(|q| lookup(q).cloned()).collect::<Result<_>>()?,
-        text_ids: seqs.iter().map(|q| ids.get(&q.text).copied().ok_or_else(|| Error::invalid(format!("sequence {:?}: text not embedded", q.id)))).collect::<Result<_>>()?,
+        text_ids: seqs
+            .iter()
+            .map(|q| {
+                ids.get(&q.text).copied().ok_or_else(|| {
+                    Error::invalid(format!("sequence {:?}: text not embedded", q.id))
+                })
+            })
+            .collect::<Result<_>>()?,
     })
 }
 
 /// Trains an evaluator on `corpus` (a `giraf data synth` directory: train split to train, val to
 /// pick the weights, test for the report) into `out`, with MiniLM from `text`.
-pub fn train(corpus: &Path, out: &Path, config: &EvaluatorConfig, skeleton: &Skeleton, text: &TextEncoder, progress: &mut dyn FnMut(&str)) -> Result<EvaluatorReport> {
+pub fn train(
+    corpus: &Path,
+    out: &Path,
+    config: &EvaluatorConfig,
+    skeleton: &Skeleton,
+    text: &TextEncoder,
+    progress: &mut dyn FnMut(&str),
+) -> Result<EvaluatorReport> {
     if text.embedding_dim() != TEXT_EMBEDDING_DIM {
         return Err(Error::invalid(format!("evaluator: the text encoder gives {}-D embeddings, the evaluator takes {TEXT_EMBEDDING_DIM}", text.embedding_dim())));
     }
@@ -313,20 +435,39 @@ pub fn train(corpus: &Path, out: &Path, config: &EvaluatorConfig, skeleton: &Ske
 }
 
 /// [`train`] with any text embedder (384-D rows; the report records MiniLM as the encoder).
-pub fn train_with_embedder(corpus: &Path, out: &Path, config: &EvaluatorConfig, skeleton: &Skeleton, embed: &mut TextEmbedder, progress: &mut dyn FnMut(&str)) -> Result<EvaluatorReport> {
+pub fn train_with_embedder(
+    corpus: &Path,
+    out: &Path,
+    config: &EvaluatorConfig,
+    skeleton: &Skeleton,
+    embed: &mut TextEmbedder,
+    progress: &mut dyn FnMut(&str),
+) -> Result<EvaluatorReport> {
     config.validate()?;
     let t0 = Instant::now();
     let (_, train_seqs) = read_corpus(corpus, Some("train"))?;
     let (_, val_seqs) = read_corpus(corpus, Some("val"))?;
     let (_, test_seqs) = read_corpus(corpus, Some("test"))?;
     if train_seqs.len() < 2 {
-        return Err(Error::invalid(format!("{}: the train split has {} sequences, the evaluator needs at least 2", corpus.display(), train_seqs.len())));
+        return Err(Error::invalid(format!(
+            "{}: the train split has {} sequences, the evaluator needs at least 2",
+            corpus.display(),
+            train_seqs.len()
+        )));
     }
-    let all_texts: Vec<String> = train_seqs.iter().chain(&val_seqs).chain(&test_seqs).map(|s| s.text.clone()).collect();
+    let all_texts: Vec<String> =
+        train_seqs.iter().chain(&val_seqs).chain(&test_seqs).map(|s| s.text.clone()).collect();
     let texts = embed_corpus_texts(&all_texts, out, embed, progress)?;
-    let (train, val, test) = (prepare(skeleton, &train_seqs, &texts, config)?, prepare(skeleton, &val_seqs, &texts, config)?, prepare(skeleton, &test_seqs, &texts, config)?);
+    let (train, val, test) = (
+        prepare(skeleton, &train_seqs, &texts, config)?,
+        prepare(skeleton, &val_seqs, &texts, config)?,
+        prepare(skeleton, &test_seqs, &texts, config)?,
+    );
     let prepare_secs = t0.elapsed().as_secs_f64();
-    progress(&format!("evaluator: read and featurised {} sequences in {prepare_secs:.1} s", train.len() + val.len() + test.len()));
+    progress(&format!(
+        "evaluator: read and featurised {} sequences in {prepare_secs:.1} s",
+        train.len() + val.len() + test.len()
+    ));
     let device = Device::flex();
     let (evaluator, history) = fit(&train, &val, config, &device, progress)?;
     evaluator.save(out)?;
@@ -337,19 +478,37 @@ pub fn train_with_embedder(corpus: &Path, out: &Path, config: &EvaluatorConfig, 
         text_encoder: TextEncoderRef::default(),
         parameters: history.parameters,
         sequences: SplitCounts { train: train.len(), val: val.len(), test: test.len() },
-        distinct_texts: SplitCounts { train: train.distinct_texts(), val: val.distinct_texts(), test: test.distinct_texts() },
+        distinct_texts: SplitCounts {
+            train: train.distinct_texts(),
+            val: val.distinct_texts(),
+            test: test.distinct_texts(),
+        },
         steps: config.steps,
         best_step: history.best_step,
         wall_secs: history.wall_secs,
         secs_per_step: history.wall_secs / config.steps as f64,
         prepare_secs,
-        train_loss: history.train_loss.chunks(config.log_every).enumerate().map(|(i, c)| ((i * config.log_every + c.len()), c.iter().sum::<f64>() / c.len() as f64)).collect(),
+        train_loss: history
+            .train_loss
+            .chunks(config.log_every)
+            .enumerate()
+            .map(|(i, c)| {
+                ((i * config.log_every + c.len()), c.iter().sum::<f64>() / c.len() as f64)
+            })
+            .collect(),
         validation: history.validation,
         val: split_retrieval(&evaluator, &val)?,
         test: split_retrieval(&evaluator, &test)?,
     };
-    write_file(out.join(REPORT_FILE), &serde_json::to_vec_pretty(&report).expect("report serialises"))?;
-    progress(&format!("evaluator: saved to {} ({} and {WEIGHTS_FILE})", out.display(), REPORT_FILE));
+    write_file(
+        out.join(REPORT_FILE),
+        &serde_json::to_vec_pretty(&report).expect("report serialises"),
+    )?;
+    progress(&format!(
+        "evaluator: saved to {} ({} and {WEIGHTS_FILE})",
+        out.display(),
+        REPORT_FILE
+    ));
     Ok(report)
 }
 
@@ -360,7 +519,9 @@ mod tests {
     use glam::Vec3;
 
     fn fake_embedding(text: &str) -> Vec<f32> {
-        let mut rng = SplitMix64::new(text.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+        let mut rng = SplitMix64::new(
+            text.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
+        );
         let v: Vec<f32> = (0..TEXT_EMBEDDING_DIM).map(|_| rng.normal()).collect();
         let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
         v.into_iter().map(|x| x / n).collect()
@@ -369,13 +530,28 @@ mod tests {
     /// 16 clips in 4 kinds: walk, run, raise the left arm, raise the right arm (two texts each,
     /// so identical texts share batches).
     fn synthetic(sk: &Skeleton) -> Vec<MotionSequence> {
-        let kinds = [("walk", 1.0, (16, 0.0)), ("run", 3.0, (16, 0.0)), ("left arm", 0.2, (16, 1.4)), ("right arm", 0.2, (17, -1.4))];
+        let kinds = [
+            ("walk", 1.0, (16, 0.0)),
+            ("run", 3.0, (16, 0.0)),
+            ("left arm", 0.2, (16, 1.4)),
+            ("right arm", 0.2, (17, -1.4)),
+        ];
         let mut rng = SplitMix64::new(11);
         (0..16)
             .map(|i| {
                 let (name, speed, arm) = kinds[i % 4];
                 let text = format!("a person: {name} {}", i % 8 / 4);
-                clip(sk, &format!("c{i}"), &text, 40 + 5 * (i % 5), Vec3::new(rng.uniform(-2.0, 2.0), 0.0, rng.uniform(-2.0, 2.0)), rng.uniform(-3.0, 3.0), speed, rng.uniform(-0.5, 0.5), arm)
+                clip(
+                    sk,
+                    &format!("c{i}"),
+                    &text,
+                    40 + 5 * (i % 5),
+                    Vec3::new(rng.uniform(-2.0, 2.0), 0.0, rng.uniform(-2.0, 2.0)),
+                    rng.uniform(-3.0, 3.0),
+                    speed,
+                    rng.uniform(-0.5, 0.5),
+                    arm,
+                )
             })
             .collect()
     }
@@ -384,7 +560,8 @@ mod tests {
     fn tiny_training_run_lowers_the_loss() {
         let sk = skeleton();
         let seqs = synthetic(&sk);
-        let texts: BTreeMap<String, Vec<f32>> = seqs.iter().map(|s| (s.text.clone(), fake_embedding(&s.text))).collect();
+        let texts: BTreeMap<String, Vec<f32>> =
+            seqs.iter().map(|s| (s.text.clone(), fake_embedding(&s.text))).collect();
         let config = tiny_config();
         let train = prepare(&sk, &seqs, &texts, &config).unwrap();
         let val = prepare(&sk, &seqs[..4], &texts, &config).unwrap();
@@ -403,11 +580,19 @@ mod tests {
 
     #[test]
     fn train_writes_a_loadable_evaluator_and_report() {
-        let dir = std::env::temp_dir().join(format!("giraf-evaluator-train-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("giraf-evaluator-train-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let sk = skeleton();
         let data = dir.join("corpus");
-        let cfg = crate::data::corpus::CorpusConfig { sequences: 12, seed: 5, threads: 2, shard_sequences: 6, bps: crate::features::bps::BpsConfig { num_points: 64, ..Default::default() }, ..Default::default() };
+        let cfg = crate::data::corpus::CorpusConfig {
+            sequences: 12,
+            seed: 5,
+            threads: 2,
+            shard_sequences: 6,
+            bps: crate::features::bps::BpsConfig { num_points: 64, ..Default::default() },
+            ..Default::default()
+        };
         crate::data::corpus::synthesize_corpus(&sk, &data, &cfg, &mut |_, _| {}).unwrap();
         let out = dir.join("evaluator");
         let config = EvaluatorConfig { steps: 4, val_every: 2, log_every: 2, ..tiny_config() };
@@ -416,16 +601,22 @@ mod tests {
             calls += 1;
             Ok(t.iter().map(|s| fake_embedding(s)).collect())
         };
-        let report = train_with_embedder(&data, &out, &config, &sk, &mut embed, &mut |_| {}).unwrap();
-        assert_eq!((report.sequences.train, report.sequences.val, report.sequences.test), (10, 1, 1));
+        let report =
+            train_with_embedder(&data, &out, &config, &sk, &mut embed, &mut |_| {}).unwrap();
+        assert_eq!(
+            (report.sequences.train, report.sequences.val, report.sequences.test),
+            (10, 1, 1)
+        );
         assert!(report.test.is_none(), "one test pair fills no R-precision batch");
         assert_eq!(report.train_loss.len(), 2);
-        let back: EvaluatorReport = serde_json::from_slice(&std::fs::read(out.join(REPORT_FILE)).unwrap()).unwrap();
+        let back: EvaluatorReport =
+            serde_json::from_slice(&std::fs::read(out.join(REPORT_FILE)).unwrap()).unwrap();
         assert_eq!(back, report);
         let ev = Evaluator::load(&out, &Device::flex()).unwrap();
         assert_eq!(ev.config(), &config);
         // A second run reuses the cached text embeddings.
-        let mut embed2 = |_: &[String]| -> Result<Vec<Vec<f32>>> { panic!("texts should come from the cache") };
+        let mut embed2 =
+            |_: &[String]| -> Result<Vec<Vec<f32>>> { panic!("texts should come from the cache") };
         train_with_embedder(&data, &out, &config, &sk, &mut embed2, &mut |_| {}).unwrap();
         assert_eq!(calls, 1);
         let _ = std::fs::remove_dir_all(&dir);

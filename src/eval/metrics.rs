@@ -61,15 +61,26 @@ pub const HAND_JOINTS: [usize; NUM_HAND_JOINTS] = {
 /// every frame on both sides, all finite. `what` names the metric in the error.
 fn check_paired_points<F: AsRef<[Vec3]>>(pred: &[F], gt: &[F], what: &str) -> Result<()> {
     if pred.is_empty() || pred.len() != gt.len() {
-        return Err(Error::invalid(format!("{what}: {} predicted frames vs {} ground-truth frames (need the same, > 0)", pred.len(), gt.len())));
+        return Err(Error::invalid(format!(
+            "{what}: {} predicted frames vs {} ground-truth frames (need the same, > 0)",
+            pred.len(),
+            gt.len()
+        )));
     }
     for (t, (p, g)) in pred.iter().zip(gt).enumerate() {
         let (p, g) = (p.as_ref(), g.as_ref());
         if p.is_empty() || p.len() != g.len() {
-            return Err(Error::invalid(format!("{what}: frame {t} has {} predicted vs {} ground-truth points (need the same, > 0)", p.len(), g.len())));
+            return Err(Error::invalid(format!(
+                "{what}: frame {t} has {} predicted vs {} ground-truth points (need the same, > 0)",
+                p.len(),
+                g.len()
+            )));
         }
         if let Some(j) = p.iter().zip(g).position(|(a, b)| !a.is_finite() || !b.is_finite()) {
-            return Err(Error::invalid(format!("{what}: frame {t} point {j} is not finite (predicted {}, ground truth {})", p[j], g[j])));
+            return Err(Error::invalid(format!(
+                "{what}: frame {t} point {j} is not finite (predicted {}, ground truth {})",
+                p[j], g[j]
+            )));
         }
     }
     Ok(())
@@ -152,25 +163,47 @@ fn surface_quadrature(mesh: &crate::geometry::TriMesh) -> (Vec<Vec3>, Vec<f64>) 
 /// distance of the door's surface from the hinge axis (both times the placement scale).
 /// `pred_states`/`gt_states` are per-frame joint values (radians or metres, like
 /// `MotionSequence::object_states`); they are used as given, not clamped.
-pub fn object_error_cm(object: &ArticulatedObject, pred_states: &[f32], gt_states: &[f32]) -> Result<f32> {
+pub fn object_error_cm(
+    object: &ArticulatedObject,
+    pred_states: &[f32],
+    gt_states: &[f32],
+) -> Result<f32> {
     object.validate()?;
     if pred_states.is_empty() || pred_states.len() != gt_states.len() {
-        return Err(Error::invalid(format!("object error: {} predicted vs {} ground-truth object states (need the same, > 0)", pred_states.len(), gt_states.len())));
+        return Err(Error::invalid(format!(
+            "object error: {} predicted vs {} ground-truth object states (need the same, > 0)",
+            pred_states.len(),
+            gt_states.len()
+        )));
     }
-    if let Some(t) = pred_states.iter().zip(gt_states).position(|(p, g)| !p.is_finite() || !g.is_finite()) {
-        return Err(Error::invalid(format!("object error: frame {t} state is not finite (predicted {}, ground truth {})", pred_states[t], gt_states[t])));
+    if let Some(t) =
+        pred_states.iter().zip(gt_states).position(|(p, g)| !p.is_finite() || !g.is_finite())
+    {
+        return Err(Error::invalid(format!(
+            "object error: frame {t} state is not finite (predicted {}, ground truth {})",
+            pred_states[t], gt_states[t]
+        )));
     }
     let (points, weights) = surface_quadrature(&object.primary().mesh);
     let area: f64 = weights.iter().sum();
     if area <= 0.0 {
-        return Err(Error::invalid(format!("object error: object {:?}'s primary part has zero surface area", object.name)));
+        return Err(Error::invalid(format!(
+            "object error: object {:?}'s primary part has zero surface area",
+            object.name
+        )));
     }
     let kind = object.primary().joint.kind;
     let mut sum = 0.0f64;
     for (&p, &g) in pred_states.iter().zip(gt_states) {
-        let tp = object.world_from_part(object.primary_part, &ObjectState::from_joint_value(kind, p));
-        let tg = object.world_from_part(object.primary_part, &ObjectState::from_joint_value(kind, g));
-        let frame: f64 = points.iter().zip(&weights).map(|(&x, &w)| tp.transform_point3(x).distance(tg.transform_point3(x)) as f64 * w).sum();
+        let tp =
+            object.world_from_part(object.primary_part, &ObjectState::from_joint_value(kind, p));
+        let tg =
+            object.world_from_part(object.primary_part, &ObjectState::from_joint_value(kind, g));
+        let frame: f64 = points
+            .iter()
+            .zip(&weights)
+            .map(|(&x, &w)| tp.transform_point3(x).distance(tg.transform_point3(x)) as f64 * w)
+            .sum();
         sum += frame / area;
     }
     Ok((sum / pred_states.len() as f64 * CM_PER_M) as f32)
@@ -194,10 +227,15 @@ pub enum ContactUnit {
 /// infinite distance (no object) is no contact; NaN is an error.
 pub fn contact_labels(hand_distance_m: &[[f32; 2]], threshold_m: f32) -> Result<Vec<[bool; 2]>> {
     if !(threshold_m.is_finite() && threshold_m > 0.0) {
-        return Err(Error::invalid(format!("contact labels: threshold {threshold_m} m must be finite and > 0")));
+        return Err(Error::invalid(format!(
+            "contact labels: threshold {threshold_m} m must be finite and > 0"
+        )));
     }
     if let Some(t) = hand_distance_m.iter().position(|d| d.iter().any(|x| x.is_nan() || *x < 0.0)) {
-        return Err(Error::invalid(format!("contact labels: frame {t} hand distances {:?} m are NaN or negative", hand_distance_m[t])));
+        return Err(Error::invalid(format!(
+            "contact labels: frame {t} hand distances {:?} m are NaN or negative",
+            hand_distance_m[t]
+        )));
     }
     Ok(hand_distance_m.iter().map(|d| d.map(|x| x < threshold_m)).collect())
 }
@@ -256,9 +294,17 @@ impl ContactCounts {
 
 /// The confusion counts of predicted vs ground-truth per-frame [left, right] contacts (from
 /// [`contact_labels`]), over `unit`s.
-pub fn contact_counts(pred: &[[bool; 2]], gt: &[[bool; 2]], unit: ContactUnit) -> Result<ContactCounts> {
+pub fn contact_counts(
+    pred: &[[bool; 2]],
+    gt: &[[bool; 2]],
+    unit: ContactUnit,
+) -> Result<ContactCounts> {
     if pred.is_empty() || pred.len() != gt.len() {
-        return Err(Error::invalid(format!("contact counts: {} predicted vs {} ground-truth frames (need the same, > 0)", pred.len(), gt.len())));
+        return Err(Error::invalid(format!(
+            "contact counts: {} predicted vs {} ground-truth frames (need the same, > 0)",
+            pred.len(),
+            gt.len()
+        )));
     }
     let mut c = ContactCounts::default();
     let mut count = |p: bool, g: bool| match (p, g) {
@@ -283,7 +329,11 @@ pub fn contact_counts(pred: &[[bool; 2]], gt: &[[bool; 2]], unit: ContactUnit) -
 /// writes 0 there, which would read as perfect contact). Unlike
 /// [`PhysicalReport::contact_distance_cm`], which needs no ground truth (frames where the part
 /// moves), this one is paired with the ground truth.
-pub fn contact_distance_cm(pred_distance_m: &[[f32; 2]], gt_contact: &[[bool; 2]], unit: ContactUnit) -> Result<Option<f32>> {
+pub fn contact_distance_cm(
+    pred_distance_m: &[[f32; 2]],
+    gt_contact: &[[bool; 2]],
+    unit: ContactUnit,
+) -> Result<Option<f32>> {
     if pred_distance_m.is_empty() || pred_distance_m.len() != gt_contact.len() {
         return Err(Error::invalid(format!("contact distance: {} predicted distances vs {} ground-truth contact frames (need the same, > 0)", pred_distance_m.len(), gt_contact.len())));
     }
@@ -291,9 +341,15 @@ pub fn contact_distance_cm(pred_distance_m: &[[f32; 2]], gt_contact: &[[bool; 2]
     for (t, (d, g)) in pred_distance_m.iter().zip(gt_contact).enumerate() {
         // (distance, which hand for the error message); `Frame` takes the nearer hand.
         let picked: Vec<(f32, &str)> = match unit {
-            ContactUnit::Frame if g[0] || g[1] => vec![(if d.iter().any(|x| x.is_nan()) { f32::NAN } else { d[0].min(d[1]) }, "nearer hand")],
+            ContactUnit::Frame if g[0] || g[1] => vec![(
+                if d.iter().any(|x| x.is_nan()) { f32::NAN } else { d[0].min(d[1]) },
+                "nearer hand",
+            )],
             ContactUnit::Frame => vec![],
-            ContactUnit::HandFrame => (0..2).filter(|&h| g[h]).map(|h| (d[h], ["hand 0 (left)", "hand 1 (right)"][h])).collect(),
+            ContactUnit::HandFrame => (0..2)
+                .filter(|&h| g[h])
+                .map(|h| (d[h], ["hand 0 (left)", "hand 1 (right)"][h]))
+                .collect(),
         };
         for (x, which) in picked {
             if !x.is_finite() || x < 0.0 {
@@ -327,16 +383,27 @@ pub fn penetration(depth_m: &[f32]) -> Result<Penetration> {
         return Err(Error::invalid("penetration: no frames"));
     }
     if let Some(t) = depth_m.iter().position(|d| !d.is_finite() || *d < 0.0) {
-        return Err(Error::invalid(format!("penetration: frame {t} depth {} m must be finite and ≥ 0", depth_m[t])));
+        return Err(Error::invalid(format!(
+            "penetration: frame {t} depth {} m must be finite and ≥ 0",
+            depth_m[t]
+        )));
     }
     let sum: f64 = depth_m.iter().map(|&d| d as f64).sum();
     let deep = depth_m.iter().filter(|&&d| d > PENETRATION_THRESHOLD_M).count();
-    Ok(Penetration { frames: depth_m.len(), distance_cm: (sum / depth_m.len() as f64 * CM_PER_M) as f32, frequency: deep as f32 / depth_m.len() as f32 })
+    Ok(Penetration {
+        frames: depth_m.len(),
+        distance_cm: (sum / depth_m.len() as f64 * CM_PER_M) as f32,
+        frequency: deep as f32 / depth_m.len() as f32,
+    })
 }
 
 impl From<&PhysicalReport> for Penetration {
     fn from(r: &PhysicalReport) -> Self {
-        Self { frames: r.frames_measured, distance_cm: r.penetration_depth_cm, frequency: r.penetration_frequency }
+        Self {
+            frames: r.frames_measured,
+            distance_cm: r.penetration_depth_cm,
+            frequency: r.penetration_frequency,
+        }
     }
 }
 
@@ -354,7 +421,10 @@ fn check_rows<T: AsRef<[f32]>>(rows: &[T], what: &str) -> Result<usize> {
     for (i, r) in rows.iter().enumerate() {
         let r = r.as_ref();
         if r.len() != dim {
-            return Err(Error::invalid(format!("{what}: embedding {i} has dimension {} but embedding 0 has {dim}", r.len())));
+            return Err(Error::invalid(format!(
+                "{what}: embedding {i} has dimension {} but embedding 0 has {dim}",
+                r.len()
+            )));
         }
         if let Some(k) = r.iter().position(|x| !x.is_finite()) {
             return Err(Error::invalid(format!("{what}: embedding {i} component {k} is {}", r[k])));
@@ -365,7 +435,10 @@ fn check_rows<T: AsRef<[f32]>>(rows: &[T], what: &str) -> Result<usize> {
 
 /// Checks matched text/motion embeddings: same count, same dimension.
 fn check_pairs<T: AsRef<[f32]>>(text: &[T], motion: &[T], what: &str) -> Result<()> {
-    let (dt, dm) = (check_rows(text, &format!("{what} (text)"))?, check_rows(motion, &format!("{what} (motion)"))?);
+    let (dt, dm) = (
+        check_rows(text, &format!("{what} (text)"))?,
+        check_rows(motion, &format!("{what} (motion)"))?,
+    );
     if text.len() != motion.len() || dt != dm {
         return Err(Error::invalid(format!("{what}: {} text embeddings of dim {dt} vs {} motion embeddings of dim {dm} (need matched pairs)", text.len(), motion.len())));
     }
@@ -381,20 +454,31 @@ fn euclidean(a: &[f32], b: &[f32]) -> f64 {
 /// each batch every text ranks the batch's motions by Euclidean distance (ties: lower index
 /// first); entry `k-1` of the result is the fraction of texts whose own motion is among the `k`
 /// nearest, for `k = 1..=top_k` (use [`R_PRECISION_TOP_K`]). Chance is `k / batch`.
-pub fn r_precision<T: AsRef<[f32]>>(text: &[T], motion: &[T], batch: usize, top_k: usize) -> Result<Vec<f32>> {
+pub fn r_precision<T: AsRef<[f32]>>(
+    text: &[T],
+    motion: &[T],
+    batch: usize,
+    top_k: usize,
+) -> Result<Vec<f32>> {
     check_pairs(text, motion, "R-precision")?;
     if batch == 0 || top_k == 0 || top_k > batch {
-        return Err(Error::invalid(format!("R-precision: need 0 < top_k ({top_k}) <= batch ({batch})")));
+        return Err(Error::invalid(format!(
+            "R-precision: need 0 < top_k ({top_k}) <= batch ({batch})"
+        )));
     }
     let batches = text.len() / batch;
     if batches == 0 {
-        return Err(Error::invalid(format!("R-precision: {} pairs do not fill one batch of {batch}", text.len())));
+        return Err(Error::invalid(format!(
+            "R-precision: {} pairs do not fill one batch of {batch}",
+            text.len()
+        )));
     }
     let mut hits = vec![0usize; top_k];
     for b in 0..batches {
         let range = b * batch..(b + 1) * batch;
         for i in range.clone() {
-            let d: Vec<f64> = range.clone().map(|j| euclidean(text[i].as_ref(), motion[j].as_ref())).collect();
+            let d: Vec<f64> =
+                range.clone().map(|j| euclidean(text[i].as_ref(), motion[j].as_ref())).collect();
             let own = i - b * batch;
             // Rank of the own motion: those strictly closer, plus ties with a lower index.
             let rank = (0..batch).filter(|&j| d[j] < d[own] || (d[j] == d[own] && j < own)).count();
@@ -450,7 +534,10 @@ fn matmul(a: &[f64], b: &[f64], n: usize) -> Vec<f64> {
         for k in 0..n {
             let aik = a[i * n + k];
             if aik != 0.0 {
-                out[i * n..(i + 1) * n].iter_mut().zip(&b[k * n..(k + 1) * n]).for_each(|(o, &bkj)| *o += aik * bkj);
+                out[i * n..(i + 1) * n]
+                    .iter_mut()
+                    .zip(&b[k * n..(k + 1) * n])
+                    .for_each(|(o, &bkj)| *o += aik * bkj);
             }
         }
     }
@@ -469,7 +556,11 @@ pub fn fid<T: AsRef<[f32]>>(a: &[T], b: &[T]) -> Result<f64> {
         return Err(Error::invalid(format!("FID: embedding dimensions differ ({da} vs {db})")));
     }
     if a.len() < 2 || b.len() < 2 {
-        return Err(Error::invalid(format!("FID: need at least 2 embeddings per set for a covariance, got {} and {}", a.len(), b.len())));
+        return Err(Error::invalid(format!(
+            "FID: need at least 2 embeddings per set for a covariance, got {} and {}",
+            a.len(),
+            b.len()
+        )));
     }
     let d = da;
     let (m1, s1) = mean_covariance(a, d);
@@ -524,7 +615,11 @@ pub fn diversity<T: AsRef<[f32]>>(embeddings: &[T], pairs: usize, seed: u64) -> 
     let mut rng = SplitMix64::new(seed);
     let first = distinct_indices(&mut rng, embeddings.len(), pairs);
     let second = distinct_indices(&mut rng, embeddings.len(), pairs);
-    let sum: f64 = first.iter().zip(&second).map(|(&i, &j)| euclidean(embeddings[i].as_ref(), embeddings[j].as_ref())).sum();
+    let sum: f64 = first
+        .iter()
+        .zip(&second)
+        .map(|(&i, &j)| euclidean(embeddings[i].as_ref(), embeddings[j].as_ref()))
+        .sum();
     Ok((sum / pairs as f64) as f32)
 }
 
@@ -548,16 +643,28 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
     const MAX_SWEEPS: usize = 64;
     const REL_TOL: f64 = 1e-12;
     if n == 0 || a.len() != n * n {
-        return Err(Error::invalid(format!("symmetric eigen: {} entries is not an n × n matrix with n = {n} > 0", a.len())));
+        return Err(Error::invalid(format!(
+            "symmetric eigen: {} entries is not an n × n matrix with n = {n} > 0",
+            a.len()
+        )));
     }
     if let Some(i) = a.iter().position(|x| !x.is_finite()) {
-        return Err(Error::invalid(format!("symmetric eigen: entry ({}, {}) is {}", i / n, i % n, a[i])));
+        return Err(Error::invalid(format!(
+            "symmetric eigen: entry ({}, {}) is {}",
+            i / n,
+            i % n,
+            a[i]
+        )));
     }
     let norm = a.iter().map(|x| x * x).sum::<f64>().sqrt();
     for i in 0..n {
         for j in i + 1..n {
             if (a[i * n + j] - a[j * n + i]).abs() > 1e-9 * norm.max(f64::MIN_POSITIVE) {
-                return Err(Error::invalid(format!("symmetric eigen: matrix is not symmetric at ({i}, {j}): {} vs {}", a[i * n + j], a[j * n + i])));
+                return Err(Error::invalid(format!(
+                    "symmetric eigen: matrix is not symmetric at ({i}, {j}): {} vs {}",
+                    a[i * n + j],
+                    a[j * n + i]
+                )));
             }
         }
     }
@@ -570,7 +677,13 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
     // Vᵀ, so that it too is only ever rotated row by row (contiguous).
     let mut vt = vec![0.0f64; n * n];
     (0..n).for_each(|i| vt[i * n + i] = 1.0);
-    let off = |m: &[f64]| (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).map(|(i, j)| m[i * ld + j].powi(2)).sum::<f64>().sqrt();
+    let off = |m: &[f64]| {
+        (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .map(|(i, j)| m[i * ld + j].powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
     let mut converged = off(&m) <= REL_TOL * norm;
     for _ in 0..MAX_SWEEPS {
         if converged {
@@ -585,7 +698,11 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
                 // The rotation angle that zeroes (p, q); t = tan θ, the smaller root for stability.
                 let (app, aqq) = (m[p * ld + p], m[q * ld + q]);
                 let theta = (aqq - app) / (2.0 * apq);
-                let t = if theta.abs() > 1e150 { 0.5 / theta } else { theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt()) };
+                let t = if theta.abs() > 1e150 {
+                    0.5 / theta
+                } else {
+                    theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+                };
                 let c = 1.0 / (t * t + 1.0).sqrt();
                 let s = t * c;
                 // Jᵀ A J: rows p, q rotate (that is also columns p, q by symmetry, mirrored
@@ -605,7 +722,9 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
         converged = off(&m) <= REL_TOL * norm;
     }
     if !converged {
-        return Err(Error::invalid(format!("symmetric eigen: Jacobi did not converge in {MAX_SWEEPS} sweeps (n = {n})")));
+        return Err(Error::invalid(format!(
+            "symmetric eigen: Jacobi did not converge in {MAX_SWEEPS} sweeps (n = {n})"
+        )));
     }
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&i, &j| m[i * ld + i].total_cmp(&m[j * ld + j]));
@@ -645,8 +764,14 @@ mod tests {
     /// A constant 3-4-0 cm offset of every joint is an MPJPE (and MPVPE) of exactly 5 cm.
     #[test]
     fn mpjpe_of_a_constant_offset_is_the_offset() {
-        let gt = frames(&(0..NUM_JOINTS).map(|j| Vec3::new(j as f32 * 0.1, 1.0, -0.3)).collect::<Vec<_>>(), 4);
-        let pred: Vec<Vec<Vec3>> = gt.iter().map(|f| f.iter().map(|p| *p + Vec3::new(0.03, 0.04, 0.0)).collect()).collect();
+        let gt = frames(
+            &(0..NUM_JOINTS).map(|j| Vec3::new(j as f32 * 0.1, 1.0, -0.3)).collect::<Vec<_>>(),
+            4,
+        );
+        let pred: Vec<Vec<Vec3>> = gt
+            .iter()
+            .map(|f| f.iter().map(|p| *p + Vec3::new(0.03, 0.04, 0.0)).collect())
+            .collect();
         assert!((mpjpe_cm(&pred, &gt).unwrap() - 5.0).abs() < 1e-4);
         assert!((mpvpe_cm(&pred, &gt).unwrap() - 5.0).abs() < 1e-4);
         assert_eq!(mpjpe_cm(&gt, &gt).unwrap(), 0.0);
@@ -686,28 +811,47 @@ mod tests {
     /// prismatic part moves every point by the state error.
     #[test]
     fn object_error_is_the_parts_mean_displacement() {
-        let panel = TriMesh::new(vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y], vec![[0, 1, 2], [0, 2, 3]]);
+        let panel = TriMesh::new(
+            vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y],
+            vec![[0, 1, 2], [0, 2, 3]],
+        );
         let door = |kind, scale| ArticulatedObject {
             name: "panel".into(),
             category: "test".into(),
             base: panel.clone(),
             base_handle_triangles: 0,
-            parts: vec![Part { name: "part".into(), mesh: panel.clone(), handle_triangles: 0, joint: ArticulationJoint { kind, axis: Vec3::Y, pivot: Vec3::ZERO, limits: (0.0, 2.0) } }],
+            parts: vec![Part {
+                name: "part".into(),
+                mesh: panel.clone(),
+                handle_triangles: 0,
+                joint: ArticulationJoint {
+                    kind,
+                    axis: Vec3::Y,
+                    pivot: Vec3::ZERO,
+                    limits: (0.0, 2.0),
+                },
+            }],
             primary_part: 0,
             placement: Placement { position_xz: [3.0, -1.0], yaw_rad: 0.7, scale },
         };
         let quarter = std::f32::consts::FRAC_PI_2;
         let expected = 2.0 * (quarter / 2.0).sin() * 0.5 * 100.0;
-        let e = object_error_cm(&door(JointKind::Revolute, 1.0), &[quarter, 0.3], &[0.0, 0.3]).unwrap();
+        let e =
+            object_error_cm(&door(JointKind::Revolute, 1.0), &[quarter, 0.3], &[0.0, 0.3]).unwrap();
         assert!((e - expected / 2.0).abs() < 1e-3, "{e} vs {}", expected / 2.0);
-        let e2 = object_error_cm(&door(JointKind::Revolute, 2.0), &[1.0 + quarter], &[1.0]).unwrap();
+        let e2 =
+            object_error_cm(&door(JointKind::Revolute, 2.0), &[1.0 + quarter], &[1.0]).unwrap();
         assert!((e2 - 2.0 * expected).abs() < 1e-3, "{e2}");
-        let slide = object_error_cm(&door(JointKind::Prismatic, 1.0), &[0.05, 0.2], &[0.15, 0.2]).unwrap();
+        let slide =
+            object_error_cm(&door(JointKind::Prismatic, 1.0), &[0.05, 0.2], &[0.15, 0.2]).unwrap();
         assert!((slide - 5.0).abs() < 1e-3, "{slide}");
         let drawer = ArticulatedObject::catalog(crate::object::ObjectCategory::Drawer);
         assert!((object_error_cm(&drawer, &[0.1], &[0.0]).unwrap() - 10.0).abs() < 1e-3);
         assert!(object_error_cm(&drawer, &[0.1], &[]).is_err());
-        assert!(object_error_cm(&drawer, &[f32::NAN], &[0.0]).unwrap_err().to_string().contains("frame 0"));
+        assert!(object_error_cm(&drawer, &[f32::NAN], &[0.0])
+            .unwrap_err()
+            .to_string()
+            .contains("frame 0"));
     }
 
     /// 6 frames × 2 hands, counted by hand: per hand-frame TP 3, FP 2, TN 4, FN 3 → P = 3/5,
@@ -715,23 +859,67 @@ mod tests {
     /// TN 1, F1 = 1): the wrong-hand contacts of frames 2 and 4 are invisible there.
     #[test]
     fn contact_scores_match_hand_counts() {
-        let d = [[0.01, 0.2], [0.049, 0.05], [f32::INFINITY, 0.0], [0.3, 0.3], [0.02, 0.5], [0.5, 0.04]];
+        let d = [
+            [0.01, 0.2],
+            [0.049, 0.05],
+            [f32::INFINITY, 0.0],
+            [0.3, 0.3],
+            [0.02, 0.5],
+            [0.5, 0.04],
+        ];
         let pred = contact_labels(&d, CONTACT_THRESHOLD_M).unwrap();
-        assert_eq!(pred, vec![[true, false], [true, false], [false, true], [false, false], [true, false], [false, true]]);
-        let gt = [[true, false], [true, true], [true, false], [false, false], [false, true], [false, true]];
+        assert_eq!(
+            pred,
+            vec![
+                [true, false],
+                [true, false],
+                [false, true],
+                [false, false],
+                [true, false],
+                [false, true]
+            ]
+        );
+        let gt = [
+            [true, false],
+            [true, true],
+            [true, false],
+            [false, false],
+            [false, true],
+            [false, true],
+        ];
         let c = contact_counts(&pred, &gt, ContactUnit::HandFrame).unwrap();
-        assert_eq!(c, ContactCounts { true_positive: 3, false_positive: 2, true_negative: 4, false_negative: 3 });
+        assert_eq!(
+            c,
+            ContactCounts {
+                true_positive: 3,
+                false_positive: 2,
+                true_negative: 4,
+                false_negative: 3
+            }
+        );
         assert!((c.precision() - 0.6).abs() < 1e-6 && (c.recall() - 0.5).abs() < 1e-6);
         assert!((c.f1() - 6.0 / 11.0).abs() < 1e-6 && (c.accuracy() - 7.0 / 12.0).abs() < 1e-6);
         let f = contact_counts(&pred, &gt, ContactUnit::Frame).unwrap();
-        assert_eq!(f, ContactCounts { true_positive: 5, false_positive: 0, true_negative: 1, false_negative: 0 });
+        assert_eq!(
+            f,
+            ContactCounts {
+                true_positive: 5,
+                false_positive: 0,
+                true_negative: 1,
+                false_negative: 0
+            }
+        );
         assert_eq!((f.precision(), f.recall(), f.f1(), f.accuracy()), (1.0, 1.0, 1.0, 1.0));
         let mut pooled = c;
         pooled.merge(&f);
         assert_eq!(pooled.total(), 18);
         // Zero denominators score 0 (CHOIS), never NaN.
-        let none = contact_counts(&[[false, false]], &[[false, false]], ContactUnit::HandFrame).unwrap();
-        assert_eq!((none.precision(), none.recall(), none.f1(), none.accuracy()), (0.0, 0.0, 0.0, 1.0));
+        let none =
+            contact_counts(&[[false, false]], &[[false, false]], ContactUnit::HandFrame).unwrap();
+        assert_eq!(
+            (none.precision(), none.recall(), none.f1(), none.accuracy()),
+            (0.0, 0.0, 0.0, 1.0)
+        );
         assert!(contact_counts(&pred, &gt[..2], ContactUnit::Frame).is_err());
         assert!(contact_labels(&[[f32::NAN, 0.0]], 0.05).is_err());
         assert!(contact_labels(&d, 0.0).is_err());
@@ -747,8 +935,14 @@ mod tests {
         assert!((hf - 11.0 / 3.0).abs() < 1e-4, "{hf}");
         let fr = contact_distance_cm(&pred, &gt, ContactUnit::Frame).unwrap().unwrap();
         assert!((fr - 2.0).abs() < 1e-4, "{fr}");
-        assert_eq!(contact_distance_cm(&pred, &[[false; 2]; 3], ContactUnit::HandFrame).unwrap(), None);
-        assert!(contact_distance_cm(&pred, &[[false, true]; 3], ContactUnit::HandFrame).unwrap_err().to_string().contains("frame 2 hand 1"));
+        assert_eq!(
+            contact_distance_cm(&pred, &[[false; 2]; 3], ContactUnit::HandFrame).unwrap(),
+            None
+        );
+        assert!(contact_distance_cm(&pred, &[[false, true]; 3], ContactUnit::HandFrame)
+            .unwrap_err()
+            .to_string()
+            .contains("frame 2 hand 1"));
     }
 
     /// Depths 0, 2 mm, 1 cm, 3 cm: mean 1.05 cm, two of four deeper than 5 mm.
@@ -759,8 +953,16 @@ mod tests {
         assert!((p.distance_cm - 1.05).abs() < 1e-5 && p.frequency == 0.5, "{p:?}");
         assert!(penetration(&[]).is_err());
         assert!(penetration(&[0.0, -0.01]).unwrap_err().to_string().contains("frame 1"));
-        let r = PhysicalReport { frames_measured: 7, penetration_depth_cm: 0.4, penetration_frequency: 0.25, ..Default::default() };
-        assert_eq!(Penetration::from(&r), Penetration { frames: 7, distance_cm: 0.4, frequency: 0.25 });
+        let r = PhysicalReport {
+            frames_measured: 7,
+            penetration_depth_cm: 0.4,
+            penetration_frequency: 0.25,
+            ..Default::default()
+        };
+        assert_eq!(
+            Penetration::from(&r),
+            Penetration { frames: 7, distance_cm: 0.4, frequency: 0.25 }
+        );
     }
 
     /// Batch 3 in 1-D: text 0 ranks its own motion 1st, text 1 3rd, text 2 2nd; a trailing
@@ -774,7 +976,10 @@ mod tests {
         assert_eq!(r, vec![1.0 / 3.0, 2.0 / 3.0, 1.0]);
         let mut rng = SplitMix64::new(11);
         let emb = gaussian_rows(&mut rng, 320, 8);
-        assert_eq!(r_precision(&emb, &emb, R_PRECISION_BATCH, R_PRECISION_TOP_K).unwrap(), vec![1.0; 3]);
+        assert_eq!(
+            r_precision(&emb, &emb, R_PRECISION_BATCH, R_PRECISION_TOP_K).unwrap(),
+            vec![1.0; 3]
+        );
         let text = gaussian_rows(&mut rng, 32 * 150, 8);
         let motion = gaussian_rows(&mut rng, 32 * 150, 8);
         let r = r_precision(&text, &motion, R_PRECISION_BATCH, R_PRECISION_TOP_K).unwrap();
@@ -782,7 +987,10 @@ mod tests {
             let chance = (k + 1) as f32 / 32.0;
             assert!((x - chance).abs() < 0.015, "top-{}: {x} vs chance {chance}", k + 1);
         }
-        assert!(r_precision(&text[..31], &motion[..31], 32, 3).unwrap_err().to_string().contains("batch"));
+        assert!(r_precision(&text[..31], &motion[..31], 32, 3)
+            .unwrap_err()
+            .to_string()
+            .contains("batch"));
         assert!(r_precision(&text, &motion[1..], 32, 3).is_err());
         assert!(r_precision(&text, &motion, 2, 3).is_err());
     }
@@ -794,7 +1002,10 @@ mod tests {
         let motion = [vec![3.0f32, 4.0], vec![1.0, 1.0]];
         assert!((multimodal_distance(&text, &motion).unwrap() - 2.5).abs() < 1e-6);
         assert!(multimodal_distance(&text, &[vec![1.0f32, 0.0, 0.0], vec![0.0, 0.0, 0.0]]).is_err());
-        assert!(multimodal_distance(&[vec![f32::NAN]], &[vec![0.0f32]]).unwrap_err().to_string().contains("component 0"));
+        assert!(multimodal_distance(&[vec![f32::NAN]], &[vec![0.0f32]])
+            .unwrap_err()
+            .to_string()
+            .contains("component 0"));
     }
 
     /// The 1-2-1 matrix has eigenvalues 2 − √2, 2, 2 + √2; V is orthonormal and A V = V Λ.
@@ -817,7 +1028,10 @@ mod tests {
             }
         }
         assert_eq!(symmetric_eigen(&[4.0], 1).unwrap().values, vec![4.0]);
-        assert!(symmetric_eigen(&[1.0, 2.0, 3.0, 1.0], 2).unwrap_err().to_string().contains("not symmetric"));
+        assert!(symmetric_eigen(&[1.0, 2.0, 3.0, 1.0], 2)
+            .unwrap_err()
+            .to_string()
+            .contains("not symmetric"));
         assert!(symmetric_eigen(&[1.0, 2.0, 3.0], 2).is_err());
         assert!(symmetric_eigen(&[f64::NAN], 1).is_err());
     }
@@ -827,13 +1041,23 @@ mod tests {
     #[test]
     fn jacobi_converges_on_a_large_covariance() {
         let mut rng = SplitMix64::new(9);
-        let x: Vec<Vec<f32>> = gaussian_rows(&mut rng, 300, 128).into_iter().map(|r| r.iter().enumerate().map(|(i, v)| v * (1.0 + i as f32 * 0.05) + 0.3 * r[0]).collect()).collect();
+        let x: Vec<Vec<f32>> = gaussian_rows(&mut rng, 300, 128)
+            .into_iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .map(|(i, v)| v * (1.0 + i as f32 * 0.05) + 0.3 * r[0])
+                    .collect()
+            })
+            .collect();
         let (_, s) = mean_covariance(&x, 128);
         let e = symmetric_eigen(&s, 128).unwrap();
         let scale = s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for i in 0..128 {
             for j in 0..128 {
-                let r: f64 = (0..128).map(|k| e.vectors[i * 128 + k] * e.values[k] * e.vectors[j * 128 + k]).sum();
+                let r: f64 = (0..128)
+                    .map(|k| e.vectors[i * 128 + k] * e.values[k] * e.vectors[j * 128 + k])
+                    .sum();
                 assert!((r - s[i * 128 + j]).abs() < 1e-9 * scale, "({i}, {j})");
             }
         }
@@ -855,27 +1079,44 @@ mod tests {
         assert!((fid(&set(1.0, 0.5), &set(4.0, 2.0)).unwrap() - want).abs() < 1e-9);
         // {μ ± a e₁, μ ± b e₂, μ ± c e₃}: diagonal covariance 2a²/5, 2b²/5, 2c²/5.
         let cross = |mu: [f32; 3], abc: [f32; 3]| -> Vec<Vec<f32>> {
-            (0..6).map(|i| {
-                let mut p = mu.to_vec();
-                p[i / 2] += if i % 2 == 0 { abc[i / 2] } else { -abc[i / 2] };
-                p
-            }).collect()
+            (0..6)
+                .map(|i| {
+                    let mut p = mu.to_vec();
+                    p[i / 2] += if i % 2 == 0 { abc[i / 2] } else { -abc[i / 2] };
+                    p
+                })
+                .collect()
         };
-        let (mu1, abc1, mu2, abc2) = ([0.0f32, 1.0, 2.0], [1.0f32, 2.0, 0.5], [1.0f32, -1.0, 2.0], [3.0f32, 0.5, 0.5]);
+        let (mu1, abc1, mu2, abc2) =
+            ([0.0f32, 1.0, 2.0], [1.0f32, 2.0, 0.5], [1.0f32, -1.0, 2.0], [3.0f32, 0.5, 0.5]);
         let sd = |a: f32| (2.0 * (a as f64).powi(2) / 5.0).sqrt();
-        let want: f64 = (0..3).map(|i| ((mu1[i] - mu2[i]) as f64).powi(2) + (sd(abc1[i]) - sd(abc2[i])).powi(2)).sum();
+        let want: f64 = (0..3)
+            .map(|i| ((mu1[i] - mu2[i]) as f64).powi(2) + (sd(abc1[i]) - sd(abc2[i])).powi(2))
+            .sum();
         let (a, b) = (cross(mu1, abc1), cross(mu2, abc2));
         assert!((fid(&a, &b).unwrap() - want).abs() < 1e-9, "{} vs {want}", fid(&a, &b).unwrap());
         let rot = glam::Quat::from_euler(glam::EulerRot::XYZ, 0.3, -1.1, 0.7);
-        let rotate = |s: &[Vec<f32>]| -> Vec<Vec<f32>> { s.iter().map(|p| rot.mul_vec3(Vec3::new(p[0], p[1], p[2])).to_array().to_vec()).collect() };
+        let rotate = |s: &[Vec<f32>]| -> Vec<Vec<f32>> {
+            s.iter()
+                .map(|p| rot.mul_vec3(Vec3::new(p[0], p[1], p[2])).to_array().to_vec())
+                .collect()
+        };
         assert!((fid(&rotate(&a), &rotate(&b)).unwrap() - want).abs() < 1e-4);
         // General (correlated) 2-D sets against the 2 × 2 closed form.
         let p = gaussian_rows(&mut rng, 50, 2);
-        let q: Vec<Vec<f32>> = gaussian_rows(&mut rng, 60, 2).into_iter().map(|r| vec![2.0 * r[0] + 1.0, 0.5 * r[0] + r[1] - 3.0]).collect();
+        let q: Vec<Vec<f32>> = gaussian_rows(&mut rng, 60, 2)
+            .into_iter()
+            .map(|r| vec![2.0 * r[0] + 1.0, 0.5 * r[0] + r[1] - 3.0])
+            .collect();
         let ((mp, sp), (mq, sq)) = (mean_covariance(&p, 2), mean_covariance(&q, 2));
         let det = |s: &[f64]| s[0] * s[3] - s[1] * s[2];
-        let tr_prod: f64 = (0..2).flat_map(|i| (0..2).map(move |j| (i, j))).map(|(i, j)| sp[i * 2 + j] * sq[j * 2 + i]).sum();
-        let want = (mp[0] - mq[0]).powi(2) + (mp[1] - mq[1]).powi(2) + sp[0] + sp[3] + sq[0] + sq[3] - 2.0 * (tr_prod + 2.0 * (det(&sp) * det(&sq)).sqrt()).sqrt();
+        let tr_prod: f64 = (0..2)
+            .flat_map(|i| (0..2).map(move |j| (i, j)))
+            .map(|(i, j)| sp[i * 2 + j] * sq[j * 2 + i])
+            .sum();
+        let want =
+            (mp[0] - mq[0]).powi(2) + (mp[1] - mq[1]).powi(2) + sp[0] + sp[3] + sq[0] + sq[3]
+                - 2.0 * (tr_prod + 2.0 * (det(&sp) * det(&sq)).sqrt()).sqrt();
         assert!((fid(&p, &q).unwrap() - want).abs() < 1e-9);
         assert!(fid(&x[..1], &x).is_err());
         assert!(fid(&x, &set(0.0, 1.0)).unwrap_err().to_string().contains("dimensions"));
@@ -893,7 +1134,8 @@ mod tests {
         assert!((d - 5.569).abs() < 0.2, "{d}");
         assert_eq!(d, diversity(&x, DIVERSITY_PAIRS, 42).unwrap());
         assert_ne!(d, diversity(&x, DIVERSITY_PAIRS, 43).unwrap());
-        let doubled: Vec<Vec<f32>> = x.iter().map(|r| r.iter().map(|v| 2.0 * v).collect()).collect();
+        let doubled: Vec<Vec<f32>> =
+            x.iter().map(|r| r.iter().map(|v| 2.0 * v).collect()).collect();
         assert!((diversity(&doubled, DIVERSITY_PAIRS, 42).unwrap() - 2.0 * d).abs() < 1e-4);
         assert!(diversity(&x[..299], DIVERSITY_PAIRS, 0).unwrap_err().to_string().contains("299"));
     }

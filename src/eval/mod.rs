@@ -7,12 +7,12 @@
 /// The 16-prompt acceptance check (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod acceptance;
-pub mod metrics;
 /// The text–motion evaluator (embeddings for R-precision / FID / diversity / MM distance).
 pub mod evaluator;
 /// Its contrastive training and ground-truth retrieval report (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod evaluator_train;
+pub mod metrics;
 pub mod physical;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod protocol;
@@ -37,4 +37,3 @@ pub fn f32_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result
 pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
     Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
-

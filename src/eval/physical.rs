@@ -81,9 +81,18 @@ fn in_box(p: Vec3, (lo, hi): (Vec3, Vec3)) -> bool {
 }
 
 /// Measures a 30 fps clip; penetration on every `stride`-th frame (from frame 0).
-pub fn measure(body: &Body, object: &ArticulatedObject, geometry: &ObjectGeometry, seq: &MotionSequence, stride: usize) -> Result<PhysicalReport> {
+pub fn measure(
+    body: &Body,
+    object: &ArticulatedObject,
+    geometry: &ObjectGeometry,
+    seq: &MotionSequence,
+    stride: usize,
+) -> Result<PhysicalReport> {
     if seq.object_states.len() != seq.num_frames() || seq.num_frames() < 3 {
-        return Err(Error::invalid(format!("sequence {:?}: need ≥ 3 frames with object states", seq.id)));
+        return Err(Error::invalid(format!(
+            "sequence {:?}: need ≥ 3 frames with object states",
+            seq.id
+        )));
     }
     let scale = object.placement.scale;
     let base_from_world = object.world_from_base().inverse();
@@ -111,7 +120,12 @@ pub fn measure(body: &Body, object: &ArticulatedObject, geometry: &ObjectGeometr
     }
     r.penetration_depth_cm = (depth_sum / r.frames_measured as f64 * 100.0) as f32;
     r.penetration_frequency = penetrating as f32 / r.frames_measured as f32;
-    let labels = Labeller::new(&body.skeleton, Some(object), &BpsConfig { num_points: 16, ..BpsConfig::default() })?.label(seq)?;
+    let labels = Labeller::new(
+        &body.skeleton,
+        Some(object),
+        &BpsConfig { num_points: 16, ..BpsConfig::default() },
+    )?
+    .label(seq)?;
     let threshold = moving_threshold(kind);
     let mut contact = 0.0f64;
     for i in 1..seq.num_frames() {
@@ -121,19 +135,25 @@ pub fn measure(body: &Body, object: &ArticulatedObject, geometry: &ObjectGeometr
             contact += h[0].min(h[1]) as f64;
         }
     }
-    r.contact_distance_cm = if r.moving_frames > 0 { (contact / r.moving_frames as f64 * 100.0) as f32 } else { f32::NAN };
+    r.contact_distance_cm = if r.moving_frames > 0 {
+        (contact / r.moving_frames as f64 * 100.0) as f32
+    } else {
+        f32::NAN
+    };
     r.jitter_m_s2 = jitter(body, seq);
     Ok(r)
 }
 
 /// Mean |second difference| of global joint positions × fps², m/s².
 pub fn jitter(body: &Body, seq: &MotionSequence) -> f32 {
-    let joints: Vec<Vec<Vec3>> = seq.poses.iter().map(|p| forward_kinematics(&body.skeleton, p).positions()).collect();
+    let joints: Vec<Vec<Vec3>> =
+        seq.poses.iter().map(|p| forward_kinematics(&body.skeleton, p).positions()).collect();
     let fps2 = seq.fps * seq.fps;
     let (mut sum, mut n) = (0.0f64, 0usize);
     for t in 1..joints.len() - 1 {
         for j in 0..joints[t].len() {
-            sum += ((joints[t + 1][j] - 2.0 * joints[t][j] + joints[t - 1][j]).length() * fps2) as f64;
+            sum +=
+                ((joints[t + 1][j] - 2.0 * joints[t][j] + joints[t - 1][j]).length() * fps2) as f64;
             n += 1;
         }
     }

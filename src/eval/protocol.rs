@@ -18,8 +18,8 @@ use crate::dno::DnoConfig;
 use crate::error::{Error, Result};
 use crate::eval::metrics::{self, ContactUnit, CONTACT_THRESHOLD_M};
 use crate::eval::physical::{self, ObjectGeometry};
-use crate::eval::success::{self, Direction};
 pub use crate::eval::scores::SampleScores;
+use crate::eval::success::{self, Direction};
 use crate::features::bps::BpsConfig;
 use crate::generate::{finish, prepare, sample_clip, SampleOptions, Scene};
 use crate::model::ModelBundle;
@@ -54,7 +54,14 @@ pub struct ProtocolOptions {
 
 impl Default for ProtocolOptions {
     fn default() -> Self {
-        Self { samples: 1, seed: 0, steps: None, max_windows: 8, vertex_stride: 4, penetration_stride: 4 }
+        Self {
+            samples: 1,
+            seed: 0,
+            steps: None,
+            max_windows: 8,
+            vertex_stride: 4,
+            penetration_stride: 4,
+        }
     }
 }
 
@@ -83,32 +90,57 @@ impl TestCase {
         let Some((spec, placement)) = &gt.object else { return Ok(None) };
         let object = match spec {
             ObjectSpec::Catalog { category, params } => {
-                let mut o = ArticulatedObject::from_catalog(ObjectCategory::from_name(category)?, params)?;
+                let mut o =
+                    ArticulatedObject::from_catalog(ObjectCategory::from_name(category)?, params)?;
                 o.placement = *placement;
                 o
             }
-            ObjectSpec::Glb { path, .. } => return Err(Error::invalid(format!("sequence {:?}: GLB object {path:?} is not supported by the protocol yet", gt.id))),
+            ObjectSpec::Glb { path, .. } => {
+                return Err(Error::invalid(format!(
+                    "sequence {:?}: GLB object {path:?} is not supported by the protocol yet",
+                    gt.id
+                )))
+            }
         };
         if gt.object_states.len() != gt.num_frames() || gt.num_frames() < 3 {
-            return Err(Error::invalid(format!("sequence {:?}: needs ≥ 3 frames with object states", gt.id)));
+            return Err(Error::invalid(format!(
+                "sequence {:?}: needs ≥ 3 frames with object states",
+                gt.id
+            )));
         }
         // Every action but "close" opens the part first (put in / take out / open-close open it,
         // then close it again).
         let direction = if gt.action == Action::Close { Direction::Close } else { Direction::Open };
         let category = spec.category().to_string();
-        Ok(Some(Self { held_out: category == HELD_OUT_CATEGORY, gt: gt.clone(), object, category, direction }))
+        Ok(Some(Self {
+            held_out: category == HELD_OUT_CATEGORY,
+            gt: gt.clone(),
+            object,
+            category,
+            direction,
+        }))
     }
 
     /// The generation request: the recorded start, object and state.
     pub fn scene(&self) -> Scene {
         let spec = self.gt.object.as_ref().expect("a test case has an object").0.clone();
-        Scene { object: Some((spec, self.object.clone())), initial_state: self.gt.object_states[0], start_pose: self.gt.poses[0].clone() }
+        Scene {
+            object: Some((spec, self.object.clone())),
+            initial_state: self.gt.object_states[0],
+            start_pose: self.gt.poses[0].clone(),
+        }
     }
 }
 
 /// Chained windows that cover `frames_30` frames at 30 fps: a clip of `w` windows has
 /// `window + (w − 1)(window − overlap)` model frames, `(model frames − 1)·stride + 1` at 30 fps.
-pub fn windows_for(frames_30: usize, window: usize, overlap: usize, stride: usize, max_windows: usize) -> usize {
+pub fn windows_for(
+    frames_30: usize,
+    window: usize,
+    overlap: usize,
+    stride: usize,
+    max_windows: usize,
+) -> usize {
     let step = window.saturating_sub(overlap).max(1);
     let model_frames = (frames_30.saturating_sub(1)).div_ceil(stride.max(1)) + 1;
     let w = if model_frames <= window { 1 } else { 1 + (model_frames - window).div_ceil(step) };
@@ -116,8 +148,18 @@ pub fn windows_for(frames_30: usize, window: usize, overlap: usize, stride: usiz
 }
 
 /// Per-frame hand–part distances of a clip (metres, [left, right]).
-fn hand_distances(body: &Body, object: &ArticulatedObject, seq: &MotionSequence) -> Result<Vec<[f32; 2]>> {
-    Ok(Labeller::new(&body.skeleton, Some(object), &BpsConfig { num_points: 16, ..BpsConfig::default() })?.label(seq)?.hand_part_distance)
+fn hand_distances(
+    body: &Body,
+    object: &ArticulatedObject,
+    seq: &MotionSequence,
+) -> Result<Vec<[f32; 2]>> {
+    Ok(Labeller::new(
+        &body.skeleton,
+        Some(object),
+        &BpsConfig { num_points: 16, ..BpsConfig::default() },
+    )?
+    .label(seq)?
+    .hand_part_distance)
 }
 
 /// The generated clip cut to the first `n` frames (for the frame-wise comparison).
@@ -135,23 +177,44 @@ fn first_frames(seq: &MotionSequence, n: usize) -> MotionSequence {
 }
 
 /// Scores one generated clip against its test case.
-pub fn score(body: &Body, case: &TestCase, geometry: &ObjectGeometry, generated: &MotionSequence, options: &ProtocolOptions) -> Result<SampleScores> {
+pub fn score(
+    body: &Body,
+    case: &TestCase,
+    geometry: &ObjectGeometry,
+    generated: &MotionSequence,
+    options: &ProtocolOptions,
+) -> Result<SampleScores> {
     let n = generated.num_frames().min(case.gt.num_frames());
     if n < 3 || generated.object_states.len() != generated.num_frames() {
-        return Err(Error::invalid(format!("sequence {:?}: the generated clip has {} frames with {} object states", case.gt.id, generated.num_frames(), generated.object_states.len())));
+        return Err(Error::invalid(format!(
+            "sequence {:?}: the generated clip has {} frames with {} object states",
+            case.gt.id,
+            generated.num_frames(),
+            generated.object_states.len()
+        )));
     }
     let pred = first_frames(generated, n);
     let gt = first_frames(&case.gt, n);
-    let joints = |s: &MotionSequence| -> Vec<Vec<Vec3>> { s.poses.iter().map(|p| forward_kinematics(&body.skeleton, p).positions()).collect() };
+    let joints = |s: &MotionSequence| -> Vec<Vec<Vec3>> {
+        s.poses.iter().map(|p| forward_kinematics(&body.skeleton, p).positions()).collect()
+    };
     let (pj, gj) = (joints(&pred), joints(&gt));
     let stride = options.vertex_stride.max(1);
-    let verts = |s: &MotionSequence| -> Vec<Vec<Vec3>> { s.poses.iter().step_by(stride).map(|p| body.posed_vertices(p)).collect() };
-    let (pd, gd) = (hand_distances(body, &case.object, &pred)?, hand_distances(body, &case.object, &gt)?);
-    let (pc, gc) = (metrics::contact_labels(&pd, CONTACT_THRESHOLD_M)?, metrics::contact_labels(&gd, CONTACT_THRESHOLD_M)?);
-    let physical = physical::measure(body, &case.object, geometry, &pred, options.penetration_stride)?;
+    let verts = |s: &MotionSequence| -> Vec<Vec<Vec3>> {
+        s.poses.iter().step_by(stride).map(|p| body.posed_vertices(p)).collect()
+    };
+    let (pd, gd) =
+        (hand_distances(body, &case.object, &pred)?, hand_distances(body, &case.object, &gt)?);
+    let (pc, gc) = (
+        metrics::contact_labels(&pd, CONTACT_THRESHOLD_M)?,
+        metrics::contact_labels(&gd, CONTACT_THRESHOLD_M)?,
+    );
+    let physical =
+        physical::measure(body, &case.object, geometry, &pred, options.penetration_stride)?;
     // Success and hand use look at the whole generated clip, not only the compared part.
     let full = hand_distances(body, &case.object, generated)?;
-    let used = |h: usize| full.iter().filter(|d| d[h] < CONTACT_THRESHOLD_M).count() >= HAND_USE_FRAMES;
+    let used =
+        |h: usize| full.iter().filter(|d| d[h] < CONTACT_THRESHOLD_M).count() >= HAND_USE_FRAMES;
     Ok(SampleScores {
         id: case.gt.id.clone(),
         category: case.category.clone(),
@@ -164,7 +227,11 @@ pub fn score(body: &Body, case: &TestCase, geometry: &ObjectGeometry, generated:
         mpjpe_cm: metrics::mpjpe_cm(&pj, &gj)?,
         mpvpe_cm: metrics::mpvpe_cm(&verts(&pred), &verts(&gt))?,
         hand_error_cm: metrics::hand_error_cm(&pj, &gj)?,
-        object_error_cm: metrics::object_error_cm(&case.object, &pred.object_states, &gt.object_states)?,
+        object_error_cm: metrics::object_error_cm(
+            &case.object,
+            &pred.object_states,
+            &gt.object_states,
+        )?,
         contact: metrics::contact_counts(&pc, &gc, ContactUnit::HandFrame)?,
         contact_distance_cm: metrics::contact_distance_cm(&pd, &gc, ContactUnit::HandFrame)?,
         penetration_cm: physical.penetration_depth_cm,
@@ -197,7 +264,11 @@ impl Method {
         let film = if !d.conditioning.has_dynamic_bps() {
             "no dynamic BPS, no FiLM".to_string()
         } else {
-            format!("dynamic BPS M = {}, FiLM locomotion input {}", d.bps_motion_indices.len(), format!("{:?}", d.locomotion_embedding).to_lowercase())
+            format!(
+                "dynamic BPS M = {}, FiLM locomotion input {}",
+                d.bps_motion_indices.len(),
+                format!("{:?}", d.locomotion_embedding).to_lowercase()
+            )
         };
         let steps = t["history"]["step"].as_u64().or_else(|| t["config"]["steps"].as_u64());
         let batch = t["config"]["batch_size"].as_u64();
@@ -213,15 +284,40 @@ impl Method {
         if ablation["no_augmentation"].as_bool() == Some(true) {
             switches.push("no augmentation");
         }
-        let switches = if switches.is_empty() { String::new() } else { format!(", {}", switches.join(", ")) };
-        let dno = self.spec.dno.as_ref().map_or(String::new(), |c| format!(", DNO {} iterations", c.stages.iter().map(|s| format!("{} {}", s.iterations, s.name)).collect::<Vec<_>>().join(" + ")));
+        let switches =
+            if switches.is_empty() { String::new() } else { format!(", {}", switches.join(", ")) };
+        let dno = self.spec.dno.as_ref().map_or(String::new(), |c| {
+            format!(
+                ", DNO {} iterations",
+                c.stages
+                    .iter()
+                    .map(|s| format!("{} {}", s.iterations, s.name))
+                    .collect::<Vec<_>>()
+                    .join(" + ")
+            )
+        });
         let goal = if d.hand_goal { " + hand goal" } else { "" };
-        format!("`{}`: {} conditioning{goal}, {film}, {} layers × {}, {budget}{switches}{dno}", self.spec.model_dir.display(), d.conditioning.name(), d.n_layers, d.d_model)
+        format!(
+            "`{}`: {} conditioning{goal}, {film}, {} layers × {}, {budget}{switches}{dno}",
+            self.spec.model_dir.display(),
+            d.conditioning.name(),
+            d.n_layers,
+            d.d_model
+        )
     }
 
     /// Generates sample `sample` of `case` (30 fps, world frame).
     #[allow(clippy::too_many_arguments)]
-    pub fn generate(&self, body: &Body, case: &TestCase, text_embedding: &[f32], sample: usize, seed: u64, options: &ProtocolOptions, device: &Device) -> Result<MotionSequence> {
+    pub fn generate(
+        &self,
+        body: &Body,
+        case: &TestCase,
+        text_embedding: &[f32],
+        sample: usize,
+        seed: u64,
+        options: &ProtocolOptions,
+        device: &Device,
+    ) -> Result<MotionSequence> {
         let scene = case.scene();
         let prepared = prepare(&self.bundle, &body.skeleton, &scene, text_embedding)?;
         let d = &self.bundle.config.denoiser;
@@ -229,10 +325,33 @@ impl Method {
         if let Some(s) = options.steps {
             opts.sample_steps = s;
         }
-        opts.windows = windows_for(case.gt.num_frames(), d.window_frames, opts.chain_overlap, d.frame_stride(), options.max_windows);
+        opts.windows = windows_for(
+            case.gt.num_frames(),
+            d.window_frames,
+            opts.chain_overlap,
+            d.frame_stride(),
+            options.max_windows,
+        );
         let rows = match &self.spec.dno {
-            None => sample_clip(&self.bundle, &prepared, &opts, device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{}: reading the sample: {e:?}", self.spec.name)))?,
-            Some(config) => crate::dno::refine(&self.bundle, body, &scene, &prepared, &opts, config.clone(), device, |_| {})?.rows,
+            None => sample_clip(&self.bundle, &prepared, &opts, device)?
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| {
+                    Error::invalid(format!("{}: reading the sample: {e:?}", self.spec.name))
+                })?,
+            Some(config) => {
+                crate::dno::refine(
+                    &self.bundle,
+                    body,
+                    &scene,
+                    &prepared,
+                    &opts,
+                    config.clone(),
+                    device,
+                    |_| {},
+                )?
+                .rows
+            }
         };
         let mut g = finish(&self.bundle, &scene, &prepared, rows, &case.gt.text, seed)?.sequence;
         g.id = format!("{}-{}-{sample}", case.gt.id, self.spec.name);
@@ -249,9 +368,23 @@ pub struct MethodRun {
 /// Runs `method` on every case, `options.samples` times each. `text[i]` is case i's MiniLM
 /// embedding. `progress(done, total, last)` after every sample.
 #[allow(clippy::too_many_arguments)]
-pub fn run_method(method: &Method, body: &Body, cases: &[TestCase], geometries: &[ObjectGeometry], text: &[Vec<f32>], options: &ProtocolOptions, device: &Device, progress: &mut dyn FnMut(usize, usize, &SampleScores)) -> Result<MethodRun> {
+pub fn run_method(
+    method: &Method,
+    body: &Body,
+    cases: &[TestCase],
+    geometries: &[ObjectGeometry],
+    text: &[Vec<f32>],
+    options: &ProtocolOptions,
+    device: &Device,
+    progress: &mut dyn FnMut(usize, usize, &SampleScores),
+) -> Result<MethodRun> {
     if cases.len() != text.len() || cases.len() != geometries.len() {
-        return Err(Error::invalid(format!("protocol: {} cases, {} text embeddings, {} geometries", cases.len(), text.len(), geometries.len())));
+        return Err(Error::invalid(format!(
+            "protocol: {} cases, {} text embeddings, {} geometries",
+            cases.len(),
+            text.len(),
+            geometries.len()
+        )));
     }
     let total = cases.len() * options.samples;
     let mut run = MethodRun { scores: Vec::with_capacity(total), clips: Vec::with_capacity(total) };
@@ -273,7 +406,10 @@ pub fn run_method(method: &Method, body: &Body, cases: &[TestCase], geometries: 
 }
 
 /// The test cases of a split's sequences (those with an object) and their MiniLM embeddings.
-pub fn cases_and_text(sequences: &[MotionSequence], encoder: &TextEncoder) -> Result<(Vec<TestCase>, Vec<Vec<f32>>)> {
+pub fn cases_and_text(
+    sequences: &[MotionSequence],
+    encoder: &TextEncoder,
+) -> Result<(Vec<TestCase>, Vec<Vec<f32>>)> {
     let mut cases = Vec::new();
     for s in sequences {
         if let Some(c) = TestCase::from_sequence(s)? {
@@ -293,11 +429,27 @@ pub fn cases_and_text(sequences: &[MotionSequence], encoder: &TextEncoder) -> Re
 /// recorded clips' embeddings `reference`: R-precision (top-1/2/3 in batches of 32, mean over
 /// the evaluator's 20 seeded shuffles, as its own ground-truth report), MM distance, FID, and
 /// diversity over min(300, clips) pairs. Needs at least 32 clips.
-pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], reference: &[Vec<f32>], seed: u64) -> Result<crate::eval::scores::Retrieval> {
+pub fn retrieval(
+    text: &[Vec<f32>],
+    motion: &[Vec<f32>],
+    text_ids: &[usize],
+    reference: &[Vec<f32>],
+    seed: u64,
+) -> Result<crate::eval::scores::Retrieval> {
     if motion.len() < metrics::R_PRECISION_BATCH {
-        return Err(Error::invalid(format!("text–motion metrics need at least {} clips (got {}): evaluate more sequences", metrics::R_PRECISION_BATCH, motion.len())));
+        return Err(Error::invalid(format!(
+            "text–motion metrics need at least {} clips (got {}): evaluate more sequences",
+            metrics::R_PRECISION_BATCH,
+            motion.len()
+        )));
     }
-    let r = crate::eval::evaluator::retrieval(text, motion, text_ids, crate::eval::evaluator::RETRIEVAL_REPEATS, seed)?;
+    let r = crate::eval::evaluator::retrieval(
+        text,
+        motion,
+        text_ids,
+        crate::eval::evaluator::RETRIEVAL_REPEATS,
+        seed,
+    )?;
     let pairs = metrics::DIVERSITY_PAIRS.min(motion.len());
     Ok(crate::eval::scores::Retrieval {
         r_precision: r.r_precision,
@@ -311,7 +463,12 @@ pub fn retrieval(text: &[Vec<f32>], motion: &[Vec<f32>], text_ids: &[usize], ref
 
 /// The recorded sequences scored as if they were generated (every reconstruction error 0):
 /// what the contact, penetration, success and hand-use numbers of the data itself are.
-pub fn score_ground_truth(body: &Body, cases: &[TestCase], geometries: &[ObjectGeometry], options: &ProtocolOptions) -> Result<Vec<SampleScores>> {
+pub fn score_ground_truth(
+    body: &Body,
+    cases: &[TestCase],
+    geometries: &[ObjectGeometry],
+    options: &ProtocolOptions,
+) -> Result<Vec<SampleScores>> {
     cases.iter().zip(geometries).map(|(c, g)| score(body, c, g, &c.gt, options)).collect()
 }
 
@@ -333,7 +490,10 @@ mod tests {
         for frames in [2, 50, 119, 200, 400, 700] {
             let w = windows_for(frames, 60, 8, 2, 64);
             let covered = |w: usize| (60 + (w - 1) * 52 - 1) * 2 + 1;
-            assert!(covered(w) >= frames && (w == 1 || covered(w - 1) < frames), "{frames} frames → {w} windows");
+            assert!(
+                covered(w) >= frames && (w == 1 || covered(w - 1) < frames),
+                "{frames} frames → {w} windows"
+            );
         }
     }
 
@@ -345,19 +505,28 @@ mod tests {
         use crate::data::synth::{sample_interaction, Split};
         let rig = test_rig();
         let limits = crate::data::limits::JointLimits::new(&rig);
-        let body = crate::body::Body::from_glb(&std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap(), "body.glb").unwrap();
+        let body = crate::body::Body::from_glb(
+            &std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/body.glb")).unwrap(),
+            "body.glb",
+        )
+        .unwrap();
         let mut checked = 0;
         for seed in 0..8 {
-            let (mut seq, obj) = sample_interaction(&rig, &limits, "t".into(), seed, Split::Test).unwrap();
+            let (mut seq, obj) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Test).unwrap();
             if !matches!(seq.action, Action::Open | Action::Close) {
                 continue;
             }
             seq.object.as_mut().unwrap().1 = obj.placement;
             let case = TestCase::from_sequence(&seq).unwrap().unwrap();
             let geometry = ObjectGeometry::new(&case.object).unwrap();
-            let options = ProtocolOptions { vertex_stride: 20, penetration_stride: 20, ..Default::default() };
+            let options =
+                ProtocolOptions { vertex_stride: 20, penetration_stride: 20, ..Default::default() };
             let s = score(&body, &case, &geometry, &seq, &options).unwrap();
-            assert_eq!((s.mpjpe_cm, s.mpvpe_cm, s.hand_error_cm, s.object_error_cm), (0.0, 0.0, 0.0, 0.0));
+            assert_eq!(
+                (s.mpjpe_cm, s.mpvpe_cm, s.hand_error_cm, s.object_error_cm),
+                (0.0, 0.0, 0.0, 0.0)
+            );
             assert_eq!(s.contact.false_positive + s.contact.false_negative, 0);
             assert!(s.contact.true_positive > 0, "the recording has contacts");
             assert!(s.success.success, "{:?}", s.success);
@@ -372,7 +541,12 @@ mod tests {
             let mut moved = seq.clone();
             moved.poses.iter_mut().for_each(|p| p.root_translation.x += 0.1);
             let m = score(&body, &case, &geometry, &moved, &options).unwrap();
-            assert!((m.mpjpe_cm - 10.0).abs() < 1e-3 && (m.mpvpe_cm - 10.0).abs() < 1e-3, "{} {}", m.mpjpe_cm, m.mpvpe_cm);
+            assert!(
+                (m.mpjpe_cm - 10.0).abs() < 1e-3 && (m.mpvpe_cm - 10.0).abs() < 1e-3,
+                "{} {}",
+                m.mpjpe_cm,
+                m.mpvpe_cm
+            );
             checked += 1;
             if checked == 2 {
                 break;

@@ -7,11 +7,19 @@
 use crate::data::sequence::HandUse;
 use crate::error::{Error, Result};
 use crate::eval::metrics::ContactCounts;
-pub use crate::eval::scores::{CategorySuccess, HandControl, MethodSummary, PairedDifference, ResultsReport, Retrieval, SampleScores, BOOTSTRAP_RESAMPLES};
+pub use crate::eval::scores::{
+    CategorySuccess, HandControl, MethodSummary, PairedDifference, ResultsReport, Retrieval,
+    SampleScores, BOOTSTRAP_RESAMPLES,
+};
 
 fn mean(xs: impl Iterator<Item = f32>) -> f32 {
-    let (s, n) = xs.filter(|x| x.is_finite()).fold((0.0f64, 0usize), |(s, n), x| (s + x as f64, n + 1));
-    if n == 0 { f32::NAN } else { (s / n as f64) as f32 }
+    let (s, n) =
+        xs.filter(|x| x.is_finite()).fold((0.0f64, 0usize), |(s, n), x| (s + x as f64, n + 1));
+    if n == 0 {
+        f32::NAN
+    } else {
+        (s / n as f64) as f32
+    }
 }
 
 /// Aggregates a method's samples: the main numbers over the seen categories, success and hand
@@ -40,7 +48,11 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
         let c = match per_category.iter_mut().find(|c| c.category == s.category) {
             Some(c) => c,
             None => {
-                per_category.push(CategorySuccess { category: s.category.clone(), held_out: s.held_out, ..Default::default() });
+                per_category.push(CategorySuccess {
+                    category: s.category.clone(),
+                    held_out: s.held_out,
+                    ..Default::default()
+                });
                 per_category.last_mut().expect("just pushed")
             }
         };
@@ -68,7 +80,8 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
         penetration_cm: mean(seen.iter().map(|s| s.penetration_cm)),
         penetration_frequency: mean(seen.iter().map(|s| s.penetration_frequency)),
         jitter_m_s2: mean(seen.iter().map(|s| s.jitter_m_s2)),
-        success_rate: seen.iter().filter(|s| s.success.success).count() as f32 / seen.len().max(1) as f32,
+        success_rate: seen.iter().filter(|s| s.success.success).count() as f32
+            / seen.len().max(1) as f32,
         seconds_per_sample: seen.iter().map(|s| s.seconds).sum::<f64>() / seen.len().max(1) as f64,
         retrieval: None,
         hand_control,
@@ -91,13 +104,29 @@ pub fn merge(base: ResultsReport, new: ResultsReport) -> Result<ResultsReport> {
     };
     differs("dataset", &base.dataset, &new.dataset)?;
     differs("protocol", &base.protocol, &new.protocol)?;
-    differs("evaluator", &base.evaluator.clone().unwrap_or_default(), &new.evaluator.clone().unwrap_or_default())?;
+    differs(
+        "evaluator",
+        &base.evaluator.clone().unwrap_or_default(),
+        &new.evaluator.clone().unwrap_or_default(),
+    )?;
     // The recorded clips scored against themselves fingerprint the corpus: the same sequences,
     // frame counts, contact distances and penetration, or the pairs would not be pairs.
-    let recorded = |r: &ResultsReport| -> Vec<(String, usize, usize)> { r.samples.first().map(|(_, s)| s.iter().map(|x| (x.id.clone(), x.sample, x.frames_compared)).collect()).unwrap_or_default() };
-    let close = |a: f32, b: f32| (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-4 * (1.0 + a.abs());
+    let recorded = |r: &ResultsReport| -> Vec<(String, usize, usize)> {
+        r.samples
+            .first()
+            .map(|(_, s)| s.iter().map(|x| (x.id.clone(), x.sample, x.frames_compared)).collect())
+            .unwrap_or_default()
+    };
+    let close =
+        |a: f32, b: f32| (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-4 * (1.0 + a.abs());
     let same_values = match (base.samples.first(), new.samples.first()) {
-        (Some((_, a)), Some((_, b))) => a.iter().zip(b).all(|(x, y)| close(x.penetration_cm, y.penetration_cm) && close(x.contact_distance_cm.unwrap_or(f32::NAN), y.contact_distance_cm.unwrap_or(f32::NAN))),
+        (Some((_, a)), Some((_, b))) => a.iter().zip(b).all(|(x, y)| {
+            close(x.penetration_cm, y.penetration_cm)
+                && close(
+                    x.contact_distance_cm.unwrap_or(f32::NAN),
+                    y.contact_distance_cm.unwrap_or(f32::NAN),
+                )
+        }),
         _ => true,
     };
     if recorded(&base) != recorded(&new) || !same_values {
@@ -105,7 +134,12 @@ pub fn merge(base: ResultsReport, new: ResultsReport) -> Result<ResultsReport> {
     }
     let mut out = base;
     for m in new.methods {
-        let scores = new.samples.iter().find(|(n, _)| *n == m.method).map(|(_, s)| s.clone()).unwrap_or_default();
+        let scores = new
+            .samples
+            .iter()
+            .find(|(n, _)| *n == m.method)
+            .map(|(_, s)| s.clone())
+            .unwrap_or_default();
         match out.methods.iter().position(|x| x.method == m.method) {
             Some(i) => out.methods[i] = m.clone(),
             None => out.methods.push(m.clone()),
@@ -115,23 +149,39 @@ pub fn merge(base: ResultsReport, new: ResultsReport) -> Result<ResultsReport> {
             None => out.samples.push((m.method.clone(), scores)),
         }
     }
-    out.command = if out.command.is_empty() { new.command } else { format!("{}` then `{}", out.command, new.command) };
+    out.command = if out.command.is_empty() {
+        new.command
+    } else {
+        format!("{}` then `{}", out.command, new.command)
+    };
     Ok(out)
 }
 
 fn f(x: f32, digits: usize) -> String {
-    if x.is_finite() { format!("{x:.digits$}") } else { "–".into() }
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        "–".into()
+    }
 }
 
 fn pct(n: usize, d: usize) -> String {
-    if d == 0 { "–".into() } else { format!("{:.0}% ({n}/{d})", 100.0 * n as f64 / d as f64) }
+    if d == 0 {
+        "–".into()
+    } else {
+        format!("{:.0}% ({n}/{d})", 100.0 * n as f64 / d as f64)
+    }
 }
 
 /// docs/results.md: the protocol, then the tables (ground truth first as the reference row).
 /// `value(method) − value(reference)` over the seen-category samples present in both (matched
 /// by sequence id and sample index); pairs where either value is not finite are skipped.
 /// `None` with no pair.
-pub fn paired_difference(method: &[SampleScores], reference: &[SampleScores], value: impl Fn(&SampleScores) -> Option<f64>) -> Option<PairedDifference> {
+pub fn paired_difference(
+    method: &[SampleScores],
+    reference: &[SampleScores],
+    value: impl Fn(&SampleScores) -> Option<f64>,
+) -> Option<PairedDifference> {
     let d: Vec<f64> = method
         .iter()
         .filter(|m| !m.held_out)
@@ -147,7 +197,9 @@ pub fn paired_difference(method: &[SampleScores], reference: &[SampleScores], va
     let n = d.len();
     let mean = d.iter().sum::<f64>() / n as f64;
     let mut rng = crate::rng::SplitMix64::new(0);
-    let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES).map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64).collect();
+    let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+        .map(|_| (0..n).map(|_| d[rng.below(n as u64) as usize]).sum::<f64>() / n as f64)
+        .collect();
     Some(PairedDifference::from_resamples(mean, means, n))
 }
 
@@ -159,15 +211,24 @@ fn paired_table(r: &ResultsReport, reference: &str) -> String {
     let cell = PairedDifference::cell;
     let mut s = format!("## Paired differences against {reference}\n\nEach method minus {reference} on the same seen-category test samples (same sequence, same sample index), the mean with a 95 % bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the pairs); • marks intervals that exclude 0. Lower is better for the distances, higher for success and F1.\n\n| method | pairs | Δ MPJPE (cm) | Δ hand error (cm) | Δ contact distance (cm) | Δ penetration (cm) | Δ contact F1 per sample | Δ success (points) |\n|---|---|---|---|---|---|---|---|\n");
     for (name, samples) in r.samples.iter().filter(|(n, _)| n != reference && n != "recorded") {
-        let pairs = paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)).map_or(0, |d| d.pairs);
+        let pairs =
+            paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)).map_or(0, |d| d.pairs);
         s.push_str(&format!(
             "| {name} | {pairs} | {} | {} | {} | {} | {} | {} |\n",
             cell(paired_difference(samples, base, |x| Some(x.mpjpe_cm as f64)), 1.0, 1),
             cell(paired_difference(samples, base, |x| Some(x.hand_error_cm as f64)), 1.0, 1),
-            cell(paired_difference(samples, base, |x| x.contact_distance_cm.map(|v| v as f64)), 1.0, 1),
+            cell(
+                paired_difference(samples, base, |x| x.contact_distance_cm.map(|v| v as f64)),
+                1.0,
+                1
+            ),
             cell(paired_difference(samples, base, |x| Some(x.penetration_cm as f64)), 1.0, 2),
             cell(paired_difference(samples, base, |x| Some(x.contact.f1() as f64)), 1.0, 3),
-            cell(paired_difference(samples, base, |x| Some(x.success.success as u8 as f64)), 100.0, 0),
+            cell(
+                paired_difference(samples, base, |x| Some(x.success.success as u8 as f64)),
+                100.0,
+                0
+            ),
         ));
     }
     s.push('\n');
@@ -177,7 +238,11 @@ fn paired_table(r: &ResultsReport, reference: &str) -> String {
 /// docs/results.md. `reference`: the method (or comma-separated methods) the paired differences
 /// are taken against (default: the first method).
 pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
-    let command = if r.command.is_empty() { "(the command was not recorded in this results.json)" } else { r.command.as_str() };
+    let command = if r.command.is_empty() {
+        "(the command was not recorded in this results.json)"
+    } else {
+        r.command.as_str()
+    };
     let mut s = String::new();
     s.push_str("# Results\n\n");
     s.push_str(&format!(
@@ -205,24 +270,44 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
     for m in &rows {
         s.push_str(&format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            m.method, m.samples, f(m.mpjpe_cm, 1), f(m.mpvpe_cm, 1), f(m.hand_error_cm, 1), f(m.object_error_cm, 1), f(m.contact_distance_cm, 1),
-            f(m.contact_precision, 3), f(m.contact_recall, 3), f(m.contact_f1, 3), f(m.contact_accuracy, 3)
+            m.method,
+            m.samples,
+            f(m.mpjpe_cm, 1),
+            f(m.mpvpe_cm, 1),
+            f(m.hand_error_cm, 1),
+            f(m.object_error_cm, 1),
+            f(m.contact_distance_cm, 1),
+            f(m.contact_precision, 3),
+            f(m.contact_recall, 3),
+            f(m.contact_f1, 3),
+            f(m.contact_accuracy, 3)
         ));
     }
     s.push_str("\n## Table 2 — physical plausibility and text–motion agreement\n\n| method | penetration (cm) ↓ | penetration frequency ↓ | jitter (m/s²) ↓ | R-precision top-1 / 2 / 3 ↑ | MM distance ↓ | FID ↓ | diversity → | success ↑ | s per sample |\n|---|---|---|---|---|---|---|---|---|---|\n");
     for m in &rows {
         let (rp, mm, fid, div) = match &m.retrieval {
-            Some(x) => (x.r_precision.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" / "), f(x.multimodal_distance, 3), format!("{:.3}", x.fid), f(x.diversity, 3)),
+            Some(x) => (
+                x.r_precision.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>().join(" / "),
+                f(x.multimodal_distance, 3),
+                format!("{:.3}", x.fid),
+                f(x.diversity, 3),
+            ),
             None => ("–".into(), "–".into(), "–".into(), "–".into()),
         };
         s.push_str(&format!(
             "| {} | {} | {} | {} | {rp} | {mm} | {fid} | {div} | {} | {:.1} |\n",
-            m.method, f(m.penetration_cm, 2), f(m.penetration_frequency, 3), f(m.jitter_m_s2, 1), f(m.success_rate * 100.0, 0) + "%", m.seconds_per_sample
+            m.method,
+            f(m.penetration_cm, 2),
+            f(m.penetration_frequency, 3),
+            f(m.jitter_m_s2, 1),
+            f(m.success_rate * 100.0, 0) + "%",
+            m.seconds_per_sample
         ));
     }
     s.push_str("\ns per sample: wall-clock seconds of one generation on the machine that ran the evaluation, under whatever else it was running then (methods evaluated together share its cores); compare it only between methods of one `giraf eval` run.\n");
     s.push_str("\n## Table 3 — generalisation: success per category (test placements and scales are outside the training ranges; the closet is never seen in training)\n\n");
-    let cats: Vec<(String, bool)> = r.ground_truth.per_category.iter().map(|c| (c.category.clone(), c.held_out)).collect();
+    let cats: Vec<(String, bool)> =
+        r.ground_truth.per_category.iter().map(|c| (c.category.clone(), c.held_out)).collect();
     s.push_str("| method |");
     for (c, held) in &cats {
         s.push_str(&format!(" {c}{} |", if *held { " (held out)" } else { "" }));
@@ -241,8 +326,16 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
     s.push_str("\nSuccess = reach ∧ a hand within 2 cm of the part on ≥ 6 frames ∧ the part moved ≥ 25 % of its range the way the text asks first (open for open / open-close / put-in / take-out, close for close); `eval::success`.\n\n");
     s.push_str("## Hand control\n\nFor texts that name the hand(s): how often the clip uses them (a hand is used when its nearest effector is within 5 cm of the part on ≥ 6 frames), and how often it uses exactly them.\n\n| method | left: named used / only | right: named used / only | both: named used / only |\n|---|---|---|---|\n");
     for m in &rows {
-        let h = |c: &HandControl| format!("{} / {}", pct(c.named_used, c.samples), pct(c.only_named, c.samples));
-        s.push_str(&format!("| {} | {} | {} | {} |\n", m.method, h(&m.hand_control[0]), h(&m.hand_control[1]), h(&m.hand_control[2])));
+        let h = |c: &HandControl| {
+            format!("{} / {}", pct(c.named_used, c.samples), pct(c.only_named, c.samples))
+        };
+        s.push_str(&format!(
+            "| {} | {} | {} | {} |\n",
+            m.method,
+            h(&m.hand_control[0]),
+            h(&m.hand_control[1]),
+            h(&m.hand_control[2])
+        ));
     }
     s.push('\n');
     let references = reference_names(r, reference);
@@ -276,7 +369,15 @@ mod tests {
     use super::*;
     use crate::eval::success::SuccessReport;
 
-    fn sample(category: &str, held_out: bool, mpjpe: f32, contact: ContactCounts, hands: HandUse, used: [bool; 2], success: bool) -> SampleScores {
+    fn sample(
+        category: &str,
+        held_out: bool,
+        mpjpe: f32,
+        contact: ContactCounts,
+        hands: HandUse,
+        used: [bool; 2],
+        success: bool,
+    ) -> SampleScores {
         SampleScores {
             id: format!("{category}-{mpjpe}"),
             category: category.into(),
@@ -295,7 +396,18 @@ mod tests {
             penetration_cm: 0.5,
             penetration_frequency: 0.1,
             jitter_m_s2: 2.0,
-            success: SuccessReport { reach: true, contact: success, direction: success, held: true, success, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, unheld_travel_fraction: 0.0, interaction_frames: 1 },
+            success: SuccessReport {
+                reach: true,
+                contact: success,
+                direction: success,
+                held: true,
+                success,
+                min_hand_distance_m: 0.0,
+                contact_frames: 0,
+                moved_fraction: 0.0,
+                unheld_travel_fraction: 0.0,
+                interaction_frames: 1,
+            },
             hands_named: hands,
             hands_used: used,
             seconds: 1.0,
@@ -306,7 +418,12 @@ mod tests {
     /// control counts "named used" and "only named" separately; success is per category.
     #[test]
     fn summary_pools_and_separates_the_held_out_category() {
-        let c = |tp, fp, tn, fn_| ContactCounts { true_positive: tp, false_positive: fp, true_negative: tn, false_negative: fn_ };
+        let c = |tp, fp, tn, fn_| ContactCounts {
+            true_positive: tp,
+            false_positive: fp,
+            true_negative: tn,
+            false_negative: fn_,
+        };
         let scores = vec![
             sample("drawer", false, 10.0, c(9, 1, 0, 0), HandUse::Left, [true, true], true),
             sample("drawer", false, 20.0, c(1, 0, 10, 9), HandUse::Left, [true, false], false),
@@ -317,10 +434,19 @@ mod tests {
         assert_eq!(m.samples, 3);
         assert!((m.mpjpe_cm - 20.0).abs() < 1e-5, "held out excluded: {}", m.mpjpe_cm);
         // Pooled: TP 10, FP 1, FN 9 → P 10/11, R 10/19.
-        assert!((m.contact_precision - 10.0 / 11.0).abs() < 1e-6 && (m.contact_recall - 10.0 / 19.0).abs() < 1e-6);
-        assert_eq!((m.hand_control[0].samples, m.hand_control[0].named_used, m.hand_control[0].only_named), (2, 2, 1));
+        assert!(
+            (m.contact_precision - 10.0 / 11.0).abs() < 1e-6
+                && (m.contact_recall - 10.0 / 19.0).abs() < 1e-6
+        );
+        assert_eq!(
+            (m.hand_control[0].samples, m.hand_control[0].named_used, m.hand_control[0].only_named),
+            (2, 2, 1)
+        );
         assert_eq!((m.hand_control[2].samples, m.hand_control[2].named_used), (1, 0));
-        assert_eq!(m.hand_control[1].samples, 0, "the held-out right-hand sample is not in hand control");
+        assert_eq!(
+            m.hand_control[1].samples, 0,
+            "the held-out right-hand sample is not in hand control"
+        );
         assert!((m.success_rate - 2.0 / 3.0).abs() < 1e-6);
         let closet = m.per_category.iter().find(|c| c.category == "closet").unwrap();
         assert!(closet.held_out && closet.success == 1 && closet.samples == 1);
@@ -332,16 +458,48 @@ mod tests {
     #[test]
     fn paired_differences_match_hand_made_cases() {
         let c = ContactCounts::default();
-        let base: Vec<SampleScores> = (0..10).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 10.0 + i as f32, c, HandUse::Left, [true, false], i % 2 == 0) }).collect();
-        let mut shifted: Vec<SampleScores> = base.iter().map(|b| SampleScores { mpjpe_cm: b.mpjpe_cm + 2.0, ..b.clone() }).collect();
+        let base: Vec<SampleScores> = (0..10)
+            .map(|i| SampleScores {
+                id: format!("s{i}"),
+                ..sample(
+                    "drawer",
+                    false,
+                    10.0 + i as f32,
+                    c,
+                    HandUse::Left,
+                    [true, false],
+                    i % 2 == 0,
+                )
+            })
+            .collect();
+        let mut shifted: Vec<SampleScores> =
+            base.iter().map(|b| SampleScores { mpjpe_cm: b.mpjpe_cm + 2.0, ..b.clone() }).collect();
         shifted.push(SampleScores { id: "only-here".into(), ..base[0].clone() });
-        shifted.push(SampleScores { id: "s1".into(), held_out: true, mpjpe_cm: 1e6, ..base[1].clone() });
+        shifted.push(SampleScores {
+            id: "s1".into(),
+            held_out: true,
+            mpjpe_cm: 1e6,
+            ..base[1].clone()
+        });
         let d = paired_difference(&shifted, &base, |x| Some(x.mpjpe_cm as f64)).unwrap();
         assert_eq!(d.pairs, 10);
-        assert!((d.mean - 2.0).abs() < 1e-9 && (d.lo - 2.0).abs() < 1e-9 && (d.hi - 2.0).abs() < 1e-9, "{d:?}");
-        let noisy: Vec<SampleScores> = base.iter().enumerate().map(|(i, b)| SampleScores { mpjpe_cm: b.mpjpe_cm + if i % 2 == 0 { 3.0 } else { -1.0 }, ..b.clone() }).collect();
+        assert!(
+            (d.mean - 2.0).abs() < 1e-9 && (d.lo - 2.0).abs() < 1e-9 && (d.hi - 2.0).abs() < 1e-9,
+            "{d:?}"
+        );
+        let noisy: Vec<SampleScores> = base
+            .iter()
+            .enumerate()
+            .map(|(i, b)| SampleScores {
+                mpjpe_cm: b.mpjpe_cm + if i % 2 == 0 { 3.0 } else { -1.0 },
+                ..b.clone()
+            })
+            .collect();
         let d = paired_difference(&noisy, &base, |x| Some(x.mpjpe_cm as f64)).unwrap();
-        assert!((d.mean - 1.0).abs() < 1e-9 && d.lo < 1.0 && d.hi > 1.0 && d.lo >= -1.0 && d.hi <= 3.0, "{d:?}");
+        assert!(
+            (d.mean - 1.0).abs() < 1e-9 && d.lo < 1.0 && d.hi > 1.0 && d.lo >= -1.0 && d.hi <= 3.0,
+            "{d:?}"
+        );
         assert!(paired_difference(&noisy, &base, |_| None).is_none());
     }
 
@@ -349,9 +507,20 @@ mod tests {
     /// results.md, with the paired table against the first method.
     #[test]
     fn report_round_trips_through_json() {
-        let c = ContactCounts { true_positive: 1, false_positive: 0, true_negative: 3, false_negative: 1 };
-        let a: Vec<SampleScores> = (0..4).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true) }).collect();
-        let b: Vec<SampleScores> = a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + 1.0, ..x.clone() }).collect();
+        let c = ContactCounts {
+            true_positive: 1,
+            false_positive: 0,
+            true_negative: 3,
+            false_negative: 1,
+        };
+        let a: Vec<SampleScores> = (0..4)
+            .map(|i| SampleScores {
+                id: format!("s{i}"),
+                ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true)
+            })
+            .collect();
+        let b: Vec<SampleScores> =
+            a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + 1.0, ..x.clone() }).collect();
         let mut gt = summarize("recorded", &a);
         gt.contact_distance_cm = f32::NAN;
         let report = ResultsReport {
@@ -360,7 +529,10 @@ mod tests {
             protocol: serde_json::json!({}),
             evaluator: None,
             ground_truth: gt,
-            methods: vec![summarize("one", &a), MethodSummary { model: "m".into(), ..summarize("two", &b) }],
+            methods: vec![
+                summarize("one", &a),
+                MethodSummary { model: "m".into(), ..summarize("two", &b) },
+            ],
             samples: vec![("recorded".into(), a.clone()), ("one".into(), a), ("two".into(), b)],
         };
         let json = serde_json::to_string(&report).unwrap();
@@ -368,10 +540,19 @@ mod tests {
         assert!(back.ground_truth.contact_distance_cm.is_nan());
         let md = markdown(&back, None);
         assert_eq!(md, markdown(&report, None));
-        assert!(md.contains("## Paired differences against one") && md.contains("| two | 4 | +1.0 [+1.0, +1.0] •"), "{md}");
+        assert!(
+            md.contains("## Paired differences against one")
+                && md.contains("| two | 4 | +1.0 [+1.0, +1.0] •"),
+            "{md}"
+        );
         assert!(md.contains("giraf eval --test"));
         let both = markdown(&back, Some("one, two"));
-        assert!(both.contains("## Paired differences against one") && both.contains("## Paired differences against two") && both.contains("| one | 4 | -1.0 [-1.0, -1.0] •"), "{both}");
+        assert!(
+            both.contains("## Paired differences against one")
+                && both.contains("## Paired differences against two")
+                && both.contains("| one | 4 | -1.0 [-1.0, -1.0] •"),
+            "{both}"
+        );
     }
 
     /// Appending adds a method with its samples, replaces one of the same name in place, and
@@ -379,8 +560,15 @@ mod tests {
     #[test]
     fn merge_appends_replaces_and_refuses_other_protocols() {
         let c = ContactCounts::default();
-        let a: Vec<SampleScores> = (0..3).map(|i| SampleScores { id: format!("s{i}"), ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true) }).collect();
-        let shift = |d: f32| -> Vec<SampleScores> { a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + d, ..x.clone() }).collect() };
+        let a: Vec<SampleScores> = (0..3)
+            .map(|i| SampleScores {
+                id: format!("s{i}"),
+                ..sample("drawer", false, 5.0 + i as f32, c, HandUse::Left, [true, false], true)
+            })
+            .collect();
+        let shift = |d: f32| -> Vec<SampleScores> {
+            a.iter().map(|x| SampleScores { mpjpe_cm: x.mpjpe_cm + d, ..x.clone() }).collect()
+        };
         let report = |methods: &[(&str, Vec<SampleScores>)], command: &str| ResultsReport {
             command: command.into(),
             dataset: serde_json::json!({ "dir": "d" }),
@@ -388,14 +576,26 @@ mod tests {
             evaluator: None,
             ground_truth: summarize("recorded", &a),
             methods: methods.iter().map(|(n, s)| summarize(n, s)).collect(),
-            samples: std::iter::once(("recorded".to_string(), a.clone())).chain(methods.iter().map(|(n, s)| (n.to_string(), s.clone()))).collect(),
+            samples: std::iter::once(("recorded".to_string(), a.clone()))
+                .chain(methods.iter().map(|(n, s)| (n.to_string(), s.clone())))
+                .collect(),
         };
         let base = report(&[("one", shift(0.0)), ("two", shift(1.0))], "giraf eval A");
-        let merged = merge(base.clone(), report(&[("three", shift(3.0)), ("one", shift(10.0))], "giraf eval B --append")).unwrap();
+        let merged = merge(
+            base.clone(),
+            report(&[("three", shift(3.0)), ("one", shift(10.0))], "giraf eval B --append"),
+        )
+        .unwrap();
         let names: Vec<&str> = merged.methods.iter().map(|m| m.method.as_str()).collect();
         assert_eq!(names, ["one", "two", "three"]);
-        assert_eq!(merged.samples.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(), ["recorded", "one", "two", "three"]);
-        assert!((merged.methods[0].mpjpe_cm - 16.0).abs() < 1e-5 && (merged.samples[1].1[0].mpjpe_cm - 15.0).abs() < 1e-5);
+        assert_eq!(
+            merged.samples.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>(),
+            ["recorded", "one", "two", "three"]
+        );
+        assert!(
+            (merged.methods[0].mpjpe_cm - 16.0).abs() < 1e-5
+                && (merged.samples[1].1[0].mpjpe_cm - 15.0).abs() < 1e-5
+        );
         assert!((merged.methods[2].mpjpe_cm - 9.0).abs() < 1e-5);
         assert_eq!(merged.command, "giraf eval A` then `giraf eval B --append");
         let mut other = report(&[("three", shift(3.0))], "x");

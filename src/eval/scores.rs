@@ -164,7 +164,13 @@ impl PairedDifference {
     /// A results.md cell: "+mean [+lo, +hi]", with • when the interval excludes 0.
     pub fn cell(d: Option<Self>, scale: f64, digits: usize) -> String {
         match d {
-            Some(d) => format!("{:+.digits$} [{:+.digits$}, {:+.digits$}]{}", d.mean * scale, d.lo * scale, d.hi * scale, if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }),
+            Some(d) => format!(
+                "{:+.digits$} [{:+.digits$}, {:+.digits$}]{}",
+                d.mean * scale,
+                d.lo * scale,
+                d.hi * scale,
+                if d.lo > 0.0 || d.hi < 0.0 { " •" } else { "" }
+            ),
             None => "–".into(),
         }
     }

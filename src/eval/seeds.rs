@@ -4,17 +4,20 @@
 //! budget two seeds of one config differ by as much as any two methods do, and the single-run
 //! paired intervals in `results` see only test-sample noise, so these tables put the runs of a
 //! config together: their mean and spread, and differences whose interval also resamples runs.
-use crate::eval::scores::{MethodSummary, PairedDifference, ResultsReport, SampleScores, BOOTSTRAP_RESAMPLES};
+use crate::eval::scores::{
+    MethodSummary, PairedDifference, ResultsReport, SampleScores, BOOTSTRAP_RESAMPLES,
+};
 
 const SEED_SUFFIX: &str = "-seed";
 
 /// `ours-1000-seed1` → `ours-1000`; a name without a `-seed<digits>` suffix is its own stem.
 pub fn seed_stem(name: &str) -> &str {
     match name.rfind(SEED_SUFFIX) {
-        Some(i) if i > 0 && {
-            let digits = &name[i + SEED_SUFFIX.len()..];
-            !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
-        } =>
+        Some(i)
+            if i > 0 && {
+                let digits = &name[i + SEED_SUFFIX.len()..];
+                !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
+            } =>
         {
             &name[..i]
         }
@@ -25,7 +28,10 @@ pub fn seed_stem(name: &str) -> &str {
 /// A methods-table description without its leading "`RUN_DIR`: " (`protocol::Method::describe`):
 /// the runs of one config live in different directories.
 fn config_description(model: &str) -> &str {
-    model.strip_prefix('`').and_then(|rest| rest.split_once("`: ")).map_or(model, |(_, config)| config)
+    model
+        .strip_prefix('`')
+        .and_then(|rest| rest.split_once("`: "))
+        .map_or(model, |(_, config)| config)
 }
 
 /// One config's runs, in the report's order.
@@ -41,7 +47,9 @@ pub fn seed_groups(r: &ResultsReport) -> Vec<SeedGroup<'_>> {
     let mut groups: Vec<SeedGroup<'_>> = Vec::new();
     for m in &r.methods {
         let stem = seed_stem(&m.method);
-        match groups.iter_mut().find(|g| g.stem == stem && config_description(&g.runs[0].model) == config_description(&m.model)) {
+        match groups.iter_mut().find(|g| {
+            g.stem == stem && config_description(&g.runs[0].model) == config_description(&m.model)
+        }) {
             Some(g) => g.runs.push(m),
             None => groups.push(SeedGroup { stem: stem.to_string(), runs: vec![m] }),
         }
@@ -55,7 +63,11 @@ pub fn seed_groups(r: &ResultsReport) -> Vec<SeedGroup<'_>> {
 /// resample draws the runs of each group with replacement, then the samples with replacement.
 /// With two runs a group the run level underestimates seed variance (the resampled mean of two
 /// runs varies half as much as a new pair of runs would), but it is no longer blind to it.
-pub fn seed_level_difference(method: &[&[SampleScores]], reference: &[&[SampleScores]], value: impl Fn(&SampleScores) -> Option<f64>) -> Option<PairedDifference> {
+pub fn seed_level_difference(
+    method: &[&[SampleScores]],
+    reference: &[&[SampleScores]],
+    value: impl Fn(&SampleScores) -> Option<f64>,
+) -> Option<PairedDifference> {
     let first = method.first()?;
     reference.first()?;
     let lookup = |run: &[SampleScores], s: &SampleScores| -> Option<f64> {
@@ -80,7 +92,8 @@ pub fn seed_level_difference(method: &[&[SampleScores]], reference: &[&[SampleSc
         keys.iter()
             .map(|&k| {
                 let (m, r) = &rows[k];
-                mr.iter().map(|&i| m[i]).sum::<f64>() / mr.len() as f64 - rr.iter().map(|&i| r[i]).sum::<f64>() / rr.len() as f64
+                mr.iter().map(|&i| m[i]).sum::<f64>() / mr.len() as f64
+                    - rr.iter().map(|&i| r[i]).sum::<f64>() / rr.len() as f64
             })
             .sum::<f64>()
             / keys.len() as f64
@@ -90,7 +103,8 @@ pub fn seed_level_difference(method: &[&[SampleScores]], reference: &[&[SampleSc
     let all_r: Vec<usize> = (0..reference.len()).collect();
     let mean = stat(&all_keys, &all_m, &all_r);
     let mut rng = crate::rng::SplitMix64::new(0);
-    let mut draw = |len: usize| -> Vec<usize> { (0..len).map(|_| rng.below(len as u64) as usize).collect() };
+    let mut draw =
+        |len: usize| -> Vec<usize> { (0..len).map(|_| rng.below(len as u64) as usize).collect() };
     let means: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
         .map(|_| {
             let (mr, rr) = (draw(method.len()), draw(reference.len()));
@@ -100,8 +114,17 @@ pub fn seed_level_difference(method: &[&[SampleScores]], reference: &[&[SampleSc
     Some(PairedDifference::from_resamples(mean, means, n))
 }
 
-fn spread(runs: &[&MethodSummary], value: impl Fn(&MethodSummary) -> Option<f64>, digits: usize, scale: f64, unit: &str) -> String {
-    let v: Vec<f64> = runs.iter().map(|m| value(m).filter(|x| x.is_finite()).map_or(f64::NAN, |x| x * scale)).collect();
+fn spread(
+    runs: &[&MethodSummary],
+    value: impl Fn(&MethodSummary) -> Option<f64>,
+    digits: usize,
+    scale: f64,
+    unit: &str,
+) -> String {
+    let v: Vec<f64> = runs
+        .iter()
+        .map(|m| value(m).filter(|x| x.is_finite()).map_or(f64::NAN, |x| x * scale))
+        .collect();
     if v.iter().any(|x| x.is_nan()) {
         return "–".into();
     }
@@ -140,12 +163,20 @@ pub fn markdown(r: &ResultsReport, reference: &str) -> String {
         s.push('\n');
         return s;
     };
-    let compared: Vec<&SeedGroup<'_>> = groups.iter().filter(|g| g.runs.len() > 1 && !std::ptr::eq(*g, base)).collect();
+    let compared: Vec<&SeedGroup<'_>> =
+        groups.iter().filter(|g| g.runs.len() > 1 && !std::ptr::eq(*g, base)).collect();
     if compared.is_empty() {
         s.push('\n');
         return s;
     }
-    let scores = |g: &SeedGroup<'_>| -> Vec<&[SampleScores]> { g.runs.iter().filter_map(|m| r.samples.iter().find(|(n, _)| *n == m.method).map(|(_, v)| v.as_slice())).collect() };
+    let scores = |g: &SeedGroup<'_>| -> Vec<&[SampleScores]> {
+        g.runs
+            .iter()
+            .filter_map(|m| {
+                r.samples.iter().find(|(n, _)| *n == m.method).map(|(_, v)| v.as_slice())
+            })
+            .collect()
+    };
     let base_scores = scores(base);
     let cell = PairedDifference::cell;
     s.push_str(&format!(
@@ -156,7 +187,9 @@ pub fn markdown(r: &ResultsReport, reference: &str) -> String {
     ));
     for g in compared {
         let m = scores(g);
-        let d = |value: &dyn Fn(&SampleScores) -> Option<f64>| seed_level_difference(&m, &base_scores, value);
+        let d = |value: &dyn Fn(&SampleScores) -> Option<f64>| {
+            seed_level_difference(&m, &base_scores, value)
+        };
         let pairs = d(&|x| Some(x.mpjpe_cm as f64)).map_or(0, |d| d.pairs);
         s.push_str(&format!(
             "| {} | {} | {pairs} | {} | {} | {} | {} | {} | {} |\n",
@@ -202,7 +235,18 @@ mod tests {
                 penetration_cm: 0.5,
                 penetration_frequency: 0.1,
                 jitter_m_s2: 2.0,
-                success: SuccessReport { reach: true, contact: true, direction: true, held: true, success: true, min_hand_distance_m: 0.0, contact_frames: 0, moved_fraction: 0.0, unheld_travel_fraction: 0.0, interaction_frames: 1 },
+                success: SuccessReport {
+                    reach: true,
+                    contact: true,
+                    direction: true,
+                    held: true,
+                    success: true,
+                    min_hand_distance_m: 0.0,
+                    contact_frames: 0,
+                    moved_fraction: 0.0,
+                    unheld_travel_fraction: 0.0,
+                    interaction_frames: 1,
+                },
                 hands_named: HandUse::None,
                 hands_used: [false; 2],
                 seconds: 1.0,
@@ -230,12 +274,16 @@ mod tests {
         assert_eq!(d.pairs, 20);
         assert!(d.mean.abs() < 1e-9, "{d:?}");
         assert!((d.lo + 5.0).abs() < 1e-9 && (d.hi - 5.0).abs() < 1e-9, "{d:?}");
-        let single = crate::eval::results::paired_difference(&a, &r, |x| Some(x.mpjpe_cm as f64)).unwrap();
+        let single =
+            crate::eval::results::paired_difference(&a, &r, |x| Some(x.mpjpe_cm as f64)).unwrap();
         assert!((single.lo + 5.0).abs() < 1e-9 && (single.hi + 5.0).abs() < 1e-9, "{single:?}");
         // A sample missing from one run drops out for all; no reference run, no difference.
         let mut short = b.clone();
         short.pop();
-        assert_eq!(seed_level_difference(&[&a, &short], &[&r], |x| Some(x.mpjpe_cm as f64)).unwrap().pairs, 19);
+        assert_eq!(
+            seed_level_difference(&[&a, &short], &[&r], |x| Some(x.mpjpe_cm as f64)).unwrap().pairs,
+            19
+        );
         assert!(seed_level_difference(&[&a], &[], |x| Some(x.mpjpe_cm as f64)).is_none());
     }
 
@@ -243,22 +291,70 @@ mod tests {
     /// run's value and the two-level differences against the reference's config.
     #[test]
     fn seed_section_groups_runs_of_one_config() {
-        let (a, b, r0, r1, other) = (scores(|_| 10.0), scores(|_| 20.0), scores(|_| 15.0), scores(|_| 15.0), scores(|_| 99.0));
-        let with_model = |name: &str, s: &[SampleScores], model: &str| MethodSummary { model: model.into(), ..summarize(name, s) };
-        let methods = vec![with_model("ours-1000", &r0, "`/runs/o`: m"), with_model("chois-1000", &a, "`/runs/c`: c"), with_model("ours-1000-seed1", &r1, "`/runs/o1`: m"), with_model("chois-1000-seed1", &b, "`/runs/c1`: c"), with_model("chois-1000-seed2", &other, "`/runs/c2`: another config")];
-        let samples = vec![("ours-1000".to_string(), r0.clone()), ("chois-1000".into(), a), ("ours-1000-seed1".into(), r1), ("chois-1000-seed1".into(), b), ("chois-1000-seed2".into(), other)];
-        let report = ResultsReport { command: String::new(), dataset: serde_json::json!({}), protocol: serde_json::json!({}), evaluator: None, ground_truth: summarize("recorded", &r0), methods, samples };
+        let (a, b, r0, r1, other) = (
+            scores(|_| 10.0),
+            scores(|_| 20.0),
+            scores(|_| 15.0),
+            scores(|_| 15.0),
+            scores(|_| 99.0),
+        );
+        let with_model = |name: &str, s: &[SampleScores], model: &str| MethodSummary {
+            model: model.into(),
+            ..summarize(name, s)
+        };
+        let methods = vec![
+            with_model("ours-1000", &r0, "`/runs/o`: m"),
+            with_model("chois-1000", &a, "`/runs/c`: c"),
+            with_model("ours-1000-seed1", &r1, "`/runs/o1`: m"),
+            with_model("chois-1000-seed1", &b, "`/runs/c1`: c"),
+            with_model("chois-1000-seed2", &other, "`/runs/c2`: another config"),
+        ];
+        let samples = vec![
+            ("ours-1000".to_string(), r0.clone()),
+            ("chois-1000".into(), a),
+            ("ours-1000-seed1".into(), r1),
+            ("chois-1000-seed1".into(), b),
+            ("chois-1000-seed2".into(), other),
+        ];
+        let report = ResultsReport {
+            command: String::new(),
+            dataset: serde_json::json!({}),
+            protocol: serde_json::json!({}),
+            evaluator: None,
+            ground_truth: summarize("recorded", &r0),
+            methods,
+            samples,
+        };
         let groups = seed_groups(&report);
-        let shape: Vec<(&str, usize)> = groups.iter().map(|g| (g.stem.as_str(), g.runs.len())).collect();
+        let shape: Vec<(&str, usize)> =
+            groups.iter().map(|g| (g.stem.as_str(), g.runs.len())).collect();
         assert_eq!(shape, [("ours-1000", 2), ("chois-1000", 2), ("chois-1000", 1)]);
         let md = markdown(&report, "ours-1000");
-        assert!(md.contains("| chois-1000 | chois-1000, chois-1000-seed1 | 15.0 (10.0 / 20.0) |"), "{md}");
+        assert!(
+            md.contains("| chois-1000 | chois-1000, chois-1000-seed1 | 15.0 (10.0 / 20.0) |"),
+            "{md}"
+        );
         assert!(md.contains("| chois-1000 | 2 | 20 | +0.0 [-5.0, +5.0] |"), "{md}");
         assert!(!md.contains("| chois-1000 | 1 |"), "single runs have no seed-level row: {md}");
-        assert!(md.contains("| chois-1000 | chois-1000-seed2 | 99.0 | 1.0 | 3.0 | 0.000 | 0.50 | – | 100% |"), "a single run is its value: {md}");
-        let only_reference = ResultsReport { methods: vec![report.methods[0].clone(), report.methods[2].clone(), report.methods[1].clone()], ..report.clone() };
+        assert!(
+            md.contains(
+                "| chois-1000 | chois-1000-seed2 | 99.0 | 1.0 | 3.0 | 0.000 | 0.50 | – | 100% |"
+            ),
+            "a single run is its value: {md}"
+        );
+        let only_reference = ResultsReport {
+            methods: vec![
+                report.methods[0].clone(),
+                report.methods[2].clone(),
+                report.methods[1].clone(),
+            ],
+            ..report.clone()
+        };
         let md = markdown(&only_reference, "ours-1000");
-        assert!(md.contains("## Across training seeds") && !md.contains("Differences against"), "no Δ table without a second config of several runs: {md}");
+        assert!(
+            md.contains("## Across training seeds") && !md.contains("Differences against"),
+            "no Δ table without a second config of several runs: {md}"
+        );
         let singles = ResultsReport { methods: report.methods[..2].to_vec(), ..report };
         assert_eq!(markdown(&singles, "ours-1000"), "");
     }

@@ -58,8 +58,18 @@ fn yes() -> bool {
     true
 }
 
-pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequence, direction: Direction) -> Result<SuccessReport> {
-    let labels = Labeller::new(skeleton, Some(object), &BpsConfig { num_points: 16, ..BpsConfig::default() })?.label(seq)?;
+pub fn measure(
+    skeleton: &Skeleton,
+    object: &ArticulatedObject,
+    seq: &MotionSequence,
+    direction: Direction,
+) -> Result<SuccessReport> {
+    let labels = Labeller::new(
+        skeleton,
+        Some(object),
+        &BpsConfig { num_points: 16, ..BpsConfig::default() },
+    )?
+    .label(seq)?;
     let per_frame: Vec<f32> = labels.hand_part_distance.iter().map(|h| h[0].min(h[1])).collect();
     let min_hand = per_frame.iter().copied().fold(f32::INFINITY, f32::min);
     let contact_frames = per_frame.iter().filter(|&&d| d <= CONTACT_M).count();
@@ -72,9 +82,29 @@ pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequ
         Direction::Close => s0 - seq.object_states.iter().copied().fold(f32::MAX, f32::min),
     } / range;
     let hands = crate::object::hand_coupling::HandPartDistance::new(skeleton, object)?;
-    let unheld = crate::object::hand_coupling::unheld_travel_fraction(&hands, &seq.poses, &seq.object_states);
-    let (reach, contact, dir, held) = (interaction_frames > 0, contact_frames >= CONTACT_FRAMES, moved >= MOVE_FRACTION, unheld <= MAX_UNHELD_TRAVEL);
-    Ok(SuccessReport { reach, contact, direction: dir, held, success: reach && contact && dir && held, min_hand_distance_m: min_hand, contact_frames, moved_fraction: moved, unheld_travel_fraction: unheld, interaction_frames })
+    let unheld = crate::object::hand_coupling::unheld_travel_fraction(
+        &hands,
+        &seq.poses,
+        &seq.object_states,
+    );
+    let (reach, contact, dir, held) = (
+        interaction_frames > 0,
+        contact_frames >= CONTACT_FRAMES,
+        moved >= MOVE_FRACTION,
+        unheld <= MAX_UNHELD_TRAVEL,
+    );
+    Ok(SuccessReport {
+        reach,
+        contact,
+        direction: dir,
+        held,
+        success: reach && contact && dir && held,
+        min_hand_distance_m: min_hand,
+        contact_frames,
+        moved_fraction: moved,
+        unheld_travel_fraction: unheld,
+        interaction_frames,
+    })
 }
 
 /// 16 prompts worded unlike the training templates (imperatives, other verbs and nouns, the
@@ -82,15 +112,48 @@ pub fn measure(skeleton: &Skeleton, object: &ArticulatedObject, seq: &MotionSequ
 /// [`acceptance_prompts`]: open right, open left, open with both hands, close right from 70 %.
 pub fn paraphrase_prompts() -> Vec<(&'static str, String, Direction, f32)> {
     let rows: [(&str, [&str; 4]); 4] = [
-        ("drawer", ["pull the drawer out using your right hand", "slide the drawer open with the left hand", "go to the drawer and pull it open with both hands", "push the drawer shut with your right hand"]),
-        ("microwave", ["swing the microwave door open with your right hand", "use the left hand to open up the microwave", "step up to the microwave and open its door with both hands", "shut the microwave door using the right hand"]),
-        ("refrigerator", ["swing the fridge door open with your right hand", "pull the refrigerator door open with your left hand", "approach the refrigerator and open it using both hands", "push the fridge door closed with your right hand"]),
-        ("washing_machine", ["open the washer door with your right hand", "with the left hand, pull the washing machine door open", "walk up to the washer and open its door with both hands", "shut the washer door with your right hand"]),
+        (
+            "drawer",
+            [
+                "pull the drawer out using your right hand",
+                "slide the drawer open with the left hand",
+                "go to the drawer and pull it open with both hands",
+                "push the drawer shut with your right hand",
+            ],
+        ),
+        (
+            "microwave",
+            [
+                "swing the microwave door open with your right hand",
+                "use the left hand to open up the microwave",
+                "step up to the microwave and open its door with both hands",
+                "shut the microwave door using the right hand",
+            ],
+        ),
+        (
+            "refrigerator",
+            [
+                "swing the fridge door open with your right hand",
+                "pull the refrigerator door open with your left hand",
+                "approach the refrigerator and open it using both hands",
+                "push the fridge door closed with your right hand",
+            ],
+        ),
+        (
+            "washing_machine",
+            [
+                "open the washer door with your right hand",
+                "with the left hand, pull the washing machine door open",
+                "walk up to the washer and open its door with both hands",
+                "shut the washer door with your right hand",
+            ],
+        ),
     ];
     let mut v = Vec::new();
     for (obj, prompts) in rows {
         for (k, p) in prompts.into_iter().enumerate() {
-            let (direction, start) = if k == 3 { (Direction::Close, 0.7) } else { (Direction::Open, 0.0) };
+            let (direction, start) =
+                if k == 3 { (Direction::Close, 0.7) } else { (Direction::Open, 0.0) };
             v.push((obj, p.to_string(), direction, start));
         }
     }
@@ -101,11 +164,31 @@ pub fn paraphrase_prompts() -> Vec<(&'static str, String, Direction, f32)> {
 /// with both hands, close right from 70 % open). `(object, prompt, direction, start fraction)`.
 pub fn acceptance_prompts() -> Vec<(&'static str, String, Direction, f32)> {
     let mut v = Vec::new();
-    for (obj, phrase) in [("drawer", "the drawer"), ("microwave", "the microwave"), ("refrigerator", "the fridge"), ("washing_machine", "the washing machine")] {
+    for (obj, phrase) in [
+        ("drawer", "the drawer"),
+        ("microwave", "the microwave"),
+        ("refrigerator", "the fridge"),
+        ("washing_machine", "the washing machine"),
+    ] {
         v.push((obj, format!("a person opens {phrase} with the right hand"), Direction::Open, 0.0));
-        v.push((obj, format!("a person opening {phrase} with the left hand"), Direction::Open, 0.0));
-        v.push((obj, format!("a person walks over and opens {phrase} with both hands"), Direction::Open, 0.0));
-        v.push((obj, format!("a person closes {phrase} with the right hand"), Direction::Close, 0.7));
+        v.push((
+            obj,
+            format!("a person opening {phrase} with the left hand"),
+            Direction::Open,
+            0.0,
+        ));
+        v.push((
+            obj,
+            format!("a person walks over and opens {phrase} with both hands"),
+            Direction::Open,
+            0.0,
+        ));
+        v.push((
+            obj,
+            format!("a person closes {phrase} with the right hand"),
+            Direction::Close,
+            0.7,
+        ));
     }
     v
 }
@@ -124,7 +207,8 @@ mod tests {
         let limits = crate::data::limits::JointLimits::new(&rig);
         let mut found = false;
         for seed in 0..12 {
-            let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            let (seq, obj) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
             if seq.action != crate::data::sequence::Action::Open {
                 continue;
             }

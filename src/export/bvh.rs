@@ -21,7 +21,9 @@ use glam::{DMat3, Mat3, Vec3};
 
 use crate::data::MotionSequence;
 use crate::error::{Error, Result};
-use crate::skeleton::{hand_effector_sites, joint_index, EffectorSite, Skeleton, JOINT_NAMES, NUM_JOINTS, PARENTS};
+use crate::skeleton::{
+    hand_effector_sites, joint_index, EffectorSite, Skeleton, JOINT_NAMES, NUM_JOINTS, PARENTS,
+};
 
 /// BVH length units per metre (centimetres).
 pub const BVH_UNITS_PER_METRE: f32 = 100.0;
@@ -37,12 +39,16 @@ const FOOT_END: Vec3 = Vec3::new(0.0, 0.0, 0.05);
 pub fn sequence_to_bvh(skeleton: &Skeleton, seq: &MotionSequence) -> Result<String> {
     seq.validate()?;
     if skeleton.rest_positions.len() != NUM_JOINTS {
-        return Err(Error::invalid(format!("skeleton has {} joints, expected {NUM_JOINTS}", skeleton.rest_positions.len())));
+        return Err(Error::invalid(format!(
+            "skeleton has {} joints, expected {NUM_JOINTS}",
+            skeleton.rest_positions.len()
+        )));
     }
     let offsets = skeleton.rest_offsets();
     let ends = end_sites(skeleton);
-    let children: Vec<Vec<usize>> =
-        (0..NUM_JOINTS).map(|p| (1..NUM_JOINTS).filter(|&j| PARENTS[j] as usize == p).collect()).collect();
+    let children: Vec<Vec<usize>> = (0..NUM_JOINTS)
+        .map(|p| (1..NUM_JOINTS).filter(|&j| PARENTS[j] as usize == p).collect())
+        .collect();
 
     let mut out = String::from("HIERARCHY\n");
     let mut order = Vec::with_capacity(NUM_JOINTS);
@@ -67,7 +73,11 @@ pub fn sequence_to_bvh(skeleton: &Skeleton, seq: &MotionSequence) -> Result<Stri
 
 /// [`sequence_to_bvh`] written to `path` (parent folders are created).
 #[cfg(not(target_arch = "wasm32"))]
-pub fn write_sequence_bvh(path: impl AsRef<std::path::Path>, skeleton: &Skeleton, seq: &MotionSequence) -> Result<()> {
+pub fn write_sequence_bvh(
+    path: impl AsRef<std::path::Path>,
+    skeleton: &Skeleton,
+    seq: &MotionSequence,
+) -> Result<()> {
     crate::error::write_file(path, sequence_to_bvh(skeleton, seq)?.as_bytes())
 }
 
@@ -102,10 +112,19 @@ fn write_joint(
     };
     order.push(j);
     if j == 0 {
-        let _ = writeln!(out, "ROOT {}\n{{\n{pad}\tOFFSET 0.000000 0.000000 0.000000", JOINT_NAMES[j]);
-        let _ = writeln!(out, "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation");
+        let _ =
+            writeln!(out, "ROOT {}\n{{\n{pad}\tOFFSET 0.000000 0.000000 0.000000", JOINT_NAMES[j]);
+        let _ = writeln!(
+            out,
+            "{pad}\tCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+        );
     } else {
-        let _ = writeln!(out, "{pad}JOINT {}\n{pad}{{\n{pad}\tOFFSET {}", JOINT_NAMES[j], v(offsets[j]));
+        let _ = writeln!(
+            out,
+            "{pad}JOINT {}\n{pad}{{\n{pad}\tOFFSET {}",
+            JOINT_NAMES[j],
+            v(offsets[j])
+        );
         let _ = writeln!(out, "{pad}\tCHANNELS 3 Zrotation Xrotation Yrotation");
     }
     for &c in &children[j] {
@@ -182,7 +201,11 @@ mod tests {
                     assert_eq!(tok == "ROOT", joints.is_empty(), "ROOT comes first and once");
                     assert_eq!(next(), "{");
                     assert_eq!(next(), "OFFSET");
-                    let offset = Vec3::new(next().parse().unwrap(), next().parse().unwrap(), next().parse().unwrap());
+                    let offset = Vec3::new(
+                        next().parse().unwrap(),
+                        next().parse().unwrap(),
+                        next().parse().unwrap(),
+                    );
                     let mut channels = Vec::new();
                     if tok != "End" {
                         assert_eq!(next(), "CHANNELS");
@@ -207,7 +230,9 @@ mod tests {
         assert_eq!((next(), next()), ("Frame", "Time:"));
         let frame_time: f32 = next().parse().unwrap();
         let per_frame: usize = joints.iter().map(|j| j.channels.len()).sum();
-        let frames = (0..n).map(|_| (0..per_frame).map(|_| next().parse::<f32>().unwrap()).collect()).collect();
+        let frames = (0..n)
+            .map(|_| (0..per_frame).map(|_| next().parse::<f32>().unwrap()).collect())
+            .collect();
         assert!(t.next().is_none(), "trailing data after the last frame");
         Bvh { joints, frame_time, frames }
     }
@@ -223,9 +248,15 @@ mod tests {
                 for c in &j.channels {
                     let v = *values.next().unwrap();
                     local *= match c.as_str() {
-                        "Xposition" => Affine3A::from_translation(Vec3::X * v / BVH_UNITS_PER_METRE),
-                        "Yposition" => Affine3A::from_translation(Vec3::Y * v / BVH_UNITS_PER_METRE),
-                        "Zposition" => Affine3A::from_translation(Vec3::Z * v / BVH_UNITS_PER_METRE),
+                        "Xposition" => {
+                            Affine3A::from_translation(Vec3::X * v / BVH_UNITS_PER_METRE)
+                        }
+                        "Yposition" => {
+                            Affine3A::from_translation(Vec3::Y * v / BVH_UNITS_PER_METRE)
+                        }
+                        "Zposition" => {
+                            Affine3A::from_translation(Vec3::Z * v / BVH_UNITS_PER_METRE)
+                        }
                         "Xrotation" => Affine3A::from_rotation_x(v.to_radians()),
                         "Yrotation" => Affine3A::from_rotation_y(v.to_radians()),
                         "Zrotation" => Affine3A::from_rotation_z(v.to_radians()),
@@ -260,7 +291,9 @@ mod tests {
         for i in 0..600 {
             let r = tricky_rotation(&mut rng, i);
             let [z, x, y] = euler_zxy_degrees(r);
-            let back = Mat3::from_rotation_z(z.to_radians()) * Mat3::from_rotation_x(x.to_radians()) * Mat3::from_rotation_y(y.to_radians());
+            let back = Mat3::from_rotation_z(z.to_radians())
+                * Mat3::from_rotation_x(x.to_radians())
+                * Mat3::from_rotation_y(y.to_radians());
             assert!(back.abs_diff_eq(r, 2e-5), "case {i}: {r} -> {z} {x} {y} -> {back}");
         }
         assert_eq!(euler_zxy_degrees(Mat3::IDENTITY), [0.0, 0.0, 0.0]);
@@ -284,7 +317,8 @@ mod tests {
         let bvh = parse(&text);
         assert!((bvh.frame_time - 1.0 / seq.fps).abs() < 1e-7);
         assert_eq!(bvh.frames.len(), seq.num_frames());
-        let by_name: HashMap<&str, usize> = bvh.joints.iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
+        let by_name: HashMap<&str, usize> =
+            bvh.joints.iter().enumerate().map(|(i, j)| (j.name.as_str(), i)).collect();
         // 52 joints + 13 end sites (10 fingertips, head, two feet).
         assert_eq!(bvh.joints.len(), NUM_JOINTS + 13);
         assert_eq!(bvh.joints[0].channels.len(), 6);
@@ -299,14 +333,23 @@ mod tests {
             let fk = forward_kinematics(skel, pose);
             for (j, want) in fk.positions().iter().enumerate() {
                 let got = Vec3::from(world[by_name[JOINT_NAMES[j]]].translation);
-                assert!(got.distance(*want) < 1e-3, "frame {k} {}: {got} vs {want}", JOINT_NAMES[j]);
+                assert!(
+                    got.distance(*want) < 1e-3,
+                    "frame {k} {}: {got} vs {want}",
+                    JOINT_NAMES[j]
+                );
             }
             // The fingertip End Sites are the skeleton's fingertips.
             let effectors = fk.hand_effectors(skel);
             for (i, site) in hand_effector_sites().iter().enumerate() {
                 if let EffectorSite::Fingertip { phalanx, tip } = *site {
-                    let got = world[by_name[format!("{}/end", JOINT_NAMES[phalanx]).as_str()]].translation;
-                    assert!(Vec3::from(got).distance(effectors[i]) < 1e-3, "frame {k} {}", FINGERTIP_NAMES[tip]);
+                    let got = world[by_name[format!("{}/end", JOINT_NAMES[phalanx]).as_str()]]
+                        .translation;
+                    assert!(
+                        Vec3::from(got).distance(effectors[i]) < 1e-3,
+                        "frame {k} {}",
+                        FINGERTIP_NAMES[tip]
+                    );
                 }
             }
         }
@@ -321,7 +364,10 @@ mod tests {
         let body = shipped_body();
         let mut seq = synthetic_sequence(&body, 3, None);
         seq.poses[1].rotations[7] = Mat3::ZERO;
-        assert!(sequence_to_bvh(&body.skeleton, &seq).unwrap_err().to_string().contains("left_ankle"));
+        assert!(sequence_to_bvh(&body.skeleton, &seq)
+            .unwrap_err()
+            .to_string()
+            .contains("left_ankle"));
         let mut seq = synthetic_sequence(&body, 3, None);
         seq.foot_contact.pop();
         assert!(sequence_to_bvh(&body.skeleton, &seq).is_err());

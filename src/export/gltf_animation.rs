@@ -31,7 +31,9 @@ use crate::gltf::{Channel, ChannelValues, GlbBuilder, Material, Node, Primitive}
 use crate::object::articulated::split_handle;
 use crate::object::gltf_io::{object_materials, OBJECT_FORMAT_VERSION};
 use crate::object::{ArticulatedObject, JointKind, Placement};
-use crate::skeleton::{hand_effector_sites, EffectorSite, FINGERTIP_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS};
+use crate::skeleton::{
+    hand_effector_sites, EffectorSite, FINGERTIP_NAMES, JOINT_NAMES, NUM_JOINTS, PARENTS,
+};
 
 /// Name of the one animation in the file.
 pub const ANIMATION_NAME: &str = "motion";
@@ -46,7 +48,11 @@ const SKIN_COLOR: [f32; 4] = [0.80, 0.62, 0.52, 1.0];
 /// `None` only the body is exported, even if the sequence has object states. Errors (never
 /// panics) on an invalid sequence ([`MotionSequence::validate`]), an invalid object, or an object
 /// without one state per frame.
-pub fn sequence_to_glb(body: &Body, object: Option<&ArticulatedObject>, seq: &MotionSequence) -> Result<Vec<u8>> {
+pub fn sequence_to_glb(
+    body: &Body,
+    object: Option<&ArticulatedObject>,
+    seq: &MotionSequence,
+) -> Result<Vec<u8>> {
     seq.validate()?;
     let frames = seq.num_frames();
     if let Some(o) = object {
@@ -89,16 +95,28 @@ pub fn sequence_to_glb(body: &Body, object: Option<&ArticulatedObject>, seq: &Mo
     };
 
     let mut channels: Vec<Channel> = (0..NUM_JOINTS)
-        .map(|j| Channel { node: rig.joints[j], times_secs: &times, values: ChannelValues::Rotation(&joint_rotations[j]) })
+        .map(|j| Channel {
+            node: rig.joints[j],
+            times_secs: &times,
+            values: ChannelValues::Rotation(&joint_rotations[j]),
+        })
         .collect();
-    channels.push(Channel { node: rig.joints[0], times_secs: &times, values: ChannelValues::Translation(&pelvis) });
+    channels.push(Channel {
+        node: rig.joints[0],
+        times_secs: &times,
+        values: ChannelValues::Translation(&pelvis),
+    });
     match &track {
-        Some(PartTrack::Rotation { node, values }) => {
-            channels.push(Channel { node: *node, times_secs: &times, values: ChannelValues::Rotation(values) })
-        }
-        Some(PartTrack::Translation { node, values }) => {
-            channels.push(Channel { node: *node, times_secs: &times, values: ChannelValues::Translation(values) })
-        }
+        Some(PartTrack::Rotation { node, values }) => channels.push(Channel {
+            node: *node,
+            times_secs: &times,
+            values: ChannelValues::Rotation(values),
+        }),
+        Some(PartTrack::Translation { node, values }) => channels.push(Channel {
+            node: *node,
+            times_secs: &times,
+            values: ChannelValues::Translation(values),
+        }),
         None => {}
     }
     b.add_animation(ANIMATION_NAME, &channels);
@@ -149,8 +167,9 @@ fn add_body(b: &mut GlbBuilder, body: &Body) -> Rig {
             .material(material)],
     );
     let offsets = body.skeleton.rest_offsets();
-    let joints: Vec<usize> =
-        (0..NUM_JOINTS).map(|j| b.add_node(Node::named(JOINT_NAMES[j]).translation(offsets[j]))).collect();
+    let joints: Vec<usize> = (0..NUM_JOINTS)
+        .map(|j| b.add_node(Node::named(JOINT_NAMES[j]).translation(offsets[j])))
+        .collect();
     for j in 1..NUM_JOINTS {
         b.add_child(joints[PARENTS[j] as usize], joints[j]);
     }
@@ -161,7 +180,8 @@ fn add_body(b: &mut GlbBuilder, body: &Body) -> Rig {
             b.add_child(joints[phalanx], n);
         }
     }
-    let inverse_bind: Vec<Mat4> = body.skeleton.rest_positions.iter().map(|&p| Mat4::from_translation(-p)).collect();
+    let inverse_bind: Vec<Mat4> =
+        body.skeleton.rest_positions.iter().map(|&p| Mat4::from_translation(-p)).collect();
     let skin = b.add_skin("body_skin", &joints, &inverse_bind, Some(joints[0]));
     let mesh_node = b.add_node(
         Node::named("body_mesh")
@@ -198,18 +218,19 @@ fn compact(mesh: &TriMesh) -> (Vec<Vec3>, Vec<u32>) {
 /// The object under a placement node; returns the root node and the primary part's track.
 fn add_object(b: &mut GlbBuilder, o: &ArticulatedObject, states: &[f32]) -> (usize, PartTrack) {
     let [base_m, part_m, handle_m] = object_materials().map(|m| b.add_material(&m));
-    let add_mesh = |b: &mut GlbBuilder, name: &str, mesh: &TriMesh, handles: usize, body_mat: usize| {
-        let (body, handle) = split_handle(mesh, handles);
-        let (body, handle) = (compact(&body), compact(&handle));
-        let mut prims = Vec::new();
-        if !body.1.is_empty() {
-            prims.push(Primitive::new(&body.0, &body.1).material(body_mat));
-        }
-        if !handle.1.is_empty() {
-            prims.push(Primitive::new(&handle.0, &handle.1).material(handle_m));
-        }
-        b.add_mesh(name, &prims)
-    };
+    let add_mesh =
+        |b: &mut GlbBuilder, name: &str, mesh: &TriMesh, handles: usize, body_mat: usize| {
+            let (body, handle) = split_handle(mesh, handles);
+            let (body, handle) = (compact(&body), compact(&handle));
+            let mut prims = Vec::new();
+            if !body.1.is_empty() {
+                prims.push(Primitive::new(&body.0, &body.1).material(body_mat));
+            }
+            if !handle.1.is_empty() {
+                prims.push(Primitive::new(&handle.0, &handle.1).material(handle_m));
+            }
+            b.add_mesh(name, &prims)
+        };
     let base_mesh = add_mesh(b, "base", &o.base, o.base_handle_triangles, base_m);
     let mut children = vec![b.add_node(Node::named("base").mesh(base_mesh))];
     let mut track = None;
@@ -224,8 +245,15 @@ fn add_object(b: &mut GlbBuilder, o: &ArticulatedObject, states: &[f32]) -> (usi
         }});
         let node = match j.kind {
             JointKind::Revolute => {
-                let inner = b.add_node(Node::named(format!("{}_mesh", part.name)).translation(-j.pivot).mesh(mesh));
-                b.add_node(Node::named(&part.name).translation(j.pivot).children(vec![inner]).extras(extras))
+                let inner = b.add_node(
+                    Node::named(format!("{}_mesh", part.name)).translation(-j.pivot).mesh(mesh),
+                );
+                b.add_node(
+                    Node::named(&part.name)
+                        .translation(j.pivot)
+                        .children(vec![inner])
+                        .extras(extras),
+                )
             }
             JointKind::Prismatic => b.add_node(Node::named(&part.name).mesh(mesh).extras(extras)),
         };
@@ -235,7 +263,10 @@ fn add_object(b: &mut GlbBuilder, o: &ArticulatedObject, states: &[f32]) -> (usi
                     node,
                     values: sign_aligned(states.iter().map(|&v| Quat::from_axis_angle(j.axis, v))),
                 },
-                JointKind::Prismatic => PartTrack::Translation { node, values: states.iter().map(|&v| j.axis * v).collect() },
+                JointKind::Prismatic => PartTrack::Translation {
+                    node,
+                    values: states.iter().map(|&v| j.axis * v).collect(),
+                },
             });
         }
         children.push(node);
@@ -272,12 +303,15 @@ pub(crate) mod tests {
     }
 
     pub(crate) fn shipped_body() -> Body {
-        let bytes = crate::error::read_file(repo("assets/body.glb")).expect("assets/body.glb is committed");
+        let bytes =
+            crate::error::read_file(repo("assets/body.glb")).expect("assets/body.glb is committed");
         Body::from_glb(&bytes, "assets/body.glb").unwrap()
     }
 
     /// The catalog object of `category` at a non-trivial placement.
-    pub(crate) fn placed_object(category: ObjectCategory) -> (ObjectSpec, Placement, ArticulatedObject) {
+    pub(crate) fn placed_object(
+        category: ObjectCategory,
+    ) -> (ObjectSpec, Placement, ArticulatedObject) {
         let spec = ObjectSpec::catalog(category, CatalogParams::default_for(category));
         let placement = Placement { position_xz: [0.4, -1.2], yaw_rad: 0.5, scale: 1.1 };
         let object = spec.build_catalog(placement).unwrap();
@@ -293,14 +327,17 @@ pub(crate) mod tests {
         object: Option<(ObjectSpec, Placement, &ArticulatedObject)>,
     ) -> MotionSequence {
         let rest = body.skeleton.rest_pose();
-        let (shoulder, elbow) = (joint_index("right_shoulder").unwrap(), joint_index("right_elbow").unwrap());
+        let (shoulder, elbow) =
+            (joint_index("right_shoulder").unwrap(), joint_index("right_elbow").unwrap());
         let poses: Vec<Pose> = (0..frames)
             .map(|i| {
                 let t = i as f32 / (frames.max(2) - 1) as f32;
                 let mut p = rest.clone();
-                p.root_translation = rest.root_translation + Vec3::new(0.1 * t, 0.02 * (6.0 * t).sin(), 0.6 * t);
+                p.root_translation =
+                    rest.root_translation + Vec3::new(0.1 * t, 0.02 * (6.0 * t).sin(), 0.6 * t);
                 p.rotations[0] = Mat3::from_rotation_y(0.8 * t);
-                p.rotations[shoulder] = Mat3::from_rotation_z(1.2 * t) * Mat3::from_rotation_x(-0.4 * t);
+                p.rotations[shoulder] =
+                    Mat3::from_rotation_z(1.2 * t) * Mat3::from_rotation_x(-0.4 * t);
                 p.rotations[elbow] = Mat3::from_rotation_y(-1.5 * t);
                 p
             })
@@ -308,7 +345,8 @@ pub(crate) mod tests {
         let (spec, states) = match object {
             Some((spec, placement, o)) => {
                 let hi = o.primary().joint.limits.1;
-                let states = (0..frames).map(|i| 0.8 * hi * i as f32 / (frames.max(2) - 1) as f32).collect();
+                let states =
+                    (0..frames).map(|i| 0.8 * hi * i as f32 / (frames.max(2) - 1) as f32).collect();
                 (Some((spec, placement)), states)
             }
             None => (None, Vec::new()),
@@ -330,7 +368,12 @@ pub(crate) mod tests {
             hand_contact: (0..frames).map(|i| [false, i >= half]).collect(),
             foot_contact: (0..frames).map(|i| [i % 8 < 5, i % 8 >= 3]).collect(),
             segments,
-            provenance: Provenance { generator: "synth".into(), seed: 1, parent: None, detail: "export test".into() },
+            provenance: Provenance {
+                generator: "synth".into(),
+                seed: 1,
+                parent: None,
+                detail: "export test".into(),
+            },
         }
     }
 
@@ -340,7 +383,12 @@ pub(crate) mod tests {
     }
 
     /// A sequence whose every joint rotates randomly from frame to frame.
-    fn random_sequence(body: &Body, frames: usize, seed: u64, object: Option<(ObjectSpec, Placement, &ArticulatedObject)>) -> MotionSequence {
+    fn random_sequence(
+        body: &Body,
+        frames: usize,
+        seed: u64,
+        object: Option<(ObjectSpec, Placement, &ArticulatedObject)>,
+    ) -> MotionSequence {
         let mut seq = synthetic_sequence(body, frames, object);
         let mut rng = SplitMix64::new(seed);
         for p in &mut seq.poses {
@@ -369,16 +417,26 @@ pub(crate) mod tests {
             let node = c.target().node().index();
             let out = c.sampler().output();
             match c.target().property() {
-                ::gltf::animation::Property::Translation => trs[node].0 = doc.read_vec3(&out).unwrap()[k],
-                ::gltf::animation::Property::Rotation => trs[node].1 = doc.read_quats(&out).unwrap()[k],
+                ::gltf::animation::Property::Translation => {
+                    trs[node].0 = doc.read_vec3(&out).unwrap()[k]
+                }
+                ::gltf::animation::Property::Rotation => {
+                    trs[node].1 = doc.read_quats(&out).unwrap()[k]
+                }
                 ::gltf::animation::Property::Scale => trs[node].2 = doc.read_vec3(&out).unwrap()[k],
                 p => panic!("unexpected channel {p:?}"),
             }
         }
         let parents = doc.parents().unwrap();
-        let local: Vec<Mat4> = trs.iter().map(|&(t, r, s)| Mat4::from_scale_rotation_translation(s, r, t)).collect();
+        let local: Vec<Mat4> =
+            trs.iter().map(|&(t, r, s)| Mat4::from_scale_rotation_translation(s, r, t)).collect();
         let mut world = vec![None; local.len()];
-        fn resolve(i: usize, parents: &[Option<usize>], local: &[Mat4], world: &mut [Option<Mat4>]) -> Mat4 {
+        fn resolve(
+            i: usize,
+            parents: &[Option<usize>],
+            local: &[Mat4],
+            world: &mut [Option<Mat4>],
+        ) -> Mat4 {
             if let Some(m) = world[i] {
                 return m;
             }
@@ -421,10 +479,15 @@ pub(crate) mod tests {
                 let want = Mat4::from(fk.world_from_joint[j]);
                 let d = (got.w_axis.truncate() - want.w_axis.truncate()).length();
                 assert!(d < 1e-4, "frame {k} joint {}: {d} m", JOINT_NAMES[j]);
-                assert!(got.abs_diff_eq(want, 1e-4), "frame {k} joint {}: rotation", JOINT_NAMES[j]);
+                assert!(
+                    got.abs_diff_eq(want, 1e-4),
+                    "frame {k} joint {}: rotation",
+                    JOINT_NAMES[j]
+                );
             }
             if let Some(o) = object {
-                let state = ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[k]);
+                let state =
+                    ObjectState::from_joint_value(o.primary().joint.kind, seq.object_states[k]);
                 let want = Mat4::from(o.world_from_part(o.primary_part, &state));
                 let got = ev.world[primary_mesh_node(&doc, o)];
                 assert!(got.abs_diff_eq(want, 1e-4), "frame {k}: part\n{got}\nvs\n{want}");
@@ -441,9 +504,21 @@ pub(crate) mod tests {
         let seq = synthetic_sequence(&body, 12, Some((spec, placement, &fridge)));
         let glb = sequence_to_glb(&body, Some(&fridge), &seq).unwrap();
         // The sample the node test (web/tests/animation.test.mjs) runs through the validator.
-        write_sequence_glb(repo("target/test-artifacts/animation_sample.glb"), &body, Some(&fridge), &seq).unwrap();
+        write_sequence_glb(
+            repo("target/test-artifacts/animation_sample.glb"),
+            &body,
+            Some(&fridge),
+            &seq,
+        )
+        .unwrap();
         let single = synthetic_sequence(&body, 1, None);
-        write_sequence_glb(repo("target/test-artifacts/animation_single_frame.glb"), &body, None, &single).unwrap();
+        write_sequence_glb(
+            repo("target/test-artifacts/animation_single_frame.glb"),
+            &body,
+            None,
+            &single,
+        )
+        .unwrap();
 
         let doc = GlbDocument::from_slice(&glb, "animation_sample.glb").unwrap();
         let anims: Vec<_> = doc.document().animations().collect();
@@ -460,7 +535,9 @@ pub(crate) mod tests {
             assert_eq!(times[0], 0.0);
             let max = times.last().unwrap();
             assert!((max - 11.0 / seq.fps).abs() < 1e-6, "max time {max}");
-            if c.target().node().index() == pelvis && c.target().property() == ::gltf::animation::Property::Translation {
+            if c.target().node().index() == pelvis
+                && c.target().property() == ::gltf::animation::Property::Translation
+            {
                 assert_eq!(doc.read_vec3(&s.output()).unwrap(), seq.root_path());
             }
         }
@@ -471,9 +548,17 @@ pub(crate) mod tests {
     fn random_poses_play_back_as_forward_kinematics() {
         let body = shipped_body();
         let (spec, placement, drawer) = placed_object(ObjectCategory::Drawer);
-        check_playback(&body, Some(&drawer), &random_sequence(&body, 5, 7, Some((spec, placement, &drawer))));
+        check_playback(
+            &body,
+            Some(&drawer),
+            &random_sequence(&body, 5, 7, Some((spec, placement, &drawer))),
+        );
         let (spec, placement, closet) = placed_object(ObjectCategory::Closet);
-        check_playback(&body, Some(&closet), &random_sequence(&body, 4, 8, Some((spec, placement, &closet))));
+        check_playback(
+            &body,
+            Some(&closet),
+            &random_sequence(&body, 4, 8, Some((spec, placement, &closet))),
+        );
         check_playback(&body, None, &random_sequence(&body, 3, 9, None));
     }
 
@@ -490,7 +575,8 @@ pub(crate) mod tests {
             assert!(a.abs_diff_eq(*b, 1e-5));
         }
         let object = ArticulatedObject::from_glb(&glb, "export.glb").unwrap();
-        let reference = ArticulatedObject::from_glb(&fridge.to_glb().unwrap(), "fridge.glb").unwrap();
+        let reference =
+            ArticulatedObject::from_glb(&fridge.to_glb().unwrap(), "fridge.glb").unwrap();
         assert_eq!(object, reference);
     }
 
@@ -500,14 +586,23 @@ pub(crate) mod tests {
         let (spec, placement, fridge) = placed_object(ObjectCategory::Refrigerator);
         let good = synthetic_sequence(&body, 6, Some((spec, placement, &fridge)));
         assert!(sequence_to_glb(&body, Some(&fridge), &good).is_ok());
-        assert!(sequence_to_glb(&body, None, &good).is_ok(), "an object-less export of an object sequence");
+        assert!(
+            sequence_to_glb(&body, None, &good).is_ok(),
+            "an object-less export of an object sequence"
+        );
 
         let mut s = good.clone();
         s.object_states.pop();
-        assert!(sequence_to_glb(&body, Some(&fridge), &s).unwrap_err().to_string().contains("object_states"));
+        assert!(sequence_to_glb(&body, Some(&fridge), &s)
+            .unwrap_err()
+            .to_string()
+            .contains("object_states"));
         let mut s = good.clone();
         s.poses[3].rotations[5] = Mat3::from_cols(Vec3::NAN, Vec3::Y, Vec3::Z);
-        assert!(sequence_to_glb(&body, Some(&fridge), &s).unwrap_err().to_string().contains("right_knee"));
+        assert!(sequence_to_glb(&body, Some(&fridge), &s)
+            .unwrap_err()
+            .to_string()
+            .contains("right_knee"));
         let mut s = good.clone();
         s.poses[2].root_translation.x = f32::INFINITY;
         assert!(sequence_to_glb(&body, None, &s).is_err());

@@ -130,7 +130,12 @@ impl PartNormalization {
 
     /// World point → normalized canonical frame, given the world-from-part rotation and
     /// translation of the movable part: `(R_partᵀ (p_world − t_part) − center) / scale`.
-    pub fn world_to_canonical(&self, p_world: Vec3, part_rotation: Quat, part_translation: Vec3) -> Vec3 {
+    pub fn world_to_canonical(
+        &self,
+        p_world: Vec3,
+        part_rotation: Quat,
+        part_translation: Vec3,
+    ) -> Vec3 {
         self.normalize(part_rotation.inverse() * (p_world - part_translation))
     }
 
@@ -178,12 +183,19 @@ impl DynamicBps {
 
     /// Same with a given basis (e.g. the one stored with a model); `config.num_points` is set to
     /// the basis size, `config.seed` is kept as given.
-    pub fn with_basis(part_local: &TriMesh, basis: BpsBasis, mut config: BpsConfig) -> Result<Self> {
+    pub fn with_basis(
+        part_local: &TriMesh,
+        basis: BpsBasis,
+        mut config: BpsConfig,
+    ) -> Result<Self> {
         if basis.is_empty() {
             return Err(Error::invalid("BPS basis has no points"));
         }
         if !(config.contact_threshold_m.is_finite() && config.contact_threshold_m >= 0.0) {
-            return Err(Error::invalid(format!("BPS contact threshold {} m", config.contact_threshold_m)));
+            return Err(Error::invalid(format!(
+                "BPS contact threshold {} m",
+                config.contact_threshold_m
+            )));
         }
         config.num_points = basis.len();
         let normalization = PartNormalization::from_mesh(part_local)?;
@@ -233,7 +245,8 @@ impl DynamicBps {
         part_rotation: Quat,
         part_translation: Vec3,
     ) -> [Vec3; NUM_HAND_EFFECTORS] {
-        effectors_world.map(|p| self.normalization.world_to_canonical(p, part_rotation, part_translation))
+        effectors_world
+            .map(|p| self.normalization.world_to_canonical(p, part_rotation, part_translation))
     }
 
     /// Hand distances of one frame: distance from every basis point to every effector,
@@ -246,9 +259,17 @@ impl DynamicBps {
     }
 
     /// [`Self::hand_distances`] into a caller-owned buffer of 12 × K values (no allocation per frame).
-    pub fn hand_distances_into(&self, effectors_canon: &[Vec3; NUM_HAND_EFFECTORS], out: &mut [f32]) {
+    pub fn hand_distances_into(
+        &self,
+        effectors_canon: &[Vec3; NUM_HAND_EFFECTORS],
+        out: &mut [f32],
+    ) {
         let k = self.num_points();
-        assert_eq!(out.len(), NUM_HAND_EFFECTORS * k, "hand distance buffer must hold 12 × K values");
+        assert_eq!(
+            out.len(),
+            NUM_HAND_EFFECTORS * k,
+            "hand distance buffer must hold 12 × K values"
+        );
         for (e, row) in effectors_canon.iter().zip(out.chunks_exact_mut(k)) {
             for (d, b) in row.iter_mut().zip(&self.basis.points) {
                 *d = b.distance(*e);
@@ -259,7 +280,11 @@ impl DynamicBps {
     /// Contact labels of one frame, K values: basis point `k` is in contact when its nearest
     /// part-surface point is within `contact_threshold_m` metres of any effector (compared in
     /// normalized units as `threshold_m / scale`). `effectors_canon` in the normalized frame.
-    pub fn contact_labels(&self, effectors_canon: &[Vec3; NUM_HAND_EFFECTORS], contact_threshold_m: f32) -> Vec<bool> {
+    pub fn contact_labels(
+        &self,
+        effectors_canon: &[Vec3; NUM_HAND_EFFECTORS],
+        contact_threshold_m: f32,
+    ) -> Vec<bool> {
         let t = self.normalization.metres_to_normalized(contact_threshold_m);
         let t_sq = t * t;
         self.nearest
@@ -269,7 +294,10 @@ impl DynamicBps {
     }
 
     /// [`Self::contact_labels`] with the configured `contact_threshold_m`.
-    pub fn contact_labels_default(&self, effectors_canon: &[Vec3; NUM_HAND_EFFECTORS]) -> Vec<bool> {
+    pub fn contact_labels_default(
+        &self,
+        effectors_canon: &[Vec3; NUM_HAND_EFFECTORS],
+    ) -> Vec<bool> {
         self.contact_labels(effectors_canon, self.config.contact_threshold_m)
     }
 }
@@ -325,13 +353,15 @@ pub(crate) mod tests {
             let v = part.positions[3];
             assert!((n.world_to_canonical(rot * v + t, rot, t) - n.normalize(v)).length() < 1e-5);
         }
-        assert!(PartNormalization::from_mesh(&TriMesh::new(vec![Vec3::ONE; 3], vec![[0, 1, 2]])).is_err());
+        assert!(PartNormalization::from_mesh(&TriMesh::new(vec![Vec3::ONE; 3], vec![[0, 1, 2]]))
+            .is_err());
     }
 
     #[test]
     fn object_distances_equal_brute_force() {
         for part in test_parts() {
-            let bps = DynamicBps::new(&part, BpsConfig { num_points: 1024, ..Default::default() }).unwrap();
+            let bps = DynamicBps::new(&part, BpsConfig { num_points: 1024, ..Default::default() })
+                .unwrap();
             let mesh = bps.normalized_part();
             let od = bps.object_distances();
             assert_eq!(od.len(), 1024);
@@ -349,14 +379,18 @@ pub(crate) mod tests {
     #[test]
     fn hand_distances_equal_naive() {
         let part = &test_parts()[1];
-        let bps = DynamicBps::new(part, BpsConfig { num_points: 256, ..Default::default() }).unwrap();
+        let bps =
+            DynamicBps::new(part, BpsConfig { num_points: 256, ..Default::default() }).unwrap();
         let mut rng = SplitMix64::new(5);
-        let eff: [Vec3; 12] = std::array::from_fn(|_| Vec3::new(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5)));
+        let eff: [Vec3; 12] = std::array::from_fn(|_| {
+            Vec3::new(rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5))
+        });
         let h = bps.hand_distances(&eff);
         assert_eq!(h.len(), 12 * 256);
         for (e, pe) in eff.iter().enumerate() {
             for (k, b) in bps.basis.points.iter().enumerate() {
-                let naive = ((pe.x - b.x).powi(2) + (pe.y - b.y).powi(2) + (pe.z - b.z).powi(2)).sqrt();
+                let naive =
+                    ((pe.x - b.x).powi(2) + (pe.y - b.y).powi(2) + (pe.z - b.z).powi(2)).sqrt();
                 assert!((h[hand_distance_index(e, k, 256)] - naive).abs() < 1e-6);
             }
         }
@@ -368,10 +402,10 @@ pub(crate) mod tests {
         let part = box_mesh(Vec3::splat(-0.5), Vec3::splat(0.5));
         let basis = BpsBasis {
             points: vec![
-                Vec3::new(0.9, 0.0, 0.0),  // nearest surface point: +x face centre
-                Vec3::new(-0.9, 0.0, 0.0), // −x face centre
+                Vec3::new(0.9, 0.0, 0.0),   // nearest surface point: +x face centre
+                Vec3::new(-0.9, 0.0, 0.0),  // −x face centre
                 Vec3::new(-0.1, 0.05, 0.0), // nearest: the −x face
-                Vec3::new(0.9, 0.9, 0.9),  // nearest: the (+,+,+) corner
+                Vec3::new(0.9, 0.9, 0.9),   // nearest: the (+,+,+) corner
             ],
         };
         let bps = DynamicBps::with_basis(&part, basis, BpsConfig::default()).unwrap();
@@ -403,7 +437,8 @@ pub(crate) mod tests {
     #[test]
     fn rejects_bad_input() {
         let part = box_mesh(Vec3::ZERO, Vec3::ONE);
-        assert!(DynamicBps::with_basis(&part, BpsBasis { points: vec![] }, BpsConfig::default()).is_err());
+        assert!(DynamicBps::with_basis(&part, BpsBasis { points: vec![] }, BpsConfig::default())
+            .is_err());
         let cfg = BpsConfig { contact_threshold_m: -1.0, ..Default::default() };
         assert!(DynamicBps::new(&part, cfg).is_err());
         assert!(DynamicBps::new(&TriMesh::default(), BpsConfig::default()).is_err());

@@ -50,8 +50,17 @@ pub struct BpsTiming {
 impl fmt::Display for BpsTiming {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let ms = |s: f64| s * 1e3;
-        writeln!(f, "dynamic BPS: K = {}, {} triangles, {} frames", self.num_points, self.num_triangles, self.frames)?;
-        writeln!(f, "  precompute (once per part): {:.3} ms (BVH build {:.3} ms)", ms(self.precompute_secs), ms(self.bvh_build_secs))?;
+        writeln!(
+            f,
+            "dynamic BPS: K = {}, {} triangles, {} frames",
+            self.num_points, self.num_triangles, self.frames
+        )?;
+        writeln!(
+            f,
+            "  precompute (once per part): {:.3} ms (BVH build {:.3} ms)",
+            ms(self.precompute_secs),
+            ms(self.bvh_build_secs)
+        )?;
         writeln!(
             f,
             "  {} nearest-surface queries: BVH {:.3} ms, brute force {:.3} ms ({:.1}x), max |diff| {:.2e}",
@@ -61,8 +70,16 @@ impl fmt::Display for BpsTiming {
             self.brute_queries_secs / self.bvh_queries_secs.max(1e-12),
             self.max_abs_error
         )?;
-        writeln!(f, "  per frame (12 x K distances + K labels): CPU {:.1} us", self.cpu_per_frame_secs * 1e6)?;
-        write!(f, "  per frame, tensor batch on flex:         {:.1} us", self.tensor_per_frame_secs * 1e6)
+        writeln!(
+            f,
+            "  per frame (12 x K distances + K labels): CPU {:.1} us",
+            self.cpu_per_frame_secs * 1e6
+        )?;
+        write!(
+            f,
+            "  per frame, tensor batch on flex:         {:.1} us",
+            self.tensor_per_frame_secs * 1e6
+        )
     }
 }
 
@@ -87,7 +104,8 @@ pub fn try_bench_dynamic_bps(mesh: &TriMesh, k: usize, frames: usize) -> Result<
     let bvh_build_secs = t0.elapsed().as_secs_f64();
 
     let t0 = Instant::now();
-    let via_bvh: Vec<f32> = bps.basis.points.iter().map(|&b| bvh.closest_point(b).distance).collect();
+    let via_bvh: Vec<f32> =
+        bps.basis.points.iter().map(|&b| bvh.closest_point(b).distance).collect();
     let bvh_queries_secs = t0.elapsed().as_secs_f64();
 
     let part = bps.normalized_part();
@@ -108,7 +126,11 @@ pub fn try_bench_dynamic_bps(mesh: &TriMesh, k: usize, frames: usize) -> Result<
 
     let mut rng = SplitMix64::new(99);
     let effectors: Vec<[Vec3; NUM_HAND_EFFECTORS]> = (0..frames)
-        .map(|_| std::array::from_fn(|_| Vec3::new(rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2))))
+        .map(|_| {
+            std::array::from_fn(|_| {
+                Vec3::new(rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.2))
+            })
+        })
         .collect();
 
     let mut buf = vec![0.0; NUM_HAND_EFFECTORS * bps.num_points()];
@@ -126,7 +148,8 @@ pub fn try_bench_dynamic_bps(mesh: &TriMesh, k: usize, frames: usize) -> Result<
     let tensors = bps.to_tensors(&device);
     let flat: Vec<Vec3> = effectors.iter().flatten().copied().collect();
     // Warm-up (allocations, kernel setup), then the timed batch.
-    let warm = points_tensor(&flat[..NUM_HAND_EFFECTORS], &device).reshape([1, NUM_HAND_EFFECTORS, 3]);
+    let warm =
+        points_tensor(&flat[..NUM_HAND_EFFECTORS], &device).reshape([1, NUM_HAND_EFFECTORS, 3]);
     let _ = contact_labels(tensors.nearest.clone(), warm, tensors.contact_threshold).into_data();
     let t0 = Instant::now();
     let eff = points_tensor(&flat, &device).reshape([frames, NUM_HAND_EFFECTORS, 3]);
@@ -159,7 +182,9 @@ mod tests {
         let t = bench_dynamic_bps(&star_mesh(1, 3, 0.5, 1.0), 256, 8);
         assert_eq!((t.num_points, t.frames, t.num_triangles), (256, 8, 1280));
         assert!(t.max_abs_error < 1e-5);
-        assert!(t.precompute_secs > 0.0 && t.cpu_per_frame_secs > 0.0 && t.tensor_per_frame_secs > 0.0);
+        assert!(
+            t.precompute_secs > 0.0 && t.cpu_per_frame_secs > 0.0 && t.tensor_per_frame_secs > 0.0
+        );
         assert!(!t.to_string().is_empty());
     }
 }

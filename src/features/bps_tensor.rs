@@ -46,7 +46,9 @@ impl DynamicBps {
                 device,
             ),
             normalization: self.normalization,
-            contact_threshold: self.normalization.metres_to_normalized(self.config.contact_threshold_m),
+            contact_threshold: self
+                .normalization
+                .metres_to_normalized(self.config.contact_threshold_m),
         }
     }
 }
@@ -74,10 +76,14 @@ pub fn canonicalize_points(
 ) -> Tensor<3> {
     let [f, n, _] = points_world.dims();
     let device = points_world.device();
-    let local = (points_world - part_translation.unsqueeze_dim::<3>(1).expand([f, n, 3])).matmul(part_rotation);
-    let center = Tensor::<1>::from_data(TensorData::new(normalization.center.to_array().to_vec(), [3]), &device)
-        .reshape([1, 1, 3])
-        .expand([f, n, 3]);
+    let local = (points_world - part_translation.unsqueeze_dim::<3>(1).expand([f, n, 3]))
+        .matmul(part_rotation);
+    let center = Tensor::<1>::from_data(
+        TensorData::new(normalization.center.to_array().to_vec(), [3]),
+        &device,
+    )
+    .reshape([1, 1, 3])
+    .expand([f, n, 3]);
     (local - center).div_scalar(normalization.scale)
 }
 
@@ -133,7 +139,12 @@ pub fn contact_labels(nearest: Tensor<2>, effectors: Tensor<3>, threshold: f32) 
 ///
 /// # Shapes
 /// - `nearest`: `[K, 3]`; `effectors`: `[F, 12, 3]`; output: `[F, K]`
-pub fn soft_contact_labels(nearest: Tensor<2>, effectors: Tensor<3>, threshold: f32, temperature: f32) -> Tensor<2> {
+pub fn soft_contact_labels(
+    nearest: Tensor<2>,
+    effectors: Tensor<3>,
+    threshold: f32,
+    temperature: f32,
+) -> Tensor<2> {
     let d = nearest_effector_distances(nearest, effectors);
     sigmoid(d.neg().add_scalar(threshold).div_scalar(temperature))
 }
@@ -152,7 +163,11 @@ mod tests {
 
     fn rand_effectors(rng: &mut SplitMix64, frames: usize, s: f32) -> Vec<[Vec3; 12]> {
         (0..frames)
-            .map(|_| std::array::from_fn(|_| Vec3::new(rng.uniform(-s, s), rng.uniform(-s, s), rng.uniform(-s, s))))
+            .map(|_| {
+                std::array::from_fn(|_| {
+                    Vec3::new(rng.uniform(-s, s), rng.uniform(-s, s), rng.uniform(-s, s))
+                })
+            })
             .collect()
     }
 
@@ -161,7 +176,8 @@ mod tests {
         let device = Device::flex();
         let mut rng = SplitMix64::new(41);
         for part in test_parts() {
-            let bps = DynamicBps::new(&part, BpsConfig { num_points: 300, ..Default::default() }).unwrap();
+            let bps = DynamicBps::new(&part, BpsConfig { num_points: 300, ..Default::default() })
+                .unwrap();
             let t = bps.to_tensors(&device);
             let k = bps.num_points();
             let mut frames = rand_effectors(&mut rng, 6, 1.2);
@@ -192,16 +208,23 @@ mod tests {
     fn canonicalization_matches_cpu() {
         let device = Device::flex();
         let part = &test_parts()[1];
-        let bps = DynamicBps::new(part, BpsConfig { num_points: 16, ..Default::default() }).unwrap();
+        let bps =
+            DynamicBps::new(part, BpsConfig { num_points: 16, ..Default::default() }).unwrap();
         let mut rng = SplitMix64::new(42);
         let frames = rand_effectors(&mut rng, 4, 2.0);
         let poses: Vec<(Quat, Vec3)> = (0..4)
             .map(|i| {
                 let axis = Vec3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
-                (Quat::from_axis_angle(axis, 0.4 * i as f32 + 0.1), Vec3::new(rng.normal(), rng.normal(), rng.normal()))
+                (
+                    Quat::from_axis_angle(axis, 0.4 * i as f32 + 0.1),
+                    Vec3::new(rng.normal(), rng.normal(), rng.normal()),
+                )
             })
             .collect();
-        let rot: Vec<f32> = poses.iter().flat_map(|(q, _)| Mat3::from_quat(*q).transpose().to_cols_array()).collect();
+        let rot: Vec<f32> = poses
+            .iter()
+            .flat_map(|(q, _)| Mat3::from_quat(*q).transpose().to_cols_array())
+            .collect();
         // Mat3 is column-major; its transpose's columns are the rows of R: row-major R.
         let rot = Tensor::<3>::from_data(TensorData::new(rot, [4, 3, 3]), &device);
         let trans = points_tensor(&poses.iter().map(|p| p.1).collect::<Vec<_>>(), &device);
@@ -221,17 +244,28 @@ mod tests {
     fn gradients_flow_to_effectors() {
         let ad = Device::flex().autodiff();
         let basis = points_tensor(&[Vec3::ZERO, Vec3::X], &ad);
-        let eff = Tensor::<3>::from_data(TensorData::new([0.0f32, 2.0, 0.0].repeat(12), [1, 12, 3]), &ad).require_grad();
+        let eff =
+            Tensor::<3>::from_data(TensorData::new([0.0f32, 2.0, 0.0].repeat(12), [1, 12, 3]), &ad)
+                .require_grad();
         let grads = hand_distances(basis.clone(), eff.clone()).sum().backward();
         let g = to_vec(eff.grad(&grads).unwrap());
         // d/de (|e − 0| + |e − x̂|) at e = (0, 2, 0): (0,1,0) + (−1, 2, 0)/√5.
         let s5 = 5f32.sqrt();
-        assert!((g[0] + 1.0 / s5).abs() < 1e-5 && (g[1] - (1.0 + 2.0 / s5)).abs() < 1e-5 && g[2].abs() < 1e-6);
+        assert!(
+            (g[0] + 1.0 / s5).abs() < 1e-5
+                && (g[1] - (1.0 + 2.0 / s5)).abs() < 1e-5
+                && g[2].abs() < 1e-6
+        );
         // The soft labels are differentiable and tend to the hard ones.
         let soft = soft_contact_labels(basis.clone(), eff.clone(), 1.5, 1e-3);
         let hard = contact_labels(basis, eff.clone(), 1.5);
-        assert_eq!(to_vec(soft.clone()).iter().map(|x| x.round()).collect::<Vec<_>>(), to_vec(hard));
-        let grads = soft_contact_labels(points_tensor(&[Vec3::ZERO], &ad), eff.clone(), 2.0, 0.5).sum().backward();
+        assert_eq!(
+            to_vec(soft.clone()).iter().map(|x| x.round()).collect::<Vec<_>>(),
+            to_vec(hard)
+        );
+        let grads = soft_contact_labels(points_tensor(&[Vec3::ZERO], &ad), eff.clone(), 2.0, 0.5)
+            .sum()
+            .backward();
         assert!(to_vec(eff.grad(&grads).unwrap()).iter().any(|g| g.abs() > 1e-3));
     }
 }

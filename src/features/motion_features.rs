@@ -27,11 +27,20 @@ pub struct MotionFeaturizer {
 impl MotionFeaturizer {
     pub fn new(bps_points: usize, bps_seed: u64, motion_indices: &[usize]) -> Self {
         let basis = BpsBasis::sample(bps_points, bps_seed);
-        Self { layout: MotionLayout::new(motion_indices.len()), motion_points: motion_indices.iter().map(|&i| basis.points[i]).collect(), motion_indices: motion_indices.to_vec() }
+        Self {
+            layout: MotionLayout::new(motion_indices.len()),
+            motion_points: motion_indices.iter().map(|&i| basis.points[i]).collect(),
+            motion_indices: motion_indices.to_vec(),
+        }
     }
 
     /// Motion vectors of the given frames of a labelled sequence, flat `frames.len() × W`.
-    pub fn features(&self, seq: &MotionSequence, labels: &FrameLabels, frames: &[usize]) -> Vec<f32> {
+    pub fn features(
+        &self,
+        seq: &MotionSequence,
+        labels: &FrameLabels,
+        frames: &[usize],
+    ) -> Vec<f32> {
         let l = &self.layout;
         let w = l.width();
         let body = stats::features(seq, labels);
@@ -51,7 +60,8 @@ impl MotionFeaturizer {
                 }
             }
             for (m, &k) in self.motion_indices.iter().enumerate() {
-                row[l.contacts.offset + m] = if has_object && labels.contact[f][k] { 1.0 } else { -1.0 };
+                row[l.contacts.offset + m] =
+                    if has_object && labels.contact[f][k] { 1.0 } else { -1.0 };
             }
         }
         out
@@ -62,11 +72,17 @@ impl MotionFeaturizer {
 /// floor under the first pelvis facing its heading — the same rule as the corpus statistics.
 pub fn canonical_frame(object: Option<&ArticulatedObject>, first_pose: &Pose) -> Affine3A {
     match object {
-        Some(o) => Affine3A::from_rotation_translation(glam::Quat::from_rotation_y(o.placement.yaw_rad), Vec3::new(o.placement.position_xz[0], 0.0, o.placement.position_xz[1])),
+        Some(o) => Affine3A::from_rotation_translation(
+            glam::Quat::from_rotation_y(o.placement.yaw_rad),
+            Vec3::new(o.placement.position_xz[0], 0.0, o.placement.position_xz[1]),
+        ),
         None => {
             let f = first_pose.rotations[0] * Vec3::Z;
             let yaw = f.x.atan2(f.z);
-            Affine3A::from_rotation_translation(glam::Quat::from_rotation_y(yaw), Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z))
+            Affine3A::from_rotation_translation(
+                glam::Quat::from_rotation_y(yaw),
+                Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z),
+            )
         }
     }
 }
@@ -80,12 +96,24 @@ pub fn canonical_frame(object: Option<&ArticulatedObject>, first_pose: &Pose) ->
 /// 14..17  joint axis        17..20 joint pivot (metres)
 /// 20..22  joint limits      22 part normalisation scale (metres)   23 initial joint value
 /// ```
-pub fn object_geometry(object: &ArticulatedObject, initial_state: f32) -> Result<[f32; OBJECT_GEOMETRY_DIM]> {
+pub fn object_geometry(
+    object: &ArticulatedObject,
+    initial_state: f32,
+) -> Result<[f32; OBJECT_GEOMETRY_DIM]> {
     let part = object.primary();
     let norm = PartNormalization::from_mesh(&part.mesh)?;
     let state = ObjectState::from_joint_value(part.joint.kind, initial_state);
-    let world_from_canonical = canonical_frame(Some(object), &Pose { root_translation: Vec3::ZERO, rotations: vec![Mat3::IDENTITY; NUM_JOINTS] });
-    let c_from_norm = world_from_canonical.inverse() * object.world_from_part(object.primary_part, &state) * Affine3A::from_scale_rotation_translation(Vec3::splat(norm.scale), glam::Quat::IDENTITY, norm.center);
+    let world_from_canonical = canonical_frame(
+        Some(object),
+        &Pose { root_translation: Vec3::ZERO, rotations: vec![Mat3::IDENTITY; NUM_JOINTS] },
+    );
+    let c_from_norm = world_from_canonical.inverse()
+        * object.world_from_part(object.primary_part, &state)
+        * Affine3A::from_scale_rotation_translation(
+            Vec3::splat(norm.scale),
+            glam::Quat::IDENTITY,
+            norm.center,
+        );
     let s = object.placement.scale;
     let mut g = [0.0f32; OBJECT_GEOMETRY_DIM];
     g[0..9].copy_from_slice(&Mat3::from(c_from_norm.matrix3).to_cols_array());
@@ -123,16 +151,30 @@ impl MotionStats {
         }
         let nf = n.max(1) as f64;
         let mean: Vec<f32> = s.iter().map(|v| (v / nf) as f32).collect();
-        let std = q.iter().zip(&s).map(|(q, s)| (((q / nf) - (s / nf).powi(2)).max(0.0).sqrt() as f32).max(stats::STD_FLOOR)).collect();
+        let std = q
+            .iter()
+            .zip(&s)
+            .map(|(q, s)| {
+                (((q / nf) - (s / nf).powi(2)).max(0.0).sqrt() as f32).max(stats::STD_FLOOR)
+            })
+            .collect();
         Self { mean, std, frames: n }
     }
 
     pub fn validate(&self, width: usize, what: &str) -> Result<()> {
         if self.mean.len() != width || self.std.len() != width {
-            return Err(Error::invalid(format!("{what}: statistics have {} / {} channels, the layout has {width}", self.mean.len(), self.std.len())));
+            return Err(Error::invalid(format!(
+                "{what}: statistics have {} / {} channels, the layout has {width}",
+                self.mean.len(),
+                self.std.len()
+            )));
         }
-        if self.mean.iter().chain(&self.std).any(|v| !v.is_finite()) || self.std.iter().any(|&v| v <= 0.0) {
-            return Err(Error::invalid(format!("{what}: statistics contain non-finite or non-positive std values")));
+        if self.mean.iter().chain(&self.std).any(|v| !v.is_finite())
+            || self.std.iter().any(|&v| v <= 0.0)
+        {
+            return Err(Error::invalid(format!(
+                "{what}: statistics contain non-finite or non-positive std values"
+            )));
         }
         Ok(())
     }
@@ -165,7 +207,11 @@ pub struct DecodedFrame {
 }
 
 /// Denormalised motion vector rows → world-space frames (6D rotations re-orthonormalised).
-pub fn decode(layout: &MotionLayout, rows: &[f32], world_from_canonical: Affine3A) -> Vec<DecodedFrame> {
+pub fn decode(
+    layout: &MotionLayout,
+    rows: &[f32],
+    world_from_canonical: Affine3A,
+) -> Vec<DecodedFrame> {
     let w = layout.width();
     let r = Mat3::from(world_from_canonical.matrix3);
     rows.chunks_exact(w)
@@ -184,10 +230,20 @@ pub fn decode(layout: &MotionLayout, rows: &[f32], world_from_canonical: Affine3
                 .collect();
             let e = &row[layout.effectors.range()];
             DecodedFrame {
-                pose: Pose { root_translation: world_from_canonical.transform_point3(Vec3::new(t[0], t[1], t[2])), rotations },
+                pose: Pose {
+                    root_translation: world_from_canonical
+                        .transform_point3(Vec3::new(t[0], t[1], t[2])),
+                    rotations,
+                },
                 object_state: row[layout.object_state.offset],
                 locomotion: row[layout.locomotion.offset] > 0.0,
-                effectors: std::array::from_fn(|k| world_from_canonical.transform_point3(Vec3::new(e[k * 3], e[k * 3 + 1], e[k * 3 + 2]))),
+                effectors: std::array::from_fn(|k| {
+                    world_from_canonical.transform_point3(Vec3::new(
+                        e[k * 3],
+                        e[k * 3 + 1],
+                        e[k * 3 + 2],
+                    ))
+                }),
                 contacts: row[layout.contacts.range()].iter().map(|&c| c > 0.0).collect(),
             }
         })
@@ -211,7 +267,8 @@ mod tests {
         let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), 7, Split::Train).unwrap();
         let cfg = BpsConfig { num_points: 64, ..BpsConfig::default() };
         let labels = Labeller::new(&rig.skeleton, Some(&obj), &cfg).unwrap().label(&seq).unwrap();
-        let idx = crate::model::config::farthest_point_subset(&BpsBasis::sample(64, cfg.seed).points, 8);
+        let idx =
+            crate::model::config::farthest_point_subset(&BpsBasis::sample(64, cfg.seed).points, 8);
         let f = MotionFeaturizer::new(64, cfg.seed, &idx);
         let frames: Vec<usize> = (0..seq.num_frames()).step_by(7).collect();
         let rows = f.features(&seq, &labels, &frames);
@@ -230,8 +287,11 @@ mod tests {
             for e in 0..NUM_HAND_EFFECTORS {
                 assert!(d.effectors[e].distance(labels.effectors[fi][e]) < 1e-4);
                 for m in 0..8 {
-                    let want = BpsBasis::sample(64, cfg.seed).points[idx[m]].distance(labels.effectors_canonical[fi][e]);
-                    assert!((rows[r * w + f.layout.hand_distance_channel(e, m)] - want).abs() < 1e-6);
+                    let want = BpsBasis::sample(64, cfg.seed).points[idx[m]]
+                        .distance(labels.effectors_canonical[fi][e]);
+                    assert!(
+                        (rows[r * w + f.layout.hand_distance_channel(e, m)] - want).abs() < 1e-6
+                    );
                 }
             }
             for m in 0..8 {
@@ -247,7 +307,8 @@ mod tests {
         let norm = PartNormalization::from_mesh(&obj.primary().mesh).unwrap();
         let q = Vec3::new(0.3, -0.2, 0.5);
         let via_g = world.transform_point3(m * q + t);
-        let direct = obj.world_from_part(obj.primary_part, &state).transform_point3(norm.denormalize(q));
+        let direct =
+            obj.world_from_part(obj.primary_part, &state).transform_point3(norm.denormalize(q));
         assert!(via_g.distance(direct) < 1e-4, "{via_g} vs {direct}");
     }
 

@@ -48,7 +48,11 @@ pub fn occupancy_index(ix: usize, iy: usize, iz: usize) -> usize {
 /// The LINGO-style condition: occupancy grid ⊕ hand goal (see the module docs).
 pub fn lingo_condition(object: &ArticulatedObject, initial_state: f32) -> Result<Vec<f32>> {
     let state = ObjectState::from_joint_value(object.primary().joint.kind, initial_state);
-    let canon_from_world = canonical_frame(Some(object), &Pose { root_translation: Vec3::ZERO, rotations: vec![glam::Mat3::IDENTITY; NUM_JOINTS] }).inverse();
+    let canon_from_world = canonical_frame(
+        Some(object),
+        &Pose { root_translation: Vec3::ZERO, rotations: vec![glam::Mat3::IDENTITY; NUM_JOINTS] },
+    )
+    .inverse();
     let mesh = object.world_mesh(&state).transformed(|p| canon_from_world.transform_point3(p));
     let bvh = Bvh::build(&mesh)?;
     let n = OCCUPANCY_CELLS_PER_SIDE;
@@ -72,10 +76,17 @@ pub fn lingo_condition(object: &ArticulatedObject, initial_state: f32) -> Result
 /// has no scale, so this moves with the placement's scale and the drawer's height.
 pub fn hand_goal(object: &ArticulatedObject, initial_state: f32) -> [f32; HAND_GOAL_DIM] {
     let state = ObjectState::from_joint_value(object.primary().joint.kind, initial_state);
-    let canon_from_world = canonical_frame(Some(object), &Pose { root_translation: Vec3::ZERO, rotations: vec![glam::Mat3::IDENTITY; NUM_JOINTS] }).inverse();
+    let canon_from_world = canonical_frame(
+        Some(object),
+        &Pose { root_translation: Vec3::ZERO, rotations: vec![glam::Mat3::IDENTITY; NUM_JOINTS] },
+    )
+    .inverse();
     let goal_world = object.world_handle_center(&state).unwrap_or_else(|| {
         let part = object.world_part_mesh(object.primary_part, &state);
-        let (lo, hi) = part.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+        let (lo, hi) = part
+            .positions
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         (lo + hi) * 0.5
     });
     canon_from_world.transform_point3(goal_world).to_array()
@@ -85,7 +96,12 @@ pub fn hand_goal(object: &ArticulatedObject, initial_state: f32) -> [f32; HAND_G
 /// ([`DenoiserConfig::object_shape_dim`] values); zeros without an object (the network then
 /// uses its learned no-object token instead). `stored_od` skips recomputing o_d when the
 /// corpus labels already hold it.
-pub fn object_shape_condition(config: &DenoiserConfig, object: Option<&ArticulatedObject>, initial_state: f32, stored_od: Option<&[f32]>) -> Result<Vec<f32>> {
+pub fn object_shape_condition(
+    config: &DenoiserConfig,
+    object: Option<&ArticulatedObject>,
+    initial_state: f32,
+    stored_od: Option<&[f32]>,
+) -> Result<Vec<f32>> {
     let Some(object) = object else {
         return Ok(vec![0.0; config.object_shape_dim()]);
     };
@@ -94,7 +110,11 @@ pub fn object_shape_condition(config: &DenoiserConfig, object: Option<&Articulat
             let mut out = match stored_od {
                 Some(od) => od.to_vec(),
                 None => {
-                    let bps = BpsConfig { num_points: config.bps_points, seed: config.bps_seed, contact_threshold_m: config.bps_contact_threshold_m };
+                    let bps = BpsConfig {
+                        num_points: config.bps_points,
+                        seed: config.bps_seed,
+                        contact_threshold_m: config.bps_contact_threshold_m,
+                    };
                     DynamicBps::new(&object.primary().mesh, bps)?.object_distances()
                 }
             };
@@ -133,7 +153,10 @@ mod tests {
             for iy in 0..n {
                 for ix in 0..n {
                     let p = occupancy_cell_center(ix, iy, iz);
-                    let near = (0..mesh.triangles.len()).any(|t| crate::geometry::distance::point_triangle_distance_sq(p, mesh.triangle(t)) < reach * reach);
+                    let near = (0..mesh.triangles.len()).any(|t| {
+                        crate::geometry::distance::point_triangle_distance_sq(p, mesh.triangle(t))
+                            < reach * reach
+                    });
                     assert_eq!(c[occupancy_index(ix, iy, iz)] == 1.0, near, "cell {ix} {iy} {iz}");
                     occupied += near as usize;
                 }
@@ -153,7 +176,9 @@ mod tests {
         let n3 = LINGO_CONDITION_DIM - 3;
         let closed = lingo_condition(&o, 0.0).unwrap();
         let open = lingo_condition(&o, 0.2).unwrap();
-        let expect = o.world_handle_center(&ObjectState::from_joint_value(o.primary().joint.kind, 0.0)).unwrap();
+        let expect = o
+            .world_handle_center(&ObjectState::from_joint_value(o.primary().joint.kind, 0.0))
+            .unwrap();
         assert!(Vec3::from_slice(&closed[n3..]).distance(expect) < 1e-5);
         let moved = Vec3::from_slice(&open[n3..]).distance(Vec3::from_slice(&closed[n3..]));
         assert!((moved - 0.2).abs() < 1e-4, "the drawer travels 0.2 m, the goal {moved}");
@@ -171,19 +196,36 @@ mod tests {
         let with = object_shape_condition(&goal_c, Some(&here), 0.1, None).unwrap();
         assert_eq!(with.len(), goal_c.object_shape_dim());
         assert_eq!(&with[..od.len()], &od[..]);
-        let expect = here.world_handle_center(&ObjectState::from_joint_value(here.primary().joint.kind, 0.1)).unwrap();
+        let expect = here
+            .world_handle_center(&ObjectState::from_joint_value(here.primary().joint.kind, 0.1))
+            .unwrap();
         assert!(Vec3::from_slice(&with[od.len()..]).distance(expect) < 1e-5);
-        let there = object_shape_condition(&goal_c, Some(&drawer_at(1.5, -2.0, 2.0)), 0.1, None).unwrap();
+        let there =
+            object_shape_condition(&goal_c, Some(&drawer_at(1.5, -2.0, 2.0)), 0.1, None).unwrap();
         for (a, b) in with.iter().zip(&there) {
             assert!((a - b).abs() < 1e-4, "placement changed the canonical condition: {a} vs {b}");
         }
         let mut big = drawer_at(0.0, 0.0, 0.0);
         big.placement.scale = 1.5;
         let scaled = object_shape_condition(&goal_c, Some(&big), 0.1, None).unwrap();
-        let expect_big = big.world_handle_center(&ObjectState::from_joint_value(big.primary().joint.kind, 0.1)).unwrap();
+        let expect_big = big
+            .world_handle_center(&ObjectState::from_joint_value(big.primary().joint.kind, 0.1))
+            .unwrap();
         assert!(Vec3::from_slice(&scaled[od.len()..]).distance(expect_big) < 1e-4);
-        assert!(Vec3::from_slice(&scaled[od.len()..]).y > Vec3::from_slice(&with[od.len()..]).y, "a bigger drawer has a higher handle");
-        let lingo = DenoiserConfig { conditioning: ObjectConditioning::Lingo, bps_motion_indices: vec![], hand_goal: true, ..c };
-        assert!(lingo.validate().unwrap_err().to_string().contains("already ends with the hand goal"));
+        assert!(
+            Vec3::from_slice(&scaled[od.len()..]).y > Vec3::from_slice(&with[od.len()..]).y,
+            "a bigger drawer has a higher handle"
+        );
+        let lingo = DenoiserConfig {
+            conditioning: ObjectConditioning::Lingo,
+            bps_motion_indices: vec![],
+            hand_goal: true,
+            ..c
+        };
+        assert!(lingo
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("already ends with the hand goal"));
     }
 }

@@ -14,7 +14,9 @@ use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provena
 use crate::diffusion::{Ddim, NoiseSchedule};
 use crate::error::{Error, Result};
 use crate::features::bps::BpsConfig;
-use crate::features::motion_features::{canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer};
+use crate::features::motion_features::{
+    canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer,
+};
 use crate::model::bundle::ModelBundle;
 use crate::model::config::OBJECT_GEOMETRY_DIM;
 use crate::model::denoiser::DenoiserInput;
@@ -53,22 +55,40 @@ pub struct SampleOptions {
 impl SampleOptions {
     pub fn from_bundle(bundle: &ModelBundle, seed: u64) -> Self {
         let c = &bundle.config;
-        Self { seed, sample_steps: c.diffusion.sample_steps, guidance_scale: c.diffusion.guidance_scale, windows: 1, chain_overlap: c.denoiser.max_prefix_frames.min(8) }
+        Self {
+            seed,
+            sample_steps: c.diffusion.sample_steps,
+            guidance_scale: c.diffusion.guidance_scale,
+            windows: 1,
+            chain_overlap: c.denoiser.max_prefix_frames.min(8),
+        }
     }
 
     pub fn validate(&self, bundle: &ModelBundle) -> Result<()> {
         let d = &bundle.config.denoiser;
         if self.sample_steps == 0 || self.sample_steps > bundle.config.diffusion.train_steps {
-            return Err(Error::invalid(format!("sample steps {} must be in 1..={}", self.sample_steps, bundle.config.diffusion.train_steps)));
+            return Err(Error::invalid(format!(
+                "sample steps {} must be in 1..={}",
+                self.sample_steps, bundle.config.diffusion.train_steps
+            )));
         }
         if !self.guidance_scale.is_finite() || !(0.0..=20.0).contains(&self.guidance_scale) {
-            return Err(Error::invalid(format!("guidance scale {} must be in [0, 20]", self.guidance_scale)));
+            return Err(Error::invalid(format!(
+                "guidance scale {} must be in [0, 20]",
+                self.guidance_scale
+            )));
         }
         if self.windows == 0 || self.windows > MAX_WINDOWS {
-            return Err(Error::invalid(format!("windows {} must be in 1..={MAX_WINDOWS}", self.windows)));
+            return Err(Error::invalid(format!(
+                "windows {} must be in 1..={MAX_WINDOWS}",
+                self.windows
+            )));
         }
         if self.chain_overlap == 0 || self.chain_overlap > d.max_prefix_frames {
-            return Err(Error::invalid(format!("chain overlap {} must be in 1..={}", self.chain_overlap, d.max_prefix_frames)));
+            return Err(Error::invalid(format!(
+                "chain overlap {} must be in 1..={}",
+                self.chain_overlap, d.max_prefix_frames
+            )));
         }
         Ok(())
     }
@@ -98,21 +118,37 @@ pub struct Prepared {
     pub hand_coupling: bool,
 }
 
-pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_embedding: &[f32]) -> Result<Prepared> {
+pub fn prepare(
+    bundle: &ModelBundle,
+    skeleton: &Skeleton,
+    scene: &Scene,
+    text_embedding: &[f32],
+) -> Result<Prepared> {
     let d = &bundle.config.denoiser;
     if text_embedding.len() != d.text_dim || text_embedding.iter().any(|v| !v.is_finite()) {
-        return Err(Error::invalid(format!("text embedding must be {} finite values (got {})", d.text_dim, text_embedding.len())));
+        return Err(Error::invalid(format!(
+            "text embedding must be {} finite values (got {})",
+            d.text_dim,
+            text_embedding.len()
+        )));
     }
     crate::data::sequence::MotionSequence::validate_pose(&scene.start_pose, "start pose")?;
     if !scene.initial_state.is_finite() {
         return Err(Error::invalid("initial object state is not finite"));
     }
-    let bps = BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m };
+    let bps = BpsConfig {
+        num_points: d.bps_points,
+        seed: d.bps_seed,
+        contact_threshold_m: d.bps_contact_threshold_m,
+    };
     let object = scene.object.as_ref().map(|(_, o)| o);
     if let Some(o) = object {
         let (lo, hi) = o.primary().joint.limits;
         if scene.initial_state < lo - 1e-4 || scene.initial_state > hi + 1e-4 {
-            return Err(Error::invalid(format!("initial state {} is outside the part's range [{lo}, {hi}]", scene.initial_state)));
+            return Err(Error::invalid(format!(
+                "initial state {} is outside the part's range [{lo}, {hi}]",
+                scene.initial_state
+            )));
         }
     }
     let seq = MotionSequence {
@@ -127,13 +163,23 @@ pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_em
         hand_contact: vec![[false; 2]],
         foot_contact: vec![[true; 2]],
         segments: Vec::new(),
-        provenance: Provenance { generator: "giraf sample".into(), seed: 0, parent: None, detail: String::new() },
+        provenance: Provenance {
+            generator: "giraf sample".into(),
+            seed: 0,
+            parent: None,
+            detail: String::new(),
+        },
     };
     let labels = Labeller::new(skeleton, object, &bps)?.label(&seq)?;
     let featurizer = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
     let mut start_row = featurizer.features(&seq, &labels, &[0]);
     bundle.stats.normalize(&mut start_row);
-    let object_distances = crate::features::object_condition::object_shape_condition(d, object, scene.initial_state, None)?;
+    let object_distances = crate::features::object_condition::object_shape_condition(
+        d,
+        object,
+        scene.initial_state,
+        None,
+    )?;
     let geometry = match object {
         Some(o) => object_geometry(o, scene.initial_state)?,
         None => [0.0; OBJECT_GEOMETRY_DIM],
@@ -141,13 +187,26 @@ pub fn prepare(bundle: &ModelBundle, skeleton: &Skeleton, scene: &Scene, text_em
     let world_from_canonical = canonical_frame(object, &scene.start_pose);
     let object_box = object.map(|o| {
         let c_from_w = world_from_canonical.inverse();
-        let mesh = o.world_mesh(&crate::object::ObjectState::from_joint_value(o.primary().joint.kind, scene.initial_state));
+        let mesh = o.world_mesh(&crate::object::ObjectState::from_joint_value(
+            o.primary().joint.kind,
+            scene.initial_state,
+        ));
         mesh.positions.iter().fold((Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)), |(lo, hi), p| {
             let q = c_from_w.transform_point3(*p);
             (lo.min(q), hi.max(q))
         })
     });
-    Ok(Prepared { start_row, text: text_embedding.to_vec(), object_distances, geometry, has_object: object.is_some(), world_from_canonical, object_box, skeleton: skeleton.clone(), hand_coupling: true })
+    Ok(Prepared {
+        start_row,
+        text: text_embedding.to_vec(),
+        object_distances,
+        geometry,
+        has_object: object.is_some(),
+        world_from_canonical,
+        object_box,
+        skeleton: skeleton.clone(),
+        hand_coupling: true,
+    })
 }
 
 /// Standard normal noise for window `w` of a seed, drawn on the host so that every device
@@ -193,22 +252,45 @@ impl NearObject {
         let (lo, hi) = prepared.object_box?;
         let layout = bundle.config.denoiser.layout();
         let stat = |c: crate::model::layout::Channels| {
-            let m = Tensor::<3>::from_data(TensorData::new(bundle.stats.mean[c.range()].to_vec(), [1, 1, c.len]), device);
-            let s = Tensor::<3>::from_data(TensorData::new(bundle.stats.std[c.range()].to_vec(), [1, 1, c.len]), device);
+            let m = Tensor::<3>::from_data(
+                TensorData::new(bundle.stats.mean[c.range()].to_vec(), [1, 1, c.len]),
+                device,
+            );
+            let s = Tensor::<3>::from_data(
+                TensorData::new(bundle.stats.std[c.range()].to_vec(), [1, 1, c.len]),
+                device,
+            );
             (m, s)
         };
-        let corner = |v: Vec3| Tensor::<4>::from_data(TensorData::new(v.to_array().to_vec(), [1, 1, 1, 3]), device);
-        Some(Self { root: stat(layout.root_translation), effectors: stat(layout.effectors), lo: corner(lo), hi: corner(hi) })
+        let corner = |v: Vec3| {
+            Tensor::<4>::from_data(TensorData::new(v.to_array().to_vec(), [1, 1, 1, 3]), device)
+        };
+        Some(Self {
+            root: stat(layout.root_translation),
+            effectors: stat(layout.effectors),
+            lo: corner(lo),
+            hi: corner(hi),
+        })
     }
 
     /// 1.0 on near frames: `[B, T, W]` → `[B, T, 1]`.
     pub fn flags(&self, x: Tensor<3>, layout: &crate::model::layout::MotionLayout) -> Tensor<3> {
         let [b, t, _] = x.dims();
-        let denorm = |c: crate::model::layout::Channels, (m, s): &(Tensor<3>, Tensor<3>)| x.clone().narrow(2, c.offset, c.len) * s.clone().expand([b, t, c.len]) + m.clone().expand([b, t, c.len]);
+        let denorm = |c: crate::model::layout::Channels, (m, s): &(Tensor<3>, Tensor<3>)| {
+            x.clone().narrow(2, c.offset, c.len) * s.clone().expand([b, t, c.len])
+                + m.clone().expand([b, t, c.len])
+        };
         let (r, e) = (layout.root_translation, layout.effectors);
         let n = 1 + e.len / 3;
-        let points = Tensor::cat(vec![denorm(r, &self.root).reshape([b, t, 1, 3]), denorm(e, &self.effectors).reshape([b, t, e.len / 3, 3])], 2);
-        let outside = (self.lo.clone().expand([b, t, n, 3]) - points.clone()).clamp_min(0.0) + (points - self.hi.clone().expand([b, t, n, 3])).clamp_min(0.0);
+        let points = Tensor::cat(
+            vec![
+                denorm(r, &self.root).reshape([b, t, 1, 3]),
+                denorm(e, &self.effectors).reshape([b, t, e.len / 3, 3]),
+            ],
+            2,
+        );
+        let outside = (self.lo.clone().expand([b, t, n, 3]) - points.clone()).clamp_min(0.0)
+            + (points - self.hi.clone().expand([b, t, n, 3])).clamp_min(0.0);
         let dist = outside.powi_scalar(2).sum_dim(3).sqrt(); // [B, T, n, 1]
         dist.min_dim(2).reshape([b, t, 1]).lower_elem(NEAR_OBJECT_M).float()
     }
@@ -246,7 +328,13 @@ pub struct WindowSampler<'a> {
 
 impl<'a> WindowSampler<'a> {
     /// `prefix`: the known first frames `[1, P, W]` (normalised); `noise`: x_T `[1, T, W]`.
-    pub fn new(bundle: &'a ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Self {
+    pub fn new(
+        bundle: &'a ModelBundle,
+        prepared: &Prepared,
+        prefix: Tensor<3>,
+        noise: Tensor<3>,
+        options: &SampleOptions,
+    ) -> Self {
         let cfg = &bundle.config;
         let d = &cfg.denoiser;
         let device = noise.device();
@@ -260,7 +348,9 @@ impl<'a> WindowSampler<'a> {
         let near = NearObject::new(bundle, prepared, &device);
         // Before the first prediction every frame takes the start's mask (the last known frame's).
         let loco = match &near {
-            Some(n) => (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1]),
+            Some(n) => {
+                (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1])
+            }
             None => Tensor::ones([1, t, 1], &device),
         };
         let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
@@ -277,11 +367,27 @@ impl<'a> WindowSampler<'a> {
             guided,
             near,
             loco,
-            text: rep2(Tensor::<2>::from_data(TensorData::new(prepared.text.clone(), [1, d.text_dim]), &device)),
-            od: rep2(Tensor::<2>::from_data(TensorData::new(prepared.object_distances.clone(), [1, d.object_shape_dim()]), &device)),
-            geom: rep2(Tensor::<2>::from_data(TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device)),
-            has: rep2(Tensor::<2>::from_data(TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]), &device)),
-            keep: if guided { Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device) } else { Tensor::ones([1, 1], &device) },
+            text: rep2(Tensor::<2>::from_data(
+                TensorData::new(prepared.text.clone(), [1, d.text_dim]),
+                &device,
+            )),
+            od: rep2(Tensor::<2>::from_data(
+                TensorData::new(prepared.object_distances.clone(), [1, d.object_shape_dim()]),
+                &device,
+            )),
+            geom: rep2(Tensor::<2>::from_data(
+                TensorData::new(prepared.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]),
+                &device,
+            )),
+            has: rep2(Tensor::<2>::from_data(
+                TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]),
+                &device,
+            )),
+            keep: if guided {
+                Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device)
+            } else {
+                Tensor::ones([1, 1], &device)
+            },
             known_in: rep(known.clone()),
             known_mask_in: rep(known_mask.clone()),
             inv_known: (known_mask.clone().neg() + 1.0).expand([1, t, w]),
@@ -307,7 +413,13 @@ impl<'a> WindowSampler<'a> {
         }
         let i = self.done;
         let t = self.timesteps[i];
-        let rep = |v: Tensor<3>, guided: bool| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
+        let rep = |v: Tensor<3>, guided: bool| {
+            if guided {
+                Tensor::cat(vec![v.clone(), v], 0)
+            } else {
+                v
+            }
+        };
         let input = DenoiserInput {
             noisy: rep(self.x.clone(), self.guided),
             steps: vec![t; if self.guided { 2 } else { 1 }],
@@ -321,7 +433,8 @@ impl<'a> WindowSampler<'a> {
             has_object: self.has.clone(),
             dropout: None,
         };
-        let out = self.bundle.denoiser.forward_split(input, crate::model::denoiser::inference_threads());
+        let out =
+            self.bundle.denoiser.forward_split(input, crate::model::denoiser::inference_threads());
         let x0 = if self.guided {
             let c = out.clone().narrow(0, 0, 1);
             let u = out.narrow(0, 1, 1);
@@ -357,20 +470,42 @@ impl<'a> WindowSampler<'a> {
 ///
 /// # Shapes
 /// - returns x̂0 `[1, T, W]`
-pub fn sample_window(bundle: &ModelBundle, prepared: &Prepared, prefix: Tensor<3>, noise: Tensor<3>, options: &SampleOptions) -> Tensor<3> {
+pub fn sample_window(
+    bundle: &ModelBundle,
+    prepared: &Prepared,
+    prefix: Tensor<3>,
+    noise: Tensor<3>,
+    options: &SampleOptions,
+) -> Tensor<3> {
     WindowSampler::new(bundle, prepared, prefix, noise, options).finish()
 }
 
 /// x_T of every window of a clip, `[1, T, W]` each, from the seed (host-side, see
 /// [`window_noise`]).
-pub fn clip_noise(bundle: &ModelBundle, options: &SampleOptions, device: &Device) -> Vec<Tensor<3>> {
+pub fn clip_noise(
+    bundle: &ModelBundle,
+    options: &SampleOptions,
+    device: &Device,
+) -> Vec<Tensor<3>> {
     let d = &bundle.config.denoiser;
     let (t, w) = (d.window_frames, d.layout().width());
-    (0..options.windows).map(|win| Tensor::<3>::from_data(TensorData::new(window_noise(options.seed, win, t * w), [1, t, w]), device)).collect()
+    (0..options.windows)
+        .map(|win| {
+            Tensor::<3>::from_data(
+                TensorData::new(window_noise(options.seed, win, t * w), [1, t, w]),
+                device,
+            )
+        })
+        .collect()
 }
 
 /// The whole clip: chained windows. Returns normalised rows `[1, F, W]` on `device`.
-pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOptions, device: &Device) -> Result<Tensor<3>> {
+pub fn sample_clip(
+    bundle: &ModelBundle,
+    prepared: &Prepared,
+    options: &SampleOptions,
+    device: &Device,
+) -> Result<Tensor<3>> {
     options.validate(bundle)?;
     sample_clip_from_noise(bundle, prepared, clip_noise(bundle, options, device), options)
 }
@@ -378,7 +513,12 @@ pub fn sample_clip(bundle: &ModelBundle, prepared: &Prepared, options: &SampleOp
 /// The whole clip from given x_T per window (`options.windows` tensors `[1, T, W]`, on the
 /// device the bundle lives on). Differentiable w.r.t. the noise on an autodiff device: DNO
 /// optimises the noise through this function, then regenerates the clip with it.
-pub fn sample_clip_from_noise(bundle: &ModelBundle, prepared: &Prepared, noise: Vec<Tensor<3>>, options: &SampleOptions) -> Result<Tensor<3>> {
+pub fn sample_clip_from_noise(
+    bundle: &ModelBundle,
+    prepared: &Prepared,
+    noise: Vec<Tensor<3>>,
+    options: &SampleOptions,
+) -> Result<Tensor<3>> {
     Ok(ClipSampler::new(bundle, prepared, noise, options)?.finish())
 }
 
@@ -398,17 +538,41 @@ pub struct ClipSampler<'a> {
 }
 
 impl<'a> ClipSampler<'a> {
-    pub fn new(bundle: &'a ModelBundle, prepared: &'a Prepared, noise: Vec<Tensor<3>>, options: &SampleOptions) -> Result<Self> {
+    pub fn new(
+        bundle: &'a ModelBundle,
+        prepared: &'a Prepared,
+        noise: Vec<Tensor<3>>,
+        options: &SampleOptions,
+    ) -> Result<Self> {
         options.validate(bundle)?;
         let d = &bundle.config.denoiser;
         let (t, w) = (d.window_frames, d.layout().width());
         if noise.len() != options.windows || noise.iter().any(|n| n.dims() != [1, t, w]) {
-            return Err(Error::invalid(format!("clip noise: need {} windows of [1, {t}, {w}], got {:?}", options.windows, noise.iter().map(|n| n.dims()).collect::<Vec<_>>())));
+            return Err(Error::invalid(format!(
+                "clip noise: need {} windows of [1, {t}, {w}], got {:?}",
+                options.windows,
+                noise.iter().map(|n| n.dims()).collect::<Vec<_>>()
+            )));
         }
         let device = noise[0].device();
-        let prefix = Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), &device);
-        let steps_per_window = crate::diffusion::ddim_timesteps(bundle.config.diffusion.train_steps, options.sample_steps).len();
-        Ok(Self { bundle, prepared, options: options.clone(), noise: noise.into_iter(), current: None, prefix, pieces: Vec::new(), windows_done: 0, steps_per_window })
+        let prefix =
+            Tensor::<3>::from_data(TensorData::new(prepared.start_row.clone(), [1, 1, w]), &device);
+        let steps_per_window = crate::diffusion::ddim_timesteps(
+            bundle.config.diffusion.train_steps,
+            options.sample_steps,
+        )
+        .len();
+        Ok(Self {
+            bundle,
+            prepared,
+            options: options.clone(),
+            noise: noise.into_iter(),
+            current: None,
+            prefix,
+            pieces: Vec::new(),
+            windows_done: 0,
+            steps_per_window,
+        })
     }
 
     /// DDIM steps of the whole clip (windows × steps per window).
@@ -431,12 +595,25 @@ impl<'a> ClipSampler<'a> {
                 let x0 = self.current.take().expect("just checked").finish();
                 let t = self.bundle.config.denoiser.window_frames;
                 let p = self.prefix.dims()[1];
-                self.pieces.push(if self.windows_done == 0 { x0.clone() } else { x0.clone().narrow(1, p, t - p) });
-                self.prefix = x0.narrow(1, t - self.options.chain_overlap, self.options.chain_overlap);
+                self.pieces.push(if self.windows_done == 0 {
+                    x0.clone()
+                } else {
+                    x0.clone().narrow(1, p, t - p)
+                });
+                self.prefix =
+                    x0.narrow(1, t - self.options.chain_overlap, self.options.chain_overlap);
                 self.windows_done += 1;
             }
             match self.noise.next() {
-                Some(z) => self.current = Some(WindowSampler::new(self.bundle, self.prepared, self.prefix.clone(), z, &self.options)),
+                Some(z) => {
+                    self.current = Some(WindowSampler::new(
+                        self.bundle,
+                        self.prepared,
+                        self.prefix.clone(),
+                        z,
+                        &self.options,
+                    ))
+                }
                 None => return false,
             }
         }
@@ -465,14 +642,29 @@ pub struct Generated {
 }
 
 /// Decodes normalised rows read back from [`sample_clip`] into a 30 fps sequence.
-pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows: Vec<f32>, prompt: &str, seed: u64) -> Result<Generated> {
+pub fn finish(
+    bundle: &ModelBundle,
+    scene: &Scene,
+    prepared: &Prepared,
+    mut rows: Vec<f32>,
+    prompt: &str,
+    seed: u64,
+) -> Result<Generated> {
     let d = &bundle.config.denoiser;
     let layout = d.layout();
     if rows.is_empty() || rows.len() % layout.width() != 0 {
-        return Err(Error::invalid(format!("generated rows: {} values is not a multiple of {}", rows.len(), layout.width())));
+        return Err(Error::invalid(format!(
+            "generated rows: {} values is not a multiple of {}",
+            rows.len(),
+            layout.width()
+        )));
     }
     if let Some(i) = rows.iter().position(|v| !v.is_finite()) {
-        return Err(Error::invalid(format!("generated motion has a non-finite value at frame {} channel {}", i / layout.width(), i % layout.width())));
+        return Err(Error::invalid(format!(
+            "generated motion has a non-finite value at frame {} channel {}",
+            i / layout.width(),
+            i % layout.width()
+        )));
     }
     bundle.stats.denormalize(&mut rows);
     let mut frames = decode(&layout, &rows, prepared.world_from_canonical);
@@ -499,7 +691,15 @@ pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows
         }
         poses.push(Pose {
             root_translation: fa.pose.root_translation.lerp(fb.pose.root_translation, s),
-            rotations: fa.pose.rotations.iter().zip(&fb.pose.rotations).map(|(ra, rb)| glam::Mat3::from_quat(Quat::from_mat3(ra).slerp(Quat::from_mat3(rb), s))).collect(),
+            rotations: fa
+                .pose
+                .rotations
+                .iter()
+                .zip(&fb.pose.rotations)
+                .map(|(ra, rb)| {
+                    glam::Mat3::from_quat(Quat::from_mat3(ra).slerp(Quat::from_mat3(rb), s))
+                })
+                .collect(),
         });
         states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
     }
@@ -520,7 +720,17 @@ pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows
         action: Action::Locomotion,
         hands: HandUse::None,
         segments: Vec::new(),
-        provenance: Provenance { generator: "giraf sample".into(), seed, parent: None, detail: format!("{} windows of {} frames at {} fps", rows.len() / layout.width(), d.window_frames, d.fps) },
+        provenance: Provenance {
+            generator: "giraf sample".into(),
+            seed,
+            parent: None,
+            detail: format!(
+                "{} windows of {} frames at {} fps",
+                rows.len() / layout.width(),
+                d.window_frames,
+                d.fps
+            ),
+        },
     };
     sequence.validate()?;
     Ok(Generated { sequence, frames })
@@ -528,7 +738,12 @@ pub fn finish(bundle: &ModelBundle, scene: &Scene, prepared: &Prepared, mut rows
 
 /// Puts `pose` on the floor `distance_m` in front of the object's front face centre, facing it
 /// (offset `lateral_m` to the object's right), keeping its height and body posture.
-pub fn place_facing(pose: &Pose, object: &ArticulatedObject, distance_m: f32, lateral_m: f32) -> Pose {
+pub fn place_facing(
+    pose: &Pose,
+    object: &ArticulatedObject,
+    distance_m: f32,
+    lateral_m: f32,
+) -> Pose {
     let base = object.world_from_base();
     let front = base.transform_vector3(Vec3::Z).normalize();
     let right = base.transform_vector3(Vec3::X).normalize();
@@ -550,7 +765,8 @@ pub fn place_facing(pose: &Pose, object: &ArticulatedObject, distance_m: f32, la
 /// Reads a start pose: `{"root_translation": [x, y, z], "rotations_6d": [52 × 6]}` (world frame,
 /// root rotation included, the skeleton's joint order).
 pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
-    let p: StartPose = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
+    let p: StartPose = serde_json::from_slice(bytes)
+        .map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
     p.to_pose(source)
 }
 
@@ -589,14 +805,23 @@ pub(crate) mod tests {
         let device = Device::flex();
         let c = tiny_config();
         let w = c.layout().width();
-        let config = ModelConfig::new(c.clone(), DiffusionConfig { train_steps: 100, sample_steps: 8, guidance_scale: guidance });
-        ModelBundle { config, stats: MotionStats { mean: vec![0.0; w], std: vec![1.0; w], frames: 1 }, denoiser: c.init(&device) }
+        let config = ModelConfig::new(
+            c.clone(),
+            DiffusionConfig { train_steps: 100, sample_steps: 8, guidance_scale: guidance },
+        );
+        ModelBundle {
+            config,
+            stats: MotionStats { mean: vec![0.0; w], std: vec![1.0; w], frames: 1 },
+            denoiser: c.init(&device),
+        }
     }
 
     pub(crate) fn scene(skeleton: &Skeleton) -> Scene {
         let cat = ObjectCategory::Microwave;
         let spec = ObjectSpec::catalog(cat, CatalogParams::default_for(cat));
-        let object = spec.build_catalog(Placement { position_xz: [0.5, -1.0], yaw_rad: 0.3, scale: 1.0 }).unwrap();
+        let object = spec
+            .build_catalog(Placement { position_xz: [0.5, -1.0], yaw_rad: 0.3, scale: 1.0 })
+            .unwrap();
         let start = place_facing(&skeleton.rest_pose(), &object, 1.5, 0.2);
         Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start }
     }
@@ -627,7 +852,16 @@ pub(crate) mod tests {
         let g = finish(&b, &s, &p, a, "open the microwave", 3).unwrap();
         assert_eq!(g.sequence.num_frames(), (21 - 1) * 2 + 1);
         assert_eq!(g.sequence.poses[0], s.start_pose);
-        assert!(g.sequence.object_states.iter().all(|v| (0.0..=s.object.as_ref().unwrap().1.primary().joint.limits.1).contains(v)));
+        assert!(g.sequence.object_states.iter().all(|v| (0.0..=s
+            .object
+            .as_ref()
+            .unwrap()
+            .1
+            .primary()
+            .joint
+            .limits
+            .1)
+            .contains(v)));
     }
 
     /// Guidance scale 1 is the conditional model alone: the same as running DDIM with the
@@ -643,7 +877,8 @@ pub(crate) mod tests {
         // By hand: text kept, no unconditional branch, prefix inpainted.
         let device = Device::flex();
         let (t, w) = (12, b.config.denoiser.layout().width());
-        let noise = Tensor::<3>::from_data(TensorData::new(window_noise(9, 0, t * w), [1, t, w]), &device);
+        let noise =
+            Tensor::<3>::from_data(TensorData::new(window_noise(9, 0, t * w), [1, t, w]), &device);
         let schedule = NoiseSchedule::cosine(100);
         let ddim = Ddim::new(&schedule, 8);
         let mut known = vec![0.0f32; t * w];
@@ -654,7 +889,8 @@ pub(crate) mod tests {
         let km = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
         let near = NearObject::new(&b, &p, &device).unwrap();
         let layout = b.config.denoiser.layout();
-        let mut loco = (near.flags(known.clone().narrow(1, 0, 1), &layout).neg() + 1.0).expand([1, t, 1]);
+        let mut loco =
+            (near.flags(known.clone().narrow(1, 0, 1), &layout).neg() + 1.0).expand([1, t, 1]);
         let by_hand = ddim.sample(noise, |x, step, _| {
             let out = b.denoiser.forward(DenoiserInput {
                 noisy: x,
@@ -664,12 +900,19 @@ pub(crate) mod tests {
                 locomotion_mask: loco.clone(),
                 text: Tensor::from_data(TensorData::new(vec![0.2f32; 8], [1, 8]), &device),
                 text_keep: Tensor::ones([1, 1], &device),
-                object_distances: Tensor::from_data(TensorData::new(p.object_distances.clone(), [1, 16]), &device),
-                object_geometry: Tensor::from_data(TensorData::new(p.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]), &device),
+                object_distances: Tensor::from_data(
+                    TensorData::new(p.object_distances.clone(), [1, 16]),
+                    &device,
+                ),
+                object_geometry: Tensor::from_data(
+                    TensorData::new(p.geometry.to_vec(), [1, OBJECT_GEOMETRY_DIM]),
+                    &device,
+                ),
                 has_object: Tensor::ones([1, 1], &device),
                 dropout: None,
             });
-            let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w]) + known.clone() * km.clone().expand([1, t, w]);
+            let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w])
+                + known.clone() * km.clone().expand([1, t, w]);
             loco = locomotion_mask_from(near.flags(x0.clone(), &layout));
             x0
         });
@@ -690,7 +933,8 @@ pub(crate) mod tests {
         let s = scene(&rig.skeleton);
         let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
         let o = SampleOptions { windows: 3, chain_overlap: 3, ..SampleOptions::from_bundle(&b, 7) };
-        let mut sampler = ClipSampler::new(&b, &p, clip_noise(&b, &o, &Device::flex()), &o).unwrap();
+        let mut sampler =
+            ClipSampler::new(&b, &p, clip_noise(&b, &o, &Device::flex()), &o).unwrap();
         assert_eq!(sampler.total_steps(), 3 * 8);
         let mut seen = Vec::new();
         while sampler.step() {
@@ -706,7 +950,10 @@ pub(crate) mod tests {
     fn locomotion_mask_is_monotone() {
         let device = Device::flex();
         // far, near, far, near, near, near, far, near
-        let near = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0], [1, 8, 1]), &device);
+        let near = Tensor::<3>::from_data(
+            TensorData::new(vec![0.0f32, 1.0, 0.0, 1.0, 1.0, 1.0, 0.0, 1.0], [1, 8, 1]),
+            &device,
+        );
         let m = locomotion_mask_from(near).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(m, vec![1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
     }
@@ -718,13 +965,21 @@ pub(crate) mod tests {
         let rig = crate::data::rig::tests::test_rig();
         let mut b = tiny_bundle(1.0);
         let w = b.config.denoiser.layout().width();
-        b.stats = MotionStats { mean: (0..w).map(|i| (i % 7) as f32 * 0.1).collect(), std: (0..w).map(|i| 0.5 + (i % 3) as f32 * 0.25).collect(), frames: 1 };
+        b.stats = MotionStats {
+            mean: (0..w).map(|i| (i % 7) as f32 * 0.1).collect(),
+            std: (0..w).map(|i| 0.5 + (i % 3) as f32 * 0.25).collect(),
+            frames: 1,
+        };
         let s = scene(&rig.skeleton);
         let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
         let (lo, hi) = p.object_box.unwrap();
         let device = Device::flex();
         let t = 6;
-        let mut xs = Tensor::<3>::random([1, t, w], burn::tensor::Distribution::Normal(0.0, 2.0), &device).into_data().try_to_vec::<f32>().unwrap();
+        let mut xs =
+            Tensor::<3>::random([1, t, w], burn::tensor::Distribution::Normal(0.0, 2.0), &device)
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
         // Frame 0: root at the box centre; frame 1: a fingertip 0.4 m in front of the box.
         let l0 = b.config.denoiser.layout();
         let centre = (lo + hi) * 0.5;
@@ -736,7 +991,12 @@ pub(crate) mod tests {
             xs[c] = (front[k] - b.stats.mean[c - w]) / b.stats.std[c - w];
         }
         let x = Tensor::<3>::from_data(TensorData::new(xs, [1, t, w]), &device);
-        let got = NearObject::new(&b, &p, &device).unwrap().flags(x.clone(), &b.config.denoiser.layout()).into_data().try_to_vec::<f32>().unwrap();
+        let got = NearObject::new(&b, &p, &device)
+            .unwrap()
+            .flags(x.clone(), &b.config.denoiser.layout())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         assert_eq!((got[0], got[1]), (1.0, 1.0), "{got:?}");
         let mut raw = x.into_data().try_to_vec::<f32>().unwrap();
         b.stats.denormalize(&mut raw);
@@ -745,8 +1005,21 @@ pub(crate) mod tests {
             let row = &raw[f * w..(f + 1) * w];
             let mut pts = vec![Vec3::from_slice(&row[l.root_translation.range()])];
             pts.extend(row[l.effectors.range()].chunks(3).map(Vec3::from_slice));
-            let d = pts.iter().map(|q| (lo - *q).max(Vec3::ZERO).length().max((*q - hi).max(Vec3::ZERO).length()).max(((lo - *q).max(Vec3::ZERO) + (*q - hi).max(Vec3::ZERO)).length())).fold(f32::MAX, f32::min);
-            assert_eq!(got[f], if d < NEAR_OBJECT_M { 1.0 } else { 0.0 }, "frame {f}: distance {d}");
+            let d = pts
+                .iter()
+                .map(|q| {
+                    (lo - *q)
+                        .max(Vec3::ZERO)
+                        .length()
+                        .max((*q - hi).max(Vec3::ZERO).length())
+                        .max(((lo - *q).max(Vec3::ZERO) + (*q - hi).max(Vec3::ZERO)).length())
+                })
+                .fold(f32::MAX, f32::min);
+            assert_eq!(
+                got[f],
+                if d < NEAR_OBJECT_M { 1.0 } else { 0.0 },
+                "frame {f}: distance {d}"
+            );
         }
     }
 
@@ -755,51 +1028,88 @@ pub(crate) mod tests {
         let rig = crate::data::rig::tests::test_rig();
         let b = tiny_bundle(1.0);
         let mut s = scene(&rig.skeleton);
-        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 7]).unwrap_err().to_string().contains("text embedding"));
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 7])
+            .unwrap_err()
+            .to_string()
+            .contains("text embedding"));
         assert!(prepare(&b, &rig.skeleton, &s, &[f32::NAN; 8]).is_err());
         s.initial_state = 5.0;
-        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap_err().to_string().contains("outside"));
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8])
+            .unwrap_err()
+            .to_string()
+            .contains("outside"));
         s.initial_state = 0.0;
         s.start_pose.root_translation.x = f32::NAN;
-        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap_err().to_string().contains("start pose"));
+        assert!(prepare(&b, &rig.skeleton, &s, &[0.1; 8])
+            .unwrap_err()
+            .to_string()
+            .contains("start pose"));
         let s = scene(&rig.skeleton);
         let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
         let o = SampleOptions { windows: 0, ..SampleOptions::from_bundle(&b, 0) };
         assert!(sample_clip(&b, &p, &o, &Device::flex()).is_err());
         let o = SampleOptions { sample_steps: 0, ..SampleOptions::from_bundle(&b, 0) };
         assert!(sample_clip(&b, &p, &o, &Device::flex()).is_err());
-        assert!(finish(&b, &s, &p, vec![f32::NAN; b.config.denoiser.layout().width()], "x", 0).unwrap_err().to_string().contains("non-finite"));
-        assert!(read_start_pose(br#"{"root_translation":[0,0,0],"rotations_6d":[1,0]}"#, "p.json").unwrap_err().to_string().contains("p.json"));
-        let back = read_start_pose(start_pose_json(&s.start_pose).to_string().as_bytes(), "p").unwrap();
+        assert!(finish(&b, &s, &p, vec![f32::NAN; b.config.denoiser.layout().width()], "x", 0)
+            .unwrap_err()
+            .to_string()
+            .contains("non-finite"));
+        assert!(read_start_pose(br#"{"root_translation":[0,0,0],"rotations_6d":[1,0]}"#, "p.json")
+            .unwrap_err()
+            .to_string()
+            .contains("p.json"));
+        let back =
+            read_start_pose(start_pose_json(&s.start_pose).to_string().as_bytes(), "p").unwrap();
         assert!(back.root_translation.distance(s.start_pose.root_translation) < 1e-6);
     }
 }
 
 /// Reads a motion written by [`motion_json`] back into a sequence (and its catalog object).
-pub fn motion_from_json(bytes: &[u8], source: &str) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+pub fn motion_from_json(
+    bytes: &[u8],
+    source: &str,
+) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
     let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
     let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
     if v["format"] != "giraf-motion-v1" {
         return Err(bad(format!("format {}, expected \"giraf-motion-v1\"", v["format"])));
     }
-    let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone()).map_err(|e| bad(format!("root_translation: {e}")))?;
-    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone()).map_err(|e| bad(format!("rotations_6d: {e}")))?;
-    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone()).map_err(|e| bad(format!("object_state: {e}")))?;
+    let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone())
+        .map_err(|e| bad(format!("root_translation: {e}")))?;
+    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone())
+        .map_err(|e| bad(format!("rotations_6d: {e}")))?;
+    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone())
+        .map_err(|e| bad(format!("object_state: {e}")))?;
     if root.is_empty() || root.len() != rot.len() {
-        return Err(bad(format!("{} root translations and {} rotation frames", root.len(), rot.len())));
+        return Err(bad(format!(
+            "{} root translations and {} rotation frames",
+            root.len(),
+            rot.len()
+        )));
     }
     let n = crate::skeleton::joints::NUM_JOINTS;
     let mut poses = Vec::with_capacity(root.len());
     for (i, (t, r)) in root.iter().zip(&rot).enumerate() {
         if r.len() != n * 6 || r.iter().chain(t).any(|x| !x.is_finite()) {
-            return Err(bad(format!("frame {i}: need {} finite 6D values and a finite root", n * 6)));
+            return Err(bad(format!(
+                "frame {i}: need {} finite 6D values and a finite root",
+                n * 6
+            )));
         }
-        poses.push(Pose { root_translation: Vec3::from_array(*t), rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(r[j * 6..j * 6 + 6].try_into().unwrap())).collect() });
+        poses.push(Pose {
+            root_translation: Vec3::from_array(*t),
+            rotations: (0..n)
+                .map(|j| crate::skeleton::matrix_from_6d(r[j * 6..j * 6 + 6].try_into().unwrap()))
+                .collect(),
+        });
     }
     let (object, spec_placement) = match v.get("object").filter(|o| !o.is_null()) {
         Some(o) => {
-            let spec: ObjectSpec = serde_json::from_value(o["spec"].clone()).map_err(|e| bad(format!("object.spec: {e}")))?;
-            let placement: crate::object::Placement = serde_json::from_value(o["placement"].clone()).map_err(|e| bad(format!("object.placement: {e}")))?;
+            let spec: ObjectSpec = serde_json::from_value(o["spec"].clone())
+                .map_err(|e| bad(format!("object.spec: {e}")))?;
+            let placement: crate::object::Placement =
+                serde_json::from_value(o["placement"].clone())
+                    .map_err(|e| bad(format!("object.placement: {e}")))?;
             (Some(spec.build_catalog(placement)?), Some((spec, placement)))
         }
         None => (None, None),
@@ -817,7 +1127,12 @@ pub fn motion_from_json(bytes: &[u8], source: &str) -> Result<(MotionSequence, O
         hand_contact: vec![[false; 2]; f],
         foot_contact: vec![[false; 2]; f],
         segments: Vec::new(),
-        provenance: Provenance { generator: "giraf sample".into(), seed: v["seed"].as_u64().unwrap_or(0), parent: None, detail: String::new() },
+        provenance: Provenance {
+            generator: "giraf sample".into(),
+            seed: v["seed"].as_u64().unwrap_or(0),
+            parent: None,
+            detail: String::new(),
+        },
     };
     seq.validate()?;
     Ok((seq, object))

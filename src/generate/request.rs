@@ -44,20 +44,37 @@ pub struct StartPose {
 
 impl StartPose {
     pub fn from_pose(pose: &Pose) -> Self {
-        Self { root_translation: pose.root_translation.to_array(), rotations_6d: pose.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect() }
+        Self {
+            root_translation: pose.root_translation.to_array(),
+            rotations_6d: pose
+                .rotations
+                .iter()
+                .flat_map(|m| crate::skeleton::matrix_to_6d(*m))
+                .collect(),
+        }
     }
 
     pub fn to_pose(&self, source: &str) -> Result<Pose> {
         let n = crate::skeleton::joints::NUM_JOINTS;
         if self.rotations_6d.len() != n * 6 {
-            return Err(Error::invalid(format!("start pose {source}: rotations_6d has {} values, expected {}", self.rotations_6d.len(), n * 6)));
+            return Err(Error::invalid(format!(
+                "start pose {source}: rotations_6d has {} values, expected {}",
+                self.rotations_6d.len(),
+                n * 6
+            )));
         }
         if self.rotations_6d.iter().chain(&self.root_translation).any(|v| !v.is_finite()) {
             return Err(Error::invalid(format!("start pose {source}: values must be finite")));
         }
         let pose = Pose {
             root_translation: Vec3::from_array(self.root_translation),
-            rotations: (0..n).map(|j| crate::skeleton::matrix_from_6d(self.rotations_6d[j * 6..j * 6 + 6].try_into().expect("6 values"))).collect(),
+            rotations: (0..n)
+                .map(|j| {
+                    crate::skeleton::matrix_from_6d(
+                        self.rotations_6d[j * 6..j * 6 + 6].try_into().expect("6 values"),
+                    )
+                })
+                .collect(),
         };
         MotionSequence::validate_pose(&pose, &format!("start pose {source}"))?;
         Ok(pose)
@@ -128,7 +145,8 @@ fn check(ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
 impl Request {
     /// Parses and validates a request JSON; errors name `source`.
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
-        let r: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        let r: Self =
+            serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
         r.validate().map_err(|e| Error::invalid(format!("{source}: {e}")))?;
         Ok(r)
     }
@@ -143,22 +161,34 @@ impl Request {
     pub fn validate(&self) -> Result<()> {
         let chars = self.prompt().chars().count();
         check(chars > 0, || "the prompt is empty".into())?;
-        check(chars <= MAX_PROMPT_CHARS, || format!("the prompt has {chars} characters; at most {MAX_PROMPT_CHARS}"))?;
+        check(chars <= MAX_PROMPT_CHARS, || {
+            format!("the prompt has {chars} characters; at most {MAX_PROMPT_CHARS}")
+        })?;
         match self.object.strip_prefix(UPLOAD_PREFIX) {
-            Some(file) => check(!file.is_empty(), || format!("object {:?}: an upload needs a file name", self.object))?,
+            Some(file) => check(!file.is_empty(), || {
+                format!("object {:?}: an upload needs a file name", self.object)
+            })?,
             None => {
                 ObjectCategory::from_name(&self.object)?;
             }
         }
         self.placement().validate("placement")?;
         let (lo, hi) = SCALE_RANGE;
-        check((lo..=hi).contains(&self.scale), || format!("scale {} must be in [{lo}, {hi}]", self.scale))?;
+        check((lo..=hi).contains(&self.scale), || {
+            format!("scale {} must be in [{lo}, {hi}]", self.scale)
+        })?;
         check(self.state.is_finite(), || format!("initial state {} is not finite", self.state))?;
-        check((0.0..=MAX_START_DISTANCE_M).contains(&self.distance), || format!("distance {} m must be in [0, {MAX_START_DISTANCE_M}]", self.distance))?;
-        check((1..=super::MAX_WINDOWS).contains(&self.windows), || format!("windows {} must be in 1..={}", self.windows, super::MAX_WINDOWS))?;
+        check((0.0..=MAX_START_DISTANCE_M).contains(&self.distance), || {
+            format!("distance {} m must be in [0, {MAX_START_DISTANCE_M}]", self.distance)
+        })?;
+        check((1..=super::MAX_WINDOWS).contains(&self.windows), || {
+            format!("windows {} must be in 1..={}", self.windows, super::MAX_WINDOWS)
+        })?;
         check(self.steps != Some(0), || "steps must be at least 1".into())?;
         if let Some(g) = self.guidance {
-            check(g.is_finite() && (0.0..=20.0).contains(&g), || format!("guidance scale {g} must be in [0, 20]"))?;
+            check(g.is_finite() && (0.0..=20.0).contains(&g), || {
+                format!("guidance scale {g} must be in [0, 20]")
+            })?;
         }
         if let Some(p) = &self.start_pose {
             p.to_pose("of the request")?;
@@ -170,16 +200,25 @@ impl Request {
     }
 
     pub fn placement(&self) -> Placement {
-        Placement { position_xz: [self.placement.x, self.placement.z], yaw_rad: self.placement.yaw_deg.to_radians(), scale: self.scale }
+        Placement {
+            position_xz: [self.placement.x, self.placement.z],
+            yaw_rad: self.placement.yaw_deg.to_radians(),
+            scale: self.scale,
+        }
     }
 
     /// The object of the request: a catalog object at its default size, or one of `uploads`
     /// (`(name, object)` pairs, named `upload:<file name>`), placed as requested.
-    pub fn object(&self, uploads: &[(String, ArticulatedObject)]) -> Result<(ObjectSpec, ArticulatedObject)> {
+    pub fn object(
+        &self,
+        uploads: &[(String, ArticulatedObject)],
+    ) -> Result<(ObjectSpec, ArticulatedObject)> {
         let placement = self.placement();
         placement.validate("placement")?;
         if let Some(file) = self.object.strip_prefix(UPLOAD_PREFIX) {
-            let (_, o) = uploads.iter().find(|(n, _)| *n == self.object).ok_or_else(|| Error::invalid(format!("no uploaded object named {file:?}: upload it first")))?;
+            let (_, o) = uploads.iter().find(|(n, _)| *n == self.object).ok_or_else(|| {
+                Error::invalid(format!("no uploaded object named {file:?}: upload it first"))
+            })?;
             let mut o = o.clone();
             o.placement = placement;
             let stem = file.strip_suffix(".glb").unwrap_or(file);
@@ -228,17 +267,26 @@ impl Request {
     /// `prompt=…&object=…&x=…` form links were shared in before requests existed.
     pub fn from_share_fragment(fragment: &str) -> Result<Self> {
         let f = fragment.strip_prefix('#').unwrap_or(fragment);
-        check(f.len() <= MAX_SHARE_FRAGMENT_BYTES, || format!("the share link is {} bytes; at most {MAX_SHARE_FRAGMENT_BYTES}", f.len()))?;
+        check(f.len() <= MAX_SHARE_FRAGMENT_BYTES, || {
+            format!("the share link is {} bytes; at most {MAX_SHARE_FRAGMENT_BYTES}", f.len())
+        })?;
         let mut r = Request::default();
         let mut json = None;
         let mut legacy = false;
         for pair in f.split('&').filter(|p| !p.is_empty()) {
             let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
-            let v = percent_decode(v).map_err(|e| Error::invalid(format!("share link field {k:?}: {e}")))?;
+            let v = percent_decode(v)
+                .map_err(|e| Error::invalid(format!("share link field {k:?}: {e}")))?;
             let num = |v: &str| -> Result<f32> {
-                v.trim().parse::<f32>().ok().filter(|x| x.is_finite()).ok_or_else(|| Error::invalid(format!("share link field {k:?}: {v:?} is not a finite number")))
+                v.trim().parse::<f32>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+                    Error::invalid(format!("share link field {k:?}: {v:?} is not a finite number"))
+                })
             };
-            let count = |v: &str| -> Result<usize> { v.trim().parse::<usize>().map_err(|_| Error::invalid(format!("share link field {k:?}: {v:?} is not a whole number"))) };
+            let count = |v: &str| -> Result<usize> {
+                v.trim().parse::<usize>().map_err(|_| {
+                    Error::invalid(format!("share link field {k:?}: {v:?} is not a whole number"))
+                })
+            };
             match k {
                 "r" => json = Some(v),
                 "prompt" => r.prompt = v,
@@ -249,19 +297,31 @@ impl Request {
                 "scale" => r.scale = num(&v)?,
                 "state" => r.state = num(&v)?,
                 "distance" => r.distance = num(&v)?,
-                "seed" => r.seed = v.trim().parse::<u64>().map_err(|_| Error::invalid(format!("share link field \"seed\": {v:?} is not a whole number")))?,
+                "seed" => {
+                    r.seed = v.trim().parse::<u64>().map_err(|_| {
+                        Error::invalid(format!(
+                            "share link field \"seed\": {v:?} is not a whole number"
+                        ))
+                    })?
+                }
                 "steps" => r.steps = Some(count(&v)?),
                 "windows" => r.windows = count(&v)?,
                 "guidance" => r.guidance = Some(num(&v)?),
                 "dno" => r.dno = (v == "1").then(DnoConfig::default),
-                other => return Err(Error::invalid(format!("share link: unknown field {other:?}"))),
+                other => {
+                    return Err(Error::invalid(format!("share link: unknown field {other:?}")))
+                }
             }
             legacy |= k != "r";
         }
         let r = match (json, legacy) {
-            (Some(j), false) => serde_json::from_str(&j).map_err(|e| Error::invalid(format!("share link: {e}")))?,
+            (Some(j), false) => {
+                serde_json::from_str(&j).map_err(|e| Error::invalid(format!("share link: {e}")))?
+            }
             (None, true) => r,
-            (Some(_), true) => return Err(Error::invalid("share link: both a request and separate fields")),
+            (Some(_), true) => {
+                return Err(Error::invalid("share link: both a request and separate fields"))
+            }
             (None, false) => return Err(Error::invalid("share link: empty")),
         };
         r.validate().map_err(|e| Error::invalid(format!("share link: {e}")))?;
@@ -290,7 +350,10 @@ fn percent_decode(s: &str) -> std::result::Result<String, String> {
     while i < b.len() {
         match b[i] {
             b'%' => {
-                let hex = b.get(i + 1..i + 3).and_then(|h| std::str::from_utf8(h).ok()).and_then(|h| u8::from_str_radix(h, 16).ok());
+                let hex = b
+                    .get(i + 1..i + 3)
+                    .and_then(|h| std::str::from_utf8(h).ok())
+                    .and_then(|h| u8::from_str_radix(h, 16).ok());
                 out.push(hex.ok_or_else(|| format!("bad escape at byte {i}"))?);
                 i += 3;
             }
@@ -312,14 +375,31 @@ mod tests {
     use super::*;
 
     fn request() -> Request {
-        Request { prompt: "  open the fridge with the left hand ".into(), object: "refrigerator".into(), placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 }, seed: 7, steps: Some(20), ..Request::default() }
+        Request {
+            prompt: "  open the fridge with the left hand ".into(),
+            object: "refrigerator".into(),
+            placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 },
+            seed: 7,
+            steps: Some(20),
+            ..Request::default()
+        }
     }
 
     #[test]
     fn defaults_fill_absent_fields_and_unknown_fields_are_refused() {
-        let r = Request::parse(br#"{"prompt": "open the drawer", "object": "drawer"}"#, "r.json").unwrap();
-        assert_eq!(r, Request { prompt: "open the drawer".into(), object: "drawer".into(), ..Request::default() });
-        let e = Request::parse(br#"{"prompt": "open it", "objet": "drawer"}"#, "r.json").unwrap_err().to_string();
+        let r = Request::parse(br#"{"prompt": "open the drawer", "object": "drawer"}"#, "r.json")
+            .unwrap();
+        assert_eq!(
+            r,
+            Request {
+                prompt: "open the drawer".into(),
+                object: "drawer".into(),
+                ..Request::default()
+            }
+        );
+        let e = Request::parse(br#"{"prompt": "open it", "objet": "drawer"}"#, "r.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("r.json") && e.contains("objet"), "{e}");
         // JSON round trip.
         let json = serde_json::to_string(&request()).unwrap();
@@ -348,7 +428,13 @@ mod tests {
         bad(&|r| r.windows = 100, "windows");
         bad(&|r| r.steps = Some(0), "steps");
         bad(&|r| r.guidance = Some(-1.0), "guidance");
-        bad(&|r| r.start_pose = Some(StartPose { root_translation: [0.0; 3], rotations_6d: vec![1.0; 5] }), "rotations_6d");
+        bad(
+            &|r| {
+                r.start_pose =
+                    Some(StartPose { root_translation: [0.0; 3], rotations_6d: vec![1.0; 5] })
+            },
+            "rotations_6d",
+        );
         bad(&|r| r.dno = Some(DnoConfig { ddim_steps: 0, ..DnoConfig::default() }), "ddim_steps");
         assert!(request().validate().is_ok());
         // 1000 characters of any script are fine; the count is in characters, not bytes.
@@ -362,8 +448,17 @@ mod tests {
         let r = request();
         let s = r.scene(&standing, &[]).unwrap();
         let (spec, object) = s.object.as_ref().unwrap();
-        assert_eq!(*spec, ObjectSpec::catalog(ObjectCategory::Refrigerator, CatalogParams::default_for(ObjectCategory::Refrigerator)));
-        assert_eq!(object.placement, Placement { position_xz: [0.5, -1.0], yaw_rad: 30f32.to_radians(), scale: 1.0 });
+        assert_eq!(
+            *spec,
+            ObjectSpec::catalog(
+                ObjectCategory::Refrigerator,
+                CatalogParams::default_for(ObjectCategory::Refrigerator)
+            )
+        );
+        assert_eq!(
+            object.placement,
+            Placement { position_xz: [0.5, -1.0], yaw_rad: 30f32.to_radians(), scale: 1.0 }
+        );
         assert_eq!(s.start_pose, place_facing(&standing, object, r.distance, 0.0));
         assert_eq!(s.initial_state, 0.0);
         // An explicit start pose is used as it is.
@@ -374,19 +469,34 @@ mod tests {
         assert!((s2.start_pose.root_translation - moved.root_translation).length() < 1e-6);
         // Uploads are found by name and placed; a missing one is named.
         let uploaded = vec![("upload:box.glb".to_string(), object.clone())];
-        let up = Request { object: "upload:box.glb".into(), placement: PlacementRequest { x: 2.0, z: 0.0, yaw_deg: 0.0 }, ..r.clone() };
+        let up = Request {
+            object: "upload:box.glb".into(),
+            placement: PlacementRequest { x: 2.0, z: 0.0, yaw_deg: 0.0 },
+            ..r.clone()
+        };
         let s3 = up.scene(&standing, &uploaded).unwrap();
-        assert_eq!(s3.object.as_ref().unwrap().0, ObjectSpec::Glb { name: "box".into(), path: "box.glb".into() });
+        assert_eq!(
+            s3.object.as_ref().unwrap().0,
+            ObjectSpec::Glb { name: "box".into(), path: "box.glb".into() }
+        );
         assert_eq!(s3.object.as_ref().unwrap().1.placement.position_xz, [2.0, 0.0]);
-        let e = Request { object: "upload:other.glb".into(), ..r }.scene(&standing, &uploaded).unwrap_err().to_string();
+        let e = Request { object: "upload:other.glb".into(), ..r }
+            .scene(&standing, &uploaded)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("other.glb"), "{e}");
     }
 
     #[test]
     fn options_take_the_models_defaults_and_the_requests_overrides() {
         let b = crate::generate::tests::tiny_bundle(2.0);
-        let o = Request { steps: None, guidance: None, windows: 3, seed: 5, ..request() }.options(&b).unwrap();
-        assert_eq!((o.sample_steps, o.guidance_scale, o.windows, o.seed), (b.config.diffusion.sample_steps, 2.0, 3, 5));
+        let o = Request { steps: None, guidance: None, windows: 3, seed: 5, ..request() }
+            .options(&b)
+            .unwrap();
+        assert_eq!(
+            (o.sample_steps, o.guidance_scale, o.windows, o.seed),
+            (b.config.diffusion.sample_steps, 2.0, 3, 5)
+        );
         let o = Request { steps: Some(4), guidance: Some(1.0), ..request() }.options(&b).unwrap();
         assert_eq!((o.sample_steps, o.guidance_scale), (4, 1.0));
         let e = Request { steps: Some(100_000), ..request() }.options(&b).unwrap_err().to_string();
@@ -395,15 +505,38 @@ mod tests {
 
     #[test]
     fn share_links_round_trip_and_old_links_still_open() {
-        let r = Request { dno: Some(DnoConfig::default()), prompt: "öffne den Kühlschrank & <script>alert(1)</script> #1 100%".into(), ..request() };
+        let r = Request {
+            dno: Some(DnoConfig::default()),
+            prompt: "öffne den Kühlschrank & <script>alert(1)</script> #1 100%".into(),
+            ..request()
+        };
         let f = r.share_fragment();
-        assert!(f.starts_with("r=") && f.bytes().all(|b| b.is_ascii_alphanumeric() || b"-_.~%=".contains(&b)), "{f}");
+        assert!(
+            f.starts_with("r=")
+                && f.bytes().all(|b| b.is_ascii_alphanumeric() || b"-_.~%=".contains(&b)),
+            "{f}"
+        );
         assert_eq!(Request::from_share_fragment(&format!("#{f}")).unwrap(), r);
         // The form the page wrote before (URLSearchParams: '+' for spaces).
         let old = "#prompt=a+person+opens+the+drawer&object=drawer&x=0.5&z=-1&yaw=30&scale=1&state=0&distance=2&seed=3&steps=50&windows=2&guidance=2&dno=0";
         let o = Request::from_share_fragment(old).unwrap();
-        assert_eq!(o, Request { prompt: "a person opens the drawer".into(), object: "drawer".into(), placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 }, seed: 3, steps: Some(50), windows: 2, guidance: Some(2.0), ..Request::default() });
-        assert!(Request::from_share_fragment("prompt=open+it&object=drawer&dno=1").unwrap().dno.is_some());
+        assert_eq!(
+            o,
+            Request {
+                prompt: "a person opens the drawer".into(),
+                object: "drawer".into(),
+                placement: PlacementRequest { x: 0.5, z: -1.0, yaw_deg: 30.0 },
+                seed: 3,
+                steps: Some(50),
+                windows: 2,
+                guidance: Some(2.0),
+                ..Request::default()
+            }
+        );
+        assert!(Request::from_share_fragment("prompt=open+it&object=drawer&dno=1")
+            .unwrap()
+            .dno
+            .is_some());
     }
 
     #[test]

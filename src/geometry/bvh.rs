@@ -115,7 +115,8 @@ impl Bvh {
 
     /// The exact closest surface point to `p` if it is strictly closer than `max_distance`.
     pub fn closest_point_within(&self, p: Vec3, max_distance: f32) -> Option<SurfaceHit> {
-        let mut best_d = if max_distance.is_finite() { max_distance * max_distance } else { f32::INFINITY };
+        let mut best_d =
+            if max_distance.is_finite() { max_distance * max_distance } else { f32::INFINITY };
         let mut best: Option<(usize, Vec3)> = None;
         // Depth ≤ log2(n) + 1 < 40 for any mesh that fits in memory; one slot per level plus
         // the deferred siblings.
@@ -178,7 +179,13 @@ fn build_node(
     }
     let cb = Aabb::from_points(order.iter().map(|&i| centroids[i as usize]));
     let e = cb.extent();
-    let axis = if e.x >= e.y && e.x >= e.z { 0 } else if e.y >= e.z { 1 } else { 2 };
+    let axis = if e.x >= e.y && e.x >= e.z {
+        0
+    } else if e.y >= e.z {
+        1
+    } else {
+        2
+    };
     // Split at the median by count: always terminates, even when all centroids coincide.
     let mid = order.len() / 2;
     order.select_nth_unstable_by(mid, |&a, &b| {
@@ -210,10 +217,17 @@ mod tests {
     fn random_soup(rng: &mut SplitMix64, n: usize) -> TriMesh {
         let mut m = TriMesh::default();
         for _ in 0..n {
-            let c = Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+            let c =
+                Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
             let base = m.positions.len() as u32;
             for _ in 0..3 {
-                m.positions.push(c + Vec3::new(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)));
+                m.positions.push(
+                    c + Vec3::new(
+                        rng.uniform(-0.1, 0.1),
+                        rng.uniform(-0.1, 0.1),
+                        rng.uniform(-0.1, 0.1),
+                    ),
+                );
             }
             m.triangles.push([base, base + 1, base + 2]);
         }
@@ -223,7 +237,11 @@ mod tests {
     fn check(mesh: &TriMesh, rng: &mut SplitMix64, queries: usize, spread: f32) {
         let bvh = Bvh::build(mesh).unwrap();
         for _ in 0..queries {
-            let p = Vec3::new(rng.uniform(-spread, spread), rng.uniform(-spread, spread), rng.uniform(-spread, spread));
+            let p = Vec3::new(
+                rng.uniform(-spread, spread),
+                rng.uniform(-spread, spread),
+                rng.uniform(-spread, spread),
+            );
             let hit = bvh.closest_point(p);
             let (d, _) = brute(mesh, p);
             assert!((hit.distance - d).abs() <= 1e-6, "{p}: bvh {} brute {d}", hit.distance);

@@ -41,7 +41,8 @@ pub fn closest_point_on_triangle(p: Vec3, [a, b, c]: [Vec3; 3]) -> Vec3 {
     let ab = b - a;
     let ac = c - a;
     let n_sq = ab.cross(ac).length_squared();
-    if n_sq <= DEGENERATE_REL * ab.length_squared() * ac.length_squared() || n_sq <= f32::MIN_POSITIVE
+    if n_sq <= DEGENERATE_REL * ab.length_squared() * ac.length_squared()
+        || n_sq <= f32::MIN_POSITIVE
     {
         return closest_on_edges(p, a, b, c);
     }
@@ -141,12 +142,16 @@ mod tests {
         if n.length_squared() > 0.0 {
             let nn = n.normalize();
             let q = p - nn * (p - a).dot(nn);
-            let inside = [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= 0.0);
+            let inside =
+                [(a, b), (b, c), (c, a)].iter().all(|&(u, v)| (v - u).cross(q - u).dot(n) >= 0.0);
             if inside {
                 cands.push(q);
             }
         }
-        cands.into_iter().min_by(|x, y| (*x - p).length_squared().total_cmp(&(*y - p).length_squared())).unwrap()
+        cands
+            .into_iter()
+            .min_by(|x, y| (*x - p).length_squared().total_cmp(&(*y - p).length_squared()))
+            .unwrap()
     }
 
     #[test]
@@ -186,12 +191,12 @@ mod tests {
     fn all_seven_regions_of_a_right_triangle() {
         let tri = [Vec3::ZERO, Vec3::X, Vec3::Y];
         let cases = [
-            (Vec3::new(-1.0, -1.0, 0.5), Vec3::ZERO),              // vertex A
-            (Vec3::new(2.0, -0.5, 0.0), Vec3::X),                  // vertex B
-            (Vec3::new(-0.5, 2.0, 0.0), Vec3::Y),                  // vertex C
+            (Vec3::new(-1.0, -1.0, 0.5), Vec3::ZERO), // vertex A
+            (Vec3::new(2.0, -0.5, 0.0), Vec3::X),     // vertex B
+            (Vec3::new(-0.5, 2.0, 0.0), Vec3::Y),     // vertex C
             (Vec3::new(0.5, -1.0, 1.0), Vec3::new(0.5, 0.0, 0.0)), // edge AB
             (Vec3::new(-1.0, 0.5, -1.0), Vec3::new(0.0, 0.5, 0.0)), // edge AC
-            (Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.5, 0.5, 0.0)),  // edge BC
+            (Vec3::new(1.0, 1.0, 0.0), Vec3::new(0.5, 0.5, 0.0)), // edge BC
             (Vec3::new(0.2, 0.3, -0.7), Vec3::new(0.2, 0.3, 0.0)), // face
         ];
         for (p, want) in cases {

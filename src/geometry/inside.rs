@@ -293,7 +293,10 @@ mod tests {
         }
         assert!(n_in > 100);
         assert!(!wn.is_inside(Vec3::ZERO), "the hole is outside");
-        assert!((wn.winding_number(Vec3::new(-0.8, -0.8, 0.0)) - 2.0).abs() < 1e-6, "corner overlap");
+        assert!(
+            (wn.winding_number(Vec3::new(-0.8, -0.8, 0.0)) - 2.0).abs() < 1e-6,
+            "corner overlap"
+        );
     }
 
     #[test]

@@ -41,9 +41,9 @@ impl TriMesh {
 
     /// Axis-aligned bounds (min, max). Empty meshes give (inf, -inf).
     pub fn bounds(&self) -> (Vec3, Vec3) {
-        self.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| {
-            (lo.min(p), hi.max(p))
-        })
+        self.positions
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)))
     }
 
     /// Appends another mesh, offsetting its indices.
@@ -56,7 +56,10 @@ impl TriMesh {
 
     /// The same mesh with every vertex mapped by `f`.
     pub fn transformed(&self, f: impl Fn(Vec3) -> Vec3) -> TriMesh {
-        TriMesh { positions: self.positions.iter().map(|&p| f(p)).collect(), triangles: self.triangles.clone() }
+        TriMesh {
+            positions: self.positions.iter().map(|&p| f(p)).collect(),
+            triangles: self.triangles.clone(),
+        }
     }
 
     /// Per-vertex normals (area-weighted face normals), for rendering.
@@ -64,7 +67,8 @@ impl TriMesh {
         let mut normals = vec![Vec3::ZERO; self.positions.len()];
         for t in &self.triangles {
             let [a, b, c] = [t[0] as usize, t[1] as usize, t[2] as usize];
-            let n = (self.positions[b] - self.positions[a]).cross(self.positions[c] - self.positions[a]);
+            let n = (self.positions[b] - self.positions[a])
+                .cross(self.positions[c] - self.positions[a]);
             normals[a] += n;
             normals[b] += n;
             normals[c] += n;

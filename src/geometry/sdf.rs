@@ -73,7 +73,12 @@ impl SdfGrid {
         let ext = b.max + Vec3::splat(config.padding_m) - lo;
         let spacing = (ext.max_element() / (config.resolution - 1) as f32).max(1e-6);
         let dims = ext.to_array().map(|e| ((e / spacing).ceil() as usize + 1).max(2));
-        let mut grid = SdfGrid { origin: lo, spacing, dims, values: Vec::with_capacity(dims.iter().product()) };
+        let mut grid = SdfGrid {
+            origin: lo,
+            spacing,
+            dims,
+            values: Vec::with_capacity(dims.iter().product()),
+        };
         // Along each z row, the previous node q (one `spacing` away) bounds the work at p:
         // - distance: d(p) <= |d(q)| + spacing, which prunes the BVH search from the start;
         // - sign: the open ball of radius |d(q)| around q holds no surface, so if it contains p
@@ -180,7 +185,10 @@ impl SdfGrid {
 
     /// Uploads the node values to `device`, for repeated tensor sampling (a DNO loop).
     pub fn to_tensor(&self, device: &burn::tensor::Device) -> SdfGridTensor {
-        let values = Tensor::<1>::from_data(TensorData::new(self.values.clone(), [self.values.len()]), device);
+        let values = Tensor::<1>::from_data(
+            TensorData::new(self.values.clone(), [self.values.len()]),
+            device,
+        );
         SdfGridTensor { values, origin: self.origin, spacing: self.spacing, dims: self.dims }
     }
 
@@ -236,15 +244,24 @@ impl SdfGridTensor {
         let base = base.expect("three axes");
         let offsets: Vec<Tensor<1, Int>> = (0..8)
             .map(|c| {
-                let off = ((c >> 2) & 1) as i64 * strides[0] + ((c >> 1) & 1) as i64 * strides[1] + (c & 1) as i64;
+                let off = ((c >> 2) & 1) as i64 * strides[0]
+                    + ((c >> 1) & 1) as i64 * strides[1]
+                    + (c & 1) as i64;
                 base.clone().add_scalar(off)
             })
             .collect();
         let corner_values = self.values.clone().select(0, Tensor::cat(offsets, 0)).reshape([8, n]);
-        let one_minus: Vec<Tensor<1>> = frac.iter().map(|f| f.clone().neg().add_scalar(1.0)).collect();
+        let one_minus: Vec<Tensor<1>> =
+            frac.iter().map(|f| f.clone().neg().add_scalar(1.0)).collect();
         let weights: Vec<Tensor<1>> = (0..8)
             .map(|c| {
-                let pick = |a: usize, bit: usize| if bit == 1 { frac[a].clone() } else { one_minus[a].clone() };
+                let pick = |a: usize, bit: usize| {
+                    if bit == 1 {
+                        frac[a].clone()
+                    } else {
+                        one_minus[a].clone()
+                    }
+                };
                 pick(0, (c >> 2) & 1) * pick(1, (c >> 1) & 1) * pick(2, c & 1)
             })
             .collect();
@@ -262,7 +279,10 @@ mod tests {
     use burn::tensor::Device;
 
     fn brute_distance(mesh: &TriMesh, p: Vec3) -> f32 {
-        (0..mesh.triangles.len()).map(|i| point_triangle_distance_sq(p, mesh.triangle(i))).fold(f32::INFINITY, f32::min).sqrt()
+        (0..mesh.triangles.len())
+            .map(|i| point_triangle_distance_sq(p, mesh.triangle(i)))
+            .fold(f32::INFINITY, f32::min)
+            .sqrt()
     }
 
     fn small() -> SdfGridConfig {
@@ -280,7 +300,10 @@ mod tests {
         for mesh in [box_mesh(lo, hi), star_mesh(9, 2, 0.3, 0.6)] {
             let grid = SdfGrid::from_mesh(&mesh, &small()).unwrap();
             let wn = WindingNumber::new(&mesh).unwrap();
-            assert!(grid.dims.iter().all(|&d| d >= 2) && grid.values.len() == grid.dims.iter().product::<usize>());
+            assert!(
+                grid.dims.iter().all(|&d| d >= 2)
+                    && grid.values.len() == grid.dims.iter().product::<usize>()
+            );
             for i in 0..grid.dims[0] {
                 for j in 0..grid.dims[1] {
                     for k in 0..grid.dims[2] {
@@ -297,7 +320,11 @@ mod tests {
         // And against the analytic box: the sign is inside-ness, the value the box SDF.
         let grid = SdfGrid::from_mesh(&box_mesh(lo, hi), &small()).unwrap();
         for (idx, &v) in grid.values.iter().enumerate() {
-            let (i, j, k) = (idx / (grid.dims[1] * grid.dims[2]), (idx / grid.dims[2]) % grid.dims[1], idx % grid.dims[2]);
+            let (i, j, k) = (
+                idx / (grid.dims[1] * grid.dims[2]),
+                (idx / grid.dims[2]) % grid.dims[1],
+                idx % grid.dims[2],
+            );
             let p = grid.node_position(i, j, k);
             let q = (lo - p).max(p - hi);
             let analytic = q.max(Vec3::ZERO).length() + q.max_element().min(0.0);
@@ -325,7 +352,11 @@ mod tests {
         let mesh = star_mesh(4, 2, 0.3, 0.6);
         let grid = SdfGrid::from_mesh(&mesh, &small()).unwrap();
         let mut rng = SplitMix64::new(31);
-        let pts: Vec<Vec3> = (0..2000).map(|_| Vec3::new(rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9))).collect();
+        let pts: Vec<Vec3> = (0..2000)
+            .map(|_| {
+                Vec3::new(rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9))
+            })
+            .collect();
         let device = Device::flex();
         let flat: Vec<f32> = pts.iter().flat_map(|p| p.to_array()).collect();
         let t = Tensor::<2>::from_data(TensorData::new(flat, [pts.len(), 3]), &device);
@@ -344,8 +375,10 @@ mod tests {
         // where the trilinear interpolant is linear along each axis: central differences exact.
         let pts: Vec<Vec3> = (0..300)
             .map(|_| {
-                let c = [0, 1, 2].map(|a| rng.uniform(0.0, (grid.dims[a] - 1) as f32).floor() as usize);
-                let f = Vec3::new(rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.7));
+                let c =
+                    [0, 1, 2].map(|a| rng.uniform(0.0, (grid.dims[a] - 1) as f32).floor() as usize);
+                let f =
+                    Vec3::new(rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.7), rng.uniform(0.3, 0.7));
                 grid.node_position(c[0], c[1], c[2]) + f * grid.spacing
             })
             .collect();
@@ -355,7 +388,11 @@ mod tests {
             for a in 0..3 {
                 let e = Vec3::AXES[a] * h;
                 let fd = (grid.sample(*p + e) - grid.sample(*p - e)) / (2.0 * h);
-                assert!((fd - g[a]).abs() < 2e-3 * (1.0 + g[a].abs()), "{p} axis {a}: fd {fd} vs {}", g[a]);
+                assert!(
+                    (fd - g[a]).abs() < 2e-3 * (1.0 + g[a].abs()),
+                    "{p} axis {a}: fd {fd} vs {}",
+                    g[a]
+                );
             }
         }
         let ad = Device::flex().autodiff();
@@ -363,11 +400,21 @@ mod tests {
         let flat: Vec<f32> = pts.iter().flat_map(|p| p.to_array()).collect();
         let x = Tensor::<2>::from_data(TensorData::new(flat, [pts.len(), 3]), &ad).require_grad();
         let grads = sdf.sample(x.clone()).sum().backward();
-        let gx = x.grad(&grads).expect("gradient w.r.t. points").into_data().try_to_vec::<f32>().unwrap();
+        let gx = x
+            .grad(&grads)
+            .expect("gradient w.r.t. points")
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         for (n, p) in pts.iter().enumerate() {
             let g = grid.gradient(*p);
             for a in 0..3 {
-                assert!((gx[3 * n + a] - g[a]).abs() < 1e-4, "{p} axis {a}: {} vs {}", gx[3 * n + a], g[a]);
+                assert!(
+                    (gx[3 * n + a] - g[a]).abs() < 1e-4,
+                    "{p} axis {a}: {} vs {}",
+                    gx[3 * n + a],
+                    g[a]
+                );
             }
         }
     }
@@ -375,9 +422,13 @@ mod tests {
     #[test]
     fn rejects_bad_config() {
         let mesh = box_mesh(Vec3::ZERO, Vec3::ONE);
-        assert!(SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 1, padding_m: 0.0 }).is_err());
-        assert!(SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 8, padding_m: f32::NAN }).is_err());
-        let g = SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 8, padding_m: 0.0 }).unwrap();
+        assert!(
+            SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 1, padding_m: 0.0 }).is_err()
+        );
+        assert!(SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 8, padding_m: f32::NAN })
+            .is_err());
+        let g =
+            SdfGrid::from_mesh(&mesh, &SdfGridConfig { resolution: 8, padding_m: 0.0 }).unwrap();
         let json = serde_json::to_string(&g).unwrap();
         assert_eq!(serde_json::from_str::<SdfGrid>(&json).unwrap(), g);
     }

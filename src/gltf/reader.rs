@@ -20,7 +20,9 @@ pub struct GlbDocument {
 
 impl std::fmt::Debug for GlbDocument {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("GlbDocument").field("source_name", &self.source_name).finish_non_exhaustive()
+        f.debug_struct("GlbDocument")
+            .field("source_name", &self.source_name)
+            .finish_non_exhaustive()
     }
 }
 
@@ -34,7 +36,8 @@ impl GlbDocument {
         if &bytes[0..4] != b"glTF" {
             return Err(err("not a GLB file (magic bytes are not \"glTF\")".into()));
         }
-        let word = |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
+        let word =
+            |i: usize| u32::from_le_bytes([bytes[i], bytes[i + 1], bytes[i + 2], bytes[i + 3]]);
         let version = word(4);
         if version != 2 {
             return Err(err(format!("GLB version {version}, only 2 is supported")));
@@ -103,9 +106,13 @@ impl GlbDocument {
                     DataType::U8 => f32::from(b[0]),
                     DataType::I8 if normalized => (f32::from(b[0] as i8) / 127.0).max(-1.0),
                     DataType::I8 => f32::from(b[0] as i8),
-                    DataType::U16 if normalized => f32::from(u16::from_le_bytes([b[0], b[1]])) / 65535.0,
+                    DataType::U16 if normalized => {
+                        f32::from(u16::from_le_bytes([b[0], b[1]])) / 65535.0
+                    }
                     DataType::U16 => f32::from(u16::from_le_bytes([b[0], b[1]])),
-                    DataType::I16 if normalized => (f32::from(i16::from_le_bytes([b[0], b[1]])) / 32767.0).max(-1.0),
+                    DataType::I16 if normalized => {
+                        (f32::from(i16::from_le_bytes([b[0], b[1]])) / 32767.0).max(-1.0)
+                    }
                     DataType::I16 => f32::from(i16::from_le_bytes([b[0], b[1]])),
                     DataType::U32 => u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f32,
                 };
@@ -120,10 +127,15 @@ impl GlbDocument {
         use ::gltf::accessor::DataType;
         let what = format!("accessor {}", accessor.index());
         if accessor.dimensions().multiplicity() != n {
-            return Err(self.error(format!("{what}: expected {n} components, found {:?}", accessor.dimensions())));
+            return Err(self.error(format!(
+                "{what}: expected {n} components, found {:?}",
+                accessor.dimensions()
+            )));
         }
         let elem_size = accessor.data_type().size();
-        if !matches!(accessor.data_type(), DataType::U8 | DataType::U16 | DataType::U32) || accessor.normalized() {
+        if !matches!(accessor.data_type(), DataType::U8 | DataType::U16 | DataType::U32)
+            || accessor.normalized()
+        {
             return Err(self.error(format!(
                 "{what}: expected unsigned integers, found {:?}{}",
                 accessor.data_type(),
@@ -146,14 +158,18 @@ impl GlbDocument {
     }
 
     /// The byte rows of an accessor, bounds-checked against its view and buffer.
-    fn accessor_bytes<'s>(&'s self, accessor: &::gltf::Accessor, elem_bytes: usize) -> Result<Vec<&'s [u8]>> {
+    fn accessor_bytes<'s>(
+        &'s self,
+        accessor: &::gltf::Accessor,
+        elem_bytes: usize,
+    ) -> Result<Vec<&'s [u8]>> {
         let what = format!("accessor {}", accessor.index());
         if accessor.sparse().is_some() {
             return Err(self.error(format!("{what}: sparse accessors are not supported")));
         }
-        let view = accessor
-            .view()
-            .ok_or_else(|| self.error(format!("{what}: has no bufferView (all-zero accessors are not supported)")))?;
+        let view = accessor.view().ok_or_else(|| {
+            self.error(format!("{what}: has no bufferView (all-zero accessors are not supported)"))
+        })?;
         let data = self.buffer_data(&view.buffer())?;
         let (v_off, v_len) = (view.offset(), view.length());
         let view_bytes = v_off
@@ -168,14 +184,19 @@ impl GlbDocument {
             })?;
         let stride = view.stride().unwrap_or(elem_bytes);
         if stride < elem_bytes {
-            return Err(self.error(format!("{what}: byteStride {stride} is smaller than an element ({elem_bytes})")));
+            return Err(self.error(format!(
+                "{what}: byteStride {stride} is smaller than an element ({elem_bytes})"
+            )));
         }
         let count = accessor.count();
         let start = accessor.offset();
         let needed = if count == 0 {
             Some(start)
         } else {
-            (count - 1).checked_mul(stride).and_then(|x| x.checked_add(start)).and_then(|x| x.checked_add(elem_bytes))
+            (count - 1)
+                .checked_mul(stride)
+                .and_then(|x| x.checked_add(start))
+                .and_then(|x| x.checked_add(elem_bytes))
         };
         match needed {
             Some(end) if end <= view_bytes.len() => {}
@@ -187,7 +208,9 @@ impl GlbDocument {
                 )))
             }
         }
-        Ok((0..count).map(|i| &view_bytes[start + i * stride..start + i * stride + elem_bytes]).collect())
+        Ok((0..count)
+            .map(|i| &view_bytes[start + i * stride..start + i * stride + elem_bytes])
+            .collect())
     }
 
     /// A VEC3 accessor as points; rejects non-finite values.
@@ -220,7 +243,10 @@ impl GlbDocument {
     /// POSITION; a non-indexed primitive uses consecutive vertex triples.
     pub fn primitive_mesh(&self, prim: &::gltf::Primitive, what: &str) -> Result<TriMesh> {
         if prim.mode() != ::gltf::mesh::Mode::Triangles {
-            return Err(self.error(format!("{what}: primitive mode {:?}, only TRIANGLES is supported", prim.mode())));
+            return Err(self.error(format!(
+                "{what}: primitive mode {:?}, only TRIANGLES is supported",
+                prim.mode()
+            )));
         }
         let pos = prim
             .get(&::gltf::Semantic::Positions)
@@ -231,7 +257,9 @@ impl GlbDocument {
             None => (0..positions.len() as u32).collect(),
         };
         if !indices.len().is_multiple_of(3) {
-            return Err(self.error(format!("{what}: {} indices is not a multiple of 3", indices.len())));
+            return Err(
+                self.error(format!("{what}: {} indices is not a multiple of 3", indices.len()))
+            );
         }
         let n = positions.len();
         if let Some(i) = indices.iter().find(|&&i| i as usize >= n) {
@@ -267,7 +295,9 @@ impl GlbDocument {
         for node in self.document().nodes() {
             for child in node.children() {
                 if parents[child.index()].replace(node.index()).is_some() {
-                    return Err(self.error(format!("node {} has more than one parent", child.index())));
+                    return Err(
+                        self.error(format!("node {} has more than one parent", child.index()))
+                    );
                 }
             }
         }
@@ -277,8 +307,11 @@ impl GlbDocument {
     /// World (scene-root) transform of every node, composing parent transforms. Errors on cycles.
     pub fn world_transforms(&self) -> Result<Vec<Mat4>> {
         let parents = self.parents()?;
-        let locals: Vec<Mat4> =
-            self.document().nodes().map(|n| Mat4::from_cols_array_2d(&n.transform().matrix())).collect();
+        let locals: Vec<Mat4> = self
+            .document()
+            .nodes()
+            .map(|n| Mat4::from_cols_array_2d(&n.transform().matrix()))
+            .collect();
         let mut world: Vec<Option<Mat4>> = vec![None; locals.len()];
         for start in 0..locals.len() {
             // Walk up to a resolved ancestor, then resolve back down.
@@ -288,7 +321,9 @@ impl GlbDocument {
                 match parents[cur] {
                     Some(p) => {
                         if chain.len() > locals.len() {
-                            return Err(self.error(format!("node hierarchy has a cycle through node {start}")));
+                            return Err(self.error(format!(
+                                "node hierarchy has a cycle through node {start}"
+                            )));
                         }
                         chain.push(p);
                         cur = p;
@@ -313,9 +348,9 @@ impl GlbDocument {
     /// A node's `extras` parsed as JSON (`None` when absent).
     pub fn node_extras(&self, node: &::gltf::Node) -> Result<Option<Value>> {
         match node.extras() {
-            Some(raw) => serde_json::from_str(raw.get())
-                .map(Some)
-                .map_err(|e| self.error(format!("node {:?}: extras are not valid JSON: {e}", node.name()))),
+            Some(raw) => serde_json::from_str(raw.get()).map(Some).map_err(|e| {
+                self.error(format!("node {:?}: extras are not valid JSON: {e}", node.name()))
+            }),
             None => Ok(None),
         }
     }

@@ -8,7 +8,10 @@ fn cube() -> (Vec<Vec3>, Vec<u32>) {
     let p: Vec<Vec3> = (0..8)
         .map(|i| Vec3::new((i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32))
         .collect();
-    let idx = vec![0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5];
+    let idx = vec![
+        0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6,
+        1, 3, 5, 3, 7, 5,
+    ];
     (p, idx)
 }
 
@@ -30,7 +33,12 @@ fn sample_glb() -> Vec<u8> {
             .rotation(Quat::from_rotation_y(std::f32::consts::FRAC_PI_2))
             .children(vec![j1]),
     );
-    let skin = b.add_skin("skin", &[j0, j1], &[Mat4::IDENTITY, Mat4::from_translation(-Vec3::Y)], Some(j0));
+    let skin = b.add_skin(
+        "skin",
+        &[j0, j1],
+        &[Mat4::IDENTITY, Mat4::from_translation(-Vec3::Y)],
+        Some(j0),
+    );
     let m = b.add_node(Node::named("mesh").mesh(mesh).skin(skin).extras(json!({"k": [1, 2]})));
     let times = [0.0, 0.5, 1.0];
     let tr = [Vec3::ZERO, Vec3::X, Vec3::Y];
@@ -61,7 +69,10 @@ fn glb_round_trip_mesh_nodes_skin_animation() {
     assert_eq!(pos.min().unwrap(), json!([0.0, 0.0, 0.0]));
     assert_eq!(pos.max().unwrap(), json!([1.0, 1.0, 1.0]));
     assert_eq!(pos.view().unwrap().target(), Some(::gltf::buffer::Target::ArrayBuffer));
-    assert_eq!(prim.indices().unwrap().view().unwrap().target(), Some(::gltf::buffer::Target::ElementArrayBuffer));
+    assert_eq!(
+        prim.indices().unwrap().view().unwrap().target(),
+        Some(::gltf::buffer::Target::ElementArrayBuffer)
+    );
     assert!(prim.get(&::gltf::Semantic::Joints(0)).is_some());
     assert!(prim.get(&::gltf::Semantic::Weights(0)).is_some());
     let skin = d.skins().next().unwrap();
@@ -89,7 +100,11 @@ fn glb_round_trip_mesh_nodes_skin_animation() {
     let anim = d.animations().next().unwrap();
     let channels: Vec<_> = anim.channels().collect();
     assert_eq!(channels.len(), 2);
-    assert_eq!(channels[0].sampler().input().index(), channels[1].sampler().input().index(), "shared times");
+    assert_eq!(
+        channels[0].sampler().input().index(),
+        channels[1].sampler().input().index(),
+        "shared times"
+    );
     assert!(channels[0].sampler().input().view().unwrap().target().is_none());
     assert_eq!(doc.read_scalars(&channels[0].sampler().input()).unwrap(), vec![0.0, 0.5, 1.0]);
     assert_eq!(channels[1].target().property(), ::gltf::animation::Property::Rotation);
@@ -116,7 +131,11 @@ fn builder_reports_bad_data_instead_of_writing() {
     let n = b.add_node(Node::named("a"));
     b.add_animation(
         "a",
-        &[Channel { node: n, times_secs: &[0.0, 0.0], values: ChannelValues::Translation(&[Vec3::ZERO, Vec3::X]) }],
+        &[Channel {
+            node: n,
+            times_secs: &[0.0, 0.0],
+            values: ChannelValues::Translation(&[Vec3::ZERO, Vec3::X]),
+        }],
     );
     assert!(b.finish().unwrap_err().to_string().contains("increasing"));
 }
@@ -166,15 +185,27 @@ fn malformed_glb_gives_errors_not_panics() {
     bad_json[20] = b'#';
     expect_err(&bad_json, "bad.glb");
     expect_err(&with_json(&good, |j| j["accessors"][0]["count"] = json!(100000)), "run past");
-    expect_err(&with_json(&good, |j| j["bufferViews"][0]["byteOffset"] = json!(1u64 << 40)), "past");
-    expect_err(&with_json(&good, |j| j["meshes"][0]["primitives"][0]["indices"] = json!(999)), "bad.glb");
+    expect_err(
+        &with_json(&good, |j| j["bufferViews"][0]["byteOffset"] = json!(1u64 << 40)),
+        "past",
+    );
+    expect_err(
+        &with_json(&good, |j| j["meshes"][0]["primitives"][0]["indices"] = json!(999)),
+        "bad.glb",
+    );
     expect_err(
         &with_json(&good, |j| {
-            j["meshes"][0]["primitives"][0]["attributes"].as_object_mut().unwrap().remove("POSITION");
+            j["meshes"][0]["primitives"][0]["attributes"]
+                .as_object_mut()
+                .unwrap()
+                .remove("POSITION");
         }),
         "POSITION",
     );
-    expect_err(&with_json(&good, |j| j["meshes"][0]["primitives"][0]["mode"] = json!(1)), "TRIANGLES");
+    expect_err(
+        &with_json(&good, |j| j["meshes"][0]["primitives"][0]["mode"] = json!(1)),
+        "TRIANGLES",
+    );
     expect_err(&with_json(&good, |j| j["buffers"][0]["uri"] = json!("external.bin")), "URI");
     // A primitive whose index accessor is empty: no triangles.
     expect_err(

@@ -209,7 +209,8 @@ impl GlbBuilder {
         while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
-        let mut view = json!({ "buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len() });
+        let mut view =
+            json!({ "buffer": 0, "byteOffset": self.bin.len(), "byteLength": bytes.len() });
         if let Some(t) = target {
             view["target"] = json!(t);
         }
@@ -251,15 +252,22 @@ impl GlbBuilder {
         if !finite3(positions) {
             self.fail("POSITION has a non-finite coordinate");
         }
-        let (lo, hi) = positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| {
-            (lo.min(p), hi.max(p))
-        });
+        let (lo, hi) = positions
+            .iter()
+            .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(lo, hi), &p| (lo.min(p), hi.max(p)));
         let bounds = if positions.is_empty() || !lo.is_finite() || !hi.is_finite() {
             None
         } else {
             Some((lo.to_array().map(f64::from).to_vec(), hi.to_array().map(f64::from).to_vec()))
         };
-        self.push_accessor(bytemuck::cast_slice(positions), Some(ARRAY_BUFFER), FLOAT, "VEC3", positions.len(), bounds)
+        self.push_accessor(
+            bytemuck::cast_slice(positions),
+            Some(ARRAY_BUFFER),
+            FLOAT,
+            "VEC3",
+            positions.len(),
+            bounds,
+        )
     }
 
     /// A VEC3 float vertex attribute without bounds (NORMAL).
@@ -267,12 +275,26 @@ impl GlbBuilder {
         if !finite3(values) {
             self.fail("a VEC3 vertex attribute has a non-finite value");
         }
-        self.push_accessor(bytemuck::cast_slice(values), Some(ARRAY_BUFFER), FLOAT, "VEC3", values.len(), None)
+        self.push_accessor(
+            bytemuck::cast_slice(values),
+            Some(ARRAY_BUFFER),
+            FLOAT,
+            "VEC3",
+            values.len(),
+            None,
+        )
     }
 
     /// JOINTS_0 as unsigned-short VEC4.
     pub fn joints_accessor(&mut self, joints: &[[u16; 4]]) -> usize {
-        self.push_accessor(bytemuck::cast_slice(joints), Some(ARRAY_BUFFER), UNSIGNED_SHORT, "VEC4", joints.len(), None)
+        self.push_accessor(
+            bytemuck::cast_slice(joints),
+            Some(ARRAY_BUFFER),
+            UNSIGNED_SHORT,
+            "VEC4",
+            joints.len(),
+            None,
+        )
     }
 
     /// WEIGHTS_0 as float VEC4.
@@ -280,12 +302,26 @@ impl GlbBuilder {
         if weights.iter().flatten().any(|w| !w.is_finite()) {
             self.fail("WEIGHTS_0 has a non-finite value");
         }
-        self.push_accessor(bytemuck::cast_slice(weights), Some(ARRAY_BUFFER), FLOAT, "VEC4", weights.len(), None)
+        self.push_accessor(
+            bytemuck::cast_slice(weights),
+            Some(ARRAY_BUFFER),
+            FLOAT,
+            "VEC4",
+            weights.len(),
+            None,
+        )
     }
 
     /// Unsigned-int SCALAR indices.
     pub fn indices_accessor(&mut self, indices: &[u32]) -> usize {
-        self.push_accessor(bytemuck::cast_slice(indices), Some(ELEMENT_ARRAY_BUFFER), UNSIGNED_INT, "SCALAR", indices.len(), None)
+        self.push_accessor(
+            bytemuck::cast_slice(indices),
+            Some(ELEMENT_ARRAY_BUFFER),
+            UNSIGNED_INT,
+            "SCALAR",
+            indices.len(),
+            None,
+        )
     }
 
     /// MAT4 float accessor (column-major), no target: for `skin.inverseBindMatrices`.
@@ -308,7 +344,14 @@ impl GlbBuilder {
             (Some(&a), Some(&b)) => Some((vec![f64::from(a)], vec![f64::from(b)])),
             _ => None,
         };
-        self.push_accessor(bytemuck::cast_slice(times_secs), None, FLOAT, "SCALAR", times_secs.len(), bounds)
+        self.push_accessor(
+            bytemuck::cast_slice(times_secs),
+            None,
+            FLOAT,
+            "SCALAR",
+            times_secs.len(),
+            bounds,
+        )
     }
 
     fn anim_output_accessor(&mut self, values: &ChannelValues) -> usize {
@@ -324,14 +367,25 @@ impl GlbBuilder {
                     self.fail("animation rotation is non-finite or zero");
                 }
                 let unit: Vec<Quat> = q.iter().map(|q| q.normalize()).collect();
-                self.push_accessor(bytemuck::cast_slice(&unit), None, FLOAT, "VEC4", unit.len(), None)
+                self.push_accessor(
+                    bytemuck::cast_slice(&unit),
+                    None,
+                    FLOAT,
+                    "VEC4",
+                    unit.len(),
+                    None,
+                )
             }
         }
     }
 
     pub fn add_material(&mut self, m: &Material) -> usize {
-        if m.base_color.iter().chain([&m.metallic, &m.roughness]).any(|c| !(0.0..=1.0).contains(c)) {
-            self.fail(format!("material {:?}: colour/metallic/roughness must lie in [0, 1]", m.name));
+        if m.base_color.iter().chain([&m.metallic, &m.roughness]).any(|c| !(0.0..=1.0).contains(c))
+        {
+            self.fail(format!(
+                "material {:?}: colour/metallic/roughness must lie in [0, 1]",
+                m.name
+            ));
         }
         let mut v = json!({
             "name": m.name,
@@ -357,14 +411,20 @@ impl GlbBuilder {
         for p in primitives {
             let n = p.positions.len();
             if p.indices.is_empty() || !p.indices.len().is_multiple_of(3) {
-                self.fail(format!("mesh {name:?}: index count {} is not a positive multiple of 3", p.indices.len()));
+                self.fail(format!(
+                    "mesh {name:?}: index count {} is not a positive multiple of 3",
+                    p.indices.len()
+                ));
             }
             if let Some(&i) = p.indices.iter().find(|&&i| i as usize >= n) {
                 self.fail(format!("mesh {name:?}: index {i} past the {n} vertices"));
             }
-            let lens = [p.normals.map(|v| v.len()), p.joints.map(|v| v.len()), p.weights.map(|v| v.len())];
+            let lens =
+                [p.normals.map(|v| v.len()), p.joints.map(|v| v.len()), p.weights.map(|v| v.len())];
             if lens.iter().flatten().any(|&l| l != n) {
-                self.fail(format!("mesh {name:?}: attribute lengths {lens:?} differ from {n} positions"));
+                self.fail(format!(
+                    "mesh {name:?}: attribute lengths {lens:?} differ from {n} positions"
+                ));
             }
             if p.joints.is_some() != p.weights.is_some() {
                 self.fail(format!("mesh {name:?}: JOINTS_0 and WEIGHTS_0 must come together"));
@@ -457,7 +517,13 @@ impl GlbBuilder {
     }
 
     /// Adds a skin. `inverse_bind[i]` belongs to `joints[i]`; `skeleton` is the common root.
-    pub fn add_skin(&mut self, name: &str, joints: &[usize], inverse_bind: &[Mat4], skeleton: Option<usize>) -> usize {
+    pub fn add_skin(
+        &mut self,
+        name: &str,
+        joints: &[usize],
+        inverse_bind: &[Mat4],
+        skeleton: Option<usize>,
+    ) -> usize {
         if joints.is_empty() || joints.len() != inverse_bind.len() {
             self.fail(format!(
                 "skin {name:?}: {} joints but {} inverse bind matrices",
@@ -492,7 +558,9 @@ impl GlbBuilder {
                     c.values.len()
                 ));
             }
-            let input = match inputs.iter().find(|(t, _)| bytemuck::cast_slice::<f32, u8>(t) == bytemuck::cast_slice::<f32, u8>(c.times_secs)) {
+            let input = match inputs.iter().find(|(t, _)| {
+                bytemuck::cast_slice::<f32, u8>(t) == bytemuck::cast_slice::<f32, u8>(c.times_secs)
+            }) {
                 Some(&(_, a)) => a,
                 None => {
                     let a = self.times_accessor(c.times_secs);
@@ -531,13 +599,19 @@ impl GlbBuilder {
             }
         }
         for s in &self.skins {
-            if s["joints"].as_array().is_some_and(|j| j.iter().any(bad_node)) || s.get("skeleton").is_some_and(bad_node) {
+            if s["joints"].as_array().is_some_and(|j| j.iter().any(bad_node))
+                || s.get("skeleton").is_some_and(bad_node)
+            {
                 problems.push(format!("skin {} references a node that does not exist", s["name"]));
             }
         }
         for a in &self.animations {
-            if a["channels"].as_array().is_some_and(|c| c.iter().any(|c| bad_node(&c["target"]["node"]))) {
-                problems.push(format!("animation {} targets a node that does not exist", a["name"]));
+            if a["channels"]
+                .as_array()
+                .is_some_and(|c| c.iter().any(|c| bad_node(&c["target"]["node"])))
+            {
+                problems
+                    .push(format!("animation {} targets a node that does not exist", a["name"]));
             }
         }
         for s in &self.scenes {
@@ -598,8 +672,9 @@ impl GlbBuilder {
             bin.push(0);
         }
         let total = 12 + 8 + json_bytes.len() + if bin.is_empty() { 0 } else { 8 + bin.len() };
-        let total_u32 = u32::try_from(total)
-            .map_err(|_| Error::gltf("GlbBuilder", format!("GLB of {total} bytes exceeds the 4 GiB limit")))?;
+        let total_u32 = u32::try_from(total).map_err(|_| {
+            Error::gltf("GlbBuilder", format!("GLB of {total} bytes exceeds the 4 GiB limit"))
+        })?;
         let mut out = Vec::with_capacity(total);
         out.extend_from_slice(b"glTF");
         out.extend_from_slice(&2u32.to_le_bytes());

@@ -50,21 +50,41 @@ impl ModelConfig {
     pub fn new(denoiser: DenoiserConfig, diffusion: DiffusionConfig) -> Self {
         let layout = denoiser.layout().describe();
         let text_encoder = TextEncoderRef { dim: denoiser.text_dim, ..TextEncoderRef::default() };
-        Self { format: MODEL_FORMAT.into(), denoiser, diffusion, text_encoder, layout, training: serde_json::Value::Null }
+        Self {
+            format: MODEL_FORMAT.into(),
+            denoiser,
+            diffusion,
+            text_encoder,
+            layout,
+            training: serde_json::Value::Null,
+        }
     }
 
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
-        let c: Self = serde_json::from_slice(bytes).map_err(|e| Error::asset(source, format!("not a giraf model config: {e}")))?;
+        let c: Self = serde_json::from_slice(bytes)
+            .map_err(|e| Error::asset(source, format!("not a giraf model config: {e}")))?;
         if c.format != MODEL_FORMAT {
-            return Err(Error::asset(source, format!("format {:?}, expected {MODEL_FORMAT:?}", c.format)));
+            return Err(Error::asset(
+                source,
+                format!("format {:?}, expected {MODEL_FORMAT:?}", c.format),
+            ));
         }
         c.denoiser.validate().map_err(|e| Error::asset(source, e.to_string()))?;
         c.diffusion.validate().map_err(|e| Error::asset(source, e.to_string()))?;
         if c.layout != c.denoiser.layout().describe() {
-            return Err(Error::asset(source, "the recorded motion layout does not match the denoiser config"));
+            return Err(Error::asset(
+                source,
+                "the recorded motion layout does not match the denoiser config",
+            ));
         }
         if c.text_encoder.dim != c.denoiser.text_dim {
-            return Err(Error::asset(source, format!("text encoder dim {} ≠ denoiser text_dim {}", c.text_encoder.dim, c.denoiser.text_dim)));
+            return Err(Error::asset(
+                source,
+                format!(
+                    "text encoder dim {} ≠ denoiser text_dim {}",
+                    c.text_encoder.dim, c.denoiser.text_dim
+                ),
+            ));
         }
         Ok(c)
     }
@@ -79,7 +99,11 @@ pub struct ModelBundle {
 /// Loads weights into `model`, refusing partial, mismatched or corrupt files.
 /// Loads burnpack weights into any module (the denoiser, the evaluator), refusing partial,
 /// mismatched or corrupt files; `source` names the file in the error.
-pub fn load_weights<M: ModuleSnapshot>(model: &mut M, weights: Vec<u8>, source: &str) -> Result<()> {
+pub fn load_weights<M: ModuleSnapshot>(
+    model: &mut M,
+    weights: Vec<u8>,
+    source: &str,
+) -> Result<()> {
     let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(weights)));
     let result = model.load_from(&mut store).map_err(|e| {
         let msg = e.to_string();
@@ -93,14 +117,27 @@ pub fn load_weights<M: ModuleSnapshot>(model: &mut M, weights: Vec<u8>, source: 
     })?;
     if !result.errors.is_empty() {
         let list: Vec<String> = result.errors.iter().take(5).map(|e| format!("{e:?}")).collect();
-        return Err(Error::asset(source, format!("weights do not fit the config: {}", list.join("; "))));
+        return Err(Error::asset(
+            source,
+            format!("weights do not fit the config: {}", list.join("; ")),
+        ));
     }
     if !result.missing.is_empty() {
         let list: Vec<&str> = result.missing.iter().take(5).map(|(p, _)| p.as_str()).collect();
-        return Err(Error::asset(source, format!("{} tensors missing (e.g. {})", result.missing.len(), list.join(", "))));
+        return Err(Error::asset(
+            source,
+            format!("{} tensors missing (e.g. {})", result.missing.len(), list.join(", ")),
+        ));
     }
     if !result.unused.is_empty() {
-        return Err(Error::asset(source, format!("{} tensors the network does not have (e.g. {})", result.unused.len(), result.unused[0])));
+        return Err(Error::asset(
+            source,
+            format!(
+                "{} tensors the network does not have (e.g. {})",
+                result.unused.len(),
+                result.unused[0]
+            ),
+        ));
     }
     Ok(())
 }
@@ -108,14 +145,25 @@ pub fn load_weights<M: ModuleSnapshot>(model: &mut M, weights: Vec<u8>, source: 
 /// Serialises any module's weights as burnpack bytes.
 pub fn weights_bytes<M: ModuleSnapshot>(model: &M, source: &str) -> Result<Vec<u8>> {
     let mut store = BurnpackStore::from_bytes(None);
-    model.save_into(&mut store).map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?;
-    Ok(store.get_bytes().map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?.to_vec())
+    model
+        .save_into(&mut store)
+        .map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?;
+    Ok(store
+        .get_bytes()
+        .map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?
+        .to_vec())
 }
 
 impl ModelBundle {
-    pub fn from_bytes(config_json: &[u8], stats_json: &[u8], weights: Vec<u8>, device: &Device) -> Result<Self> {
+    pub fn from_bytes(
+        config_json: &[u8],
+        stats_json: &[u8],
+        weights: Vec<u8>,
+        device: &Device,
+    ) -> Result<Self> {
         let config = ModelConfig::parse(config_json, CONFIG_FILE)?;
-        let stats: MotionStats = serde_json::from_slice(stats_json).map_err(|e| Error::asset(STATS_FILE, format!("not motion statistics: {e}")))?;
+        let stats: MotionStats = serde_json::from_slice(stats_json)
+            .map_err(|e| Error::asset(STATS_FILE, format!("not motion statistics: {e}")))?;
         stats.validate(config.denoiser.layout().width(), STATS_FILE)?;
         let mut denoiser = config.denoiser.init(device);
         load_weights(&mut denoiser, weights, WEIGHTS_FILE)?;
@@ -126,8 +174,16 @@ impl ModelBundle {
     pub fn load_dir(dir: &std::path::Path, device: &Device) -> Result<Self> {
         use crate::error::read_file;
         let name = |f: &str| dir.join(f).display().to_string();
-        Self::from_bytes(&read_file(dir.join(CONFIG_FILE))?, &read_file(dir.join(STATS_FILE))?, read_file(dir.join(WEIGHTS_FILE))?, device).map_err(|e| match e {
-            Error::Asset { path, problem } if !path.contains('/') => Error::asset(name(&path), problem),
+        Self::from_bytes(
+            &read_file(dir.join(CONFIG_FILE))?,
+            &read_file(dir.join(STATS_FILE))?,
+            read_file(dir.join(WEIGHTS_FILE))?,
+            device,
+        )
+        .map_err(|e| match e {
+            Error::Asset { path, problem } if !path.contains('/') => {
+                Error::asset(name(&path), problem)
+            }
             e => e,
         })
     }
@@ -135,9 +191,18 @@ impl ModelBundle {
     #[cfg(not(target_arch = "wasm32"))]
     pub fn save_dir(&self, dir: &std::path::Path) -> Result<()> {
         use crate::error::write_file;
-        write_file(dir.join(CONFIG_FILE), &serde_json::to_vec_pretty(&self.config).expect("config serialises"))?;
-        write_file(dir.join(STATS_FILE), &serde_json::to_vec(&self.stats).expect("stats serialise"))?;
-        write_file(dir.join(WEIGHTS_FILE), &weights_bytes(&self.denoiser, &dir.join(WEIGHTS_FILE).display().to_string())?)
+        write_file(
+            dir.join(CONFIG_FILE),
+            &serde_json::to_vec_pretty(&self.config).expect("config serialises"),
+        )?;
+        write_file(
+            dir.join(STATS_FILE),
+            &serde_json::to_vec(&self.stats).expect("stats serialise"),
+        )?;
+        write_file(
+            dir.join(WEIGHTS_FILE),
+            &weights_bytes(&self.denoiser, &dir.join(WEIGHTS_FILE).display().to_string())?,
+        )
     }
 }
 
@@ -150,7 +215,10 @@ mod tests {
         let device = Device::flex();
         let c = tiny_config();
         let w = c.layout().width();
-        let config = ModelConfig::new(c.clone(), DiffusionConfig { train_steps: 50, sample_steps: 5, guidance_scale: 1.0 });
+        let config = ModelConfig::new(
+            c.clone(),
+            DiffusionConfig { train_steps: 50, sample_steps: 5, guidance_scale: 1.0 },
+        );
         let stats = MotionStats { mean: vec![0.1; w], std: vec![2.0; w], frames: 3 };
         let denoiser = c.init(&device);
         let weights = weights_bytes(&denoiser, "t").unwrap();
@@ -166,7 +234,10 @@ mod tests {
         let back = ModelBundle::from_bytes(&cj, &sj, wts, &device).unwrap();
         assert_eq!(back.config, b.config);
         let x = random_input(&b.config.denoiser, 2, 5, &device);
-        let d = (b.denoiser.forward(x.clone()) - back.denoiser.forward(x)).abs().max().into_scalar::<f32>();
+        let d = (b.denoiser.forward(x.clone()) - back.denoiser.forward(x))
+            .abs()
+            .max()
+            .into_scalar::<f32>();
         assert_eq!(d, 0.0);
     }
 
@@ -174,19 +245,32 @@ mod tests {
     fn bad_files_give_clear_errors() {
         let device = Device::flex();
         let (_, cj, sj, wts) = bundle();
-        let e = ModelBundle::from_bytes(&cj, &sj, wts[..wts.len() / 2].to_vec(), &device).err().unwrap().to_string();
+        let e = ModelBundle::from_bytes(&cj, &sj, wts[..wts.len() / 2].to_vec(), &device)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("denoiser.bpk"), "{e}");
         // Weights of another shape.
         let other = DenoiserConfig { d_model: 64, ..tiny_config() }.init(&device);
-        let e = ModelBundle::from_bytes(&cj, &sj, weights_bytes(&other, "t").unwrap(), &device).err().unwrap().to_string();
+        let e = ModelBundle::from_bytes(&cj, &sj, weights_bytes(&other, "t").unwrap(), &device)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("denoiser.bpk") && (e.contains("fit") || e.contains("shape")), "{e}");
         // Unknown config field.
         let mut v: serde_json::Value = serde_json::from_slice(&cj).unwrap();
         v["denoiser"]["n_layer"] = 3.into();
-        let e = ModelBundle::from_bytes(&serde_json::to_vec(&v).unwrap(), &sj, wts.clone(), &device).err().unwrap().to_string();
+        let e =
+            ModelBundle::from_bytes(&serde_json::to_vec(&v).unwrap(), &sj, wts.clone(), &device)
+                .err()
+                .unwrap()
+                .to_string();
         assert!(e.contains("config.json") && e.contains("n_layer"), "{e}");
         // Stats of the wrong width.
-        let e = ModelBundle::from_bytes(&cj, br#"{"mean":[0],"std":[1],"frames":1}"#, wts, &device).err().unwrap().to_string();
+        let e = ModelBundle::from_bytes(&cj, br#"{"mean":[0],"std":[1],"frames":1}"#, wts, &device)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("stats") && e.contains("channels"), "{e}");
     }
 }

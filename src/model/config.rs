@@ -13,7 +13,8 @@ pub const HAND_GOAL_DIM: usize = 3;
 /// Cells per side of the LINGO-style occupancy grid (`features::object_condition`).
 pub const OCCUPANCY_CELLS_PER_SIDE: usize = 12;
 /// Occupancy values then the 3 hand-goal coordinates.
-pub const LINGO_CONDITION_DIM: usize = OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + HAND_GOAL_DIM;
+pub const LINGO_CONDITION_DIM: usize =
+    OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE * OCCUPANCY_CELLS_PER_SIDE + HAND_GOAL_DIM;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -136,7 +137,9 @@ impl DenoiserConfig {
     /// (`features::object_condition`).
     pub fn object_shape_dim(&self) -> usize {
         match self.conditioning {
-            ObjectConditioning::Giraf | ObjectConditioning::Chois => self.bps_points + if self.hand_goal { HAND_GOAL_DIM } else { 0 },
+            ObjectConditioning::Giraf | ObjectConditioning::Chois => {
+                self.bps_points + if self.hand_goal { HAND_GOAL_DIM } else { 0 }
+            }
             ObjectConditioning::Lingo => LINGO_CONDITION_DIM,
         }
     }
@@ -154,19 +157,31 @@ impl DenoiserConfig {
             return bad("d_model, n_layers, n_heads and d_ff must be positive".into());
         }
         if self.d_model % self.n_heads != 0 {
-            return bad(format!("n_heads {} does not divide d_model {}", self.n_heads, self.d_model));
+            return bad(format!(
+                "n_heads {} does not divide d_model {}",
+                self.n_heads, self.d_model
+            ));
         }
         if !(0.0..1.0).contains(&self.dropout) || !(0.0..1.0).contains(&self.text_dropout) {
             return bad("dropout and text_dropout must be in [0, 1)".into());
         }
-        if self.window_frames < 2 || self.max_prefix_frames == 0 || self.max_prefix_frames >= self.window_frames {
-            return bad(format!("need window_frames ≥ 2 and 1 ≤ max_prefix_frames < window_frames (got {} / {})", self.window_frames, self.max_prefix_frames));
+        if self.window_frames < 2
+            || self.max_prefix_frames == 0
+            || self.max_prefix_frames >= self.window_frames
+        {
+            return bad(format!(
+                "need window_frames ≥ 2 and 1 ≤ max_prefix_frames < window_frames (got {} / {})",
+                self.window_frames, self.max_prefix_frames
+            ));
         }
         if !(self.fps > 0.0 && self.fps <= 30.0) || (30.0 / self.fps).fract().abs() > 1e-4 {
             return bad(format!("fps {} must divide the corpus's 30 fps", self.fps));
         }
         if self.bps_motion_indices.iter().any(|&i| i >= self.bps_points) {
-            return bad(format!("bps_motion_indices must be indices below bps_points {}", self.bps_points));
+            return bad(format!(
+                "bps_motion_indices must be indices below bps_points {}",
+                self.bps_points
+            ));
         }
         if self.conditioning.has_dynamic_bps() == self.bps_motion_indices.is_empty() {
             return bad(format!(
@@ -201,7 +216,10 @@ pub fn farthest_point_subset(points: &[glam::Vec3], m: usize) -> Vec<usize> {
     let mut chosen = vec![0usize];
     let mut d2: Vec<f32> = points.iter().map(|p| p.distance_squared(points[0])).collect();
     while chosen.len() < m {
-        let (best, _) = d2.iter().enumerate().fold((0, -1.0f32), |acc, (i, &d)| if d > acc.1 { (i, d) } else { acc });
+        let (best, _) =
+            d2.iter()
+                .enumerate()
+                .fold((0, -1.0f32), |acc, (i, &d)| if d > acc.1 { (i, d) } else { acc });
         chosen.push(best);
         for (i, p) in points.iter().enumerate() {
             d2[i] = d2[i].min(p.distance_squared(points[best]));
@@ -231,12 +249,21 @@ mod tests {
         // Baselines have no per-frame points, ours needs them; old configs read as ours.
         let bad = DenoiserConfig { conditioning: ObjectConditioning::Chois, ..c.clone() };
         assert!(bad.validate().unwrap_err().to_string().contains("has no per-frame"));
-        DenoiserConfig { conditioning: ObjectConditioning::Lingo, bps_motion_indices: vec![], ..c.clone() }.validate().unwrap();
+        DenoiserConfig {
+            conditioning: ObjectConditioning::Lingo,
+            bps_motion_indices: vec![],
+            ..c.clone()
+        }
+        .validate()
+        .unwrap();
         let bad = DenoiserConfig { bps_motion_indices: vec![], ..c.clone() };
         assert!(bad.validate().unwrap_err().to_string().contains("needs per-frame"));
         let mut old = serde_json::to_value(&c).unwrap();
         old.as_object_mut().unwrap().remove("conditioning");
-        assert_eq!(serde_json::from_value::<DenoiserConfig>(old).unwrap().conditioning, ObjectConditioning::Giraf);
+        assert_eq!(
+            serde_json::from_value::<DenoiserConfig>(old).unwrap().conditioning,
+            ObjectConditioning::Giraf
+        );
     }
 
     #[test]

@@ -65,16 +65,29 @@ pub struct Denoiser {
 impl DenoiserConfig {
     pub fn init(&self, device: &Device) -> Denoiser {
         let layout = self.layout();
-        let (w, bw, ow, d) = (layout.width(), layout.body_width(), layout.object_width(), self.d_model);
-        let small2 = |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 0.02), device);
-        let small1 = |len: usize| Tensor::<1>::random([len], Distribution::Normal(0.0, 0.02), device);
-        let enc = EncoderLayerConfig { d_model: d, d_ff: self.d_ff, n_heads: self.n_heads, dropout: self.dropout };
+        let (w, bw, ow, d) =
+            (layout.width(), layout.body_width(), layout.object_width(), self.d_model);
+        let small2 =
+            |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 0.02), device);
+        let small1 =
+            |len: usize| Tensor::<1>::random([len], Distribution::Normal(0.0, 0.02), device);
+        let enc = EncoderLayerConfig {
+            d_model: d,
+            d_ff: self.d_ff,
+            n_heads: self.n_heads,
+            dropout: self.dropout,
+        };
         Denoiser {
             // noisy body ⊕ known body ⊕ known mask
             body_in: LinearConfig::new(2 * bw + 1, d).init(device),
             // noisy object-centric ⊕ known object-centric (a 1-wide placeholder, never run, when
             // the layout has no object-centric channels: the baselines)
-            object_frames: ObjectFrameEmbedding::new((2 * ow).max(1), d, self.locomotion_embedding == super::config::LocomotionEmbedding::Zeros, device),
+            object_frames: ObjectFrameEmbedding::new(
+                (2 * ow).max(1),
+                d,
+                self.locomotion_embedding == super::config::LocomotionEmbedding::Zeros,
+                device,
+            ),
             frame_position: Param::from_tensor(small2([self.window_frames, d])),
             step_mlp_in: LinearConfig::new(d, d).init(device),
             step_mlp_out: LinearConfig::new(d, d).init(device),
@@ -85,7 +98,11 @@ impl DenoiserConfig {
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
             // No FiLM without per-frame object channels (the baselines).
-            films: if ow > 0 { (0..self.n_layers).map(|_| Film::new(d, device)).collect() } else { Vec::new() },
+            films: if ow > 0 {
+                (0..self.n_layers).map(|_| Film::new(d, device)).collect()
+            } else {
+                Vec::new()
+            },
             layers: (0..self.n_layers).map(|i| enc.init(i, device)).collect(),
             norm_out: LayerNormConfig::new(d).init(device),
             head: LinearConfig::new(d, w).init(device),
@@ -126,7 +143,10 @@ impl DenoiserInput {
             object_distances: self.object_distances.clone().narrow(0, start, len),
             object_geometry: self.object_geometry.clone().narrow(0, start, len),
             has_object: self.has_object.clone().narrow(0, start, len),
-            dropout: self.dropout.map(|d| crate::model::dropout::DropoutSeed { first_window: d.first_window + start, ..d }),
+            dropout: self.dropout.map(|d| crate::model::dropout::DropoutSeed {
+                first_window: d.first_window + start,
+                ..d
+            }),
         }
     }
 }
@@ -154,11 +174,16 @@ impl Denoiser {
     /// - as [`Denoiser::forward`]
     pub fn forward_split(&self, input: DenoiserInput, threads: usize) -> Tensor<3> {
         let b = input.steps.len();
-        if threads <= 1 || b <= 1 || input.noisy.device().is_autodiff() || cfg!(target_arch = "wasm32") {
+        if threads <= 1
+            || b <= 1
+            || input.noisy.device().is_autodiff()
+            || cfg!(target_arch = "wasm32")
+        {
             return self.forward(input);
         }
         let parts = threads.min(b);
-        let ranges: Vec<(usize, usize)> = (0..parts).map(|p| (p * b / parts, (p + 1) * b / parts - p * b / parts)).collect();
+        let ranges: Vec<(usize, usize)> =
+            (0..parts).map(|p| (p * b / parts, (p + 1) * b / parts - p * b / parts)).collect();
         let outputs: Vec<Tensor<3>> = std::thread::scope(|scope| {
             let handles: Vec<_> = ranges
                 .iter()
@@ -180,28 +205,52 @@ impl Denoiser {
         let device = input.noisy.device();
         let seed = input.dropout;
         let [b, t, w] = input.noisy.dims();
-        assert_eq!(w, self.width, "denoiser: input has {w} channels, the layout has {}", self.width);
+        assert_eq!(
+            w, self.width,
+            "denoiser: input has {w} channels, the layout has {}",
+            self.width
+        );
         let d = self.d_model;
         let (bw, ow) = (self.body_width, self.width - self.body_width);
 
-        let body = Tensor::cat(vec![input.noisy.clone().narrow(2, 0, bw), input.known.clone().narrow(2, 0, bw), input.known_mask.clone()], 2);
+        let body = Tensor::cat(
+            vec![
+                input.noisy.clone().narrow(2, 0, bw),
+                input.known.clone().narrow(2, 0, bw),
+                input.known_mask.clone(),
+            ],
+            2,
+        );
         let pos = self.frame_position.val().narrow(0, 0, t).reshape([1, t, d]).expand([b, t, d]);
         let frames = self.body_in.forward(body) + pos;
         let film_in = (ow > 0).then(|| {
-            let object_channels = Tensor::cat(vec![input.noisy.narrow(2, bw, ow), input.known.clone().narrow(2, bw, ow)], 2);
+            let object_channels = Tensor::cat(
+                vec![input.noisy.narrow(2, bw, ow), input.known.clone().narrow(2, bw, ow)],
+                2,
+            );
             self.object_frames.forward(object_channels, input.locomotion_mask)
         });
 
         // Condition tokens.
-        let step = Tensor::<2>::from_data(TensorData::new(step_embedding(&input.steps, d), [b, d]), &device);
+        let step = Tensor::<2>::from_data(
+            TensorData::new(step_embedding(&input.steps, d), [b, d]),
+            &device,
+        );
         let step = self.step_mlp_out.forward(silu(self.step_mlp_in.forward(step)));
         let keep = input.text_keep.expand([b, d]);
         let null_text = self.null_text.val().reshape([1, d]).expand([b, d]);
         let text = self.text_in.forward(input.text) * keep.clone() + null_text * (keep.neg() + 1.0);
         let has = input.has_object.expand([b, d]);
         let no_object = self.no_object.val().reshape([1, d]).expand([b, d]);
-        let object = (self.object_distances_in.forward(input.object_distances) + self.object_geometry_in.forward(input.object_geometry)) * has.clone() + no_object * (has.neg() + 1.0);
-        let kinds = self.condition_type.val().reshape([1, DenoiserConfig::CONDITION_TOKENS, d]).expand([b, DenoiserConfig::CONDITION_TOKENS, d]);
+        let object = (self.object_distances_in.forward(input.object_distances)
+            + self.object_geometry_in.forward(input.object_geometry))
+            * has.clone()
+            + no_object * (has.neg() + 1.0);
+        let kinds = self
+            .condition_type
+            .val()
+            .reshape([1, DenoiserConfig::CONDITION_TOKENS, d])
+            .expand([b, DenoiserConfig::CONDITION_TOKENS, d]);
         let conditions = Tensor::stack::<3>(vec![step, text, object], 1) + kinds;
 
         let c = DenoiserConfig::CONDITION_TOKENS;
@@ -220,7 +269,8 @@ impl Denoiser {
         // the known prefix (the start pose, or the previous window's tail), so an untrained or
         // uncertain network stays where the person is instead of jumping to the data mean.
         let known_frames = input.known_mask.clone().sum_dim(1).clamp_min(1.0); // [B, 1, 1]
-        let anchor = (input.known * input.known_mask.expand([b, t, w])).sum_dim(1) / known_frames.expand([b, 1, w]);
+        let anchor = (input.known * input.known_mask.expand([b, t, w])).sum_dim(1)
+            / known_frames.expand([b, 1, w]);
         self.head.forward(self.norm_out.forward(h.narrow(1, c, t))) + anchor.expand([b, t, w])
     }
 }
@@ -253,8 +303,10 @@ pub(crate) mod tests {
 
     pub fn random_input(c: &DenoiserConfig, b: usize, t: usize, device: &Device) -> DenoiserInput {
         let w = c.layout().width();
-        let n = |shape: [usize; 3]| Tensor::<3>::random(shape, Distribution::Normal(0.0, 1.0), device);
-        let n2 = |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 1.0), device);
+        let n =
+            |shape: [usize; 3]| Tensor::<3>::random(shape, Distribution::Normal(0.0, 1.0), device);
+        let n2 =
+            |shape: [usize; 2]| Tensor::<2>::random(shape, Distribution::Normal(0.0, 1.0), device);
         let mut known_mask = vec![0.0f32; b * t];
         for bi in 0..b {
             known_mask[bi * t] = 1.0;
@@ -327,10 +379,15 @@ pub(crate) mod tests {
         let c = DenoiserConfig { n_layers: 1, ..tiny_config() };
         let mut m = c.init(&device);
         // Make FiLM non-zero (it is initialised to the identity).
-        m.films[0].scale_shift.weight = Param::from_tensor(Tensor::random(m.films[0].scale_shift.weight.dims(), Distribution::Normal(0.0, 0.3), &device));
+        m.films[0].scale_shift.weight = Param::from_tensor(Tensor::random(
+            m.films[0].scale_shift.weight.dims(),
+            Distribution::Normal(0.0, 0.3),
+            &device,
+        ));
         let t = 4;
         let mut input = random_input(&c, 1, t, &device);
-        input.locomotion_mask = Tensor::from_data(TensorData::new(vec![1.0f32, 1.0, 1.0, 1.0], [1, t, 1]), &device);
+        input.locomotion_mask =
+            Tensor::from_data(TensorData::new(vec![1.0f32, 1.0, 1.0, 1.0], [1, t, 1]), &device);
         // With attention over frames every output mixes all frames, so compare with *all* frames
         // locomotion: the object-centric channels must then have no effect at all.
         let bw = c.layout().body_width();
@@ -345,13 +402,22 @@ pub(crate) mod tests {
         // The body channels: object-centric outputs carry the known-prefix residual of their own
         // channels, which the loss ignores on locomotion frames.
         let body_out = |x: Tensor<3>| x.narrow(2, 0, bw);
-        assert!((body_out(a) - body_out(b.clone())).abs().max().into_scalar::<f32>() < 1e-5, "locomotion frames must not see object channels");
+        assert!(
+            (body_out(a) - body_out(b.clone())).abs().max().into_scalar::<f32>() < 1e-5,
+            "locomotion frames must not see object channels"
+        );
         // Interaction frames do see them.
         let mut inter = changed.clone();
         inter.locomotion_mask = Tensor::zeros([1, t, 1], &device);
         let mut inter2 = input;
         inter2.locomotion_mask = Tensor::zeros([1, t, 1], &device);
-        assert!((body_out(m.forward(inter)) - body_out(m.forward(inter2))).abs().max().into_scalar::<f32>() > 1e-3);
+        assert!(
+            (body_out(m.forward(inter)) - body_out(m.forward(inter2)))
+                .abs()
+                .max()
+                .into_scalar::<f32>()
+                > 1e-3
+        );
     }
 
     /// The baselines: no per-frame object channels and no FiLM; the object reaches the output
@@ -371,10 +437,18 @@ pub(crate) mod tests {
             let out = m.forward(a.clone());
             assert_eq!(out.dims(), [2, 5, c.layout().body_width()]);
             let mut b = a.clone();
-            b.object_distances = Tensor::random([2, c.object_shape_dim()], Distribution::Normal(0.0, 1.0), &device);
-            assert!((m.forward(b) - out).abs().max().into_scalar::<f32>() > 1e-4, "{conditioning:?}: the shape token must matter");
+            b.object_distances =
+                Tensor::random([2, c.object_shape_dim()], Distribution::Normal(0.0, 1.0), &device);
+            assert!(
+                (m.forward(b) - out).abs().max().into_scalar::<f32>() > 1e-4,
+                "{conditioning:?}: the shape token must matter"
+            );
         }
-        assert_eq!(DenoiserConfig { conditioning: ObjectConditioning::Lingo, ..tiny_config() }.object_shape_dim(), crate::features::object_condition::LINGO_CONDITION_DIM);
+        assert_eq!(
+            DenoiserConfig { conditioning: ObjectConditioning::Lingo, ..tiny_config() }
+                .object_shape_dim(),
+            crate::features::object_condition::LINGO_CONDITION_DIM
+        );
     }
 
     #[test]
@@ -386,7 +460,9 @@ pub(crate) mod tests {
         a.text_keep = Tensor::zeros([1, 1], &device);
         let mut b = a.clone();
         b.text = Tensor::random([1, c.text_dim], Distribution::Normal(0.0, 5.0), &device);
-        assert!((m.forward(a.clone()) - m.forward(b.clone())).abs().max().into_scalar::<f32>() < 1e-6);
+        assert!(
+            (m.forward(a.clone()) - m.forward(b.clone())).abs().max().into_scalar::<f32>() < 1e-6
+        );
         a.text_keep = Tensor::ones([1, 1], &device);
         b.text_keep = Tensor::ones([1, 1], &device);
         assert!((m.forward(a) - m.forward(b)).abs().max().into_scalar::<f32>() > 1e-4);

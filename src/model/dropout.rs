@@ -41,7 +41,13 @@ fn mix(mut z: u64) -> u64 {
 
 /// The mask of `windows` consecutive windows of `per_window` elements each: 0 where dropped,
 /// `1 / (1 − prob)` where kept (inverted dropout, so inference needs no rescaling).
-pub fn dropout_mask(prob: f64, seed: DropoutSeed, site: DropoutSite, windows: usize, per_window: usize) -> Vec<f32> {
+pub fn dropout_mask(
+    prob: f64,
+    seed: DropoutSeed,
+    site: DropoutSite,
+    windows: usize,
+    per_window: usize,
+) -> Vec<f32> {
     let keep = 1.0 - prob;
     // Compare the top 32 bits of each hash half against the keep threshold: two masks per hash.
     let threshold = (keep * 4_294_967_296.0) as u64;
@@ -49,10 +55,12 @@ pub fn dropout_mask(prob: f64, seed: DropoutSeed, site: DropoutSite, windows: us
     let site_key = mix(seed.seed ^ mix(((site.layer as u64) << 8) | site.kind as u64));
     let mut out = Vec::with_capacity(windows * per_window);
     for w in 0..windows {
-        let window_key = mix(site_key ^ ((seed.first_window + w) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let window_key =
+            mix(site_key ^ ((seed.first_window + w) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let mut i = 0;
         while i < per_window {
-            let h = mix(window_key.wrapping_add((i as u64 / 2).wrapping_mul(0xD1B5_4A32_D192_ED03)));
+            let h =
+                mix(window_key.wrapping_add((i as u64 / 2).wrapping_mul(0xD1B5_4A32_D192_ED03)));
             out.push(if (h >> 32) < threshold { scale } else { 0.0 });
             if i + 1 < per_window {
                 out.push(if (h & 0xFFFF_FFFF) < threshold { scale } else { 0.0 });
@@ -65,7 +73,12 @@ pub fn dropout_mask(prob: f64, seed: DropoutSeed, site: DropoutSite, windows: us
 
 /// Applies dropout at `site` to `x` (`[B, …]`, windows along dim 0), or returns it unchanged
 /// without a seed or with `prob` = 0.
-pub fn dropout<const D: usize>(x: Tensor<D>, prob: f64, seed: Option<DropoutSeed>, site: DropoutSite) -> Tensor<D> {
+pub fn dropout<const D: usize>(
+    x: Tensor<D>,
+    prob: f64,
+    seed: Option<DropoutSeed>,
+    site: DropoutSite,
+) -> Tensor<D> {
     let Some(seed) = seed else { return x };
     if prob <= 0.0 {
         return x;
@@ -105,7 +118,13 @@ mod tests {
     fn sites_windows_and_seeds_differ() {
         let a = dropout_mask(0.5, DropoutSeed { seed: 1, first_window: 0 }, SITE, 1, 256);
         let b = dropout_mask(0.5, DropoutSeed { seed: 2, first_window: 0 }, SITE, 1, 256);
-        let c = dropout_mask(0.5, DropoutSeed { seed: 1, first_window: 0 }, DropoutSite { layer: 1, kind: DropoutKind::AttentionWeights }, 1, 256);
+        let c = dropout_mask(
+            0.5,
+            DropoutSeed { seed: 1, first_window: 0 },
+            DropoutSite { layer: 1, kind: DropoutKind::AttentionWeights },
+            1,
+            256,
+        );
         let d = dropout_mask(0.5, DropoutSeed { seed: 1, first_window: 0 }, SITE, 2, 256);
         assert_ne!(a, b);
         assert_ne!(a, c);

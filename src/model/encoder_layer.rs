@@ -55,11 +55,25 @@ impl EncoderLayerConfig {
     /// `index` names the layer's dropout masks.
     pub fn init(&self, index: usize, device: &Device) -> EncoderLayer {
         // burn-nn's attention initialiser, so fresh networks start where burn-nn's did.
-        let attention_init = burn::nn::Initializer::KaimingUniform { gain: 1.0 / 3f64.sqrt(), fan_out_only: false };
-        let proj = || LinearConfig::new(self.d_model, self.d_model).with_initializer(attention_init.clone()).init(device);
+        let attention_init =
+            burn::nn::Initializer::KaimingUniform { gain: 1.0 / 3f64.sqrt(), fan_out_only: false };
+        let proj = || {
+            LinearConfig::new(self.d_model, self.d_model)
+                .with_initializer(attention_init.clone())
+                .init(device)
+        };
         EncoderLayer {
-            mha: SelfAttention { query: proj(), key: proj(), value: proj(), output: proj(), n_heads: self.n_heads },
-            pwff: FeedForward { linear_inner: LinearConfig::new(self.d_model, self.d_ff).init(device), linear_outer: LinearConfig::new(self.d_ff, self.d_model).init(device) },
+            mha: SelfAttention {
+                query: proj(),
+                key: proj(),
+                value: proj(),
+                output: proj(),
+                n_heads: self.n_heads,
+            },
+            pwff: FeedForward {
+                linear_inner: LinearConfig::new(self.d_model, self.d_ff).init(device),
+                linear_outer: LinearConfig::new(self.d_ff, self.d_model).init(device),
+            },
             norm_1: LayerNormConfig::new(self.d_model).init(device),
             norm_2: LayerNormConfig::new(self.d_model).init(device),
             dropout: self.dropout,
@@ -78,13 +92,25 @@ impl SelfAttention {
     fn forward(&self, x: Tensor<3>, p: f64, seed: Option<DropoutSeed>, layer: usize) -> Tensor<3> {
         let [b, s, d] = x.dims();
         let (h, dk) = (self.n_heads, d / self.n_heads);
-        let w = Tensor::cat(vec![self.query.weight.val(), self.key.weight.val(), self.value.weight.val()], 1); // [d, 3d]
-        let bias = Tensor::cat(vec![linear_bias(&self.query), linear_bias(&self.key), linear_bias(&self.value)], 0);
+        let w = Tensor::cat(
+            vec![self.query.weight.val(), self.key.weight.val(), self.value.weight.val()],
+            1,
+        ); // [d, 3d]
+        let bias = Tensor::cat(
+            vec![linear_bias(&self.query), linear_bias(&self.key), linear_bias(&self.value)],
+            0,
+        );
         let qkv = x.matmul(w.unsqueeze()) + bias.reshape([1, 1, 3 * d]); // [B, S, 3d]
-        let heads = |i: usize| qkv.clone().narrow(2, i * d, d).reshape([b, s, h, dk]).swap_dims(1, 2); // [B, h, S, dk]
+        let heads =
+            |i: usize| qkv.clone().narrow(2, i * d, d).reshape([b, s, h, dk]).swap_dims(1, 2); // [B, h, S, dk]
         let (q, k, v) = (heads(0), heads(1), heads(2));
         let scores = q.matmul(k.transpose()).div_scalar((dk as f32).sqrt());
-        let weights = dropout(softmax(scores, 3), p, seed, DropoutSite { layer, kind: DropoutKind::AttentionWeights });
+        let weights = dropout(
+            softmax(scores, 3),
+            p,
+            seed,
+            DropoutSite { layer, kind: DropoutKind::AttentionWeights },
+        );
         let context = weights.matmul(v).swap_dims(1, 2).reshape([b, s, d]);
         self.output.forward(context)
     }
@@ -96,9 +122,11 @@ impl EncoderLayer {
     pub fn forward(&self, x: Tensor<3>, seed: Option<DropoutSeed>) -> Tensor<3> {
         let (p, i) = (self.dropout, self.index);
         let a = self.mha.forward(self.norm_2.forward(x.clone()), p, seed, i);
-        let x = x + dropout(a, p, seed, DropoutSite { layer: i, kind: DropoutKind::AttentionOutput });
+        let x =
+            x + dropout(a, p, seed, DropoutSite { layer: i, kind: DropoutKind::AttentionOutput });
         let inner = gelu(self.pwff.linear_inner.forward(self.norm_1.forward(x.clone())));
-        let inner = dropout(inner, p, seed, DropoutSite { layer: i, kind: DropoutKind::FeedForwardInner });
+        let inner =
+            dropout(inner, p, seed, DropoutSite { layer: i, kind: DropoutKind::FeedForwardInner });
         let f = self.pwff.linear_outer.forward(inner);
         x + dropout(f, p, seed, DropoutSite { layer: i, kind: DropoutKind::FeedForwardOutput })
     }
@@ -117,10 +145,16 @@ mod tests {
     fn equals_burn_nn_pre_norm_layer() {
         let device = Device::flex();
         let (d, ff, heads) = (16, 40, 4);
-        let reference = TransformerEncoderLayer::new(&TransformerEncoderConfig::new(d, ff, heads, 1).with_dropout(0.0).with_norm_first(true), &device);
-        let mut ours = EncoderLayerConfig { d_model: d, d_ff: ff, n_heads: heads, dropout: 0.1 }.init(0, &device);
+        let reference = TransformerEncoderLayer::new(
+            &TransformerEncoderConfig::new(d, ff, heads, 1).with_dropout(0.0).with_norm_first(true),
+            &device,
+        );
+        let mut ours = EncoderLayerConfig { d_model: d, d_ff: ff, n_heads: heads, dropout: 0.1 }
+            .init(0, &device);
         // Give the norms non-trivial parameters so a swapped norm_1 / norm_2 would show.
-        let rand = |dims: [usize; 1]| Param::from_tensor(Tensor::<1>::random(dims, Distribution::Normal(1.0, 0.3), &device));
+        let rand = |dims: [usize; 1]| {
+            Param::from_tensor(Tensor::<1>::random(dims, Distribution::Normal(1.0, 0.3), &device))
+        };
         let mut reference = reference;
         reference.norm_1.gamma = rand([d]);
         reference.norm_2.gamma = rand([d]);
@@ -138,7 +172,8 @@ mod tests {
     #[test]
     fn seeded_dropout_is_deterministic_and_per_window() {
         let device = Device::flex();
-        let layer = EncoderLayerConfig { d_model: 8, d_ff: 16, n_heads: 2, dropout: 0.2 }.init(0, &device);
+        let layer =
+            EncoderLayerConfig { d_model: 8, d_ff: 16, n_heads: 2, dropout: 0.2 }.init(0, &device);
         let x = Tensor::<3>::random([3, 5, 8], Distribution::Normal(0.0, 1.0), &device);
         let seed = DropoutSeed { seed: 5, first_window: 0 };
         let a = layer.forward(x.clone(), Some(seed)).into_data().try_to_vec::<f32>().unwrap();
@@ -146,7 +181,11 @@ mod tests {
         assert_eq!(a, b);
         let plain = layer.forward(x.clone(), None).into_data().try_to_vec::<f32>().unwrap();
         assert_ne!(a, plain);
-        let tail = layer.forward(x.narrow(0, 1, 2), Some(DropoutSeed { seed: 5, first_window: 1 })).into_data().try_to_vec::<f32>().unwrap();
+        let tail = layer
+            .forward(x.narrow(0, 1, 2), Some(DropoutSeed { seed: 5, first_window: 1 }))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         let worst = a[40..].iter().zip(&tail).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
         assert!(worst < 1e-5, "{worst}");
     }

@@ -22,7 +22,11 @@ impl ObjectFrameEmbedding {
     pub fn new(d_in: usize, d_model: usize, zeros_on_locomotion: bool, device: &Device) -> Self {
         Self {
             project: LinearConfig::new(d_in, d_model).init(device),
-            locomotion: Param::from_tensor(Tensor::random([d_model], Distribution::Normal(0.0, 0.02), device)),
+            locomotion: Param::from_tensor(Tensor::random(
+                [d_model],
+                Distribution::Normal(0.0, 0.02),
+                device,
+            )),
             zeros_on_locomotion,
         }
     }
@@ -53,7 +57,11 @@ pub struct Film {
 
 impl Film {
     pub fn new(d_model: usize, device: &Device) -> Self {
-        Self { scale_shift: LinearConfig::new(d_model, 2 * d_model).with_initializer(Initializer::Zeros).init(device) }
+        Self {
+            scale_shift: LinearConfig::new(d_model, 2 * d_model)
+                .with_initializer(Initializer::Zeros)
+                .init(device),
+        }
     }
 
     /// # Shapes
@@ -77,11 +85,15 @@ mod tests {
         let device = Device::flex();
         let emb = ObjectFrameEmbedding::new(4, 8, false, &device);
         let x = Tensor::<3>::random([1, 3, 4], Distribution::Normal(0.0, 1.0), &device);
-        let mask = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
+        let mask =
+            Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
         let out = emb.forward(x.clone(), mask).into_data().try_to_vec::<f32>().unwrap();
         let proj = emb.project.forward(x).into_data().try_to_vec::<f32>().unwrap();
         let loco = emb.locomotion.val().into_data().try_to_vec::<f32>().unwrap();
-        assert!(loco.iter().any(|v| v.abs() > 1e-4) && loco.iter().all(|v| v.abs() < 0.15), "N(0, 0.02) init: {loco:?}");
+        assert!(
+            loco.iter().any(|v| v.abs() > 1e-4) && loco.iter().all(|v| v.abs() < 0.15),
+            "N(0, 0.02) init: {loco:?}"
+        );
         for c in 0..8 {
             assert!((out[c] - proj[c]).abs() < 1e-6);
             assert!((out[8 + c] - loco[c]).abs() < 1e-6, "frame 1 is locomotion");
@@ -89,8 +101,16 @@ mod tests {
         }
         // The ablation: the same frames, zeros on the locomotion one.
         let zeros = ObjectFrameEmbedding { zeros_on_locomotion: true, ..emb.clone() };
-        let mask = Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
-        let z = zeros.forward(Tensor::<3>::from_data(TensorData::new(proj_input(), [1, 3, 4]), &device), mask).into_data().try_to_vec::<f32>().unwrap();
+        let mask =
+            Tensor::<3>::from_data(TensorData::new(vec![0.0f32, 1.0, 0.0], [1, 3, 1]), &device);
+        let z = zeros
+            .forward(
+                Tensor::<3>::from_data(TensorData::new(proj_input(), [1, 3, 4]), &device),
+                mask,
+            )
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         assert!(z[8..16].iter().all(|v| *v == 0.0), "{:?}", &z[8..16]);
         assert!(z[..8].iter().any(|v| *v != 0.0));
     }

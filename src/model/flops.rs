@@ -8,7 +8,12 @@ pub fn forward_flops(c: &DenoiserConfig, frames: usize) -> u64 {
     let (t, d, ff) = (frames as u64, c.d_model as u64, c.d_ff as u64);
     let n = t + DenoiserConfig::CONDITION_TOKENS as u64;
     let lin = |i: u64, o: u64, rows: u64| 2 * i * o * rows;
-    let inputs = lin(2 * l.body_width() as u64 + 1, d, t) + lin(2 * l.object_width() as u64, d, t) + lin(d, d, 2) + lin(c.text_dim as u64, d, 1) + lin(c.object_shape_dim() as u64, d, 1) + lin(OBJECT_GEOMETRY_DIM as u64, d, 1);
+    let inputs = lin(2 * l.body_width() as u64 + 1, d, t)
+        + lin(2 * l.object_width() as u64, d, t)
+        + lin(d, d, 2)
+        + lin(c.text_dim as u64, d, 1)
+        + lin(c.object_shape_dim() as u64, d, 1)
+        + lin(OBJECT_GEOMETRY_DIM as u64, d, 1);
     let per_layer = lin(d, 2 * d, t) // FiLM
         + 4 * lin(d, d, n) // q, k, v, out
         + 2 * 2 * n * n * d // scores and weighted sum

@@ -79,7 +79,10 @@ impl Group {
     /// Groups whose frame-to-frame change is motion (the velocity loss): the body's pose and
     /// the object's state, not the flags or the derived distances.
     pub fn is_kinematic(self) -> bool {
-        matches!(self, Group::RootTranslation | Group::Rotations6d | Group::Effectors | Group::ObjectState)
+        matches!(
+            self,
+            Group::RootTranslation | Group::Rotations6d | Group::Effectors | Group::ObjectState
+        )
     }
 }
 
@@ -149,7 +152,10 @@ impl MotionLayout {
 
     /// `(name, offset, len)` rows, for the config and docs.
     pub fn describe(&self) -> Vec<(String, usize, usize)> {
-        Group::ALL.iter().map(|g| (g.name().to_string(), self.group(*g).offset, self.group(*g).len)).collect()
+        Group::ALL
+            .iter()
+            .map(|g| (g.name().to_string(), self.group(*g).offset, self.group(*g).len))
+            .collect()
     }
 }
 

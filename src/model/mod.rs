@@ -9,7 +9,7 @@ pub mod film;
 pub mod flops;
 pub mod layout;
 
+pub use bundle::{ModelBundle, ModelConfig};
 pub use config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 pub use denoiser::{Denoiser, DenoiserInput};
 pub use layout::{Group, MotionLayout};
-pub use bundle::{ModelBundle, ModelConfig};

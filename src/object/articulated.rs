@@ -78,7 +78,9 @@ impl Placement {
             && self.scale.is_finite()
             && self.scale > 0.0;
         if !ok {
-            return Err(Error::invalid(format!("{what}: placement {self:?} needs finite values and scale > 0")));
+            return Err(Error::invalid(format!(
+                "{what}: placement {self:?} needs finite values and scale > 0"
+            )));
         }
         Ok(())
     }

@@ -109,8 +109,18 @@ impl CatalogParams {
     }
 
     fn validate(&self, category: ObjectCategory) -> Result<()> {
-        let bad = |msg: String| Err(Error::invalid(format!("{} params {self:?}: {msg}", category.name())));
-        let all = [self.width, self.height, self.depth, self.scale, self.handle_height, self.max_opening, self.stand_height];
+        let bad = |msg: String| {
+            Err(Error::invalid(format!("{} params {self:?}: {msg}", category.name())))
+        };
+        let all = [
+            self.width,
+            self.height,
+            self.depth,
+            self.scale,
+            self.handle_height,
+            self.max_opening,
+            self.stand_height,
+        ];
         if all.iter().any(|v| !v.is_finite()) {
             return bad("all values must be finite".into());
         }
@@ -128,7 +138,9 @@ impl CatalogParams {
             JointKind::Revolute if !(self.max_opening > 0.0 && self.max_opening <= PI) => {
                 bad("max_opening must lie in (0, pi] radians".into())
             }
-            JointKind::Prismatic if !(self.max_opening > 0.0 && self.max_opening <= self.depth - 0.05) => {
+            JointKind::Prismatic
+                if !(self.max_opening > 0.0 && self.max_opening <= self.depth - 0.05) =>
+            {
                 bad("max_opening (drawer travel) must lie in (0, depth - 0.05] metres".into())
             }
             _ => Ok(()),
@@ -174,7 +186,13 @@ fn quad(t: &mut Vec<[u32; 3]>, [a, b, c, d]: [u32; 4]) {
 
 /// A closed cuboid `[lo, hi]` with a rectangular pocket cut into its +z face: opening
 /// `[hole_lo, hole_hi]` (x, y, strictly inside the face), `pocket_depth` deep (< the depth).
-pub fn pocket_box(lo: Vec3, hi: Vec3, hole_lo: [f32; 2], hole_hi: [f32; 2], pocket_depth: f32) -> TriMesh {
+pub fn pocket_box(
+    lo: Vec3,
+    hi: Vec3,
+    hole_lo: [f32; 2],
+    hole_hi: [f32; 2],
+    pocket_depth: f32,
+) -> TriMesh {
     let mut m = cuboid(lo, hi);
     m.triangles.truncate(10); // drop the +z face
     let zb = hi.z - pocket_depth;
@@ -192,7 +210,8 @@ pub fn pocket_box(lo: Vec3, hi: Vec3, hole_lo: [f32; 2], hole_hi: [f32; 2], pock
     for q in [[4, 5, 9, 8], [5, 7, 11, 9], [7, 6, 10, 11], [6, 4, 8, 10]] {
         quad(t, q); // front frame
     }
-    for q in [[12, 8, 9, 13], [14, 15, 11, 10], [12, 14, 10, 8], [13, 9, 11, 15], [12, 13, 15, 14]] {
+    for q in [[12, 8, 9, 13], [14, 15, 11, 10], [12, 14, 10, 8], [13, 9, 11, 15], [12, 13, 15, 14]]
+    {
         quad(t, q); // pocket floor, ceiling, left, right, back (facing into the cavity)
     }
     m
@@ -205,7 +224,11 @@ pub fn prism_z(center: [f32; 2], radius: f32, sides: u32, z0: f32, z1: f32) -> T
     for z in [z0, z1] {
         for i in 0..n {
             let a = 2.0 * PI * i as f32 / n as f32;
-            positions.push(Vec3::new(center[0] + radius * a.cos(), center[1] + radius * a.sin(), z));
+            positions.push(Vec3::new(
+                center[0] + radius * a.cos(),
+                center[1] + radius * a.sin(),
+                z,
+            ));
         }
     }
     let mut t = Vec::new();
@@ -248,8 +271,19 @@ fn revolute(pivot: Vec3, axis: Vec3, max: f32) -> ArticulationJoint {
 /// [y0, y1], `thickness` thick, hinged on its left (`hinge_left`) or right edge so it swings out
 /// toward +z; with a vertical bar handle near the free edge at `handle_y`.
 #[allow(clippy::too_many_arguments)]
-fn door(name: &str, x0: f32, x1: f32, y0: f32, y1: f32, front_z: f32, thickness: f32, hinge_left: bool,
-    handle_y: f32, handle_len: f32, max: f32) -> Part {
+fn door(
+    name: &str,
+    x0: f32,
+    x1: f32,
+    y0: f32,
+    y1: f32,
+    front_z: f32,
+    thickness: f32,
+    hinge_left: bool,
+    handle_y: f32,
+    handle_len: f32,
+    max: f32,
+) -> Part {
     let panel = cuboid(Vec3::new(x0, y0, front_z), Vec3::new(x1, y1, front_z + thickness));
     let hx = if hinge_left { x1 - 0.05 } else { x0 + 0.05 };
     let handle = bar_handle(hx, handle_y, front_z + thickness, handle_len, true);
@@ -287,19 +321,35 @@ impl ArticulatedObject {
             ObjectCategory::Drawer => {
                 let hh = p.handle_height;
                 let half_front = 0.1;
-                check_range(category, "handle_height", hh, half_front + 0.05, h - half_front - 0.03)?;
+                check_range(
+                    category,
+                    "handle_height",
+                    hh,
+                    half_front + 0.05,
+                    h - half_front - 0.03,
+                )?;
                 let (cav_lo, cav_hi) = ([-hw + 0.035, hh - 0.09], [hw - 0.035, hh + 0.09]);
-                base.add(pocket_box(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz), cav_lo, cav_hi, d - 0.03));
+                base.add(pocket_box(
+                    Vec3::new(-hw, 0.0, -fz),
+                    Vec3::new(hw, h, fz),
+                    cav_lo,
+                    cav_hi,
+                    d - 0.03,
+                ));
                 // Static drawer fronts below the movable one.
                 let mut top = hh - half_front - 0.03;
                 while top - 0.2 >= 0.04 {
-                    base.add(cuboid(Vec3::new(-hw + 0.02, top - 0.2, fz), Vec3::new(hw - 0.02, top, fz + 0.02)));
+                    base.add(cuboid(
+                        Vec3::new(-hw + 0.02, top - 0.2, fz),
+                        Vec3::new(hw - 0.02, top, fz + 0.02),
+                    ));
                     base_handles.append(&bar_handle(0.0, top - 0.1, fz + 0.02, 0.3, false));
                     top -= 0.23;
                 }
                 // The movable drawer: an open-top tray behind a front panel.
                 let tray_depth = d - 0.05;
-                let (tx0, tx1, ty0, ty1, tz0, tz1) = (-hw + 0.04, hw - 0.04, hh - 0.085, hh + 0.07, fz - tray_depth, fz);
+                let (tx0, tx1, ty0, ty1, tz0, tz1) =
+                    (-hw + 0.04, hw - 0.04, hh - 0.085, hh + 0.07, fz - tray_depth, fz);
                 // Built open toward local +z, then mapped local (x, y, z) -> world (x, z, -y).
                 let local = pocket_box(
                     Vec3::new(tx0, -tz1, ty0),
@@ -309,7 +359,10 @@ impl ArticulatedObject {
                     ty1 - ty0 - 0.015,
                 );
                 let mut drawer = local.transformed(|v| Vec3::new(v.x, v.z, -v.y));
-                drawer.append(&cuboid(Vec3::new(-hw + 0.02, hh - half_front, fz), Vec3::new(hw - 0.02, hh + half_front, fz + 0.02)));
+                drawer.append(&cuboid(
+                    Vec3::new(-hw + 0.02, hh - half_front, fz),
+                    Vec3::new(hw - 0.02, hh + half_front, fz + 0.02),
+                ));
                 let handle = bar_handle(0.0, hh, fz + 0.02, 0.3, false);
                 let joint = ArticulationJoint {
                     kind: JointKind::Prismatic,
@@ -323,7 +376,10 @@ impl ArticulatedObject {
                 let sh = p.stand_height;
                 check_range(category, "stand_height", sh, 0.3, 2.0)?;
                 let (cw, cd) = (w + 0.2, d + 0.2);
-                base.add(cuboid(Vec3::new(-cw * 0.5, 0.0, -cd * 0.5), Vec3::new(cw * 0.5, sh, cd * 0.5)));
+                base.add(cuboid(
+                    Vec3::new(-cw * 0.5, 0.0, -cd * 0.5),
+                    Vec3::new(cw * 0.5, sh, cd * 0.5),
+                ));
                 let front = cd * 0.5 - 0.03;
                 let panel = 0.13_f32.min(w * 0.3);
                 let (dx0, dx1, dy0, dy1) = (-hw + 0.005, hw - panel, sh + 0.01, sh + h - 0.01);
@@ -338,27 +394,81 @@ impl ArticulatedObject {
                 for k in 0..3 {
                     let y = sh + h * (0.7 - 0.2 * k as f32);
                     let x = hw - panel * 0.5;
-                    base.add(cuboid(Vec3::new(x - 0.025, y - 0.012, front), Vec3::new(x + 0.025, y + 0.012, front + 0.006)));
+                    base.add(cuboid(
+                        Vec3::new(x - 0.025, y - 0.012, front),
+                        Vec3::new(x + 0.025, y + 0.012, front + 0.006),
+                    ));
                 }
                 let handle_len = (h * 0.6).min(dy1 - dy0 - 0.02);
-                check_range(category, "handle_height", p.handle_height, dy0 + handle_len * 0.5, dy1 - handle_len * 0.5)?;
-                vec![door("part", dx0, dx1, dy0, dy1, front, 0.03, true, p.handle_height, handle_len, p.max_opening)]
+                check_range(
+                    category,
+                    "handle_height",
+                    p.handle_height,
+                    dy0 + handle_len * 0.5,
+                    dy1 - handle_len * 0.5,
+                )?;
+                vec![door(
+                    "part",
+                    dx0,
+                    dx1,
+                    dy0,
+                    dy1,
+                    front,
+                    0.03,
+                    true,
+                    p.handle_height,
+                    handle_len,
+                    p.max_opening,
+                )]
             }
             ObjectCategory::Refrigerator => {
-                base.add(pocket_box(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz), [-hw + 0.04, 0.1], [hw - 0.04, h - 0.04], d - 0.06));
+                base.add(pocket_box(
+                    Vec3::new(-hw, 0.0, -fz),
+                    Vec3::new(hw, h, fz),
+                    [-hw + 0.04, 0.1],
+                    [hw - 0.04, h - 0.04],
+                    d - 0.06,
+                ));
                 let (y0, y1) = (0.03, h - 0.005);
                 let len = 0.5_f32.min((y1 - y0) * 0.5);
-                check_range(category, "handle_height", p.handle_height, y0 + len * 0.5, y1 - len * 0.5)?;
-                vec![door("part", -hw, hw, y0, y1, fz, 0.05, false, p.handle_height, len, p.max_opening)]
+                check_range(
+                    category,
+                    "handle_height",
+                    p.handle_height,
+                    y0 + len * 0.5,
+                    y1 - len * 0.5,
+                )?;
+                vec![door(
+                    "part",
+                    -hw,
+                    hw,
+                    y0,
+                    y1,
+                    fz,
+                    0.05,
+                    false,
+                    p.handle_height,
+                    len,
+                    p.max_opening,
+                )]
             }
             ObjectCategory::WashingMachine => {
                 // The drum: a square pocket behind the round door, so a hand can reach in.
                 let r_door = (w * 0.34).min(0.3);
                 let hole = r_door * 0.7;
                 let hc_ = p.handle_height;
-                base.add(pocket_box(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz), [-hole, hc_ - hole], [hole, hc_ + hole], d * 0.75));
+                base.add(pocket_box(
+                    Vec3::new(-hw, 0.0, -fz),
+                    Vec3::new(hw, h, fz),
+                    [-hole, hc_ - hole],
+                    [hole, hc_ + hole],
+                    d * 0.75,
+                ));
                 // Control panel strip and knob at the top front.
-                base.add(cuboid(Vec3::new(-hw + 0.03, h - 0.12, fz), Vec3::new(hw - 0.03, h - 0.03, fz + 0.01)));
+                base.add(cuboid(
+                    Vec3::new(-hw + 0.03, h - 0.12, fz),
+                    Vec3::new(hw - 0.03, h - 0.03, fz + 0.01),
+                ));
                 base.add(prism_z([hw - 0.12, h - 0.075], 0.03, 16, fz + 0.01, fz + 0.035));
                 let r = (w * 0.34).min(0.3);
                 let hc = p.handle_height;
@@ -370,14 +480,50 @@ impl ArticulatedObject {
                 vec![part("part", ring, handle, joint)]
             }
             ObjectCategory::Closet => {
-                base.add(pocket_box(Vec3::new(-hw, 0.0, -fz), Vec3::new(hw, h, fz), [-hw + 0.03, 0.08], [hw - 0.03, h - 0.03], d - 0.04));
+                base.add(pocket_box(
+                    Vec3::new(-hw, 0.0, -fz),
+                    Vec3::new(hw, h, fz),
+                    [-hw + 0.03, 0.08],
+                    [hw - 0.03, h - 0.03],
+                    d - 0.04,
+                ));
                 let (y0, y1) = (0.04, h - 0.005);
                 let len = 0.3_f32.min((y1 - y0) * 0.5);
-                check_range(category, "handle_height", p.handle_height, y0 + len * 0.5, y1 - len * 0.5)?;
+                check_range(
+                    category,
+                    "handle_height",
+                    p.handle_height,
+                    y0 + len * 0.5,
+                    y1 - len * 0.5,
+                )?;
                 let t = 0.025;
                 vec![
-                    door("part_1", -hw, -0.003, y0, y1, fz, t, true, p.handle_height, len, p.max_opening),
-                    door("part_2", 0.003, hw, y0, y1, fz, t, false, p.handle_height, len, p.max_opening),
+                    door(
+                        "part_1",
+                        -hw,
+                        -0.003,
+                        y0,
+                        y1,
+                        fz,
+                        t,
+                        true,
+                        p.handle_height,
+                        len,
+                        p.max_opening,
+                    ),
+                    door(
+                        "part_2",
+                        0.003,
+                        hw,
+                        y0,
+                        y1,
+                        fz,
+                        t,
+                        false,
+                        p.handle_height,
+                        len,
+                        p.max_opening,
+                    ),
                 ]
             }
         };
@@ -463,7 +609,9 @@ pub fn check_closed(mesh: &TriMesh, what: &str) -> Result<()> {
         *volume.entry(find(&mut parent, t[0])).or_default() += v;
     }
     if let Some((_, v)) = volume.iter().find(|(_, &v)| v <= 0.0) {
-        return Err(Error::invalid(format!("{what}: a closed piece has non-positive volume {v} (inward winding)")));
+        return Err(Error::invalid(format!(
+            "{what}: a closed piece has non-positive volume {v} (inward winding)"
+        )));
     }
     Ok(())
 }

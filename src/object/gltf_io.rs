@@ -43,7 +43,13 @@ pub fn object_materials() -> [Material; 3] {
     [
         Material::new("base", [0.80, 0.74, 0.64, 1.0]),
         Material::new("part", [0.33, 0.56, 0.72, 1.0]),
-        Material { name: "handle".into(), base_color: [0.22, 0.22, 0.25, 1.0], metallic: 0.8, roughness: 0.35, double_sided: false },
+        Material {
+            name: "handle".into(),
+            base_color: [0.22, 0.22, 0.25, 1.0],
+            metallic: 0.8,
+            roughness: 0.35,
+            double_sided: false,
+        },
     ]
 }
 
@@ -53,19 +59,20 @@ impl ArticulatedObject {
         self.validate()?;
         let mut b = GlbBuilder::new();
         let [base_m, part_m, handle_m] = object_materials().map(|m| b.add_material(&m));
-        let add_mesh = |b: &mut GlbBuilder, name: &str, mesh: &TriMesh, handles: usize, body_mat: usize| {
-            let (body, handle) = split_handle(mesh, handles);
-            let body = compact(&body, &body.triangles);
-            let handle = compact(&handle, &handle.triangles);
-            let mut prims = Vec::new();
-            if !body.1.is_empty() {
-                prims.push(Primitive::new(&body.0, &body.1).material(body_mat));
-            }
-            if !handle.1.is_empty() {
-                prims.push(Primitive::new(&handle.0, &handle.1).material(handle_m));
-            }
-            b.add_mesh(name, &prims)
-        };
+        let add_mesh =
+            |b: &mut GlbBuilder, name: &str, mesh: &TriMesh, handles: usize, body_mat: usize| {
+                let (body, handle) = split_handle(mesh, handles);
+                let body = compact(&body, &body.triangles);
+                let handle = compact(&handle, &handle.triangles);
+                let mut prims = Vec::new();
+                if !body.1.is_empty() {
+                    prims.push(Primitive::new(&body.0, &body.1).material(body_mat));
+                }
+                if !handle.1.is_empty() {
+                    prims.push(Primitive::new(&handle.0, &handle.1).material(handle_m));
+                }
+                b.add_mesh(name, &prims)
+            };
         let base_mesh = add_mesh(&mut b, "base", &self.base, self.base_handle_triangles, base_m);
         let mut children = vec![b.add_node(Node::named("base").mesh(base_mesh))];
         for part in &self.parts {
@@ -109,7 +116,10 @@ impl ArticulatedObject {
 pub fn write_catalog(dir: impl AsRef<std::path::Path>) -> Result<Vec<std::path::PathBuf>> {
     let mut paths = Vec::new();
     for category in super::ObjectCategory::all() {
-        let object = ArticulatedObject::from_catalog(category, &super::CatalogParams::default_for(category))?;
+        let object = ArticulatedObject::from_catalog(
+            category,
+            &super::CatalogParams::default_for(category),
+        )?;
         let path = dir.as_ref().join(format!("{}.glb", category.name()));
         crate::error::write_file(&path, &object.to_glb()?)?;
         paths.push(path);
@@ -133,7 +143,8 @@ impl Loader<'_> {
         // The root: the node tagged giraf_object, else the parent of the node named "base".
         let mut tagged = Vec::new();
         for n in d.nodes() {
-            if let Some(x) = self.doc.node_extras(&n)?.and_then(|e| e.get("giraf_object").cloned()) {
+            if let Some(x) = self.doc.node_extras(&n)?.and_then(|e| e.get("giraf_object").cloned())
+            {
                 tagged.push((n.index(), x));
             }
         }
@@ -154,7 +165,8 @@ impl Loader<'_> {
         let root_world = root.map(|r| world[r]).unwrap_or(Mat4::IDENTITY);
         // Each node's transform relative to the root, composed from local transforms (exact
         // identity when the local transforms are identities).
-        let locals: Vec<Mat4> = d.nodes().map(|n| Mat4::from_cols_array_2d(&n.transform().matrix())).collect();
+        let locals: Vec<Mat4> =
+            d.nodes().map(|n| Mat4::from_cols_array_2d(&n.transform().matrix())).collect();
         let base_from_node: Vec<Mat4> = (0..locals.len())
             .map(|i| {
                 let mut m = Mat4::IDENTITY;
@@ -171,7 +183,10 @@ impl Loader<'_> {
                 m
             })
             .collect();
-        let base_node = children.iter().find(|n| n.name() == Some("base")).ok_or_else(|| self.missing_base())?;
+        let base_node = children
+            .iter()
+            .find(|n| n.name() == Some("base"))
+            .ok_or_else(|| self.missing_base())?;
         let (base, base_handle_triangles) = self.gather(base_node, &base_from_node, "base")?;
 
         let mut part_nodes: Vec<(u32, &::gltf::Node)> = Vec::new();
@@ -205,19 +220,22 @@ impl Loader<'_> {
 
         let primary_part = match info.get("primary_part") {
             None | Some(Value::Null) => 0,
-            Some(Value::String(s)) => parts
-                .iter()
-                .position(|p| &p.name == s)
-                .ok_or_else(|| self.err(format!("giraf_object.primary_part {s:?} is not one of the part nodes")))?,
+            Some(Value::String(s)) => parts.iter().position(|p| &p.name == s).ok_or_else(|| {
+                self.err(format!("giraf_object.primary_part {s:?} is not one of the part nodes"))
+            })?,
             Some(Value::Number(k)) => match k.as_u64() {
                 Some(k) if (k as usize) < parts.len() => k as usize,
                 _ => return Err(self.err(format!("giraf_object.primary_part {k} is out of range"))),
             },
-            Some(v) => return Err(self.err(format!("giraf_object.primary_part {v} must be a part name"))),
+            Some(v) => {
+                return Err(self.err(format!("giraf_object.primary_part {v} must be a part name")))
+            }
         };
         if let Some(v) = info.get("version").and_then(Value::as_u64) {
             if v > OBJECT_FORMAT_VERSION {
-                return Err(self.err(format!("giraf_object.version {v} is newer than this reader ({OBJECT_FORMAT_VERSION})")));
+                return Err(self.err(format!(
+                    "giraf_object.version {v} is newer than this reader ({OBJECT_FORMAT_VERSION})"
+                )));
             }
         }
         let category = match info.get("category") {
@@ -228,9 +246,24 @@ impl Loader<'_> {
         let name = root
             .and_then(|r| d.nodes().nth(r))
             .and_then(|n| n.name().map(str::to_string))
-            .unwrap_or_else(|| source_name.rsplit(['/', '\\']).next().unwrap_or(source_name).trim_end_matches(".glb").to_string());
+            .unwrap_or_else(|| {
+                source_name
+                    .rsplit(['/', '\\'])
+                    .next()
+                    .unwrap_or(source_name)
+                    .trim_end_matches(".glb")
+                    .to_string()
+            });
         let placement = self.placement(root_world)?;
-        let object = ArticulatedObject { name, category, base, base_handle_triangles, parts, primary_part, placement };
+        let object = ArticulatedObject {
+            name,
+            category,
+            base,
+            base_handle_triangles,
+            parts,
+            primary_part,
+            placement,
+        };
         object.validate().map_err(|e| self.err(e.to_string()))?;
         Ok(object)
     }
@@ -240,7 +273,12 @@ impl Loader<'_> {
     }
 
     /// The meshes of `node` and its descendants in the base frame; handle primitives last.
-    fn gather(&self, node: &::gltf::Node, base_from_node: &[Mat4], what: &str) -> Result<(TriMesh, usize)> {
+    fn gather(
+        &self,
+        node: &::gltf::Node,
+        base_from_node: &[Mat4],
+        what: &str,
+    ) -> Result<(TriMesh, usize)> {
         let mut body = TriMesh::default();
         let mut handle = TriMesh::default();
         let mut stack = vec![node.clone()];
@@ -267,7 +305,9 @@ impl Loader<'_> {
         let handle_triangles = handle.triangles.len();
         body.append(&handle);
         if body.triangles.is_empty() {
-            return Err(self.err(format!("node {what:?} has no triangles (no mesh, or empty primitives)")));
+            return Err(
+                self.err(format!("node {what:?} has no triangles (no mesh, or empty primitives)"))
+            );
         }
         body.validate(what).map_err(|e| self.err(e.to_string()))?;
         Ok((body, handle_triangles))
@@ -282,17 +322,22 @@ impl Loader<'_> {
             .ok_or_else(|| self.err(format!("part {what:?} has no extras.giraf_joint")))?;
         let kind = match j.get("type").and_then(Value::as_str) {
             Some(s) => JointKind::parse(s).ok_or_else(|| {
-                self.err(format!("part {what:?}: unknown joint type {s:?} (valid: revolute, prismatic)"))
+                self.err(format!(
+                    "part {what:?}: unknown joint type {s:?} (valid: revolute, prismatic)"
+                ))
             })?,
             None => return Err(self.err(format!("part {what:?}: giraf_joint.type is missing"))),
         };
         let floats = |key: &str, n: usize| -> Result<Vec<f32>> {
             let v = j.get(key).and_then(Value::as_array).filter(|a| a.len() == n);
-            let v = v.ok_or_else(|| self.err(format!("part {what:?}: giraf_joint.{key} must be an array of {n} numbers")))?;
-            v.iter()
-                .map(|x| x.as_f64().map(|x| x as f32))
-                .collect::<Option<Vec<_>>>()
-                .ok_or_else(|| self.err(format!("part {what:?}: giraf_joint.{key} must hold numbers")))
+            let v = v.ok_or_else(|| {
+                self.err(format!(
+                    "part {what:?}: giraf_joint.{key} must be an array of {n} numbers"
+                ))
+            })?;
+            v.iter().map(|x| x.as_f64().map(|x| x as f32)).collect::<Option<Vec<_>>>().ok_or_else(
+                || self.err(format!("part {what:?}: giraf_joint.{key} must hold numbers")),
+            )
         };
         let axis = Vec3::from_slice(&floats("axis", 3)?);
         let len = axis.length();
@@ -308,7 +353,10 @@ impl Loader<'_> {
         }
         let l = floats("limits", 2)?;
         if !l.iter().all(|x| x.is_finite()) || l[0] > l[1] {
-            return Err(self.err(format!("part {what:?}: joint limits [{}, {}] need finite lo <= hi", l[0], l[1])));
+            return Err(self.err(format!(
+                "part {what:?}: joint limits [{}, {}] need finite lo <= hi",
+                l[0], l[1]
+            )));
         }
         Ok(ArticulationJoint { kind, axis: axis / len, pivot, limits: (l[0], l[1]) })
     }
@@ -320,7 +368,8 @@ impl Loader<'_> {
         }
         let (s, r, t) = root_world.to_scale_rotation_translation();
         let yaw_only = (r * Vec3::Y).abs_diff_eq(Vec3::Y, 1e-4);
-        let uniform = (s.x - s.y).abs() <= 1e-4 * s.x.abs() && (s.x - s.z).abs() <= 1e-4 * s.x.abs();
+        let uniform =
+            (s.x - s.y).abs() <= 1e-4 * s.x.abs() && (s.x - s.z).abs() <= 1e-4 * s.x.abs();
         if !yaw_only || !uniform || s.x <= 0.0 || t.y.abs() > 1e-4 {
             return Err(self.err(
                 "the object root's transform must be a floor translation (y = 0), a rotation about +y and a positive uniform scale",

@@ -42,8 +42,19 @@ impl<'a> HandPartDistance<'a> {
 
     fn distance_from(&self, effectors: &[Vec3], state: f32) -> f32 {
         let o = self.object;
-        let part_from_world = o.world_from_part(o.primary_part, &ObjectState::from_joint_value(o.primary().joint.kind, state)).inverse();
-        effectors.iter().map(|p| self.part_bvh.closest_point(part_from_world.transform_point3(*p)).distance * o.placement.scale).fold(f32::INFINITY, f32::min)
+        let part_from_world = o
+            .world_from_part(
+                o.primary_part,
+                &ObjectState::from_joint_value(o.primary().joint.kind, state),
+            )
+            .inverse();
+        effectors
+            .iter()
+            .map(|p| {
+                self.part_bvh.closest_point(part_from_world.transform_point3(*p)).distance
+                    * o.placement.scale
+            })
+            .fold(f32::INFINITY, f32::min)
     }
 }
 
@@ -58,7 +69,8 @@ pub fn couple_states(measure: &HandPartDistance, poses: &[Pose], intended: &[f32
     out.push(state);
     for (pose, &target) in poses.iter().zip(intended).skip(1) {
         if measure.distance(pose, state) <= HOLD_DISTANCE_M {
-            state = (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi);
+            state =
+                (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi);
         }
         out.push(state);
     }
@@ -96,7 +108,8 @@ mod tests {
         let rig = test_rig();
         let limits = crate::data::limits::JointLimits::new(&rig);
         for seed in 0..12 {
-            let (seq, object) = sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            let (seq, object) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
             if seq.action == crate::data::sequence::Action::Open {
                 return (rig.skeleton.clone(), seq, object);
             }
@@ -124,9 +137,17 @@ mod tests {
     fn a_part_moving_without_a_hand_stays_put() {
         let (skeleton, seq, object) = synthetic();
         let m = HandPartDistance::new(&skeleton, &object).unwrap();
-        let far: Vec<Pose> = seq.poses.iter().map(|p| Pose { root_translation: p.root_translation + Vec3::new(5.0, 0.0, 5.0), ..p.clone() }).collect();
+        let far: Vec<Pose> = seq
+            .poses
+            .iter()
+            .map(|p| Pose {
+                root_translation: p.root_translation + Vec3::new(5.0, 0.0, 5.0),
+                ..p.clone()
+            })
+            .collect();
         let (lo, hi) = object.primary().joint.limits;
-        let swing: Vec<f32> = (0..far.len()).map(|i| lo + (hi - lo) * i as f32 / (far.len() - 1) as f32).collect();
+        let swing: Vec<f32> =
+            (0..far.len()).map(|i| lo + (hi - lo) * i as f32 / (far.len() - 1) as f32).collect();
         assert!((unheld_travel_fraction(&m, &far, &swing) - 1.0).abs() < 1e-6);
         let coupled = couple_states(&m, &far, &swing);
         assert!(coupled.iter().all(|&s| s == coupled[0]), "the part moved without a hand");

@@ -47,14 +47,22 @@ impl ArticulationJoint {
     /// Checks the axis is unit length and finite, the pivot finite and `lo <= hi`.
     pub fn validate(&self, what: &str) -> Result<()> {
         if !self.axis.is_finite() || (self.axis.length() - 1.0).abs() > 1e-4 {
-            return Err(Error::invalid(format!("{what}: joint axis {} is not a finite unit vector", self.axis)));
+            return Err(Error::invalid(format!(
+                "{what}: joint axis {} is not a finite unit vector",
+                self.axis
+            )));
         }
         if !self.pivot.is_finite() {
-            return Err(Error::invalid(format!("{what}: joint pivot {} is not finite", self.pivot)));
+            return Err(Error::invalid(format!(
+                "{what}: joint pivot {} is not finite",
+                self.pivot
+            )));
         }
         let (lo, hi) = self.limits;
         if !lo.is_finite() || !hi.is_finite() || lo > hi {
-            return Err(Error::invalid(format!("{what}: joint limits ({lo}, {hi}) need finite lo <= hi")));
+            return Err(Error::invalid(format!(
+                "{what}: joint limits ({lo}, {hi}) need finite lo <= hi"
+            )));
         }
         Ok(())
     }

@@ -101,11 +101,26 @@ fn doors_swing_outward_and_the_drawer_slides_out_along_z() {
                 JointKind::Revolute => {
                     assert!(hi > 1.5 && hi < 2.0, "{} opens to {hi}", o.name);
                     assert!((h1.y - h0.y).abs() < 1e-5, "vertical hinge keeps the handle height");
-                    assert!(h1.z > h0.z + 0.1, "{} {}: handle {h0} -> {h1} must swing out +z", o.name, p.name);
+                    assert!(
+                        h1.z > h0.z + 0.1,
+                        "{} {}: handle {h0} -> {h1} must swing out +z",
+                        o.name,
+                        p.name
+                    );
                     // Halfway open, the whole door is in front of the body's front face.
                     let half = o.part_transform_at(i, hi * 0.5);
-                    let zmin = p.mesh.positions.iter().map(|&v| half.transform_point3(v).z).fold(f32::INFINITY, f32::min);
-                    assert!(zmin >= front - 1e-4, "{} {}: door dips to z {zmin} behind front {front}", o.name, p.name);
+                    let zmin = p
+                        .mesh
+                        .positions
+                        .iter()
+                        .map(|&v| half.transform_point3(v).z)
+                        .fold(f32::INFINITY, f32::min);
+                    assert!(
+                        zmin >= front - 1e-4,
+                        "{} {}: door dips to z {zmin} behind front {front}",
+                        o.name,
+                        p.name
+                    );
                 }
                 JointKind::Prismatic => {
                     assert!((hi - 0.45).abs() < 1e-6);
@@ -166,7 +181,10 @@ fn catalog_params_are_validated_and_scale_is_baked() {
     let c = ObjectCategory::Refrigerator;
     let mut p = CatalogParams::default_for(c);
     p.handle_height = 5.0;
-    assert!(ArticulatedObject::from_catalog(c, &p).unwrap_err().to_string().contains("handle_height"));
+    assert!(ArticulatedObject::from_catalog(c, &p)
+        .unwrap_err()
+        .to_string()
+        .contains("handle_height"));
     let mut p = CatalogParams::default_for(c);
     p.width = f32::NAN;
     assert!(ArticulatedObject::from_catalog(c, &p).is_err());
@@ -208,7 +226,10 @@ fn glb_round_trip_of_every_catalog_object() {
     assert_eq!(back.base, o.base);
     let (a, b) = (back.placement, o.placement);
     assert!((a.yaw_rad - b.yaw_rad).abs() < 1e-5 && (a.scale - b.scale).abs() < 1e-5);
-    assert!((a.position_xz[0] - b.position_xz[0]).abs() < 1e-5 && (a.position_xz[1] - b.position_xz[1]).abs() < 1e-5);
+    assert!(
+        (a.position_xz[0] - b.position_xz[0]).abs() < 1e-5
+            && (a.position_xz[1] - b.position_xz[1]).abs() < 1e-5
+    );
 }
 
 #[test]
@@ -219,7 +240,10 @@ fn glb_has_named_nodes_materials_and_extras() {
     let names: Vec<_> = root.children().map(|n| n.name().unwrap().to_string()).collect();
     assert_eq!(names, ["base", "part_1", "part_2"]);
     let extras = doc.node_extras(&root).unwrap().unwrap();
-    assert_eq!(extras, json!({"giraf_object": {"category": "closet", "primary_part": "part_1", "version": 1}}));
+    assert_eq!(
+        extras,
+        json!({"giraf_object": {"category": "closet", "primary_part": "part_1", "version": 1}})
+    );
     let p1 = doc.node_extras(&doc.node_by_name("part_1").unwrap()).unwrap().unwrap();
     assert_eq!(p1["giraf_joint"]["type"], "revolute");
     assert_eq!(p1["giraf_joint"]["axis"], json!([-0.0, -1.0, -0.0]));
@@ -242,8 +266,20 @@ fn node_index(j: &serde_json::Value, name: &str) -> usize {
 
 #[test]
 fn malformed_object_glbs_give_clear_errors() {
-    expect_object_err(|j| { let i = node_index(j, "base"); j["nodes"][i]["name"] = json!("body") }, "no node named \"base\"");
-    expect_object_err(|j| { let i = node_index(j, "part"); j["nodes"][i]["name"] = json!("door") }, "no movable part");
+    expect_object_err(
+        |j| {
+            let i = node_index(j, "base");
+            j["nodes"][i]["name"] = json!("body")
+        },
+        "no node named \"base\"",
+    );
+    expect_object_err(
+        |j| {
+            let i = node_index(j, "part");
+            j["nodes"][i]["name"] = json!("door")
+        },
+        "no movable part",
+    );
     let joint = |j: &mut serde_json::Value| {
         let i = node_index(j, "part");
         j["nodes"][i]["extras"]["giraf_joint"].take()
@@ -252,14 +288,28 @@ fn malformed_object_glbs_give_clear_errors() {
         let i = node_index(j, "part");
         j["nodes"][i]["extras"]["giraf_joint"][key] = v;
     };
-    expect_object_err(|j| set_joint(j, "type", json!("spherical")), "unknown joint type \"spherical\"");
+    expect_object_err(
+        |j| set_joint(j, "type", json!("spherical")),
+        "unknown joint type \"spherical\"",
+    );
     expect_object_err(|j| set_joint(j, "axis", json!([0, 0, 0])), "zero or not finite");
     expect_object_err(|j| set_joint(j, "axis", json!([null, 1, 0])), "must hold numbers");
     expect_object_err(|j| set_joint(j, "axis", json!([1e39, 0, 0])), "zero or not finite");
     expect_object_err(|j| set_joint(j, "limits", json!([1.0, 0.0])), "lo <= hi");
     expect_object_err(|j| set_joint(j, "limits", json!([0.0])), "array of 2 numbers");
-    expect_object_err(|j| { joint(j); }, "no extras.giraf_joint");
-    expect_object_err(|j| { let i = node_index(j, "part"); j["nodes"][i].as_object_mut().unwrap().remove("mesh"); }, "no triangles");
+    expect_object_err(
+        |j| {
+            joint(j);
+        },
+        "no extras.giraf_joint",
+    );
+    expect_object_err(
+        |j| {
+            let i = node_index(j, "part");
+            j["nodes"][i].as_object_mut().unwrap().remove("mesh");
+        },
+        "no triangles",
+    );
     expect_object_err(
         |j| {
             let n = j["accessors"].as_array().unwrap().len();
@@ -272,13 +322,27 @@ fn malformed_object_glbs_give_clear_errors() {
         "user.glb",
     );
     expect_object_err(|j| j["meshes"][0]["primitives"][0]["mode"] = json!(0), "TRIANGLES");
-    expect_object_err(|j| { let i = node_index(j, "microwave"); j["nodes"][i]["extras"]["giraf_object"]["primary_part"] = json!("lid") }, "primary_part");
-    expect_object_err(|j| { let i = node_index(j, "microwave"); j["nodes"][i]["translation"] = json!([0, 1, 0]) }, "floor translation");
+    expect_object_err(
+        |j| {
+            let i = node_index(j, "microwave");
+            j["nodes"][i]["extras"]["giraf_object"]["primary_part"] = json!("lid")
+        },
+        "primary_part",
+    );
+    expect_object_err(
+        |j| {
+            let i = node_index(j, "microwave");
+            j["nodes"][i]["translation"] = json!([0, 1, 0])
+        },
+        "floor translation",
+    );
     let good = ArticulatedObject::catalog(ObjectCategory::Microwave).to_glb().unwrap();
     for cut in [0, 10, 30, good.len() / 3, good.len() - 1] {
         assert!(ArticulatedObject::from_glb(&good[..cut], "user.glb").is_err());
     }
-    assert!(ArticulatedObject::from_glb(b"{\"asset\": {\"version\": \"2.0\"}}", "user.glb").is_err());
+    assert!(
+        ArticulatedObject::from_glb(b"{\"asset\": {\"version\": \"2.0\"}}", "user.glb").is_err()
+    );
 }
 
 #[test]

@@ -20,7 +20,13 @@ pub struct OrbitCamera {
 
 impl Default for OrbitCamera {
     fn default() -> Self {
-        Self { target: Vec3::new(0.0, 0.9, 0.0), yaw: 0.6, pitch: 0.3, distance: 4.0, fov: 45f32.to_radians() }
+        Self {
+            target: Vec3::new(0.0, 0.9, 0.0),
+            yaw: 0.6,
+            pitch: 0.3,
+            distance: 4.0,
+            fov: 45f32.to_radians(),
+        }
     }
 }
 
@@ -99,7 +105,14 @@ impl OrbitCamera {
 
     /// Where the ray through pixel `(x, y)` meets the horizontal plane at height `floor_y`;
     /// `None` when it points away from it (above the horizon).
-    pub fn floor_point(&self, x: f32, y: f32, width: u32, height: u32, floor_y: f32) -> Option<Vec3> {
+    pub fn floor_point(
+        &self,
+        x: f32,
+        y: f32,
+        width: u32,
+        height: u32,
+        floor_y: f32,
+    ) -> Option<Vec3> {
         let (origin, dir) = self.ray(x, y, width, height);
         if dir.y.abs() < 1e-6 {
             return None;
@@ -135,7 +148,13 @@ mod tests {
 
     #[test]
     fn target_projects_to_image_centre() {
-        let cam = OrbitCamera { target: Vec3::new(0.3, 1.0, -0.2), yaw: 1.1, pitch: 0.4, distance: 3.0, fov: 0.8 };
+        let cam = OrbitCamera {
+            target: Vec3::new(0.3, 1.0, -0.2),
+            yaw: 1.1,
+            pitch: 0.4,
+            distance: 3.0,
+            fov: 0.8,
+        };
         let (x, y) = cam.project(cam.target, 640, 480).unwrap();
         assert!((x - 320.0).abs() < 1e-3 && (y - 240.0).abs() < 1e-3, "{x} {y}");
     }
@@ -151,7 +170,13 @@ mod tests {
     /// A floor point projects to the pixel it was picked at, and the ray hits what projects there.
     #[test]
     fn floor_point_inverts_project() {
-        let cam = OrbitCamera { target: Vec3::new(0.3, 0.8, -0.2), yaw: 0.7, pitch: 0.35, distance: 4.0, fov: 0.8 };
+        let cam = OrbitCamera {
+            target: Vec3::new(0.3, 0.8, -0.2),
+            yaw: 0.7,
+            pitch: 0.35,
+            distance: 4.0,
+            fov: 0.8,
+        };
         for p in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.2, 0.0, -0.7), Vec3::new(-0.5, 0.0, 1.1)] {
             let (x, y) = cam.project(p, 640, 480).unwrap();
             let q = cam.floor_point(x, y, 640, 480, 0.0).unwrap();

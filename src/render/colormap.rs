@@ -32,8 +32,10 @@ pub fn turbo(t: f32) -> [f32; 4] {
     let v2 = [v4[2] * v4[2], v4[3] * v4[2]];
     let dot4 = |k: [f32; 4]| k[0] * v4[0] + k[1] * v4[1] + k[2] * v4[2] + k[3] * v4[3];
     let dot2 = |k: [f32; 2]| k[0] * v2[0] + k[1] * v2[1];
-    let r = dot4([0.135_721_38, 4.615_392_6, -42.660_324, 132.131_08]) + dot2([-152.942_4, 59.286_38]);
-    let g = dot4([0.091_402_61, 2.194_188_4, 4.842_966_6, -14.185_033]) + dot2([4.277_298_6, 2.829_566]);
+    let r =
+        dot4([0.135_721_38, 4.615_392_6, -42.660_324, 132.131_08]) + dot2([-152.942_4, 59.286_38]);
+    let g = dot4([0.091_402_61, 2.194_188_4, 4.842_966_6, -14.185_033])
+        + dot2([4.277_298_6, 2.829_566]);
     let b = dot4([0.106_673_3, 12.641_946, -60.582_05, 110.362_77]) + dot2([-89.903_11, 27.348_25]);
     [r.clamp(0.0, 1.0), g.clamp(0.0, 1.0), b.clamp(0.0, 1.0), 1.0]
 }
@@ -129,8 +131,10 @@ mod tests {
         assert!(css.starts_with("linear-gradient(to right, rgb("));
         assert_eq!(css.matches("rgb(").count(), 5);
         let rev = Colormap::Viridis.css_gradient_reversed(5);
-        let first = |s: &str| s.split("rgb(").nth(1).unwrap().split(')').next().unwrap().to_string();
-        let last = |s: &str| s.rsplit("rgb(").next().unwrap().split(')').next().unwrap().to_string();
+        let first =
+            |s: &str| s.split("rgb(").nth(1).unwrap().split(')').next().unwrap().to_string();
+        let last =
+            |s: &str| s.rsplit("rgb(").next().unwrap().split(')').next().unwrap().to_string();
         assert_eq!(first(&rev), last(&css));
     }
 }

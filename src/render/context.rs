@@ -58,7 +58,11 @@ impl RenderContext {
         let adapter_info = format!("{name} ({:?})", info.backend);
         // WebGL2 (the browser fallback) cannot meet the WebGPU downlevel limits; every pass fits
         // in WebGL2's (≤ 4 KiB uniform blocks, no storage buffers).
-        let base_limits = if info.backend == wgpu::Backend::Gl { wgpu::Limits::downlevel_webgl2_defaults() } else { wgpu::Limits::downlevel_defaults() };
+        let base_limits = if info.backend == wgpu::Backend::Gl {
+            wgpu::Limits::downlevel_webgl2_defaults()
+        } else {
+            wgpu::Limits::downlevel_defaults()
+        };
         let required_limits = base_limits.using_resolution(adapter.limits());
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
@@ -70,7 +74,9 @@ impl RenderContext {
                 trace: wgpu::Trace::Off,
             })
             .await
-            .map_err(|e| Error::Render(format!("could not open a device on {adapter_info}: {e}")))?;
+            .map_err(|e| {
+                Error::Render(format!("could not open a device on {adapter_info}: {e}"))
+            })?;
         let color_format = color_format.unwrap_or(wgpu::TextureFormat::Rgba8UnormSrgb);
         Ok((Self { device, queue, color_format, adapter_info }, adapter))
     }
@@ -203,7 +209,12 @@ pub struct UniformBinding {
 }
 
 impl UniformBinding {
-    pub fn new(ctx: &RenderContext, label: &str, layout: &wgpu::BindGroupLayout, size: u64) -> Self {
+    pub fn new(
+        ctx: &RenderContext,
+        label: &str,
+        layout: &wgpu::BindGroupLayout,
+        size: u64,
+    ) -> Self {
         let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(label),
             size,
@@ -273,7 +284,11 @@ pub fn opaque_pipeline(
             stencil: Default::default(),
             bias: Default::default(),
         }),
-        multisample: wgpu::MultisampleState { count: SAMPLE_COUNT, mask: !0, alpha_to_coverage_enabled: false },
+        multisample: wgpu::MultisampleState {
+            count: SAMPLE_COUNT,
+            mask: !0,
+            alpha_to_coverage_enabled: false,
+        },
         fragment: Some(wgpu::FragmentState {
             module,
             entry_point: Some("fs_main"),
@@ -290,7 +305,12 @@ pub fn opaque_pipeline(
 }
 
 /// Error for a mesh whose buffers disagree in length or whose indices run past the vertices.
-pub(crate) fn check_mesh(what: &str, vertex_count: usize, lengths: &[(&str, usize)], indices: &[u32]) -> Result<()> {
+pub(crate) fn check_mesh(
+    what: &str,
+    vertex_count: usize,
+    lengths: &[(&str, usize)],
+    indices: &[u32],
+) -> Result<()> {
     if vertex_count == 0 {
         return Err(Error::invalid(format!("{what}: mesh has no vertices")));
     }
@@ -302,10 +322,15 @@ pub(crate) fn check_mesh(what: &str, vertex_count: usize, lengths: &[(&str, usiz
         }
     }
     if !indices.len().is_multiple_of(3) {
-        return Err(Error::invalid(format!("{what}: index count {} is not a multiple of 3", indices.len())));
+        return Err(Error::invalid(format!(
+            "{what}: index count {} is not a multiple of 3",
+            indices.len()
+        )));
     }
     if let Some(bad) = indices.iter().find(|&&i| i as usize >= vertex_count) {
-        return Err(Error::invalid(format!("{what}: index {bad} out of range for {vertex_count} vertices")));
+        return Err(Error::invalid(format!(
+            "{what}: index {bad} out of range for {vertex_count} vertices"
+        )));
     }
     Ok(())
 }

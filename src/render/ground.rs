@@ -4,7 +4,9 @@
 
 use glam::Vec4;
 
-use super::context::{opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding};
+use super::context::{
+    opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding,
+};
 
 /// Most occluder spheres the ground shader reads.
 pub const MAX_OCCLUDERS: usize = 64;
@@ -26,7 +28,13 @@ pub struct GroundStyle {
 
 impl Default for GroundStyle {
     fn default() -> Self {
-        Self { height: 0.0, center: [0.0, 0.0], radius: 6.0, grid_spacing: 0.5, color: [0.78, 0.78, 0.76, 1.0] }
+        Self {
+            height: 0.0,
+            center: [0.0, 0.0],
+            radius: 6.0,
+            grid_spacing: 0.5,
+            color: [0.78, 0.78, 0.76, 1.0],
+        }
     }
 }
 
@@ -50,19 +58,30 @@ impl GroundRenderer {
         let module = ctx.shader("ground.wgsl", include_str!("../../shaders/ground.wgsl"));
         let layout = uniform_layout(ctx, "ground uniforms");
         let pipeline = opaque_pipeline(ctx, "ground", &module, &[frame_layout, &layout], &[], true);
-        let uniforms = UniformBinding::new(ctx, "ground", &layout, std::mem::size_of::<GroundUniforms>() as u64);
+        let uniforms = UniformBinding::new(
+            ctx,
+            "ground",
+            &layout,
+            std::mem::size_of::<GroundUniforms>() as u64,
+        );
         Self { pipeline, uniforms }
     }
 
     /// Uploads the style and this frame's occluders; returns how many occluders were kept.
     pub fn prepare(&self, ctx: &RenderContext, style: &GroundStyle, occluders: &[Vec4]) -> u32 {
         let mut u = GroundUniforms {
-            extent: Vec4::new(style.center[0], style.center[1], style.radius.max(0.01), style.grid_spacing.max(0.0)),
+            extent: Vec4::new(
+                style.center[0],
+                style.center[1],
+                style.radius.max(0.01),
+                style.grid_spacing.max(0.0),
+            ),
             color: srgba_to_linear(style.color),
             occluders: [Vec4::ZERO; MAX_OCCLUDERS],
         };
         // Keep the occluders nearest the ground: they cast the darkest contact shadows.
-        let mut sorted: Vec<Vec4> = occluders.iter().copied().filter(|s| s.is_finite() && s.w > 0.0).collect();
+        let mut sorted: Vec<Vec4> =
+            occluders.iter().copied().filter(|s| s.is_finite() && s.w > 0.0).collect();
         sorted.sort_by(|a, b| (a.y - a.w).total_cmp(&(b.y - b.w)));
         let n = sorted.len().min(MAX_OCCLUDERS);
         u.occluders[..n].copy_from_slice(&sorted[..n]);

@@ -32,11 +32,13 @@ impl HeadlessRenderer {
 
     pub async fn new_async(width: u32, height: u32) -> Result<Self> {
         check_size(width, height)?;
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let (ctx, _adapter) = RenderContext::new(&instance, None, Some(HEADLESS_FORMAT)).await?;
         log::info!("headless renderer on {}", ctx.adapter_info);
         let renderer = Renderer::new(ctx);
-        let (texture, view, readback, padded_row_bytes) = allocate(renderer.context(), width, height);
+        let (texture, view, readback, padded_row_bytes) =
+            allocate(renderer.context(), width, height);
         Ok(Self { renderer, width, height, texture, view, readback, padded_row_bytes })
     }
 
@@ -47,8 +49,10 @@ impl HeadlessRenderer {
     pub fn resize(&mut self, width: u32, height: u32) -> Result<()> {
         check_size(width, height)?;
         if (width, height) != (self.width, self.height) {
-            let (texture, view, readback, padded) = allocate(self.renderer.context(), width, height);
-            (self.texture, self.view, self.readback, self.padded_row_bytes) = (texture, view, readback, padded);
+            let (texture, view, readback, padded) =
+                allocate(self.renderer.context(), width, height);
+            (self.texture, self.view, self.readback, self.padded_row_bytes) =
+                (texture, view, readback, padded);
             (self.width, self.height) = (width, height);
         }
         Ok(())
@@ -58,7 +62,9 @@ impl HeadlessRenderer {
     pub fn render(&mut self, camera: &OrbitCamera) -> Result<RgbaImage> {
         self.renderer.render(camera, &self.view, self.width, self.height)?;
         let ctx = self.renderer.context().clone();
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
+        let mut encoder = ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture: &self.texture,
@@ -121,12 +127,18 @@ pub fn render_scene(scene: &Scene, width: u32, height: u32) -> Result<RgbaImage>
 
 fn check_size(width: u32, height: u32) -> Result<()> {
     if width == 0 || height == 0 || width > 8192 || height > 8192 {
-        return Err(Error::invalid(format!("image size {width}×{height} (each side must be 1..=8192)")));
+        return Err(Error::invalid(format!(
+            "image size {width}×{height} (each side must be 1..=8192)"
+        )));
     }
     Ok(())
 }
 
-fn allocate(ctx: &RenderContext, width: u32, height: u32) -> (wgpu::Texture, wgpu::TextureView, wgpu::Buffer, u32) {
+fn allocate(
+    ctx: &RenderContext,
+    width: u32,
+    height: u32,
+) -> (wgpu::Texture, wgpu::TextureView, wgpu::Buffer, u32) {
     let texture = ctx.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("headless target"),
         size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },

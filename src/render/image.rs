@@ -13,7 +13,10 @@ pub struct RgbaImage {
 impl RgbaImage {
     pub fn new(width: u32, height: u32, pixels: Vec<u8>) -> Result<Self> {
         if pixels.len() != (width as usize) * (height as usize) * 4 {
-            return Err(Error::invalid(format!("{} bytes is not a {width}×{height} RGBA8 image", pixels.len())));
+            return Err(Error::invalid(format!(
+                "{} bytes is not a {width}×{height} RGBA8 image",
+                pixels.len()
+            )));
         }
         Ok(Self { width, height, pixels })
     }
@@ -63,8 +66,15 @@ impl ImageDiff {
 /// more than `tol` (software rasterisers and GPUs disagree by a few levels at edges).
 pub fn compare_images(a: &RgbaImage, b: &RgbaImage, tol: u8) -> ImageDiff {
     if a.width != b.width || a.height != b.height || a.pixels.len() != b.pixels.len() {
-        let pixels = (a.width as usize * a.height as usize).max(b.width as usize * b.height as usize);
-        return ImageDiff { size_mismatch: true, pixels, differing_pixels: pixels, max_channel_diff: 255, mean_abs_diff: 255.0 };
+        let pixels =
+            (a.width as usize * a.height as usize).max(b.width as usize * b.height as usize);
+        return ImageDiff {
+            size_mismatch: true,
+            pixels,
+            differing_pixels: pixels,
+            max_channel_diff: 255,
+            mean_abs_diff: 255.0,
+        };
     }
     let mut differing = 0usize;
     let mut max_diff = 0u8;
@@ -102,8 +112,15 @@ pub fn encode_png(image: &RgbaImage) -> Result<Vec<u8>> {
         encoder.set_depth(png::BitDepth::Eight);
         encoder.set_compression(png::Compression::Best);
         encoder.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
-        let mut writer = encoder.write_header().map_err(|e| Error::Render(format!("PNG header: {e}")))?;
-        let data = if opaque { std::borrow::Cow::Owned(image.pixels.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()) } else { std::borrow::Cow::Borrowed(&image.pixels[..]) };
+        let mut writer =
+            encoder.write_header().map_err(|e| Error::Render(format!("PNG header: {e}")))?;
+        let data = if opaque {
+            std::borrow::Cow::Owned(
+                image.pixels.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect(),
+            )
+        } else {
+            std::borrow::Cow::Borrowed(&image.pixels[..])
+        };
         writer.write_image_data(&data).map_err(|e| Error::Render(format!("PNG data: {e}")))?;
     }
     Ok(out)
@@ -131,7 +148,9 @@ pub fn read_png(path: impl AsRef<std::path::Path>) -> Result<RgbaImage> {
     let pixels = match info.color_type {
         png::ColorType::Rgba => buf,
         png::ColorType::Rgb => buf.chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]).collect(),
-        png::ColorType::GrayscaleAlpha => buf.chunks_exact(2).flat_map(|c| [c[0], c[0], c[0], c[1]]).collect(),
+        png::ColorType::GrayscaleAlpha => {
+            buf.chunks_exact(2).flat_map(|c| [c[0], c[0], c[0], c[1]]).collect()
+        }
         png::ColorType::Grayscale => buf.iter().flat_map(|&g| [g, g, g, 255]).collect(),
         png::ColorType::Indexed => return Err(Error::asset(&name, "indexed PNG was not expanded")),
     };
@@ -178,10 +197,17 @@ mod tests {
     #[test]
     fn png_round_trips_opaque_and_translucent() {
         let dir = std::env::temp_dir().join(format!("giraf-png-{}", std::process::id()));
-        let opaque = RgbaImage::new(3, 2, (0..24).map(|i| if i % 4 == 3 { 255 } else { (i * 10) as u8 }).collect()).unwrap();
+        let opaque = RgbaImage::new(
+            3,
+            2,
+            (0..24).map(|i| if i % 4 == 3 { 255 } else { (i * 10) as u8 }).collect(),
+        )
+        .unwrap();
         let mut translucent = opaque.clone();
         translucent.pixels[7] = 128;
-        for (name, img, colour_type) in [("opaque.png", &opaque, 2u8), ("translucent.png", &translucent, 6)] {
+        for (name, img, colour_type) in
+            [("opaque.png", &opaque, 2u8), ("translucent.png", &translucent, 6)]
+        {
             let bytes = encode_png(img).unwrap();
             assert_eq!(bytes[25], colour_type, "{name}: IHDR colour type");
             write_png(dir.join(name), img).unwrap();

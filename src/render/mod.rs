@@ -35,9 +35,9 @@ pub use context::{Lighting, RenderContext};
 pub use ground::GroundStyle;
 #[cfg(not(target_arch = "wasm32"))]
 pub use headless::{render_scene, render_to_rgba, HeadlessRenderer};
+pub use image::{compare_images, ImageDiff, RgbaImage};
 #[cfg(not(target_arch = "wasm32"))]
 pub use image::{read_png, write_png};
-pub use image::{compare_images, ImageDiff, RgbaImage};
 pub use points::PointInstance;
 pub use renderer::{Renderer, SkinnedMeshId, StaticMeshId};
 pub use scene::{Scene, SkinnedMeshInstance, StaticMeshInstance};

@@ -65,7 +65,11 @@ impl PointRenderer {
 
     /// Replaces the point set (an empty slice hides the points).
     pub fn set_points(&mut self, ctx: &RenderContext, points: &[PointInstance]) {
-        let gpu: Vec<GpuPointInstance> = points.iter().filter(|p| p.position.iter().all(|x| x.is_finite())).map(Into::into).collect();
+        let gpu: Vec<GpuPointInstance> = points
+            .iter()
+            .filter(|p| p.position.iter().all(|x| x.is_finite()))
+            .map(Into::into)
+            .collect();
         self.count = gpu.len() as u32;
         if gpu.is_empty() {
             return;

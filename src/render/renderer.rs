@@ -4,7 +4,10 @@
 use glam::{Mat4, Vec4};
 
 use super::camera::OrbitCamera;
-use super::context::{srgba_to_linear, uniform_layout, FrameUniforms, Lighting, RenderContext, RenderTargets, UniformBinding};
+use super::context::{
+    srgba_to_linear, uniform_layout, FrameUniforms, Lighting, RenderContext, RenderTargets,
+    UniformBinding,
+};
 use super::ground::{GroundRenderer, GroundStyle};
 use super::points::{PointInstance, PointRenderer};
 use super::skinned_mesh::{GpuSkinnedMesh, SkinnedMeshData, SkinnedMeshRenderer};
@@ -50,7 +53,12 @@ pub struct Renderer {
 impl Renderer {
     pub fn new(ctx: RenderContext) -> Self {
         let frame_layout = uniform_layout(&ctx, "frame uniforms");
-        let frame = UniformBinding::new(&ctx, "frame", &frame_layout, std::mem::size_of::<FrameUniforms>() as u64);
+        let frame = UniformBinding::new(
+            &ctx,
+            "frame",
+            &frame_layout,
+            std::mem::size_of::<FrameUniforms>() as u64,
+        );
         Self {
             skinned_renderer: SkinnedMeshRenderer::new(&ctx, &frame_layout),
             static_renderer: StaticMeshRenderer::new(&ctx, &frame_layout),
@@ -74,14 +82,22 @@ impl Renderer {
 
     /// Uploads a skinned mesh (sRGB `color`); it draws in its bind pose until
     /// [`Self::set_skinning_matrices`] is called.
-    pub fn add_skinned_mesh(&mut self, data: &SkinnedMeshData, color: [f32; 4]) -> Result<SkinnedMeshId> {
+    pub fn add_skinned_mesh(
+        &mut self,
+        data: &SkinnedMeshData,
+        color: [f32; 4],
+    ) -> Result<SkinnedMeshId> {
         let mesh = GpuSkinnedMesh::new(&self.ctx, &self.skinned_renderer, data, color)?;
         self.skinned.push(mesh);
         Ok(SkinnedMeshId { index: self.skinned.len() - 1, generation: self.skinned_generation })
     }
 
     /// Sets a skinned mesh's per-joint world_from_joint × joint_from_bind matrices (≤ 64).
-    pub fn set_skinning_matrices(&mut self, id: SkinnedMeshId, world_from_bind: &[Mat4]) -> Result<()> {
+    pub fn set_skinning_matrices(
+        &mut self,
+        id: SkinnedMeshId,
+        world_from_bind: &[Mat4],
+    ) -> Result<()> {
         let ctx = self.ctx.clone();
         self.skinned_mut(id)?.set_world_from_bind(&ctx, world_from_bind)
     }
@@ -149,7 +165,13 @@ impl Renderer {
 
     /// Encodes and submits one frame into `target` (a `width × height` view of
     /// `context().color_format`). Never waits for the GPU.
-    pub fn render(&mut self, camera: &OrbitCamera, target: &wgpu::TextureView, width: u32, height: u32) -> Result<()> {
+    pub fn render(
+        &mut self,
+        camera: &OrbitCamera,
+        target: &wgpu::TextureView,
+        width: u32,
+        height: u32,
+    ) -> Result<()> {
         if width == 0 || height == 0 {
             return Err(Error::invalid(format!("render target size {width}×{height}")));
         }
@@ -179,10 +201,17 @@ impl Renderer {
             camera_right: right.extend(0.0),
             camera_up: up.extend(0.0),
             sun_direction: l.sun_direction.normalize_or(glam::Vec3::Y).extend(l.sun_intensity),
-            sky_color: srgba_to_linear([l.sky_color[0], l.sky_color[1], l.sky_color[2], 1.0]).truncate().extend(l.sky_intensity),
-            bounce_color: srgba_to_linear([l.bounce_color[0], l.bounce_color[1], l.bounce_color[2], 1.0])
+            sky_color: srgba_to_linear([l.sky_color[0], l.sky_color[1], l.sky_color[2], 1.0])
                 .truncate()
-                .extend(l.bounce_intensity),
+                .extend(l.sky_intensity),
+            bounce_color: srgba_to_linear([
+                l.bounce_color[0],
+                l.bounce_color[1],
+                l.bounce_color[2],
+                1.0,
+            ])
+            .truncate()
+            .extend(l.bounce_intensity),
             background_color: background_linear,
             params: Vec4::new(
                 if encode { 1.0 } else { 0.0 },
@@ -195,10 +224,18 @@ impl Renderer {
 
         // Clear values are linear for sRGB targets and already-encoded for plain UNORM ones.
         let clear = if encode { l.background } else { background_linear.to_array() };
-        let clear = wgpu::Color { r: clear[0] as f64, g: clear[1] as f64, b: clear[2] as f64, a: clear[3] as f64 };
+        let clear = wgpu::Color {
+            r: clear[0] as f64,
+            g: clear[1] as f64,
+            b: clear[2] as f64,
+            a: clear[3] as f64,
+        };
 
         let targets = self.targets.as_ref().expect("targets created above");
-        let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("giraf frame") });
+        let mut encoder = self
+            .ctx
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("giraf frame") });
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("main pass"),
@@ -206,11 +243,17 @@ impl Renderer {
                     view: &targets.msaa_color,
                     depth_slice: None,
                     resolve_target: Some(target),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Discard },
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(clear),
+                        store: wgpu::StoreOp::Discard,
+                    },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &targets.depth,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
                     stencil_ops: None,
                 }),
                 timestamp_writes: None,

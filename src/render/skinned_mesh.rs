@@ -3,7 +3,9 @@
 
 use glam::{Mat4, Vec3, Vec4};
 
-use super::context::{check_mesh, opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding};
+use super::context::{
+    check_mesh, opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding,
+};
 use crate::{Error, Result};
 
 /// Most joints one skinned mesh may use (the uniform array size in the shader).
@@ -27,11 +29,17 @@ impl SkinnedMeshData {
         check_mesh(
             "skinned mesh",
             self.positions.len(),
-            &[("normals", self.normals.len()), ("joints", self.joints.len()), ("weights", self.weights.len())],
+            &[
+                ("normals", self.normals.len()),
+                ("joints", self.joints.len()),
+                ("weights", self.weights.len()),
+            ],
             &self.indices,
         )?;
         if let Some(j) = self.joints.iter().flatten().find(|&&j| j as usize >= MAX_JOINTS) {
-            return Err(Error::invalid(format!("skinned mesh: joint index {j} ≥ the renderer's limit {MAX_JOINTS}")));
+            return Err(Error::invalid(format!(
+                "skinned mesh: joint index {j} ≥ the renderer's limit {MAX_JOINTS}"
+            )));
         }
         Ok(())
     }
@@ -88,9 +96,11 @@ pub struct SkinnedMeshRenderer {
 
 impl SkinnedMeshRenderer {
     pub fn new(ctx: &RenderContext, frame_layout: &wgpu::BindGroupLayout) -> Self {
-        let module = ctx.shader("skinned_mesh.wgsl", include_str!("../../shaders/skinned_mesh.wgsl"));
+        let module =
+            ctx.shader("skinned_mesh.wgsl", include_str!("../../shaders/skinned_mesh.wgsl"));
         let mesh_layout = uniform_layout(ctx, "skinned mesh uniforms");
-        let attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint16x4, 3 => Float32x4];
+        let attributes =
+            wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint16x4, 3 => Float32x4];
         let pipeline = opaque_pipeline(
             ctx,
             "skinned mesh",
@@ -128,7 +138,12 @@ pub struct GpuSkinnedMesh {
 }
 
 impl GpuSkinnedMesh {
-    pub fn new(ctx: &RenderContext, renderer: &SkinnedMeshRenderer, data: &SkinnedMeshData, color: [f32; 4]) -> Result<Self> {
+    pub fn new(
+        ctx: &RenderContext,
+        renderer: &SkinnedMeshRenderer,
+        data: &SkinnedMeshData,
+        color: [f32; 4],
+    ) -> Result<Self> {
         data.validate()?;
         let vertices: Vec<SkinnedVertex> = (0..data.positions.len())
             .map(|i| SkinnedVertex {
@@ -138,9 +153,24 @@ impl GpuSkinnedMesh {
                 weights: data.weights[i],
             })
             .collect();
-        let vertex_buffer = create_buffer(ctx, "skinned vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX);
-        let index_buffer = create_buffer(ctx, "skinned indices", bytemuck::cast_slice(&data.indices), wgpu::BufferUsages::INDEX);
-        let uniforms = UniformBinding::new(ctx, "skinned mesh", &renderer.mesh_layout, std::mem::size_of::<SkinnedMeshUniforms>() as u64);
+        let vertex_buffer = create_buffer(
+            ctx,
+            "skinned vertices",
+            bytemuck::cast_slice(&vertices),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let index_buffer = create_buffer(
+            ctx,
+            "skinned indices",
+            bytemuck::cast_slice(&data.indices),
+            wgpu::BufferUsages::INDEX,
+        );
+        let uniforms = UniformBinding::new(
+            ctx,
+            "skinned mesh",
+            &renderer.mesh_layout,
+            std::mem::size_of::<SkinnedMeshUniforms>() as u64,
+        );
         let state = SkinnedMeshUniforms {
             color: srgba_to_linear(color),
             counts: [MAX_JOINTS as u32, 0, 0, 0],
@@ -159,7 +189,11 @@ impl GpuSkinnedMesh {
     }
 
     /// Sets this frame's skinning matrices (world_from_joint × joint_from_bind, one per joint).
-    pub fn set_world_from_bind(&mut self, ctx: &RenderContext, world_from_bind: &[Mat4]) -> Result<()> {
+    pub fn set_world_from_bind(
+        &mut self,
+        ctx: &RenderContext,
+        world_from_bind: &[Mat4],
+    ) -> Result<()> {
         if world_from_bind.len() > MAX_JOINTS {
             return Err(Error::invalid(format!(
                 "{} skinning matrices exceed the renderer's limit of {MAX_JOINTS}",
@@ -187,7 +221,11 @@ impl GpuSkinnedMesh {
         self.clusters
             .iter()
             .map(|c| {
-                let m = if (c.joint as usize) < count { self.state.world_from_bind[c.joint as usize] } else { Mat4::IDENTITY };
+                let m = if (c.joint as usize) < count {
+                    self.state.world_from_bind[c.joint as usize]
+                } else {
+                    Mat4::IDENTITY
+                };
                 let scale = m.x_axis.truncate().length();
                 m.transform_point3(c.center_bind).extend(c.radius * scale)
             })
@@ -206,7 +244,12 @@ impl GpuSkinnedMesh {
     }
 }
 
-pub(crate) fn create_buffer(ctx: &RenderContext, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+pub(crate) fn create_buffer(
+    ctx: &RenderContext,
+    label: &str,
+    contents: &[u8],
+    usage: wgpu::BufferUsages,
+) -> wgpu::Buffer {
     // Index/vertex buffers must be non-empty and 4-byte aligned in size.
     let size = (contents.len() as u64).max(4).next_multiple_of(4);
     let buffer = ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -250,7 +293,11 @@ fn joint_clusters(data: &SkinnedMeshData) -> Vec<JointCluster> {
         .filter(|&j| sums[j].1 >= min_count.max(1))
         .map(|j| {
             let (sum, n) = sums[j];
-            JointCluster { joint: j as u16, center_bind: sum / n as f32, radius: (spread[j] / n as f32).sqrt().max(0.01) }
+            JointCluster {
+                joint: j as u16,
+                center_bind: sum / n as f32,
+                radius: (spread[j] / n as f32).sqrt().max(0.01),
+            }
         })
         .collect()
 }

@@ -3,7 +3,9 @@
 
 use glam::{Mat4, Vec3, Vec4};
 
-use super::context::{check_mesh, opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding};
+use super::context::{
+    check_mesh, opaque_pipeline, srgba_to_linear, uniform_layout, RenderContext, UniformBinding,
+};
 use super::skinned_mesh::create_buffer;
 use crate::Result;
 
@@ -20,11 +22,20 @@ pub struct StaticMeshData {
 
 impl StaticMeshData {
     pub fn validate(&self) -> Result<()> {
-        check_mesh("static mesh", self.positions.len(), &[("normals", self.normals.len())], &self.indices)
+        check_mesh(
+            "static mesh",
+            self.positions.len(),
+            &[("normals", self.normals.len())],
+            &self.indices,
+        )
     }
 
     /// Builds the mesh from positions and triangles, computing area-weighted vertex normals.
-    pub fn from_triangles(positions: Vec<[f32; 3]>, triangles: &[[u32; 3]], color: [f32; 4]) -> Self {
+    pub fn from_triangles(
+        positions: Vec<[f32; 3]>,
+        triangles: &[[u32; 3]],
+        color: [f32; 4],
+    ) -> Self {
         let normals = vertex_normals(&positions, triangles);
         Self { positions, normals, indices: triangles.iter().flatten().copied().collect(), color }
     }
@@ -52,16 +63,68 @@ impl StaticMeshData {
         let mut normals = Vec::with_capacity(24);
         let mut indices = Vec::with_capacity(36);
         let c = |x: bool, y: bool, z: bool| {
-            [if x { max.x } else { min.x }, if y { max.y } else { min.y }, if z { max.z } else { min.z }]
+            [
+                if x { max.x } else { min.x },
+                if y { max.y } else { min.y },
+                if z { max.z } else { min.z },
+            ]
         };
         // (normal, four corners counter-clockwise seen from outside)
         let faces: [([f32; 3], [[bool; 3]; 4]); 6] = [
-            ([1., 0., 0.], [[true, false, false], [true, true, false], [true, true, true], [true, false, true]]),
-            ([-1., 0., 0.], [[false, false, true], [false, true, true], [false, true, false], [false, false, false]]),
-            ([0., 1., 0.], [[false, true, false], [false, true, true], [true, true, true], [true, true, false]]),
-            ([0., -1., 0.], [[false, false, true], [false, false, false], [true, false, false], [true, false, true]]),
-            ([0., 0., 1.], [[false, false, true], [true, false, true], [true, true, true], [false, true, true]]),
-            ([0., 0., -1.], [[true, false, false], [false, false, false], [false, true, false], [true, true, false]]),
+            (
+                [1., 0., 0.],
+                [
+                    [true, false, false],
+                    [true, true, false],
+                    [true, true, true],
+                    [true, false, true],
+                ],
+            ),
+            (
+                [-1., 0., 0.],
+                [
+                    [false, false, true],
+                    [false, true, true],
+                    [false, true, false],
+                    [false, false, false],
+                ],
+            ),
+            (
+                [0., 1., 0.],
+                [
+                    [false, true, false],
+                    [false, true, true],
+                    [true, true, true],
+                    [true, true, false],
+                ],
+            ),
+            (
+                [0., -1., 0.],
+                [
+                    [false, false, true],
+                    [false, false, false],
+                    [true, false, false],
+                    [true, false, true],
+                ],
+            ),
+            (
+                [0., 0., 1.],
+                [
+                    [false, false, true],
+                    [true, false, true],
+                    [true, true, true],
+                    [false, true, true],
+                ],
+            ),
+            (
+                [0., 0., -1.],
+                [
+                    [true, false, false],
+                    [false, false, false],
+                    [false, true, false],
+                    [true, true, false],
+                ],
+            ),
         ];
         for (n, corners) in faces {
             let base = positions.len() as u32;
@@ -169,7 +232,11 @@ pub struct GpuStaticMesh {
 }
 
 impl GpuStaticMesh {
-    pub fn new(ctx: &RenderContext, renderer: &StaticMeshRenderer, data: &StaticMeshData) -> Result<Self> {
+    pub fn new(
+        ctx: &RenderContext,
+        renderer: &StaticMeshRenderer,
+        data: &StaticMeshData,
+    ) -> Result<Self> {
         data.validate()?;
         let vertices: Vec<StaticVertex> = data
             .positions
@@ -177,9 +244,24 @@ impl GpuStaticMesh {
             .zip(&data.normals)
             .map(|(p, n)| StaticVertex { position: *p, normal: *n })
             .collect();
-        let vertex_buffer = create_buffer(ctx, "static vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX);
-        let index_buffer = create_buffer(ctx, "static indices", bytemuck::cast_slice(&data.indices), wgpu::BufferUsages::INDEX);
-        let uniforms = UniformBinding::new(ctx, "static mesh", &renderer.mesh_layout, std::mem::size_of::<StaticMeshUniforms>() as u64);
+        let vertex_buffer = create_buffer(
+            ctx,
+            "static vertices",
+            bytemuck::cast_slice(&vertices),
+            wgpu::BufferUsages::VERTEX,
+        );
+        let index_buffer = create_buffer(
+            ctx,
+            "static indices",
+            bytemuck::cast_slice(&data.indices),
+            wgpu::BufferUsages::INDEX,
+        );
+        let uniforms = UniformBinding::new(
+            ctx,
+            "static mesh",
+            &renderer.mesh_layout,
+            std::mem::size_of::<StaticMeshUniforms>() as u64,
+        );
         let mut mesh = Self {
             vertex_buffer,
             index_buffer,
@@ -200,7 +282,8 @@ impl GpuStaticMesh {
     }
 
     pub fn set_world_from_mesh(&mut self, ctx: &RenderContext, world_from_mesh: Mat4) {
-        let world_from_mesh = if world_from_mesh.is_finite() { world_from_mesh } else { Mat4::IDENTITY };
+        let world_from_mesh =
+            if world_from_mesh.is_finite() { world_from_mesh } else { Mat4::IDENTITY };
         self.state.world_from_mesh = world_from_mesh;
         let normal = world_from_mesh.inverse().transpose();
         self.state.normal_from_mesh = if normal.is_finite() { normal } else { Mat4::IDENTITY };
@@ -222,7 +305,10 @@ impl GpuStaticMesh {
         self.state.heat = Vec4::ZERO;
         self.state.heat_points = [Vec4::ZERO; MAX_HEAT_POINTS];
         if let Some(h) = heat.filter(|h| !h.points.is_empty()) {
-            if h.points.len() > MAX_HEAT_POINTS || !h.points.iter().all(|p| p.is_finite()) || !(h.radius_m.is_finite() && h.radius_m > 0.0) {
+            if h.points.len() > MAX_HEAT_POINTS
+                || !h.points.iter().all(|p| p.is_finite())
+                || !(h.radius_m.is_finite() && h.radius_m > 0.0)
+            {
                 return Err(crate::Error::invalid(format!(
                     "surface heat needs 1..={MAX_HEAT_POINTS} finite points and a positive radius (got {} points, radius {})",
                     h.points.len(),
@@ -241,8 +327,16 @@ impl GpuStaticMesh {
     /// World-space occluder spheres for the ground's contact shadow.
     pub fn occluders(&self) -> Vec<Vec4> {
         let m = self.state.world_from_mesh;
-        let scale = m.x_axis.truncate().length().max(m.y_axis.truncate().length()).max(m.z_axis.truncate().length());
-        self.occluders_mesh.iter().map(|s| m.transform_point3(s.truncate()).extend(s.w * scale)).collect()
+        let scale = m
+            .x_axis
+            .truncate()
+            .length()
+            .max(m.y_axis.truncate().length())
+            .max(m.z_axis.truncate().length());
+        self.occluders_mesh
+            .iter()
+            .map(|s| m.transform_point3(s.truncate()).extend(s.w * scale))
+            .collect()
     }
 
     pub fn draw<'a>(&'a self, pass: &mut wgpu::RenderPass<'a>, renderer: &'a StaticMeshRenderer) {

@@ -48,33 +48,62 @@ fn two_bone_bar() -> SkinnedMeshData {
     }
     // End caps.
     let last = segments as u32 * 4;
-    indices.extend_from_slice(&[0, 2, 1, 0, 3, 2, last, last + 1, last + 2, last, last + 2, last + 3]);
+    indices.extend_from_slice(&[
+        0,
+        2,
+        1,
+        0,
+        3,
+        2,
+        last,
+        last + 1,
+        last + 2,
+        last,
+        last + 2,
+        last + 3,
+    ]);
     SkinnedMeshData { positions, normals, joints, weights, indices }
 }
 
 /// Skinning matrices bending bone 1 by `angle` about +z at the elbow.
 fn bend(angle: f32) -> Vec<Mat4> {
-    let m = Mat4::from_translation(ELBOW) * Mat4::from_quat(Quat::from_rotation_z(angle)) * Mat4::from_translation(-ELBOW);
+    let m = Mat4::from_translation(ELBOW)
+        * Mat4::from_quat(Quat::from_rotation_z(angle))
+        * Mat4::from_translation(-ELBOW);
     vec![Mat4::IDENTITY, m]
 }
 
 fn camera() -> OrbitCamera {
-    OrbitCamera { target: Vec3::new(0.0, 0.8, 0.0), yaw: 0.0, pitch: 0.2, distance: 4.5, fov: 45f32.to_radians() }
+    OrbitCamera {
+        target: Vec3::new(0.0, 0.8, 0.0),
+        yaw: 0.0,
+        pitch: 0.2,
+        distance: 4.5,
+        fov: 45f32.to_radians(),
+    }
 }
 
 const BOX_CENTER: Vec3 = Vec3::new(-1.5, 0.25, 0.0);
-const POINTS_AT: [Vec3; 3] = [Vec3::new(1.3, 1.3, 0.0), Vec3::new(1.5, 1.5, 0.0), Vec3::new(1.7, 1.3, 0.0)];
+const POINTS_AT: [Vec3; 3] =
+    [Vec3::new(1.3, 1.3, 0.0), Vec3::new(1.5, 1.5, 0.0), Vec3::new(1.7, 1.3, 0.0)];
 
 fn scene(angle: f32) -> Scene {
     Scene {
         camera: camera(),
-        skinned_meshes: vec![SkinnedMeshInstance { mesh: two_bone_bar(), world_from_bind: bend(angle), color: BAR_COLOR }],
+        skinned_meshes: vec![SkinnedMeshInstance {
+            mesh: two_bone_bar(),
+            world_from_bind: bend(angle),
+            color: BAR_COLOR,
+        }],
         static_meshes: vec![StaticMeshInstance {
             mesh: StaticMeshData::cuboid(Vec3::splat(-0.25), Vec3::splat(0.25), BOX_COLOR),
             world_from_mesh: Mat4::from_translation(BOX_CENTER),
             heat: None,
         }],
-        points: POINTS_AT.iter().map(|p| PointInstance { position: p.to_array(), color: POINT_COLOR, size: 0.12 }).collect(),
+        points: POINTS_AT
+            .iter()
+            .map(|p| PointInstance { position: p.to_array(), color: POINT_COLOR, size: 0.12 })
+            .collect(),
         ..Scene::default()
     }
 }
@@ -99,7 +128,8 @@ fn render(angle: f32) -> Option<RgbaImage> {
         eprintln!("GIRAF_SKIP_GPU_TESTS=1: skipping a GPU render test");
         return None;
     }
-    let img = render_scene(&scene(angle), W, H).expect("headless render (is a Vulkan driver such as lavapipe installed?)");
+    let img = render_scene(&scene(angle), W, H)
+        .expect("headless render (is a Vulkan driver such as lavapipe installed?)");
     if let Ok(dir) = std::env::var("GIRAF_RENDER_TEST_OUT") {
         let _ = write_png(std::path::Path::new(&dir).join(format!("bar_{angle:.2}.png")), &img);
     }
@@ -125,12 +155,18 @@ fn headless_scene_draws_bar_box_and_points_where_projected() {
 
 #[test]
 fn bending_the_bone_moves_the_tip_pixels() {
-    let (Some(straight), Some(bent)) = (render(0.0), render(std::f32::consts::FRAC_PI_2)) else { return };
+    let (Some(straight), Some(bent)) = (render(0.0), render(std::f32::consts::FRAC_PI_2)) else {
+        return;
+    };
     let old_tip = Vec3::new(0.6, ELBOW.y, 0.0);
     let new_tip = ELBOW + Vec3::new(0.0, 0.6, 0.0);
     assert!(is_bar(pixel_at(&straight, old_tip)));
     assert!(!is_bar(pixel_at(&straight, new_tip)), "{:?}", pixel_at(&straight, new_tip));
-    assert!(!is_bar(pixel_at(&bent, old_tip)), "old tip still drawn: {:?}", pixel_at(&bent, old_tip));
+    assert!(
+        !is_bar(pixel_at(&bent, old_tip)),
+        "old tip still drawn: {:?}",
+        pixel_at(&bent, old_tip)
+    );
     assert!(is_bar(pixel_at(&bent, new_tip)), "bent tip not drawn: {:?}", pixel_at(&bent, new_tip));
     // Bone 0 did not move.
     assert!(is_bar(pixel_at(&bent, Vec3::new(-0.5, ELBOW.y, 0.0))));
@@ -196,7 +232,8 @@ fn catalog_object_with_bps_points_renders_and_the_part_moves() {
         return;
     }
     let object = ArticulatedObject::catalog(ObjectCategory::Refrigerator);
-    let loaded = LoadedObject::new(object, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
+    let loaded =
+        LoadedObject::new(object, BpsConfig { num_points: 256, ..BpsConfig::default() }).unwrap();
     let (lo, hi) = loaded.state_range();
     assert!(hi > lo);
     let (camera, ground) = framing(loaded.bounds(0.0));
@@ -232,7 +269,8 @@ fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
     let Some(plain) = render(0.0) else { return };
     let front = BOX_CENTER + Vec3::new(0.0, 0.0, 0.25);
     let mut heated = scene(0.0);
-    heated.static_meshes[0].heat = Some(SurfaceHeat { points: vec![front + Vec3::new(0.0, 0.0, 0.01)], radius_m: 0.15 });
+    heated.static_meshes[0].heat =
+        Some(SurfaceHeat { points: vec![front + Vec3::new(0.0, 0.0, 0.01)], radius_m: 0.15 });
     let img = render_scene(&heated, W, H).unwrap();
     if let Ok(dir) = std::env::var("GIRAF_RENDER_TEST_OUT") {
         let _ = write_png(std::path::Path::new(&dir).join("surface_heat.png"), &img);
@@ -242,7 +280,10 @@ fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
     let orange = pixel_at(&plain, front);
     assert!(hot[0] > 150 && hot[1] > 120 && (hot[2] as i32) < hot[1] as i32 - 30, "hot {hot:?}");
     // Yellower than the plain orange albedo under the same light.
-    assert!(hot[1] as f32 / hot[0] as f32 > orange[1] as f32 / orange[0] as f32 + 0.15, "hot {hot:?} vs plain {orange:?}");
+    assert!(
+        hot[1] as f32 / hot[0] as f32 > orange[1] as f32 / orange[0] as f32 + 0.15,
+        "hot {hot:?} vs plain {orange:?}"
+    );
     assert!((far[2] as i32) > far[0] as i32 && far[0] < 90, "cold {far:?}");
     assert!(is_box(pixel_at(&plain, front + Vec3::new(0.18, 0.18, 0.0))));
     // The bar and the ground are untouched.
@@ -250,7 +291,8 @@ fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
     assert_eq!(pixel_at(&img, bar), pixel_at(&plain, bar));
     // Bad heat is refused, naming the problem.
     let mut renderer_scene = scene(0.0);
-    renderer_scene.static_meshes[0].heat = Some(SurfaceHeat { points: vec![Vec3::NAN], radius_m: 0.1 });
+    renderer_scene.static_meshes[0].heat =
+        Some(SurfaceHeat { points: vec![Vec3::NAN], radius_m: 0.1 });
     let err = render_scene(&renderer_scene, W, H).unwrap_err().to_string();
     assert!(err.contains("surface heat"), "{err}");
 }
@@ -259,4 +301,3 @@ fn pixel_at_cam(cam: &OrbitCamera, img: &RgbaImage, world: Vec3) -> [u8; 4] {
     let (x, y) = cam.project(world, img.width, img.height).unwrap();
     img.pixel(x as i64, y as i64).unwrap()
 }
-

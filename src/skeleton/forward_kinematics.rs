@@ -61,7 +61,11 @@ pub fn forward_kinematics(skeleton: &Skeleton, pose: &Pose) -> JointTransforms {
         }
     }
     JointTransforms {
-        world_from_joint: rot.iter().zip(&pos).map(|(r, t)| Affine3A::from_mat3_translation(*r, *t)).collect(),
+        world_from_joint: rot
+            .iter()
+            .zip(&pos)
+            .map(|(r, t)| Affine3A::from_mat3_translation(*r, *t))
+            .collect(),
     }
 }
 
@@ -91,7 +95,10 @@ pub struct SkeletonTensors {
 
 impl SkeletonTensors {
     pub fn new(skeleton: &Skeleton, device: &burn::tensor::Device) -> Self {
-        Self { offsets: vec3s_tensor(&skeleton.rest_offsets(), device), fingertips: vec3s_tensor(&skeleton.fingertip_offsets(), device) }
+        Self {
+            offsets: vec3s_tensor(&skeleton.rest_offsets(), device),
+            fingertips: vec3s_tensor(&skeleton.fingertip_offsets(), device),
+        }
     }
 
     /// Batched, differentiable forward kinematics.
@@ -99,7 +106,11 @@ impl SkeletonTensors {
     /// # Shapes
     /// - `local_rotations`: `[B, NUM_JOINTS, 3, 3]` (row-major local rotations)
     /// - `root_translation`: `[B, 3]` (pelvis world position)
-    pub fn forward_kinematics(&self, local_rotations: Tensor<4>, root_translation: Tensor<2>) -> JointTransformsTensor {
+    pub fn forward_kinematics(
+        &self,
+        local_rotations: Tensor<4>,
+        root_translation: Tensor<2>,
+    ) -> JointTransformsTensor {
         let [b, _, _, _] = local_rotations.dims();
         let mut rot: Vec<Tensor<3>> = Vec::with_capacity(NUM_JOINTS);
         let mut pos: Vec<Tensor<2>> = Vec::with_capacity(NUM_JOINTS);
@@ -154,7 +165,8 @@ pub fn forward_kinematics_tensor(
     local_rotations: Tensor<4>,
     root_translation: Tensor<2>,
 ) -> JointTransformsTensor {
-    SkeletonTensors::new(skeleton, &local_rotations.device()).forward_kinematics(local_rotations, root_translation)
+    SkeletonTensors::new(skeleton, &local_rotations.device())
+        .forward_kinematics(local_rotations, root_translation)
 }
 
 /// `R · v` for rotations `[B, 3, 3]` and a single vector `[1, 3]` shared by the batch.

@@ -34,7 +34,10 @@ impl Skeleton {
             )));
         }
         if let Some(i) = rest_positions.iter().position(|p| !p.is_finite()) {
-            return Err(Error::invalid(format!("rest position of {} is not finite", JOINT_NAMES[i])));
+            return Err(Error::invalid(format!(
+                "rest position of {} is not finite",
+                JOINT_NAMES[i]
+            )));
         }
         Ok(Self { rest_positions, fingertip_rest_positions })
     }
@@ -67,7 +70,10 @@ impl Skeleton {
 
     /// The rest pose: identity rotations, pelvis at its rest position.
     pub fn rest_pose(&self) -> Pose {
-        Pose { root_translation: self.rest_positions[0], rotations: vec![Mat3::IDENTITY; NUM_JOINTS] }
+        Pose {
+            root_translation: self.rest_positions[0],
+            rotations: vec![Mat3::IDENTITY; NUM_JOINTS],
+        }
     }
 }
 
@@ -93,7 +99,10 @@ impl Pose {
             return Err(Error::invalid("pose root translation is not finite"));
         }
         if let Some(j) = self.rotations.iter().position(|r| !r.is_finite()) {
-            return Err(Error::invalid(format!("pose rotation of {} is not finite", JOINT_NAMES[j])));
+            return Err(Error::invalid(format!(
+                "pose rotation of {} is not finite",
+                JOINT_NAMES[j]
+            )));
         }
         Ok(())
     }

@@ -53,11 +53,19 @@ pub struct SkinTensors {
 }
 
 impl SkinTensors {
-    pub fn new(skeleton: &Skeleton, rest: &[Vec3], skin: &SkinWeights, device: &burn::tensor::Device) -> Self {
+    pub fn new(
+        skeleton: &Skeleton,
+        rest: &[Vec3],
+        skin: &SkinWeights,
+        device: &burn::tensor::Device,
+    ) -> Self {
         let flat = |v: &[Vec3]| v.iter().flat_map(|p| p.to_array()).collect::<Vec<f32>>();
         Self {
             rest_vertices: Tensor::from_data(TensorData::new(flat(rest), [rest.len(), 3]), device),
-            weights: Tensor::from_data(TensorData::new(skin.dense(), [rest.len(), NUM_JOINTS]), device),
+            weights: Tensor::from_data(
+                TensorData::new(skin.dense(), [rest.len(), NUM_JOINTS]),
+                device,
+            ),
             rest_joints: Tensor::from_data(
                 TensorData::new(flat(&skeleton.rest_positions), [NUM_JOINTS, 3]),
                 device,
@@ -76,12 +84,14 @@ pub fn skin_vertices_tensor(skin: &SkinTensors, joints: &JointTransformsTensor) 
     let [b, j, _, _] = joints.rotations.dims();
     let [v, _] = skin.rest_vertices.dims();
     // Translation part of world_from_joint · joint_from_bind: t_k − R_k · rest_k.
-    let r_rest = (joints.rotations.clone() * skin.rest_joints.clone().reshape([1, j, 1, 3])).sum_dim(3);
+    let r_rest =
+        (joints.rotations.clone() * skin.rest_joints.clone().reshape([1, j, 1, 3])).sum_dim(3);
     let t = joints.positions.clone() - r_rest.reshape([b, j, 3]);
     let per_joint = Tensor::cat(vec![joints.rotations.clone().reshape([b, j, 9]), t], 2); // [B, J, 12]
     let blended = skin.weights.clone().reshape([1, v, j]).matmul(per_joint); // [B, V, 12]
     let rot = blended.clone().narrow(2, 0, 9).reshape([b, v, 3, 3]);
     let trans = blended.narrow(2, 9, 3);
-    let rotated = (rot * skin.rest_vertices.clone().reshape([1, v, 1, 3])).sum_dim(3).reshape([b, v, 3]);
+    let rotated =
+        (rot * skin.rest_vertices.clone().reshape([1, v, 1, 3])).sum_dim(3).reshape([b, v, 3]);
     rotated + trans
 }

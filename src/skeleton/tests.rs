@@ -16,7 +16,9 @@ pub(crate) fn random_skeleton(rng: &mut SplitMix64) -> Skeleton {
     let tips = hand_effector_sites()
         .iter()
         .filter_map(|s| match *s {
-            EffectorSite::Fingertip { phalanx, .. } => Some(rest[phalanx] + Vec3::new(0.0, -0.02, 0.01)),
+            EffectorSite::Fingertip { phalanx, .. } => {
+                Some(rest[phalanx] + Vec3::new(0.0, -0.02, 0.01))
+            }
             _ => None,
         })
         .collect();
@@ -81,7 +83,9 @@ fn fk_and_effectors_glam_equal_tensor() {
             let m = Mat3::from(fk.world_from_joint[j].matrix3);
             for r in 0..3 {
                 for c in 0..3 {
-                    assert!((rot_t[((b * NUM_JOINTS + j) * 3 + r) * 3 + c] - m.row(r)[c]).abs() < 1e-5);
+                    assert!(
+                        (rot_t[((b * NUM_JOINTS + j) * 3 + r) * 3 + c] - m.row(r)[c]).abs() < 1e-5
+                    );
                 }
             }
         }
@@ -100,9 +104,12 @@ fn skinning_glam_equals_tensor() {
     let mut rng = SplitMix64::new(12);
     let skel = random_skeleton(&mut rng);
     let n = 300;
-    let rest: Vec<Vec3> = (0..n).map(|_| Vec3::new(rng.normal(), rng.normal() + 1.0, rng.normal()) * 0.5).collect();
+    let rest: Vec<Vec3> =
+        (0..n).map(|_| Vec3::new(rng.normal(), rng.normal() + 1.0, rng.normal()) * 0.5).collect();
     let skin = SkinWeights {
-        joints: (0..n).map(|_| std::array::from_fn(|_| (rng.next_u64() % NUM_JOINTS as u64) as u16)).collect(),
+        joints: (0..n)
+            .map(|_| std::array::from_fn(|_| (rng.next_u64() % NUM_JOINTS as u64) as u16))
+            .collect(),
         weights: (0..n)
             .map(|_| {
                 let w: [f32; 4] = std::array::from_fn(|_| rng.uniform(0.0, 1.0));

@@ -19,7 +19,9 @@
 //!
 //! Nothing here reads a tensor back, so the forward pass runs unchanged on WebGPU.
 use burn::module::Module;
-use burn::nn::transformer::{TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput};
+use burn::nn::transformer::{
+    TransformerEncoder, TransformerEncoderConfig, TransformerEncoderInput,
+};
 use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig};
 use burn::tensor::{Bool, Device, Int, Tensor};
 
@@ -68,10 +70,15 @@ pub struct BertModel {
 
 impl BertConfig {
     fn encoder_config(&self) -> TransformerEncoderConfig {
-        TransformerEncoderConfig::new(self.hidden_size, self.intermediate_size, self.num_attention_heads, self.num_hidden_layers)
-            .with_dropout(0.0)
-            .with_norm_first(false)
-            .with_layer_norm_eps(self.layer_norm_eps)
+        TransformerEncoderConfig::new(
+            self.hidden_size,
+            self.intermediate_size,
+            self.num_attention_heads,
+            self.num_hidden_layers,
+        )
+        .with_dropout(0.0)
+        .with_norm_first(false)
+        .with_layer_norm_eps(self.layer_norm_eps)
     }
 
     /// A randomly initialised model of this architecture.
@@ -80,7 +87,8 @@ impl BertConfig {
         BertModel {
             embeddings: BertEmbeddings {
                 word_embeddings: EmbeddingConfig::new(self.vocab_size, h).init(device),
-                position_embeddings: EmbeddingConfig::new(self.max_position_embeddings, h).init(device),
+                position_embeddings: EmbeddingConfig::new(self.max_position_embeddings, h)
+                    .init(device),
                 token_type_embeddings: (self.type_vocab_size > 0)
                     .then(|| EmbeddingConfig::new(self.type_vocab_size, h).init(device)),
                 layer_norm: LayerNormConfig::new(h).with_epsilon(self.layer_norm_eps).init(device),
@@ -135,7 +143,12 @@ impl BertModel {
     /// safetensors buffer; `source` names the file in errors. Tensors the encoder does not use
     /// (pooler, MLM head, `position_ids`) are ignored. The parameters do not require gradients:
     /// the text encoder is frozen.
-    pub fn from_safetensors(config: &BertConfig, bytes: &[u8], source: &str, device: &Device) -> Result<Self> {
+    pub fn from_safetensors(
+        config: &BertConfig,
+        bytes: &[u8],
+        source: &str,
+        device: &Device,
+    ) -> Result<Self> {
         config.validate(source)?;
         let mut ck = Checkpoint::parse(bytes, source)?;
         let (names, other, other_names, flavor) = match config.flavor {
@@ -156,7 +169,12 @@ impl BertModel {
         let h = config.hidden_size;
         let eps = config.layer_norm_eps;
         let embeddings = BertEmbeddings {
-            word_embeddings: ck.embedding("embeddings.word_embeddings.weight", config.vocab_size, h, device)?,
+            word_embeddings: ck.embedding(
+                "embeddings.word_embeddings.weight",
+                config.vocab_size,
+                h,
+                device,
+            )?,
             position_embeddings: ck.embedding(
                 "embeddings.position_embeddings.weight",
                 config.max_position_embeddings,
@@ -178,7 +196,10 @@ impl BertModel {
         if ck.has_prefixed(&format!("{layer_key}.{}.weight", names.query)) {
             return Err(crate::error::Error::asset(
                 source,
-                format!("has more layers than num_hidden_layers = {} (found `{layer_key}`)", config.num_hidden_layers),
+                format!(
+                    "has more layers than num_hidden_layers = {} (found `{layer_key}`)",
+                    config.num_hidden_layers
+                ),
             ));
         }
         let mut encoder = config.encoder_config().init(device);
@@ -189,8 +210,10 @@ impl BertModel {
             layer.mha.value = ck.linear(&k(names.value), h, h, device)?;
             layer.mha.output = ck.linear(&k(names.attn_out), h, h, device)?;
             layer.norm_1 = ck.layer_norm(&k(names.attn_norm), h, eps, device)?;
-            layer.pwff.linear_inner = ck.linear(&k(names.ffn_in), h, config.intermediate_size, device)?;
-            layer.pwff.linear_outer = ck.linear(&k(names.ffn_out), config.intermediate_size, h, device)?;
+            layer.pwff.linear_inner =
+                ck.linear(&k(names.ffn_in), h, config.intermediate_size, device)?;
+            layer.pwff.linear_outer =
+                ck.linear(&k(names.ffn_out), config.intermediate_size, h, device)?;
             layer.norm_2 = ck.layer_norm(&k(names.out_norm), h, eps, device)?;
         }
         Ok(BertModel { embeddings, encoder }.no_grad())

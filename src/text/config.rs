@@ -59,7 +59,8 @@ impl BertConfig {
     /// names the file in errors.
     pub fn from_json(bytes: &[u8], source_name: &str) -> Result<Self> {
         let bad = |problem: String| Error::asset(source_name, problem);
-        let root: Value = serde_json::from_slice(bytes).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+        let root: Value =
+            serde_json::from_slice(bytes).map_err(|e| bad(format!("not valid JSON: {e}")))?;
         if !root.is_object() {
             return Err(bad("not a JSON object".into()));
         }
@@ -75,10 +76,15 @@ impl BertConfig {
         let check_act = |key: &str| -> Result<()> {
             match root.get(key).and_then(Value::as_str) {
                 None | Some("gelu") => Ok(()),
-                Some(other) => Err(bad(format!("`{key}` is {other:?}: only \"gelu\" (erf GELU) is supported"))),
+                Some(other) => {
+                    Err(bad(format!("`{key}` is {other:?}: only \"gelu\" (erf GELU) is supported")))
+                }
             }
         };
-        let model_type = root.get("model_type").and_then(Value::as_str).ok_or_else(|| bad("missing `model_type`".into()))?;
+        let model_type = root
+            .get("model_type")
+            .and_then(Value::as_str)
+            .ok_or_else(|| bad("missing `model_type`".into()))?;
         let config = match model_type {
             "bert" => {
                 check_act("hidden_act")?;
@@ -210,12 +216,16 @@ mod tests {
             (r#"{"model_type": "roberta"}"#, "roberta"),
             (r#"{"hidden_size": 8}"#, "model_type"),
             (r#"{"model_type": "bert", "vocab_size": 10}"#, "missing `hidden_size`"),
-            (r#"{"model_type": "distilbert", "vocab_size": 10, "dim": 8, "n_heads": 3, "n_layers": 1, "hidden_dim": 4, "max_position_embeddings": 4}"#, "multiple"),
+            (
+                r#"{"model_type": "distilbert", "vocab_size": 10, "dim": 8, "n_heads": 3, "n_layers": 1, "hidden_dim": 4, "max_position_embeddings": 4}"#,
+                "multiple",
+            ),
             (r#"{"model_type": "bert", "hidden_act": "relu"}"#, "relu"),
             ("[1, 2", "not valid JSON"),
         ];
         for (json, needle) in cases {
-            let err = BertConfig::from_json(json.as_bytes(), "x/config.json").unwrap_err().to_string();
+            let err =
+                BertConfig::from_json(json.as_bytes(), "x/config.json").unwrap_err().to_string();
             assert!(err.contains("x/config.json") && err.contains(needle), "{json}: {err}");
         }
     }

@@ -24,7 +24,9 @@ fn minilm_wheel() -> Option<PathBuf> {
     match default_wheel_path() {
         Ok(p) => Some(p),
         Err(e) => {
-            let required = ["GIRAF_REQUIRE_WHEEL", "GIRAF_REQUIRE_ASSETS"].iter().any(|v| std::env::var_os(v).is_some());
+            let required = ["GIRAF_REQUIRE_WHEEL", "GIRAF_REQUIRE_ASSETS"]
+                .iter()
+                .any(|v| std::env::var_os(v).is_some());
             assert!(!required, "{e}");
             eprintln!("skipping: {e}");
             None
@@ -49,8 +51,13 @@ fn minilm() -> Option<&'static Loaded> {
             let [c, t, w] = read_wheel_files(&wheel).unwrap();
             let read_time = t0.elapsed();
             let t0 = Instant::now();
-            let encoder =
-                TextEncoder::from_named_bytes((&c.0, &c.1), (&t.0, &t.1), (&w.0, &w.1), &Device::flex()).unwrap();
+            let encoder = TextEncoder::from_named_bytes(
+                (&c.0, &c.1),
+                (&t.0, &t.1),
+                (&w.0, &w.1),
+                &Device::flex(),
+            )
+            .unwrap();
             Some(Loaded { encoder, read_time, build_time: t0.elapsed() })
         })
         .as_ref()
@@ -144,7 +151,11 @@ fn minilm_embeddings_match_the_fixture() {
     );
     // The DESIGN note's reference numbers for the first sentence.
     let first = enc.embed_to_vec(&["Hello world! A cat sat on the mat."]).unwrap().remove(0);
-    assert!(max_abs_diff(&first[..4], &[0.1026461, 0.0043471, -0.0029168, 0.0465892]) < 2e-6, "{:?}", &first[..4]);
+    assert!(
+        max_abs_diff(&first[..4], &[0.1026461, 0.0043471, -0.0029168, 0.0465892]) < 2e-6,
+        "{:?}",
+        &first[..4]
+    );
 }
 
 #[test]
@@ -177,7 +188,8 @@ fn wheel_with_wrong_weights_is_rejected() {
     let mut buf = Vec::new();
     {
         let mut z = zip::ZipWriter::new(std::io::Cursor::new(&mut buf));
-        let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Stored);
         for name in ["config.json", "tokenizer.json", "model.safetensors"] {
             z.start_file(format!("{MINILM_DIR_IN_WHEEL}/{name}"), opts).unwrap();
             std::io::Write::write_all(&mut z, b"{}").unwrap();
@@ -194,7 +206,8 @@ fn wheel_with_wrong_weights_is_rejected() {
 
 // ---- tiny random checkpoints -------------------------------------------------------------------
 
-const WORDS: [&str; 11] = ["open", "the", "door", "##s", "a", "person", "closes", "drawer", "slowly", ".", "!"];
+const WORDS: [&str; 11] =
+    ["open", "the", "door", "##s", "a", "person", "closes", "drawer", "slowly", ".", "!"];
 
 fn tiny_config(flavor: BertFlavor) -> BertConfig {
     BertConfig {
@@ -236,13 +249,23 @@ fn tiny_bert_tensors(c: &BertConfig, seed: u64) -> Vec<Named> {
         out.push(Named { name, shape, values });
     };
     push("embeddings.word_embeddings.weight".into(), vec![c.vocab_size, h], "w", &mut rng);
-    push("embeddings.position_embeddings.weight".into(), vec![c.max_position_embeddings, h], "w", &mut rng);
+    push(
+        "embeddings.position_embeddings.weight".into(),
+        vec![c.max_position_embeddings, h],
+        "w",
+        &mut rng,
+    );
     push("embeddings.token_type_embeddings.weight".into(), vec![2, h], "zero", &mut rng);
     push("embeddings.LayerNorm.weight".into(), vec![h], "gamma", &mut rng);
     push("embeddings.LayerNorm.bias".into(), vec![h], "w", &mut rng);
     for l in 0..c.num_hidden_layers {
         let p = |s: &str| format!("encoder.layer.{l}.{s}");
-        for m in ["attention.self.query", "attention.self.key", "attention.self.value", "attention.output.dense"] {
+        for m in [
+            "attention.self.query",
+            "attention.self.key",
+            "attention.self.value",
+            "attention.output.dense",
+        ] {
             push(p(&format!("{m}.weight")), vec![h, h], "w", &mut rng);
             push(p(&format!("{m}.bias")), vec![h], "w", &mut rng);
         }
@@ -291,7 +314,8 @@ fn to_distilbert(tensors: &[Named]) -> Vec<Named> {
 }
 
 fn serialize(tensors: &[Named]) -> Vec<u8> {
-    let bytes: Vec<Vec<u8>> = tensors.iter().map(|t| t.values.iter().flat_map(|v| v.to_le_bytes()).collect()).collect();
+    let bytes: Vec<Vec<u8>> =
+        tensors.iter().map(|t| t.values.iter().flat_map(|v| v.to_le_bytes()).collect()).collect();
     let views: Vec<(String, TensorView)> = tensors
         .iter()
         .zip(&bytes)
@@ -309,14 +333,16 @@ fn tiny_encoder(config: &BertConfig, tensors: &[Named]) -> Result<TextEncoder> {
     )
 }
 
-const TINY_PROMPTS: [&str; 4] = ["open the doors!", "a person closes the drawer slowly.", "door", "the person"];
+const TINY_PROMPTS: [&str; 4] =
+    ["open the doors!", "a person closes the drawer slowly.", "door", "the person"];
 
 #[test]
 fn distilbert_layout_computes_the_same_as_bert() {
     let bert_config = tiny_config(BertFlavor::Bert);
     let tensors = tiny_bert_tensors(&bert_config, 7);
     let bert = tiny_encoder(&bert_config, &tensors).unwrap();
-    let distil = tiny_encoder(&tiny_config(BertFlavor::DistilBert), &to_distilbert(&tensors)).unwrap();
+    let distil =
+        tiny_encoder(&tiny_config(BertFlavor::DistilBert), &to_distilbert(&tensors)).unwrap();
     assert_eq!(distil.config().flavor, BertFlavor::DistilBert);
     assert!(distil.model().embeddings.token_type_embeddings.is_none());
     let a = bert.embed_to_vec(&TINY_PROMPTS).unwrap();
@@ -342,7 +368,14 @@ fn erf(x: f64) -> f64 {
 /// BERT by plain loops in f64 (post-norm layers, erf GELU, mean pooling, L2 norm), one prompt.
 fn reference_embedding(c: &BertConfig, tensors: &[Named], ids: &[u32]) -> Vec<f32> {
     let get = |name: &str| -> Vec<f64> {
-        tensors.iter().find(|t| t.name == name).unwrap_or_else(|| panic!("{name}")).values.iter().map(|&v| v as f64).collect()
+        tensors
+            .iter()
+            .find(|t| t.name == name)
+            .unwrap_or_else(|| panic!("{name}"))
+            .values
+            .iter()
+            .map(|&v| v as f64)
+            .collect()
     };
     let (h, f, nh, s) = (c.hidden_size, c.intermediate_size, c.num_attention_heads, ids.len());
     let dk = h / nh;
@@ -357,18 +390,25 @@ fn reference_embedding(c: &BertConfig, tensors: &[Named], ids: &[u32]) -> Vec<f3
     let linear = |x: &[f64], w: &[f64], b: &[f64], d_in: usize, d_out: usize| -> Vec<f64> {
         (0..d_out).map(|o| b[o] + (0..d_in).map(|i| x[i] * w[o * d_in + i]).sum::<f64>()).collect()
     };
-    let (we, pe, tt) = (get("embeddings.word_embeddings.weight"), get("embeddings.position_embeddings.weight"), get("embeddings.token_type_embeddings.weight"));
+    let (we, pe, tt) = (
+        get("embeddings.word_embeddings.weight"),
+        get("embeddings.position_embeddings.weight"),
+        get("embeddings.token_type_embeddings.weight"),
+    );
     let (eg, eb) = (get("embeddings.LayerNorm.weight"), get("embeddings.LayerNorm.bias"));
     let mut x: Vec<Vec<f64>> = (0..s)
         .map(|t| {
-            let mut v: Vec<f64> = (0..h).map(|j| we[ids[t] as usize * h + j] + pe[t * h + j] + tt[j]).collect();
+            let mut v: Vec<f64> =
+                (0..h).map(|j| we[ids[t] as usize * h + j] + pe[t * h + j] + tt[j]).collect();
             layer_norm(&mut v, &eg, &eb);
             v
         })
         .collect();
     for l in 0..c.num_hidden_layers {
         let g = |n: &str| get(&format!("encoder.layer.{l}.{n}"));
-        let lin = |x: &[f64], n: &str, d_in, d_out| linear(x, &g(&format!("{n}.weight")), &g(&format!("{n}.bias")), d_in, d_out);
+        let lin = |x: &[f64], n: &str, d_in, d_out| {
+            linear(x, &g(&format!("{n}.weight")), &g(&format!("{n}.bias")), d_in, d_out)
+        };
         let q: Vec<Vec<f64>> = x.iter().map(|v| lin(v, "attention.self.query", h, h)).collect();
         let k: Vec<Vec<f64>> = x.iter().map(|v| lin(v, "attention.self.key", h, h)).collect();
         let vv: Vec<Vec<f64>> = x.iter().map(|v| lin(v, "attention.self.value", h, h)).collect();
@@ -390,9 +430,15 @@ fn reference_embedding(c: &BertConfig, tensors: &[Named], ids: &[u32]) -> Vec<f3
         for i in 0..s {
             let a = lin(&ctx[i], "attention.output.dense", h, h);
             let mut y: Vec<f64> = (0..h).map(|j| x[i][j] + a[j]).collect();
-            layer_norm(&mut y, &g("attention.output.LayerNorm.weight"), &g("attention.output.LayerNorm.bias"));
-            let inner: Vec<f64> =
-                lin(&y, "intermediate.dense", h, f).into_iter().map(|u| 0.5 * u * (1.0 + erf(u / 2f64.sqrt()))).collect();
+            layer_norm(
+                &mut y,
+                &g("attention.output.LayerNorm.weight"),
+                &g("attention.output.LayerNorm.bias"),
+            );
+            let inner: Vec<f64> = lin(&y, "intermediate.dense", h, f)
+                .into_iter()
+                .map(|u| 0.5 * u * (1.0 + erf(u / 2f64.sqrt())))
+                .collect();
             let o = lin(&inner, "output.dense", f, h);
             let mut z: Vec<f64> = (0..h).map(|j| y[j] + o[j]).collect();
             layer_norm(&mut z, &g("output.LayerNorm.weight"), &g("output.LayerNorm.bias"));
@@ -419,10 +465,17 @@ fn tiny_bert_matches_a_plain_loop_reference_and_batches_like_singles() {
     }
     // A randomly initialised model of the same config runs and gives unit rows.
     let model = config.init(&Device::flex());
-    let ids = burn::tensor::Tensor::<2, burn::tensor::Int>::from_data([[2, 5, 6, 3]], &Device::flex());
-    let pad = burn::tensor::Tensor::<2, burn::tensor::Bool>::from_data([[false, false, false, false]], &Device::flex());
+    let ids =
+        burn::tensor::Tensor::<2, burn::tensor::Int>::from_data([[2, 5, 6, 3]], &Device::flex());
+    let pad = burn::tensor::Tensor::<2, burn::tensor::Bool>::from_data(
+        [[false, false, false, false]],
+        &Device::flex(),
+    );
     let valid = burn::tensor::Tensor::<2>::ones([1, 4], &Device::flex());
-    let e = mean_pool_normalized(model.forward(ids, pad), valid).into_data().try_to_vec::<f32>().unwrap();
+    let e = mean_pool_normalized(model.forward(ids, pad), valid)
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
     assert_eq!(e.len(), 8);
     assert!((e.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-5);
 }
@@ -433,7 +486,9 @@ fn broken_checkpoints_are_clear_errors() {
     let tensors = tiny_bert_tensors(&config, 3);
     let tok = tiny_tokenizer_json(&WORDS);
     let load = |config_json: &str, st: &[u8]| -> String {
-        TextEncoder::from_bytes(config_json.as_bytes(), tok.as_bytes(), st, &Device::flex()).unwrap_err().to_string()
+        TextEncoder::from_bytes(config_json.as_bytes(), tok.as_bytes(), st, &Device::flex())
+            .unwrap_err()
+            .to_string()
     };
     let good = serialize(&tensors);
     let json = config.to_hf_json();
@@ -448,7 +503,11 @@ fn broken_checkpoints_are_clear_errors() {
 
     let wider = BertConfig { intermediate_size: 12, ..config.clone() };
     let err = load(&wider.to_hf_json(), &good);
-    assert!(err.contains("encoder.layer.0.intermediate.dense.weight") && err.contains("shape [16, 8], expected [12, 8]"), "{err}");
+    assert!(
+        err.contains("encoder.layer.0.intermediate.dense.weight")
+            && err.contains("shape [16, 8], expected [12, 8]"),
+        "{err}"
+    );
 
     let shallower = BertConfig { num_hidden_layers: 1, ..config.clone() };
     let err = load(&shallower.to_hf_json(), &good);
@@ -469,10 +528,15 @@ fn broken_checkpoints_are_clear_errors() {
     let err = load(&json, &serialize(&nan));
     assert!(err.contains("non-finite") && err.contains(&nan[3].name), "{err}");
 
-    let err = load(&json, &serialize(&[Named { name: "something.else".into(), shape: vec![1], values: vec![0.0] }]));
+    let err = load(
+        &json,
+        &serialize(&[Named { name: "something.else".into(), shape: vec![1], values: vec![0.0] }]),
+    );
     assert!(err.contains("not a BERT checkpoint"), "{err}");
 
-    let err = TextEncoder::from_bytes(json.as_bytes(), b"{\"model\": 3}", &good, &Device::flex()).unwrap_err().to_string();
+    let err = TextEncoder::from_bytes(json.as_bytes(), b"{\"model\": 3}", &good, &Device::flex())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("tokenizer.json"), "{err}");
 }
 
@@ -486,4 +550,3 @@ fn missing_wheel_points_at_setup() {
         Err(e) => assert!(e.to_string().contains("scripts/setup.sh"), "{e}"),
     }
 }
-

@@ -117,11 +117,14 @@ impl Tokenizer {
     /// ([`DEFAULT_MAX_LEN`] unless changed) and batches pad to their longest prompt.
     pub fn from_json(bytes: &[u8], source_name: &str) -> Result<Self> {
         let bad = |problem: String| Error::asset(source_name, problem);
-        let root: Value = serde_json::from_slice(bytes).map_err(|e| bad(format!("not valid JSON: {e}")))?;
+        let root: Value =
+            serde_json::from_slice(bytes).map_err(|e| bad(format!("not valid JSON: {e}")))?;
         let model = root.get("model").ok_or_else(|| bad("no `model` object".into()))?;
         let model_type = model.get("type").and_then(Value::as_str).unwrap_or("<missing>");
         if model_type != "WordPiece" {
-            return Err(bad(format!("model type `{model_type}` is not supported (only WordPiece)")));
+            return Err(bad(format!(
+                "model type `{model_type}` is not supported (only WordPiece)"
+            )));
         }
         let vocab_json = model
             .get("vocab")
@@ -149,10 +152,9 @@ impl Tokenizer {
         let continuing_prefix = str_field(model, "continuing_subword_prefix", "##")?;
         let max_input_chars_per_word = match model.get("max_input_chars_per_word") {
             None | Some(Value::Null) => 100,
-            Some(v) => v
-                .as_u64()
-                .map(|n| n as usize)
-                .ok_or_else(|| bad(format!("model.max_input_chars_per_word is not a count: {v}")))?,
+            Some(v) => v.as_u64().map(|n| n as usize).ok_or_else(|| {
+                bad(format!("model.max_input_chars_per_word is not a count: {v}"))
+            })?,
         };
         let normalizer = parse_normalizer(root.get("normalizer"), source_name)?;
         match root.get("pre_tokenizer") {
@@ -160,18 +162,24 @@ impl Tokenizer {
             Some(p) => {
                 let t = p.get("type").and_then(Value::as_str).unwrap_or("<missing>");
                 if t != "BertPreTokenizer" {
-                    return Err(bad(format!("pre_tokenizer `{t}` is not supported (only BertPreTokenizer)")));
+                    return Err(bad(format!(
+                        "pre_tokenizer `{t}` is not supported (only BertPreTokenizer)"
+                    )));
                 }
             }
         }
         let (cls, sep) = parse_post_processor(root.get("post_processor"), source_name)?;
         let id_of = |piece: &str, role: &str| {
-            vocab.get(piece).copied().ok_or_else(|| bad(format!("{role} token {piece:?} is not in the vocabulary")))
+            vocab
+                .get(piece)
+                .copied()
+                .ok_or_else(|| bad(format!("{role} token {piece:?} is not in the vocabulary")))
         };
         let unk_id = id_of(&unk, "unknown")?;
         let cls_id = id_of(&cls, "classifier")?;
         let sep_id = id_of(&sep, "separator")?;
-        let pad = match root.get("padding").and_then(|p| p.get("pad_token")).and_then(Value::as_str) {
+        let pad = match root.get("padding").and_then(|p| p.get("pad_token")).and_then(Value::as_str)
+        {
             Some(p) => p.to_string(),
             None => "[PAD]".to_string(),
         };
@@ -206,7 +214,9 @@ impl Tokenizer {
     /// Sets the truncation length (tokens in all, `[CLS]` and `[SEP]` included; at least 3).
     pub fn with_max_len(mut self, max_len: usize) -> Result<Self> {
         if max_len < 3 {
-            return Err(Error::invalid(format!("tokenizer max_len {max_len}: needs room for [CLS], one piece and [SEP]")));
+            return Err(Error::invalid(format!(
+                "tokenizer max_len {max_len}: needs room for [CLS], one piece and [SEP]"
+            )));
         }
         self.max_len = max_len;
         Ok(self)
@@ -302,7 +312,10 @@ impl Tokenizer {
             truncated = true;
         }
         if ids.len() == 1 {
-            return Err(Error::invalid(format!("prompt {:?} has no tokens (it is empty or only whitespace)", clip(text))));
+            return Err(Error::invalid(format!(
+                "prompt {:?} has no tokens (it is empty or only whitespace)",
+                clip(text)
+            )));
         }
         ids.push(self.sep_id);
         Ok(Encoding { ids, truncated })
@@ -330,7 +343,9 @@ impl Tokenizer {
         for (at, _) in text.char_indices() {
             let tail = &text[at..];
             // `added` is sorted longest first, so the first hit is the longest match here.
-            if let Some((content, id)) = self.added.iter().find(|(c, _)| tail.starts_with(c.as_str())) {
+            if let Some((content, id)) =
+                self.added.iter().find(|(c, _)| tail.starts_with(c.as_str()))
+            {
                 return (&text[..at], Some((*id, &tail[content.len()..])));
             }
         }
@@ -470,10 +485,15 @@ fn parse_post_processor(v: Option<&Value>, source_name: &str) -> Result<(String,
             let has_sequence = single.iter().any(|p| p.get("Sequence").is_some());
             match (specials.as_slice(), has_sequence) {
                 ([cls, sep], true) => Ok((cls.to_string(), sep.to_string())),
-                _ => Err(bad(format!("post_processor.single is not `[CLS] $A [SEP]`: {}", Value::Array(single.clone())))),
+                _ => Err(bad(format!(
+                    "post_processor.single is not `[CLS] $A [SEP]`: {}",
+                    Value::Array(single.clone())
+                ))),
             }
         }
-        other => Err(bad(format!("post_processor `{other}` is not supported (BertProcessing or TemplateProcessing)"))),
+        other => Err(bad(format!(
+            "post_processor `{other}` is not supported (BertProcessing or TemplateProcessing)"
+        ))),
     }
 }
 
@@ -551,7 +571,8 @@ pub(crate) mod tests {
     /// A small tokenizer.json in the MiniLM layout, with the given extra vocabulary.
     pub(crate) fn tiny_tokenizer_json(words: &[&str]) -> String {
         let mut vocab = serde_json::Map::new();
-        for (i, w) in ["[PAD]", "[UNK]", "[CLS]", "[SEP]", "[MASK]"].iter().chain(words).enumerate() {
+        for (i, w) in ["[PAD]", "[UNK]", "[CLS]", "[SEP]", "[MASK]"].iter().chain(words).enumerate()
+        {
             vocab.insert(w.to_string(), Value::from(i as u64));
         }
         serde_json::json!({
@@ -573,7 +594,8 @@ pub(crate) mod tests {
     }
 
     fn tiny() -> Tokenizer {
-        let words = ["open", "the", "door", "##s", "cafe", "!", ".", "a", "##b", "##c", "abc", "x", "中"];
+        let words =
+            ["open", "the", "door", "##s", "cafe", "!", ".", "a", "##b", "##c", "abc", "x", "中"];
         Tokenizer::from_json(tiny_tokenizer_json(&words).as_bytes(), "tiny tokenizer.json").unwrap()
     }
 
@@ -585,9 +607,15 @@ pub(crate) mod tests {
     fn wordpiece_normalisation_and_specials() {
         let t = tiny();
         let id = |p: &str| t.token_id(p).unwrap();
-        assert_eq!(pieces(&t, "Open the DOORS!"), [2, id("open"), id("the"), id("door"), id("##s"), id("!"), 3]);
+        assert_eq!(
+            pieces(&t, "Open the DOORS!"),
+            [2, id("open"), id("the"), id("door"), id("##s"), id("!"), 3]
+        );
         // Accents stripped, zero-width/format chars dropped, CJK isolated, [MASK] kept verbatim.
-        assert_eq!(pieces(&t, "Café\u{200B}中x [MASK]."), [2, id("cafe"), id("中"), id("x"), 4, id("."), 3]);
+        assert_eq!(
+            pieces(&t, "Café\u{200B}中x [MASK]."),
+            [2, id("cafe"), id("中"), id("x"), 4, id("."), 3]
+        );
         // A word that cannot be covered is one [UNK]; longest match first.
         assert_eq!(pieces(&t, "abc abq ab"), [2, id("abc"), 1, id("a"), id("##b"), 3]);
         // Over-long words are [UNK].
@@ -645,11 +673,16 @@ pub(crate) mod tests {
             ("{not json", "not valid JSON"),
             ("{}", "no `model`"),
             (r#"{"model": {"type": "BPE", "vocab": {}}}"#, "BPE"),
-            (r#"{"model": {"type": "WordPiece", "vocab": {"a": 0}}, "normalizer": {"type": "BertNormalizer"}}"#, "[UNK]"),
+            (
+                r#"{"model": {"type": "WordPiece", "vocab": {"a": 0}}, "normalizer": {"type": "BertNormalizer"}}"#,
+                "[UNK]",
+            ),
             (r#"{"model": {"type": "WordPiece", "vocab": {"[UNK]": "x"}}}"#, "not a token id"),
         ];
         for (json, needle) in cases {
-            let err = Tokenizer::from_json(json.as_bytes(), "bad/tokenizer.json").unwrap_err().to_string();
+            let err = Tokenizer::from_json(json.as_bytes(), "bad/tokenizer.json")
+                .unwrap_err()
+                .to_string();
             assert!(err.contains("bad/tokenizer.json") && err.contains(needle), "{json}: {err}");
         }
     }
@@ -666,6 +699,11 @@ pub(crate) mod tests {
         assert_eq!(strip("한"), "\u{1112}\u{1161}\u{11AB}");
         assert!(is_bert_punctuation('$') && is_bert_punctuation('¿') && is_bert_punctuation('—'));
         assert!(!is_bert_punctuation('a') && !is_bert_punctuation('€'));
-        assert!(is_control('\u{AD}') && is_control('\u{7}') && !is_control('\n') && !is_control('\u{378}'));
+        assert!(
+            is_control('\u{AD}')
+                && is_control('\u{7}')
+                && !is_control('\n')
+                && !is_control('\u{378}')
+        );
     }
 }

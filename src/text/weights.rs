@@ -21,8 +21,12 @@ pub(crate) struct Checkpoint<'a> {
 impl<'a> Checkpoint<'a> {
     /// Parses the header; `source` names the file in errors.
     pub fn parse(bytes: &'a [u8], source: &str) -> Result<Self> {
-        let tensors = SafeTensors::deserialize(bytes)
-            .map_err(|e| Error::asset(source, format!("not a valid safetensors file ({} bytes): {e}", bytes.len())))?;
+        let tensors = SafeTensors::deserialize(bytes).map_err(|e| {
+            Error::asset(
+                source,
+                format!("not a valid safetensors file ({} bytes): {e}", bytes.len()),
+            )
+        })?;
         Ok(Checkpoint { tensors, source: source.to_string(), prefix: String::new() })
     }
 
@@ -64,7 +68,10 @@ impl<'a> Checkpoint<'a> {
     /// The tensor `prefix + key` as f32 values, checked against `shape`.
     pub fn values(&self, key: &str, shape: &[usize]) -> Result<Vec<f32>> {
         let name = format!("{}{key}", self.prefix);
-        let view = self.tensors.tensor(&name).map_err(|_| self.error(format!("missing tensor `{name}`")))?;
+        let view = self
+            .tensors
+            .tensor(&name)
+            .map_err(|_| self.error(format!("missing tensor `{name}`")))?;
         if view.shape() != shape {
             return Err(self.error(format!(
                 "tensor `{name}` has shape {:?}, expected {shape:?} (does config.json match these weights?)",
@@ -73,30 +80,52 @@ impl<'a> Checkpoint<'a> {
         }
         let data = view.data();
         let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect(),
+            Dtype::F32 => {
+                data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+            }
             Dtype::F64 => data
                 .chunks_exact(8)
-                .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32)
+                .map(|b| {
+                    f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32
+                })
                 .collect(),
-            Dtype::F16 => data.chunks_exact(2).map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))).collect(),
+            Dtype::F16 => {
+                data.chunks_exact(2).map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))).collect()
+            }
             Dtype::BF16 => data
                 .chunks_exact(2)
                 .map(|b| f32::from_bits((u16::from_le_bytes([b[0], b[1]]) as u32) << 16))
                 .collect(),
-            other => return Err(self.error(format!("tensor `{name}` has dtype {other:?}; expected a float type"))),
+            other => {
+                return Err(self
+                    .error(format!("tensor `{name}` has dtype {other:?}; expected a float type")))
+            }
         };
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-            return Err(self.error(format!("tensor `{name}` holds a non-finite value at flat index {i}")));
+            return Err(
+                self.error(format!("tensor `{name}` holds a non-finite value at flat index {i}"))
+            );
         }
         Ok(values)
     }
 
-    fn param<const D: usize>(&self, values: Vec<f32>, shape: [usize; D], device: &Device) -> Param<burn::tensor::Tensor<D>> {
+    fn param<const D: usize>(
+        &self,
+        values: Vec<f32>,
+        shape: [usize; D],
+        device: &Device,
+    ) -> Param<burn::tensor::Tensor<D>> {
         Param::from_data(TensorData::new(values, shape), device)
     }
 
     /// An embedding table `key` of `[rows, width]`.
-    pub fn embedding(&self, key: &str, rows: usize, width: usize, device: &Device) -> Result<Embedding> {
+    pub fn embedding(
+        &self,
+        key: &str,
+        rows: usize,
+        width: usize,
+        device: &Device,
+    ) -> Result<Embedding> {
         let w = self.values(key, &[rows, width])?;
         Ok(Embedding { weight: self.param(w, [rows, width], device) })
     }
@@ -112,13 +141,26 @@ impl<'a> Checkpoint<'a> {
                 t[i * d_out + o] = w[o * d_in + i];
             }
         }
-        Ok(Linear { weight: self.param(t, [d_in, d_out], device), bias: Some(self.param(b, [d_out], device)) })
+        Ok(Linear {
+            weight: self.param(t, [d_in, d_out], device),
+            bias: Some(self.param(b, [d_out], device)),
+        })
     }
 
     /// A LayerNorm under `key` (`.weight`/`.bias`, or the legacy `.gamma`/`.beta`).
-    pub fn layer_norm(&self, key: &str, width: usize, eps: f64, device: &Device) -> Result<LayerNorm> {
+    pub fn layer_norm(
+        &self,
+        key: &str,
+        width: usize,
+        eps: f64,
+        device: &Device,
+    ) -> Result<LayerNorm> {
         let full = |suffix: &str| format!("{}{key}.{suffix}", self.prefix);
-        let (w, b) = if !self.has(&full("weight")) && self.has(&full("gamma")) { ("gamma", "beta") } else { ("weight", "bias") };
+        let (w, b) = if !self.has(&full("weight")) && self.has(&full("gamma")) {
+            ("gamma", "beta")
+        } else {
+            ("weight", "bias")
+        };
         let gamma = self.values(&format!("{key}.{w}"), &[width])?;
         let beta = self.values(&format!("{key}.{b}"), &[width])?;
         let mut norm = LayerNormConfig::new(width).with_epsilon(eps).init(device);

@@ -37,15 +37,34 @@ pub struct ModelShape {
 impl Default for ModelShape {
     /// The paper's network: 8 layers, latent 256.
     fn default() -> Self {
-        Self { d_model: 256, n_layers: 8, n_heads: 4, d_ff: 1024, dropout: 0.1, window_frames: 60, fps: 15.0, max_prefix_frames: 10, bps_motion_points: 32, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default(), hand_goal: false }
+        Self {
+            d_model: 256,
+            n_layers: 8,
+            n_heads: 4,
+            d_ff: 1024,
+            dropout: 0.1,
+            window_frames: 60,
+            fps: 15.0,
+            max_prefix_frames: 10,
+            bps_motion_points: 32,
+            text_dropout: 0.1,
+            locomotion_embedding: Default::default(),
+            conditioning: Default::default(),
+            hand_goal: false,
+        }
     }
 }
 
 impl ModelShape {
     pub fn resolve(&self, bps: &crate::features::bps::BpsConfig) -> Result<DenoiserConfig> {
         let basis = crate::features::bps::BpsBasis::sample(bps.num_points, bps.seed);
-        if self.conditioning.has_dynamic_bps() && (self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points) {
-            return Err(Error::invalid(format!("bps_motion_points {} must be in 1..={}", self.bps_motion_points, bps.num_points)));
+        if self.conditioning.has_dynamic_bps()
+            && (self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points)
+        {
+            return Err(Error::invalid(format!(
+                "bps_motion_points {} must be in 1..={}",
+                self.bps_motion_points, bps.num_points
+            )));
         }
         if !self.conditioning.has_dynamic_bps() && self.bps_motion_points != 0 {
             return Err(Error::invalid(format!("conditioning {:?} has no per-frame basis points: set bps_motion_points to 0 (got {})", self.conditioning.name(), self.bps_motion_points)));
@@ -165,7 +184,8 @@ impl Default for TrainConfig {
 
 impl TrainConfig {
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
-        let c: Self = serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        let c: Self =
+            serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
         c.validate().map_err(|e| Error::invalid(format!("{source}: {e}")))?;
         Ok(c)
     }
@@ -173,18 +193,32 @@ impl TrainConfig {
     pub fn validate(&self) -> Result<()> {
         self.diffusion.validate()?;
         let p = |x: f64| (0.0..=1.0).contains(&x);
-        if self.batch_size == 0 || self.steps == 0 || self.val_every == 0 || self.checkpoint_every == 0 || self.log_every == 0 || self.window_hop == 0 {
+        if self.batch_size == 0
+            || self.steps == 0
+            || self.val_every == 0
+            || self.checkpoint_every == 0
+            || self.log_every == 0
+            || self.window_hop == 0
+        {
             return Err(Error::invalid("batch_size, steps, val_every, checkpoint_every, log_every and window_hop must be positive"));
         }
         if !(self.lr_max > 0.0 && self.lr_min > 0.0 && self.lr_min <= self.lr_max) {
-            return Err(Error::invalid(format!("need 0 < lr_min ≤ lr_max (got {} / {})", self.lr_min, self.lr_max)));
+            return Err(Error::invalid(format!(
+                "need 0 < lr_min ≤ lr_max (got {} / {})",
+                self.lr_min, self.lr_max
+            )));
         }
         if !(0.0..1.0).contains(&self.ema_decay) {
-            return Err(Error::invalid(format!("ema_decay must be in [0, 1) (got {})", self.ema_decay)));
+            return Err(Error::invalid(format!(
+                "ema_decay must be in [0, 1) (got {})",
+                self.ema_decay
+            )));
         }
         self.window_sampling.validate()?;
         if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
-            return Err(Error::invalid("p_interaction_start and p_interaction_end must be probabilities"));
+            return Err(Error::invalid(
+                "p_interaction_start and p_interaction_end must be probabilities",
+            ));
         }
         Ok(())
     }
@@ -218,10 +252,15 @@ mod tests {
     fn unknown_fields_are_named() {
         let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
         v["batchsize"] = 3.into();
-        let e = TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json").unwrap_err().to_string();
+        let e = TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("run.json") && e.contains("batchsize"), "{e}");
         let mut v = serde_json::to_value(TrainConfig::default()).unwrap();
         v["lr_min"] = 1.0.into();
-        assert!(TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json").unwrap_err().to_string().contains("lr_min"));
+        assert!(TrainConfig::parse(&serde_json::to_vec(&v).unwrap(), "run.json")
+            .unwrap_err()
+            .to_string()
+            .contains("lr_min"));
     }
 }

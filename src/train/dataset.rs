@@ -55,13 +55,26 @@ pub struct WindowDataset {
 /// Reads and featurises every sequence of `split`. `window_hop` is the distance in model frames
 /// between the starts of consecutive windows of a sequence; `include_augmented: false` skips
 /// the contact-based augmented sequences (the augmentation ablation).
-pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: usize, include_augmented: bool) -> Result<WindowDataset> {
+pub fn load_split(
+    dir: &Path,
+    split: &str,
+    config: &DenoiserConfig,
+    window_hop: usize,
+    include_augmented: bool,
+) -> Result<WindowDataset> {
     let mpath = dir.join("manifest.json");
-    let manifest: Manifest = serde_json::from_slice(&crate::error::read_file(&mpath)?).map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
+    let manifest: Manifest = serde_json::from_slice(&crate::error::read_file(&mpath)?)
+        .map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
     if manifest.format != SHARD_FORMAT {
-        return Err(Error::invalid(format!("{}: format {:?}, expected {SHARD_FORMAT:?}", mpath.display(), manifest.format)));
+        return Err(Error::invalid(format!(
+            "{}: format {:?}, expected {SHARD_FORMAT:?}",
+            mpath.display(),
+            manifest.format
+        )));
     }
-    if manifest.config.bps.num_points != config.bps_points || manifest.config.bps.seed != config.bps_seed {
+    if manifest.config.bps.num_points != config.bps_points
+        || manifest.config.bps.seed != config.bps_seed
+    {
         return Err(Error::invalid(format!(
             "{}: corpus basis is K = {} (seed {}), the model expects K = {} (seed {})",
             mpath.display(),
@@ -71,16 +84,28 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
             config.bps_seed
         )));
     }
-    let featurizer = MotionFeaturizer::new(config.bps_points, config.bps_seed, &config.bps_motion_indices);
+    let featurizer =
+        MotionFeaturizer::new(config.bps_points, config.bps_seed, &config.bps_motion_indices);
     let layout = featurizer.layout.clone();
     let stride = config.frame_stride();
-    let mut ds = WindowDataset { layout: layout.clone(), window_frames: config.window_frames, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: Vec::new(), interaction_windows: Vec::new(), interaction_runs: Vec::new() };
+    let mut ds = WindowDataset {
+        layout: layout.clone(),
+        window_frames: config.window_frames,
+        sequences: Vec::new(),
+        texts: Vec::new(),
+        locomotion_windows: Vec::new(),
+        interaction_windows: Vec::new(),
+        interaction_runs: Vec::new(),
+    };
     let mut text_index = std::collections::HashMap::new();
     for shard in manifest.shards.iter().filter(|s| s.split == split) {
         let path = dir.join(&shard.file);
         let bytes = crate::error::read_file(&path)?;
         let parsed = Shard::parse(&bytes, &path.display().to_string())?;
-        for entry in manifest.sequences.iter().filter(|e| e.shard == shard.file && (include_augmented || e.provenance.generator != AUGMENT_GENERATOR)) {
+        for entry in manifest.sequences.iter().filter(|e| {
+            e.shard == shard.file
+                && (include_augmented || e.provenance.generator != AUGMENT_GENERATOR)
+        }) {
             let frames = parsed.frames(entry.index)?;
             let labels = frames.labels.clone();
             let seq = sequence_from(entry, frames)?;
@@ -92,13 +117,26 @@ pub fn load_split(dir: &Path, split: &str, config: &DenoiserConfig, window_hop: 
                 None => [0.0; OBJECT_GEOMETRY_DIM],
             };
             let initial_state = seq.object_states.first().copied().unwrap_or(0.0);
-            let object_distances = object_shape_condition(config, object.as_ref(), initial_state, Some(&labels.object_distances))?;
+            let object_distances = object_shape_condition(
+                config,
+                object.as_ref(),
+                initial_state,
+                Some(&labels.object_distances),
+            )?;
             let next = text_index.len();
             let text = *text_index.entry(seq.text.clone()).or_insert(next);
             if text == ds.texts.len() {
                 ds.texts.push(seq.text.clone());
             }
-            ds.sequences.push(SequenceFeatures { id: seq.id.clone(), rows, frames: picked.len(), text, object_distances, geometry, has_object: object.is_some() });
+            ds.sequences.push(SequenceFeatures {
+                id: seq.id.clone(),
+                rows,
+                frames: picked.len(),
+                text,
+                object_distances,
+                geometry,
+                has_object: object.is_some(),
+            });
         }
     }
     if ds.sequences.is_empty() {
@@ -159,18 +197,29 @@ pub struct Batch {
 }
 
 impl HostBatch {
-    pub fn to_device(&self, schedule: &NoiseSchedule, text_dim: usize, k: usize, device: &Device) -> Batch {
+    pub fn to_device(
+        &self,
+        schedule: &NoiseSchedule,
+        text_dim: usize,
+        k: usize,
+        device: &Device,
+    ) -> Batch {
         let (b, t) = (self.b, self.t);
         let w = self.target.len() / (b * t);
-        let t3 = |v: &Vec<f32>, c: usize| Tensor::<3>::from_data(TensorData::new(v.clone(), [b, t, c]), device);
-        let t2 = |v: &Vec<f32>, c: usize| Tensor::<2>::from_data(TensorData::new(v.clone(), [b, c]), device);
+        let t3 = |v: &Vec<f32>, c: usize| {
+            Tensor::<3>::from_data(TensorData::new(v.clone(), [b, t, c]), device)
+        };
+        let t2 = |v: &Vec<f32>, c: usize| {
+            Tensor::<2>::from_data(TensorData::new(v.clone(), [b, c]), device)
+        };
         let target = t3(&self.target, w);
         let noisy = schedule.add_noise(target.clone(), t3(&self.noise, w), &self.steps);
         let locomotion_mask = t3(&self.locomotion_mask, 1);
         let has_object = t2(&self.has_object, 1);
         let masks = LossMasks {
             valid: t3(&self.valid, 1),
-            interaction: (locomotion_mask.clone().neg() + 1.0) * has_object.clone().reshape([b, 1, 1]).expand([b, t, 1]),
+            interaction: (locomotion_mask.clone().neg() + 1.0)
+                * has_object.clone().reshape([b, 1, 1]).expand([b, t, 1]),
             has_object: has_object.clone().reshape([b, 1, 1]),
             counts: Some(self.counts),
         };
@@ -236,7 +285,13 @@ impl WindowDataset {
     /// Everything random (diffusion step, noise, prefix length, text dropout) comes from the
     /// window's own generator ([`window_rng`]), so a batch is a pure function of its seed and
     /// assembling it in parts gives the same rows.
-    pub fn batch(&self, windows: &[WindowRef], first_window: usize, batch_seed: u64, opts: &BatchOptions) -> HostBatch {
+    pub fn batch(
+        &self,
+        windows: &[WindowRef],
+        first_window: usize,
+        batch_seed: u64,
+        opts: &BatchOptions,
+    ) -> HostBatch {
         let (b, t, w) = (windows.len(), self.window_frames, self.layout.width());
         let k = opts.config.object_shape_dim();
         let mut hb = HostBatch {
@@ -273,7 +328,11 @@ impl WindowDataset {
             hb.steps.push(rng.below(opts.train_steps as u64) as usize);
             // Prefix length: half the windows know only their first frame (the initial pose),
             // the others up to `max_prefix_frames` (chaining).
-            let prefix = if rng.next_f64() < 0.5 { 1 } else { 1 + rng.below(opts.config.max_prefix_frames as u64) as usize };
+            let prefix = if rng.next_f64() < 0.5 {
+                1
+            } else {
+                1 + rng.below(opts.config.max_prefix_frames as u64) as usize
+            };
             for f in 0..prefix.min(t) {
                 let o = (bi * t + f) * w;
                 let (dst, src) = (&mut hb.known[o..o + w], &hb.target[o..o + w]);
@@ -304,12 +363,20 @@ pub const AUGMENT_GENERATOR: &str = "augment";
 
 /// Draws a batch from all windows alike, locomotion and interaction mixed (the mixed-domain
 /// batching ablation); returns whether it holds any interaction window.
-pub fn draw_mixed_windows(ds: &WindowDataset, batch_size: usize, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+pub fn draw_mixed_windows(
+    ds: &WindowDataset,
+    batch_size: usize,
+    rng: &mut SplitMix64,
+) -> (bool, Vec<WindowRef>) {
     let (nl, ni) = (ds.locomotion_windows.len(), ds.interaction_windows.len());
     let windows: Vec<WindowRef> = (0..batch_size)
         .map(|_| {
             let k = rng.below((nl + ni) as u64) as usize;
-            if k < nl { ds.locomotion_windows[k] } else { ds.interaction_windows[k - nl] }
+            if k < nl {
+                ds.locomotion_windows[k]
+            } else {
+                ds.interaction_windows[k - nl]
+            }
         })
         .collect();
     let any_interaction = windows.iter().any(|w| ds.interaction_windows.contains(w));
@@ -317,7 +384,12 @@ pub fn draw_mixed_windows(ds: &WindowDataset, batch_size: usize, rng: &mut Split
 }
 
 /// Draws a homogeneous batch's windows: all locomotion or all interaction.
-pub fn draw_windows(ds: &WindowDataset, batch_size: usize, p_interaction: f64, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+pub fn draw_windows(
+    ds: &WindowDataset,
+    batch_size: usize,
+    p_interaction: f64,
+    rng: &mut SplitMix64,
+) -> (bool, Vec<WindowRef>) {
     let interaction = if ds.locomotion_windows.is_empty() {
         true
     } else if ds.interaction_windows.is_empty() {
@@ -346,7 +418,10 @@ pub struct WindowSampling {
 impl WindowSampling {
     pub fn validate(&self) -> Result<()> {
         if !(0.0..=1.0).contains(&self.start_fraction) {
-            return Err(Error::invalid(format!("window_sampling.start_fraction {} must be in [0, 1]", self.start_fraction)));
+            return Err(Error::invalid(format!(
+                "window_sampling.start_fraction {} must be in [0, 1]",
+                self.start_fraction
+            )));
         }
         Ok(())
     }
@@ -358,13 +433,26 @@ impl WindowSampling {
 
 /// [`draw_windows`] with `sampling` applied to interaction batches. The uniform default draws
 /// exactly what [`draw_windows`] does, so runs made before the option resume unchanged.
-pub fn draw_training_windows(ds: &WindowDataset, batch_size: usize, p_interaction: f64, sampling: &WindowSampling, rng: &mut SplitMix64) -> (bool, Vec<WindowRef>) {
+pub fn draw_training_windows(
+    ds: &WindowDataset,
+    batch_size: usize,
+    p_interaction: f64,
+    sampling: &WindowSampling,
+    rng: &mut SplitMix64,
+) -> (bool, Vec<WindowRef>) {
     if sampling.is_uniform() || ds.interaction_runs.is_empty() {
         return draw_windows(ds, batch_size, p_interaction, rng);
     }
     let interaction = ds.locomotion_windows.is_empty() || rng.next_f64() < p_interaction;
     if !interaction {
-        return (false, (0..batch_size).map(|_| ds.locomotion_windows[rng.below(ds.locomotion_windows.len() as u64) as usize]).collect());
+        return (
+            false,
+            (0..batch_size)
+                .map(|_| {
+                    ds.locomotion_windows[rng.below(ds.locomotion_windows.len() as u64) as usize]
+                })
+                .collect(),
+        );
     }
     let windows = (0..batch_size)
         .map(|_| {
@@ -391,7 +479,15 @@ mod tests {
     /// default is exactly `draw_windows`.
     #[test]
     fn window_sampling_weighs_sequences_and_starts() {
-        let mut ds = WindowDataset { layout: MotionLayout::new(2), window_frames: 4, sequences: Vec::new(), texts: Vec::new(), locomotion_windows: vec![(9, 0)], interaction_windows: Vec::new(), interaction_runs: Vec::new() };
+        let mut ds = WindowDataset {
+            layout: MotionLayout::new(2),
+            window_frames: 4,
+            sequences: Vec::new(),
+            texts: Vec::new(),
+            locomotion_windows: vec![(9, 0)],
+            interaction_windows: Vec::new(),
+            interaction_runs: Vec::new(),
+        };
         // Sequence 0 has 1 interaction window, sequence 1 has 99.
         ds.interaction_windows.push((0, 8));
         ds.interaction_runs.push(0..1);
@@ -421,7 +517,10 @@ mod tests {
         // 0.3 drawn as starts, plus sequence 1's own first window now and then.
         assert!((0.27..0.36).contains(&starts), "start share {starts}");
         let (mut a, mut b) = (SplitMix64::new(1), SplitMix64::new(1));
-        assert_eq!(draw_training_windows(&ds, 8, 0.5, &WindowSampling::default(), &mut a), draw_windows(&ds, 8, 0.5, &mut b));
+        assert_eq!(
+            draw_training_windows(&ds, 8, 0.5, &WindowSampling::default(), &mut a),
+            draw_windows(&ds, 8, 0.5, &mut b)
+        );
         assert!(WindowSampling { start_fraction: 1.5, ..Default::default() }.validate().is_err());
     }
 

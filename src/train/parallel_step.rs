@@ -67,14 +67,22 @@ pub fn split_batch(n: usize, threads: usize) -> Vec<std::ops::Range<usize>> {
     (0..parts).map(|p| (p * n / parts)..((p + 1) * n / parts)).filter(|r| !r.is_empty()).collect()
 }
 
-fn part_gradients(model: &Denoiser, inputs: &StepInputs, range: std::ops::Range<usize>, device: &Device) -> (GradientsParams, f64) {
+fn part_gradients(
+    model: &Denoiser,
+    inputs: &StepInputs,
+    range: std::ops::Range<usize>,
+    device: &Device,
+) -> (GradientsParams, f64) {
     let ds = inputs.dataset;
     let config = inputs.options.config;
     let local = model.clone().map(&mut FreshLeaves);
-    let mut hb = ds.batch(&inputs.windows[range.clone()], range.start, inputs.batch_seed, inputs.options);
+    let mut hb =
+        ds.batch(&inputs.windows[range.clone()], range.start, inputs.batch_seed, inputs.options);
     hb.counts = ds.frame_counts(inputs.windows);
-    let mut batch = hb.to_device(inputs.schedule, config.text_dim, config.object_shape_dim(), device);
-    batch.input.dropout = Some(DropoutSeed { seed: inputs.dropout_seed, first_window: range.start });
+    let mut batch =
+        hb.to_device(inputs.schedule, config.text_dim, config.object_shape_dim(), device);
+    batch.input.dropout =
+        Some(DropoutSeed { seed: inputs.dropout_seed, first_window: range.start });
     let pred = local.forward(batch.input);
     let (loss, _) = x0_loss(&config.layout(), inputs.loss, pred, batch.target, &batch.masks);
     let value = loss.clone().into_scalar::<f32>() as f64;
@@ -83,7 +91,12 @@ fn part_gradients(model: &Denoiser, inputs: &StepInputs, range: std::ops::Range<
 
 /// The whole batch's loss and the gradients of every parameter of `model` (on an autodiff
 /// `device`), computed on `threads` threads.
-pub fn step_gradients(model: &Denoiser, inputs: &StepInputs, threads: usize, device: &Device) -> (GradientsParams, f64) {
+pub fn step_gradients(
+    model: &Denoiser,
+    inputs: &StepInputs,
+    threads: usize,
+    device: &Device,
+) -> (GradientsParams, f64) {
     let parts = split_batch(inputs.windows.len(), threads);
     let results: Vec<(GradientsParams, f64)> = if parts.len() == 1 {
         vec![part_gradients(model, inputs, parts[0].clone(), device)]

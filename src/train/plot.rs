@@ -140,8 +140,11 @@ pub fn loss_curve_png(train: &[(usize, f64)], val: &[(usize, f64)]) -> Result<Ve
         let mut enc = png::Encoder::new(&mut out, W as u32, H as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().map_err(|e| crate::error::Error::invalid(format!("loss curve PNG: {e}")))?;
-        w.write_image_data(&cv.px).map_err(|e| crate::error::Error::invalid(format!("loss curve PNG: {e}")))?;
+        let mut w = enc
+            .write_header()
+            .map_err(|e| crate::error::Error::invalid(format!("loss curve PNG: {e}")))?;
+        w.write_image_data(&cv.px)
+            .map_err(|e| crate::error::Error::invalid(format!("loss curve PNG: {e}")))?;
     }
     Ok(out)
 }
@@ -150,7 +153,8 @@ pub fn loss_curve_png(train: &[(usize, f64)], val: &[(usize, f64)]) -> Result<Ve
 mod tests {
     #[test]
     fn plot_decodes_as_png_with_curve_pixels() {
-        let train: Vec<(usize, f64)> = (0..200).map(|s| (s, 2.0 * (-(s as f64) / 50.0).exp() + 0.05)).collect();
+        let train: Vec<(usize, f64)> =
+            (0..200).map(|s| (s, 2.0 * (-(s as f64) / 50.0).exp() + 0.05)).collect();
         let val = vec![(50, 0.8), (100, 0.3), (199, 0.1)];
         let bytes = super::loss_curve_png(&train, &val).unwrap();
         let dec = png::Decoder::new(std::io::Cursor::new(bytes));

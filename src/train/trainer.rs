@@ -21,13 +21,18 @@ use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use super::config::TrainConfig;
-use super::dataset::{draw_mixed_windows, draw_training_windows, draw_windows, interaction_probability, load_split, BatchOptions, WindowDataset, WindowRef};
+use super::dataset::{
+    draw_mixed_windows, draw_training_windows, draw_windows, interaction_probability, load_split,
+    BatchOptions, WindowDataset, WindowRef,
+};
 use super::parallel_step::{step_gradients, StepInputs};
 use super::plot::loss_curve_png;
 use crate::diffusion::{x0_loss, NoiseSchedule};
 use crate::error::{read_file, write_file, Error, Result};
 use crate::features::motion_features::MotionStats;
-use crate::model::bundle::{weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE};
+use crate::model::bundle::{
+    weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE,
+};
 use crate::model::denoiser::Denoiser;
 use crate::rng::SplitMix64;
 
@@ -74,27 +79,45 @@ struct TextCache {
 }
 
 fn step_rng(seed: u64, step: usize) -> SplitMix64 {
-    SplitMix64::new(seed ^ 0x7472_6169_6e00_0000 ^ (step as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15))
+    SplitMix64::new(
+        seed ^ 0x7472_6169_6e00_0000 ^ (step as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
+    )
 }
 
 fn embeddings_for(ds: &WindowDataset, cache: &TextCache) -> Result<Vec<Vec<f32>>> {
     ds.texts
         .iter()
-        .map(|t| cache.texts.iter().position(|c| c == t).map(|i| cache.embeddings[i].clone()).ok_or_else(|| Error::invalid(format!("no embedding for prompt {t:?}"))))
+        .map(|t| {
+            cache
+                .texts
+                .iter()
+                .position(|c| c == t)
+                .map(|i| cache.embeddings[i].clone())
+                .ok_or_else(|| Error::invalid(format!("no embedding for prompt {t:?}")))
+        })
         .collect()
 }
 
 /// Mean validation loss over fixed batches (same windows, steps and noise every time).
-fn validation_loss(model: &Denoiser, ds: &WindowDataset, config: &TrainConfig, opts: &BatchOptions, schedule: &NoiseSchedule, device: &Device) -> f64 {
+fn validation_loss(
+    model: &Denoiser,
+    ds: &WindowDataset,
+    config: &TrainConfig,
+    opts: &BatchOptions,
+    schedule: &NoiseSchedule,
+    device: &Device,
+) -> f64 {
     let mut total = 0.0;
     for v in 0..config.val_batches {
         let mut rng = SplitMix64::new(0x76616c ^ v as u64);
         let p = if v % 2 == 0 { 1.0 } else { 0.0 };
         let (_, windows) = draw_windows(ds, config.batch_size.min(32), p, &mut rng);
         let hb = ds.batch(&windows, 0, rng.next_u64(), opts);
-        let batch = hb.to_device(schedule, opts.config.text_dim, opts.config.object_shape_dim(), device);
+        let batch =
+            hb.to_device(schedule, opts.config.text_dim, opts.config.object_shape_dim(), device);
         let pred = model.forward(batch.input);
-        let (loss, _) = x0_loss(&opts.config.layout(), &config.loss, pred, batch.target, &batch.masks);
+        let (loss, _) =
+            x0_loss(&opts.config.layout(), &config.loss, pred, batch.target, &batch.masks);
         total += loss.into_scalar::<f32>() as f64;
     }
     total / config.val_batches.max(1) as f64
@@ -110,7 +133,15 @@ fn shipped<'a>(model: &'a Denoiser, ema: Option<&'a Denoiser>) -> std::borrow::C
 
 const EMA_FILE: &str = "ema.bpk";
 
-fn save_checkpoint(out: &Path, model: &Denoiser, ema: Option<&Denoiser>, optim: &burn::optim::ModuleOptimizer, history: &TrainHistory, model_config: &ModelConfig, stats: &MotionStats) -> Result<()> {
+fn save_checkpoint(
+    out: &Path,
+    model: &Denoiser,
+    ema: Option<&Denoiser>,
+    optim: &burn::optim::ModuleOptimizer,
+    history: &TrainHistory,
+    model_config: &ModelConfig,
+    stats: &MotionStats,
+) -> Result<()> {
     let ck = out.join("checkpoint");
     let tmp = out.join("checkpoint.tmp");
     let _ = std::fs::remove_dir_all(&tmp);
@@ -125,8 +156,16 @@ fn save_checkpoint(out: &Path, model: &Denoiser, ema: Option<&Denoiser>, optim: 
         }
         None => weights,
     };
-    optim.save(tmp.join("optimizer.bpk")).map_err(|e| Error::io(tmp.join("optimizer.bpk").display().to_string(), std::io::Error::other(format!("{e:?}"))))?;
-    write_file(tmp.join("history.json"), &serde_json::to_vec(history).expect("history serialises"))?;
+    optim.save(tmp.join("optimizer.bpk")).map_err(|e| {
+        Error::io(
+            tmp.join("optimizer.bpk").display().to_string(),
+            std::io::Error::other(format!("{e:?}")),
+        )
+    })?;
+    write_file(
+        tmp.join("history.json"),
+        &serde_json::to_vec(history).expect("history serialises"),
+    )?;
     // Swap in atomically enough: a crash leaves either the old or the new checkpoint whole.
     let old = out.join("checkpoint.old");
     let _ = std::fs::remove_dir_all(&old);
@@ -141,16 +180,30 @@ fn save_checkpoint(out: &Path, model: &Denoiser, ema: Option<&Denoiser>, optim: 
     write_file(out.join(CONFIG_FILE), &serde_json::to_vec_pretty(&mc).expect("config serialises"))?;
     write_file(out.join(STATS_FILE), &serde_json::to_vec(stats).expect("stats serialise"))?;
     write_file(out.join(WEIGHTS_FILE), &weights)?;
-    write_file(out.join("loss_curve.png"), &loss_curve_png(&history.train_loss, &history.val_loss)?)?;
+    write_file(
+        out.join("loss_curve.png"),
+        &loss_curve_png(&history.train_loss, &history.val_loss)?,
+    )?;
     Ok(())
 }
 
 /// Trains (or resumes) a run. Returns the history at the end of this session.
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
     config.validate()?;
-    let TrainOptions { data_dir, out, stop_at, time_limit_secs, embed, log, device: base_device, threads } = options;
+    let TrainOptions {
+        data_dir,
+        out,
+        stop_at,
+        time_limit_secs,
+        embed,
+        log,
+        device: base_device,
+        threads,
+    } = options;
     let manifest_path = data_dir.join("manifest.json");
-    let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(&manifest_path)?).map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
+    let manifest: crate::data::corpus::Manifest =
+        serde_json::from_slice(&read_file(&manifest_path)?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
     let denoiser_config = config.model.resolve(&manifest.config.bps)?;
     let mut model_config = ModelConfig::new(denoiser_config.clone(), config.diffusion.clone());
     model_config.training = serde_json::json!({ "config": config, "data": data_dir.display().to_string(), "corpus_sequences": manifest.sequences.len() });
@@ -167,8 +220,10 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
 
     let t0 = Instant::now();
     let include_augmented = !config.ablation.no_augmentation;
-    let train_ds = load_split(&data_dir, "train", &denoiser_config, config.window_hop, include_augmented)?;
-    let val_ds = load_split(&data_dir, "val", &denoiser_config, config.window_hop, include_augmented)?;
+    let train_ds =
+        load_split(&data_dir, "train", &denoiser_config, config.window_hop, include_augmented)?;
+    let val_ds =
+        load_split(&data_dir, "val", &denoiser_config, config.window_hop, include_augmented)?;
     let train_frames: usize = train_ds.sequences.iter().map(|s| s.frames).sum();
     log(&format!(
         "loaded {} train sequences ({} model frames; {} locomotion / {} interaction windows), {} val sequences in {:.1} s",
@@ -184,18 +239,23 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let stats_path = out.join(STATS_FILE);
     let resuming = out.join("checkpoint").join("history.json").exists();
     // A run started from a bundle keeps that bundle's normalisation: its weights expect it.
-    let init_dir = if resuming { None } else { config.init_from.as_ref().map(std::path::PathBuf::from) };
+    let init_dir =
+        if resuming { None } else { config.init_from.as_ref().map(std::path::PathBuf::from) };
     let stats_source = match &init_dir {
         Some(d) => Some(d.join(STATS_FILE)),
         None => Some(stats_path.clone()).filter(|p| resuming && p.exists()),
     };
     let stats = if let Some(stats_path) = stats_source {
-        let s: MotionStats = serde_json::from_slice(&read_file(&stats_path)?).map_err(|e| Error::invalid(format!("{}: {e}", stats_path.display())))?;
+        let s: MotionStats = serde_json::from_slice(&read_file(&stats_path)?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", stats_path.display())))?;
         s.validate(layout.width(), &stats_path.display().to_string())?;
         s
     } else {
         let w = layout.width();
-        let mut s = MotionStats::from_rows(w, train_ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let mut s = MotionStats::from_rows(
+            w,
+            train_ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)),
+        );
         // Binary ±1 channels keep unit scale: their std is tiny where they are almost always −1
         // (contacts), and dividing by it would make rare contacts huge.
         for c in layout.contacts.range().chain(layout.locomotion.range()) {
@@ -207,21 +267,36 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
 
     let cache_path = out.join("text_embeddings.json");
     let mut cache: TextCache = if cache_path.exists() {
-        serde_json::from_slice(&read_file(&cache_path)?).map_err(|e| Error::invalid(format!("{}: {e}", cache_path.display())))?
+        serde_json::from_slice(&read_file(&cache_path)?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", cache_path.display())))?
     } else {
         TextCache { texts: Vec::new(), embeddings: Vec::new() }
     };
-    let missing: Vec<String> = train_ds.texts.iter().chain(&val_ds.texts).filter(|t| !cache.texts.contains(t)).cloned().collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+    let missing: Vec<String> = train_ds
+        .texts
+        .iter()
+        .chain(&val_ds.texts)
+        .filter(|t| !cache.texts.contains(t))
+        .cloned()
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
     if !missing.is_empty() {
         let t = Instant::now();
         let e = embed(&missing)?;
         if e.len() != missing.len() || e.iter().any(|v| v.len() != denoiser_config.text_dim) {
-            return Err(Error::invalid("text embedder returned the wrong number or size of embeddings"));
+            return Err(Error::invalid(
+                "text embedder returned the wrong number or size of embeddings",
+            ));
         }
         cache.texts.extend(missing.iter().cloned());
         cache.embeddings.extend(e);
         write_file(&cache_path, &serde_json::to_vec(&cache).expect("cache serialises"))?;
-        log(&format!("embedded {} distinct prompts in {:.1} s", missing.len(), t.elapsed().as_secs_f64()));
+        log(&format!(
+            "embedded {} distinct prompts in {:.1} s",
+            missing.len(),
+            t.elapsed().as_secs_f64()
+        ));
     }
     let train_text = embeddings_for(&train_ds, &cache)?;
     let val_text = embeddings_for(&val_ds, &cache)?;
@@ -231,33 +306,57 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let mut model = denoiser_config.init(&device);
     let mut optim = AdamConfig::new().init();
     let mut ema: Option<Denoiser> = None;
-    let mut history = TrainHistory { train_windows: (train_ds.locomotion_windows.len(), train_ds.interaction_windows.len()), train_sequences: train_ds.sequences.len(), train_frames, ..Default::default() };
+    let mut history = TrainHistory {
+        train_windows: (train_ds.locomotion_windows.len(), train_ds.interaction_windows.len()),
+        train_sequences: train_ds.sequences.len(),
+        train_frames,
+        ..Default::default()
+    };
     let ck = out.join("checkpoint");
     if ck.join("history.json").exists() {
         let mut store = BurnpackStore::from_file(ck.join(WEIGHTS_FILE));
-        let r = model.load_from(&mut store).map_err(|e| Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), e.to_string()))?;
+        let r = model.load_from(&mut store).map_err(|e| {
+            Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), e.to_string())
+        })?;
         if !r.missing.is_empty() || !r.errors.is_empty() {
-            return Err(Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), "checkpoint does not fit the config"));
+            return Err(Error::asset(
+                ck.join(WEIGHTS_FILE).display().to_string(),
+                "checkpoint does not fit the config",
+            ));
         }
         if config.ema_decay > 0.0 {
             let mut e = denoiser_config.init(&base_device);
             let path = ck.join(EMA_FILE);
-            let r = e.load_from(&mut BurnpackStore::from_file(&path)).map_err(|err| Error::asset(path.display().to_string(), err.to_string()))?;
+            let r = e
+                .load_from(&mut BurnpackStore::from_file(&path))
+                .map_err(|err| Error::asset(path.display().to_string(), err.to_string()))?;
             if !r.missing.is_empty() || !r.errors.is_empty() {
-                return Err(Error::asset(path.display().to_string(), "the weight average does not fit the config"));
+                return Err(Error::asset(
+                    path.display().to_string(),
+                    "the weight average does not fit the config",
+                ));
             }
             ema = Some(e);
         }
-        optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}")))?;
-        history = serde_json::from_slice(&read_file(ck.join("history.json"))?).map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
+        optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| {
+            Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}"))
+        })?;
+        history = serde_json::from_slice(&read_file(ck.join("history.json"))?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
         log(&format!("resuming at step {} of {}", history.step, config.steps));
     } else if let Some(dir) = &init_dir {
         let bundle = ModelBundle::load_dir(dir, &base_device)?;
-        if serde_json::to_value(&bundle.config.denoiser).ok() != serde_json::to_value(&denoiser_config).ok() {
+        if serde_json::to_value(&bundle.config.denoiser).ok()
+            != serde_json::to_value(&denoiser_config).ok()
+        {
             return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features)", dir.join(CONFIG_FILE).display())));
         }
         let weights = read_file(dir.join(WEIGHTS_FILE))?;
-        crate::model::bundle::load_weights(&mut model, weights, &dir.join(WEIGHTS_FILE).display().to_string())?;
+        crate::model::bundle::load_weights(
+            &mut model,
+            weights,
+            &dir.join(WEIGHTS_FILE).display().to_string(),
+        )?;
         if config.ema_decay > 0.0 {
             ema = Some(bundle.denoiser);
         }
@@ -267,11 +366,31 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         model_config.training["init_from"] = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
         log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
     }
-    log(&format!("model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}", model.num_params(), denoiser_config.n_layers, denoiser_config.d_model, denoiser_config.window_frames, denoiser_config.fps, config.batch_size));
+    log(&format!(
+        "model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}",
+        model.num_params(),
+        denoiser_config.n_layers,
+        denoiser_config.d_model,
+        denoiser_config.window_frames,
+        denoiser_config.fps,
+        config.batch_size
+    ));
 
     let schedule = NoiseSchedule::cosine(config.diffusion.train_steps);
-    let train_opts = BatchOptions { config: &denoiser_config, stats: &stats, train_steps: config.diffusion.train_steps, text_embeddings: &train_text, text_dropout: true };
-    let val_opts = BatchOptions { config: &denoiser_config, stats: &stats, train_steps: config.diffusion.train_steps, text_embeddings: &val_text, text_dropout: false };
+    let train_opts = BatchOptions {
+        config: &denoiser_config,
+        stats: &stats,
+        train_steps: config.diffusion.train_steps,
+        text_embeddings: &train_text,
+        text_dropout: true,
+    };
+    let val_opts = BatchOptions {
+        config: &denoiser_config,
+        stats: &stats,
+        train_steps: config.diffusion.train_steps,
+        text_embeddings: &val_text,
+        text_dropout: false,
+    };
     let end = stop_at.unwrap_or(config.steps).min(config.steps);
     let session = Instant::now();
     let wall_before = history.wall_secs;
@@ -284,7 +403,18 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let (_, windows): (bool, Vec<WindowRef>) = if config.ablation.mixed_batches {
             draw_mixed_windows(&train_ds, config.batch_size, &mut rng)
         } else {
-            draw_training_windows(&train_ds, config.batch_size, interaction_probability(step, config.steps, config.p_interaction_start, config.p_interaction_end), &config.window_sampling, &mut rng)
+            draw_training_windows(
+                &train_ds,
+                config.batch_size,
+                interaction_probability(
+                    step,
+                    config.steps,
+                    config.p_interaction_start,
+                    config.p_interaction_end,
+                ),
+                &config.window_sampling,
+                &mut rng,
+            )
         };
         let inputs = StepInputs {
             dataset: &train_ds,
@@ -297,7 +427,9 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         };
         let (grads, loss_value) = step_gradients(&model, &inputs, threads, &device);
         if !loss_value.is_finite() {
-            return Err(Error::invalid(format!("training diverged: loss {loss_value} at step {step}")));
+            return Err(Error::invalid(format!(
+                "training diverged: loss {loss_value} at step {step}"
+            )));
         }
         model = optim.step(config.learning_rate(step), model, grads);
         if config.ema_decay > 0.0 {
@@ -314,7 +446,8 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let last = history.step == end || out_of_time;
         if history.step % config.log_every == 0 || last {
             let rate = windows_since as f64 / window_start.elapsed().as_secs_f64().max(1e-9);
-            let left = (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
+            let left =
+                (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
             let width = 30;
             let filled = (history.step * width / config.steps).min(width);
             log(&format!(
@@ -333,7 +466,14 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             loss_since = (0.0, 0);
         }
         if history.step % config.val_every == 0 || history.step == config.steps {
-            let v = validation_loss(&shipped(&model, ema.as_ref()), &val_ds, config, &val_opts, &schedule, &base_device);
+            let v = validation_loss(
+                &shipped(&model, ema.as_ref()),
+                &val_ds,
+                config,
+                &val_opts,
+                &schedule,
+                &base_device,
+            );
             history.val_loss.push((history.step, v));
             log(&format!("step {} validation loss {v:.4}", history.step));
         }
@@ -341,13 +481,15 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             save_checkpoint(&out, &model, ema.as_ref(), &optim, &history, &model_config, &stats)?;
         }
         if out_of_time {
-            log(&format!("time limit reached at step {}; resume with the same command", history.step));
+            log(&format!(
+                "time limit reached at step {}; resume with the same command",
+                history.step
+            ));
             break;
         }
     }
     Ok(history)
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -358,7 +500,9 @@ mod tests {
         Ok(texts
             .iter()
             .map(|t| {
-                let mut rng = SplitMix64::new(t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)));
+                let mut rng = SplitMix64::new(
+                    t.bytes().fold(7u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64)),
+                );
                 (0..384).map(|_| rng.normal() * 0.05).collect()
             })
             .collect())
@@ -367,8 +511,26 @@ mod tests {
     fn tiny_train_config(data: &Path) -> TrainConfig {
         TrainConfig {
             data: data.display().to_string(),
-            model: ModelShape { d_model: 32, n_layers: 2, n_heads: 4, d_ff: 64, dropout: 0.1, window_frames: 16, fps: 15.0, max_prefix_frames: 4, bps_motion_points: 8, text_dropout: 0.1, locomotion_embedding: Default::default(), conditioning: Default::default(), hand_goal: false },
-            diffusion: crate::diffusion::DiffusionConfig { train_steps: 100, sample_steps: 10, guidance_scale: 1.0 },
+            model: ModelShape {
+                d_model: 32,
+                n_layers: 2,
+                n_heads: 4,
+                d_ff: 64,
+                dropout: 0.1,
+                window_frames: 16,
+                fps: 15.0,
+                max_prefix_frames: 4,
+                bps_motion_points: 8,
+                text_dropout: 0.1,
+                locomotion_embedding: Default::default(),
+                conditioning: Default::default(),
+                hand_goal: false,
+            },
+            diffusion: crate::diffusion::DiffusionConfig {
+                train_steps: 100,
+                sample_steps: 10,
+                guidance_scale: 1.0,
+            },
             batch_size: 4,
             steps: 8,
             warmup_steps: 2,
@@ -386,7 +548,14 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("giraf-train-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let rig = crate::data::rig::tests::test_rig();
-        let cfg = crate::data::corpus::CorpusConfig { sequences: 12, seed: 5, threads: 2, shard_sequences: 6, bps: crate::features::bps::BpsConfig { num_points: 64, ..Default::default() }, ..Default::default() };
+        let cfg = crate::data::corpus::CorpusConfig {
+            sequences: 12,
+            seed: 5,
+            threads: 2,
+            shard_sequences: 6,
+            bps: crate::features::bps::BpsConfig { num_points: 64, ..Default::default() },
+            ..Default::default()
+        };
         crate::data::corpus::synthesize_corpus(&rig.skeleton, &dir, &cfg, &mut |_, _| {}).unwrap();
         dir
     }
@@ -398,8 +567,17 @@ mod tests {
     fn ablation_switches_change_what_training_sees() {
         let data = small_corpus("ablation");
         let cfg = tiny_train_config(&data);
-        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
-        let augmented: Vec<&str> = manifest.sequences.iter().filter(|e| e.split == "train" && e.provenance.generator == super::super::dataset::AUGMENT_GENERATOR).map(|e| e.id.as_str()).collect();
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let augmented: Vec<&str> = manifest
+            .sequences
+            .iter()
+            .filter(|e| {
+                e.split == "train"
+                    && e.provenance.generator == super::super::dataset::AUGMENT_GENERATOR
+            })
+            .map(|e| e.id.as_str())
+            .collect();
         assert!(!augmented.is_empty(), "the small corpus has augmented sequences");
         let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
         let all = load_split(&data, "train", &dc, 4, true).unwrap();
@@ -407,7 +585,12 @@ mod tests {
         assert_eq!(all.sequences.len(), plain.sequences.len() + augmented.len());
         assert!(plain.sequences.iter().all(|q| !augmented.contains(&q.id.as_str())));
         let mut rng = SplitMix64::new(3);
-        let kinds = |ws: &[WindowRef]| (ws.iter().any(|w| all.locomotion_windows.contains(w)), ws.iter().any(|w| all.interaction_windows.contains(w)));
+        let kinds = |ws: &[WindowRef]| {
+            (
+                ws.iter().any(|w| all.locomotion_windows.contains(w)),
+                ws.iter().any(|w| all.interaction_windows.contains(w)),
+            )
+        };
         let mut mixed_seen = false;
         for _ in 0..20 {
             let (_, ws) = draw_windows(&all, 16, 0.5, &mut rng);
@@ -419,13 +602,23 @@ mod tests {
         }
         assert!(mixed_seen, "mixed batches never mixed");
         // The switches travel in the config JSON (saved beside every checkpoint); a typo is named.
-        let with = TrainConfig { ablation: super::super::config::TrainingAblation { mixed_batches: true, no_augmentation: true }, ..cfg.clone() };
+        let with = TrainConfig {
+            ablation: super::super::config::TrainingAblation {
+                mixed_batches: true,
+                no_augmentation: true,
+            },
+            ..cfg.clone()
+        };
         let json = serde_json::to_string(&with).unwrap();
         assert_eq!(TrainConfig::parse(json.as_bytes(), "t.json").unwrap().ablation, with.ablation);
         let mut old = serde_json::to_value(&cfg).unwrap();
         old.as_object_mut().unwrap().remove("ablation").expect("the field is written");
         let old = old.to_string();
-        assert_eq!(TrainConfig::parse(old.as_bytes(), "t.json").unwrap().ablation, Default::default(), "configs written before the switches still parse");
+        assert_eq!(
+            TrainConfig::parse(old.as_bytes(), "t.json").unwrap().ablation,
+            Default::default(),
+            "configs written before the switches still parse"
+        );
         let typo = json.replace("mixed_batches", "mixed_batch");
         let e = TrainConfig::parse(typo.as_bytes(), "t.json").unwrap_err().to_string();
         assert!(e.contains("t.json"), "{e}");
@@ -437,13 +630,25 @@ mod tests {
     fn tiny_model_overfits_one_sequence() {
         let data = small_corpus("overfit");
         let cfg = tiny_train_config(&data);
-        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
-        let dc = crate::model::config::DenoiserConfig { dropout: 0.0, text_dropout: 0.0, ..cfg.model.resolve(&manifest.config.bps).unwrap() };
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let dc = crate::model::config::DenoiserConfig {
+            dropout: 0.0,
+            text_dropout: 0.0,
+            ..cfg.model.resolve(&manifest.config.bps).unwrap()
+        };
         let ds = load_split(&data, "train", &dc, 4, true).unwrap();
         let w = ds.layout.width();
-        let stats = MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let stats =
+            MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
         let text = fake_embed(&ds.texts).unwrap();
-        let opts = BatchOptions { config: &dc, stats: &stats, train_steps: 100, text_embeddings: &text, text_dropout: false };
+        let opts = BatchOptions {
+            config: &dc,
+            stats: &stats,
+            train_steps: 100,
+            text_embeddings: &text,
+            text_dropout: false,
+        };
         let window = vec![ds.interaction_windows[0]; 4];
         let schedule = NoiseSchedule::cosine(100);
         let device = Device::flex().autodiff();
@@ -455,7 +660,8 @@ mod tests {
             let mut total = 0.0;
             for k in 0..4 {
                 let hb = ds.batch(&window, 0, 1000 + k, &opts);
-                let b = hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &Device::flex());
+                let b =
+                    hb.to_device(&schedule, dc.text_dim, dc.object_shape_dim(), &Device::flex());
                 let (l, _) = x0_loss(&layout, &cfg.loss, m.forward(b.input), b.target, &b.masks);
                 total += l.into_scalar::<f32>() as f64;
             }

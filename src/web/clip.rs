@@ -32,7 +32,11 @@ impl GeneratedClip {
     pub fn phase(&self, frame: u32) -> String {
         let f = &self.generated.frames;
         let i = (frame as usize / self.stride).min(f.len() - 1);
-        if f[i].locomotion { "locomotion".into() } else { "interaction".into() }
+        if f[i].locomotion {
+            "locomotion".into()
+        } else {
+            "interaction".into()
+        }
     }
 
     /// Joint value of the part at 30 fps frame `frame` (radians or metres).
@@ -49,12 +53,18 @@ impl GeneratedClip {
 
     /// Animated glTF (body + object), ready to download.
     pub fn to_glb(&self) -> Result<Vec<u8>, JsError> {
-        crate::export::gltf_animation::sequence_to_glb(&self.body, self.object.as_ref(), &self.generated.sequence).map_err(js_err)
+        crate::export::gltf_animation::sequence_to_glb(
+            &self.body,
+            self.object.as_ref(),
+            &self.generated.sequence,
+        )
+        .map_err(js_err)
     }
 
     /// The body animation as BVH text.
     pub fn to_bvh(&self) -> Result<String, JsError> {
-        crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence).map_err(js_err)
+        crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence)
+            .map_err(js_err)
     }
 
     /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).

@@ -25,7 +25,9 @@ pub(crate) fn js_err(e: impl std::fmt::Display) -> JsError {
 /// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
 #[wasm_bindgen]
 pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
-    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?.share_fragment())
+    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request")
+        .map_err(js_err)?
+        .share_fragment())
 }
 
 /// The request JSON of a share-link fragment (this form or the older `prompt=…&x=…` one);

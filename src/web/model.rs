@@ -8,7 +8,6 @@ use crate::object::ArticulatedObject;
 
 use super::{js_err, GeneratedClip};
 
-
 /// The generative model in the page: MiniLM + the denoiser on burn's WebGPU device. The page
 /// fetches the files and hands over bytes; every tensor read is awaited (`into_data_async`).
 #[wasm_bindgen]
@@ -28,9 +27,12 @@ pub struct GirafModel {
 /// Prompt embeddings kept by [`GirafModel`].
 const EMBEDDING_CACHE: usize = 16;
 
-
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
-    t.into_data_async().await.map_err(|e| js_err(format!("{e:?}")))?.try_to_vec::<f32>().map_err(|e| js_err(format!("{e:?}")))
+    t.into_data_async()
+        .await
+        .map_err(|e| js_err(format!("{e:?}")))?
+        .try_to_vec::<f32>()
+        .map_err(|e| js_err(format!("{e:?}")))
 }
 
 #[wasm_bindgen]
@@ -52,21 +54,48 @@ impl GirafModel {
         backend: String,
     ) -> Result<GirafModel, JsError> {
         let device = match backend.as_str() {
-            "webgpu" => burn::tensor::Device::wgpu_options().init_async().await.map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?,
+            "webgpu" => burn::tensor::Device::wgpu_options()
+                .init_async()
+                .await
+                .map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?,
             "cpu" => burn::tensor::Device::flex(),
-            other => return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu"))),
+            other => {
+                return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu")))
+            }
         };
-        let text = crate::text::TextEncoder::from_named_bytes(("minilm/config.json", text_config), ("minilm/tokenizer.json", text_tokenizer), ("minilm/model.safetensors", text_weights), &device).map_err(js_err)?;
-        let bundle = crate::model::ModelBundle::from_bytes(model_config, model_stats, model_weights, &device).map_err(js_err)?;
+        let text = crate::text::TextEncoder::from_named_bytes(
+            ("minilm/config.json", text_config),
+            ("minilm/tokenizer.json", text_tokenizer),
+            ("minilm/model.safetensors", text_weights),
+            &device,
+        )
+        .map_err(js_err)?;
+        let bundle = crate::model::ModelBundle::from_bytes(
+            model_config,
+            model_stats,
+            model_weights,
+            &device,
+        )
+        .map_err(js_err)?;
         let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
-        let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
-        Ok(Self { device, text, bundle, body, start_pose, uploaded: Default::default(), embeddings: Default::default() })
+        let start_pose =
+            crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
+        Ok(Self {
+            device,
+            text,
+            bundle,
+            body,
+            start_pose,
+            uploaded: Default::default(),
+            embeddings: Default::default(),
+        })
     }
 
     /// The prompt's sentence embedding, from the cache when it was embedded recently. No
     /// RefCell borrow is held across the await.
     async fn embed_prompt(&self, prompt: &str) -> Result<Vec<f32>, JsError> {
-        let cached = self.embeddings.borrow().iter().find(|(p, _)| p == prompt).map(|(_, e)| e.clone());
+        let cached =
+            self.embeddings.borrow().iter().find(|(p, _)| p == prompt).map(|(_, e)| e.clone());
         if let Some(e) = cached {
             return Ok(e);
         }
@@ -88,8 +117,15 @@ impl GirafModel {
         let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(js_err)?;
         let d = &self.bundle.config.denoiser;
         // The same BPS the model will compute, so an object it cannot featurise fails here.
-        crate::features::bps::DynamicBps::new(&object.primary().mesh, BpsConfig { num_points: d.bps_points, seed: d.bps_seed, contact_threshold_m: d.bps_contact_threshold_m })
-            .map_err(|e| js_err(format!("{file_name}: {e}")))?;
+        crate::features::bps::DynamicBps::new(
+            &object.primary().mesh,
+            BpsConfig {
+                num_points: d.bps_points,
+                seed: d.bps_seed,
+                contact_threshold_m: d.bps_contact_threshold_m,
+            },
+        )
+        .map_err(|e| js_err(format!("{file_name}: {e}")))?;
         let name = format!("{UPLOAD_PREFIX}{file_name}");
         let mut uploaded = self.uploaded.borrow_mut();
         uploaded.retain(|(n, _)| *n != name);
@@ -104,8 +140,12 @@ impl GirafModel {
     }
 
     /// The request of a JSON string from the page (`generate::Request`), and its scene.
-    fn request(&self, request_json: &str) -> Result<(crate::generate::Request, crate::generate::Scene), JsError> {
-        let request = crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
+    fn request(
+        &self,
+        request_json: &str,
+    ) -> Result<(crate::generate::Request, crate::generate::Scene), JsError> {
+        let request =
+            crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
         let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(js_err)?;
         Ok((request, scene))
     }
@@ -116,9 +156,11 @@ impl GirafModel {
     pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
         let (request, scene) = self.request(&request_json)?;
         let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
+            .map_err(js_err)?;
         let opts = request.options(&self.bundle).map_err(js_err)?;
-        let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device).map_err(js_err)?;
+        let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device)
+            .map_err(js_err)?;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
     }
@@ -128,16 +170,25 @@ impl GirafModel {
     /// normalised rows of the regenerated clip. `progress` is called after every iteration with
     /// `{iteration, of, stage, stage_name, learning_rate, total, contact, collision, smooth}`;
     /// each iteration awaits its four loss values, nothing else is read back.
-    pub async fn refine_rows(&self, request_json: String, progress: js_sys::Function) -> Result<Vec<f32>, JsError> {
+    pub async fn refine_rows(
+        &self,
+        request_json: String,
+        progress: js_sys::Function,
+    ) -> Result<Vec<f32>, JsError> {
         let (request, scene) = self.request(&request_json)?;
         let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
+            .map_err(js_err)?;
         let opts = request.options(&self.bundle).map_err(js_err)?;
         let config = request.dno.clone().unwrap_or_default();
         let rows = self
             .dno_rows(&scene, &prepared, &opts, config, |json| {
-                let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("DNO progress report"))?;
-                progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
+                let obj = js_sys::JSON::parse(&json.to_string())
+                    .map_err(|_| js_err("DNO progress report"))?;
+                progress
+                    .call1(&JsValue::NULL, &obj)
+                    .map(|_| ())
+                    .map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
             })
             .await?;
         let [_, f, w] = rows.dims();
@@ -147,12 +198,29 @@ impl GirafModel {
     /// The DNO loop of the page: every iteration awaits its four losses and reports
     /// `{phase: "dno", iteration, of, stage, stage_name, learning_rate, total, contact, collision,
     /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
-    async fn dno_rows(&self, scene: &crate::generate::Scene, prepared: &crate::generate::Prepared, opts: &crate::generate::SampleOptions, config: crate::dno::DnoConfig, mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>) -> Result<burn::tensor::Tensor<3>, JsError> {
+    async fn dno_rows(
+        &self,
+        scene: &crate::generate::Scene,
+        prepared: &crate::generate::Prepared,
+        opts: &crate::generate::SampleOptions,
+        config: crate::dno::DnoConfig,
+        mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>,
+    ) -> Result<burn::tensor::Tensor<3>, JsError> {
         let total = config.total_iterations();
-        let mut run = crate::dno::DnoRun::new(&self.bundle, &self.body, scene, prepared, opts, config, &self.device).map_err(js_err)?;
+        let mut run = crate::dno::DnoRun::new(
+            &self.bundle,
+            &self.body,
+            scene,
+            prepared,
+            opts,
+            config,
+            &self.device,
+        )
+        .map_err(js_err)?;
         while let Some(values) = run.step().map_err(js_err)? {
             let values = read_back(values.reshape([1, 4])).await?;
-            let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values)).map_err(|e| js_err(e.to_string()))?;
+            let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values))
+                .map_err(|e| js_err(e.to_string()))?;
             json["phase"] = "dno".into();
             json["of"] = total.into();
             report(json)?;
@@ -164,39 +232,60 @@ impl GirafModel {
     /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
     /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
     /// iteration, of, ...losses}`), then decodes the clip.
-    pub async fn generate(&self, request_json: String, progress: js_sys::Function) -> Result<GeneratedClip, JsError> {
+    pub async fn generate(
+        &self,
+        request_json: String,
+        progress: js_sys::Function,
+    ) -> Result<GeneratedClip, JsError> {
         let report = |json: serde_json::Value| -> Result<(), JsError> {
-            let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
-            progress.call1(&JsValue::NULL, &obj).map(|_| ()).map_err(|e| js_err(format!("progress callback threw: {e:?}")))
+            let obj =
+                js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
+            progress
+                .call1(&JsValue::NULL, &obj)
+                .map(|_| ())
+                .map_err(|e| js_err(format!("progress callback threw: {e:?}")))
         };
         let (request, scene) = self.request(&request_json)?;
         let prompt = request.prompt().to_string();
         let seed = request.seed;
         report(serde_json::json!({ "phase": "text" }))?;
         let text = self.embed_prompt(&prompt).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text).map_err(js_err)?;
+        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
+            .map_err(js_err)?;
         let opts = request.options(&self.bundle).map_err(js_err)?;
         let rows = if let Some(config) = request.dno.clone() {
             self.dno_rows(&scene, &prepared, &opts, config, report).await?
         } else {
             let noise = crate::generate::clip_noise(&self.bundle, &opts, &self.device);
-            let mut sampler = crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts).map_err(js_err)?;
+            let mut sampler =
+                crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts)
+                    .map_err(js_err)?;
             let total = sampler.total_steps();
             while sampler.step() {
                 if let Some(x0) = sampler.latest() {
                     read_back(x0.narrow(1, 0, 1).narrow(2, 0, 1).reshape([1, 1])).await?;
                 }
-                report(serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }))?;
+                report(
+                    serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }),
+                )?;
             }
             sampler.finish()
         };
         let [_, f, w] = rows.dims();
         let rows = read_back(rows.reshape([f, w])).await?;
-        let generated = crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed).map_err(js_err)?;
+        let generated =
+            crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed)
+                .map_err(js_err)?;
         let mut motion = crate::generate::motion_json(&generated, &scene, seed);
         motion["request"] = serde_json::to_value(&request).map_err(|e| js_err(e.to_string()))?;
         let stride = self.bundle.config.denoiser.frame_stride();
-        Ok(GeneratedClip { object: scene.object.as_ref().map(|(_, o)| o.clone()), body: self.body.clone(), generated, stride, motion })
+        Ok(GeneratedClip {
+            object: scene.object.as_ref().map(|(_, o)| o.clone()),
+            body: self.body.clone(),
+            generated,
+            stride,
+            motion,
+        })
     }
 
     /// Channels per model frame.

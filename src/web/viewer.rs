@@ -67,19 +67,29 @@ impl GirafViewer {
         let backends = match backend.as_str() {
             "webgpu" => wgpu::Backends::BROWSER_WEBGPU,
             "webgl" => wgpu::Backends::GL,
-            other => return Err(js_err(format!("unknown renderer backend {other:?}: use webgpu or webgl"))),
+            other => {
+                return Err(js_err(format!(
+                    "unknown renderer backend {other:?}: use webgpu or webgl"
+                )))
+            }
         };
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor { backends, ..wgpu::InstanceDescriptor::new_without_display_handle() });
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
         let surface = instance
             .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
             .map_err(|e| js_err(format!("could not create a {backend} canvas surface: {e}")))?;
-        let (mut ctx, adapter) = RenderContext::new(&instance, Some(&surface), None).await.map_err(js_err)?;
+        let (mut ctx, adapter) =
+            RenderContext::new(&instance, Some(&surface), None).await.map_err(js_err)?;
         let caps = surface.get_capabilities(&adapter);
         let format = caps
             .formats
             .iter()
             .copied()
-            .find(|f| matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm))
+            .find(|f| {
+                matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm)
+            })
             .or_else(|| caps.formats.first().copied())
             .ok_or_else(|| js_err("the canvas supports no texture format"))?;
         let mut config = surface
@@ -137,10 +147,16 @@ impl GirafViewer {
 
     /// Loads an articulated object GLB (base + movable parts; `source_name` names it in errors),
     /// closes its primary part and computes that part's dynamic BPS.
-    pub fn set_object_glb(&mut self, bytes: &[u8], source_name: Option<String>) -> Result<(), JsError> {
+    pub fn set_object_glb(
+        &mut self,
+        bytes: &[u8],
+        source_name: Option<String>,
+    ) -> Result<(), JsError> {
         let name = source_name.unwrap_or_else(|| "object.glb".to_string());
         let object = ArticulatedObject::from_glb(bytes, &name).map_err(js_err)?;
-        let loaded = LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() }).map_err(js_err)?;
+        let loaded =
+            LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() })
+                .map_err(js_err)?;
         let (lo, hi) = loaded.state_range();
         let state = 0.0f32.clamp(lo, hi);
         self.renderer.clear_static_meshes();
@@ -195,7 +211,9 @@ impl GirafViewer {
 
     /// Whether the primary part turns on a hinge (value in radians) rather than sliding (metres).
     pub fn part_is_revolute(&self) -> bool {
-        self.object.as_ref().is_some_and(|o| o.loaded.object.primary().joint.kind == JointKind::Revolute)
+        self.object
+            .as_ref()
+            .is_some_and(|o| o.loaded.object.primary().joint.kind == JointKind::Revolute)
     }
 
     /// Name of the loaded object (empty without one).
@@ -333,7 +351,8 @@ impl GirafViewer {
             return Err(js_err(format!("device-lost: the GPU device was lost ({why})")));
         }
         let frame = match self.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
             wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
                 self.surface.configure(&self.renderer.context().device, &self.config);
                 return Ok(());
@@ -341,7 +360,9 @@ impl GirafViewer {
             other => return Err(js_err(format!("canvas texture unavailable: {other:?}"))),
         };
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
-        self.renderer.render(&self.camera, &view, self.config.width, self.config.height).map_err(js_err)?;
+        self.renderer
+            .render(&self.camera, &view, self.config.width, self.config.height)
+            .map_err(js_err)?;
         self.renderer.context().queue.present(frame);
         self.frames += 1;
         Ok(())
@@ -350,7 +371,9 @@ impl GirafViewer {
     /// The floor point (x, z, metres) under canvas pixel `(x, y)` (device pixels), for
     /// dragging the object; empty above the horizon.
     pub fn floor_point(&self, x: f32, y: f32) -> Vec<f32> {
-        self.camera.floor_point(x, y, self.config.width, self.config.height, 0.0).map_or_else(Vec::new, |p| vec![p.x, p.z])
+        self.camera
+            .floor_point(x, y, self.config.width, self.config.height, 0.0)
+            .map_or_else(Vec::new, |p| vec![p.x, p.z])
     }
 
     /// Whether canvas pixel `(x, y)` looks at the object (its world bounds at the current
@@ -367,7 +390,9 @@ impl GirafViewer {
     pub fn object_screen_position(&self) -> Vec<f32> {
         let Some(o) = &self.object else { return Vec::new() };
         let (lo, hi) = o.loaded.bounds(o.state);
-        self.camera.project(0.5 * (lo + hi), self.config.width, self.config.height).map_or_else(Vec::new, |(x, y)| vec![x, y])
+        self.camera
+            .project(0.5 * (lo + hi), self.config.width, self.config.height)
+            .map_or_else(Vec::new, |(x, y)| vec![x, y])
     }
 
     /// Frames rendered so far.
@@ -377,13 +402,22 @@ impl GirafViewer {
 
     /// Puts the loaded object on the floor at (x, z), turned `yaw_deg` about +y, scaled (the
     /// placement generation uses). Recomputes its BPS (distances scale with it).
-    pub fn set_object_placement(&mut self, x: f32, z: f32, yaw_deg: f32, scale: f32) -> Result<(), JsError> {
+    pub fn set_object_placement(
+        &mut self,
+        x: f32,
+        z: f32,
+        yaw_deg: f32,
+        scale: f32,
+    ) -> Result<(), JsError> {
         let Some(o) = self.object.as_mut() else { return Ok(()) };
-        let placement = crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
+        let placement =
+            crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
         placement.validate("placement").map_err(js_err)?;
         let mut object = o.loaded.object.clone();
         object.placement = placement;
-        o.loaded = LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() }).map_err(js_err)?;
+        o.loaded =
+            LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() })
+                .map_err(js_err)?;
         let state = o.state;
         self.set_part_state(state)?;
         self.place_body()
@@ -395,7 +429,10 @@ impl GirafViewer {
         let seq = &clip.generated.sequence;
         let i = (frame as usize).min(seq.num_frames() - 1);
         if let Some(b) = &self.body {
-            self.hands = Some(crate::skeleton::forward_kinematics(&b.body.skeleton, &seq.poses[i]).hand_effectors(&b.body.skeleton));
+            self.hands = Some(
+                crate::skeleton::forward_kinematics(&b.body.skeleton, &seq.poses[i])
+                    .hand_effectors(&b.body.skeleton),
+            );
             let m = b.body.skinning_matrices(&seq.poses[i]);
             self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
         }
@@ -413,7 +450,11 @@ impl GirafViewer {
     /// line from each effector to its nearest point) or "surface" (the contact heatmap on the
     /// part: it glows where a hand is near). The last three need a clip frame shown.
     pub fn set_contact_view(&mut self, view: &str) -> Result<(), JsError> {
-        self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| js_err(format!("unknown contact view {view:?}: use distance, contacts, hands or surface")))?;
+        self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| {
+            js_err(format!(
+                "unknown contact view {view:?}: use distance, contacts, hands or surface"
+            ))
+        })?;
         self.update_points()?;
         Ok(())
     }
@@ -434,7 +475,9 @@ impl GirafViewer {
                 _ => None,
             };
             for (id, on_part) in o.meshes.iter().zip(o.loaded.primary_part_meshes()) {
-                self.renderer.set_static_heat(*id, heat.as_ref().filter(|_| on_part)).map_err(js_err)?;
+                self.renderer
+                    .set_static_heat(*id, heat.as_ref().filter(|_| on_part))
+                    .map_err(js_err)?;
             }
         }
         Ok(())

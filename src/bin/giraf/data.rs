@@ -86,7 +86,13 @@ pub fn run(what: DataCommand) -> Result<()> {
     match what {
         DataCommand::Synth { out, sequences, seed, threads, bps_points, body } => {
             let body = load_body(&body)?;
-            let config = CorpusConfig { sequences, seed, threads, bps: giraf::features::BpsConfig { num_points: bps_points, ..Default::default() }, ..Default::default() };
+            let config = CorpusConfig {
+                sequences,
+                seed,
+                threads,
+                bps: giraf::features::BpsConfig { num_points: bps_points, ..Default::default() },
+                ..Default::default()
+            };
             let bar = Progress::new("synth");
             let m = synthesize_corpus(&body.skeleton, &out, &config, &mut |d, t| bar.update(d, t))?;
             println!(
@@ -102,7 +108,8 @@ pub fn run(what: DataCommand) -> Result<()> {
         }
         DataCommand::Parahome { root, out, val_fraction, test_fraction, body } => {
             let body = load_body(&body)?;
-            let (seqs, failures) = giraf::data::parahome::load_root_skipping(&root, &body.skeleton)?;
+            let (seqs, failures) =
+                giraf::data::parahome::load_root_skipping(&root, &body.skeleton)?;
             for (dir, e) in &failures {
                 eprintln!("skipped {}: {e}", dir.display());
             }
@@ -112,9 +119,18 @@ pub fn run(what: DataCommand) -> Result<()> {
             let total = seqs.len();
             for (i, seq) in seqs.into_iter().enumerate() {
                 // Stable split by a hash of the id.
-                let h = seq.id.bytes().fold(0xcbf29ce484222325u64, |a, b| (a ^ b as u64).wrapping_mul(0x100000001b3));
+                let h = seq
+                    .id
+                    .bytes()
+                    .fold(0xcbf29ce484222325u64, |a, b| (a ^ b as u64).wrapping_mul(0x100000001b3));
                 let u = (h % 10_000) as f32 / 10_000.0;
-                let split = if u < test_fraction { "test" } else if u < test_fraction + val_fraction { "val" } else { "train" };
+                let split = if u < test_fraction {
+                    "test"
+                } else if u < test_fraction + val_fraction {
+                    "val"
+                } else {
+                    "train"
+                };
                 let object = match &seq.object {
                     Some((spec, placement)) => Some(spec.load(&root, *placement)?),
                     None => None,
@@ -123,18 +139,42 @@ pub fn run(what: DataCommand) -> Result<()> {
                 bar.update(i + 1, total);
             }
             let m = writer.finish(serde_json::json!({ "source": root.display().to_string(), "skipped": failures.len() }))?;
-            println!("wrote {} ParaHome sequences to {} ({} skipped)", m.sequences.len(), out.display(), failures.len());
+            println!(
+                "wrote {} ParaHome sequences to {} ({} skipped)",
+                m.sequences.len(),
+                out.display(),
+                failures.len()
+            );
             Ok(())
         }
-        DataCommand::Preview { data, ids, split, count, frames, tile_width, tile_height, out, body } => {
+        DataCommand::Preview {
+            data,
+            ids,
+            split,
+            count,
+            frames,
+            tile_width,
+            tile_height,
+            out,
+            body,
+        } => {
             let body = load_body(&body)?;
             let (_, all) = read_corpus(&data, None)?;
             let chosen: Vec<_> = match ids {
                 Some(ids) => ids
                     .split(',')
-                    .map(|id| all.iter().find(|s| s.id == id.trim()).cloned().ok_or_else(|| Error::invalid(format!("{}: no sequence {id:?}", data.display()))))
+                    .map(|id| {
+                        all.iter().find(|s| s.id == id.trim()).cloned().ok_or_else(|| {
+                            Error::invalid(format!("{}: no sequence {id:?}", data.display()))
+                        })
+                    })
                     .collect::<Result<_>>()?,
-                None => all.iter().filter(|s| s.id.starts_with(&format!("{split}-"))).take(count).cloned().collect(),
+                None => all
+                    .iter()
+                    .filter(|s| s.id.starts_with(&format!("{split}-")))
+                    .take(count)
+                    .cloned()
+                    .collect(),
             };
             if chosen.is_empty() {
                 return Err(Error::invalid(format!("{}: no sequences chosen", data.display())));
@@ -147,13 +187,26 @@ pub fn run(what: DataCommand) -> Result<()> {
                 })
                 .collect::<Result<_>>()?;
             match out.extension().and_then(|e| e.to_str()) {
-                Some("png") => giraf::data::preview::write_contact_sheet(&out, &body, &items, frames, (tile_width, tile_height))?,
+                Some("png") => giraf::data::preview::write_contact_sheet(
+                    &out,
+                    &body,
+                    &items,
+                    frames,
+                    (tile_width, tile_height),
+                )?,
                 Some("glb") => {
                     let (s, o) = &items[0];
                     giraf::export::gltf_animation::write_sequence_glb(&out, &body, o.as_ref(), s)?
                 }
-                Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &items[0].0)?,
-                _ => return Err(Error::invalid(format!("{}: output must end in .png, .glb or .bvh", out.display()))),
+                Some("bvh") => {
+                    giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &items[0].0)?
+                }
+                _ => {
+                    return Err(Error::invalid(format!(
+                        "{}: output must end in .png, .glb or .bvh",
+                        out.display()
+                    )))
+                }
             }
             println!("wrote {} ({} sequences)", out.display(), items.len());
             Ok(())
@@ -170,12 +223,26 @@ pub fn run(what: DataCommand) -> Result<()> {
                     Ok((s, o))
                 })
                 .collect::<Result<_>>()?;
-            let opts = giraf::data::quality::QualityOptions { penetration_frame_stride: penetration_stride, ..Default::default() };
+            let opts = giraf::data::quality::QualityOptions {
+                penetration_frame_stride: penetration_stride,
+                ..Default::default()
+            };
             let report = giraf::data::quality::measure(&body, &limits, &items, &opts)?;
-            println!("corpus {} ({} sequences{}), generated at {:.2} sequences/s\n", data.display(), items.len(), split.map(|s| format!(", split {s}")).unwrap_or_default(), manifest.generation["sequences_per_sec"].as_f64().unwrap_or(f64::NAN));
+            println!(
+                "corpus {} ({} sequences{}), generated at {:.2} sequences/s\n",
+                data.display(),
+                items.len(),
+                split.map(|s| format!(", split {s}")).unwrap_or_default(),
+                manifest.generation["sequences_per_sec"].as_f64().unwrap_or(f64::NAN)
+            );
             println!("{}", report.to_markdown());
             if let Some(path) = json {
-                giraf::error::write_file(&path, serde_json::to_string_pretty(&report).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
+                giraf::error::write_file(
+                    &path,
+                    serde_json::to_string_pretty(&report)
+                        .map_err(|e| Error::invalid(e.to_string()))?
+                        .as_bytes(),
+                )?;
             }
             Ok(())
         }

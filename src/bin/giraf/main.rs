@@ -18,7 +18,11 @@ use protocol::ProtocolArgs;
 use util::{load_body, training_device};
 
 #[derive(Parser)]
-#[command(name = "giraf", version, about = "GIRAF: text-conditioned human–articulated-object interaction diffusion")]
+#[command(
+    name = "giraf",
+    version,
+    about = "GIRAF: text-conditioned human–articulated-object interaction diffusion"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -208,7 +212,11 @@ enum EvalCommand {
         #[arg(long, value_delimiter = ',', default_value = "ours")]
         methods: Vec<String>,
         /// Handle heights, metres.
-        #[arg(long, value_delimiter = ',', default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2"
+        )]
         heights: Vec<f32>,
         #[arg(long, default_value_t = 4)]
         samples: usize,
@@ -349,36 +357,86 @@ fn run(cli: Cli) -> Result<()> {
             for note in &load.ignored {
                 println!("note: {note}");
             }
-            giraf::error::write_file(&out, &load.body.to_glb(&format!("SMPL-X model {}", npz.display()))?)?;
+            giraf::error::write_file(
+                &out,
+                &load.body.to_glb(&format!("SMPL-X model {}", npz.display()))?,
+            )?;
             println!("wrote {}", out.display());
             Ok(())
         }
-        Command::Bench { what: BenchCommand::Sample { model, steps, repeat } } => bench::bench(&model, steps, repeat),
-        Command::Bench { what: BenchCommand::Train { config, data, model, python, rounds, steps, ddim_steps, threads, json } } => {
-            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+        Command::Bench { what: BenchCommand::Sample { model, steps, repeat } } => {
+            bench::bench(&model, steps, repeat)
+        }
+        Command::Bench {
+            what:
+                BenchCommand::Train {
+                    config,
+                    data,
+                    model,
+                    python,
+                    rounds,
+                    steps,
+                    ddim_steps,
+                    threads,
+                    json,
+                },
+        } => {
+            let cfg = giraf::train::TrainConfig::parse(
+                &giraf::error::read_file(&config)?,
+                &config.display().to_string(),
+            )?;
             let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
-            let options = giraf::bench::ComparisonOptions { config: cfg, data, model, body: PathBuf::from("assets/body.glb"), python, script: PathBuf::from("scripts/reference/denoiser_torch.py"), rounds, steps, ddim_steps, threads };
+            let options = giraf::bench::ComparisonOptions {
+                config: cfg,
+                data,
+                model,
+                body: PathBuf::from("assets/body.glb"),
+                python,
+                script: PathBuf::from("scripts/reference/denoiser_torch.py"),
+                rounds,
+                steps,
+                ddim_steps,
+                threads,
+            };
             let cmp = giraf::bench::compare_with_pytorch(&options, &mut |m| eprintln!("{m}"))?;
             if let Some(path) = json {
-                giraf::error::write_file(&path, serde_json::to_string_pretty(&cmp).expect("serialises").as_bytes())?;
+                giraf::error::write_file(
+                    &path,
+                    serde_json::to_string_pretty(&cmp).expect("serialises").as_bytes(),
+                )?;
             }
             println!("{}", cmp.summary());
             Ok(())
         }
         Command::Bench { what: BenchCommand::Bps { object, points, frames } } => {
             let category = giraf::object::ObjectCategory::from_name(&object)?;
-            let obj = giraf::object::ArticulatedObject::from_catalog(category, &giraf::object::CatalogParams::default_for(category))?;
+            let obj = giraf::object::ArticulatedObject::from_catalog(
+                category,
+                &giraf::object::CatalogParams::default_for(category),
+            )?;
             let part = &obj.primary().mesh;
             let t = giraf::features::bps_bench::bench_dynamic_bps(part, points, frames);
-            println!("{object} part ({} triangles), K = {points}, {frames} frames:\n{t}", part.triangles.len());
+            println!(
+                "{object} part ({} triangles), K = {points}, {frames} frames:\n{t}",
+                part.triangles.len()
+            );
             Ok(())
         }
         Command::Render { object, state, assets, width, height, out } => {
             let body_path = assets.join("body.glb");
-            let body = giraf::body::Body::from_glb(&giraf::error::read_file(&body_path)?, &body_path.display().to_string())?;
+            let body = giraf::body::Body::from_glb(
+                &giraf::error::read_file(&body_path)?,
+                &body_path.display().to_string(),
+            )?;
             let object_path = assets.join("objects").join(format!("{object}.glb"));
-            let object = giraf::object::ArticulatedObject::from_glb(&giraf::error::read_file(&object_path)?, &object_path.display().to_string())?;
-            let loaded = giraf::demo_scene::LoadedObject::new(object, giraf::features::bps::BpsConfig::default())?;
+            let object = giraf::object::ArticulatedObject::from_glb(
+                &giraf::error::read_file(&object_path)?,
+                &object_path.display().to_string(),
+            )?;
+            let loaded = giraf::demo_scene::LoadedObject::new(
+                object,
+                giraf::features::bps::BpsConfig::default(),
+            )?;
             let scene = giraf::demo_scene::demo_scene(&body, &loaded, state, true);
             let image = giraf::render::render_scene(&scene, width, height)?;
             giraf::render::write_png(&out, &image)?;
@@ -388,12 +446,17 @@ fn run(cli: Cli) -> Result<()> {
         Command::Data { what } => data::run(what),
         Command::Train { config, data, out, time_limit_mins, stop_at, device, threads } => {
             let device = training_device(&device)?;
-            let cfg = giraf::train::TrainConfig::parse(&giraf::error::read_file(&config)?, &config.display().to_string())?;
+            let cfg = giraf::train::TrainConfig::parse(
+                &giraf::error::read_file(&config)?,
+                &config.display().to_string(),
+            )?;
             let data = data.unwrap_or_else(|| PathBuf::from(&cfg.data));
             let mut encoder: Option<giraf::text::TextEncoder> = None;
             let mut embed = |texts: &[String]| -> Result<Vec<Vec<f32>>> {
                 if encoder.is_none() {
-                    encoder = Some(giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?);
+                    encoder = Some(giraf::text::TextEncoder::from_default_wheel(
+                        &burn::tensor::Device::flex(),
+                    )?);
                 }
                 let enc = encoder.as_ref().expect("just loaded");
                 let mut out = Vec::with_capacity(texts.len());
@@ -404,7 +467,19 @@ fn run(cli: Cli) -> Result<()> {
                 Ok(out)
             };
             let mut log = |m: &str| eprintln!("{m}");
-            let h = giraf::train::train(&cfg, giraf::train::TrainOptions { data_dir: data, out: out.clone(), stop_at, time_limit_secs: time_limit_mins.map(|m| m * 60.0), embed: &mut embed, log: &mut log, device, threads })?;
+            let h = giraf::train::train(
+                &cfg,
+                giraf::train::TrainOptions {
+                    data_dir: data,
+                    out: out.clone(),
+                    stop_at,
+                    time_limit_secs: time_limit_mins.map(|m| m * 60.0),
+                    embed: &mut embed,
+                    log: &mut log,
+                    device,
+                    threads,
+                },
+            )?;
             println!(
                 "{}: step {}/{}, last train loss {:.4}, last val loss {}, {:.1} min of training in total",
                 out.display(),
@@ -421,7 +496,10 @@ fn run(cli: Cli) -> Result<()> {
             sample::run(&request, &model, &body, &out, rows_out.as_deref())
         }
         Command::Eval { what: None, protocol } => protocol::run(protocol),
-        Command::Eval { what: Some(EvalCommand::TrainEvaluator { data, out, steps, body }), .. } => {
+        Command::Eval {
+            what: Some(EvalCommand::TrainEvaluator { data, out, steps, body }),
+            ..
+        } => {
             let mut config = giraf::eval::evaluator::EvaluatorConfig::default();
             if let Some(s) = steps {
                 config.steps = s;
@@ -430,47 +508,157 @@ fn run(cli: Cli) -> Result<()> {
             }
             let body = load_body(&body)?;
             let text = giraf::text::TextEncoder::from_default_wheel(&burn::tensor::Device::flex())?;
-            let r = giraf::eval::evaluator_train::train(&data, &out, &config, &body.skeleton, &text, &mut |line| eprintln!("{line}"))?;
-            println!("wrote {}: {} parameters, {} steps (best {}), {:.0} s", out.display(), r.parameters, r.steps, r.best_step, r.wall_secs);
+            let r = giraf::eval::evaluator_train::train(
+                &data,
+                &out,
+                &config,
+                &body.skeleton,
+                &text,
+                &mut |line| eprintln!("{line}"),
+            )?;
+            println!(
+                "wrote {}: {} parameters, {} steps (best {}), {:.0} s",
+                out.display(),
+                r.parameters,
+                r.steps,
+                r.best_step,
+                r.wall_secs
+            );
             match &r.test {
                 Some(t) => println!("its own accuracy on the recorded test pairs: R-precision top-1/2/3 {:?} (chance {:?}), MM distance {:.3}", t.r_precision, t.chance, t.multimodal_distance),
                 None => println!("the corpus has too few test sequences for its own R-precision"),
             }
             Ok(())
         }
-        Command::Eval { what: Some(EvalCommand::Report { results, results_md, reference }), .. } => {
-            let report: giraf::eval::results::ResultsReport = serde_json::from_slice(&giraf::error::read_file(&results)?).map_err(|e| Error::invalid(format!("{}: {e}", results.display())))?;
+        Command::Eval {
+            what: Some(EvalCommand::Report { results, results_md, reference }),
+            ..
+        } => {
+            let report: giraf::eval::results::ResultsReport =
+                serde_json::from_slice(&giraf::error::read_file(&results)?)
+                    .map_err(|e| Error::invalid(format!("{}: {e}", results.display())))?;
             for r in giraf::eval::results::reference_names(&report, reference.as_deref()) {
                 if !report.methods.iter().any(|m| m.method == r) {
-                    let names: Vec<&str> = report.methods.iter().map(|m| m.method.as_str()).collect();
-                    return Err(Error::invalid(format!("{}: no method {r:?} (it has {})", results.display(), names.join(", "))));
+                    let names: Vec<&str> =
+                        report.methods.iter().map(|m| m.method.as_str()).collect();
+                    return Err(Error::invalid(format!(
+                        "{}: no method {r:?} (it has {})",
+                        results.display(),
+                        names.join(", ")
+                    )));
                 }
             }
             // results.md's "regenerate with" names this rendering too, or its tables would not
             // be what the recorded commands print.
             let mut report = report;
             if let Some(r) = &reference {
-                report.command = format!("{}` then `giraf eval report --reference {r}", report.command);
+                report.command =
+                    format!("{}` then `giraf eval report --reference {r}", report.command);
             }
-            giraf::error::write_file(&results_md, giraf::eval::results::markdown(&report, reference.as_deref()).as_bytes())?;
+            giraf::error::write_file(
+                &results_md,
+                giraf::eval::results::markdown(&report, reference.as_deref()).as_bytes(),
+            )?;
             println!("wrote {}", results_md.display());
             Ok(())
         }
-        Command::Eval { what: Some(EvalCommand::Heights { methods, heights, samples, steps, windows, seed, distance, prompt, body, out, results_md, jobs, append }), .. } => {
-            evaluate::heights(&methods, &heights, samples, steps, windows, seed, distance, &prompt, &body, &out, &results_md, jobs, append)
-        }
-        Command::Eval { what: Some(EvalCommand::Success { model, body, out, steps, windows, seed, distance, prompts, no_hand_coupling }), .. } => evaluate::success(&model, &body, &out, steps, windows, seed, distance, &prompts, !no_hand_coupling),
-        Command::Eval { what: Some(EvalCommand::Dno { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride }), .. } => {
+        Command::Eval {
+            what:
+                Some(EvalCommand::Heights {
+                    methods,
+                    heights,
+                    samples,
+                    steps,
+                    windows,
+                    seed,
+                    distance,
+                    prompt,
+                    body,
+                    out,
+                    results_md,
+                    jobs,
+                    append,
+                }),
+            ..
+        } => evaluate::heights(
+            &methods,
+            &heights,
+            samples,
+            steps,
+            windows,
+            seed,
+            distance,
+            &prompt,
+            &body,
+            &out,
+            &results_md,
+            jobs,
+            append,
+        ),
+        Command::Eval {
+            what:
+                Some(EvalCommand::Success {
+                    model,
+                    body,
+                    out,
+                    steps,
+                    windows,
+                    seed,
+                    distance,
+                    prompts,
+                    no_hand_coupling,
+                }),
+            ..
+        } => evaluate::success(
+            &model,
+            &body,
+            &out,
+            steps,
+            windows,
+            seed,
+            distance,
+            &prompts,
+            !no_hand_coupling,
+        ),
+        Command::Eval {
+            what:
+                Some(EvalCommand::Dno {
+                    model,
+                    body,
+                    out,
+                    windows,
+                    seed,
+                    distance,
+                    dno_config,
+                    iterations,
+                    pick,
+                    stride,
+                }),
+            ..
+        } => {
             let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
             evaluate::dno_eval(&model, &body, &out, windows, seed, distance, config, &pick, stride)
         }
         Command::Export { motion, body, out } => {
-            let (seq, object) = giraf::generate::motion_from_json(&giraf::error::read_file(&motion)?, &motion.display().to_string())?;
+            let (seq, object) = giraf::generate::motion_from_json(
+                &giraf::error::read_file(&motion)?,
+                &motion.display().to_string(),
+            )?;
             let body = load_body(&body)?;
             match out.extension().and_then(|e| e.to_str()) {
-                Some("glb") => giraf::export::gltf_animation::write_sequence_glb(&out, &body, object.as_ref(), &seq)?,
+                Some("glb") => giraf::export::gltf_animation::write_sequence_glb(
+                    &out,
+                    &body,
+                    object.as_ref(),
+                    &seq,
+                )?,
                 Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &seq)?,
-                _ => return Err(Error::invalid(format!("{}: output must end in .glb or .bvh", out.display()))),
+                _ => {
+                    return Err(Error::invalid(format!(
+                        "{}: output must end in .glb or .bvh",
+                        out.display()
+                    )))
+                }
             }
             println!("wrote {} ({} frames)", out.display(), seq.num_frames());
             Ok(())

@@ -61,9 +61,11 @@ pub struct ProtocolArgs {
     append: bool,
 }
 
-use giraf::eval::protocol::{cases_and_text, run_method, score_ground_truth, Method, MethodSpec, ProtocolOptions};
-use giraf::eval::results::{markdown, summarize, ResultsReport};
 use giraf::eval::physical::ObjectGeometry;
+use giraf::eval::protocol::{
+    cases_and_text, run_method, score_ground_truth, Method, MethodSpec, ProtocolOptions,
+};
+use giraf::eval::results::{markdown, summarize, ResultsReport};
 
 /// `ours`, `ours-dno`, `NAME=DIR`, `NAME=DIR+dno`.
 pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<MethodSpec> {
@@ -72,7 +74,11 @@ pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<Met
         None => match text {
             "ours" => ("ours".into(), "assets/model".into()),
             "ours-dno" => ("ours-dno".into(), "assets/model+dno".into()),
-            other => return Err(Error::invalid(format!("--methods: unknown method {other:?}; use ours, ours-dno or NAME=MODEL_DIR[+dno]"))),
+            other => {
+                return Err(Error::invalid(format!(
+                "--methods: unknown method {other:?}; use ours, ours-dno or NAME=MODEL_DIR[+dno]"
+            )))
+            }
         },
     };
     let (dir, with_dno) = match target.strip_suffix("+dno") {
@@ -86,7 +92,11 @@ pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<Met
 }
 
 pub fn run(a: ProtocolArgs) -> Result<()> {
-    let data = a.data.clone().ok_or_else(|| Error::invalid("giraf eval: --data CORPUS_DIR is required (or use a subcommand: success, dno)"))?;
+    let data = a.data.clone().ok_or_else(|| {
+        Error::invalid(
+            "giraf eval: --data CORPUS_DIR is required (or use a subcommand: success, dno)",
+        )
+    })?;
     if a.samples == 0 {
         return Err(Error::invalid("--samples must be at least 1"));
     }
@@ -94,13 +104,19 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
     let specs = a.methods.iter().map(|m| method_spec(m, &dno)).collect::<Result<Vec<_>>>()?;
     let json_path = a.out.join("results.json");
     let earlier: Option<ResultsReport> = match a.append {
-        true => Some(serde_json::from_slice(&giraf::error::read_file(&json_path)?).map_err(|e| Error::invalid(format!("{}: {e}", json_path.display())))?),
+        true => Some(
+            serde_json::from_slice(&giraf::error::read_file(&json_path)?)
+                .map_err(|e| Error::invalid(format!("{}: {e}", json_path.display())))?,
+        ),
         false => None,
     };
     for r in a.reference.iter().flat_map(|list| giraf::eval::results::split_references(list)) {
         let earlier_has = earlier.as_ref().is_some_and(|e| e.methods.iter().any(|m| m.method == r));
         if !specs.iter().any(|m| m.name == r) && !earlier_has {
-            return Err(Error::invalid(format!("--reference {r:?} is not one of --methods{}", if a.append { " nor of the existing results" } else { "" })));
+            return Err(Error::invalid(format!(
+                "--reference {r:?} is not one of --methods{}",
+                if a.append { " nor of the existing results" } else { "" }
+            )));
         }
     }
     let device = burn::tensor::Device::flex();
@@ -109,35 +125,62 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
     let (manifest, sequences) = giraf::data::corpus::read_corpus(&data, Some(&a.split))?;
     let (mut cases, mut text) = cases_and_text(&sequences, &encoder)?;
     if cases.is_empty() {
-        return Err(Error::invalid(format!("{}: split {:?} has no sequence with an object", data.display(), a.split)));
+        return Err(Error::invalid(format!(
+            "{}: split {:?} has no sequence with an object",
+            data.display(),
+            a.split
+        )));
     }
     if let Some(n) = a.max_sequences.filter(|&n| n < cases.len()) {
         let keep: Vec<usize> = (0..n).map(|i| i * cases.len() / n).collect();
         cases = keep.iter().map(|&i| cases[i].clone()).collect();
         text = keep.iter().map(|&i| text[i].clone()).collect();
     }
-    let geometries = cases.iter().map(|c| ObjectGeometry::new(&c.object)).collect::<Result<Vec<_>>>()?;
-    let options = ProtocolOptions { samples: a.samples, seed: a.seed, steps: a.steps, max_windows: a.max_windows, ..ProtocolOptions::default() };
-    eprintln!("{} test sequences with an object ({} held out), {} sample(s) each", cases.len(), cases.iter().filter(|c| c.held_out).count(), a.samples);
+    let geometries =
+        cases.iter().map(|c| ObjectGeometry::new(&c.object)).collect::<Result<Vec<_>>>()?;
+    let options = ProtocolOptions {
+        samples: a.samples,
+        seed: a.seed,
+        steps: a.steps,
+        max_windows: a.max_windows,
+        ..ProtocolOptions::default()
+    };
+    eprintln!(
+        "{} test sequences with an object ({} held out), {} sample(s) each",
+        cases.len(),
+        cases.iter().filter(|c| c.held_out).count(),
+        a.samples
+    );
     let gt_scores = score_ground_truth(&body, &cases, &geometries, &options)?;
     let mut ground_truth = summarize("recorded (reference)", &gt_scores);
     let mut summaries = Vec::new();
     let mut all_samples = vec![("recorded".to_string(), gt_scores)];
     let mut clips = Vec::new();
-    let evaluate = |spec: &MethodSpec| -> Result<(String, String, giraf::eval::protocol::MethodRun)> {
-        let name = spec.name.clone();
-        let method = Method::load(spec.clone(), &device)?;
-        eprintln!("method {name}: {}", method.describe());
-        let run = run_method(&method, &body, &cases, &geometries, &text, &options, &device, &mut |done, total, last| {
-            if done == total || done % 10 == 0 {
-                eprintln!("  {name} {done}/{total} {} ({}): MPJPE {:.1} cm, contact F1 {:.2}, success {}, {:.1} s", last.id, last.category, last.mpjpe_cm, last.contact.f1(), last.success.success, last.seconds);
-            }
-        })?;
-        Ok((name, method.describe(), run))
-    };
+    let evaluate =
+        |spec: &MethodSpec| -> Result<(String, String, giraf::eval::protocol::MethodRun)> {
+            let name = spec.name.clone();
+            let method = Method::load(spec.clone(), &device)?;
+            eprintln!("method {name}: {}", method.describe());
+            let run = run_method(
+                &method,
+                &body,
+                &cases,
+                &geometries,
+                &text,
+                &options,
+                &device,
+                &mut |done, total, last| {
+                    if done == total || done % 10 == 0 {
+                        eprintln!("  {name} {done}/{total} {} ({}): MPJPE {:.1} cm, contact F1 {:.2}, success {}, {:.1} s", last.id, last.category, last.mpjpe_cm, last.contact.f1(), last.success.success, last.seconds);
+                    }
+                },
+            )?;
+            Ok((name, method.describe(), run))
+        };
     let runs = in_parallel(&specs, a.jobs, evaluate)?;
     for (name, model, run) in runs {
-        summaries.push(giraf::eval::results::MethodSummary { model, ..summarize(&name, &run.scores) });
+        summaries
+            .push(giraf::eval::results::MethodSummary { model, ..summarize(&name, &run.scores) });
         all_samples.push((name.clone(), run.scores));
         clips.push((name, run.clips));
     }
@@ -146,7 +189,8 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
     if wanted && seen_clips < giraf::eval::metrics::R_PRECISION_BATCH {
         eprintln!("note: {seen_clips} clips of seen categories are too few for R-precision (batches of {}); skipping the text–motion metrics", giraf::eval::metrics::R_PRECISION_BATCH);
     }
-    let evaluator_dir = (wanted && seen_clips >= giraf::eval::metrics::R_PRECISION_BATCH).then_some(&a.evaluator);
+    let evaluator_dir =
+        (wanted && seen_clips >= giraf::eval::metrics::R_PRECISION_BATCH).then_some(&a.evaluator);
     let evaluator_json = match evaluator_dir {
         Some(dir) => {
             let ev = giraf::eval::evaluator::Evaluator::load(dir, &device)?;
@@ -157,25 +201,62 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
             let text_emb = ev.embed_texts(&text_seen)?;
             // Clips with the same text share an id (the corpus's templates repeat).
             let mut ids: Vec<&str> = Vec::new();
-            let text_ids: Vec<usize> = seen.iter().map(|&i| {
-                let t = cases[i].gt.text.as_str();
-                ids.iter().position(|x| *x == t).unwrap_or_else(|| { ids.push(t); ids.len() - 1 })
-            }).collect();
-            let gt_motion = ev.embed_motions(&body.skeleton, &seen.iter().map(|&i| &cases[i].gt).collect::<Vec<_>>())?;
-            ground_truth.retrieval = Some(giraf::eval::protocol::retrieval(&text_emb, &gt_motion, &text_ids, &gt_motion, a.seed)?);
+            let text_ids: Vec<usize> = seen
+                .iter()
+                .map(|&i| {
+                    let t = cases[i].gt.text.as_str();
+                    ids.iter().position(|x| *x == t).unwrap_or_else(|| {
+                        ids.push(t);
+                        ids.len() - 1
+                    })
+                })
+                .collect();
+            let gt_motion = ev.embed_motions(
+                &body.skeleton,
+                &seen.iter().map(|&i| &cases[i].gt).collect::<Vec<_>>(),
+            )?;
+            ground_truth.retrieval = Some(giraf::eval::protocol::retrieval(
+                &text_emb, &gt_motion, &text_ids, &gt_motion, a.seed,
+            )?);
             for ((_, method_clips), summary) in clips.iter().zip(summaries.iter_mut()) {
-                let picked: Vec<&giraf::data::sequence::MotionSequence> = seen.iter().flat_map(|&i| (0..a.samples).map(move |s| i * a.samples + s)).map(|k| &method_clips[k]).collect();
-                let texts: Vec<Vec<f32>> = text_emb.iter().flat_map(|t| std::iter::repeat_n(t.clone(), a.samples)).collect();
-                let ids: Vec<usize> = text_ids.iter().flat_map(|&t| std::iter::repeat_n(t, a.samples)).collect();
+                let picked: Vec<&giraf::data::sequence::MotionSequence> = seen
+                    .iter()
+                    .flat_map(|&i| (0..a.samples).map(move |s| i * a.samples + s))
+                    .map(|k| &method_clips[k])
+                    .collect();
+                let texts: Vec<Vec<f32>> = text_emb
+                    .iter()
+                    .flat_map(|t| std::iter::repeat_n(t.clone(), a.samples))
+                    .collect();
+                let ids: Vec<usize> =
+                    text_ids.iter().flat_map(|&t| std::iter::repeat_n(t, a.samples)).collect();
                 let motion = ev.embed_motions(&body.skeleton, &picked)?;
-                summary.retrieval = Some(giraf::eval::protocol::retrieval(&texts, &motion, &ids, &gt_motion, a.seed)?);
+                summary.retrieval = Some(giraf::eval::protocol::retrieval(
+                    &texts, &motion, &ids, &gt_motion, a.seed,
+                )?);
             }
-            let report: serde_json::Value = serde_json::from_slice(&giraf::error::read_file(dir.join(giraf::eval::evaluator::REPORT_FILE))?).map_err(|e| Error::invalid(format!("{}: {e}", dir.display())))?;
-            Some(serde_json::json!({ "dir": dir.display().to_string(), "parameters": report["parameters"], "steps": report["steps"], "test": report["test"] }))
+            let report: serde_json::Value = serde_json::from_slice(&giraf::error::read_file(
+                dir.join(giraf::eval::evaluator::REPORT_FILE),
+            )?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", dir.display())))?;
+            Some(
+                serde_json::json!({ "dir": dir.display().to_string(), "parameters": report["parameters"], "steps": report["steps"], "test": report["test"] }),
+            )
         }
         None => None,
     };
-    let command = format!("giraf eval --data {} --split {} --methods {} --samples {}{}{}", data.display(), a.split, a.methods.join(","), a.samples, a.steps.map_or(String::new(), |s| format!(" --steps {s}")), a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}")) + &a.dno_config.as_ref().map_or(String::new(), |p| format!(" --dno-config {}", p.display()))
+    let command = format!(
+        "giraf eval --data {} --split {} --methods {} --samples {}{}{}",
+        data.display(),
+        a.split,
+        a.methods.join(","),
+        a.samples,
+        a.steps.map_or(String::new(), |s| format!(" --steps {s}")),
+        a.max_sequences.map_or(String::new(), |n| format!(" --max-sequences {n}"))
+    ) + &a.dno_iterations.map_or(String::new(), |n| format!(" --dno-iterations {n}"))
+        + &a.dno_config
+            .as_ref()
+            .map_or(String::new(), |p| format!(" --dno-config {}", p.display()))
         + &a.reference.as_ref().map_or(String::new(), |r| format!(" --reference {r}"))
         + if a.append { " --append" } else { "" };
     let report = ResultsReport {
@@ -192,7 +273,12 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
         None => report,
     };
     std::fs::create_dir_all(&a.out).map_err(|e| Error::io(a.out.display().to_string(), e))?;
-    giraf::error::write_file(&json_path, serde_json::to_string_pretty(&report).map_err(|e| Error::invalid(e.to_string()))?.as_bytes())?;
+    giraf::error::write_file(
+        &json_path,
+        serde_json::to_string_pretty(&report)
+            .map_err(|e| Error::invalid(e.to_string()))?
+            .as_bytes(),
+    )?;
     giraf::error::write_file(&a.results_md, markdown(&report, a.reference.as_deref()).as_bytes())?;
     println!("wrote {} and {}", json_path.display(), a.results_md.display());
     for m in &report.methods {

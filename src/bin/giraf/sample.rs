@@ -71,16 +71,24 @@ impl SamplingArgs {
             }
             return Request::parse(&giraf::error::read_file(path)?, &path.display().to_string());
         }
-        let (prompt, object) = (self.prompt.clone().unwrap_or_default(), self.object.clone().unwrap_or_default());
+        let (prompt, object) =
+            (self.prompt.clone().unwrap_or_default(), self.object.clone().unwrap_or_default());
         if prompt.trim().is_empty() {
             return Err(Error::invalid("--prompt is empty"));
         }
         let [x, z, yaw_deg] = parse_placement(&self.placement)?;
         let start_pose = match &self.start_pose {
-            Some(p) => Some(serde_json::from_slice::<StartPose>(&giraf::error::read_file(p)?).map_err(|e| Error::invalid(format!("start pose {}: {e}", p.display())))?),
+            Some(p) => Some(
+                serde_json::from_slice::<StartPose>(&giraf::error::read_file(p)?)
+                    .map_err(|e| Error::invalid(format!("start pose {}: {e}", p.display())))?,
+            ),
             None => None,
         };
-        let dno = if dno.dno || dno.dno_config.is_some() || dno.dno_iterations.is_some() { Some(dno_config(dno.dno_config.as_deref(), dno.dno_iterations, self.steps)?) } else { None };
+        let dno = if dno.dno || dno.dno_config.is_some() || dno.dno_iterations.is_some() {
+            Some(dno_config(dno.dno_config.as_deref(), dno.dno_iterations, self.steps)?)
+        } else {
+            None
+        };
         let r = Request {
             prompt,
             object,
@@ -102,9 +110,15 @@ impl SamplingArgs {
 
 /// The DNO config of a `giraf sample` run: the file's (or the defaults), with the stage
 /// iterations and the final DDIM steps overridden from the command line.
-pub fn dno_config(path: Option<&Path>, iterations: Option<usize>, steps: Option<usize>) -> Result<giraf::dno::DnoConfig> {
+pub fn dno_config(
+    path: Option<&Path>,
+    iterations: Option<usize>,
+    steps: Option<usize>,
+) -> Result<giraf::dno::DnoConfig> {
     let mut c = match path {
-        Some(p) => giraf::dno::DnoConfig::parse(&giraf::error::read_file(p)?, &p.display().to_string())?,
+        Some(p) => {
+            giraf::dno::DnoConfig::parse(&giraf::error::read_file(p)?, &p.display().to_string())?
+        }
         None => giraf::dno::DnoConfig::default(),
     };
     if let Some(n) = iterations {
@@ -118,22 +132,39 @@ pub fn dno_config(path: Option<&Path>, iterations: Option<usize>, steps: Option<
 }
 
 fn parse_placement(s: &str) -> Result<[f32; 3]> {
-    let v: Vec<f32> = s.split(',').map(|x| x.trim().parse::<f32>()).collect::<std::result::Result<_, _>>().map_err(|_| Error::invalid(format!("--placement {s:?}: expected three numbers x,z,yaw_deg")))?;
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| {
+            Error::invalid(format!("--placement {s:?}: expected three numbers x,z,yaw_deg"))
+        })?;
     match v[..] {
         [x, z, yaw] if v.iter().all(|c| c.is_finite()) => Ok([x, z, yaw]),
         [_, _, _] => Err(Error::invalid(format!("--placement {s:?}: x,z,yaw_deg must be finite"))),
-        _ => Err(Error::invalid(format!("--placement {s:?}: expected three numbers x,z,yaw_deg, got {}", v.len()))),
+        _ => Err(Error::invalid(format!(
+            "--placement {s:?}: expected three numbers x,z,yaw_deg, got {}",
+            v.len()
+        ))),
     }
 }
 
 /// Samples `request` with the bundle in `model`; writes the .glb, the motion JSON beside it
 /// (with the request) and, with `rows_out`, the normalised rows as a browser-test reference.
-pub fn run(request: &Request, model: &Path, body: &Path, out: &Path, rows_out: Option<&Path>) -> Result<()> {
+pub fn run(
+    request: &Request,
+    model: &Path,
+    body: &Path,
+    out: &Path,
+    rows_out: Option<&Path>,
+) -> Result<()> {
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;
-    let body = giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
+    let body =
+        giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
     let p = model.join("start_pose.json");
-    let standing = giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+    let standing =
+        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
     let scene = request.scene(&standing, &[])?;
     let mut opts = request.options(&bundle)?;
     let prompt = request.prompt();
@@ -145,12 +176,24 @@ pub fn run(request: &Request, model: &Path, body: &Path, out: &Path, rows_out: O
     let t1 = std::time::Instant::now();
     let mut dno_report = serde_json::Value::Null;
     let rows = match &request.dno {
-        None => sample_clip(&bundle, &prepared, &opts, &device)?.into_data().try_to_vec::<f32>().map_err(|e| Error::invalid(format!("{e:?}")))?,
+        None => sample_clip(&bundle, &prepared, &opts, &device)?
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| Error::invalid(format!("{e:?}")))?,
         Some(config) => {
             let total = config.total_iterations();
-            let r = giraf::dno::refine(&bundle, &body, &scene, &prepared, &opts, config.clone(), &device, |it| {
-                eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
-            })?;
+            let r = giraf::dno::refine(
+                &bundle,
+                &body,
+                &scene,
+                &prepared,
+                &opts,
+                config.clone(),
+                &device,
+                |it| {
+                    eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
+                },
+            )?;
             println!(
                 "DNO: {total} iterations, {:.2} s each; contact {:.5} → {:.5} m², collision {:.6} → {:.6} m, smooth {:.5} → {:.5} m (plain sample vs refined, {} DDIM steps)",
                 r.seconds_per_iteration, r.before[0], r.after[0], r.before[1], r.after[1], r.before[2], r.after[2], config.final_steps.unwrap_or(config.ddim_steps)
@@ -164,7 +207,11 @@ pub fn run(request: &Request, model: &Path, body: &Path, out: &Path, rows_out: O
     if let Some(path) = rows_out {
         // The request with the model's defaults written out, so the reference does not change
         // meaning when the defaults do.
-        let explicit = Request { steps: Some(opts.sample_steps), guidance: Some(opts.guidance_scale), ..request.clone() };
+        let explicit = Request {
+            steps: Some(opts.sample_steps),
+            guidance: Some(opts.guidance_scale),
+            ..request.clone()
+        };
         let reference = serde_json::json!({
             "request": explicit,
             "width": bundle.config.denoiser.layout().width(),

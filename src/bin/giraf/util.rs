@@ -40,7 +40,14 @@ impl Progress {
         self.last.set(secs);
         let rate = done as f64 / secs.max(1e-9);
         let eta = if rate > 0.0 { (total - done) as f64 / rate } else { 0.0 };
-        eprint!("\r{} [{}{}] {done}/{total}  {rate:.2}/s  eta {:02}:{:02}  ", self.label, "#".repeat(filled), " ".repeat(width - filled), (eta as u64) / 60, (eta as u64) % 60);
+        eprint!(
+            "\r{} [{}{}] {done}/{total}  {rate:.2}/s  eta {:02}:{:02}  ",
+            self.label,
+            "#".repeat(filled),
+            " ".repeat(width - filled),
+            (eta as u64) / 60,
+            (eta as u64) % 60
+        );
         if done == total {
             eprintln!();
         }
@@ -48,7 +55,11 @@ impl Progress {
 }
 
 /// `f` over `items`, at most `jobs` at once, each on its own thread; results in item order.
-pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) -> Result<R> + Sync) -> Result<Vec<R>> {
+pub fn in_parallel<T: Sync, R: Send>(
+    items: &[T],
+    jobs: usize,
+    f: impl Fn(&T) -> Result<R> + Sync,
+) -> Result<Vec<R>> {
     if jobs == 0 {
         return Err(Error::invalid("--jobs must be at least 1"));
     }
@@ -56,7 +67,12 @@ pub fn in_parallel<T: Sync, R: Send>(items: &[T], jobs: usize, f: impl Fn(&T) ->
     for chunk in items.chunks(jobs) {
         let done: Vec<Result<R>> = std::thread::scope(|scope| {
             let handles: Vec<_> = chunk.iter().map(|item| scope.spawn(|| f(item))).collect();
-            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| Err(Error::invalid("a worker thread panicked")))).collect()
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join().unwrap_or_else(|_| Err(Error::invalid("a worker thread panicked")))
+                })
+                .collect()
         });
         for r in done {
             out.push(r?);
