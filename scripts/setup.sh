@@ -66,6 +66,10 @@ giraf_need_debs() {
 giraf_need_wasm_target() {
     rustup target list --installed | grep -qx "$GIRAF_WASM_TARGET" \
         || rustup target add "$GIRAF_WASM_TARGET"
+    # The test command checks formatting and lints.
+    for c in rustfmt clippy; do
+        rustup component list --installed | grep -q "^$c" || rustup component add "$c"
+    done
 }
 
 # The wasm-bindgen crate version in Cargo.lock; the CLI must match it exactly.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Run the whole test suite: native cargo tests, the release wasm build, the page build, then the
+# Run the whole test suite: rustfmt, native cargo tests, clippy, the release wasm build, the page build, then the
 # node tests (Khronos glTF validator on the assets, the page in headless Chromium over WebGPU).
 # Idempotent: installs only what is missing (Debian chromium + mesa-vulkan-drivers, wasm target,
 # wasm-bindgen-cli, npm packages, the anny wheel). Exits non-zero on the first failure.
@@ -19,8 +19,10 @@ if [ "${CI:-}" = true ]; then
     # only slow a cold build down (same opt-levels and debug assertions as a local `cargo test`).
     export CARGO_PROFILE_DEV_DEBUG=line-tables-only CARGO_INCREMENTAL=0
 fi
+giraf_step "rustfmt (rustfmt.toml)" cargo fmt --check
 giraf_step "cargo test (native, all targets)" cargo test --all-targets
 giraf_step "cargo test --doc" cargo test --doc
+giraf_step "clippy (native, all targets, warnings are errors)" cargo clippy --all-targets -- -D warnings
 giraf_step "wasm build (release) + wasm-bindgen" giraf_build_wasm
 giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings

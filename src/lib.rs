@@ -17,6 +17,9 @@
 //! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
 //! - `bench` (native): sampling and training timings, ours beside a PyTorch replica.
+// Joint, leg and hand indices address several parallel arrays at once; an index loop reads
+// truer than a zip of iterators there.
+#![allow(clippy::needless_range_loop)]
 #[cfg(not(target_arch = "wasm32"))]
 pub mod bench;
 pub mod body;

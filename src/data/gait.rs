@@ -698,8 +698,7 @@ pub fn relaxed_arm(
         } else {
             finger_curl * (1.0 + 0.25 * (finger as f32 - 1.0).max(0.0) / 2.0)
         };
-        let spread =
-            [0.05, 0.0, -0.1, -0.05, 0.0][finger] * if hand == Hand::Left { 1.0 } else { 1.0 };
+        let spread = [0.05, 0.0, -0.1, -0.05, 0.0][finger];
         set_finger(rig, limits, pose, hand, finger, c.min(1.0), spread);
     }
 }

@@ -142,6 +142,7 @@ impl Default for CcdSettings {
 /// reach, not do it). If `end_world_rotation` is given, the effector's joint is held at that world
 /// rotation (within its limits) throughout — a hand that must keep its grasp orientation.
 /// Returns the final distance to the target.
+#[allow(clippy::too_many_arguments)]
 pub fn solve_ccd(
     rig: &Rig,
     limits: &JointLimits,

@@ -479,6 +479,7 @@ fn horizontal(a: Vec3, b: Vec3) -> f32 {
 }
 
 /// Measures one sequence.
+#[allow(clippy::too_many_arguments)]
 fn measure_one(
     body: &Body,
     rig: &Rig,
@@ -1344,17 +1345,14 @@ mod tests {
             r.options = whole.options;
             // Hours are f64 sums whose rounding depends on the merge order.
             fn strip(v: &mut serde_json::Value) {
-                match v {
-                    serde_json::Value::Object(m) => {
-                        for (k, x) in m.iter_mut() {
-                            if k == "hours" {
-                                *x = (x.as_f64().unwrap() * 1e9).round().into();
-                            } else {
-                                strip(x);
-                            }
+                if let serde_json::Value::Object(m) = v {
+                    for (k, x) in m.iter_mut() {
+                        if k == "hours" {
+                            *x = (x.as_f64().unwrap() * 1e9).round().into();
+                        } else {
+                            strip(x);
                         }
                     }
-                    _ => {}
                 }
             }
             let mut a = serde_json::to_value(&*r).unwrap();

@@ -251,7 +251,7 @@ mod tests {
         let q: Vec<f32> = (0..b * t * w).map(|i| ((i * 13) % 7) as f32 * 0.2).collect();
         let valid = vec![1.0f32, 1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
         let inter = vec![1.0f32, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0];
-        let has = vec![1.0f32, 0.0, 1.0, 1.0];
+        let has = [1.0f32, 0.0, 1.0, 1.0];
         let dot = |a: &[f32], m: &[f32]| a.iter().zip(m).map(|(x, y)| x * y).sum::<f32>();
         let has_frames: Vec<f32> = (0..b * t).map(|i| has[i / t]).collect();
         let inter_obj: Vec<f32> = inter.iter().zip(&has_frames).map(|(a, h)| a * h).collect();

@@ -203,6 +203,7 @@ pub struct Refined {
 
 /// Native convenience: runs every iteration (synchronous reads), then regenerates.
 #[cfg(not(target_arch = "wasm32"))]
+#[allow(clippy::too_many_arguments)]
 pub fn refine(
     bundle: &ModelBundle,
     body: &Body,

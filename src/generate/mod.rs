@@ -652,7 +652,7 @@ pub fn finish(
 ) -> Result<Generated> {
     let d = &bundle.config.denoiser;
     let layout = d.layout();
-    if rows.is_empty() || rows.len() % layout.width() != 0 {
+    if rows.is_empty() || !rows.len().is_multiple_of(layout.width()) {
         return Err(Error::invalid(format!(
             "generated rows: {} values is not a multiple of {}",
             rows.len(),
@@ -790,6 +790,80 @@ pub fn motion_json(g: &Generated, scene: &Scene, seed: u64) -> serde_json::Value
         "object_state": s.object_states,
         "model_frames": g.frames.iter().map(|f| serde_json::json!({ "locomotion": f.locomotion, "effectors": f.effectors.iter().map(|e| e.to_array()).collect::<Vec<_>>(), "contacts": f.contacts })).collect::<Vec<_>>(),
     })
+}
+
+/// Reads a motion written by [`motion_json`] back into a sequence (and its catalog object).
+pub fn motion_from_json(
+    bytes: &[u8],
+    source: &str,
+) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
+    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
+    if v["format"] != "giraf-motion-v1" {
+        return Err(bad(format!("format {}, expected \"giraf-motion-v1\"", v["format"])));
+    }
+    let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone())
+        .map_err(|e| bad(format!("root_translation: {e}")))?;
+    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone())
+        .map_err(|e| bad(format!("rotations_6d: {e}")))?;
+    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone())
+        .map_err(|e| bad(format!("object_state: {e}")))?;
+    if root.is_empty() || root.len() != rot.len() {
+        return Err(bad(format!(
+            "{} root translations and {} rotation frames",
+            root.len(),
+            rot.len()
+        )));
+    }
+    let n = crate::skeleton::joints::NUM_JOINTS;
+    let mut poses = Vec::with_capacity(root.len());
+    for (i, (t, r)) in root.iter().zip(&rot).enumerate() {
+        if r.len() != n * 6 || r.iter().chain(t).any(|x| !x.is_finite()) {
+            return Err(bad(format!(
+                "frame {i}: need {} finite 6D values and a finite root",
+                n * 6
+            )));
+        }
+        poses.push(Pose {
+            root_translation: Vec3::from_array(*t),
+            rotations: (0..n)
+                .map(|j| crate::skeleton::matrix_from_6d(r[j * 6..j * 6 + 6].try_into().unwrap()))
+                .collect(),
+        });
+    }
+    let (object, spec_placement) = match v.get("object").filter(|o| !o.is_null()) {
+        Some(o) => {
+            let spec: ObjectSpec = serde_json::from_value(o["spec"].clone())
+                .map_err(|e| bad(format!("object.spec: {e}")))?;
+            let placement: crate::object::Placement =
+                serde_json::from_value(o["placement"].clone())
+                    .map_err(|e| bad(format!("object.placement: {e}")))?;
+            (Some(spec.build_catalog(placement)?), Some((spec, placement)))
+        }
+        None => (None, None),
+    };
+    let f = poses.len();
+    let seq = MotionSequence {
+        id: source.to_string(),
+        fps: v["fps"].as_f64().unwrap_or(FPS as f64) as f32,
+        poses,
+        object_states: if object.is_some() { states } else { Vec::new() },
+        object: spec_placement,
+        text: v["prompt"].as_str().unwrap_or("").to_string(),
+        action: Action::Locomotion,
+        hands: HandUse::None,
+        hand_contact: vec![[false; 2]; f],
+        foot_contact: vec![[false; 2]; f],
+        segments: Vec::new(),
+        provenance: Provenance {
+            generator: "giraf sample".into(),
+            seed: v["seed"].as_u64().unwrap_or(0),
+            parent: None,
+            detail: String::new(),
+        },
+    };
+    seq.validate()?;
+    Ok((seq, object))
 }
 
 #[cfg(test)]
@@ -1062,78 +1136,4 @@ pub(crate) mod tests {
             read_start_pose(start_pose_json(&s.start_pose).to_string().as_bytes(), "p").unwrap();
         assert!(back.root_translation.distance(s.start_pose.root_translation) < 1e-6);
     }
-}
-
-/// Reads a motion written by [`motion_json`] back into a sequence (and its catalog object).
-pub fn motion_from_json(
-    bytes: &[u8],
-    source: &str,
-) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
-    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
-    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
-    if v["format"] != "giraf-motion-v1" {
-        return Err(bad(format!("format {}, expected \"giraf-motion-v1\"", v["format"])));
-    }
-    let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone())
-        .map_err(|e| bad(format!("root_translation: {e}")))?;
-    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone())
-        .map_err(|e| bad(format!("rotations_6d: {e}")))?;
-    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone())
-        .map_err(|e| bad(format!("object_state: {e}")))?;
-    if root.is_empty() || root.len() != rot.len() {
-        return Err(bad(format!(
-            "{} root translations and {} rotation frames",
-            root.len(),
-            rot.len()
-        )));
-    }
-    let n = crate::skeleton::joints::NUM_JOINTS;
-    let mut poses = Vec::with_capacity(root.len());
-    for (i, (t, r)) in root.iter().zip(&rot).enumerate() {
-        if r.len() != n * 6 || r.iter().chain(t).any(|x| !x.is_finite()) {
-            return Err(bad(format!(
-                "frame {i}: need {} finite 6D values and a finite root",
-                n * 6
-            )));
-        }
-        poses.push(Pose {
-            root_translation: Vec3::from_array(*t),
-            rotations: (0..n)
-                .map(|j| crate::skeleton::matrix_from_6d(r[j * 6..j * 6 + 6].try_into().unwrap()))
-                .collect(),
-        });
-    }
-    let (object, spec_placement) = match v.get("object").filter(|o| !o.is_null()) {
-        Some(o) => {
-            let spec: ObjectSpec = serde_json::from_value(o["spec"].clone())
-                .map_err(|e| bad(format!("object.spec: {e}")))?;
-            let placement: crate::object::Placement =
-                serde_json::from_value(o["placement"].clone())
-                    .map_err(|e| bad(format!("object.placement: {e}")))?;
-            (Some(spec.build_catalog(placement)?), Some((spec, placement)))
-        }
-        None => (None, None),
-    };
-    let f = poses.len();
-    let seq = MotionSequence {
-        id: source.to_string(),
-        fps: v["fps"].as_f64().unwrap_or(FPS as f64) as f32,
-        poses,
-        object_states: if object.is_some() { states } else { Vec::new() },
-        object: spec_placement,
-        text: v["prompt"].as_str().unwrap_or("").to_string(),
-        action: Action::Locomotion,
-        hands: HandUse::None,
-        hand_contact: vec![[false; 2]; f],
-        foot_contact: vec![[false; 2]; f],
-        segments: Vec::new(),
-        provenance: Provenance {
-            generator: "giraf sample".into(),
-            seed: v["seed"].as_u64().unwrap_or(0),
-            parent: None,
-            detail: String::new(),
-        },
-    };
-    seq.validate()?;
-    Ok((seq, object))
 }

@@ -156,7 +156,7 @@ impl DenoiserConfig {
         if self.d_model == 0 || self.n_layers == 0 || self.n_heads == 0 || self.d_ff == 0 {
             return bad("d_model, n_layers, n_heads and d_ff must be positive".into());
         }
-        if self.d_model % self.n_heads != 0 {
+        if !self.d_model.is_multiple_of(self.n_heads) {
             return bad(format!(
                 "n_heads {} does not divide d_model {}",
                 self.n_heads, self.d_model

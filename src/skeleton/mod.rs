@@ -4,6 +4,7 @@
 pub mod forward_kinematics;
 pub mod joints;
 pub mod rotation6d;
+#[allow(clippy::module_inception)] // skeleton::skeleton: the type's file, beside joints and FK
 pub mod skeleton;
 pub mod skinning;
 

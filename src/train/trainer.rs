@@ -444,7 +444,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         history.wall_secs = wall_before + session.elapsed().as_secs_f64();
         let out_of_time = time_limit_secs.is_some_and(|l| session.elapsed().as_secs_f64() >= l);
         let last = history.step == end || out_of_time;
-        if history.step % config.log_every == 0 || last {
+        if history.step.is_multiple_of(config.log_every) || last {
             let rate = windows_since as f64 / window_start.elapsed().as_secs_f64().max(1e-9);
             let left =
                 (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
@@ -465,7 +465,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             windows_since = 0;
             loss_since = (0.0, 0);
         }
-        if history.step % config.val_every == 0 || history.step == config.steps {
+        if history.step.is_multiple_of(config.val_every) || history.step == config.steps {
             let v = validation_loss(
                 &shipped(&model, ema.as_ref()),
                 &val_ds,
@@ -477,7 +477,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             history.val_loss.push((history.step, v));
             log(&format!("step {} validation loss {v:.4}", history.step));
         }
-        if history.step % config.checkpoint_every == 0 || last {
+        if history.step.is_multiple_of(config.checkpoint_every) || last {
             save_checkpoint(&out, &model, ema.as_ref(), &optim, &history, &model_config, &stats)?;
         }
         if out_of_time {

@@ -160,7 +160,7 @@ pub fn heights(
             .filter_map(|&h| samples.iter().find(|s| s.handle_height_m == h))
             .map(|s| (s.clip.clone(), Some(s.object.clone())))
             .collect();
-        giraf::data::preview::write_contact_sheet(&sheet_path(name), &body, &sheet, 8, (120, 120))?;
+        giraf::data::preview::write_contact_sheet(sheet_path(name), &body, &sheet, 8, (120, 120))?;
     }
     let mut table: Vec<(String, Vec<SweepScore>)> = Vec::new();
     // NAME → the NAME=DIR it was given as, for the merged "regenerate with" line.

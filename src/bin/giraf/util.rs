@@ -32,7 +32,7 @@ impl Progress {
 
     pub fn update(&self, done: usize, total: usize) {
         let width = 30;
-        let filled = if total == 0 { width } else { done * width / total };
+        let filled = (done * width).checked_div(total).unwrap_or(width);
         let secs = self.started.elapsed().as_secs_f64();
         if done != total && secs - self.last.get() < 0.25 {
             return;
