@@ -1,4 +1,4 @@
-//! The text–motion evaluator of issue #7: a motion encoder and a text head that map a motion and
+//! The text–motion evaluator: a motion encoder and a text head that map a motion and
 //! its description to nearby points on the unit sphere, in the role of Guo et al. 2022's T2M
 //! evaluator. R-precision, FID, diversity and the multimodal distance
 //! ([`super::metrics`]) are computed on its embeddings; [`super::evaluator_train`] trains it

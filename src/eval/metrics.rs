@@ -1,4 +1,4 @@
-//! The metric maths of the paper's evaluation (issue #7), as pure functions on plain arrays so
+//! The metric maths of the paper's evaluation, as pure functions on plain arrays so
 //! the evaluator, the baselines and the tests can call them without a model. Units follow the
 //! crate: positions and distances come in metres and are reported in centimetres. The exact
 //! definitions, thresholds and zero-denominator conventions are in docs/metrics.md.

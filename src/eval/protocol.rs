@@ -1,4 +1,4 @@
-//! The evaluation protocol of the paper's tables (issue #7). Every test sequence with an object is
+//! The evaluation protocol of the paper's tables. Every test sequence with an object is
 //! generated again by each method from *its own* start: the recorded first frame's pose, the
 //! part's state in that frame, the object with its placement, and the sequence's text. The
 //! generation is compared frame by frame with the recorded continuation (reconstruction), and
