@@ -58,6 +58,8 @@ pub struct AcceptanceOptions {
     /// DDIM steps (None: the model's).
     pub steps: Option<usize>,
     pub windows: usize,
+    /// Classifier-free guidance scale (None: the model's).
+    pub guidance: Option<f32>,
     /// Prompt `i` samples with seed `seed + i`.
     pub seed: u64,
     /// Metres between the object's front and the person.
@@ -200,6 +202,7 @@ pub fn run(
         let request = Request {
             steps: options.steps,
             windows: options.windows,
+            guidance: options.guidance,
             ..prompt_request(
                 object,
                 &prompt,

@@ -180,6 +180,9 @@ enum EvalCommand {
         steps: Option<usize>,
         #[arg(long, default_value_t = 2)]
         windows: usize,
+        /// Classifier-free guidance scale (default: the model's).
+        #[arg(long)]
+        guidance: Option<f32>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Start distance in front of the object, metres.
@@ -603,6 +606,7 @@ fn run(cli: Cli) -> Result<()> {
                     out,
                     steps,
                     windows,
+                    guidance,
                     seed,
                     distance,
                     prompts,
@@ -615,6 +619,7 @@ fn run(cli: Cli) -> Result<()> {
             &out,
             steps,
             windows,
+            guidance,
             seed,
             distance,
             &prompts,
