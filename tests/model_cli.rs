@@ -465,6 +465,10 @@ fn sample_with_dno_and_bad_dno_configs() {
         .unwrap(),
     )
     .unwrap();
+    // The flags below are the fixture's request.
+    assert_eq!(reference["request"]["seed"], 3);
+    assert_eq!(reference["request"]["object"], "microwave");
+    assert_eq!(reference["request"]["distance"], 0.5);
     let glb = dir.join("d.glb");
     let out = giraf(&[
         "sample",
@@ -475,7 +479,7 @@ fn sample_with_dno_and_bad_dno_configs() {
         "--distance",
         "0.5",
         "--seed",
-        "1",
+        "3",
         "--windows",
         "1",
         "--guidance",
