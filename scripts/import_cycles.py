@@ -1,0 +1,50 @@
+#!/usr/bin/env python3
+# Import circles between modules of src/ (not the CLI, not tests, not comments):
+#   python3 scripts/import_cycles.py 1   # between top-level folders
+#   python3 scripts/import_cycles.py 2   # between files / submodules
+import re,os,sys,collections,itertools
+root='src'
+edges=collections.defaultdict(set)  # module path -> module paths used
+def modname(path):
+    p=path[len(root)+1:-3]
+    parts=p.split('/')
+    if parts[-1] in ('mod','lib'): parts=parts[:-1]
+    return '::'.join(parts) or 'crate'
+for dp,dn,fn in os.walk(root):
+    if 'bin' in dp: continue
+    for f in fn:
+        if not f.endswith('.rs'): continue
+        path=os.path.join(dp,f); m=modname(path)
+        s="\n".join(l for l in open(path).read().split("\n") if not l.strip().startswith("//"))
+        # drop test modules
+        i=s.find('#[cfg(test)]')
+        if i>=0: s=s[:i]
+        for u in re.findall(r'crate::([a-z_]+(?:::[a-z_]+)?)', s):
+            edges[m].add(u)
+level=int(sys.argv[1]) if len(sys.argv)>1 else 1
+def top(x,n): return '::'.join(x.split('::')[:n])
+g=collections.defaultdict(set)
+for a,bs in edges.items():
+    for b in bs:
+        ta,tb=top(a,level),top(b,level)
+        if ta!=tb: g[ta].add(tb)
+# find cycles of length 2 and SCCs
+idx={};low={};st=[];on=set();sccs=[];c=[0]
+def sc(v):
+    idx[v]=low[v]=c[0];c[0]+=1;st.append(v);on.add(v)
+    for w in g.get(v,()):
+        if w not in idx: sc(w);low[v]=min(low[v],low[w])
+        elif w in on: low[v]=min(low[v],idx[w])
+    if low[v]==idx[v]:
+        comp=[]
+        while True:
+            w=st.pop();on.discard(w);comp.append(w)
+            if w==v: break
+        if len(comp)>1: sccs.append(sorted(comp))
+sys.setrecursionlimit(10000)
+for v in list(g): 
+    if v not in idx: sc(v)
+print('cycles (strongly connected groups) at depth',level,':',sccs if sccs else 'none')
+for comp in sccs:
+    for a in comp:
+        print('  ',a,'->',sorted(x for x in g[a] if x in comp))
