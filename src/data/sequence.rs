@@ -46,7 +46,7 @@ impl HandUse {
 }
 
 /// What happens in a sequence (drives the text and the object-state script).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Action {
     /// Pure locomotion (no object interaction), BABEL-like.

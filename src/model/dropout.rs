@@ -53,22 +53,51 @@ pub fn dropout_mask(
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
     let site_key = mix(seed.seed ^ mix(((site.layer as u64) << 8) | site.kind as u64));
-    let mut out = Vec::with_capacity(windows * per_window);
-    for w in 0..windows {
+    let mut out = vec![0.0f32; windows * per_window];
+    if per_window == 0 {
+        return out;
+    }
+    for (w, row) in out.chunks_exact_mut(per_window).enumerate() {
         let window_key =
             mix(site_key ^ ((seed.first_window + w) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-        let mut i = 0;
-        while i < per_window {
-            let h =
-                mix(window_key.wrapping_add((i as u64 / 2).wrapping_mul(0xD1B5_4A32_D192_ED03)));
-            out.push(if (h >> 32) < threshold { scale } else { 0.0 });
-            if i + 1 < per_window {
-                out.push(if (h & 0xFFFF_FFFF) < threshold { scale } else { 0.0 });
-            }
-            i += 2;
-        }
+        fill_window(row, window_key, threshold, scale);
     }
     out
+}
+
+/// One window's mask: element `i` compares half `i % 2` of hash `i / 2`. Where the CPU has
+/// AVX-512 the loop is compiled for it (64-bit multiplies in vector registers): the masks were
+/// 4 % of a training step with the scalar loop. Both versions compute the same bits.
+fn fill_window(row: &mut [f32], key: u64, threshold: u64, scale: f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512dq") {
+        // SAFETY: the CPU has the features the function is compiled for (checked above).
+        unsafe { fill_window_avx512(row, key, threshold, scale) };
+        return;
+    }
+    fill_window_portable(row, key, threshold, scale);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
+unsafe fn fill_window_avx512(row: &mut [f32], key: u64, threshold: u64, scale: f32) {
+    fill_window_portable(row, key, threshold, scale);
+}
+
+#[inline(always)]
+fn fill_window_portable(row: &mut [f32], key: u64, threshold: u64, scale: f32) {
+    let hash = |j: usize| mix(key.wrapping_add((j as u64).wrapping_mul(0xD1B5_4A32_D192_ED03)));
+    let half = row.len() / 2;
+    let mut pairs = row.chunks_exact_mut(2);
+    for (j, pair) in pairs.by_ref().enumerate() {
+        let h = hash(j);
+        pair[0] = if (h >> 32) < threshold { scale } else { 0.0 };
+        pair[1] = if (h & 0xFFFF_FFFF) < threshold { scale } else { 0.0 };
+    }
+    if let [last] = pairs.into_remainder() {
+        let h = hash(half);
+        *last = if (h >> 32) < threshold { scale } else { 0.0 };
+    }
 }
 
 /// Applies dropout at `site` to `x` (`[B, …]`, windows along dim 0), or returns it unchanged
@@ -97,6 +126,55 @@ mod tests {
     use super::*;
 
     const SITE: DropoutSite = DropoutSite { layer: 1, kind: DropoutKind::FeedForwardInner };
+
+    /// The loop as first written (one element at a time): the vectorised fill draws the same.
+    fn reference_mask(
+        prob: f64,
+        seed: DropoutSeed,
+        site: DropoutSite,
+        windows: usize,
+        n: usize,
+    ) -> Vec<f32> {
+        let keep = 1.0 - prob;
+        let threshold = (keep * 4_294_967_296.0) as u64;
+        let scale = (1.0 / keep) as f32;
+        let site_key = mix(seed.seed ^ mix(((site.layer as u64) << 8) | site.kind as u64));
+        let mut out = Vec::new();
+        for w in 0..windows {
+            let window_key = mix(
+                site_key ^ ((seed.first_window + w) as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            );
+            let mut i = 0;
+            while i < n {
+                let h = mix(
+                    window_key.wrapping_add((i as u64 / 2).wrapping_mul(0xD1B5_4A32_D192_ED03))
+                );
+                out.push(if (h >> 32) < threshold { scale } else { 0.0 });
+                if i + 1 < n {
+                    out.push(if (h & 0xFFFF_FFFF) < threshold { scale } else { 0.0 });
+                }
+                i += 2;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn vectorised_fill_equals_the_element_loop() {
+        for (windows, n) in [(3, 1), (2, 7), (4, 64), (1, 1001), (5, 0)] {
+            let seed = DropoutSeed { seed: 11, first_window: 2 };
+            assert_eq!(
+                dropout_mask(0.1, seed, SITE, windows, n),
+                reference_mask(0.1, seed, SITE, windows, n),
+                "{windows} x {n}"
+            );
+            let mut portable = vec![0.0; n];
+            fill_window_portable(&mut portable, 77, 1 << 31, 2.0);
+            let mut dispatched = vec![0.0; n];
+            fill_window(&mut dispatched, 77, 1 << 31, 2.0);
+            assert_eq!(portable, dispatched);
+        }
+    }
 
     #[test]
     fn keeps_the_expected_share_and_scales_kept_elements() {

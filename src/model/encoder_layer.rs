@@ -100,7 +100,9 @@ impl SelfAttention {
             vec![linear_bias(&self.query), linear_bias(&self.key), linear_bias(&self.value)],
             0,
         );
-        let qkv = x.matmul(w.unsqueeze()) + bias.reshape([1, 1, 3 * d]); // [B, S, 3d]
+        // burn's `linear` folds the batch into the rows, so the weight's gradient is one
+        // `[d, B·S] × [B·S, 3d]` product; a broadcast `matmul` would make B small ones and sum.
+        let qkv = burn::tensor::module::linear(x, w, Some(bias)); // [B, S, 3d]
         let heads =
             |i: usize| qkv.clone().narrow(2, i * d, d).reshape([b, s, h, dk]).swap_dims(1, 2); // [B, h, S, dk]
         let (q, k, v) = (heads(0), heads(1), heads(2));

@@ -2,12 +2,14 @@
 //! normalised, and cut into fixed-length windows that are either *locomotion* (every frame far
 //! from the object) or *interaction* (at least one frame near it) — the two pools the
 //! homogeneous batches are drawn from.
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
 use crate::data::corpus::Manifest;
+use crate::data::sequence::Action;
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
 use crate::diffusion::{FrameCounts, LossMasks, NoiseSchedule};
 use crate::error::{Error, Result};
@@ -25,6 +27,8 @@ pub struct SequenceFeatures {
     pub rows: Vec<f32>,
     pub frames: usize,
     pub text: usize,
+    /// What the sequence shows (training can weigh its windows by it).
+    pub action: Action,
     pub object_distances: Vec<f32>,
     pub geometry: [f32; OBJECT_GEOMETRY_DIM],
     pub has_object: bool,
@@ -133,6 +137,7 @@ pub fn load_split(
                 rows,
                 frames: picked.len(),
                 text,
+                action: entry.action,
                 object_distances,
                 geometry,
                 has_object: object.is_some(),
@@ -413,6 +418,11 @@ pub struct WindowSampling {
     /// Generation always starts there — a person standing away from the object, the part at its
     /// start state — which uniform sampling draws for one window in about twenty-five.
     pub start_fraction: f64,
+    /// Relative weight of a sequence's draw by its action (missing actions weigh 1). Implies
+    /// per-sequence draws. Closing from an open start is what the model learns last: the text's
+    /// "close" is weak next to "open", which most clips show.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub action_weights: BTreeMap<Action, f64>,
 }
 
 impl WindowSampling {
@@ -423,11 +433,40 @@ impl WindowSampling {
                 self.start_fraction
             )));
         }
+        for (action, &w) in &self.action_weights {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(Error::invalid(format!(
+                    "window_sampling.action_weights.{}: {w} must be a finite weight >= 0",
+                    action.name()
+                )));
+            }
+        }
+        if !self.action_weights.is_empty() && self.action_weights.values().all(|&w| w == 0.0) {
+            return Err(Error::invalid("window_sampling.action_weights: every weight is 0"));
+        }
         Ok(())
     }
 
-    fn is_uniform(&self) -> bool {
-        !self.per_sequence && self.start_fraction == 0.0
+    pub fn is_uniform(&self) -> bool {
+        !self.per_sequence && self.start_fraction == 0.0 && self.action_weights.is_empty()
+    }
+
+    /// Cumulative draw weights of `ds.interaction_runs`; `None` when every run weighs alike.
+    fn run_weights(&self, ds: &WindowDataset) -> Option<Vec<f64>> {
+        if self.action_weights.is_empty() {
+            return None;
+        }
+        let mut total = 0.0;
+        let cumulative = ds
+            .interaction_runs
+            .iter()
+            .map(|run| {
+                let seq = &ds.sequences[ds.interaction_windows[run.start].0 as usize];
+                total += self.action_weights.get(&seq.action).copied().unwrap_or(1.0);
+                total
+            })
+            .collect();
+        (total > 0.0).then_some(cumulative)
     }
 }
 
@@ -454,14 +493,22 @@ pub fn draw_training_windows(
                 .collect(),
         );
     }
+    let weights = sampling.run_weights(ds);
     let windows = (0..batch_size)
         .map(|_| {
-            let run = &ds.interaction_runs[rng.below(ds.interaction_runs.len() as u64) as usize];
+            let r = match &weights {
+                Some(cumulative) => {
+                    let u = rng.next_f64() * cumulative[cumulative.len() - 1];
+                    cumulative.partition_point(|&c| c <= u).min(cumulative.len() - 1)
+                }
+                None => rng.below(ds.interaction_runs.len() as u64) as usize,
+            };
+            let run = &ds.interaction_runs[r];
             let first = ds.interaction_windows[run.start];
             if rng.next_f64() < sampling.start_fraction {
                 // The sequence's own first frame, even when its first window is all walking.
                 (first.0, 0)
-            } else if sampling.per_sequence {
+            } else if sampling.per_sequence || weights.is_some() {
                 ds.interaction_windows[run.start + rng.below(run.len() as u64) as usize]
             } else {
                 ds.interaction_windows[rng.below(ds.interaction_windows.len() as u64) as usize]
@@ -511,9 +558,13 @@ mod tests {
         };
         let (seq0, _) = count(&WindowSampling::default());
         assert!(seq0 < 0.03, "uniform over windows: {seq0}");
-        let (seq0, _) = count(&WindowSampling { per_sequence: true, start_fraction: 0.0 });
+        let (seq0, _) = count(&WindowSampling { per_sequence: true, ..Default::default() });
         assert!((seq0 - 0.5).abs() < 0.05, "per sequence: {seq0}");
-        let (_, starts) = count(&WindowSampling { per_sequence: true, start_fraction: 0.3 });
+        let (_, starts) = count(&WindowSampling {
+            per_sequence: true,
+            start_fraction: 0.3,
+            ..Default::default()
+        });
         // 0.3 drawn as starts, plus sequence 1's own first window now and then.
         assert!((0.27..0.36).contains(&starts), "start share {starts}");
         let (mut a, mut b) = (SplitMix64::new(1), SplitMix64::new(1));
@@ -522,6 +573,61 @@ mod tests {
             draw_windows(&ds, 8, 0.5, &mut b)
         );
         assert!(WindowSampling { start_fraction: 1.5, ..Default::default() }.validate().is_err());
+    }
+
+    /// Action weights scale a sequence's share of the draws; bad weights are refused.
+    #[test]
+    fn action_weights_scale_draws() {
+        let seq = |action| SequenceFeatures {
+            id: String::new(),
+            rows: Vec::new(),
+            frames: 40,
+            text: 0,
+            action,
+            object_distances: Vec::new(),
+            geometry: [0.0; OBJECT_GEOMETRY_DIM],
+            has_object: true,
+        };
+        let ds = WindowDataset {
+            layout: MotionLayout::new(2),
+            window_frames: 4,
+            sequences: vec![seq(Action::Open), seq(Action::Close), seq(Action::Open)],
+            texts: Vec::new(),
+            locomotion_windows: Vec::new(),
+            interaction_windows: vec![(0, 4), (1, 4), (1, 8), (2, 4)],
+            interaction_runs: vec![0..1, 1..3, 3..4],
+        };
+        let sampling = WindowSampling {
+            action_weights: [(Action::Close, 4.0)].into_iter().collect(),
+            ..Default::default()
+        };
+        sampling.validate().unwrap();
+        let mut rng = SplitMix64::new(3);
+        let (mut close, mut n) = (0, 0);
+        for _ in 0..400 {
+            let (_, ws) = draw_training_windows(&ds, 16, 1.0, &sampling, &mut rng);
+            for w in ws {
+                assert!(ds.interaction_windows.contains(&w));
+                close += (w.0 == 1) as usize;
+                n += 1;
+            }
+        }
+        // Weights 1 : 4 : 1.
+        let share = close as f64 / n as f64;
+        assert!((share - 4.0 / 6.0).abs() < 0.03, "close share {share}");
+        let bad = |w: f64| WindowSampling {
+            action_weights: [(Action::Close, w)].into_iter().collect(),
+            ..Default::default()
+        };
+        assert!(bad(-1.0).validate().is_err());
+        assert!(bad(f64::NAN).validate().is_err());
+        assert!(bad(0.0).validate().is_err());
+        let json = r#"{"action_weights": {"close": 2.5}}"#;
+        let parsed: WindowSampling = serde_json::from_str(json).unwrap();
+        assert_eq!(parsed.action_weights[&Action::Close], 2.5);
+        assert!(
+            serde_json::from_str::<WindowSampling>(r#"{"action_weights": {"shut": 1}}"#).is_err()
+        );
     }
 
     #[test]

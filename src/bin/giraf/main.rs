@@ -17,6 +17,9 @@ use data::DataCommand;
 use protocol::ProtocolArgs;
 use util::{load_body, training_device};
 
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(
     name = "giraf",
