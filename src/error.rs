@@ -47,7 +47,10 @@ pub fn read_file(path: impl AsRef<std::path::Path>) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path.display().to_string(), e))
 }
 
-/// Writes a whole file (creating parent folders), naming it in the error.
+/// Writes a whole file (creating parent folders), naming it in the error. The bytes go to a
+/// temporary file beside it that is then renamed over it, so a process killed mid-write leaves
+/// the old file or the new one, never a truncated one (training and corpus runs are resumed
+/// from what they wrote).
 #[cfg(not(target_arch = "wasm32"))]
 pub fn write_file(path: impl AsRef<std::path::Path>, bytes: &[u8]) -> Result<()> {
     let path = path.as_ref();
@@ -56,5 +59,16 @@ pub fn write_file(path: impl AsRef<std::path::Path>, bytes: &[u8]) -> Result<()>
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir.display().to_string(), e))?;
         }
     }
-    std::fs::write(path, bytes).map_err(|e| Error::io(path.display().to_string(), e))
+    let Some(name) = path.file_name() else {
+        return Err(Error::invalid(format!("{}: not a file name", path.display())));
+    };
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".tmp-{}", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    std::fs::write(&tmp, bytes).map_err(|e| Error::io(path.display().to_string(), e))?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path.display().to_string(), e)
+    })
 }

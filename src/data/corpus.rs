@@ -222,6 +222,14 @@ pub struct CorpusWriter {
 impl CorpusWriter {
     pub fn new(out: &Path, config: CorpusConfig) -> Result<Self> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
+        // The manifest is what makes a folder a corpus, and it is written last. An older one
+        // must not survive while its shards are being overwritten: a run killed halfway would
+        // leave a corpus that loads with the wrong or missing sequences.
+        let manifest = out.join("manifest.json");
+        if manifest.exists() {
+            std::fs::remove_file(&manifest)
+                .map_err(|e| Error::io(manifest.display().to_string(), e))?;
+        }
         Ok(Self {
             out: out.to_path_buf(),
             config,

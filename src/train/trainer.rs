@@ -237,7 +237,14 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
 
     let layout = denoiser_config.layout();
     let stats_path = out.join(STATS_FILE);
-    let resuming = out.join("checkpoint").join("history.json").exists();
+    // A run killed between the two renames of `save_checkpoint` left only the previous
+    // checkpoint, under its old name: take it back.
+    let (ck, ck_old) = (out.join("checkpoint"), out.join("checkpoint.old"));
+    if !ck.join("history.json").exists() && ck_old.join("history.json").exists() {
+        let _ = std::fs::remove_dir_all(&ck);
+        std::fs::rename(&ck_old, &ck).map_err(|e| Error::io(ck_old.display().to_string(), e))?;
+    }
+    let resuming = ck.join("history.json").exists();
     // A run started from a bundle keeps that bundle's normalisation: its weights expect it.
     let init_dir =
         if resuming { None } else { config.init_from.as_ref().map(std::path::PathBuf::from) };
