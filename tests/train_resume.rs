@@ -167,6 +167,8 @@ fn resume_is_exact() {
         ..cfg.clone()
     };
     let d_dir = data.join("run-d");
+    // Stopped and resumed: the bundle still names its parent.
+    assert_eq!(run(&tiny_lr, &data, &d_dir, Some(1)).unwrap().step, 1);
     let hd = run(&tiny_lr, &data, &d_dir, None).unwrap();
     assert_eq!(hd.step, 2);
     let md = giraf::model::ModelBundle::load_dir(&d_dir, &device).unwrap();

@@ -351,6 +351,16 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         history = serde_json::from_slice(&read_file(ck.join("history.json"))?)
             .map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
         log(&format!("resuming at step {} of {}", history.step, config.steps));
+        // The parent's record was made when the run started; carry it into this session's
+        // bundle (the run directory's config.json holds it since the first checkpoint).
+        if config.init_from.is_some() {
+            let path = out.join(CONFIG_FILE);
+            let saved: serde_json::Value = serde_json::from_slice(&read_file(&path)?)
+                .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+            if let Some(parent) = saved["training"].get("init_from") {
+                model_config.training["init_from"] = parent.clone();
+            }
+        }
     } else if let Some(dir) = &init_dir {
         let bundle = ModelBundle::load_dir(dir, &base_device)?;
         if serde_json::to_value(&bundle.config.denoiser).ok()
