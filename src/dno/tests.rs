@@ -417,7 +417,11 @@ fn each_loss_falls_with_the_shipped_model() {
         sdf_resolution: 32,
         ..DnoConfig::default()
     };
-    let r = refine(&b, &body, &scene, &prepared, &options(&b, 0), config, &device, |_| {}).unwrap();
+    // A seed at which the contact loss of the plain sample is not 0, so the contact stage has
+    // something to fix (with the stage-4 weights it is 0 from the start at seeds 0, 1, 3, 7).
+    let seed = 2;
+    let r =
+        refine(&b, &body, &scene, &prepared, &options(&b, seed), config, &device, |_| {}).unwrap();
     let pick = |r: &IterationReport, k: usize| [r.contact, r.collision, r.smooth][k];
     for (k, name) in ["contact", "collision", "smooth"].iter().enumerate() {
         let (first, last) = (pick(&r.iterations[k * n], k), pick(&r.iterations[k * n + n - 1], k));
