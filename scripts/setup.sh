@@ -155,8 +155,8 @@ giraf_need_minilm_wheel() {
 
 # Release wasm + JS bindings into web/pkg (what the page imports).
 giraf_build_wasm() {
-    local wasm="$GIRAF_ROOT/target/$GIRAF_WASM_TARGET/release/giraf.wasm"
-    (cd "$GIRAF_ROOT" && cargo build --release --target "$GIRAF_WASM_TARGET" --lib)
+    local wasm="$GIRAF_ROOT/target/$GIRAF_WASM_TARGET/web/giraf.wasm"
+    (cd "$GIRAF_ROOT" && cargo build --profile web --target "$GIRAF_WASM_TARGET" --lib)
     if [ -f "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" ] && [ "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" -nt "$wasm" ] \
         && [ "$GIRAF_ROOT/web/pkg/giraf.js" -nt "$wasm" ]; then
         return 0

@@ -8,9 +8,9 @@
 //! product keeps the CPU's gemm busier (forward and backward).
 use burn::module::Module;
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
-use burn::tensor::activation::{gelu, softmax};
 use burn::tensor::{Device, Tensor};
 
+use super::activation::{gelu, softmax};
 use super::dropout::{dropout, DropoutKind, DropoutSeed, DropoutSite};
 
 /// Multi-head self-attention; field names follow burn-nn's `MultiHeadAttention`.

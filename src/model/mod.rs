@@ -1,5 +1,6 @@
 //! The network: the motion layout, the denoiser (transformer + FiLM) and its configuration.
 //! The diffusion process lives in [`crate::diffusion`], the training loop in `crate::train`.
+pub mod activation;
 pub mod bundle;
 pub mod config;
 pub mod denoiser;
