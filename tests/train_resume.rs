@@ -3,9 +3,11 @@
 //! threads changes them by float rounding only. Its own test binary because the initial weights
 //! come from the tensor backend's process-wide RNG, which the trainer seeds; tests running
 //! beside it in the library's harness would draw from it too.
+mod common;
+
 use std::path::{Path, PathBuf};
 
-use burn::tensor::{Device, Distribution, Tensor, TensorData};
+use burn::tensor::Device;
 use giraf::rng::SplitMix64;
 use giraf::train::{train, ModelShape, TrainConfig, TrainHistory, TrainOptions};
 
@@ -123,26 +125,7 @@ fn resume_is_exact() {
     let device = Device::flex();
     let ma = giraf::model::ModelBundle::load_dir(&a, &device).unwrap();
     let mb = giraf::model::ModelBundle::load_dir(&b, &device).unwrap();
-    let c = &ma.config.denoiser;
-    let (n, w) = (16, c.layout().width());
-    let r3 = |s: [usize; 3]| Tensor::<3>::random(s, Distribution::Normal(0.0, 1.0), &device);
-    let r2 = |s: [usize; 2]| Tensor::<2>::random(s, Distribution::Normal(0.0, 1.0), &device);
-    let input = giraf::model::DenoiserInput {
-        noisy: r3([1, n, w]),
-        steps: vec![40],
-        known: r3([1, n, w]),
-        known_mask: Tensor::from_data(
-            TensorData::new((0..n).map(|i| (i == 0) as u8 as f32).collect::<Vec<_>>(), [1, n, 1]),
-            &device,
-        ),
-        locomotion_mask: Tensor::zeros([1, n, 1], &device),
-        text: r2([1, 384]),
-        text_keep: Tensor::ones([1, 1], &device),
-        object_distances: r2([1, 64]),
-        object_geometry: r2([1, giraf::model::OBJECT_GEOMETRY_DIM]),
-        has_object: Tensor::ones([1, 1], &device),
-        dropout: None,
-    };
+    let input = common::random_input(&ma.config.denoiser, &device);
     let d = (ma.denoiser.forward(input.clone()) - mb.denoiser.forward(input.clone()))
         .abs()
         .max()

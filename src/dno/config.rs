@@ -4,6 +4,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// The most stages one DNO run may have.
+pub const MAX_STAGES: usize = 8;
+
+/// The most iterations one DNO run may take over all its stages. An iteration is a
+/// differentiable DDIM solve forward and back: about 1 s natively and 3.5 s on the page's CPU
+/// path with the defaults (docs/perf.md), so this bounds a run at about a quarter of an hour
+/// natively. The defaults take 40; DNO's paper 300–800.
+pub const MAX_TOTAL_ITERATIONS: usize = 1000;
+
 /// Weights of the three losses in one stage (0 switches a loss off).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -112,8 +121,14 @@ impl DnoConfig {
         if self.final_steps == Some(0) {
             return bad("final_steps must be at least 1".into());
         }
-        if self.stages.is_empty() || self.stages.iter().any(|s| s.iterations > 10_000) {
-            return bad("need at least one stage, each with at most 10000 iterations".into());
+        if self.stages.is_empty() || self.stages.len() > MAX_STAGES {
+            return bad(format!("{} stages; need 1..={MAX_STAGES}", self.stages.len()));
+        }
+        if self.total_iterations() > MAX_TOTAL_ITERATIONS {
+            return bad(format!(
+                "{} iterations in all; at most {MAX_TOTAL_ITERATIONS}",
+                self.total_iterations()
+            ));
         }
         for s in &self.stages {
             let w = s.weights;
@@ -201,6 +216,25 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("typo"));
+        let stage = |n: usize| {
+            format!(
+                r#"{{"name": "s", "iterations": {n}, "weights": {{"contact": 1, "collision": 0, "smooth": 0}}}}"#
+            )
+        };
+        let with_stages = |stages: Vec<String>| format!(r#"{{"stages": [{}]}}"#, stages.join(","));
+        let e = DnoConfig::parse(with_stages(vec![stage(10_000)]).as_bytes(), "x.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("10000 iterations in all; at most 1000"), "{e}");
+        let e = DnoConfig::parse(with_stages(vec![stage(600), stage(600)]).as_bytes(), "x.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("1200 iterations in all"), "{e}");
+        let e = DnoConfig::parse(with_stages(vec![stage(1); 9]).as_bytes(), "x.json")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("9 stages; need 1..=8"), "{e}");
+        DnoConfig::parse(with_stages(vec![stage(500), stage(500)]).as_bytes(), "x.json").unwrap();
         let c = DnoConfig::parse(br#"{"ddim_steps": 4}"#, "x.json").unwrap();
         assert_eq!(c.stages.len(), 2);
     }

@@ -149,13 +149,19 @@ pub fn merge(base: ResultsReport, new: ResultsReport) -> Result<ResultsReport> {
             None => out.samples.push((m.method.clone(), scores)),
         }
     }
-    out.command = if out.command.is_empty() {
-        new.command
-    } else {
-        format!("{}` then `{}", out.command, new.command)
-    };
+    // Each command once, in the order last run: re-running a method replaces its earlier run.
+    let mut steps: Vec<&str> = out
+        .command
+        .split(COMMAND_SEPARATOR)
+        .filter(|c| !c.is_empty() && *c != new.command)
+        .collect();
+    steps.push(&new.command);
+    out.command = steps.join(COMMAND_SEPARATOR);
     Ok(out)
 }
+
+/// Between the commands of a merged report, inside the markdown's backticks.
+const COMMAND_SEPARATOR: &str = "` then `";
 
 fn f(x: f32, digits: usize) -> String {
     if x.is_finite() {
@@ -598,6 +604,13 @@ mod tests {
         );
         assert!((merged.methods[2].mpjpe_cm - 9.0).abs() < 1e-5);
         assert_eq!(merged.command, "giraf eval A` then `giraf eval B --append");
+        // Appending C, then B again: B's earlier run is superseded, so it is listed once, last.
+        let c = merge(merged.clone(), report(&[("four", shift(4.0))], "giraf eval C --append"));
+        let again = merge(c.unwrap(), report(&[("three", shift(2.0))], "giraf eval B --append"));
+        assert_eq!(
+            again.unwrap().command,
+            "giraf eval A` then `giraf eval C --append` then `giraf eval B --append"
+        );
         let mut other = report(&[("three", shift(3.0))], "x");
         other.protocol = serde_json::json!({ "steps": 20 });
         assert!(merge(base.clone(), other).unwrap_err().to_string().contains("another protocol"));

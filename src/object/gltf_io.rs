@@ -21,6 +21,14 @@ use crate::gltf::{GlbBuilder, GlbDocument, Material, Node, Primitive};
 /// Format version written to `giraf_object.version`.
 pub const OBJECT_FORMAT_VERSION: u64 = 1;
 
+/// The largest object GLB read (an upload in the page, a file on the CLI): decoding allocates a
+/// small multiple of the file, and a tab has a few GiB at most.
+pub const MAX_OBJECT_GLB_BYTES: usize = 64 * 1024 * 1024;
+
+/// The most triangles an object may have, base and parts together: the BVH, the BPS
+/// precomputation and the renderer's buffers grow with it (the catalog objects have 40–600).
+pub const MAX_OBJECT_TRIANGLES: usize = 1_000_000;
+
 /// The triangles `tris` of `mesh` with their vertices compacted (kept in ascending order).
 fn compact(mesh: &TriMesh, tris: &[[u32; 3]]) -> (Vec<Vec3>, Vec<u32>) {
     let mut remap = vec![u32::MAX; mesh.positions.len()];
@@ -106,8 +114,27 @@ impl ArticulatedObject {
     /// Reads an object from GLB bytes following the giraf convention (docs/objects.md).
     /// `source_name` names the file in errors.
     pub fn from_glb(bytes: &[u8], source_name: &str) -> Result<Self> {
+        if bytes.len() > MAX_OBJECT_GLB_BYTES {
+            return Err(Error::gltf(
+                source_name,
+                format!(
+                    "{} bytes; an object GLB may have at most {} MiB",
+                    bytes.len(),
+                    MAX_OBJECT_GLB_BYTES >> 20
+                ),
+            ));
+        }
         let doc = GlbDocument::from_slice(bytes, source_name)?;
-        Loader { doc: &doc }.load(source_name)
+        let object = Loader { doc: &doc }.load(source_name)?;
+        let triangles = object.base.triangles.len()
+            + object.parts.iter().map(|p| p.mesh.triangles.len()).sum::<usize>();
+        if triangles > MAX_OBJECT_TRIANGLES {
+            return Err(Error::gltf(
+                source_name,
+                format!("{triangles} triangles; an object may have at most {MAX_OBJECT_TRIANGLES}"),
+            ));
+        }
+        Ok(object)
     }
 }
 

@@ -22,6 +22,7 @@ pub use articulated::{ArticulatedObject, Part, Placement};
 pub use catalog::{check_closed, CatalogParams, ObjectCategory};
 #[cfg(not(target_arch = "wasm32"))]
 pub use gltf_io::write_catalog;
+pub use gltf_io::{MAX_OBJECT_GLB_BYTES, MAX_OBJECT_TRIANGLES};
 pub use joint::{ArticulationJoint, JointKind, ObjectState};
 
 #[cfg(test)]

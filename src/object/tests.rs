@@ -379,3 +379,22 @@ fn write_assets_objects() {
         println!("wrote {}", p.display());
     }
 }
+
+#[test]
+fn oversized_object_files_and_meshes_are_refused_by_name() {
+    let huge = vec![0u8; MAX_OBJECT_GLB_BYTES + 1];
+    let e = ArticulatedObject::from_glb(&huge, "huge.glb").unwrap_err().to_string();
+    assert!(e.contains("huge.glb") && e.contains("at most 64 MiB"), "{e}");
+
+    // The drawer's base repeated past the triangle limit (same vertices, so the file stays small).
+    let mut o = ArticulatedObject::catalog(ObjectCategory::Drawer);
+    let (body, handles) =
+        o.base.triangles.split_at(o.base.triangles.len() - o.base_handle_triangles);
+    let (body, handles) = (body.to_vec(), handles.to_vec());
+    let copies = MAX_OBJECT_TRIANGLES / body.len() + 1;
+    o.base.triangles = body.iter().cycle().take(body.len() * copies).copied().collect();
+    o.base.triangles.extend(handles);
+    let bytes = o.to_glb().unwrap();
+    let e = ArticulatedObject::from_glb(&bytes, "dense.glb").unwrap_err().to_string();
+    assert!(e.contains("dense.glb") && e.contains("at most 1000000"), "{e}");
+}
