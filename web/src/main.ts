@@ -10,6 +10,7 @@ const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'clos
 type ObjectName = string;
 const isCatalog = (name: string | null): name is (typeof OBJECTS)[number] => !!name && (OBJECTS as readonly string[]).includes(name);
 /** Uploads larger than this are refused before parsing (the catalog objects are < 100 kB). */
+// The same limit as the loader's (MAX_OBJECT_GLB_BYTES in src/object/gltf_io.rs), checked before reading.
 const MAX_UPLOAD_BYTES = 64 * 1024 * 1024;
 const UPLOAD_PREFIX = 'upload:';
 

@@ -13,7 +13,7 @@ import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
-import { CHROMIUM, ARGS_WEBGPU_CANVAS } from './chromium.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS, guardOrigin } from './chromium.mjs';
 
 const { chromium } = await import('playwright-core').catch(() => {
   throw new Error('playwright-core is not installed in web/node_modules: run scripts/test.sh');
@@ -99,6 +99,7 @@ test('the page renders the body and the object with WebGPU', { timeout: READY_MS
     await page.waitForTimeout(500);
   };
 
+  const offences = await guardOrigin(page, url);
   const t0 = Date.now();
   await page.goto(url, { waitUntil: 'load' });
   const adapter = await page.evaluate(async () => {
@@ -183,4 +184,5 @@ test('the page renders the body and the object with WebGPU', { timeout: READY_MS
 
   assert.equal((await state()).error, null);
   assert.deepEqual(errors, [], 'console errors');
+  assert.deepEqual(await offences(), [], 'requests to other origins or CSP violations');
 });

@@ -17,3 +17,27 @@ export const ARGS_WEBGPU_CANVAS = [...ARGS_WEBGPU_COMPUTE, '--use-angle=vulkan',
 
 /** No WebGPU at all: WebGL2 through ANGLE on SwiftShader (the page's fallback path). */
 export const ARGS_WEBGL_ONLY = [...BASE, '--use-angle=swiftshader', '--enable-unsafe-swiftshader'];
+
+/**
+ * Records what a page must never do: a request to another origin (the page is self-contained:
+ * weights, meshes and the wasm all come from where the page came from) and a
+ * Content-Security-Policy violation (index.html's policy). Call before the first `goto`; the
+ * returned function lists both, as strings, for an `assert.deepEqual(…, [])`.
+ */
+export async function guardOrigin(page, url) {
+  const origin = new URL(url).origin;
+  const offences = [];
+  page.on('request', (r) => {
+    const u = new URL(r.url());
+    if (!['data:', 'blob:'].includes(u.protocol) && u.origin !== origin) offences.push(`request to ${r.url()}`);
+  });
+  await page.addInitScript(() => {
+    window.__cspViolations = [];
+    document.addEventListener('securitypolicyviolation', (e) =>
+      window.__cspViolations.push(`${e.effectiveDirective} blocked ${e.blockedURI || '(inline)'}`));
+  });
+  return async () => {
+    const csp = await page.evaluate(() => window.__cspViolations ?? []).catch(() => []);
+    return [...offences, ...csp.map((v) => `CSP: ${v}`)];
+  };
+}

@@ -11,7 +11,7 @@ import { fileURLToPath } from 'node:url';
 import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
 import { validateFile, errorLines } from './validate_gltf.mjs';
-import { CHROMIUM, ARGS_WEBGPU_CANVAS } from './chromium.mjs';
+import { CHROMIUM, ARGS_WEBGPU_CANVAS, guardOrigin } from './chromium.mjs';
 
 const { chromium } = await import('playwright-core');
 const dist = fileURLToPath(new URL('../dist/', import.meta.url));
@@ -60,6 +60,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
 
   const page = context.pages()[0] ?? (await context.newPage());
   watch(page);
+  const offences = await guardOrigin(page, url);
   // The model on WebGPU even on SwiftShader (where "auto" would pick the faster CPU path).
   await page.goto(`${url}?model=webgpu`, { waitUntil: 'load' });
   await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
@@ -222,6 +223,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
   // The share link reproduces the motion.
   const other = await context.newPage();
   watch(other);
+  const otherOffences = await guardOrigin(other, link);
   await other.goto(link, { waitUntil: 'load' });
   await untilDone(other);
   const s2 = await state(other);
@@ -236,6 +238,8 @@ test('prompt → Generate → progress → timeline → export → share link', 
   for (let i = 0; i < roots.length; i++) worst = Math.max(worst, Math.abs(roots[i] - s2.clipRoots[i]));
   t.diagnostic(`share link: max root difference ${worst.toExponential(2)} m`);
   assert.ok(worst < 1e-4, `the share link gave another motion (max |Δ| ${worst} m)`);
+  // Generating, exporting and opening the link touched no other origin and broke no CSP rule.
+  assert.deepEqual([...(await offences()), ...(await otherOffences())], [], 'requests to other origins or CSP violations');
 
   // Hostile links: a malformed one is refused with a warning and generates nothing; markup in a
   // valid link's prompt stays text.
