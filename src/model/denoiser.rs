@@ -165,6 +165,19 @@ pub fn inference_threads() -> usize {
 }
 
 impl Denoiser {
+    /// This network with `extra` more inputs appended to its object-shape projection (the hand
+    /// goal, when a trained `hand_goal: false` model is trained further with it on). The new
+    /// input weights start at zero, so the outputs are exactly the parent's until training moves
+    /// them, and fine-tuning starts from what the parent learned instead of from scratch.
+    pub fn with_object_shape_inputs_appended(mut self, extra: usize) -> Self {
+        let w = self.object_distances_in.weight.val();
+        let [_, d] = w.dims();
+        let zeros = Tensor::<2>::zeros([extra, d], &w.device());
+        self.object_distances_in.weight =
+            Param::from_tensor(Tensor::cat(vec![w, zeros], 0).detach());
+        self
+    }
+
     /// [`Denoiser::forward`] with the batch's windows split over up to `threads` threads.
     /// burn's CPU device runs an op on the calling thread only, so a guided step (the
     /// conditional and unconditional window) would otherwise leave a core idle. On an autodiff
@@ -342,6 +355,22 @@ pub(crate) mod tests {
         let p = DenoiserConfig::paper(1024, 0, (0..32).collect()).init(&device);
         let n = p.num_params();
         assert!((6_000_000..10_000_000).contains(&n), "{n}");
+    }
+
+    /// Appending hand-goal inputs with zero weights changes no output, whatever the goal is.
+    #[test]
+    fn appended_object_shape_inputs_start_neutral() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let m = c.init(&device);
+        let input = random_input(&c, 2, 6, &device);
+        let before = m.forward(input.clone());
+        let grown = m.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
+        let mut with_goal = input;
+        let goal = Tensor::<2>::random([2, 3], Distribution::Normal(0.0, 1.0), &device);
+        with_goal.object_distances = Tensor::cat(vec![with_goal.object_distances, goal], 1);
+        let after = grown.forward(with_goal);
+        assert!((before - after).abs().max().into_scalar::<f32>() < 1e-6);
     }
 
     /// Frames are independent of batch neighbours, and a window's output does not depend on

@@ -33,6 +33,7 @@ use crate::features::motion_features::MotionStats;
 use crate::model::bundle::{
     weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE,
 };
+use crate::model::config::DenoiserConfig;
 use crate::model::denoiser::Denoiser;
 use crate::rng::SplitMix64;
 
@@ -363,19 +364,35 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         }
     } else if let Some(dir) = &init_dir {
         let bundle = ModelBundle::load_dir(dir, &base_device)?;
-        if serde_json::to_value(&bundle.config.denoiser).ok()
-            != serde_json::to_value(&denoiser_config).ok()
-        {
-            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features)", dir.join(CONFIG_FILE).display())));
+        let same = |a: &DenoiserConfig| {
+            serde_json::to_value(a).ok() == serde_json::to_value(&denoiser_config).ok()
+        };
+        // The one change of network init_from allows: switching the hand goal on, which only
+        // appends inputs (their weights start at zero, see `with_object_shape_inputs_appended`).
+        let adds_hand_goal = !bundle.config.denoiser.hand_goal
+            && same(&DenoiserConfig { hand_goal: true, ..bundle.config.denoiser.clone() })
+            && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
+        if !same(&bundle.config.denoiser) && !adds_hand_goal {
+            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal switched on)", dir.join(CONFIG_FILE).display())));
         }
         let weights = read_file(dir.join(WEIGHTS_FILE))?;
-        crate::model::bundle::load_weights(
-            &mut model,
-            weights,
-            &dir.join(WEIGHTS_FILE).display().to_string(),
-        )?;
+        let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
+        if adds_hand_goal {
+            let mut parent = bundle.config.denoiser.init(&device);
+            crate::model::bundle::load_weights(&mut parent, weights, &weights_name)?;
+            model = parent.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
+            log("switching the hand goal on: its inputs start at zero weight");
+        } else {
+            crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
+        }
         if config.ema_decay > 0.0 {
-            ema = Some(bundle.denoiser);
+            ema = Some(if adds_hand_goal {
+                bundle
+                    .denoiser
+                    .with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM)
+            } else {
+                bundle.denoiser
+            });
         }
         use sha2::Digest;
         let digest = sha2::Sha256::digest(read_file(dir.join(WEIGHTS_FILE))?);
