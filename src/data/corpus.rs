@@ -22,9 +22,7 @@ use super::sequence::{MotionSequence, FPS};
 use super::shard::{write_shard, Record, SequenceEntry, SHARD_FORMAT};
 use super::stats::{FeatureStats, StatsAccumulator};
 use super::synth::{sample_interaction, sample_locomotion, Split, TRAIN_SCALE_RANGE};
-use super::text::{
-    APPROACH_PHRASES, HAND_PHRASES, LOCOMOTION_TEMPLATES, OBJECT_PHRASES, TEMPLATES,
-};
+use super::text::{APPROACH_PHRASES, HAND_PHRASES, LOCOMOTION_TEMPLATES, TEMPLATES};
 use crate::error::{Error, Result};
 use crate::features::BpsConfig;
 use crate::object::ArticulatedObject;
@@ -199,7 +197,7 @@ pub struct ShardEntry {
 pub fn templates_json() -> serde_json::Value {
     serde_json::json!({
         "interaction": TEMPLATES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
-        "objects": OBJECT_PHRASES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
+        "objects": crate::object::CATEGORIES.iter().map(|c| (c.name.to_string(), c.phrases.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
         "hands": HAND_PHRASES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
         "approach": APPROACH_PHRASES,
         "locomotion": LOCOMOTION_TEMPLATES,

@@ -12,6 +12,7 @@ use super::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, S
 use super::text::{interaction_text, locomotion_text};
 use super::trajectory::{facing, Facing, GaitKind, RootPlan};
 use crate::error::Result;
+use crate::object::CATEGORIES;
 use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
 use crate::rng::SplitMix64;
 
@@ -42,15 +43,18 @@ pub const TEST_SCALE_RANGES: [(f32, f32); 2] = [(0.82, 0.9), (1.1, 1.18)];
 pub const TRAIN_PLACEMENT_RADIUS: (f32, f32) = (0.0, 1.5);
 pub const TEST_PLACEMENT_RADIUS: (f32, f32) = (1.8, 3.0);
 
-/// Draws a catalog object for `split`. Closets only appear in the test split.
+/// Draws a catalog object for `split`. Held-out categories (the closet) only appear in the test
+/// split, where each is drawn twice as often as a seen one (the paper's closet share).
 pub fn sample_object(
     rng: &mut SplitMix64,
     split: Split,
 ) -> (ObjectCategory, CatalogParams, Placement) {
     use ObjectCategory::*;
-    let cats: &[ObjectCategory] = match split {
-        Split::Test => &[Drawer, Microwave, Refrigerator, WashingMachine, Closet, Closet],
-        _ => &[Drawer, Microwave, Refrigerator, WashingMachine],
+    let seen = CATEGORIES.iter().filter(|c| !c.held_out).map(|c| c.category);
+    let held_out = CATEGORIES.iter().filter(|c| c.held_out).map(|c| c.category);
+    let cats: Vec<ObjectCategory> = match split {
+        Split::Test => seen.chain(held_out.clone()).chain(held_out).collect(),
+        _ => seen.collect(),
     };
     let cat = cats[(rng.next_u64() % cats.len() as u64) as usize];
     let mut p = CatalogParams::default_for(cat);

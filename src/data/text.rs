@@ -3,6 +3,7 @@
 //! docs/data.md), so a reader can see exactly what the model was taught to follow.
 use super::sequence::{Action, HandUse};
 use super::trajectory::GaitKind;
+use crate::object::ObjectCategory;
 use crate::rng::SplitMix64;
 
 /// Sentence templates. `{obj}` is an object phrase, `{hand}` a hand phrase (possibly empty),
@@ -53,15 +54,6 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
     ),
 ];
 
-/// Object phrases per category.
-pub const OBJECT_PHRASES: &[(&str, &[&str])] = &[
-    ("drawer", &["the drawer", "the top drawer", "a drawer"]),
-    ("microwave", &["the microwave", "the microwave oven", "the microwave door"]),
-    ("refrigerator", &["the refrigerator", "the fridge", "the fridge door"]),
-    ("washing_machine", &["the washing machine", "the washer", "the washing machine door"]),
-    ("closet", &["the closet", "the wardrobe", "the closet door"]),
-];
-
 /// Hand phrases.
 pub const HAND_PHRASES: &[(&str, &[&str])] = &[
     ("left", &[" with the left hand", " using the left hand", " with the left hand"]),
@@ -95,7 +87,7 @@ pub fn interaction_text(
     long_approach: bool,
 ) -> String {
     let template = pick(rng, lookup(TEMPLATES, action.name()));
-    let objs = lookup(OBJECT_PHRASES, category);
+    let objs = ObjectCategory::from_name(category).map(|c| c.info().phrases).unwrap_or(&[]);
     let obj_owned = format!("the {}", category.replace('_', " "));
     let obj = if objs.is_empty() { obj_owned.as_str() } else { pick(rng, objs) };
     let name_hand = match hands {
@@ -106,7 +98,6 @@ pub fn interaction_text(
     let hand = if name_hand { pick(rng, lookup(HAND_PHRASES, hands.name())) } else { "" };
     let approach =
         if long_approach && rng.next_f64() < 0.5 { pick(rng, APPROACH_PHRASES) } else { "" };
-    // "opens the door of the fridge door" reads badly: that template wants a bare object.
     // "opens the door of the fridge door" or "takes something out of the microwave door" read
     // badly: those templates want the bare object.
     let bare =

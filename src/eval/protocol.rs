@@ -28,9 +28,6 @@ use crate::skeleton::forward_kinematics;
 use crate::text::TextEncoder;
 use burn::tensor::Device;
 
-/// The category no training sequence contains (the paper's closet doors).
-pub const HELD_OUT_CATEGORY: &str = "closet";
-
 /// A hand "is used" by a clip when its nearest effector is within
 /// [`CONTACT_THRESHOLD_M`] of the part on at least this many frames (the success check's count).
 pub const HAND_USE_FRAMES: usize = success::CONTACT_FRAMES;
@@ -113,7 +110,7 @@ impl TestCase {
         let direction = if gt.action == Action::Close { Direction::Close } else { Direction::Open };
         let category = spec.category().to_string();
         Ok(Some(Self {
-            held_out: category == HELD_OUT_CATEGORY,
+            held_out: ObjectCategory::from_name(&category).is_ok_and(|c| c.info().held_out),
             gt: gt.clone(),
             object,
             category,

@@ -87,8 +87,8 @@ impl StartPose {
 #[serde(deny_unknown_fields, default)]
 pub struct Request {
     pub prompt: String,
-    /// A catalog name (drawer, microwave, refrigerator, washing_machine, closet) or
-    /// `upload:<file name>` for an object uploaded in the page.
+    /// A catalog name (`object::CATEGORIES`) or `upload:<file name>` for an object uploaded
+    /// in the page.
     pub object: String,
     pub placement: PlacementRequest,
     /// Uniform object scale.

@@ -17,7 +17,8 @@ use crate::error::{Error, Result};
 use crate::geometry::TriMesh;
 
 /// The five catalog categories. The first four are GIRAF's training objects, the closet is the
-/// unseen generalisation case.
+/// unseen generalisation case. Everything about a category except its geometry is its row of
+/// [`CATEGORIES`]; its geometry is its arm of [`ArticulatedObject::from_catalog`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ObjectCategory {
     Drawer,
@@ -27,21 +28,111 @@ pub enum ObjectCategory {
     Closet,
 }
 
+/// How another dataset's object label names a category (compared after dropping everything
+/// but ASCII letters and digits, lower-cased).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LabelMatch {
+    /// The label contains this.
+    Contains(&'static str),
+    /// The label starts with this ("washer", but not "dishwasher").
+    Prefix(&'static str),
+}
+
+/// One category's description: what the CLI, the page, the prompt writer, the evaluation and
+/// the dataset readers know of it.
+#[derive(Clone, Copy, Debug)]
+pub struct CategoryInfo {
+    pub category: ObjectCategory,
+    /// Machine name: file names, CLI arguments, share links, the corpus manifest.
+    pub name: &'static str,
+    /// For people (the page's object list).
+    pub label: &'static str,
+    /// The joint of its movable part(s).
+    pub joint_kind: JointKind,
+    /// Never in the training split: the generalisation case of the evaluation.
+    pub held_out: bool,
+    /// Noun phrases the prompt writer picks from (their order is part of the corpus' seeds).
+    pub phrases: &'static [&'static str],
+    /// How dataset labels (ParaHome's object names) name it.
+    pub labels: &'static [LabelMatch],
+    /// Default shape: width, height, depth, handle height (metres), maximum opening (radians
+    /// for doors, metres for the drawer), stand height (metres); see [`CatalogParams`].
+    defaults: [f32; 6],
+}
+
+const DEG: f32 = PI / 180.0;
+
+/// Every category, in [`ObjectCategory`]'s order (tested).
+pub const CATEGORIES: [CategoryInfo; 5] = [
+    CategoryInfo {
+        category: ObjectCategory::Drawer,
+        name: "drawer",
+        label: "drawer",
+        joint_kind: JointKind::Prismatic,
+        held_out: false,
+        phrases: &["the drawer", "the top drawer", "a drawer"],
+        labels: &[LabelMatch::Contains("drawer")],
+        defaults: [0.8, 0.9, 0.55, 0.72, 0.45, 0.0],
+    },
+    CategoryInfo {
+        category: ObjectCategory::Microwave,
+        name: "microwave",
+        label: "microwave",
+        joint_kind: JointKind::Revolute,
+        held_out: false,
+        phrases: &["the microwave", "the microwave oven", "the microwave door"],
+        labels: &[LabelMatch::Contains("microwave")],
+        defaults: [0.5, 0.3, 0.4, 1.05, 100.0 * DEG, 0.9],
+    },
+    CategoryInfo {
+        category: ObjectCategory::Refrigerator,
+        name: "refrigerator",
+        label: "refrigerator",
+        joint_kind: JointKind::Revolute,
+        held_out: false,
+        phrases: &["the refrigerator", "the fridge", "the fridge door"],
+        labels: &[
+            LabelMatch::Contains("refrigerator"),
+            LabelMatch::Contains("fridge"),
+            LabelMatch::Contains("freezer"),
+        ],
+        defaults: [0.7, 1.8, 0.7, 1.1, 110.0 * DEG, 0.0],
+    },
+    CategoryInfo {
+        category: ObjectCategory::WashingMachine,
+        name: "washing_machine",
+        label: "washing machine",
+        joint_kind: JointKind::Revolute,
+        held_out: false,
+        phrases: &["the washing machine", "the washer", "the washing machine door"],
+        labels: &[LabelMatch::Contains("washingmachine"), LabelMatch::Prefix("washer")],
+        defaults: [0.6, 0.85, 0.6, 0.42, 100.0 * DEG, 0.0],
+    },
+    CategoryInfo {
+        category: ObjectCategory::Closet,
+        name: "closet",
+        label: "closet",
+        joint_kind: JointKind::Revolute,
+        held_out: true,
+        phrases: &["the closet", "the wardrobe", "the closet door"],
+        labels: &[LabelMatch::Contains("closet"), LabelMatch::Contains("wardrobe")],
+        defaults: [1.0, 2.0, 0.6, 1.1, 100.0 * DEG, 0.0],
+    },
+];
+
 impl ObjectCategory {
     pub fn all() -> [ObjectCategory; 5] {
-        use ObjectCategory::*;
-        [Drawer, Microwave, Refrigerator, WashingMachine, Closet]
+        CATEGORIES.map(|c| c.category)
+    }
+
+    /// Its row of [`CATEGORIES`].
+    pub const fn info(self) -> &'static CategoryInfo {
+        &CATEGORIES[self as usize]
     }
 
     /// `"drawer"`, `"microwave"`, `"refrigerator"`, `"washing_machine"`, `"closet"`.
     pub fn name(self) -> &'static str {
-        match self {
-            ObjectCategory::Drawer => "drawer",
-            ObjectCategory::Microwave => "microwave",
-            ObjectCategory::Refrigerator => "refrigerator",
-            ObjectCategory::WashingMachine => "washing_machine",
-            ObjectCategory::Closet => "closet",
-        }
+        self.info().name
     }
 
     /// Parses a category name; unknown names get an error listing the valid ones.
@@ -54,10 +145,53 @@ impl ObjectCategory {
 
     /// The joint kind of the category's movable part(s).
     pub fn joint_kind(self) -> JointKind {
-        match self {
-            ObjectCategory::Drawer => JointKind::Prismatic,
-            _ => JointKind::Revolute,
+        self.info().joint_kind
+    }
+
+    /// The category a dataset's object label names, if any. A label naming two categories is
+    /// read as an English compound, whose last noun is the thing: "fridge drawer" is a drawer.
+    pub fn from_dataset_label(label: &str) -> Option<Self> {
+        let n: String = label
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric())
+            .collect::<String>()
+            .to_ascii_lowercase();
+        let mut best: Option<(usize, ObjectCategory)> = None;
+        for info in &CATEGORIES {
+            for m in info.labels {
+                let end = match *m {
+                    LabelMatch::Contains(s) => n.rfind(s).map(|i| i + s.len()),
+                    LabelMatch::Prefix(s) => n.starts_with(s).then_some(s.len()),
+                };
+                if let Some(end) = end {
+                    if best.is_none_or(|(e, _)| end > e) {
+                        best = Some((end, info.category));
+                    }
+                }
+            }
         }
+        best.map(|(_, c)| c)
+    }
+
+    /// The names and alternative names [`ObjectCategory::from_dataset_label`] knows, for error
+    /// messages: "refrigerator (fridge, freezer), …".
+    pub fn dataset_label_summary() -> String {
+        let word = |m: &LabelMatch| match *m {
+            LabelMatch::Contains(s) | LabelMatch::Prefix(s) => s,
+        };
+        CATEGORIES
+            .iter()
+            .map(|c| {
+                let others: Vec<&str> =
+                    c.labels.iter().map(word).filter(|w| *w != c.name.replace('_', "")).collect();
+                if others.is_empty() {
+                    c.label.to_string()
+                } else {
+                    format!("{} ({})", c.label, others.join(", "))
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -97,14 +231,8 @@ pub struct CatalogParams {
 
 impl CatalogParams {
     pub fn default_for(category: ObjectCategory) -> Self {
-        let deg = PI / 180.0;
-        let (width, height, depth, handle_height, max_opening, stand_height) = match category {
-            ObjectCategory::Drawer => (0.8, 0.9, 0.55, 0.72, 0.45, 0.0),
-            ObjectCategory::Microwave => (0.5, 0.3, 0.4, 1.05, 100.0 * deg, 0.9),
-            ObjectCategory::Refrigerator => (0.7, 1.8, 0.7, 1.1, 110.0 * deg, 0.0),
-            ObjectCategory::WashingMachine => (0.6, 0.85, 0.6, 0.42, 100.0 * deg, 0.0),
-            ObjectCategory::Closet => (1.0, 2.0, 0.6, 1.1, 100.0 * deg, 0.0),
-        };
+        let [width, height, depth, handle_height, max_opening, stand_height] =
+            category.info().defaults;
         Self { width, height, depth, scale: 1.0, handle_height, max_opening, stand_height }
     }
 

@@ -19,7 +19,7 @@ pub mod hand_coupling;
 pub mod joint;
 
 pub use articulated::{ArticulatedObject, Part, Placement};
-pub use catalog::{check_closed, CatalogParams, ObjectCategory};
+pub use catalog::{check_closed, CatalogParams, CategoryInfo, ObjectCategory, CATEGORIES};
 #[cfg(not(target_arch = "wasm32"))]
 pub use gltf_io::write_catalog;
 pub use gltf_io::{MAX_OBJECT_GLB_BYTES, MAX_OBJECT_TRIANGLES};

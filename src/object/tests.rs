@@ -23,6 +23,47 @@ fn category_names_parse_and_unknown_names_list_the_valid_ones() {
     }
 }
 
+/// The table is indexed by the enum: each row describes the variant it names, once.
+#[test]
+fn category_table_rows_follow_the_enum() {
+    for (i, info) in CATEGORIES.iter().enumerate() {
+        assert_eq!(info.category as usize, i, "{}", info.name);
+        assert_eq!(info.category.info().name, info.name);
+        assert!(!info.phrases.is_empty() && !info.labels.is_empty(), "{}", info.name);
+        let p = CatalogParams::default_for(info.category);
+        assert!(ArticulatedObject::from_catalog(info.category, &p).is_ok(), "{}", info.name);
+    }
+    let held_out: Vec<_> = CATEGORIES.iter().filter(|c| c.held_out).map(|c| c.category).collect();
+    assert_eq!(held_out, [ObjectCategory::Closet]);
+}
+
+/// Dataset labels: alternative names, a prefix that is not a substring match, and compounds
+/// read by their last noun.
+#[test]
+fn dataset_labels_name_categories() {
+    use ObjectCategory::*;
+    for (label, want) in [
+        ("washingmachine", Some(WashingMachine)),
+        ("Washing_Machine", Some(WashingMachine)),
+        ("washer", Some(WashingMachine)),
+        ("dishwasher", None),
+        ("Freezer", Some(Refrigerator)),
+        ("refrigerator_door", Some(Refrigerator)),
+        ("fridge drawer", Some(Drawer)),
+        ("drawer_fridge", Some(Refrigerator)),
+        ("Wardrobe", Some(Closet)),
+        ("cabinet", None),
+        ("", None),
+    ] {
+        assert_eq!(ObjectCategory::from_dataset_label(label), want, "{label:?}");
+    }
+    let s = ObjectCategory::dataset_label_summary();
+    assert_eq!(
+        s,
+        "drawer, microwave, refrigerator (fridge, freezer), washing machine (washer), closet (wardrobe)"
+    );
+}
+
 #[test]
 fn every_catalog_mesh_is_closed_and_outward() {
     for o in all_objects() {

@@ -38,6 +38,16 @@ pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
     serde_json::to_string(&r).map_err(js_err)
 }
 
+/// The catalog for the page's object list: `[{name, label, held_out}]` in table order.
+#[wasm_bindgen]
+pub fn object_categories() -> String {
+    let rows: Vec<serde_json::Value> = crate::object::CATEGORIES
+        .iter()
+        .map(|c| serde_json::json!({ "name": c.name, "label": c.label, "held_out": c.held_out }))
+        .collect();
+    serde_json::Value::Array(rows).to_string()
+}
+
 #[wasm_bindgen(start)]
 pub fn start() {
     console_error_panic_hook::set_once();

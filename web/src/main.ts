@@ -5,10 +5,11 @@ import { status } from './status';
 import { loadModel, type ModelBackend } from './model';
 import type { GeneratedClip, GirafModel, GirafViewer } from '../pkg/giraf.js';
 
-const OBJECTS = ['drawer', 'microwave', 'refrigerator', 'washing_machine', 'closet'] as const;
 /** A catalog name, or "upload:<file name>" for an object the person uploaded. */
 type ObjectName = string;
-const isCatalog = (name: string | null): name is (typeof OBJECTS)[number] => !!name && (OBJECTS as readonly string[]).includes(name);
+/** The catalog's names, from the crate's category table once the wasm has loaded. */
+let catalogNames: readonly string[] = [];
+const isCatalog = (name: string | null): boolean => !!name && catalogNames.includes(name);
 /** Uploads larger than this are refused before parsing (the catalog objects are < 100 kB). */
 // The same limit as the loader's (MAX_OBJECT_GLB_BYTES in src/object/gltf_io.rs), checked before reading.
 const MAX_UPLOAD_BYTES = 64 * 1024 * 1024;
@@ -106,6 +107,10 @@ async function main(): Promise<void> {
   try {
     wasm = await import('../pkg/giraf.js');
     await wasm.default();
+    // The object list is the crate's category table (`object::CATEGORIES`), not a copy of it.
+    const categories = JSON.parse(wasm.object_categories()) as { name: string; label: string; held_out: boolean }[];
+    catalogNames = categories.map((c) => c.name);
+    objectSelect.replaceChildren(...categories.map((c) => new Option(c.held_out ? `${c.label} (unseen)` : c.label, c.name)));
     window.__girafLoadModel = () => loadModel(wasm, '.', undefined, modelBackend);
   } catch (e) {
     fail(`wasm-load-failed: could not load the giraf wasm module (web/pkg/). Build it first (see web/README.md).\n${describe(e)}`);

@@ -66,6 +66,13 @@ test('prompt → Generate → progress → timeline → export → share link', 
   await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
   assert.equal((await state(page)).error, null);
   assert.equal((await state(page)).backend, 'webgpu+webgpu');
+  // The object list comes from the crate's category table: every shipped object, the
+  // held-out one marked.
+  const options = await page.$$eval('#object option', (os) => os.map((o) => [o.value, o.textContent]));
+  assert.deepEqual(options, [
+    ['drawer', 'drawer'], ['microwave', 'microwave'], ['refrigerator', 'refrigerator'],
+    ['washing_machine', 'washing machine'], ['closet', 'closet (unseen)'],
+  ]);
 
   // An empty prompt is refused with a message, not a frozen page.
   await page.fill('#prompt', '   ');

@@ -45,8 +45,7 @@ enum Command {
     },
     /// Render the body and an object headless to a PNG.
     Render {
-        /// Object name (drawer, microwave, refrigerator, washing_machine, closet).
-        #[arg(long, default_value = "refrigerator")]
+        #[arg(long, default_value = "refrigerator", help = util::object_help())]
         object: String,
         /// Joint value of the object's part (radians or metres).
         #[arg(long, default_value_t = 0.8)]

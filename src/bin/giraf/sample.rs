@@ -13,8 +13,7 @@ use giraf::{Error, Result};
 pub struct SamplingArgs {
     #[arg(long, required_unless_present = "request")]
     pub prompt: Option<String>,
-    /// drawer, microwave, refrigerator, washing_machine or closet.
-    #[arg(long, required_unless_present = "request")]
+    #[arg(long, required_unless_present = "request", help = super::util::object_help())]
     pub object: Option<String>,
     /// Object placement "x,z,yaw_deg" on the floor (metres, degrees about +y).
     #[arg(long, default_value = "0,0,0")]

@@ -14,6 +14,12 @@ pub fn training_device(name: &str) -> Result<burn::tensor::Device> {
     }
 }
 
+/// The `--object` help, listing the catalog from its table.
+pub fn object_help() -> String {
+    let names: Vec<&str> = giraf::object::CATEGORIES.iter().map(|c| c.name).collect();
+    format!("Catalog object: {}", names.join(", "))
+}
+
 pub fn load_body(path: &std::path::Path) -> Result<giraf::body::Body> {
     giraf::body::Body::from_glb(&giraf::error::read_file(path)?, &path.display().to_string())
 }

@@ -37,8 +37,8 @@
 //! - **One object per sequence**: the articulated object whose joint state (`joint_states.pkl`)
 //!   spans the widest range (radians and metres compared as plain numbers); objects marked absent in `object_in_scene.json` are skipped. None
 //!   moves by 1e-3 (rad or m) → no object, action `Locomotion`. Names map onto the catalog by
-//!   substring (refrigerator/fridge/freezer, microwave, drawer, washing machine/washer,
-//!   closet/wardrobe); any other name needs a GIRAF-convention `objects/<name>.glb` under the
+//!   the category table's labels (`ObjectCategory::from_dataset_label`: refrigerator/fridge/
+//!   freezer, microwave, drawer, washing machine/washer, closet/wardrobe); any other name needs a GIRAF-convention `objects/<name>.glb` under the
 //!   dataset root (or, for [`load_sequence`], under the sequence folder or one of its ancestors),
 //!   else it is an error listing the supported names: a cabinet silently replaced by a fridge
 //!   would be wrong training data.
@@ -657,21 +657,7 @@ fn choose_channel(
 
 /// The catalog category a ParaHome object name stands for.
 fn catalog_category(name: &str) -> Option<ObjectCategory> {
-    let n: String =
-        name.chars().filter(|c| c.is_ascii_alphanumeric()).collect::<String>().to_ascii_lowercase();
-    if n.contains("refrigerator") || n.contains("fridge") || n.contains("freezer") {
-        Some(ObjectCategory::Refrigerator)
-    } else if n.contains("microwave") {
-        Some(ObjectCategory::Microwave)
-    } else if n.contains("washingmachine") || n.starts_with("washer") {
-        Some(ObjectCategory::WashingMachine)
-    } else if n.contains("drawer") {
-        Some(ObjectCategory::Drawer)
-    } else if n.contains("closet") || n.contains("wardrobe") {
-        Some(ObjectCategory::Closet)
-    } else {
-        None
-    }
+    ObjectCategory::from_dataset_label(name)
 }
 
 /// The object spec and the object itself (for its joint limits).
@@ -708,9 +694,12 @@ fn resolve_object(
         js_path,
         format!(
             "the most articulated object is {:?} (channel {:?}, range {:.4}), which has no GIRAF category; supported: \
-             refrigerator (fridge, freezer), microwave, drawer, washing machine (washer), closet (wardrobe), or a \
-             GIRAF-convention objects/{}.glb under the dataset root",
-            ch.object, ch.key, ch.range, ch.object
+             {}, or a GIRAF-convention objects/{}.glb under the dataset root",
+            ch.object,
+            ch.key,
+            ch.range,
+            ObjectCategory::dataset_label_summary(),
+            ch.object
         ),
     ))
 }
