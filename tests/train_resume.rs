@@ -185,6 +185,21 @@ fn resume_is_exact() {
         hd.train_loss[0].1,
         fresh.train_loss[0].1
     );
+    // Switching the hand goal on is the one change of network a run from a bundle may make: the
+    // new inputs start at zero weight, so its first loss is the parent's.
+    let goal = TrainConfig {
+        model: ModelShape { hand_goal: true, ..cfg.model.clone() },
+        ..tiny_lr.clone()
+    };
+    let hg = run(&goal, &data, &data.join("run-h"), None).unwrap();
+    assert!(
+        (hg.train_loss[0].1 - hd.train_loss[0].1).abs() <= 1e-5 * hd.train_loss[0].1.abs(),
+        "with the hand goal {} vs without {}",
+        hg.train_loss[0].1,
+        hd.train_loss[0].1
+    );
+    let mg = giraf::model::ModelBundle::load_dir(&data.join("run-h"), &device).unwrap();
+    assert!(mg.config.denoiser.hand_goal);
     // A bundle of another shape is refused with the file named.
     let other =
         TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };
