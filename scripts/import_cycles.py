@@ -13,7 +13,8 @@ def modname(path):
 for dp,dn,fn in os.walk(root):
     if 'bin' in dp: continue
     for f in fn:
-        if not f.endswith('.rs'): continue
+        # tests.rs files are `#[cfg(test)] mod tests;` modules: test code, like the cut below.
+        if not f.endswith('.rs') or f == 'tests.rs': continue
         path=os.path.join(dp,f); m=modname(path)
         s="\n".join(l for l in open(path).read().split("\n") if not l.strip().startswith("//"))
         # drop test modules

@@ -12,10 +12,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::diffusion::NoiseSchedule;
 use crate::error::{read_file, Error, Result};
-use crate::features::motion_features::MotionStats;
 use crate::generate::{place_facing, prepare, read_start_pose, sample_clip, SampleOptions, Scene};
 use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use crate::model::layout::Group;
+use crate::model::motion_features::MotionStats;
 use crate::model::ModelBundle;
 use crate::rng::SplitMix64;
 use crate::train::dataset::{draw_windows, load_split, BatchOptions, WindowDataset};

@@ -37,6 +37,7 @@ pub mod gltf;
 pub mod model;
 pub mod object;
 pub mod render;
+pub mod request;
 pub mod rng;
 pub mod skeleton;
 pub mod text;

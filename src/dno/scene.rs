@@ -2,7 +2,7 @@
 //! differentiable decoding of a generated clip into the quantities the losses are about.
 //!
 //! Frame: everything lives in the scene's *canonical frame* (the object's base frame without its
-//! scale, see [`crate::features::motion_features::canonical_frame`]), which is where the model's
+//! scale, see [`crate::model::motion_features::canonical_frame`]), which is where the model's
 //! root and effector channels are expressed. Object meshes are baked into SDF grids in their own
 //! unscaled frames (base frame; part rest frame) and queried at `point / scale`, so a grid
 //! serves every placement scale: `sdf_scaled(p) = scale · sdf(p / scale)`.

@@ -8,10 +8,10 @@ use super::*;
 use crate::body::Body;
 use crate::data::labels::Labeller;
 use crate::features::bps::BpsConfig;
-use crate::features::motion_features::{canonical_frame, decode, MotionFeaturizer, MotionStats};
 use crate::generate::{prepare, sample_clip_from_noise, Prepared, SampleOptions, Scene};
 use crate::geometry::{Bvh, WindingNumber};
 use crate::model::bundle::ModelBundle;
+use crate::model::motion_features::{canonical_frame, decode, MotionFeaturizer, MotionStats};
 use crate::object::ObjectState;
 
 fn body() -> Body {

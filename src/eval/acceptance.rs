@@ -10,8 +10,9 @@ use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::eval::physical;
 use crate::eval::success::{self, Direction, SuccessReport};
-use crate::generate::{finish, prepare, sample_clip, Generated, Request, Scene};
+use crate::generate::{finish, prepare, sample_clip, Generated, Scene};
 use crate::model::ModelBundle;
+use crate::request::Request;
 use crate::skeleton::Pose;
 use crate::text::TextEncoder;
 

@@ -364,7 +364,7 @@ pub struct SequenceFeatures {
 /// Heading (yaw about +y, 0 facing +z like the rest pose) of a pose: where the pelvis's forward
 /// axis points, projected on the floor. The root rotation is used rather than the hip line
 /// because it is what the data engine and the model's canonical frame
-/// (`features::motion_features::canonical_frame`) use; pitch and roll do not change the
+/// (`model::motion_features::canonical_frame`) use; pitch and roll do not change the
 /// projection's direction. A pelvis pointing straight up or down (never in our data) falls back
 /// to the hip line.
 pub fn heading(pose: &Pose, joints: &[Vec3]) -> f32 {

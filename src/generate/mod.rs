@@ -14,18 +14,18 @@ use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provena
 use crate::diffusion::{Ddim, NoiseSchedule};
 use crate::error::{Error, Result};
 use crate::features::bps::BpsConfig;
-use crate::features::motion_features::{
-    canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer,
-};
 use crate::model::bundle::ModelBundle;
 use crate::model::config::OBJECT_GEOMETRY_DIM;
 use crate::model::denoiser::DenoiserInput;
+use crate::model::motion_features::{
+    canonical_frame, decode, object_geometry, DecodedFrame, MotionFeaturizer,
+};
 use crate::object::ArticulatedObject;
 use crate::rng::SplitMix64;
 use crate::skeleton::{Pose, Skeleton};
 
-pub mod request;
-pub use request::{PlacementRequest, Request, StartPose};
+mod start_pose;
+pub use start_pose::StartPose;
 
 /// Most chained windows a generation may ask for.
 pub const MAX_WINDOWS: usize = 64;
@@ -174,7 +174,7 @@ pub fn prepare(
     let featurizer = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
     let mut start_row = featurizer.features(&seq, &labels, &[0]);
     bundle.stats.normalize(&mut start_row);
-    let object_distances = crate::features::object_condition::object_shape_condition(
+    let object_distances = crate::model::object_condition::object_shape_condition(
         d,
         object,
         scene.initial_state,
@@ -870,9 +870,9 @@ pub fn motion_from_json(
 pub(crate) mod tests {
     use super::*;
     use crate::diffusion::DiffusionConfig;
-    use crate::features::motion_features::MotionStats;
     use crate::model::bundle::ModelConfig;
     use crate::model::denoiser::tests::tiny_config;
+    use crate::model::motion_features::MotionStats;
     use crate::object::{CatalogParams, ObjectCategory, Placement};
 
     pub(crate) fn tiny_bundle(guidance: f32) -> ModelBundle {

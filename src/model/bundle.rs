@@ -9,7 +9,7 @@ use super::config::DenoiserConfig;
 use super::denoiser::Denoiser;
 use crate::diffusion::DiffusionConfig;
 use crate::error::{Error, Result};
-use crate::features::motion_features::MotionStats;
+use crate::model::motion_features::MotionStats;
 
 pub const MODEL_FORMAT: &str = "giraf-model-v1";
 pub const CONFIG_FILE: &str = "config.json";

@@ -8,9 +8,9 @@ use crate::error::{Error, Result};
 
 /// Width of the object-geometry condition vector (see `generate::object_geometry`).
 pub const OBJECT_GEOMETRY_DIM: usize = 24;
-/// Coordinates of the hand goal (`features::object_condition::hand_goal`).
+/// Coordinates of the hand goal (`model::object_condition::hand_goal`).
 pub const HAND_GOAL_DIM: usize = 3;
-/// Cells per side of the LINGO-style occupancy grid (`features::object_condition`).
+/// Cells per side of the LINGO-style occupancy grid (`model::object_condition`).
 pub const OCCUPANCY_CELLS_PER_SIDE: usize = 12;
 /// Occupancy values then the 3 hand-goal coordinates.
 pub const LINGO_CONDITION_DIM: usize =
@@ -134,7 +134,7 @@ impl DenoiserConfig {
 
     /// Width of the static object-shape condition: o_d (K values, then the hand goal's 3 when
     /// `hand_goal`) for GIRAF and CHOIS, the occupancy grid and hand goal for LINGO
-    /// (`features::object_condition`).
+    /// (`model::object_condition`).
     pub fn object_shape_dim(&self) -> usize {
         match self.conditioning {
             ObjectConditioning::Giraf | ObjectConditioning::Chois => {

@@ -1,6 +1,6 @@
 //! The denoiser: a pre-norm transformer encoder over `[step, text, object]` condition tokens and
 //! one token per frame, with FiLM from the per-frame object-centric channels (or the locomotion
-//! embedding) before every layer. It predicts the clean motion x0 (see `diffusion::loss` for why).
+//! embedding) before every layer. It predicts the clean motion x0 (see `train::loss` for why).
 use burn::module::{Module, Param};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::activation::silu;
@@ -28,7 +28,7 @@ pub struct DenoiserInput {
     pub text: Tensor<2>,
     /// 1.0 keeps the text, 0.0 swaps in the learned null text (CFG): `[B, 1]`.
     pub text_keep: Tensor<2>,
-    /// The static object-shape condition (`features::object_condition`): the part's BPS o_d
+    /// The static object-shape condition (`model::object_condition`): the part's BPS o_d
     /// (GIRAF, CHOIS-style) or occupancy + hand goal (LINGO-style): `[B, object_shape_dim]`.
     pub object_distances: Tensor<2>,
     /// Part pose, normalisation and joint in the canonical frame: `[B, OBJECT_GEOMETRY_DIM]`.
@@ -476,7 +476,7 @@ pub(crate) mod tests {
         assert_eq!(
             DenoiserConfig { conditioning: ObjectConditioning::Lingo, ..tiny_config() }
                 .object_shape_dim(),
-            crate::features::object_condition::LINGO_CONDITION_DIM
+            crate::model::object_condition::LINGO_CONDITION_DIM
         );
     }
 

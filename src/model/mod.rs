@@ -1,4 +1,6 @@
-//! The network: the motion layout, the denoiser (transformer + FiLM) and its configuration.
+//! The network: the motion layout, the denoiser (transformer + FiLM) and its configuration, and
+//! the codec between scenes and the network's inputs ([`motion_features`]: sequences ⇄ motion
+//! rows, object geometry, statistics; [`object_condition`]: the static object-shape token).
 //! The diffusion process lives in [`crate::diffusion`], the training loop in `crate::train`.
 pub mod activation;
 pub mod bundle;
@@ -9,6 +11,8 @@ pub mod encoder_layer;
 pub mod film;
 pub mod flops;
 pub mod layout;
+pub mod motion_features;
+pub mod object_condition;
 
 pub use bundle::{ModelBundle, ModelConfig};
 pub use config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};

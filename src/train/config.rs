@@ -3,7 +3,8 @@
 //! basis is known.
 use serde::{Deserialize, Serialize};
 
-use crate::diffusion::{DiffusionConfig, LossWeights};
+use super::loss::LossWeights;
+use crate::diffusion::DiffusionConfig;
 use crate::error::{Error, Result};
 use crate::model::config::{farthest_point_subset, DenoiserConfig};
 

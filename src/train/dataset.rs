@@ -8,16 +8,17 @@ use std::path::Path;
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
+use super::loss::{FrameCounts, LossMasks};
 use crate::data::corpus::Manifest;
 use crate::data::sequence::Action;
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
-use crate::diffusion::{FrameCounts, LossMasks, NoiseSchedule};
+use crate::diffusion::NoiseSchedule;
 use crate::error::{Error, Result};
-use crate::features::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
-use crate::features::object_condition::object_shape_condition;
 use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use crate::model::denoiser::DenoiserInput;
 use crate::model::layout::MotionLayout;
+use crate::model::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
+use crate::model::object_condition::object_shape_condition;
 use crate::rng::SplitMix64;
 
 /// One featurised sequence at the model's frame rate.

@@ -3,9 +3,11 @@
 pub mod config;
 pub mod dataset;
 pub mod ema;
+pub mod loss;
 pub mod parallel_step;
 pub mod plot;
 pub mod trainer;
 
 pub use config::{ModelShape, TrainConfig};
+pub use loss::{x0_loss, FrameCounts, LossMasks, LossWeights};
 pub use trainer::{train, TrainHistory, TrainOptions};

@@ -5,7 +5,7 @@
 //! noise, steps and prefixes come from per-window generators, `WindowDataset::batch`), runs
 //! forward and backward on its own autodiff graph, and the gradients are summed in a fixed
 //! order. Two things make the parts add up to the whole batch exactly (up to float rounding):
-//! every part divides by the whole batch's frame counts (`diffusion::FrameCounts`), and the
+//! every part divides by the whole batch's frame counts (`train::loss::FrameCounts`), and the
 //! dropout masks are a function of the window's index in the whole batch (`model::dropout`).
 //! The thread count is therefore not part of the run's config: resuming with another count
 //! changes the result by float noise only, and the same count reproduces it bit for bit.
@@ -14,7 +14,8 @@ use burn::optim::GradientsParams;
 use burn::tensor::{Device, Tensor};
 
 use super::dataset::{BatchOptions, WindowDataset, WindowRef};
-use crate::diffusion::{x0_loss, LossWeights, NoiseSchedule};
+use super::loss::{x0_loss, LossWeights};
+use crate::diffusion::NoiseSchedule;
 use crate::model::denoiser::Denoiser;
 use crate::model::dropout::DropoutSeed;
 

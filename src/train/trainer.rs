@@ -25,16 +25,17 @@ use super::dataset::{
     draw_mixed_windows, draw_training_windows, draw_windows, interaction_probability, load_split,
     BatchOptions, WindowDataset, WindowRef,
 };
+use super::loss::x0_loss;
 use super::parallel_step::{step_gradients, StepInputs};
 use super::plot::loss_curve_png;
-use crate::diffusion::{x0_loss, NoiseSchedule};
+use crate::diffusion::NoiseSchedule;
 use crate::error::{read_file, write_file, Error, Result};
-use crate::features::motion_features::MotionStats;
 use crate::model::bundle::{
     weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE,
 };
 use crate::model::config::DenoiserConfig;
 use crate::model::denoiser::Denoiser;
+use crate::model::motion_features::MotionStats;
 use crate::rng::SplitMix64;
 
 /// Progress and results saved with every checkpoint.

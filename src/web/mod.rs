@@ -25,7 +25,7 @@ pub(crate) fn js_err(e: impl std::fmt::Display) -> JsError {
 /// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
 #[wasm_bindgen]
 pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
-    Ok(crate::generate::Request::parse(request_json.as_bytes(), "request")
+    Ok(crate::request::Request::parse(request_json.as_bytes(), "request")
         .map_err(js_err)?
         .share_fragment())
 }
@@ -34,7 +34,7 @@ pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
 /// a malformed or out-of-range link is refused with the field named.
 #[wasm_bindgen]
 pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
-    let r = crate::generate::Request::from_share_fragment(fragment).map_err(js_err)?;
+    let r = crate::request::Request::from_share_fragment(fragment).map_err(js_err)?;
     serde_json::to_string(&r).map_err(js_err)
 }
 

@@ -3,8 +3,8 @@ use wasm_bindgen::prelude::*;
 
 use crate::body::Body;
 use crate::features::bps::BpsConfig;
-use crate::generate::request::UPLOAD_PREFIX;
 use crate::object::ArticulatedObject;
+use crate::request::UPLOAD_PREFIX;
 
 use super::{js_err, GeneratedClip};
 
@@ -139,18 +139,18 @@ impl GirafModel {
         read_back(self.text.embed(&refs).map_err(js_err)?).await
     }
 
-    /// The request of a JSON string from the page (`generate::Request`), and its scene.
+    /// The request of a JSON string from the page (`request::Request`), and its scene.
     fn request(
         &self,
         request_json: &str,
-    ) -> Result<(crate::generate::Request, crate::generate::Scene), JsError> {
+    ) -> Result<(crate::request::Request, crate::generate::Scene), JsError> {
         let request =
-            crate::generate::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
+            crate::request::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
         let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(js_err)?;
         Ok((request, scene))
     }
 
-    /// Generates a clip for a request JSON (`generate::Request`, without DNO) and returns its
+    /// Generates a clip for a request JSON (`request::Request`, without DNO) and returns its
     /// *normalised* model rows (frames × channels), the same numbers `giraf sample` computes
     /// natively for the same request.
     pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
@@ -228,7 +228,7 @@ impl GirafModel {
         run.regenerate().map_err(js_err)
     }
 
-    /// The page's generation of a request JSON (`generate::Request`): embeds the prompt,
+    /// The page's generation of a request JSON (`request::Request`): embeds the prompt,
     /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
     /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
     /// iteration, of, ...losses}`), then decodes the clip.

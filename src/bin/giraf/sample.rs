@@ -1,11 +1,12 @@
 //! `giraf sample`: one generation from the command line. The flags build a
-//! `generate::Request` — the same description the page and a share link give — and the rest is
+//! `request::Request` — the same description the page and a share link give — and the rest is
 //! the library's.
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use giraf::generate::{finish, prepare, sample_clip, PlacementRequest, Request, StartPose};
+use giraf::generate::{finish, prepare, sample_clip, StartPose};
 use giraf::model::ModelBundle;
+use giraf::request::{PlacementRequest, Request};
 use giraf::{Error, Result};
 
 /// What decides the motion, as flags: every command that samples flattens these.
@@ -41,7 +42,7 @@ pub struct SamplingArgs {
     /// Classifier-free guidance scale (default: the model's).
     #[arg(long)]
     pub guidance: Option<f32>,
-    /// A request JSON (`generate::Request`, e.g. a page's motion JSON `request`) instead of
+    /// A request JSON (`request::Request`, e.g. a page's motion JSON `request`) instead of
     /// the flags above; what it leaves out takes the request's defaults.
     #[arg(long, conflicts_with_all = ["prompt", "object", "placement", "scale", "state", "start_pose", "distance", "seed", "windows", "steps", "guidance"])]
     pub request: Option<PathBuf>,

@@ -2,13 +2,12 @@
 //! `request` field of the motion JSON are all a [`Request`]; it is validated in one place and
 //! turned into the [`Scene`] and the [`SampleOptions`] in one place, so the CLI and the page
 //! cannot place the person, cap the prompt or read a number differently.
-use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
-use super::{place_facing, SampleOptions, Scene};
-use crate::data::sequence::{MotionSequence, ObjectSpec};
+use crate::data::sequence::ObjectSpec;
 use crate::dno::DnoConfig;
 use crate::error::{Error, Result};
+use crate::generate::{place_facing, SampleOptions, Scene, StartPose, MAX_WINDOWS};
 use crate::model::bundle::ModelBundle;
 use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
 use crate::skeleton::Pose;
@@ -31,54 +30,6 @@ pub struct PlacementRequest {
     pub x: f32,
     pub z: f32,
     pub yaw_deg: f32,
-}
-
-/// A start pose in the start-pose JSON layout (world frame, the skeleton's joint order).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StartPose {
-    pub root_translation: [f32; 3],
-    /// 6 values per joint.
-    pub rotations_6d: Vec<f32>,
-}
-
-impl StartPose {
-    pub fn from_pose(pose: &Pose) -> Self {
-        Self {
-            root_translation: pose.root_translation.to_array(),
-            rotations_6d: pose
-                .rotations
-                .iter()
-                .flat_map(|m| crate::skeleton::matrix_to_6d(*m))
-                .collect(),
-        }
-    }
-
-    pub fn to_pose(&self, source: &str) -> Result<Pose> {
-        let n = crate::skeleton::joints::NUM_JOINTS;
-        if self.rotations_6d.len() != n * 6 {
-            return Err(Error::invalid(format!(
-                "start pose {source}: rotations_6d has {} values, expected {}",
-                self.rotations_6d.len(),
-                n * 6
-            )));
-        }
-        if self.rotations_6d.iter().chain(&self.root_translation).any(|v| !v.is_finite()) {
-            return Err(Error::invalid(format!("start pose {source}: values must be finite")));
-        }
-        let pose = Pose {
-            root_translation: Vec3::from_array(self.root_translation),
-            rotations: (0..n)
-                .map(|j| {
-                    crate::skeleton::matrix_from_6d(
-                        self.rotations_6d[j * 6..j * 6 + 6].try_into().expect("6 values"),
-                    )
-                })
-                .collect(),
-        };
-        MotionSequence::validate_pose(&pose, &format!("start pose {source}"))?;
-        Ok(pose)
-    }
 }
 
 /// Everything that decides a generated motion. Absent fields take the defaults below, so a
@@ -181,8 +132,8 @@ impl Request {
         check((0.0..=MAX_START_DISTANCE_M).contains(&self.distance), || {
             format!("distance {} m must be in [0, {MAX_START_DISTANCE_M}]", self.distance)
         })?;
-        check((1..=super::MAX_WINDOWS).contains(&self.windows), || {
-            format!("windows {} must be in 1..={}", self.windows, super::MAX_WINDOWS)
+        check((1..=MAX_WINDOWS).contains(&self.windows), || {
+            format!("windows {} must be in 1..={}", self.windows, MAX_WINDOWS)
         })?;
         check(self.steps != Some(0), || "steps must be at least 1".into())?;
         if let Some(g) = self.guidance {
@@ -463,7 +414,7 @@ mod tests {
         assert_eq!(s.initial_state, 0.0);
         // An explicit start pose is used as it is.
         let mut moved = standing.clone();
-        moved.root_translation += Vec3::new(3.0, 0.0, 1.0);
+        moved.root_translation += glam::Vec3::new(3.0, 0.0, 1.0);
         let with = Request { start_pose: Some(StartPose::from_pose(&moved)), ..r.clone() };
         let s2 = with.scene(&standing, &[]).unwrap();
         assert!((s2.start_pose.root_translation - moved.root_translation).length() < 1e-6);

@@ -20,9 +20,9 @@ use glam::Vec3;
 
 use crate::error::Result;
 use crate::features::bps::{BpsConfig, DynamicBps};
-use crate::features::motion_features::canonical_frame;
 use crate::geometry::Bvh;
 use crate::model::config::{DenoiserConfig, ObjectConditioning};
+use crate::model::motion_features::canonical_frame;
 use crate::object::{ArticulatedObject, ObjectState};
 use crate::skeleton::joints::NUM_JOINTS;
 use crate::skeleton::Pose;
