@@ -23,6 +23,8 @@ giraf_step "rustfmt (rustfmt.toml)" cargo fmt --check
 giraf_step "cargo test (native, all targets)" cargo test --all-targets
 giraf_step "cargo test --doc" cargo test --doc
 giraf_step "clippy (native, all targets, warnings are errors)" cargo clippy --all-targets -- -D warnings
+# src/web and the browser-only paths compile for wasm32 only: lint them there too.
+giraf_step "clippy (wasm32 library, warnings are errors)" cargo clippy --target wasm32-unknown-unknown --lib -- -D warnings
 giraf_step "wasm build (release) + wasm-bindgen" giraf_build_wasm
 giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings
