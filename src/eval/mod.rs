@@ -7,6 +7,9 @@
 /// The 16-prompt acceptance check (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod acceptance;
+/// DNO before and after on the acceptance prompts (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod dno_eval;
 /// The text–motion evaluator (embeddings for R-precision / FID / diversity / MM distance).
 pub mod evaluator;
 /// Its contrastive training and ground-truth retrieval report (native only).

@@ -124,6 +124,216 @@ pub fn drawer_height_sweep(
     Ok(out)
 }
 
+/// Everything that decides a sweep but the methods: an appended sweep must match it.
+#[derive(Clone, Debug)]
+pub struct SweepSettings {
+    pub heights: Vec<f32>,
+    pub samples: usize,
+    /// DDIM steps (the model's own when `None`).
+    pub steps: Option<usize>,
+    pub windows: usize,
+    pub seed: u64,
+    pub distance_m: f32,
+    pub prompt: String,
+}
+
+impl SweepSettings {
+    pub fn validate(&self) -> Result<()> {
+        if self.samples == 0 || self.heights.is_empty() {
+            return Err(Error::invalid(
+                "giraf eval heights: --samples must be at least 1 and --heights non-empty",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The settings as `giraf eval heights` flags (the command line's tail after the methods).
+    pub fn flags(&self) -> String {
+        format!(
+            "--heights {} --samples {}{} --windows {} --seed {} --distance {} --prompt {:?}",
+            self.heights.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
+            self.samples,
+            self.steps.map_or(String::new(), |s| format!(" --steps {s}")),
+            self.windows,
+            self.seed,
+            self.distance_m,
+            self.prompt
+        )
+    }
+}
+
+/// One method's sweep from its bundle directory (its own start pose, else the shipped one).
+pub fn sweep_method(
+    dir: &std::path::Path,
+    body: &Body,
+    text: &[f32],
+    settings: &SweepSettings,
+    device: &Device,
+) -> Result<Vec<SweepSample>> {
+    let bundle = ModelBundle::load_dir(dir, device)?;
+    let p = dir.join("start_pose.json");
+    let p = if p.exists() { p } else { std::path::PathBuf::from("assets/model/start_pose.json") };
+    let pose =
+        crate::generate::read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())?;
+    let mut opts = SampleOptions::from_bundle(&bundle, settings.seed);
+    opts.windows = settings.windows;
+    if let Some(s) = settings.steps {
+        opts.sample_steps = s;
+    }
+    drawer_height_sweep(
+        &bundle,
+        body,
+        &pose,
+        text,
+        &settings.heights,
+        settings.samples,
+        &opts,
+        settings.distance_m,
+        device,
+    )
+}
+
+/// The sweep's table: every method's scores, and the command that regenerates all of them.
+#[derive(Clone, Debug)]
+pub struct SweepTable {
+    pub command: String,
+    pub methods: Vec<(String, Vec<SweepScore>)>,
+}
+
+#[derive(Deserialize)]
+struct SweepFile {
+    command: String,
+    methods: Vec<SweepFileMethod>,
+}
+
+#[derive(Deserialize)]
+struct SweepFileMethod {
+    method: String,
+    samples: Vec<SweepScore>,
+}
+
+impl SweepTable {
+    /// The table of this run's `results` (`method_args` as given: `NAME` or `NAME=DIR`), merged
+    /// into an earlier heights.json's methods when `earlier` holds its bytes and file name; an
+    /// earlier sweep with other settings is refused.
+    pub fn merge(
+        results: &[(String, Vec<SweepScore>)],
+        method_args: &[String],
+        settings: &SweepSettings,
+        earlier: Option<(&[u8], &str)>,
+    ) -> Result<Self> {
+        let flags = settings.flags();
+        let mut methods: Vec<(String, Vec<SweepScore>)> = Vec::new();
+        // NAME → the NAME=DIR it was given as, for the merged "regenerate with" line.
+        let mut prior_args = std::collections::HashMap::new();
+        let name_of = |m: &str| m.split_once('=').map_or(m, |(k, _)| k).to_string();
+        if let Some((bytes, file)) = earlier {
+            let e: SweepFile = serde_json::from_slice(bytes)
+                .map_err(|err| Error::invalid(format!("{file}: {err}")))?;
+            let earlier_flags =
+                e.command.split_once(" --heights ").map(|(_, s)| format!("--heights {s}"));
+            if earlier_flags.as_deref() != Some(flags.as_str()) {
+                return Err(Error::invalid(format!("--append: {file} was swept with other settings ({:?}) than this run ({flags:?}); sweep all methods again instead", e.command)));
+            }
+            let listed = e
+                .command
+                .split_once("--methods ")
+                .and_then(|(_, r)| r.split(' ').next())
+                .unwrap_or("");
+            for m in listed.split(',').filter(|m| !m.is_empty()) {
+                prior_args.insert(name_of(m), m.to_string());
+            }
+            methods = e.methods.into_iter().map(|m| (m.method, m.samples)).collect();
+        }
+        for (name, scores) in results {
+            match methods.iter().position(|(n, _)| n == name) {
+                Some(i) => methods[i].1 = scores.clone(),
+                None => methods.push((name.clone(), scores.clone())),
+            }
+        }
+        let args: Vec<String> = methods
+            .iter()
+            .map(|(n, _)| {
+                method_args
+                    .iter()
+                    .find(|m| name_of(m) == *n)
+                    .cloned()
+                    .or_else(|| prior_args.get(n).cloned())
+                    .unwrap_or_else(|| n.clone())
+            })
+            .collect();
+        Ok(Self {
+            command: format!("giraf eval heights --methods {} {flags}", args.join(",")),
+            methods,
+        })
+    }
+
+    /// heights.json.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({ "command": self.command, "methods": self.methods.iter().map(|(n, s)| serde_json::json!({ "method": n, "samples": s })).collect::<Vec<_>>() })
+    }
+
+    /// docs/results-heights.md: per height and method success, contact distance and
+    /// penetration; `json_file` is where every sample is, `sheets` (method, link) the contact
+    /// sheets to link.
+    pub fn markdown(
+        &self,
+        settings: &SweepSettings,
+        json_file: &str,
+        sheets: &[(String, String)],
+    ) -> String {
+        let (lo, hi) = TRAINING_DRAWER_HANDLE_HEIGHTS_M;
+        let mut md = format!("# Drawer-height sweep\n\nRegenerate with `{}`; every sample is in `{json_file}`.\n\nThe default drawer rebuilt with its handle (the front's centre) at each height, the body starting {} m in front of it, facing it, the prompt {:?}; {} samples per height and method. The corpus's training drawers have handles at {lo}–{hi} m (before augmentation), so heights outside are extrapolation (marked *). Success as in docs/results.md (reach ∧ a hand within 2 cm of the part on ≥ 6 frames ∧ the part opened ≥ 25 % of its range); contact distance: mean nearest-hand distance to the part over the frames it moves (– when it never moves); penetration: mean deepest body vertex, cm.\n\n", self.command, settings.distance_m, settings.prompt, settings.samples);
+        md.push_str("| handle height (m) |");
+        for (name, _) in &self.methods {
+            md.push_str(&format!(
+                " {name}: success | {name}: contact (cm) | {name}: penetration (cm) |"
+            ));
+        }
+        md.push_str("\n|---|");
+        md.push_str(&"---|---|---|".repeat(self.methods.len()));
+        md.push('\n');
+        let mean = |xs: Vec<f32>| -> String {
+            let v: Vec<f32> = xs.into_iter().filter(|x| x.is_finite()).collect();
+            if v.is_empty() {
+                "–".into()
+            } else {
+                format!("{:.1}", v.iter().sum::<f32>() / v.len() as f32)
+            }
+        };
+        let cells = |at: &[&SweepScore]| {
+            let ok = at.iter().filter(|s| s.success.success).count();
+            format!(
+                " {ok}/{} | {} | {} |",
+                at.len(),
+                mean(at.iter().map(|s| s.contact_distance_cm).collect()),
+                mean(at.iter().map(|s| s.penetration_cm).collect())
+            )
+        };
+        for &h in &settings.heights {
+            let outside = h < lo - 1e-4 || h > hi + 1e-4;
+            md.push_str(&format!("| {h:.2}{} |", if outside { "*" } else { "" }));
+            for (_, samples) in &self.methods {
+                let at: Vec<&SweepScore> =
+                    samples.iter().filter(|s| s.handle_height_m == h).collect();
+                md.push_str(&cells(&at));
+            }
+            md.push('\n');
+        }
+        md.push_str("\n| all heights |");
+        for (_, samples) in &self.methods {
+            md.push_str(&cells(&samples.iter().collect::<Vec<_>>()));
+        }
+        md.push('\n');
+        md.push_str("\nContact sheets (one row per height, lowest first; first sample of each):");
+        for (name, link) in sheets {
+            md.push_str(&format!(" [{name}]({link})"));
+        }
+        md.push('\n');
+        md
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
