@@ -339,6 +339,71 @@ mod tests {
     use super::*;
     use crate::object::ObjectState;
 
+    fn score(h: f32, ok: bool) -> SweepScore {
+        SweepScore {
+            handle_height_m: h,
+            seed: 0,
+            success: SuccessReport {
+                reach: ok,
+                contact: ok,
+                direction: ok,
+                held: ok,
+                success: ok,
+                min_hand_distance_m: 0.01,
+                contact_frames: 6,
+                moved_fraction: 0.5,
+                unheld_travel_fraction: 0.0,
+                interaction_frames: 10,
+            },
+            contact_distance_cm: 1.0,
+            penetration_cm: f32::NAN,
+        }
+    }
+
+    /// An appended sweep replaces its own method's rows, keeps the others with the NAME=DIR
+    /// they were given as, and refuses an earlier file swept with other settings.
+    #[test]
+    fn appended_sweeps_merge_and_other_settings_are_refused() {
+        let settings = SweepSettings {
+            heights: vec![0.5, 1.0],
+            samples: 1,
+            steps: Some(2),
+            windows: 1,
+            seed: 0,
+            distance_m: 1.5,
+            prompt: "open it".into(),
+        };
+        let first = SweepTable::merge(
+            &[("a".into(), vec![score(0.5, true), score(1.0, false)])],
+            &["a=/runs/a".into()],
+            &settings,
+            None,
+        )
+        .unwrap();
+        assert_eq!(
+            first.command,
+            format!("giraf eval heights --methods a=/runs/a {}", settings.flags())
+        );
+        let bytes = first.to_json().to_string();
+        let second = SweepTable::merge(
+            &[("b".into(), vec![score(0.5, true), score(1.0, true)])],
+            &["b=/runs/b".into()],
+            &settings,
+            Some((bytes.as_bytes(), "heights.json")),
+        )
+        .unwrap();
+        assert!(second.command.contains("--methods a=/runs/a,b=/runs/b "), "{}", second.command);
+        assert_eq!(second.methods.len(), 2);
+        let md = second.markdown(&settings, "heights.json", &[]);
+        assert!(md.contains("| 1.00* | 0/1 | 1.0 | – | 1/1 | 1.0 | – |"), "{md}");
+        assert!(md.contains("| all heights | 1/2 | 1.0 | – | 2/2 | 1.0 | – |"), "{md}");
+        let other = SweepSettings { seed: 7, ..settings.clone() };
+        let e = SweepTable::merge(&[], &[], &other, Some((bytes.as_bytes(), "heights.json")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("heights.json") && e.contains("other settings"), "{e}");
+    }
+
     /// The sweep's drawers put the handle where asked, at every height of the sweep, and a
     /// height no drawer can have is a named error.
     #[test]
