@@ -13,6 +13,7 @@
 //! forward pass never reads a tensor back (read the result with `into_data_async` on WebGPU).
 //! Natively, [`TextEncoder::from_wheel`] / [`TextEncoder::from_dir`] read the files.
 pub mod bert;
+pub mod compact;
 pub mod config;
 pub mod tokenizer;
 #[rustfmt::skip]
@@ -215,9 +216,18 @@ impl TextEncoder {
         Self::from_named_bytes((&c.0, &c.1), (&t.0, &t.1), (&w.0, &w.1), device)
     }
 
-    /// [`TextEncoder::from_wheel`] on [`default_wheel_path`].
+    /// The shipped encoder: the wheel's weights in the compact form ([`compact`]), as the page
+    /// loads them, so the CLI, training, evaluation and the page embed a prompt alike.
     #[cfg(not(target_arch = "wasm32"))]
     pub fn from_default_wheel(device: &Device) -> Result<Self> {
+        let [c, t, w] = read_wheel_files(&default_wheel_path()?)?;
+        let compact = compact::compact_q8(&w.1, &w.0)?;
+        Self::from_named_bytes((&c.0, &c.1), (&t.0, &t.1), (&w.0, &compact), device)
+    }
+
+    /// The wheel's f32 weights, exactly ([`TextEncoder::from_wheel`] on [`default_wheel_path`]).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn from_default_wheel_f32(device: &Device) -> Result<Self> {
         Self::from_wheel(default_wheel_path()?, device)
     }
 }

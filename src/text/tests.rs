@@ -158,6 +158,42 @@ fn minilm_embeddings_match_the_fixture() {
     );
 }
 
+/// The compact form (i8 matrices with row scales) keeps every fixture sentence within cosine
+/// 0.999 of sentence-transformers' f32 embedding at about a quarter of the bytes, and it is
+/// what `from_default_wheel` (every native path) loads.
+#[test]
+fn minilm_compact_weights_keep_the_embeddings() {
+    let Some(wheel) = minilm_wheel() else { return };
+    let [c, t, w] = read_wheel_files(&wheel).unwrap();
+    let compact = super::compact::compact_q8(&w.1, &w.0).unwrap();
+    let ratio = compact.len() as f64 / w.1.len() as f64;
+    assert!(ratio < 0.28, "compact {} bytes vs f32 {} ({ratio:.3})", compact.len(), w.1.len());
+    let enc = TextEncoder::from_named_bytes(
+        (&c.0, &c.1),
+        (&t.0, &t.1),
+        (&w.0, &compact),
+        &Device::flex(),
+    )
+    .unwrap();
+    let f = fixture();
+    let mut worst = 1.0f64;
+    for (s, want) in f.sentences.iter().zip(&f.embeddings) {
+        let got = enc.embed_to_vec(&[s]).unwrap().remove(0);
+        let cos = cosine(&got, want);
+        assert!(cos >= 0.999, "{s:?}: cosine {cos} to the f32 embedding");
+        worst = worst.min(cos);
+    }
+    eprintln!(
+        "MiniLM compact: {} → {} bytes ({ratio:.3}); min cosine to f32 over {} sentences {worst:.6}",
+        w.1.len(),
+        compact.len(),
+        f.sentences.len()
+    );
+    let default = TextEncoder::from_default_wheel(&Device::flex()).unwrap();
+    let s = f.sentences[0].as_str();
+    assert_eq!(default.embed_to_vec(&[s]).unwrap(), enc.embed_to_vec(&[s]).unwrap());
+}
+
 #[test]
 fn minilm_batch_equals_one_by_one() {
     let Some(loaded) = minilm() else { return };

@@ -2,11 +2,13 @@
 //!
 //! burn-store is not enabled in this crate, so tensors are read with the `safetensors` crate and
 //! turned into [`Param`]s directly: PyTorch `Linear` weights (`[out, in]`) are transposed on the
-//! CPU into burn's `[in, out]`, and F16/BF16/F64 checkpoints are widened/narrowed to f32. Every
+//! CPU into burn's `[in, out]`, F16/BF16/F64 checkpoints are widened/narrowed to f32, and the
+//! compact form's i8 matrices (`text::compact`) are multiplied back by their row scales. Every
 //! failure names the file and the tensor.
 use burn::module::Param;
 use burn::nn::{Embedding, LayerNorm, LayerNormConfig, Linear};
 use burn::tensor::{Device, TensorData};
+use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 
 use crate::error::{Error, Result};
@@ -78,28 +80,9 @@ impl<'a> Checkpoint<'a> {
                 view.shape()
             )));
         }
-        let data = view.data();
-        let values: Vec<f32> = match view.dtype() {
-            Dtype::F32 => {
-                data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
-            }
-            Dtype::F64 => data
-                .chunks_exact(8)
-                .map(|b| {
-                    f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32
-                })
-                .collect(),
-            Dtype::F16 => {
-                data.chunks_exact(2).map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))).collect()
-            }
-            Dtype::BF16 => data
-                .chunks_exact(2)
-                .map(|b| f32::from_bits((u16::from_le_bytes([b[0], b[1]]) as u32) << 16))
-                .collect(),
-            other => {
-                return Err(self
-                    .error(format!("tensor `{name}` has dtype {other:?}; expected a float type")))
-            }
+        let values = match view.dtype() {
+            Dtype::I8 => self.dequantize(&name, &view)?,
+            _ => widen(&view, &name, &self.source)?,
         };
         if let Some(i) = values.iter().position(|v| !v.is_finite()) {
             return Err(
@@ -107,6 +90,44 @@ impl<'a> Checkpoint<'a> {
             );
         }
         Ok(values)
+    }
+
+    /// An i8 tensor of the compact form (`text::compact`) times its group scales.
+    fn dequantize(&self, name: &str, view: &TensorView) -> Result<Vec<f32>> {
+        use super::compact::{Q8_GROUP, Q8_SCALE_SUFFIX};
+        let scale_name = format!("{name}{Q8_SCALE_SUFFIX}");
+        let (rows, cols) = match *view.shape() {
+            [r, c] => (r, c),
+            ref other => {
+                return Err(self.error(format!(
+                    "tensor `{name}` is i8 of shape {other:?}; only matrices are quantised"
+                )))
+            }
+        };
+        let groups = cols.div_ceil(Q8_GROUP);
+        let scales = match self.tensors.tensor(&scale_name) {
+            Ok(s) if s.shape() == [rows, groups] && s.dtype() == Dtype::F32 => {
+                widen(&s, &scale_name, &self.source)?
+            }
+            Ok(s) => {
+                return Err(self.error(format!(
+                    "tensor `{scale_name}` is {:?} {:?}, expected F32 [{rows}, {groups}]",
+                    s.dtype(),
+                    s.shape()
+                )))
+            }
+            Err(_) => {
+                return Err(
+                    self.error(format!("tensor `{name}` is i8 but the file has no `{scale_name}`"))
+                )
+            }
+        };
+        Ok(view
+            .data()
+            .iter()
+            .enumerate()
+            .map(|(i, &q)| q as i8 as f32 * scales[(i / cols) * groups + (i % cols) / Q8_GROUP])
+            .collect())
     }
 
     fn param<const D: usize>(
@@ -168,6 +189,36 @@ impl<'a> Checkpoint<'a> {
         norm.beta = Some(self.param(beta, [width], device));
         Ok(norm)
     }
+}
+
+/// The f32 values of a float tensor (F32, F64, F16, BF16); other dtypes are an error naming
+/// `name` in `source`.
+pub(crate) fn widen(view: &TensorView, name: &str, source: &str) -> Result<Vec<f32>> {
+    let data = view.data();
+    Ok(match view.dtype() {
+        Dtype::F32 => {
+            data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+        }
+        Dtype::F64 => data
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]) as f32)
+            .collect(),
+        Dtype::F16 => {
+            data.chunks_exact(2).map(|b| f16_to_f32(u16::from_le_bytes([b[0], b[1]]))).collect()
+        }
+        Dtype::BF16 => data
+            .chunks_exact(2)
+            .map(|b| f32::from_bits((u16::from_le_bytes([b[0], b[1]]) as u32) << 16))
+            .collect(),
+        other => {
+            return Err(Error::asset(
+                source,
+                format!(
+                "tensor `{name}` has dtype {other:?}; expected a float type (or i8 with scales)"
+            ),
+            ))
+        }
+    })
 }
 
 /// IEEE half → single precision.

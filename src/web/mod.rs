@@ -38,6 +38,13 @@ pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
     serde_json::to_string(&r).map_err(js_err)
 }
 
+/// The compact form of a text-encoder safetensors file (`text::compact`): what the page build
+/// ships in place of the wheel's f32 weights (scripts/compact_text_weights.mjs runs it in Node).
+#[wasm_bindgen]
+pub fn compact_text_weights(safetensors: &[u8], source: &str) -> Result<Vec<u8>, JsError> {
+    crate::text::compact::compact_q8(safetensors, source).map_err(js_err)
+}
+
 /// The catalog for the page's object list: `[{name, label, held_out}]` in table order.
 #[wasm_bindgen]
 pub fn object_categories() -> String {
