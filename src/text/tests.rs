@@ -177,11 +177,37 @@ fn minilm_compact_weights_keep_the_embeddings() {
     .unwrap();
     let f = fixture();
     let mut worst = 1.0f64;
+    let mut all = Vec::new();
     for (s, want) in f.sentences.iter().zip(&f.embeddings) {
         let got = enc.embed_to_vec(&[s]).unwrap().remove(0);
         let cos = cosine(&got, want);
         assert!(cos >= 0.999, "{s:?}: cosine {cos} to the f32 embedding");
         worst = worst.min(cos);
+        all.push(got);
+    }
+    // The page loads the compact weights: its browser test compares against these embeddings
+    // (tests/fixtures/minilm_compact_reference.json), which this test keeps honest.
+    let path = repo("tests/fixtures/minilm_compact_reference.json");
+    if std::env::var_os("GIRAF_WRITE_FIXTURES").is_some() {
+        let v = serde_json::json!({
+            "made_with": "GIRAF_WRITE_FIXTURES=1 cargo test --lib text::tests::minilm_compact_weights_keep_the_embeddings",
+            "format": super::compact::FORMAT_Q8,
+            "safetensors_sha256": MINILM_SAFETENSORS_SHA256,
+            "sentences": f.sentences,
+            "embeddings": all,
+        });
+        std::fs::write(&path, serde_json::to_string(&v).unwrap()).unwrap();
+    }
+    let recorded: Value = serde_json::from_slice(&crate::error::read_file(&path).unwrap()).unwrap();
+    assert_eq!(recorded["format"], super::compact::FORMAT_Q8);
+    for (i, got) in all.iter().enumerate() {
+        let want: Vec<f32> = recorded["embeddings"][i]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap() as f32)
+            .collect();
+        assert!(max_abs_diff(got, &want) < 1e-5, "sentence {i} differs from {}", path.display());
     }
     eprintln!(
         "MiniLM compact: {} → {} bytes ({ratio:.3}); min cosine to f32 over {} sentences {worst:.6}",

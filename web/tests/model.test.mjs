@@ -16,6 +16,9 @@ const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
+// The page ships the compact weights (src/text/compact.rs): its embeddings are compared with the
+// native ones of the same weights, and with sentence-transformers' f32 ones at cosine 0.999.
+const compact = JSON.parse(readFileSync(join(fixtures, 'minilm_compact_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
 const dnoRef = JSON.parse(readFileSync(join(fixtures, 'dno_web_reference.json'), 'utf8'));
 
@@ -67,10 +70,12 @@ test('MiniLM and the denoiser on WebGPU match the native references', { timeout:
 
   for (let i = 0; i < sentences.length; i++) {
     const got = out.emb.slice(i * 384, (i + 1) * 384);
-    const want = minilm.embeddings[picked[i]];
+    const want = compact.embeddings[picked[i]];
     const c = cosine(got, want);
     const maxAbs = Math.max(...got.map((v, k) => Math.abs(v - want[k])));
-    assert.ok(c > 1 - 1e-4 && maxAbs < 1e-3, `sentence ${i} (${JSON.stringify(sentences[i])}): cosine ${c}, max |Δ| ${maxAbs}`);
+    assert.ok(c > 1 - 1e-4 && maxAbs < 1e-3, `sentence ${i} (${JSON.stringify(sentences[i])}): cosine ${c}, max |Δ| ${maxAbs} to the native compact embedding`);
+    const f32 = cosine(got, minilm.embeddings[picked[i]]);
+    assert.ok(f32 >= 0.999, `sentence ${i}: cosine ${f32} to the f32 embedding`);
   }
 
   assert.equal(out.width, sample.width);
