@@ -1,8 +1,8 @@
 //! A trained model as it is saved and shipped: `config.json` (the whole config tree), `stats.json`
 //! (normalisation), `denoiser.bpk` (burnpack weights). Loaded from bytes so the browser page can
 //! fetch the three files itself; natively from a directory.
-use burn::store::{BurnpackStore, ModuleSnapshot};
-use burn::tensor::{Bytes, Device};
+use burn::store::{BurnpackStore, FloatCastAdapter, ModuleSnapshot};
+use burn::tensor::{Bytes, DType, Device};
 use serde::{Deserialize, Serialize};
 
 use super::config::DenoiserConfig;
@@ -104,7 +104,9 @@ pub fn load_weights<M: ModuleSnapshot>(
     weights: Vec<u8>,
     source: &str,
 ) -> Result<()> {
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(weights)));
+    // Shipped weights may be stored in f16 (`weights_bytes_f16`); compute is always f32.
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(weights)))
+        .with_from_adapter(FloatCastAdapter::to(DType::F32));
     let result = model.load_from(&mut store).map_err(|e| {
         let msg = e.to_string();
         let short: String = msg.chars().take(240).collect();
@@ -145,6 +147,20 @@ pub fn load_weights<M: ModuleSnapshot>(
 /// Serialises any module's weights as burnpack bytes.
 pub fn weights_bytes<M: ModuleSnapshot>(model: &M, source: &str) -> Result<Vec<u8>> {
     let mut store = BurnpackStore::from_bytes(None);
+    model
+        .save_into(&mut store)
+        .map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?;
+    Ok(store
+        .get_bytes()
+        .map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?
+        .to_vec())
+}
+
+/// [`weights_bytes`] with every float tensor stored as f16: half the download for the shipped
+/// denoiser, read back to f32 by [`load_weights`].
+pub fn weights_bytes_f16<M: ModuleSnapshot>(model: &M, source: &str) -> Result<Vec<u8>> {
+    let mut store =
+        BurnpackStore::from_bytes(None).with_to_adapter(FloatCastAdapter::to(DType::F16));
     model
         .save_into(&mut store)
         .map_err(|e| Error::asset(source, format!("cannot write weights: {e}")))?;
@@ -204,6 +220,18 @@ impl ModelBundle {
             &weights_bytes(&self.denoiser, &dir.join(WEIGHTS_FILE).display().to_string())?,
         )
     }
+
+    /// [`ModelBundle::save_dir`] with the weights in f16: the form the repo ships
+    /// (`giraf assets model`).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn save_dir_f16(&self, dir: &std::path::Path) -> Result<()> {
+        self.save_dir(dir)?;
+        let path = dir.join(WEIGHTS_FILE);
+        crate::error::write_file(
+            &path,
+            &weights_bytes_f16(&self.denoiser, &path.display().to_string())?,
+        )
+    }
 }
 
 #[cfg(test)]
@@ -239,6 +267,22 @@ mod tests {
             .max()
             .into_scalar::<f32>();
         assert_eq!(d, 0.0);
+    }
+
+    /// f16 storage halves the weights and reads back to f32 values that round to the
+    /// originals: the network's outputs stay within f16's relative precision.
+    #[test]
+    fn f16_weights_read_back_as_the_rounded_network() {
+        let device = Device::flex();
+        let (b, cj, sj, wts) = bundle();
+        let half = weights_bytes_f16(&b.denoiser, "t").unwrap();
+        assert!(half.len() * 10 < wts.len() * 6, "{} vs {}", half.len(), wts.len());
+        let back = ModelBundle::from_bytes(&cj, &sj, half, &device).unwrap();
+        let x = random_input(&b.config.denoiser, 2, 5, &device);
+        let (a, h) = (b.denoiser.forward(x.clone()), back.denoiser.forward(x));
+        let scale = a.clone().abs().max().into_scalar::<f32>();
+        let d = (a - h).abs().max().into_scalar::<f32>();
+        assert!(d > 0.0 && d < 5e-3 * scale, "max |d| {d} at output scale {scale}");
     }
 
     #[test]
