@@ -239,12 +239,12 @@ test('prompt → Generate → progress → timeline → export → share link', 
   // The second tab loads the model from the Cache API.
   assert.equal(s.modelCachedFiles, 0, 'a fresh profile has nothing cached');
   // What a first Generate downloads: every file of models/manifest.json (MiniLM in its compact
-  // form, the denoiser, the body), about 31.5 MB where the f32 MiniLM made it 98 MB.
+  // form, the f16 denoiser, the body), about 28.6 MB where f32 weights made it 98 MB.
   const manifest = JSON.parse(readFileSync(dist_('models/manifest.json'), 'utf8'));
   const manifestBytes = Object.values(manifest.files).reduce((n, f) => n + f.size, 0);
   t.diagnostic(`first Generate downloaded ${s.modelBytes} bytes (manifest: ${manifestBytes})`);
   assert.equal(s.modelBytes, manifestBytes, 'the first Generate downloads each manifest file once');
-  assert.ok(s.modelBytes < 32e6, `model bytes ${s.modelBytes}`);
+  assert.ok(s.modelBytes <= 30e6, `model bytes ${s.modelBytes}`);
   assert.equal(s2.modelCachedFiles, 8, 'every model file from the cache the first tab filled');
   assert.equal(s2.clipRoots.length, roots.length);
   let worst = 0;
