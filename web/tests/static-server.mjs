@@ -2,7 +2,10 @@
 // browser test. Serves only files under `root`, on 127.0.0.1, with the MIME types the demo needs
 // (application/wasm matters: WebAssembly.instantiateStreaming insists on it).
 //
-//   node web/tests/static-server.mjs [ROOT] [--port N]      (ROOT defaults to web/dist)
+//   node web/tests/static-server.mjs [ROOT] [--port N] [--base /PATH/]   (ROOT defaults to web/dist)
+//
+// --base serves ROOT under a sub-path (e.g. /user/giraf/, as a project page on a static host
+// would) and answers 404 outside it: the page must fetch only relative to where it is.
 import { createServer } from 'node:http';
 import { createReadStream, statSync } from 'node:fs';
 import { extname, join, normalize, resolve, sep } from 'node:path';
@@ -47,13 +50,16 @@ function fileFor(root, urlPath) {
 }
 
 /** Serve `root` on 127.0.0.1:`port` (0 = any free port). Resolves to { server, url }. */
-export function serveStatic(root, { port = 0, host = '127.0.0.1', quiet = true } = {}) {
+export function serveStatic(root, { port = 0, host = '127.0.0.1', quiet = true, base = '/' } = {}) {
   root = resolve(root);
+  if (!base.startsWith('/') || !base.endsWith('/')) throw new Error(`base ${base} must start and end with /`);
   statSync(join(root, 'index.html')); // throws early when the page was not built
   const server = createServer((req, res) => {
-    const f = req.method === 'GET' || req.method === 'HEAD' ? fileFor(root, req.url) : null;
+    const inside = req.url.startsWith(base);
+    const rel = inside ? '/' + req.url.slice(base.length) : null;
+    const f = (req.method === 'GET' || req.method === 'HEAD') && rel !== null ? fileFor(root, rel) : null;
     if (!quiet) console.log(`${req.method} ${req.url} ${f ? 200 : 404}`);
-    if (!f && req.url === '/favicon.ico') {
+    if (!f && (req.url === '/favicon.ico' || req.url === base + 'favicon.ico')) {
       res.writeHead(204); // no icon; keeps a 404 out of the console
       res.end();
       return;
@@ -75,7 +81,7 @@ export function serveStatic(root, { port = 0, host = '127.0.0.1', quiet = true }
     server.once('error', fail);
     server.listen(port, host, () => {
       server.off('error', fail);
-      ok({ server, url: `http://${host}:${server.address().port}/` });
+      ok({ server, url: `http://${host}:${server.address().port}${base}` });
     });
   });
 }
@@ -84,14 +90,16 @@ if (process.argv[1] && resolve(process.argv[1]) === fileURLToPath(import.meta.ur
   const args = process.argv.slice(2);
   let root = fileURLToPath(new URL('../dist', import.meta.url));
   let port = 8080;
+  let base = '/';
   for (let i = 0; i < args.length; i++) {
     if (args[i] === '--port') port = Number(args[++i]);
+    else if (args[i] === '--base') base = args[++i];
     else root = args[i];
   }
   // Try the requested port, then the next few if it is taken.
   for (let p = port; ; p++) {
     try {
-      const { url } = await serveStatic(root, { port: p, quiet: false });
+      const { url } = await serveStatic(root, { port: p, quiet: false, base });
       console.log(`GIRAF demo: ${url}  (serving ${resolve(root)}; Ctrl-C to stop)`);
       break;
     } catch (e) {
