@@ -18,6 +18,9 @@ const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
+// The page's MiniLM is the compact form (src/text/compact.rs): compared with the native
+// compact embeddings, to the same tolerance as before.
+const compact = JSON.parse(readFileSync(join(fixtures, 'minilm_compact_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
 
 test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU with native numbers', { timeout: 900_000 }, async (t) => {
@@ -79,9 +82,9 @@ test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU 
   t.diagnostic(`CPU (wasm flex): load ${out.loaded.toFixed(0)} ms, ${sample.request.steps} DDIM steps ${out.sampled.toFixed(0)} ms`);
   for (let i = 0; i < picked.length; i++) {
     const got = out.emb.slice(i * 384, (i + 1) * 384);
-    const want = minilm.embeddings[picked[i]];
+    const want = compact.embeddings[picked[i]];
     const maxAbs = Math.max(...got.map((v, k) => Math.abs(v - want[k])));
-    assert.ok(maxAbs < 1e-3, `sentence ${i}: max |Δ| ${maxAbs}`);
+    assert.ok(maxAbs < 1e-3, `sentence ${i}: max |Δ| ${maxAbs} to the native compact embedding`);
   }
   assert.equal(out.rows.length, sample.rows.length);
   let worst = 0;
