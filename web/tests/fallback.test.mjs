@@ -1,7 +1,7 @@
 // A browser without WebGPU (navigator.gpu hidden, and Chromium started without the WebGPU
 // flag): the page says so, draws with WebGL2, and runs the model on the CPU inside the wasm
-// (burn's flex device). That CPU path must give the native numbers: MiniLM against the
-// sentence-transformers reference, and a DDIM sample against tests/fixtures/sample_reference.json.
+// (burn's flex device). That CPU path must give the native numbers: MiniLM (compact weights) against the
+// native compact embeddings, and a DDIM sample against tests/fixtures/sample_reference.json.
 // Then a Generate through the UI completes. Screenshot: artifacts/fallback-page.png.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
