@@ -417,9 +417,19 @@ fn each_loss_falls_with_the_shipped_model() {
         sdf_resolution: 32,
         ..DnoConfig::default()
     };
-    // A seed at which the contact loss of the plain sample is not 0, so the contact stage has
-    // something to fix (with the stage-4 weights it is 0 from the start at seeds 0, 1, 3, 7).
-    let seed = 2;
+    // The first seed whose plain sample leaves the hand clearly off the part (contact loss
+    // ≥ 0.01 m²), so the contact stage has something to fix; which seed that is changes with
+    // the weights (a sample already touching starts near 0, and its first step overshoots).
+    let plain_contact = |seed: u64| {
+        let probe = DnoConfig { stages: vec![only("contact", 1, 1.0, 0.0, 0.0)], ..config.clone() };
+        refine(&b, &body, &scene, &prepared, &options(&b, seed), probe, &device, |_| {})
+            .unwrap()
+            .iterations[0]
+            .contact
+    };
+    let seed = (0..8u64)
+        .find(|&s| plain_contact(s) >= 0.01)
+        .expect("one of seeds 0-7 leaves the hand off the part");
     let r =
         refine(&b, &body, &scene, &prepared, &options(&b, seed), config, &device, |_| {}).unwrap();
     let pick = |r: &IterationReport, k: usize| [r.contact, r.collision, r.smooth][k];
