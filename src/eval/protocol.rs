@@ -458,6 +458,53 @@ pub fn retrieval(
     })
 }
 
+/// R-precision, MM distance, FID and diversity of the recorded clips and of each method's clips
+/// (`clips[m]`: `samples` clips per case, in case order), over the seen categories only, as the
+/// main tables; each clip is paired with its case's text, and clips with the same text share an
+/// id (the corpus's templates repeat). Returns the recorded clips' scores and one per method.
+pub fn text_motion_metrics(
+    evaluator: &crate::eval::evaluator::Evaluator,
+    skeleton: &crate::skeleton::Skeleton,
+    cases: &[TestCase],
+    text: &[Vec<f32>],
+    samples: usize,
+    clips: &[&[MotionSequence]],
+    seed: u64,
+) -> Result<(crate::eval::scores::Retrieval, Vec<crate::eval::scores::Retrieval>)> {
+    let seen: Vec<usize> = (0..cases.len()).filter(|&i| !cases[i].held_out).collect();
+    let text_seen: Vec<Vec<f32>> = seen.iter().map(|&i| text[i].clone()).collect();
+    let text_emb = evaluator.embed_texts(&text_seen)?;
+    let mut ids: Vec<&str> = Vec::new();
+    let text_ids: Vec<usize> = seen
+        .iter()
+        .map(|&i| {
+            let t = cases[i].gt.text.as_str();
+            ids.iter().position(|x| *x == t).unwrap_or_else(|| {
+                ids.push(t);
+                ids.len() - 1
+            })
+        })
+        .collect();
+    let gt_motion = evaluator
+        .embed_motions(skeleton, &seen.iter().map(|&i| &cases[i].gt).collect::<Vec<_>>())?;
+    let recorded = retrieval(&text_emb, &gt_motion, &text_ids, &gt_motion, seed)?;
+    let texts: Vec<Vec<f32>> =
+        text_emb.iter().flat_map(|t| std::iter::repeat_n(t.clone(), samples)).collect();
+    let clip_ids: Vec<usize> =
+        text_ids.iter().flat_map(|&t| std::iter::repeat_n(t, samples)).collect();
+    let mut per_method = Vec::with_capacity(clips.len());
+    for method_clips in clips {
+        let picked: Vec<&MotionSequence> = seen
+            .iter()
+            .flat_map(|&i| (0..samples).map(move |s| i * samples + s))
+            .map(|k| &method_clips[k])
+            .collect();
+        let motion = evaluator.embed_motions(skeleton, &picked)?;
+        per_method.push(retrieval(&texts, &motion, &clip_ids, &gt_motion, seed)?);
+    }
+    Ok((recorded, per_method))
+}
+
 /// The recorded sequences scored as if they were generated (every reconstruction error 0):
 /// what the contact, penetration, success and hand-use numbers of the data itself are.
 pub fn score_ground_truth(

@@ -194,46 +194,20 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
     let evaluator_json = match evaluator_dir {
         Some(dir) => {
             let ev = giraf::eval::evaluator::Evaluator::load(dir, &device)?;
-            // The seen categories only, as the main tables; each clip is paired with its
-            // case's text (samples of one case share it).
-            let seen: Vec<usize> = (0..cases.len()).filter(|&i| !cases[i].held_out).collect();
-            let text_seen: Vec<Vec<f32>> = seen.iter().map(|&i| text[i].clone()).collect();
-            let text_emb = ev.embed_texts(&text_seen)?;
-            // Clips with the same text share an id (the corpus's templates repeat).
-            let mut ids: Vec<&str> = Vec::new();
-            let text_ids: Vec<usize> = seen
-                .iter()
-                .map(|&i| {
-                    let t = cases[i].gt.text.as_str();
-                    ids.iter().position(|x| *x == t).unwrap_or_else(|| {
-                        ids.push(t);
-                        ids.len() - 1
-                    })
-                })
-                .collect();
-            let gt_motion = ev.embed_motions(
+            let method_clips: Vec<&[giraf::data::sequence::MotionSequence]> =
+                clips.iter().map(|(_, c)| c.as_slice()).collect();
+            let (recorded, per_method) = giraf::eval::protocol::text_motion_metrics(
+                &ev,
                 &body.skeleton,
-                &seen.iter().map(|&i| &cases[i].gt).collect::<Vec<_>>(),
+                &cases,
+                &text,
+                a.samples,
+                &method_clips,
+                a.seed,
             )?;
-            ground_truth.retrieval = Some(giraf::eval::protocol::retrieval(
-                &text_emb, &gt_motion, &text_ids, &gt_motion, a.seed,
-            )?);
-            for ((_, method_clips), summary) in clips.iter().zip(summaries.iter_mut()) {
-                let picked: Vec<&giraf::data::sequence::MotionSequence> = seen
-                    .iter()
-                    .flat_map(|&i| (0..a.samples).map(move |s| i * a.samples + s))
-                    .map(|k| &method_clips[k])
-                    .collect();
-                let texts: Vec<Vec<f32>> = text_emb
-                    .iter()
-                    .flat_map(|t| std::iter::repeat_n(t.clone(), a.samples))
-                    .collect();
-                let ids: Vec<usize> =
-                    text_ids.iter().flat_map(|&t| std::iter::repeat_n(t, a.samples)).collect();
-                let motion = ev.embed_motions(&body.skeleton, &picked)?;
-                summary.retrieval = Some(giraf::eval::protocol::retrieval(
-                    &texts, &motion, &ids, &gt_motion, a.seed,
-                )?);
+            ground_truth.retrieval = Some(recorded);
+            for (summary, r) in summaries.iter_mut().zip(per_method) {
+                summary.retrieval = Some(r);
             }
             let report: serde_json::Value = serde_json::from_slice(&giraf::error::read_file(
                 dir.join(giraf::eval::evaluator::REPORT_FILE),
