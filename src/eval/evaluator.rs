@@ -966,7 +966,11 @@ pub(crate) mod tests {
     }
 
     /// An untrained evaluator with stats from `seqs`.
-    fn untrained(sk: &Skeleton, seqs: &[&MotionSequence], config: EvaluatorConfig) -> Evaluator {
+    pub fn untrained(
+        sk: &Skeleton,
+        seqs: &[&MotionSequence],
+        config: EvaluatorConfig,
+    ) -> Evaluator {
         let device = Device::flex();
         device.seed(3);
         let feats: Vec<SequenceFeatures> =

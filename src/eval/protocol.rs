@@ -521,6 +521,66 @@ mod tests {
     use super::*;
     use crate::data::sequence::HandUse;
 
+    /// The text–motion metrics: a method whose clips are the recordings scores exactly as the
+    /// recordings do (FID 0), and held-out cases do not count, whatever their clips are.
+    #[test]
+    fn text_motion_metrics_score_seen_cases_against_the_recordings() {
+        use crate::eval::evaluator::tests::{clip, skeleton, tiny_config, untrained};
+        let sk = skeleton();
+        let object = ArticulatedObject::catalog(ObjectCategory::Drawer);
+        let n = 40;
+        let cases: Vec<TestCase> = (0..n)
+            .map(|i| TestCase {
+                gt: clip(
+                    &sk,
+                    &format!("c{i}"),
+                    &format!("text {}", i % 12),
+                    48,
+                    Vec3::new(i as f32 * 0.1, 0.0, 0.0),
+                    i as f32 * 0.3,
+                    0.5 + (i % 5) as f32 * 0.3,
+                    (i % 3) as f32 * 0.2 - 0.2,
+                    (16 + i % 2 * 4, 0.3 + (i % 7) as f32 * 0.1),
+                ),
+                object: object.clone(),
+                category: "drawer".into(),
+                direction: Direction::Open,
+                held_out: i % 10 == 9,
+            })
+            .collect();
+        let gts: Vec<&MotionSequence> = cases.iter().map(|c| &c.gt).collect();
+        let ev = untrained(&sk, &gts, tiny_config());
+        let text: Vec<Vec<f32>> = (0..n)
+            .map(|i| {
+                (0..crate::eval::evaluator::TEXT_EMBEDDING_DIM)
+                    .map(|k| (((i % 12) * 131 + k * 17) % 97) as f32 / 97.0 - 0.5)
+                    .collect()
+            })
+            .collect();
+        let recorded_clips: Vec<MotionSequence> = cases.iter().map(|c| c.gt.clone()).collect();
+        // The held-out cases' clips replaced by another motion (a fast turning run with the arm
+        // raised high; the embedding ignores where in the world a clip is, so not a shift).
+        let mut other = recorded_clips.clone();
+        for (i, c) in other.iter_mut().enumerate() {
+            if cases[i].held_out {
+                *c = clip(&sk, "x", "x", 48, Vec3::ZERO, 0.0, 2.5, 1.0, (16, 1.2));
+            }
+        }
+        // The check can fail: the same replacement on a seen case changes the scores.
+        let mut seen_changed = recorded_clips.clone();
+        seen_changed[0] = clip(&sk, "x", "x", 48, Vec3::ZERO, 0.0, 2.5, 1.0, (16, 1.2));
+        let all = [&recorded_clips[..], &other[..], &seen_changed[..]];
+        let (rec, per) = text_motion_metrics(&ev, &sk, &cases, &text, 1, &all, 7).unwrap();
+        assert_eq!(per.len(), 3);
+        assert!(per[2].fid > 1e-6, "a changed seen clip moves FID: {}", per[2].fid);
+        for m in &per[..2] {
+            assert_eq!(m.r_precision, rec.r_precision);
+            assert_eq!(m.multimodal_distance, rec.multimodal_distance);
+            assert!(m.fid.abs() < 1e-6, "FID of the recordings against themselves: {}", m.fid);
+        }
+        assert_eq!(rec.r_precision.len(), 3);
+    }
+
     /// Window counts cover the recording: 60-frame windows at stride 2 with overlap 8 give 119
     /// frames for one window and 52 more model frames (104 at 30 fps) per extra window.
     #[test]
