@@ -185,6 +185,18 @@ fn resume_is_exact() {
         hd.train_loss[0].1,
         fresh.train_loss[0].1
     );
+    // A kill between swapping in the last checkpoint and rewriting the run directory's bundle
+    // leaves the bundle behind (here: another network's weights); starting the finished run
+    // again publishes its checkpoint, so A's bundle is B's network once more.
+    std::fs::copy(data.join("run-e").join("denoiser.bpk"), a.join("denoiser.bpk")).unwrap();
+    let stale = giraf::model::ModelBundle::load_dir(&a, &device).unwrap();
+    let d = (stale.denoiser.forward(input.clone()) - mb.denoiser.forward(input.clone()))
+        .abs()
+        .max()
+        .into_scalar::<f32>();
+    assert!(d > 0.0, "the stale bundle must differ to test anything");
+    assert_eq!(run(&cfg, &data, &a, None).unwrap().step, cfg.steps);
+    common::same_network(&a, &b);
     // Switching the hand goal on is the one change of network a run from a bundle may make: the
     // new inputs start at zero weight, so its first loss is the parent's.
     let goal = TrainConfig {

@@ -411,6 +411,12 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         config.batch_size
     ));
 
+    // A run killed after swapping in a checkpoint but before rewriting the run directory's
+    // bundle left the bundle one checkpoint behind; when that checkpoint was the last one, no
+    // later step would ever rewrite it. Publish the loaded state again.
+    if resuming {
+        save_checkpoint(&out, &model, ema.as_ref(), &optim, &history, &model_config, &stats)?;
+    }
     let schedule = NoiseSchedule::cosine(config.diffusion.train_steps);
     let train_opts = BatchOptions {
         config: &denoiser_config,
