@@ -28,6 +28,9 @@ pub const BODY_STANDOFF_M: f32 = 0.45;
 pub const VIEW_YAW: f32 = 0.65;
 pub const VIEW_PITCH: f32 = 0.32;
 
+/// BPS basis points the viewer draws and colours (the paper's K).
+pub const VIEWER_BPS_POINTS: usize = 1024;
+
 /// The object with its BPS, precomputed once when it is loaded.
 #[derive(Clone, Debug)]
 pub struct LoadedObject {

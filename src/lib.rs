@@ -17,6 +17,7 @@
 //! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
 //! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
 //! - `bench` (native): sampling and training timings, ours beside a PyTorch replica.
+//! - `fuzz` (native): every decoder of outside bytes as a fuzz target (docs/reliability.md).
 // Joint, leg and hand indices address several parallel arrays at once; an index loop reads
 // truer than a zip of iterators there.
 #![allow(clippy::needless_range_loop)]
@@ -31,6 +32,8 @@ pub mod error;
 pub mod eval;
 pub mod export;
 pub mod features;
+#[cfg(not(target_arch = "wasm32"))]
+pub mod fuzz;
 pub mod generate;
 pub mod geometry;
 pub mod gltf;

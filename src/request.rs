@@ -23,6 +23,29 @@ pub const MAX_SHARE_FRAGMENT_BYTES: usize = 16 * 1024;
 /// Objects uploaded in the page are named `upload:<file name>`, never a catalog name.
 pub const UPLOAD_PREFIX: &str = "upload:";
 
+/// An uploaded object GLB as the page takes it (`GirafModel::add_object_glb`): the GIRAF
+/// convention (docs/objects.md) read from `bytes`, and the dynamic BPS of its movable part
+/// computed with the model's settings, so that a file the model cannot featurise is refused at
+/// upload, with `file_name` and the problem, not at Generate. Returns the object and the name
+/// requests use for it (`upload:<file_name>`).
+pub fn upload_object(
+    bytes: &[u8],
+    file_name: &str,
+    denoiser: &crate::model::DenoiserConfig,
+) -> Result<(String, ArticulatedObject)> {
+    let object = ArticulatedObject::from_glb(bytes, file_name)?;
+    crate::features::bps::DynamicBps::new(
+        &object.primary().mesh,
+        crate::features::bps::BpsConfig {
+            num_points: denoiser.bps_points,
+            seed: denoiser.bps_seed,
+            contact_threshold_m: denoiser.bps_contact_threshold_m,
+        },
+    )
+    .map_err(|e| Error::invalid(format!("{file_name}: {e}")))?;
+    Ok((format!("{UPLOAD_PREFIX}{file_name}"), object))
+}
+
 /// Where the object stands: metres on the floor and degrees about +y.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -26,6 +26,10 @@ const SMPLX_HEAD: usize = 15;
 const SMPLX_FINGERTIP_VERTICES: [usize; 10] =
     [4933, 5058, 5286, 5169, 5361, 7669, 7794, 8022, 7905, 8079];
 
+/// The largest array member read from an .npz: SMPL-X's biggest one we read (`weights` or
+/// `J_regressor`, 10,475 × 55 f64) is 4.6 MB; posedirs, which we do not read, is 0.5 GB.
+const MAX_NPY_MEMBER_BYTES: u64 = 256 << 20;
+
 /// A loaded SMPL-X body and what of the file was not used.
 pub struct SmplxLoad {
     pub body: Body,
@@ -70,7 +74,10 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse().map_err(|_| bad("bad shape")))
         .collect::<Result<_>>()?;
-    let count: usize = shape.iter().product();
+    let count = shape
+        .iter()
+        .try_fold(1usize, |n, &d| n.checked_mul(d))
+        .ok_or_else(|| bad(&format!("shape {shape:?} has more elements than memory")))?;
     let body = &bytes[start + header_len..];
     let (size, conv): (usize, fn(&[u8]) -> f64) = match descr {
         "<f4" => (4, |b| f32::from_le_bytes(b.try_into().unwrap()) as f64),
@@ -82,10 +89,10 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
         "|u1" => (1, |b| b[0] as f64),
         d => return Err(bad(&format!("unsupported dtype {d}"))),
     };
-    if body.len() < count * size {
+    let need = count.checked_mul(size).unwrap_or(usize::MAX);
+    if body.len() < need {
         return Err(bad(&format!(
-            "truncated: {count} elements need {} bytes, have {}",
-            count * size,
+            "truncated: {count} elements need {need} bytes, have {}",
             body.len()
         )));
     }
@@ -100,8 +107,22 @@ pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
         let mut f = zip
             .by_name(&format!("{key}.npy"))
             .map_err(|_| Error::asset(path, format!("missing array `{key}`")))?;
+        // A zip member's size is the file's claim: read at most the limit, so a small file
+        // that inflates to gigabytes is refused instead of exhausting memory.
         let mut buf = Vec::new();
-        f.read_to_end(&mut buf).map_err(|e| Error::asset(path, format!("{key}: {e}")))?;
+        (&mut f)
+            .take(MAX_NPY_MEMBER_BYTES + 1)
+            .read_to_end(&mut buf)
+            .map_err(|e| Error::asset(path, format!("{key}: {e}")))?;
+        if buf.len() as u64 > MAX_NPY_MEMBER_BYTES {
+            return Err(Error::asset(
+                path,
+                format!(
+                    "{key} inflates past {} MiB; no SMPL-X array is that large",
+                    MAX_NPY_MEMBER_BYTES >> 20
+                ),
+            ));
+        }
         parse_npy(&buf, &format!("{path}:{key}"))
     };
     let v = get("v_template")?;
@@ -276,10 +297,42 @@ mod tests {
         assert_eq!(body.skin.joints[22 * 3][0], head);
     }
 
+    /// Seeds of the SMPL-X and body fuzz targets (`crate::fuzz`): the tiny model stored and
+    /// deflated, and the body it makes as a small body GLB.
+    #[test]
+    fn seed_fuzz_smplx_and_body() {
+        let stored = tiny_model();
+        crate::fuzz::tests::seed("smplx_npz", "tiny-stored.npz", &stored);
+        let mut zip = zip::ZipArchive::new(std::io::Cursor::new(&stored)).unwrap();
+        let mut deflated = Vec::new();
+        {
+            let mut z = zip::ZipWriter::new(std::io::Cursor::new(&mut deflated));
+            let opts = zip::write::SimpleFileOptions::default()
+                .compression_method(zip::CompressionMethod::Deflated);
+            for i in 0..zip.len() {
+                let mut f = zip.by_index(i).unwrap();
+                let mut bytes = Vec::new();
+                f.read_to_end(&mut bytes).unwrap();
+                z.start_file(f.name().to_string(), opts).unwrap();
+                z.write_all(&bytes).unwrap();
+            }
+            z.finish().unwrap();
+        }
+        crate::fuzz::tests::seed("smplx_npz", "tiny-deflated.npz", &deflated);
+        let body = load_smplx_npz(&stored, "tiny.npz").unwrap().body;
+        crate::fuzz::tests::seed("body_glb", "tiny-body.glb", &body.to_glb("tiny").unwrap());
+    }
+
     #[test]
     fn rejects_bad_npz() {
         let err = load_smplx_npz(b"not a zip", "x.npz").err().unwrap().to_string();
         assert!(err.contains("x.npz") && err.contains("npz"), "{err}");
         assert!(parse_npy(b"\x93NUMPY\x01\x00\x10\x00{'descr': '<f8'", "t").is_err());
+        // A shape whose element count overflows is refused, not multiplied (a debug-build panic).
+        let huge = npy("<f8", &[1 << 40, 1 << 40], &[]);
+        let e = parse_npy(&huge, "t").err().unwrap().to_string();
+        assert!(e.contains("more elements"), "{e}");
+        let big = npy("<f8", &[1 << 61], &[]);
+        assert!(parse_npy(&big, "t").err().unwrap().to_string().contains("truncated"));
     }
 }

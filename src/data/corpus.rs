@@ -445,12 +445,25 @@ pub fn synthesize_corpus(
 pub fn read_corpus(dir: &Path, split: Option<&str>) -> Result<(Manifest, Vec<MotionSequence>)> {
     let mpath = dir.join("manifest.json");
     let bytes = crate::error::read_file(&mpath)?;
-    let manifest: Manifest = serde_json::from_slice(&bytes)
-        .map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
+    read_corpus_from(&mpath.display().to_string(), &bytes, split, |file| {
+        let path = dir.join(file);
+        Ok((path.display().to_string(), crate::error::read_file(&path)?))
+    })
+}
+
+/// [`read_corpus`] over bytes: `manifest` (named `manifest_name` in errors) and `read_shard`,
+/// which gives a shard file's name for errors and its bytes. The fuzzer reads corpora this way.
+pub fn read_corpus_from(
+    manifest_name: &str,
+    manifest: &[u8],
+    split: Option<&str>,
+    mut read_shard: impl FnMut(&str) -> Result<(String, Vec<u8>)>,
+) -> Result<(Manifest, Vec<MotionSequence>)> {
+    let manifest: Manifest = serde_json::from_slice(manifest)
+        .map_err(|e| Error::invalid(format!("{manifest_name}: {e}")))?;
     if manifest.format != SHARD_FORMAT {
         return Err(Error::invalid(format!(
-            "{}: format {:?}, expected {SHARD_FORMAT:?}",
-            mpath.display(),
+            "{manifest_name}: format {:?}, expected {SHARD_FORMAT:?}",
             manifest.format
         )));
     }
@@ -459,9 +472,16 @@ pub fn read_corpus(dir: &Path, split: Option<&str>) -> Result<(Manifest, Vec<Mot
         if split.is_some_and(|s| s != shard.split) {
             continue;
         }
-        let path = dir.join(&shard.file);
-        let bytes = crate::error::read_file(&path)?;
-        let parsed = super::shard::Shard::parse(&bytes, &path.display().to_string())?;
+        // Shards sit beside the manifest; a manifest must not make the reader open other files.
+        if shard.file.is_empty() || shard.file.contains(['/', '\\']) || shard.file.starts_with('.')
+        {
+            return Err(Error::invalid(format!(
+                "{manifest_name}: shard file {:?} is not a plain file name beside the manifest",
+                shard.file
+            )));
+        }
+        let (name, bytes) = read_shard(&shard.file)?;
+        let parsed = super::shard::Shard::parse(&bytes, &name)?;
         for entry in manifest.sequences.iter().filter(|e| e.shard == shard.file) {
             out.push(super::shard::sequence_from(entry, parsed.frames(entry.index)?)?);
         }

@@ -49,7 +49,27 @@ impl GlbDocument {
                 bytes.len()
             )));
         }
-        let gltf = ::gltf::Gltf::from_slice(&bytes[..length]).map_err(|e| err(format!("{e}")))?;
+        let unchecked = ::gltf::Gltf::from_slice_without_validation(&bytes[..length])
+            .map_err(|e| err(format!("{e}")))?;
+        let json = unchecked.document.into_json();
+        // gltf-json 1.4's validation indexes `accessors` with a primitive's POSITION index
+        // before checking it, and panics on one out of range (found by the fuzzer; a panic
+        // aborts the page). Check those indices first, then run the full validation.
+        for (m, mesh) in json.meshes.iter().enumerate() {
+            for (p, prim) in mesh.primitives.iter().enumerate() {
+                for (semantic, index) in &prim.attributes {
+                    if index.value() >= json.accessors.len() {
+                        return Err(err(format!(
+                            "mesh {m} primitive {p}: attribute {semantic:?} names accessor {} but the file has {}",
+                            index.value(),
+                            json.accessors.len()
+                        )));
+                    }
+                }
+            }
+        }
+        let document = ::gltf::Document::from_json(json).map_err(|e| err(format!("{e}")))?;
+        let gltf = ::gltf::Gltf { document, blob: unchecked.blob };
         Ok(Self { gltf, source_name: source_name.to_string() })
     }
 

@@ -220,3 +220,13 @@ fn malformed_glb_gives_errors_not_panics() {
     let r = GlbDocument::from_slice(&cyc, "bad.glb").and_then(|d| d.world_transforms().map(|_| ()));
     assert!(r.is_err());
 }
+
+/// Found by the fuzzer: a primitive whose POSITION names an accessor the file does not have
+/// made gltf-json's validation index out of bounds (a panic, which aborts the page).
+#[test]
+fn attribute_naming_a_missing_accessor_is_a_clear_error() {
+    let bytes =
+        include_bytes!("../../fuzz/regressions/object_glb/position-accessor-out-of-range.glb");
+    let e = super::reader::read_glb(bytes, "upload.glb").err().expect("refused").to_string();
+    assert!(e.contains("upload.glb") && e.contains("accessor"), "{e}");
+}

@@ -612,3 +612,15 @@ fn missing_wheel_points_at_setup() {
         Err(e) => assert!(e.to_string().contains("scripts/setup.sh"), "{e}"),
     }
 }
+
+/// Seeds of the weights and tokenizer fuzz targets (`crate::fuzz`): a tiny BERT in f32 and in
+/// the compact q8 form, and the tiny tokenizer.
+#[test]
+fn seed_fuzz_text() {
+    let config = crate::fuzz::text_config();
+    let f32_bytes = serialize(&tiny_bert_tensors(&config, 11));
+    crate::fuzz::tests::seed("safetensors_text", "tiny-bert-f32.safetensors", &f32_bytes);
+    let compact = compact::compact_q8(&f32_bytes, "tiny").unwrap();
+    crate::fuzz::tests::seed("safetensors_text", "tiny-bert-q8.safetensors", &compact);
+    crate::fuzz::tests::seed("tokenizer_json", "tiny.json", tiny_tokenizer_json(&WORDS).as_bytes());
+}

@@ -2,9 +2,7 @@
 use wasm_bindgen::prelude::*;
 
 use crate::body::Body;
-use crate::features::bps::BpsConfig;
 use crate::object::ArticulatedObject;
-use crate::request::UPLOAD_PREFIX;
 
 use super::{js_err, GeneratedClip};
 
@@ -26,6 +24,19 @@ pub struct GirafModel {
 
 /// Prompt embeddings kept by [`GirafModel`].
 const EMBEDDING_CACHE: usize = 16;
+
+/// The message of a generation the page stopped (its Stop button; a newer Generate).
+pub const STOPPED: &str = "stopped";
+
+/// A progress callback ends the generation by returning `false`: the page's Stop takes effect
+/// after the step in flight, with nothing read back or decoded after it.
+fn stop_if_asked(answer: &JsValue) -> Result<(), JsError> {
+    if answer.as_bool() == Some(false) {
+        Err(js_err(STOPPED))
+    } else {
+        Ok(())
+    }
+}
 
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
     t.into_data_async()
@@ -114,19 +125,9 @@ impl GirafModel {
     /// breaks the convention or has no usable movable part is refused with its name and the
     /// problem. Uploading the same file name again replaces it.
     pub fn add_object_glb(&self, bytes: &[u8], file_name: String) -> Result<String, JsError> {
-        let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(js_err)?;
-        let d = &self.bundle.config.denoiser;
-        // The same BPS the model will compute, so an object it cannot featurise fails here.
-        crate::features::bps::DynamicBps::new(
-            &object.primary().mesh,
-            BpsConfig {
-                num_points: d.bps_points,
-                seed: d.bps_seed,
-                contact_threshold_m: d.bps_contact_threshold_m,
-            },
-        )
-        .map_err(|e| js_err(format!("{file_name}: {e}")))?;
-        let name = format!("{UPLOAD_PREFIX}{file_name}");
+        let (name, object) =
+            crate::request::upload_object(bytes, &file_name, &self.bundle.config.denoiser)
+                .map_err(js_err)?;
         let mut uploaded = self.uploaded.borrow_mut();
         uploaded.retain(|(n, _)| *n != name);
         uploaded.push((name.clone(), object));
@@ -185,10 +186,10 @@ impl GirafModel {
             .dno_rows(&scene, &prepared, &opts, config, |json| {
                 let obj = js_sys::JSON::parse(&json.to_string())
                     .map_err(|_| js_err("DNO progress report"))?;
-                progress
+                let answer = progress
                     .call1(&JsValue::NULL, &obj)
-                    .map(|_| ())
-                    .map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))
+                    .map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))?;
+                stop_if_asked(&answer)
             })
             .await?;
         let [_, f, w] = rows.dims();
@@ -231,7 +232,8 @@ impl GirafModel {
     /// The page's generation of a request JSON (`request::Request`): embeds the prompt,
     /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
     /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
-    /// iteration, of, ...losses}`), then decodes the clip.
+    /// iteration, of, ...losses}`), then decodes the clip. A `progress` call that returns
+    /// `false` stops the generation there with the error [`STOPPED`].
     pub async fn generate(
         &self,
         request_json: String,
@@ -240,10 +242,10 @@ impl GirafModel {
         let report = |json: serde_json::Value| -> Result<(), JsError> {
             let obj =
                 js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
-            progress
+            let answer = progress
                 .call1(&JsValue::NULL, &obj)
-                .map(|_| ())
-                .map_err(|e| js_err(format!("progress callback threw: {e:?}")))
+                .map_err(|e| js_err(format!("progress callback threw: {e:?}")))?;
+            stop_if_asked(&answer)
         };
         let (request, scene) = self.request(&request_json)?;
         let prompt = request.prompt().to_string();

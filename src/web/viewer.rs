@@ -11,8 +11,7 @@ use crate::render::{OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticM
 
 use super::{js_err, GeneratedClip};
 
-/// BPS basis points drawn (the paper's K).
-const BPS_POINTS: usize = 1024;
+use crate::demo_scene::VIEWER_BPS_POINTS as BPS_POINTS;
 const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
 
 /// The loaded body: its rest mesh on the GPU and its rest skinning matrices.

@@ -943,3 +943,24 @@ fn text_rules() {
     assert_eq!(catalog_category("cabinet"), None);
     assert!(natural_cmp("seq/s2", "seq/s10").is_lt());
 }
+
+/// Seeds of the ParaHome fuzz target (`crate::fuzz`): the fixture sequence, z-up with numpy
+/// arrays and y-up with transforms per key, packed as `fuzz::Files`.
+#[test]
+fn seed_fuzz_parahome() {
+    for (name, frame, per_key) in
+        [("z-up-numpy.files", Z_UP, false), ("y-up-per-key.files", Y_UP, true)]
+    {
+        let tmp = TempDir::new("fuzz-seed");
+        let mut fx = Fixture::new(frame);
+        fx.transforms_per_key = per_key;
+        fx.write(&tmp.0, "s1");
+        let mut files = crate::fuzz::Files::new();
+        for rel in crate::fuzz::PARAHOME_FILES {
+            if let Ok(bytes) = std::fs::read(tmp.0.join(rel)) {
+                files.add(rel, bytes);
+            }
+        }
+        crate::fuzz::tests::seed("parahome_sequence", name, &files.pack());
+    }
+}
