@@ -22,6 +22,22 @@ pub(crate) fn js_err(e: impl std::fmt::Display) -> JsError {
     JsError::new(&e.to_string())
 }
 
+/// Lets the browser run its event loop (input, rendering, a Stop press) before the next step.
+/// On the CPU device every await inside a step is already ready, so without this a whole
+/// generation would be one task that blocks the page. A message on a fresh channel is a task
+/// of its own without setTimeout's 4 ms clamp on nested timers, in a window and in a worker.
+pub(crate) async fn yield_to_browser() -> Result<(), JsError> {
+    let channel = web_sys::MessageChannel::new().map_err(|e| js_err(format!("{e:?}")))?;
+    let port = channel.port1();
+    let promise = js_sys::Promise::new(&mut |resolve, _reject| {
+        port.set_onmessage(Some(&resolve));
+    });
+    channel.port2().post_message(&JsValue::NULL).map_err(|e| js_err(format!("{e:?}")))?;
+    wasm_bindgen_futures::JsFuture::from(promise).await.map_err(|e| js_err(format!("{e:?}")))?;
+    port.set_onmessage(None);
+    Ok(())
+}
+
 /// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
 #[wasm_bindgen]
 pub fn share_fragment(request_json: &str) -> Result<String, JsError> {

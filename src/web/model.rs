@@ -225,6 +225,7 @@ impl GirafModel {
             json["phase"] = "dno".into();
             json["of"] = total.into();
             report(json)?;
+            super::yield_to_browser().await?;
         }
         run.regenerate().map_err(js_err)
     }
@@ -252,6 +253,7 @@ impl GirafModel {
         let seed = request.seed;
         report(serde_json::json!({ "phase": "text" }))?;
         let text = self.embed_prompt(&prompt).await?;
+        super::yield_to_browser().await?;
         let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
             .map_err(js_err)?;
         let opts = request.options(&self.bundle).map_err(js_err)?;
@@ -270,6 +272,7 @@ impl GirafModel {
                 report(
                     serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }),
                 )?;
+                super::yield_to_browser().await?;
             }
             sampler.finish()
         };

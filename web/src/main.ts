@@ -579,7 +579,24 @@ async function main(): Promise<void> {
     progressLabel.textContent = label;
   };
 
+  // One generation runs at a time. Generate pressed while one runs stops it after the step in
+  // flight and starts again with the inputs as they are then (the newest press wins); Stop ends
+  // it. The model is called with a progress callback whose `false` answer stops it
+  // (src/web/model.rs: `stop_if_asked`), so no step runs after either.
+  const stopButton = input<HTMLButtonElement>('stop');
+  let generating = false;
+  let stopRequested = false;
+  let rerun = false;
+  // A backend change while generating frees the model once the generation has ended.
+  let dropModelAfter = false;
+
   const generate = async (): Promise<void> => {
+    if (generating) {
+      stopRequested = true;
+      rerun = true;
+      setProgress(status.progress, 'stopping, then starting again with the new inputs…');
+      return;
+    }
     const r = readRequest();
     status.generationError = null;
     if (!r.prompt) {
@@ -588,7 +605,11 @@ async function main(): Promise<void> {
       setProgress(0, 'type a prompt first');
       return;
     }
-    generateButton.disabled = true;
+    generating = true;
+    stopRequested = false;
+    rerun = false;
+    status.generationsStarted += 1;
+    stopButton.disabled = false;
     try {
       if (r.object !== status.object) await loadObject(r.object);
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
@@ -606,15 +627,22 @@ async function main(): Promise<void> {
       const upload = uploads.get(r.object);
       if (upload) model.add_object_glb(upload.bytes, upload.file);
       const t0 = performance.now();
-      const next = await model.generate(JSON.stringify(r), (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }) => {
+      const next = await model.generate(JSON.stringify(r), (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }): boolean => {
+        if (stopRequested) return false;
         status.generation = p.phase;
         status.progressLog.push({ phase: p.phase, step: p.step ?? p.iteration ?? 0, t: performance.now() });
         if (p.phase === 'text') setProgress(0, 'encoding the prompt…');
         else if (p.phase === 'sampling') setProgress((p.step ?? 0) / (p.of ?? 1), `sampling: step ${p.step} of ${p.of}`);
         else if (p.phase === 'dno') setProgress(((p.iteration ?? 0) + 1) / (p.of ?? 1), `DNO: iteration ${(p.iteration ?? 0) + 1} of ${p.of}, loss ${(p.total ?? 0).toFixed(5)}`);
+        return true;
       });
       clip?.free();
       clip = next;
+      // The clip is shown in the scene it was made for, whatever was picked meanwhile.
+      if (r.object !== status.object) await loadObject(r.object);
+      viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
+      status.clipRequest = JSON.stringify(r);
+      status.inputsChangedSinceClip = JSON.stringify(readRequest()) !== status.clipRequest;
       // An uploaded object cannot travel in a link: the hash then names no object.
       history.replaceState(null, '', toHash(r));
       status.clipFrames = clip.frames();
@@ -625,29 +653,55 @@ async function main(): Promise<void> {
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
       paintPhases(clip);
       viewer.frame_clip(clip);
-      setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s`);
+      const changed = status.inputsChangedSinceClip ? ' · the inputs changed while it was generating: Generate again to use them' : '';
+      setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s${changed}`);
       status.generation = 'done';
       showFrame(0);
     } catch (e) {
-      status.generation = 'failed';
-      status.generationError = describe(e);
-      setProgress(0, `failed: ${describe(e)}`);
-      warn(`generation failed: ${describe(e)}`);
-      // A lost model device cannot be reused: the next Generate loads the model again (its
-      // files come from the cache).
-      if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) {
+      if (describe(e) === 'stopped') {
+        status.generation = 'stopped';
+        status.generationsStopped += 1;
+        setProgress(0, rerun ? 'stopped: starting again with the new inputs…' : `stopped${clip ? ': the previous clip is kept' : ''}`);
+      } else {
+        status.generation = 'failed';
+        status.generationError = describe(e);
+        setProgress(0, `failed: ${describe(e)}`);
+        warn(`generation failed: ${describe(e)}`);
+        // A lost model device cannot be reused: the next Generate loads the model again (its
+        // files come from the cache).
+        if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) dropModelAfter = true;
+      }
+    } finally {
+      generating = false;
+      stopButton.disabled = true;
+      if (dropModelAfter) {
+        dropModelAfter = false;
         model?.free();
         model = null;
       }
-    } finally {
-      generateButton.disabled = false;
+      if (rerun) {
+        rerun = false;
+        void generate();
+      }
     }
   };
   generateButton.addEventListener('click', () => void generate());
+  stopButton.addEventListener('click', () => {
+    if (!generating) return;
+    stopRequested = true;
+    rerun = false;
+    stopButton.disabled = true;
+    setProgress(status.progress, 'stopping after this step…');
+  });
   backendSelect.addEventListener('change', () => {
     modelBackend = pickBackend();
     status.backend = `${renderBackend}+${modelBackend}`;
-    // Loaded again on the next Generate, on the new device (its files come from the cache).
+    // Loaded again on the next Generate, on the new device (its files come from the cache);
+    // a running generation keeps the old one until it ends.
+    if (generating) {
+      dropModelAfter = true;
+      return;
+    }
     model?.free();
     model = null;
   });

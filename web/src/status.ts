@@ -18,7 +18,8 @@ export interface GirafStatus {
   warnings: string[];
   /** GPU adapter description, once known. */
   adapter: string | null;
-  /** Generation: "idle", "loading-model", "text", "sampling", "dno", "done" or "failed". */
+  /** Generation: "idle", "loading-model", "text", "sampling", "dno", "done", "stopped" or
+   * "failed". */
   generation: string;
   /** Progress of the current generation, 0..1. */
   progress: number;
@@ -29,6 +30,12 @@ export interface GirafStatus {
   clipRoots: number[];
   /** The last clip's part state per frame (radians or metres). */
   clipStates: number[];
+  /** Generations started, and how many ended stopped (Stop, or superseded by a newer one). */
+  generationsStarted: number;
+  generationsStopped: number;
+  /** The request of the clip shown (JSON), and whether the inputs have changed since. */
+  clipRequest: string | null;
+  inputsChangedSinceClip: boolean;
   /** The last generation's error message, if it failed. */
   generationError: string | null;
   /** Model bytes loaded, and how many of its files came from the Cache API. */
@@ -82,6 +89,10 @@ export const status: GirafStatus = {
   clipRoots: [],
   clipStates: [],
   generationError: null,
+  generationsStarted: 0,
+  generationsStopped: 0,
+  clipRequest: null,
+  inputsChangedSinceClip: false,
   modelBytes: 0,
   modelCachedFiles: 0,
   contactView: 'distance',
