@@ -220,13 +220,17 @@ impl<'a> Shard<'a> {
             ("hand_part_distance", Dtype::F32, 2),
             ("world_from_part", Dtype::F32, 12),
         ] {
-            shard.tensor(t, dt, Some(total * per))?;
+            // The offsets come from the file: a total past any tensor's size must be an
+            // error, not an overflow (found by the fuzzer).
+            let elements = total.checked_mul(per).ok_or_else(|| {
+                bad(format!("frame_offsets end at {total} frames, more than {t} can hold"))
+            })?;
+            shard.tensor(t, dt, Some(elements))?;
         }
-        shard.tensor(
-            "object_distances",
-            Dtype::F32,
-            Some((shard.offsets.len() - 1) * num_points),
-        )?;
+        let distances = (shard.offsets.len() - 1)
+            .checked_mul(num_points)
+            .ok_or_else(|| bad(format!("{num_points} basis points is too many")))?;
+        shard.tensor("object_distances", Dtype::F32, Some(distances))?;
         Ok(shard)
     }
 
@@ -247,7 +251,8 @@ impl<'a> Shard<'a> {
             )));
         }
         if let Some(n) = elements {
-            let got: usize = t.shape().iter().product();
+            let got =
+                t.shape().iter().try_fold(1usize, |a, &d| a.checked_mul(d)).unwrap_or(usize::MAX);
             if got != n {
                 return Err(Error::invalid(format!(
                     "shard {}: tensor {name} has {got} elements ({:?}), expected {n}",
