@@ -89,7 +89,7 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
         "|u1" => (1, |b| b[0] as f64),
         d => return Err(bad(&format!("unsupported dtype {d}"))),
     };
-    let need = count.checked_mul(size).unwrap_or(usize::MAX);
+    let need = count.saturating_mul(size);
     if body.len() < need {
         return Err(bad(&format!(
             "truncated: {count} elements need {need} bytes, have {}",

@@ -227,6 +227,6 @@ fn malformed_glb_gives_errors_not_panics() {
 fn attribute_naming_a_missing_accessor_is_a_clear_error() {
     let bytes =
         include_bytes!("../../fuzz/regressions/object_glb/position-accessor-out-of-range.glb");
-    let e = super::reader::read_glb(bytes, "upload.glb").err().expect("refused").to_string();
+    let e = super::reader::read_glb(bytes, "upload.glb").expect_err("refused").to_string();
     assert!(e.contains("upload.glb") && e.contains("accessor"), "{e}");
 }
