@@ -26,9 +26,11 @@ const SMPLX_HEAD: usize = 15;
 const SMPLX_FINGERTIP_VERTICES: [usize; 10] =
     [4933, 5058, 5286, 5169, 5361, 7669, 7794, 8022, 7905, 8079];
 
-/// The largest array member read from an .npz: SMPL-X's biggest one we read (`weights` or
-/// `J_regressor`, 10,475 × 55 f64) is 4.6 MB; posedirs, which we do not read, is 0.5 GB.
-const MAX_NPY_MEMBER_BYTES: u64 = 256 << 20;
+/// Vertices a body model may have: SMPL-X has 10,475; ten times that is still a body, while
+/// a file claiming millions would make the loader inflate and regress gigabytes.
+const MAX_SMPLX_VERTICES: usize = 100_000;
+/// Room for an .npy header (version 1 headers are at most 65,535 bytes).
+const NPY_HEADER_BYTES: usize = 65_536;
 
 /// A loaded SMPL-X body and what of the file was not used.
 pub struct SmplxLoad {
@@ -103,34 +105,41 @@ fn parse_npy(bytes: &[u8], what: &str) -> Result<NpyArray> {
 pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
     let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes))
         .map_err(|e| Error::asset(path, format!("not an .npz (zip) file: {e}")))?;
-    let mut get = |key: &str| -> Result<NpyArray> {
+    // Each member is read up to the size its array can have in a model of at most
+    // MAX_SMPLX_VERTICES vertices (f8 elements), so a small file that inflates to gigabytes is
+    // refused after reading that much, not after exhausting memory.
+    let mut get = |key: &str, max_elements: usize| -> Result<NpyArray> {
         let mut f = zip
             .by_name(&format!("{key}.npy"))
             .map_err(|_| Error::asset(path, format!("missing array `{key}`")))?;
-        // A zip member's size is the file's claim: read at most the limit, so a small file
-        // that inflates to gigabytes is refused instead of exhausting memory.
+        let limit = (max_elements * 8 + NPY_HEADER_BYTES) as u64;
         let mut buf = Vec::new();
         (&mut f)
-            .take(MAX_NPY_MEMBER_BYTES + 1)
+            .take(limit + 1)
             .read_to_end(&mut buf)
             .map_err(|e| Error::asset(path, format!("{key}: {e}")))?;
-        if buf.len() as u64 > MAX_NPY_MEMBER_BYTES {
+        if buf.len() as u64 > limit {
             return Err(Error::asset(
                 path,
                 format!(
-                    "{key} inflates past {} MiB; no SMPL-X array is that large",
-                    MAX_NPY_MEMBER_BYTES >> 20
+                    "{key} is larger than any body model's ({MAX_SMPLX_VERTICES} vertices at most)"
                 ),
             ));
         }
         parse_npy(&buf, &format!("{path}:{key}"))
     };
-    let v = get("v_template")?;
-    let f = get("f")?;
-    let w = get("weights")?;
-    let jr = get("J_regressor")?;
-    let kt = get("kintree_table")?;
+    let v = get("v_template", MAX_SMPLX_VERTICES * 3)?;
     let n = v.shape.first().copied().unwrap_or(0);
+    if n > MAX_SMPLX_VERTICES {
+        return Err(Error::asset(
+            path,
+            format!("v_template has {n} vertices; at most {MAX_SMPLX_VERTICES} are read"),
+        ));
+    }
+    let f = get("f", 4 * n * 3)?;
+    let w = get("weights", n * SMPLX_JOINTS)?;
+    let jr = get("J_regressor", SMPLX_JOINTS * n)?;
+    let kt = get("kintree_table", 2 * SMPLX_JOINTS)?;
     let check =
         |ok: bool, what: &str| if ok { Ok(()) } else { Err(Error::asset(path, what.to_string())) };
     check(v.shape == [n, 3] && n > 0, "v_template must be (V, 3)")?;
