@@ -34,15 +34,8 @@ pub fn upload_object(
     denoiser: &crate::model::DenoiserConfig,
 ) -> Result<(String, ArticulatedObject)> {
     let object = ArticulatedObject::from_glb(bytes, file_name)?;
-    crate::features::bps::DynamicBps::new(
-        &object.primary().mesh,
-        crate::features::bps::BpsConfig {
-            num_points: denoiser.bps_points,
-            seed: denoiser.bps_seed,
-            contact_threshold_m: denoiser.bps_contact_threshold_m,
-        },
-    )
-    .map_err(|e| Error::invalid(format!("{file_name}: {e}")))?;
+    crate::features::bps::DynamicBps::new(&object.primary().mesh, denoiser.bps_config())
+        .map_err(|e| Error::invalid(format!("{file_name}: {e}")))?;
     Ok((format!("{UPLOAD_PREFIX}{file_name}"), object))
 }
 

@@ -12,7 +12,7 @@ use glam::Vec3;
 use super::config::DnoConfig;
 use crate::body::Body;
 use crate::error::{Error, Result};
-use crate::features::bps::{BpsConfig, DynamicBps};
+use crate::features::bps::DynamicBps;
 use crate::generate::Scene;
 use crate::geometry::{SdfGrid, SdfGridConfig, SdfGridTensor};
 use crate::model::bundle::ModelBundle;
@@ -200,14 +200,7 @@ impl DnoScene {
                 let part_sdf = SdfGrid::from_mesh(&part.mesh, &grid)
                     .map_err(|e| Error::invalid(format!("DNO: SDF of {:?}'s part: {e}", o.name)))?;
                 let d = &bundle.config.denoiser;
-                let bps = DynamicBps::new(
-                    &part.mesh,
-                    BpsConfig {
-                        num_points: d.bps_points,
-                        seed: d.bps_seed,
-                        contact_threshold_m: d.bps_contact_threshold_m,
-                    },
-                )?;
+                let bps = DynamicBps::new(&part.mesh, d.bps_config())?;
                 let norm = bps.normalization;
                 let verts: Vec<Vec3> =
                     bps.nearest_surface_points().iter().map(|q| norm.denormalize(*q)).collect();

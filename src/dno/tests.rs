@@ -7,7 +7,6 @@ use glam::{Affine3A, Vec3};
 use super::*;
 use crate::body::Body;
 use crate::data::labels::Labeller;
-use crate::features::bps::BpsConfig;
 use crate::generate::{prepare, sample_clip_from_noise, Prepared, SampleOptions, Scene};
 use crate::geometry::{Bvh, WindingNumber};
 use crate::model::bundle::ModelBundle;
@@ -34,18 +33,8 @@ fn realistic_tiny(body: &Body) -> (ModelBundle, Scene) {
     .unwrap();
     let mut b = crate::generate::tests::tiny_bundle(2.0);
     let d = b.config.denoiser.clone();
-    let labels = Labeller::new(
-        &body.skeleton,
-        Some(&obj),
-        &BpsConfig {
-            num_points: d.bps_points,
-            seed: d.bps_seed,
-            contact_threshold_m: d.bps_contact_threshold_m,
-        },
-    )
-    .unwrap()
-    .label(&seq)
-    .unwrap();
+    let labels =
+        Labeller::new(&body.skeleton, Some(&obj), &d.bps_config()).unwrap().label(&seq).unwrap();
     let f = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
     // Frames around the grasp: the labeller's contact frames.
     let contact: Vec<usize> = (0..seq.num_frames())

@@ -13,7 +13,6 @@ use crate::data::labels::Labeller;
 use crate::data::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, FPS};
 use crate::diffusion::{Ddim, NoiseSchedule};
 use crate::error::{Error, Result};
-use crate::features::bps::BpsConfig;
 use crate::model::bundle::ModelBundle;
 use crate::model::config::OBJECT_GEOMETRY_DIM;
 use crate::model::denoiser::DenoiserInput;
@@ -136,11 +135,7 @@ pub fn prepare(
     if !scene.initial_state.is_finite() {
         return Err(Error::invalid("initial object state is not finite"));
     }
-    let bps = BpsConfig {
-        num_points: d.bps_points,
-        seed: d.bps_seed,
-        contact_threshold_m: d.bps_contact_threshold_m,
-    };
+    let bps = d.bps_config();
     let object = scene.object.as_ref().map(|(_, o)| o);
     if let Some(o) = object {
         let (lo, hi) = o.primary().joint.limits;

@@ -132,6 +132,16 @@ impl DenoiserConfig {
         }
     }
 
+    /// The basis-point settings the model was trained with: every place that featurises an
+    /// object for it (sampling, DNO, uploads) uses these.
+    pub fn bps_config(&self) -> crate::features::bps::BpsConfig {
+        crate::features::bps::BpsConfig {
+            num_points: self.bps_points,
+            seed: self.bps_seed,
+            contact_threshold_m: self.bps_contact_threshold_m,
+        }
+    }
+
     /// Width of the static object-shape condition: o_d (K values, then the hand goal's 3 when
     /// `hand_goal`) for GIRAF and CHOIS, the occupancy grid and hand goal for LINGO
     /// (`model::object_condition`).

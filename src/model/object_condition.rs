@@ -19,7 +19,7 @@
 use glam::Vec3;
 
 use crate::error::Result;
-use crate::features::bps::{BpsConfig, DynamicBps};
+use crate::features::bps::DynamicBps;
 use crate::geometry::Bvh;
 use crate::model::config::{DenoiserConfig, ObjectConditioning};
 use crate::model::motion_features::canonical_frame;
@@ -110,12 +110,7 @@ pub fn object_shape_condition(
             let mut out = match stored_od {
                 Some(od) => od.to_vec(),
                 None => {
-                    let bps = BpsConfig {
-                        num_points: config.bps_points,
-                        seed: config.bps_seed,
-                        contact_threshold_m: config.bps_contact_threshold_m,
-                    };
-                    DynamicBps::new(&object.primary().mesh, bps)?.object_distances()
+                    DynamicBps::new(&object.primary().mesh, config.bps_config())?.object_distances()
                 }
             };
             if config.hand_goal {

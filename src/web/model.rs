@@ -38,6 +38,19 @@ fn stop_if_asked(answer: &JsValue) -> Result<(), JsError> {
     }
 }
 
+/// Hands one progress report to the page's callback; `what` names the caller in errors.
+fn report_progress(
+    progress: &js_sys::Function,
+    json: &serde_json::Value,
+    what: &str,
+) -> Result<(), JsError> {
+    let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err(what))?;
+    let answer = progress
+        .call1(&JsValue::NULL, &obj)
+        .map_err(|e| js_err(format!("{what} callback threw: {e:?}")))?;
+    stop_if_asked(&answer)
+}
+
 async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
     t.into_data_async()
         .await
@@ -184,12 +197,7 @@ impl GirafModel {
         let config = request.dno.clone().unwrap_or_default();
         let rows = self
             .dno_rows(&scene, &prepared, &opts, config, |json| {
-                let obj = js_sys::JSON::parse(&json.to_string())
-                    .map_err(|_| js_err("DNO progress report"))?;
-                let answer = progress
-                    .call1(&JsValue::NULL, &obj)
-                    .map_err(|e| js_err(format!("DNO progress callback threw: {e:?}")))?;
-                stop_if_asked(&answer)
+                report_progress(&progress, &json, "DNO progress")
             })
             .await?;
         let [_, f, w] = rows.dims();
@@ -240,14 +248,7 @@ impl GirafModel {
         request_json: String,
         progress: js_sys::Function,
     ) -> Result<GeneratedClip, JsError> {
-        let report = |json: serde_json::Value| -> Result<(), JsError> {
-            let obj =
-                js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err("progress report"))?;
-            let answer = progress
-                .call1(&JsValue::NULL, &obj)
-                .map_err(|e| js_err(format!("progress callback threw: {e:?}")))?;
-            stop_if_asked(&answer)
-        };
+        let report = |json: serde_json::Value| report_progress(&progress, &json, "progress");
         let (request, scene) = self.request(&request_json)?;
         let prompt = request.prompt().to_string();
         let seed = request.seed;
