@@ -3,7 +3,10 @@
 // time to the first rendered frame, the first Generate (model load included), and the time per
 // DDIM step once the model is loaded, unguided and guided. Prints one JSON object.
 //
-//   node scripts/bench_page.mjs [--steps 10] [--windows 1] [--cpu]
+//   node scripts/bench_page.mjs [--steps 10] [--windows 1] [--cpu] [--dist DIR]
+//
+// --dist measures another build of the page (default web/dist), e.g. a copy of the previous one,
+// so two builds compare in one sitting.
 //
 // --cpu runs the model on the CPU inside the wasm (the page's `?model=cpu`; rendering stays on
 // WebGPU).
@@ -26,7 +29,8 @@ const opt = (name, fallback) => {
 const STEPS = opt('steps', 10);
 const WINDOWS = opt('windows', 1);
 const CPU = args.includes('--cpu');
-const dist = fileURLToPath(new URL('../web/dist/', import.meta.url));
+const distArg = args.indexOf('--dist');
+const dist = distArg >= 0 ? args[distArg + 1] : fileURLToPath(new URL('../web/dist/', import.meta.url));
 
 const wasmFile = readdirSync(join(dist, 'static')).find((f) => f.endsWith('.wasm'));
 const wasm = readFileSync(join(dist, 'static', wasmFile));

@@ -8,11 +8,12 @@ struct StaticMeshUniforms {
     normal_from_mesh: mat4x4<f32>,
     // Linear RGBA albedo.
     color: vec4<f32>,
-    // The contact heatmap: x = number of heat points in use (0 = plain albedo), y = the radius
-    // (m) at which a point's glow fades to nothing.
+    // The contact heatmap: x = number of heat points in use, y = the radius (m) at which a
+    // point's glow fades to nothing, z = 1 to paint it (0 = plain albedo; no points = all cold).
     heat: vec4<f32>,
-    // World-space heat points (the hand effectors), xyz.
-    heat_points: array<vec4<f32>, 12>,
+    // World-space heat points (a frame's hand effectors, or a clip's contact spots): xyz, and
+    // w the most the point glows (its weight).
+    heat_points: array<vec4<f32>, 64>,
 };
 
 @group(1) @binding(0) var<uniform> mesh: StaticMeshUniforms;
@@ -38,15 +39,18 @@ fn vs_main(in: VertexInput) -> VertexOutput {
     return out;
 }
 
-// 1 on a heat point, falling linearly to 0 at the radius; per fragment, so a large flat face
-// (a door is two triangles) still shows a sharp spot under a fingertip.
+// A point's weight on the point, falling linearly to 0 at the radius; the hottest point wins.
+// Per fragment, so a large flat face (a door is two triangles) still shows a sharp spot under
+// a fingertip.
 fn heat_at(p: vec3<f32>) -> f32 {
-    var d = 1.0e9;
+    var h = 0.0;
     let n = u32(mesh.heat.x);
+    let radius = max(mesh.heat.y, 1.0e-4);
     for (var i = 0u; i < n; i = i + 1u) {
-        d = min(d, distance(p, mesh.heat_points[i].xyz));
+        let q = mesh.heat_points[i];
+        h = max(h, q.w * (1.0 - distance(p, q.xyz) / radius));
     }
-    return clamp(1.0 - d / max(mesh.heat.y, 1.0e-4), 0.0, 1.0);
+    return clamp(h, 0.0, 1.0);
 }
 
 // Cold (dark blue) → red → yellow-white: the part is painted entirely, so "no glow" reads as
@@ -65,7 +69,7 @@ fn heat_color(h: f32) -> vec3<f32> {
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     var albedo = mesh.color.rgb;
-    if (mesh.heat.x > 0.5) {
+    if (mesh.heat.z > 0.5) {
         albedo = heat_color(heat_at(in.world_position));
     }
     let rgb = shade_surface(albedo, in.world_normal, in.world_position);

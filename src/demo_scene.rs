@@ -171,7 +171,7 @@ impl LoadedObject {
                 }
                 out
             }
-            ContactView::Surface => Vec::new(),
+            ContactView::Surface | ContactView::ClipHeat => Vec::new(),
             ContactView::Distance => unreachable!("handled above"),
         }
     }
@@ -227,7 +227,11 @@ impl LoadedObject {
     /// The contact heatmap of [`ContactView::Surface`]: the part's surface glows within
     /// [`SURFACE_HEAT_RADIUS_M`] of a hand effector (world).
     pub fn surface_heat(effectors: &[Vec3; NUM_HAND_EFFECTORS]) -> SurfaceHeat {
-        SurfaceHeat { points: effectors.to_vec(), radius_m: SURFACE_HEAT_RADIUS_M }
+        SurfaceHeat {
+            points: effectors.to_vec(),
+            weights: Vec::new(),
+            radius_m: SURFACE_HEAT_RADIUS_M,
+        }
     }
 
     /// Model matrices of [`Self::static_meshes`] at `value`, without rebuilding any mesh (the
@@ -251,6 +255,8 @@ pub enum ContactView {
     HandDistance,
     /// The contact heatmap on the part's surface (no basis points drawn).
     Surface,
+    /// The heatmap the whole clip leaves on the part (`clip_view::ClipView::surface_heat`).
+    ClipHeat,
 }
 
 impl ContactView {
@@ -260,6 +266,7 @@ impl ContactView {
             "contacts" => Some(Self::Contacts),
             "hands" => Some(Self::HandDistance),
             "surface" => Some(Self::Surface),
+            "clip" => Some(Self::ClipHeat),
             _ => None,
         }
     }

@@ -24,6 +24,7 @@
 #[cfg(not(target_arch = "wasm32"))]
 pub mod bench;
 pub mod body;
+pub mod clip_view;
 pub mod data;
 pub mod demo_scene;
 pub mod diffusion;

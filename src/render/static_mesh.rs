@@ -158,14 +158,18 @@ pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f3
     acc.into_iter().map(|n| n.try_normalize().unwrap_or(Vec3::Y).to_array()).collect()
 }
 
-/// At most this many heat points per mesh (the 12 hand effectors).
-pub const MAX_HEAT_POINTS: usize = 12;
+/// At most this many heat points per mesh: the 12 hand effectors of one frame, or the contact
+/// spots a whole clip left on the part (`demo_scene::ClipContactHeat`).
+pub const MAX_HEAT_POINTS: usize = 64;
 
 /// The contact heatmap painted on a mesh: the surface glows where it lies within `radius_m` of
-/// one of `points` (world space; at most [`MAX_HEAT_POINTS`]), computed per fragment.
+/// one of `points` (world space; at most [`MAX_HEAT_POINTS`]), computed per fragment. Each point
+/// glows up to its weight (`weights[i]` in (0, 1]; empty: all 1), so a spot the hand rested on
+/// for the whole clip reads hotter than one it brushed once.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SurfaceHeat {
     pub points: Vec<Vec3>,
+    pub weights: Vec<f32>,
     pub radius_m: f32,
 }
 
@@ -185,7 +189,8 @@ pub struct StaticMeshUniforms {
     pub normal_from_mesh: Mat4,
     /// Linear RGBA albedo.
     pub color: Vec4,
-    /// x: heat points in use (0 = no heatmap), y: their radius (m).
+    /// x: heat points in use, y: their radius (m), z: 1 = paint the heatmap (0: plain albedo).
+    /// `heat_points[i]`: xyz world position, w its weight.
     pub heat: Vec4,
     pub heat_points: [Vec4; MAX_HEAT_POINTS],
 }
@@ -299,26 +304,30 @@ impl GpuStaticMesh {
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, bytemuck::bytes_of(&self.state));
     }
 
-    /// Paints the contact heatmap (`None` or no points: the plain albedo). Non-finite points
-    /// and those beyond [`MAX_HEAT_POINTS`] are an error, not silently dropped.
+    /// Paints the contact heatmap (`None`: the plain albedo; no points: the cold colour all
+    /// over, "no hand near"). Non-finite points and those beyond [`MAX_HEAT_POINTS`] are an
+    /// error, not silently dropped.
     pub fn set_heat(&mut self, ctx: &RenderContext, heat: Option<&SurfaceHeat>) -> Result<()> {
         self.state.heat = Vec4::ZERO;
         self.state.heat_points = [Vec4::ZERO; MAX_HEAT_POINTS];
-        if let Some(h) = heat.filter(|h| !h.points.is_empty()) {
+        if let Some(h) = heat {
             if h.points.len() > MAX_HEAT_POINTS
                 || !h.points.iter().all(|p| p.is_finite())
                 || !(h.radius_m.is_finite() && h.radius_m > 0.0)
+                || !(h.weights.is_empty() || h.weights.len() == h.points.len())
+                || !h.weights.iter().all(|w| w.is_finite() && *w > 0.0 && *w <= 1.0)
             {
                 return Err(crate::Error::invalid(format!(
-                    "surface heat needs 1..={MAX_HEAT_POINTS} finite points and a positive radius (got {} points, radius {})",
+                    "surface heat needs at most {MAX_HEAT_POINTS} finite points, one weight in (0, 1] per point or none, and a positive radius (got {} points, {} weights, radius {})",
                     h.points.len(),
+                    h.weights.len(),
                     h.radius_m
                 )));
             }
-            for (slot, p) in self.state.heat_points.iter_mut().zip(&h.points) {
-                *slot = p.extend(1.0);
+            for (i, (slot, p)) in self.state.heat_points.iter_mut().zip(&h.points).enumerate() {
+                *slot = p.extend(h.weights.get(i).copied().unwrap_or(1.0));
             }
-            self.state.heat = Vec4::new(h.points.len() as f32, h.radius_m, 0.0, 0.0);
+            self.state.heat = Vec4::new(h.points.len() as f32, h.radius_m, 1.0, 0.0);
         }
         ctx.queue.write_buffer(&self.uniforms.buffer, 0, bytemuck::bytes_of(&self.state));
         Ok(())

@@ -269,8 +269,11 @@ fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
     let Some(plain) = render(0.0) else { return };
     let front = BOX_CENTER + Vec3::new(0.0, 0.0, 0.25);
     let mut heated = scene(0.0);
-    heated.static_meshes[0].heat =
-        Some(SurfaceHeat { points: vec![front + Vec3::new(0.0, 0.0, 0.01)], radius_m: 0.15 });
+    heated.static_meshes[0].heat = Some(SurfaceHeat {
+        points: vec![front + Vec3::new(0.0, 0.0, 0.01)],
+        weights: vec![],
+        radius_m: 0.15,
+    });
     let img = render_scene(&heated, W, H).unwrap();
     if let Ok(dir) = std::env::var("GIRAF_RENDER_TEST_OUT") {
         let _ = write_png(std::path::Path::new(&dir).join("surface_heat.png"), &img);
@@ -292,9 +295,31 @@ fn surface_heat_glows_under_its_point_and_is_cold_beyond_the_radius() {
     // Bad heat is refused, naming the problem.
     let mut renderer_scene = scene(0.0);
     renderer_scene.static_meshes[0].heat =
-        Some(SurfaceHeat { points: vec![Vec3::NAN], radius_m: 0.1 });
+        Some(SurfaceHeat { points: vec![Vec3::NAN], weights: vec![], radius_m: 0.1 });
     let err = render_scene(&renderer_scene, W, H).unwrap_err().to_string();
     assert!(err.contains("surface heat"), "{err}");
+}
+
+/// A heat point's weight caps its glow: the same spot at weight 0.5 renders red, not the
+/// yellow-white of weight 1 (the whole-clip heatmap's brief touches), and a weight out of
+/// (0, 1] is refused.
+#[test]
+fn surface_heat_weights_cap_the_glow() {
+    let front = BOX_CENTER + Vec3::new(0.0, 0.0, 0.25);
+    let point = front + Vec3::new(0.0, 0.0, 0.01);
+    let with_weight = |w: f32| {
+        let mut s = scene(0.0);
+        s.static_meshes[0].heat =
+            Some(SurfaceHeat { points: vec![point], weights: vec![w], radius_m: 0.15 });
+        render_scene(&s, W, H)
+    };
+    let Some(full) = render(0.0).map(|_| with_weight(1.0).unwrap()) else { return };
+    let faint = with_weight(0.5).unwrap();
+    let (hot, warm) = (pixel_at(&full, front), pixel_at(&faint, front));
+    assert!(hot[1] as i32 > warm[1] as i32 + 60, "weight 1 {hot:?} vs 0.5 {warm:?}");
+    assert!(warm[0] > warm[2], "a faint spot is still warmer than the cold colour: {warm:?}");
+    let err = with_weight(1.5).unwrap_err().to_string();
+    assert!(err.contains("weight"), "{err}");
 }
 
 fn pixel_at_cam(cam: &OrbitCamera, img: &RgbaImage, world: Vec3) -> [u8; 4] {

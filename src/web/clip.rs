@@ -15,6 +15,8 @@ pub struct GeneratedClip {
     pub(super) body: Body,
     pub(super) stride: usize,
     pub(super) motion: serde_json::Value,
+    /// Charts, heatmap and camera track (`None` without an object).
+    pub(super) view: Option<crate::clip_view::ClipView>,
 }
 
 #[wasm_bindgen]
@@ -49,6 +51,24 @@ impl GeneratedClip {
     /// compares.
     pub fn root_translations(&self) -> Vec<f32> {
         self.generated.sequence.poses.iter().flat_map(|p| p.root_translation.to_array()).collect()
+    }
+
+    /// Each hand's distance to the part per 30 fps frame, metres: `[left, right]` pairs (empty
+    /// without an object). What the chart under the timeline plots.
+    pub fn hand_distances(&self) -> Vec<f32> {
+        self.view
+            .as_ref()
+            .map_or_else(Vec::new, |v| v.hand_distances.iter().flatten().copied().collect())
+    }
+
+    /// The part's state per 30 fps frame as a fraction of its range (0 = closed).
+    pub fn state_fractions(&self) -> Vec<f32> {
+        self.view.as_ref().map_or_else(Vec::new, |v| v.state_fractions.clone())
+    }
+
+    /// Spots on the clip's contact heatmap (0: no hand came within 3 cm of the part).
+    pub fn heat_spots(&self) -> u32 {
+        self.view.as_ref().map_or(0, |v| v.heat_spot_count() as u32)
     }
 
     /// Animated glTF (body + object), ready to download.

@@ -285,13 +285,22 @@ impl GirafModel {
         let mut motion = crate::generate::motion_json(&generated, &scene, seed);
         motion["request"] = serde_json::to_value(&request).map_err(|e| js_err(e.to_string()))?;
         let stride = self.bundle.config.denoiser.frame_stride();
-        Ok(GeneratedClip {
-            object: scene.object.as_ref().map(|(_, o)| o.clone()),
-            body: self.body.clone(),
-            generated,
-            stride,
-            motion,
-        })
+        let object = scene.object.as_ref().map(|(_, o)| o.clone());
+        let seq = &generated.sequence;
+        let view = object
+            .as_ref()
+            .map(|o| {
+                crate::clip_view::ClipView::new(
+                    &self.body.skeleton,
+                    o,
+                    &seq.poses,
+                    &seq.object_states,
+                    seq.fps,
+                )
+            })
+            .transpose()
+            .map_err(js_err)?;
+        Ok(GeneratedClip { view, object, body: self.body.clone(), generated, stride, motion })
     }
 
     /// Channels per model frame.

@@ -50,10 +50,17 @@ pub struct GirafViewer {
     /// Where the shown clip's body goes (see [`GirafViewer::frame_clip`]); replaces the rest
     /// body in the framing until another object is loaded.
     clip_bounds: Option<(Vec3, Vec3)>,
+    /// The shown clip's overview (its heatmap and the following camera's track).
+    clip_view: Option<crate::clip_view::ClipView>,
+    /// Whether the camera follows the person and the part while a clip plays; a pan stops it,
+    /// a reframe starts it again. `follow_zoom` keeps the person's own wheel zoom while following.
+    follow: bool,
+    follow_zoom: f32,
+    /// The pelvis of the clip frame shown (world), for [`GirafViewer::body_screen_height`].
+    shown_root: Option<Vec3>,
 }
 
-/// Half the size of the box around the pelvis that holds a standing body (metres).
-const CLIP_BODY_PAD: Vec3 = Vec3::new(0.5, 1.0, 0.5);
+use crate::clip_view::FOCUS_BODY_PAD as CLIP_BODY_PAD;
 
 #[wasm_bindgen]
 impl GirafViewer {
@@ -109,13 +116,18 @@ impl GirafViewer {
         Ok(GirafViewer {
             lost,
             clip_bounds: None,
+            clip_view: None,
+            follow: true,
+            follow_zoom: 1.0,
+            shown_root: None,
             surface,
             config,
             renderer: Renderer::new(ctx),
             camera: OrbitCamera::default(),
             body: None,
             object: None,
-            show_points: true,
+            // The basis points are a teaching view, not the default: they veil the door.
+            show_points: false,
             show_body: true,
             frames: 0,
             contact_view: demo_scene::ContactView::Distance,
@@ -285,7 +297,35 @@ impl GirafViewer {
         }
         lo.y = lo.y.min(0.0);
         self.clip_bounds = (lo.is_finite() && hi.is_finite()).then_some((lo, hi));
+        self.clip_view = clip.view.clone();
+        self.follow = true;
+        self.follow_zoom = 1.0;
         self.frame_scene();
+    }
+
+    /// Whether the camera follows the person and the moving part while a clip is shown (on
+    /// after a clip is framed or the view reframed; a pan turns it off).
+    pub fn set_follow(&mut self, follow: bool) {
+        self.follow = follow;
+        self.follow_zoom = 1.0;
+    }
+
+    pub fn following(&self) -> bool {
+        self.follow && self.clip_view.is_some()
+    }
+
+    /// The shown clip frame's body height on the canvas, as a fraction of the canvas height
+    /// (pelvis − 0.9 m to pelvis + 0.8 m, projected); 0 with no clip frame shown or the body
+    /// behind the camera. The browser test's check that the person is framed large.
+    pub fn body_screen_height(&self) -> f32 {
+        let Some(root) = self.shown_root else { return 0.0 };
+        let (w, h) = (self.config.width, self.config.height);
+        let feet = self.camera.project(root - Vec3::new(0.0, 0.9, 0.0), w, h);
+        let head = self.camera.project(root + Vec3::new(0.0, 0.8, 0.0), w, h);
+        match (feet, head) {
+            (Some(a), Some(b)) => (a.1 - b.1).abs() / h.max(1) as f32,
+            _ => 0.0,
+        }
     }
 
     pub fn camera_yaw(&self) -> f32 {
@@ -305,12 +345,17 @@ impl GirafViewer {
 
     /// Pan by `dx, dy` canvas pixels.
     pub fn pan(&mut self, dx: f32, dy: f32) {
+        self.follow = false;
         self.camera.pan(dx, dy, self.config.height);
     }
 
-    /// Wheel zoom (factor > 1 zooms out).
+    /// Wheel zoom (factor > 1 zooms out); a following camera keeps the zoom.
     pub fn zoom(&mut self, factor: f32) {
+        let before = self.camera.distance;
         self.camera.zoom(factor);
+        if before > 0.0 {
+            self.follow_zoom = (self.follow_zoom * self.camera.distance / before).clamp(0.05, 20.0);
+        }
     }
 
     /// Points the camera at everything loaded.
@@ -427,6 +472,13 @@ impl GirafViewer {
     pub fn show_clip_frame(&mut self, clip: &GeneratedClip, frame: u32) -> Result<(), JsError> {
         let seq = &clip.generated.sequence;
         let i = (frame as usize).min(seq.num_frames() - 1);
+        self.shown_root = Some(seq.poses[i].root_translation);
+        if let Some(v) = self.clip_view.as_ref().filter(|_| self.follow) {
+            if let (Some(t), Some(d)) = (v.focus_targets.get(i), v.focus_distances.get(i)) {
+                self.camera.target = *t;
+                self.camera.distance = (d * self.follow_zoom).clamp(0.1, 100.0);
+            }
+        }
         if let Some(b) = &self.body {
             self.hands = Some(
                 crate::skeleton::forward_kinematics(&b.body.skeleton, &seq.poses[i])
@@ -446,12 +498,13 @@ impl GirafViewer {
 
     /// What the contact view shows: "distance" (o_d, distance to the part), "contacts" (the
     /// clip frame's contact labels lit), "hands" (distance to the nearest hand effector, with a
-    /// line from each effector to its nearest point) or "surface" (the contact heatmap on the
-    /// part: it glows where a hand is near). The last three need a clip frame shown.
+    /// line from each effector to its nearest point), "surface" (the contact heatmap on the
+    /// part: it glows where a hand is near) or "clip" (the heatmap of the whole clip: where the
+    /// hands touched the part, brighter where they stayed). All but the first need a clip.
     pub fn set_contact_view(&mut self, view: &str) -> Result<(), JsError> {
         self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| {
             js_err(format!(
-                "unknown contact view {view:?}: use distance, contacts, hands or surface"
+                "unknown contact view {view:?}: use distance, contacts, hands, surface or clip"
             ))
         })?;
         self.update_points()?;
@@ -471,6 +524,9 @@ impl GirafViewer {
         if let Some(o) = &self.object {
             let heat = match (&self.hands, self.contact_view) {
                 (Some(h), demo_scene::ContactView::Surface) => Some(LoadedObject::surface_heat(h)),
+                (_, demo_scene::ContactView::ClipHeat) => {
+                    self.clip_view.as_ref().map(|v| v.surface_heat(&o.loaded.object, o.state))
+                }
                 _ => None,
             };
             for (id, on_part) in o.meshes.iter().zip(o.loaded.primary_part_meshes()) {

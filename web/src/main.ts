@@ -31,7 +31,24 @@ const stateValue = el<HTMLOutputElement>('state-value');
 const showPoints = el<HTMLInputElement>('show-points');
 const showBody = el<HTMLInputElement>('show-body');
 const legendBar = el<HTMLDivElement>('legend-bar');
+const legend = el<HTMLElement>('legend');
 const legendMax = el<HTMLSpanElement>('legend-max');
+
+/** The viewer's contact view for the page's choice: "none" is the distance view with its
+ * points hidden (no heatmap painted). */
+const viewerContactView = (v: string): string => (v === 'none' ? 'distance' : v);
+
+/** Sizes a canvas's pixels to its CSS box (device pixels, at most 2 per CSS pixel). */
+function fitToCss(c: HTMLCanvasElement): [number, number] {
+  const dpr = Math.min(window.devicePixelRatio || 1, 2);
+  const w = Math.max(1, Math.round(c.clientWidth * dpr));
+  const h = Math.max(1, Math.round(c.clientHeight * dpr));
+  if (c.width !== w || c.height !== h) {
+    c.width = w;
+    c.height = h;
+  }
+  return [w, h];
+}
 
 function fail(message: string): void {
   status.error = message;
@@ -148,6 +165,8 @@ async function main(): Promise<void> {
         status.points = viewer.point_count();
         const scale = canvas.clientWidth / Math.max(1, canvas.width);
         status.objectScreen = Array.from(viewer.object_screen_position(), (v) => v * scale);
+        status.following = viewer.following();
+        status.bodyScreenHeight = viewer.body_screen_height();
         if (!status.ready) {
           status.firstFrameMs = performance.now();
           status.ready = true;
@@ -178,19 +197,21 @@ async function main(): Promise<void> {
       if (objectBytes) fresh.set_object_glb(objectBytes.bytes, objectBytes.source);
       fresh.set_show_points(showPoints.checked);
       fresh.set_show_body(showBody.checked);
-      fresh.set_contact_view(contactView.value);
+      fresh.set_contact_view(viewerContactView(contactView.value));
       const camera = [viewer.camera_yaw(), viewer.camera_pitch(), viewer.camera_distance()] as const;
       const target = Array.from(viewer.camera_target());
       viewer.free();
       viewer = fresh;
       applyPlacement();
       viewer.set_part_state(Number(stateSlider.value));
+      const following = viewer.following();
       if (clip) {
         viewer.frame_clip(clip);
-        showFrame(status.clipFrame);
+        viewer.set_follow(following);
       }
       viewer.set_camera(...camera);
       viewer.set_camera_target(target[0] ?? 0, target[1] ?? 0, target[2] ?? 0);
+      if (clip) showFrame(status.clipFrame);
       status.deviceRecoveries += 1;
       statusLine.textContent = `ready · recovered from a lost GPU device · ${status.adapter ?? ''}`;
       recovering = false;
@@ -201,14 +222,7 @@ async function main(): Promise<void> {
   };
 
   function resizeCanvas(): [number, number] {
-    const dpr = Math.min(window.devicePixelRatio || 1, 2);
-    const w = Math.max(1, Math.round(canvas.clientWidth * dpr));
-    const h = Math.max(1, Math.round(canvas.clientHeight * dpr));
-    if (canvas.width !== w || canvas.height !== h) {
-      canvas.width = w;
-      canvas.height = h;
-    }
-    return [w, h];
+    return fitToCss(canvas);
   }
   new ResizeObserver(() => {
     const [w, h] = resizeCanvas();
@@ -421,8 +435,11 @@ async function main(): Promise<void> {
     },
     { passive: false },
   );
+  // Reframe: the whole scene, and with a clip the camera follows the person and the part again.
   canvas.addEventListener('dblclick', () => {
+    viewer.set_follow(true);
     viewer.frame_scene();
+    if (clip) showFrame(status.clipFrame);
     requestRender();
   });
 
@@ -451,19 +468,28 @@ async function main(): Promise<void> {
     contacts: 'Lit (orange) basis points are this frame\'s contact labels: the part-surface point nearest to them is within 2 cm of a hand effector (wrist or fingertip). These are what the model learns to predict.',
     hands: 'Each basis point coloured by its distance to the nearest hand effector (the per-frame dynamic-BPS feature, same scale as the legend); white dots join each effector to its nearest basis point.',
     surface: 'The moving part painted by how close this frame\'s hands are to each spot of its surface: yellow-white where a wrist or fingertip touches, red within a few cm, dark blue beyond 15 cm. Scrub or play to watch the grasp travel with the part.',
+    clip: 'The whole clip at once: every spot of the moving part a wrist or fingertip came within 3 cm of, brighter the longer the hands stayed there. A door opened by its handle glows at the handle; a part that is all dark blue was never touched.',
   };
   // sRGB stops of the surface heatmap's ramp (shaders/static_mesh.wgsl: heat_color).
   const SURFACE_GRADIENT = 'linear-gradient(to right, rgb(255, 238, 160) 0%, rgb(239, 79, 39) 29%, rgb(52, 63, 124) 100%)';
+  // The basis points are a teaching view: picking one of their views shows them, the heatmaps
+  // and "none" hide them (the checkbox still toggles them by hand).
+  const POINT_VIEWS = new Set(['distance', 'contacts', 'hands']);
   contactView.addEventListener('change', () => {
+    const v = contactView.value;
     try {
-      viewer.set_contact_view(contactView.value);
-      status.contactView = contactView.value;
+      viewer.set_contact_view(viewerContactView(v));
+      showPoints.checked = POINT_VIEWS.has(v);
+      viewer.set_show_points(showPoints.checked);
+      status.contactView = v;
     } catch (e) {
       warn(describe(e));
     }
-    legendText.textContent = LEGENDS[contactView.value] ?? '';
-    legendMax.textContent = contactView.value === 'hands' ? '≥ 50 cm' : contactView.value === 'surface' ? '≥ 15 cm' : `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
-    legendBar.style.background = contactView.value === 'surface' ? SURFACE_GRADIENT : wasm.GirafViewer.legend_gradient_css();
+    legend.hidden = v === 'none';
+    legendText.textContent = LEGENDS[v] ?? '';
+    const heat = v === 'surface' || v === 'clip';
+    legendMax.textContent = v === 'hands' ? '≥ 50 cm' : v === 'surface' ? '≥ 15 cm' : v === 'clip' ? 'not touched' : `≥ ${(viewer.bps_max_distance() * 100).toFixed(0)} cm`;
+    legendBar.style.background = heat ? SURFACE_GRADIENT : wasm.GirafViewer.legend_gradient_css();
     requestRender();
   });
   // The locomotion mask along the clip, as a strip under the timeline.
@@ -513,6 +539,67 @@ async function main(): Promise<void> {
     }
   };
 
+  // ---- charts under the timeline: the part's state and each hand's distance to the part ----
+  const charts = input<HTMLCanvasElement>('charts');
+  const chartKey = input<HTMLParagraphElement>('chart-key');
+  /** Hand distances above this (m) are drawn at the top of their band. */
+  const CHART_HAND_MAX_M = 0.4;
+  /** The acceptance check's contact distance (eval::success::CONTACT_M). */
+  const CHART_TOUCH_M = 0.02;
+  let chartData: { states: number[]; hands: number[] } | null = null;
+  const drawCharts = (frame: number): void => {
+    if (!chartData || charts.hidden) return;
+    const dpr = Math.min(window.devicePixelRatio || 1, 2);
+    const [w, h] = fitToCss(charts);
+    const g = charts.getContext('2d');
+    if (!g) return;
+    const { states, hands } = chartData;
+    const n = states.length;
+    const x = (i: number): number => (n > 1 ? (i / (n - 1)) * (w - 1) : 0);
+    // Top band: the part's state (0 at its bottom, fully open at its top); bottom band: the
+    // hands' distance (0 = touching at its bottom).
+    const gap = 4 * dpr;
+    const top = { y0: 0, h: Math.round(h * 0.42) };
+    const bottom = { y0: top.h + gap, h: h - top.h - gap };
+    g.clearRect(0, 0, w, h);
+    g.fillStyle = '#f0f2f6';
+    g.fillRect(0, top.y0, w, top.h);
+    g.fillRect(0, bottom.y0, w, bottom.h);
+    const line = (colour: string, value: (i: number) => number, band: { y0: number; h: number }): void => {
+      g.strokeStyle = colour;
+      g.lineWidth = 1.5 * dpr;
+      g.beginPath();
+      for (let i = 0; i < n; i++) {
+        const y = band.y0 + band.h - Math.min(1, Math.max(0, value(i))) * (band.h - 2 * dpr) - dpr;
+        if (i === 0) g.moveTo(x(i), y);
+        else g.lineTo(x(i), y);
+      }
+      g.stroke();
+    };
+    const touchY = bottom.y0 + bottom.h - (CHART_TOUCH_M / CHART_HAND_MAX_M) * (bottom.h - 2 * dpr) - dpr;
+    g.strokeStyle = '#9aa1ad';
+    g.setLineDash([3 * dpr, 3 * dpr]);
+    g.lineWidth = dpr;
+    g.beginPath();
+    g.moveTo(0, touchY);
+    g.lineTo(w, touchY);
+    g.stroke();
+    g.setLineDash([]);
+    line('#3566c8', (i) => states[i] ?? 0, top);
+    if (hands.length === 2 * n) {
+      line('#2a9d55', (i) => (hands[2 * i] ?? 0) / CHART_HAND_MAX_M, bottom);
+      line('#e0702a', (i) => (hands[2 * i + 1] ?? 0) / CHART_HAND_MAX_M, bottom);
+    }
+    g.strokeStyle = '#1d2330';
+    g.lineWidth = 1.5 * dpr;
+    g.beginPath();
+    g.moveTo(x(frame), 0);
+    g.lineTo(x(frame), h);
+    g.stroke();
+    status.chartFrame = frame;
+  };
+  new ResizeObserver(() => drawCharts(status.clipFrame)).observe(charts);
+
   const showFrame = (i: number): void => {
     if (!clip) return;
     const frame = Math.max(0, Math.min(clip.frames() - 1, i));
@@ -525,35 +612,40 @@ async function main(): Promise<void> {
     timeline.value = String(frame);
     const part = viewer.part_is_revolute() ? `${((clip.object_state(frame) * 180) / Math.PI).toFixed(0)}°` : `${(clip.object_state(frame) * 100).toFixed(1)} cm`;
     frameLabel.textContent = `frame ${frame + 1} / ${clip.frames()} · ${(frame / clip.fps()).toFixed(2)} s · ${clip.phase(frame)} · part ${part}`;
+    drawCharts(frame);
     requestRender();
   };
-  timeline.addEventListener('input', () => showFrame(Number(timeline.value)));
 
-  let playing = false;
+  // Playback at the clip's own rate (frames skipped when rendering is slower); it stops on the
+  // last frame, with the part where the person left it.
   let playStart = 0;
   let playFrom = 0;
-  const tick = (now: number): void => {
-    if (!playing || !clip) return;
-    const f = playFrom + Math.floor(((now - playStart) / 1000) * clip.fps());
-    if (f >= clip.frames()) {
-      playing = false;
-      playButton.textContent = '▶';
-      showFrame(clip.frames() - 1);
-      return;
-    }
-    showFrame(f);
+  const setPlaying = (on: boolean): void => {
+    status.playing = on && !!clip;
+    playButton.textContent = status.playing ? '❚❚' : '▶';
+    playButton.setAttribute('aria-label', status.playing ? 'pause' : 'play');
+    if (!status.playing || !clip) return;
+    playFrom = status.clipFrame >= clip.frames() - 1 ? 0 : status.clipFrame;
+    playStart = performance.now();
     requestAnimationFrame(tick);
   };
-  playButton.addEventListener('click', () => {
-    if (!clip) return;
-    playing = !playing;
-    playButton.textContent = playing ? '❚❚' : '▶';
-    if (playing) {
-      playFrom = Number(timeline.value) >= clip.frames() - 1 ? 0 : Number(timeline.value);
-      playStart = performance.now();
-      requestAnimationFrame(tick);
+  const tick = (now: number): void => {
+    if (!status.playing || !clip) return;
+    const f = playFrom + Math.floor(((now - playStart) / 1000) * clip.fps());
+    if (f >= clip.frames()) {
+      showFrame(clip.frames() - 1);
+      setPlaying(false);
+      return;
     }
+    if (f !== status.clipFrame) showFrame(f);
+    requestAnimationFrame(tick);
+  };
+  // Scrubbing takes over from playback.
+  timeline.addEventListener('input', () => {
+    setPlaying(false);
+    showFrame(Number(timeline.value));
   });
+  playButton.addEventListener('click', () => setPlaying(!status.playing));
 
   const download = (data: BlobPart, name: string, type: string): void => {
     const url = URL.createObjectURL(new Blob([data], { type }));
@@ -636,6 +728,7 @@ async function main(): Promise<void> {
         else if (p.phase === 'dno') setProgress(((p.iteration ?? 0) + 1) / (p.of ?? 1), `DNO: iteration ${(p.iteration ?? 0) + 1} of ${p.of}, loss ${(p.total ?? 0).toFixed(5)}`);
         return true;
       });
+      setPlaying(false);
       clip?.free();
       clip = next;
       // The clip is shown in the scene it was made for, whatever was picked meanwhile.
@@ -648,6 +741,11 @@ async function main(): Promise<void> {
       status.clipFrames = clip.frames();
       status.clipRoots = Array.from(clip.root_translations());
       status.clipStates = Array.from({ length: clip.frames() }, (_, i) => clip!.object_state(i));
+      status.clipHandDistances = Array.from(clip.hand_distances());
+      status.clipStateFractions = Array.from(clip.state_fractions());
+      status.clipHeatSpots = clip.heat_spots();
+      chartData = { states: status.clipStateFractions, hands: status.clipHandDistances };
+      charts.hidden = chartKey.hidden = status.clipStateFractions.length === 0;
       timeline.max = String(clip.frames() - 1);
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
@@ -657,6 +755,9 @@ async function main(): Promise<void> {
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s${changed}`);
       status.generation = 'done';
       showFrame(0);
+      // The clip plays as soon as it is ready, framed on the person and the part.
+      status.autoplays += 1;
+      setPlaying(true);
     } catch (e) {
       if (describe(e) === 'stopped') {
         status.generation = 'stopped';

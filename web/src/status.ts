@@ -41,7 +41,21 @@ export interface GirafStatus {
   /** Model bytes loaded, and how many of its files came from the Cache API. */
   modelBytes: number;
   modelCachedFiles: number;
-  /** The contact view ("distance", "contacts", "hands", "surface") and the clip's phase per frame. */
+  /** Whether the clip is playing, and how many clips started playing on their own when ready. */
+  playing: boolean;
+  autoplays: number;
+  /** Whether the camera follows the person and the part, and the shown body's height as a
+   * fraction of the canvas height (0 without a clip frame). */
+  following: boolean;
+  bodyScreenHeight: number;
+  /** The last clip's per-frame [left, right] hand-to-part distances (m), its part state as a
+   * fraction of the range, its contact-heatmap spots, and the frame the charts mark. */
+  clipHandDistances: number[];
+  clipStateFractions: number[];
+  clipHeatSpots: number;
+  chartFrame: number | null;
+  /** The contact view ("none", "distance", "contacts", "hands", "surface", "clip") and the
+   * clip's phase per frame. */
   contactView: string;
   phases: string[];
   /** The last object upload: the name generation uses ("upload:<file>"), or its error. */
@@ -95,7 +109,15 @@ export const status: GirafStatus = {
   inputsChangedSinceClip: false,
   modelBytes: 0,
   modelCachedFiles: 0,
-  contactView: 'distance',
+  playing: false,
+  autoplays: 0,
+  following: false,
+  bodyScreenHeight: 0,
+  clipHandDistances: [],
+  clipStateFractions: [],
+  clipHeatSpots: 0,
+  chartFrame: null,
+  contactView: 'none',
   phases: [],
   upload: null,
   uploadError: null,

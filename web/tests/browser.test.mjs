@@ -3,8 +3,8 @@
 // Contract with the page (web/src/status.ts): window.__giraf = { ready, error, frames, body, object,
 // points, warnings, ... }; it renders on demand, so a change is drawn when `frames` goes up. The
 // pixel checks use the page's own controls: hiding the body must change the canvas (the body is
-// drawn), moving the part slider must change it (the object is drawn and articulates), hiding the
-// BPS points must change it (points are drawn). Screenshots and the console log go to artifacts/.
+// drawn), moving the part slider must change it (the object is drawn and articulates), showing
+// the BPS points (off by default) must change it (points are drawn). Screenshots and the console log go to artifacts/.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { mkdirSync, mkdtempSync, rmSync, writeFileSync } from 'node:fs';
@@ -154,14 +154,22 @@ test('the page renders the body and the object with WebGPU', { timeout: READY_MS
   t.diagnostic(`canvas ${full.width}x${full.height}, ${pct(nonBackground(full))} not background`);
   assert.ok(nonBackground(full) > 0.01, `the canvas is (almost) all background: ${pct(nonBackground(full))}`);
 
-  let noPoints = full;
-  if (s0.points > 0) {
-    await redraw('hiding the BPS points', () => page.uncheck('#show-points'));
-    noPoints = await canvasShot('canvas-no-points');
-    const f = changed(full, noPoints);
-    t.diagnostic(`BPS points (${s0.points}): ${pct(f)} of the canvas`);
-    assert.ok(f > 0.0005, `hiding ${s0.points} BPS points changed only ${pct(f)} of the canvas`);
-  }
+  // The basis points are a teaching view, off at first: picking a point view draws them, and
+  // "none" hides them again.
+  assert.equal(s0.points, 0, 'no BPS points veil the object by default');
+  assert.equal(await page.isChecked('#show-points'), false);
+  assert.equal(s0.contactView, 'none');
+  await redraw('showing the BPS distance view', () => page.selectOption('#contact-view', 'distance'));
+  const withPoints = await canvasShot('canvas-points');
+  const shown = (await state()).points;
+  const f = changed(full, withPoints);
+  t.diagnostic(`BPS points (${shown}): ${pct(f)} of the canvas`);
+  assert.ok(shown > 0 && (await page.isChecked('#show-points')), 'the distance view shows the points');
+  assert.ok(f > 0.0005, `showing ${shown} BPS points changed only ${pct(f)} of the canvas`);
+  await redraw('hiding the BPS points', () => page.selectOption('#contact-view', 'none'));
+  const noPoints = await canvasShot('canvas-no-points');
+  assert.equal((await state()).points, 0);
+  assert.ok(changed(full, noPoints) < 0.0005, 'the "none" view is the default view again');
 
   await redraw('hiding the body', () => page.uncheck('#show-body'));
   const noBody = await canvasShot('canvas-no-body');

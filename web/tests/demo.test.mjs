@@ -40,7 +40,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
     rmSync(profile, { recursive: true, force: true });
     rmSync(downloads, { recursive: true, force: true });
   });
-  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, acceptDownloads: true, viewport: { width: 1100, height: 700 } });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, acceptDownloads: true, viewport: { width: 1280, height: 720 } });
   const watch = (page) => {
     page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
     page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));
@@ -111,11 +111,55 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.equal(shared.windows, 1);
   assert.equal(shared.seed, 3);
   assert.equal(shared.steps, 2);
-  assert.match(await page.textContent('#frame-label'), /frame 1 \/ 119/);
 
-  // Scrub: the last frame looks different from the first.
-  const first = await shot(page, 'frame-first');
+  // A first impression at 1280×720: the clip plays by itself, the camera follows the person
+  // and the part (the body fills a good part of the view), and the player — play button,
+  // timeline, charts — is on screen without scrolling.
+  assert.equal(s.autoplays, 1, 'the clip plays as soon as it is ready');
+  await page.waitForFunction(() => window.__giraf.bodyScreenHeight > 0, null, { timeout: 60_000, polling: 100 });
+  await page.screenshot({ path: join(artifacts, 'demo-first-impression.png') });
+  const framed = await state(page);
+  t.diagnostic(`body height on the canvas: ${(framed.bodyScreenHeight * 100).toFixed(0)} %, following: ${framed.following}`);
+  assert.ok(framed.following, 'the camera follows the clip');
+  assert.ok(framed.bodyScreenHeight > 0.3, `the person is framed large (${framed.bodyScreenHeight} of the canvas height)`);
+  for (const id of ['#play', '#timeline', '#phase-strip', '#charts', '#frame-label']) {
+    const b = await page.locator(id).boundingBox();
+    assert.ok(b && b.width > 0 && b.y >= 0 && b.y + b.height <= 720 && b.x >= 0 && b.x + b.width <= 1280, `${id} is visible without scrolling at 1280×720: ${JSON.stringify(b)}`);
+  }
+  // The charts: the part's state and each hand's distance to the part, per frame.
+  assert.equal(framed.clipStateFractions.length, 119);
+  assert.ok(framed.clipStateFractions.every((v) => v >= 0 && v <= 1), 'state fractions in [0, 1]');
+  assert.equal(framed.clipHandDistances.length, 2 * 119, '[left, right] per frame');
+  assert.ok(framed.clipHandDistances.every((d) => Number.isFinite(d) && d >= 0), 'hand distances are finite metres');
+  assert.ok(Number.isInteger(framed.clipHeatSpots) && framed.clipHeatSpots >= 0);
+  await page.waitForFunction(() => !window.__giraf.playing, null, { timeout: 120_000, polling: 100 });
+  const played = await state(page);
+  assert.equal(played.clipFrame, 118, 'playback ends on the last frame');
+  assert.equal(played.chartFrame, 118, 'the charts mark the frame shown');
+  {
+    const img = decodePng(await page.locator('#charts').screenshot({ path: join(artifacts, 'demo-charts.png') }));
+    let blue = 0, green = 0, orange = 0;
+    for (let i = 0; i < img.rgba.length; i += 4) {
+      const [r, g, b] = [img.rgba[i], img.rgba[i + 1], img.rgba[i + 2]];
+      if (b > r + 80 && b > g + 30) blue++;
+      if (g > r + 60 && g > b + 40) green++;
+      if (r > b + 100 && r > g + 50) orange++;
+    }
+    t.diagnostic(`chart pixels: part ${blue}, left hand ${green}, right hand ${orange}`);
+    assert.ok(blue > 20 && green > 20 && orange > 20, `the three chart lines are drawn (${blue}, ${green}, ${orange})`);
+  }
+
+  // Scrub: the last frame looks different from the first; scrubbing takes over from playback.
   let before = (await state(page)).frames;
+  await page.locator('#timeline').evaluate((e) => {
+    e.value = '0';
+    e.dispatchEvent(new Event('input'));
+  });
+  await redrawn(page, before);
+  assert.match(await page.textContent('#frame-label'), /frame 1 \/ 119/);
+  assert.equal((await state(page)).playing, false);
+  const first = await shot(page, 'frame-first');
+  before = (await state(page)).frames;
   await page.locator('#timeline').evaluate((e) => {
     e.value = e.max;
     e.dispatchEvent(new Event('input'));
@@ -134,7 +178,8 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.ok(phases.every((p) => p === 'locomotion' || p === 'interaction'));
   assert.match(await page.locator('#phase-strip').evaluate((e) => e.style.background), /linear-gradient/);
   let previous = last;
-  for (const view of ['contacts', 'hands', 'surface', 'distance']) {
+  // ("clip" and "surface" both paint a never-touched part cold all over: "none" sits between.)
+  for (const view of ['distance', 'contacts', 'hands', 'clip', 'none', 'surface']) {
     before = (await state(page)).frames;
     await page.selectOption('#contact-view', view);
     await redrawn(page, before);
@@ -145,6 +190,20 @@ test('prompt → Generate → progress → timeline → export → share link', 
     assert.ok(d > 0.0005, `the ${view} view did not change the canvas (${d})`);
     await page.screenshot({ path: join(artifacts, `demo-page-${view}.png`) });
     previous = img;
+  }
+
+  // A pan takes the camera off the clip; a double-click reframes and follows again.
+  {
+    const box = await page.locator('canvas').first().boundingBox();
+    await page.keyboard.down('Shift');
+    await page.mouse.move(box.x + 40, box.y + 40);
+    await page.mouse.down();
+    await page.mouse.move(box.x + 90, box.y + 60);
+    await page.mouse.up();
+    await page.keyboard.up('Shift');
+    await page.waitForFunction(() => !window.__giraf.following, null, { timeout: 30_000, polling: 100 }).catch(() => assert.fail('a pan stops the follow'));
+    await page.mouse.dblclick(box.x + 40, box.y + 40);
+    await page.waitForFunction(() => window.__giraf.following, null, { timeout: 30_000, polling: 100 });
   }
 
   // Export: a valid animated glTF.
