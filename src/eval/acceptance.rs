@@ -67,6 +67,9 @@ pub struct AcceptanceOptions {
     pub distance: f32,
     /// Gate the part's motion by the hands (`object::hand_coupling`), as the product decodes.
     pub hand_coupling: bool,
+    /// Let the hand about to move the part take its handle (`object::hand_reach`), as the
+    /// product decodes.
+    pub hand_reach: bool,
 }
 
 /// One prompt's sample and its measures.
@@ -132,10 +135,11 @@ impl AcceptanceReport {
         let ok = self.successes();
         let (close_ok, close_n) = self.closing();
         format!(
-            "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; mean jitter {:.1} m/s²",
+            "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; hand reach: {}; mean jitter {:.1} m/s²",
             100.0 * ok as f64 / n.max(1) as f64,
             self.options.prompts.name(),
             if self.options.hand_coupling { "on" } else { "off" },
+            if self.options.hand_reach && self.options.hand_coupling { "on" } else { "off" },
             self.mean_jitter_m_s2()
         )
     }
@@ -148,6 +152,7 @@ impl AcceptanceReport {
             "model": model,
             "prompts": self.options.prompts,
             "hand_coupling": self.options.hand_coupling,
+            "hand_reach": self.options.hand_reach && self.options.hand_coupling,
             "success": self.successes(),
             "total": self.samples.len(),
             "closing_success": close_ok,
@@ -217,6 +222,7 @@ pub fn run(
         let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
         let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
         prepared.hand_coupling = options.hand_coupling;
+        prepared.hand_reach = options.hand_reach;
         let rows = sample_clip(bundle, &prepared, &opts, &device)?
             .into_data()
             .try_to_vec::<f32>()

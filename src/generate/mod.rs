@@ -115,6 +115,9 @@ pub struct Prepared {
     /// Decode the part's motion gated by the hands (`object::hand_coupling`); off only to
     /// measure what the network alone generates.
     pub hand_coupling: bool,
+    /// Before the coupling, let the hand that is about to move the part take hold of its
+    /// handle (`object::hand_reach`); needs `hand_coupling`. Off to measure without it.
+    pub hand_reach: bool,
 }
 
 pub fn prepare(
@@ -201,6 +204,7 @@ pub fn prepare(
         object_box,
         skeleton: skeleton.clone(),
         hand_coupling: true,
+        hand_reach: true,
     })
 }
 
@@ -699,8 +703,14 @@ pub fn finish(
         states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
     }
     if let (Some((_, o)), true) = (&scene.object, prepared.hand_coupling) {
-        let measure = crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
-        states = crate::object::hand_coupling::couple_states(&measure, &poses, &states);
+        states = if prepared.hand_reach {
+            crate::object::hand_reach::reach_and_couple(&prepared.skeleton, o, &mut poses, &states)?
+                .0
+        } else {
+            let measure =
+                crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
+            crate::object::hand_coupling::couple_states(&measure, &poses, &states)
+        };
     }
     let has_object = scene.object.is_some();
     let sequence = MotionSequence {

@@ -20,6 +20,7 @@ pub fn success(
     distance: f32,
     prompt_set: &str,
     hand_coupling: bool,
+    hand_reach: bool,
 ) -> Result<()> {
     use giraf::eval::acceptance::{AcceptanceOptions, AcceptanceReport, PromptSet};
     use giraf::eval::success::Direction;
@@ -32,6 +33,7 @@ pub fn success(
         seed,
         distance,
         hand_coupling,
+        hand_reach,
     };
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;

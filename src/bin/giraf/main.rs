@@ -207,6 +207,10 @@ enum EvalCommand {
         /// hands (to measure the network alone).
         #[arg(long)]
         no_hand_coupling: bool,
+        /// Decode without the hand reaching for the handle (`object::hand_reach`), to measure
+        /// what it adds.
+        #[arg(long)]
+        no_hand_reach: bool,
     },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
@@ -636,6 +640,7 @@ fn run(cli: Cli) -> Result<()> {
                     distance,
                     prompts,
                     no_hand_coupling,
+                    no_hand_reach,
                 }),
             ..
         } => evaluate::success(
@@ -649,6 +654,7 @@ fn run(cli: Cli) -> Result<()> {
             distance,
             &prompts,
             !no_hand_coupling,
+            !no_hand_reach,
         ),
         Command::Eval {
             what:

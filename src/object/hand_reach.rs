@@ -1,0 +1,332 @@
+//! The hand that is about to move the part takes hold of its handle.
+//!
+//! [`super::hand_coupling`] lets the part move only while a hand holds it, which removes doors
+//! that swing by themselves but leaves the samples whose hand stops a few centimetres short:
+//! the person walks up to an open drawer, the model means to close it (the generated state
+//! falls), the hand hovers 5–10 cm from the front, and nothing moves. The eval's close prompts
+//! fail this way far more often than the open ones (docs/training.md).
+//!
+//! Decoding therefore closes that last gap with the arm: on frames where the part is meant to
+//! move (its intended state is ahead of where the part is) and one hand's finger pad is within
+//! [`CAPTURE_RADIUS_M`] of the handle, a two-bone IK on shoulder and elbow puts the pad on the
+//! handle, eased in and out over [`RAMP_FRAMES`]; the part then follows its intended trajectory
+//! through the coupling, because the hand now holds it. A hand further away than the capture
+//! radius is left alone: reaching across half a metre would be the decoder inventing a motion
+//! the model did not make. The wrist and fingers keep their generated local rotations.
+use glam::{Mat3, Quat, Vec3};
+
+use super::hand_coupling::{HandPartDistance, HOLD_DISTANCE_M};
+use super::{ArticulatedObject, ObjectState};
+use crate::error::Result;
+use crate::skeleton::{forward_kinematics, Hand, Pose, Skeleton, PARENTS};
+
+/// A finger pad this close to the handle (metres) is taken onto it when the part is meant to move.
+pub const CAPTURE_RADIUS_M: f32 = 0.15;
+/// Frames (30 fps) over which the reach eases in before the part moves and out after it stops.
+pub const RAMP_FRAMES: usize = 8;
+/// The part counts as "meant to move" while its intended state is [`PENDING_FRACTION`] of its
+/// range away from where it is and, [`RAMP_FRAMES`] later, [`PENDING_AHEAD_FRACTION`]: the start
+/// of a real motion, not a wobble of the generated channel.
+pub const PENDING_FRACTION: f32 = 0.005;
+pub const PENDING_AHEAD_FRACTION: f32 = 0.02;
+/// Solver passes per frame (one is exact up to rounding; the second mops that up).
+const IK_PASSES: usize = 2;
+
+/// What the reach did to a clip.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ReachReport {
+    /// The hand that reached, if any frame was changed.
+    pub hand: Option<Hand>,
+    /// Frames whose arm was moved (any weight above zero).
+    pub frames: usize,
+}
+
+/// The finger pad of `hand`: the mean of its index, middle and ring fingertips (world).
+pub fn finger_pad(skeleton: &Skeleton, pose: &Pose, hand: Hand) -> Vec3 {
+    let eff = forward_kinematics(skeleton, pose).hand_effectors(skeleton);
+    // HAND_EFFECTOR_NAMES: per hand the wrist, then index, middle, pinky, ring, thumb tips.
+    let base = match hand {
+        Hand::Left => 0,
+        Hand::Right => 6,
+    };
+    (eff[base + 1] + eff[base + 2] + eff[base + 4]) / 3.0
+}
+
+/// Moves `hand`'s finger pad onto `target` by turning the shoulder and the elbow (the elbow
+/// stays in its bending plane); a target out of reach leaves the arm stretched towards it.
+/// The hand keeps its pose relative to the forearm, so elbow → pad is one rigid bone and the
+/// two-bone solution is exact.
+pub fn reach_with_arm(skeleton: &Skeleton, pose: &mut Pose, hand: Hand, target: Vec3) {
+    let wrist = hand.wrist();
+    let elbow = PARENTS[wrist] as usize;
+    let shoulder = PARENTS[elbow] as usize;
+    let joint_at = |pose: &Pose, j: usize| {
+        Vec3::from(forward_kinematics(skeleton, pose).world_from_joint[j].translation)
+    };
+    for _ in 0..IK_PASSES {
+        let (a, b) = (joint_at(pose, shoulder), joint_at(pose, elbow));
+        let c = finger_pad(skeleton, pose, hand);
+        let (lab, lcb) = ((b - a).length(), (c - b).length());
+        let lat = (target - a).length().clamp(1e-4, lab + lcb - 1e-4);
+        // Bend: the elbow's interior angle that puts the pad `lat` from the shoulder.
+        let interior_now = (a - b).angle_between(c - b);
+        let interior_want =
+            ((lab * lab + lcb * lcb - lat * lat) / (2.0 * lab * lcb)).clamp(-1.0, 1.0).acos();
+        let bend_axis = (a - b).cross(c - b).try_normalize().unwrap_or_else(|| {
+            // A straight arm has no bending plane: bend it the way an elbow folds (about the
+            // axis across the body, perpendicular to the arm and the vertical).
+            (a - b).cross(Vec3::Y).try_normalize().unwrap_or(Vec3::X)
+        });
+        rotate_joint_in_world(
+            skeleton,
+            pose,
+            elbow,
+            Quat::from_axis_angle(bend_axis, interior_want - interior_now),
+        );
+        // Swing: turn the whole arm at the shoulder so the pad points at its target.
+        let c = finger_pad(skeleton, pose, hand);
+        if let (Some(from), Some(to)) = ((c - a).try_normalize(), (target - a).try_normalize()) {
+            rotate_joint_in_world(skeleton, pose, shoulder, Quat::from_rotation_arc(from, to));
+        }
+    }
+}
+
+/// Applies a world-space rotation to joint `j` (about its own position), keeping its parent.
+fn rotate_joint_in_world(skeleton: &Skeleton, pose: &mut Pose, j: usize, world: Quat) {
+    let fk = forward_kinematics(skeleton, pose);
+    let global = Mat3::from(fk.world_from_joint[j].matrix3);
+    // local' = parent⁻¹ · R · global = local · (global⁻¹ · R · global)
+    let change = global.transpose() * Mat3::from_quat(world) * global;
+    pose.rotations[j] = orthonormal(pose.rotations[j] * change);
+}
+
+fn orthonormal(m: Mat3) -> Mat3 {
+    Mat3::from_quat(Quat::from_mat3(&m).normalize())
+}
+
+/// Reaches for the handle where the part is meant to move (module docs), then couples the
+/// part's states to the hands as [`super::hand_coupling::couple_states`] does. `poses` are
+/// changed in place; returns the coupled states (one per pose) and what the reach did.
+pub fn reach_and_couple(
+    skeleton: &Skeleton,
+    object: &ArticulatedObject,
+    poses: &mut [Pose],
+    intended: &[f32],
+) -> Result<(Vec<f32>, ReachReport)> {
+    assert_eq!(poses.len(), intended.len(), "one state per pose");
+    let measure = HandPartDistance::new(skeleton, object)?;
+    let part = object.primary();
+    let (lo, hi) = part.joint.limits;
+    let range = (hi - lo).max(1e-6);
+    let handle =
+        |s: f32| object.world_handle_center(&ObjectState::from_joint_value(part.joint.kind, s));
+    let n = poses.len();
+    if n < 2 || handle(lo).is_none() {
+        let states = super::hand_coupling::couple_states(&measure, poses, intended);
+        return Ok((states, ReachReport::default()));
+    }
+    let max_rate = intended.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0f32, f32::max);
+    let advance = |state: f32, target: f32| {
+        (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi)
+    };
+
+    // Which hand: the one whose pad comes nearest the handle on the frames the part is meant
+    // to be away from its start (the model's own choice of hand, where it made one).
+    let pads: Vec<[Vec3; 2]> = poses
+        .iter()
+        .map(|p| [finger_pad(skeleton, p, Hand::Left), finger_pad(skeleton, p, Hand::Right)])
+        .collect();
+    let nearest = |k: usize| {
+        (0..n)
+            .filter_map(|f| handle(intended[f]).map(|h| pads[f][k].distance(h)))
+            .fold(f32::INFINITY, f32::min)
+    };
+    let k = if nearest(0) <= nearest(1) { 0 } else { 1 };
+    let hand = [Hand::Left, Hand::Right][k];
+
+    // Pass 1: where the reach is wanted, simulating the part as the coupling will move it
+    // once the hand is on the handle.
+    let mut active = vec![false; n];
+    let mut state = intended[0].clamp(lo, hi);
+    for f in 1..n {
+        let ahead = intended[(f + RAMP_FRAMES).min(n - 1)].clamp(lo, hi);
+        let pending = (intended[f].clamp(lo, hi) - state).abs() > PENDING_FRACTION * range
+            && (ahead - state).abs() > PENDING_AHEAD_FRACTION * range;
+        let near = handle(state).is_some_and(|h| pads[f][k].distance(h) <= CAPTURE_RADIUS_M);
+        active[f] = pending && near;
+        if active[f] || measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
+            state = advance(state, intended[f]);
+        }
+    }
+    // Eased weights: 1 on the wanted frames, a smoothstep over RAMP_FRAMES either side.
+    let weights: Vec<f32> = (0..n)
+        .map(|f| {
+            let lo_f = f.saturating_sub(RAMP_FRAMES);
+            let hi_f = (f + RAMP_FRAMES).min(n - 1);
+            (lo_f..=hi_f)
+                .filter(|&g| active[g])
+                .map(|g| {
+                    let t = 1.0 - f.abs_diff(g) as f32 / (RAMP_FRAMES + 1) as f32;
+                    t * t * (3.0 - 2.0 * t)
+                })
+                .fold(0.0f32, f32::max)
+        })
+        .collect();
+
+    // Pass 2: the reach, frame by frame, with the part coupled to the reaching hand.
+    let mut states = Vec::with_capacity(n);
+    let mut state = intended[0].clamp(lo, hi);
+    states.push(state);
+    let mut report = ReachReport::default();
+    for f in 1..n {
+        if weights[f] > 0.0 {
+            if let Some(h) = handle(state) {
+                let pad = pads[f][k];
+                reach_with_arm(skeleton, &mut poses[f], hand, pad.lerp(h, weights[f]));
+                report.frames += 1;
+                report.hand = Some(hand);
+            }
+        }
+        if measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
+            state = advance(state, intended[f]);
+        }
+        states.push(state);
+    }
+    Ok((states, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::rig::tests::test_rig;
+    use crate::data::synth::{sample_interaction, Split};
+    use crate::skeleton::NUM_JOINTS;
+
+    fn positions(skeleton: &Skeleton, pose: &Pose) -> Vec<Vec3> {
+        forward_kinematics(skeleton, pose).positions()
+    }
+
+    /// The arm IK puts the pad on reachable targets within a few millimetres, keeps every bone
+    /// length (it only turns joints), and moves nothing but that arm.
+    #[test]
+    fn the_arm_reaches_reachable_targets_and_nothing_else_moves() {
+        let rig = test_rig();
+        let sk = &rig.skeleton;
+        let rest = sk.rest_pose();
+        for hand in Hand::BOTH {
+            let pad0 = finger_pad(sk, &rest, hand);
+            let fk = forward_kinematics(sk, &rest);
+            let shoulder_at = Vec3::from(
+                fk.world_from_joint[PARENTS[PARENTS[hand.wrist()] as usize] as usize].translation,
+            );
+            let side = if pad0.x > shoulder_at.x { 1.0 } else { -1.0 };
+            for dir in [
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(0.5 * side, -0.3, 0.8),
+                Vec3::new(0.2 * side, -0.9, 0.3),
+                Vec3::new(0.3 * side, 0.4, 0.7),
+            ] {
+                let offset = dir.normalize() * 0.4;
+                let target = shoulder_at + offset;
+                let mut pose = rest.clone();
+                reach_with_arm(sk, &mut pose, hand, target);
+                let got = finger_pad(sk, &pose, hand);
+                assert!(
+                    got.distance(target) < 0.005,
+                    "{hand:?} {offset}: {}",
+                    got.distance(target)
+                );
+                let (before, after) = (positions(sk, &rest), positions(sk, &pose));
+                let wrist = hand.wrist();
+                let elbow = PARENTS[wrist] as usize;
+                // Only the elbow and what hangs from it may move.
+                let below_elbow = |mut j: usize| loop {
+                    if j == elbow {
+                        break true;
+                    }
+                    match PARENTS[j] {
+                        p if p < 0 => break false,
+                        p => j = p as usize,
+                    }
+                };
+                for j in 0..NUM_JOINTS {
+                    if !below_elbow(j) {
+                        assert!(before[j].distance(after[j]) < 1e-5, "joint {j} moved");
+                    }
+                }
+                let bone = |p: &[Vec3], c: usize| p[c].distance(p[PARENTS[c] as usize]);
+                for c in [elbow, wrist] {
+                    assert!((bone(&before, c) - bone(&after, c)).abs() < 1e-4);
+                }
+            }
+        }
+    }
+
+    /// A recorded opening whose reaching arm is pulled 8 cm back from the handle: the coupling
+    /// alone then leaves the part shut (no hand within 5 cm), the reach restores the grasp and
+    /// the opening, and a clip whose hands stay half a metre away is left untouched.
+    #[test]
+    fn a_hand_short_of_the_handle_takes_hold_and_the_part_moves() {
+        let rig = test_rig();
+        let sk = &rig.skeleton;
+        let limits = crate::data::limits::JointLimits::new(&rig);
+        let (seq, obj) = (0..12)
+            .map(|s| sample_interaction(&rig, &limits, "t".into(), s, Split::Train).unwrap())
+            .find(|(s, o)| {
+                s.action == crate::data::sequence::Action::Open
+                    && o.primary().handle_center().is_some()
+            })
+            .expect("an opening of a part with a handle");
+        let measure = HandPartDistance::new(sk, &obj).unwrap();
+        let (lo, hi) = obj.primary().joint.limits;
+        let travel = |s: &[f32]| (s.iter().copied().fold(f32::MIN, f32::max) - s[0]) / (hi - lo);
+        // Pull the root back 8 cm from the object on every frame: hands short of the handle.
+        // (At 3–6.5 cm the coupling alone still opens it; at 10 cm the pad is beyond the
+        // capture radius when the opening starts.)
+        let front = obj.world_from_base().transform_vector3(Vec3::Z).normalize();
+        let mut short = seq.clone();
+        for p in &mut short.poses {
+            p.root_translation += front * 0.08;
+        }
+        let coupled_only =
+            crate::object::hand_coupling::couple_states(&measure, &short.poses, &seq.object_states);
+        let mut reached = short.poses.clone();
+        let (states, report) =
+            reach_and_couple(sk, &obj, &mut reached, &seq.object_states).unwrap();
+        assert!(report.frames > 0 && report.hand.is_some(), "{report:?}");
+        assert!(
+            travel(&states) > travel(&coupled_only) + 0.2,
+            "reach {} vs coupling only {}",
+            travel(&states),
+            travel(&coupled_only)
+        );
+        assert!(travel(&states) > 0.25);
+        let unheld =
+            crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states);
+        assert!(unheld <= 0.2, "unheld travel {unheld}");
+        // The body away from the arm is as generated.
+        for (a, b) in short.poses.iter().zip(&reached) {
+            assert_eq!(a.root_translation, b.root_translation);
+        }
+        // Hands half a metre away: nothing is reached, the states are the coupling's.
+        let mut far = seq.clone();
+        for p in &mut far.poses {
+            p.root_translation += front * 0.6;
+        }
+        let mut far_poses = far.poses.clone();
+        let (far_states, far_report) =
+            reach_and_couple(sk, &obj, &mut far_poses, &seq.object_states).unwrap();
+        assert_eq!(far_report, ReachReport::default());
+        assert_eq!(far_poses, far.poses);
+        assert_eq!(
+            far_states,
+            crate::object::hand_coupling::couple_states(&measure, &far.poses, &seq.object_states)
+        );
+        // No motion intended: nothing changes.
+        let still = vec![seq.object_states[0]; seq.num_frames()];
+        let mut poses = short.poses.clone();
+        let (_, r) = reach_and_couple(sk, &obj, &mut poses, &still).unwrap();
+        assert_eq!(r.frames, 0);
+        assert_eq!(poses, short.poses);
+    }
+}
