@@ -8,20 +8,29 @@
 //!
 //! Decoding therefore closes that last gap with the arm: on frames where the part is meant to
 //! move (its intended state is ahead of where the part is) and one hand's finger pad is within
-//! [`CAPTURE_RADIUS_M`] of the handle, a two-bone IK on shoulder and elbow puts the pad on the
-//! handle, eased in and out over [`RAMP_FRAMES`]; the part then follows its intended trajectory
-//! through the coupling, because the hand now holds it. A hand further away than the capture
+//! [`CAPTURE_RADIUS_M`] of the part, a two-bone IK on shoulder and elbow puts the pad on it —
+//! on the handle to pull it open, on the nearest point of its surface to push it shut — eased
+//! in and out over [`RAMP_FRAMES`]; the part then follows its intended trajectory through the
+//! coupling, because the hand now holds it. A hand further away than the capture
 //! radius is left alone: reaching across half a metre would be the decoder inventing a motion
 //! the model did not make. The wrist and fingers keep their generated local rotations.
-use glam::{Mat3, Quat, Vec3};
+use glam::{Mat3, Mat4, Quat, Vec3};
 
 use super::hand_coupling::{HandPartDistance, HOLD_DISTANCE_M};
 use super::{ArticulatedObject, ObjectState};
 use crate::error::Result;
+use crate::geometry::Bvh;
 use crate::skeleton::{forward_kinematics, Hand, Pose, Skeleton, PARENTS};
 
-/// A finger pad this close to the handle (metres) is taken onto it when the part is meant to move.
+/// A finger pad this close to the part's surface (metres) is taken onto it when the part is
+/// meant to move.
 pub const CAPTURE_RADIUS_M: f32 = 0.15;
+/// How far off the surface (metres) a pushing pad rests: the fingertip sites sit a few mm
+/// under the skin, so this puts the skin on the surface, not through it.
+pub const PUSH_STANDOFF_M: f32 = 0.008;
+/// A held spot is followed while it stays within this share of the arm's length (shoulder to
+/// finger pad) from the shoulder: the arm reaches, it does not lock straight.
+pub const MAX_STRETCH: f32 = 0.97;
 /// Frames (30 fps) over which the reach eases in before the part moves and out after it stops.
 pub const RAMP_FRAMES: usize = 8;
 /// The part counts as "meant to move" while its intended state is [`PENDING_FRACTION`] of its
@@ -104,9 +113,9 @@ fn orthonormal(m: Mat3) -> Mat3 {
     Mat3::from_quat(Quat::from_mat3(&m).normalize())
 }
 
-/// Reaches for the handle where the part is meant to move (module docs), then couples the
-/// part's states to the hands as [`super::hand_coupling::couple_states`] does. `poses` are
-/// changed in place; returns the coupled states (one per pose) and what the reach did.
+/// Reaches for the part where it is meant to move (module docs), then couples the part's
+/// states to the hands as [`super::hand_coupling::couple_states`] does. `poses` are changed in
+/// place; returns the coupled states (one per pose) and what the reach did.
 pub fn reach_and_couple(
     skeleton: &Skeleton,
     object: &ArticulatedObject,
@@ -116,12 +125,24 @@ pub fn reach_and_couple(
     assert_eq!(poses.len(), intended.len(), "one state per pose");
     let measure = HandPartDistance::new(skeleton, object)?;
     let part = object.primary();
+    let surface = Bvh::build(&part.mesh)?;
     let (lo, hi) = part.joint.limits;
     let range = (hi - lo).max(1e-6);
-    let handle =
-        |s: f32| object.world_handle_center(&ObjectState::from_joint_value(part.joint.kind, s));
+    let scale = object.placement.scale;
+    let world_from_part = |s: f32| {
+        Mat4::from(object.world_from_part(
+            object.primary_part,
+            &ObjectState::from_joint_value(part.joint.kind, s),
+        ))
+    };
+    // The nearest point of the part's surface to `p` with the part at `s`: part-local, and the
+    // distance in metres.
+    let nearest_on_part = |p: Vec3, s: f32| {
+        let hit = surface.closest_point(world_from_part(s).inverse().transform_point3(p));
+        (hit.point, hit.distance * scale)
+    };
     let n = poses.len();
-    if n < 2 || handle(lo).is_none() {
+    if n < 2 {
         let states = super::hand_coupling::couple_states(&measure, poses, intended);
         return Ok((states, ReachReport::default()));
     }
@@ -130,46 +151,84 @@ pub fn reach_and_couple(
         (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi)
     };
 
-    // Which hand: the one whose pad comes nearest the handle on the frames the part is meant
-    // to be away from its start (the model's own choice of hand, where it made one).
+    // Which hand: the one whose pad comes nearest the part (the model's own choice of hand,
+    // where it made one).
     let pads: Vec<[Vec3; 2]> = poses
         .iter()
         .map(|p| [finger_pad(skeleton, p, Hand::Left), finger_pad(skeleton, p, Hand::Right)])
         .collect();
     let nearest = |k: usize| {
-        (0..n)
-            .filter_map(|f| handle(intended[f]).map(|h| pads[f][k].distance(h)))
-            .fold(f32::INFINITY, f32::min)
+        (0..n).map(|f| nearest_on_part(pads[f][k], intended[f]).1).fold(f32::INFINITY, f32::min)
     };
     let k = if nearest(0) <= nearest(1) { 0 } else { 1 };
     let hand = [Hand::Left, Hand::Right][k];
 
-    // Pass 1: where the reach is wanted, simulating the part as the coupling will move it
-    // once the hand is on the handle.
-    let mut active = vec![false; n];
+    // The spot a reach that starts at frame f holds (part-local): the handle to pull the part
+    // open, the nearest point of its surface to push it shut (a door is closed by its face as
+    // often as by its handle), just off the surface so the pad rests on it.
+    let spot_for = |pad: Vec3, state: f32, ahead: f32| {
+        let (point, _) = nearest_on_part(pad, state);
+        match part.handle_center() {
+            Some(h) if ahead > state => h,
+            _ => {
+                let local_pad = world_from_part(state).inverse().transform_point3(pad);
+                point + (local_pad - point).normalize_or_zero() * (PUSH_STANDOFF_M / scale)
+            }
+        }
+    };
+    // Whether the arm of frame f can put its pad on `target` (world) without overstretching.
+    let reachable = |f: usize, target: Vec3| {
+        let fk = forward_kinematics(skeleton, &poses[f]);
+        let elbow = PARENTS[hand.wrist()] as usize;
+        let at = |j: usize| Vec3::from(fk.world_from_joint[j].translation);
+        let shoulder = at(PARENTS[elbow] as usize);
+        let arm = shoulder.distance(at(elbow)) + at(elbow).distance(pads[f][k]);
+        shoulder.distance(target) <= MAX_STRETCH * arm
+    };
+
+    // Pass 1: where the reach is wanted and which spot it holds, simulating the part as the
+    // coupling will move it once the hand is on it. A reach starts where the pad is within the
+    // capture radius and goes on, following the spot as the part moves, while the part is
+    // still meant to move and the arm can reach the spot.
+    let mut spots: Vec<Option<Vec3>> = vec![None; n];
+    let mut holding: Option<Vec3> = None;
     let mut state = intended[0].clamp(lo, hi);
     for f in 1..n {
         let ahead = intended[(f + RAMP_FRAMES).min(n - 1)].clamp(lo, hi);
         let pending = (intended[f].clamp(lo, hi) - state).abs() > PENDING_FRACTION * range
             && (ahead - state).abs() > PENDING_AHEAD_FRACTION * range;
-        let near = handle(state).is_some_and(|h| pads[f][k].distance(h) <= CAPTURE_RADIUS_M);
-        active[f] = pending && near;
-        if active[f] || measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
+        holding = match holding {
+            Some(spot)
+                if pending && reachable(f, world_from_part(state).transform_point3(spot)) =>
+            {
+                Some(spot)
+            }
+            _ if pending && nearest_on_part(pads[f][k], state).1 <= CAPTURE_RADIUS_M => {
+                Some(spot_for(pads[f][k], state, ahead))
+            }
+            _ => None,
+        };
+        spots[f] = holding;
+        if holding.is_some() || measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
             state = advance(state, intended[f]);
         }
     }
-    // Eased weights: 1 on the wanted frames, a smoothstep over RAMP_FRAMES either side.
-    let weights: Vec<f32> = (0..n)
+    // Eased weights: 1 on the reaching frames, a smoothstep over RAMP_FRAMES either side, each
+    // eased frame aiming at the spot of the reaching frame nearest to it.
+    let eased: Vec<Option<(f32, Vec3)>> = (0..n)
         .map(|f| {
             let lo_f = f.saturating_sub(RAMP_FRAMES);
             let hi_f = (f + RAMP_FRAMES).min(n - 1);
             (lo_f..=hi_f)
-                .filter(|&g| active[g])
-                .map(|g| {
+                .filter_map(|g| spots[g].map(|spot| (g, spot)))
+                .map(|(g, spot)| {
                     let t = 1.0 - f.abs_diff(g) as f32 / (RAMP_FRAMES + 1) as f32;
-                    t * t * (3.0 - 2.0 * t)
+                    (t * t * (3.0 - 2.0 * t), spot)
                 })
-                .fold(0.0f32, f32::max)
+                .fold(None, |best: Option<(f32, Vec3)>, c| match best {
+                    Some(b) if b.0 >= c.0 => Some(b),
+                    _ => Some(c),
+                })
         })
         .collect();
 
@@ -179,13 +238,12 @@ pub fn reach_and_couple(
     states.push(state);
     let mut report = ReachReport::default();
     for f in 1..n {
-        if weights[f] > 0.0 {
-            if let Some(h) = handle(state) {
-                let pad = pads[f][k];
-                reach_with_arm(skeleton, &mut poses[f], hand, pad.lerp(h, weights[f]));
-                report.frames += 1;
-                report.hand = Some(hand);
-            }
+        if let Some((weight, spot)) = eased[f] {
+            let target = world_from_part(state).transform_point3(spot);
+            let pad = pads[f][k];
+            reach_with_arm(skeleton, &mut poses[f], hand, pad.lerp(target, weight));
+            report.frames += 1;
+            report.hand = Some(hand);
         }
         if measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
             state = advance(state, intended[f]);
@@ -260,6 +318,42 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A recorded closing with the body pulled back: the coupling alone leaves the part open,
+    /// the reach pushes it shut from the nearest spot of its surface. (Measured: at 6–10 cm the
+    /// coupling alone still closes 0.85–0.92 of the range, the reach 0.93–0.94; at 12–16 cm the
+    /// coupling closes nothing and the reach 0.80–0.91; at 20 cm the pad is out of capture.)
+    #[test]
+    fn a_hand_short_of_an_open_part_pushes_it_shut() {
+        let rig = test_rig();
+        let sk = &rig.skeleton;
+        let limits = crate::data::limits::JointLimits::new(&rig);
+        let (seq, obj) = (0..40)
+            .map(|s| sample_interaction(&rig, &limits, "t".into(), s, Split::Train).unwrap())
+            .find(|(s, _)| s.action == crate::data::sequence::Action::Close)
+            .expect("a closing among the seeds");
+        let measure = HandPartDistance::new(sk, &obj).unwrap();
+        let (lo, hi) = obj.primary().joint.limits;
+        let closed = |s: &[f32]| (s[0] - s.iter().copied().fold(f32::MAX, f32::min)) / (hi - lo);
+        let front = obj.world_from_base().transform_vector3(Vec3::Z).normalize();
+        let (mut best_gain, mut tried) = (f32::MIN, Vec::new());
+        for pull in [0.06f32, 0.08, 0.1, 0.12, 0.14, 0.16, 0.2] {
+            let mut short = seq.poses.clone();
+            for p in &mut short {
+                p.root_translation += front * pull;
+            }
+            let coupled =
+                crate::object::hand_coupling::couple_states(&measure, &short, &seq.object_states);
+            let (states, report) =
+                reach_and_couple(sk, &obj, &mut short, &seq.object_states).unwrap();
+            let unheld =
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &short, &states);
+            assert!(unheld <= 0.2, "pull {pull}: unheld travel {unheld}");
+            tried.push((pull, closed(&coupled), closed(&states), report.frames));
+            best_gain = best_gain.max(closed(&states) - closed(&coupled));
+        }
+        assert!(best_gain > 0.2, "the reach closed no more than the coupling alone: {tried:?}");
     }
 
     /// A recorded opening whose reaching arm is pulled 8 cm back from the handle: the coupling
