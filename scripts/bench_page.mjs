@@ -59,9 +59,13 @@ try {
     await page.fill('#steps', String(STEPS));
     await page.fill('#windows', String(WINDOWS));
     await page.fill('#guidance', String(guidance));
+    // The previous clip plays when ready: let it end, so its frames do not share the CPU with
+    // the steps being timed.
+    await page.waitForFunction(() => !window.__giraf.playing, null, { timeout: 120_000, polling: 100 });
+    const started = (await state(page)).generationsStarted;
     const clicked = await page.evaluate(() => performance.now());
     await page.click('#generate');
-    await page.waitForFunction(() => ['done', 'failed'].includes(window.__giraf.generation), null, { timeout: 1_800_000, polling: 100 });
+    await page.waitForFunction((n) => window.__giraf.generationsStarted > n && ['done', 'failed'].includes(window.__giraf.generation), started, { timeout: 1_800_000, polling: 100 });
     const s = await state(page);
     if (s.generation !== 'done') throw new Error(s.generationError);
     const steps = s.progressLog.filter((p) => p.phase === 'sampling');

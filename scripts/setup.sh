@@ -161,7 +161,8 @@ giraf_build_wasm() {
         && [ "$GIRAF_ROOT/web/pkg/giraf.js" -nt "$wasm" ]; then
         return 0
     fi
-    wasm-bindgen --target web --out-dir "$GIRAF_ROOT/web/pkg" "$wasm"
+    # The name section (function names, 8 MB of the 29) is for debuggers, not visitors.
+    wasm-bindgen --target web --remove-name-section --out-dir "$GIRAF_ROOT/web/pkg" "$wasm"
 }
 
 # The page (Vite) into web/dist.
