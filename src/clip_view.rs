@@ -252,7 +252,7 @@ mod tests {
         for state in [lo, 0.5 * (lo + hi), hi] {
             let heat = view.surface_heat(&obj, state);
             assert_eq!(heat.points.len(), heat.weights.len());
-            assert!(heat.weights.iter().any(|w| *w == 1.0));
+            assert!(heat.weights.contains(&1.0));
             assert!(heat.weights.iter().all(|w| (CLIP_HEAT_MIN_WEIGHT..=1.0).contains(w)));
             let part_mesh =
                 obj.world_mesh(&ObjectState::from_joint_value(obj.primary().joint.kind, state));
@@ -297,7 +297,7 @@ mod tests {
         let long = Vec3::new(0.0, 0.5, 0.0);
         let brief = Vec3::new(0.4, 0.5, 0.0);
         let mut contacts = vec![long; 40];
-        contacts.extend(std::iter::repeat(brief).take(4));
+        contacts.extend(std::iter::repeat_n(brief, 4));
         let spots = contact_spots(&contacts);
         assert_eq!(spots.len(), 2);
         let w = |p: Vec3| spots.iter().find(|(c, _)| c.distance(p) < 1e-6).unwrap().1;
