@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::geometry::Bvh;
 use crate::object::{ArticulatedObject, ObjectState};
 use crate::render::{OrbitCamera, SurfaceHeat, MAX_HEAT_POINTS};
-use crate::skeleton::{forward_kinematics, Pose, Skeleton, NUM_HAND_EFFECTORS};
+use crate::skeleton::{forward_kinematics, Pose, Skeleton, EFFECTORS_PER_HAND};
 
 /// A hand effector this close to the part's surface (metres) leaves a mark on the heatmap: the
 /// acceptance check's contact distance plus a centimetre, so fingertips resting on a handle
@@ -26,10 +26,9 @@ pub const FOCUS_BODY_PAD: Vec3 = Vec3::new(0.5, 1.0, 0.5);
 /// Time constant (seconds) of the camera's smoothing: it follows the walk, not its sway.
 pub const FOCUS_SMOOTHING_S: f32 = 0.4;
 
-const EFFECTORS_PER_HAND: usize = NUM_HAND_EFFECTORS / 2;
-
-/// One clip's overview in the scene it was generated for.
-#[derive(Clone, Debug)]
+/// One clip's overview in the scene it was generated for. Serialisable: the page's model worker
+/// computes it and posts it with the clip (`generate::clip_transfer`).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ClipView {
     /// Per frame: the nearest left- and right-hand effector's distance to the part's surface at
     /// the frame's state (metres).
@@ -119,6 +118,46 @@ impl ClipView {
             heat_spots: contact_spots(&contacts),
             primary_part: object.primary_part,
         })
+    }
+
+    /// Refuses an overview that does not fit a clip of `frames` frames with `object` (one entry
+    /// per frame, the object's primary part) or that holds a non-finite number: a damaged
+    /// transfer.
+    pub fn check(&self, frames: usize, object: &ArticulatedObject) -> Result<()> {
+        if self.primary_part != object.primary_part {
+            return Err(Error::invalid(format!(
+                "clip overview: made for part {}, the object's primary part is {}",
+                self.primary_part, object.primary_part
+            )));
+        }
+        let lens = [
+            ("hand_distances", self.hand_distances.len()),
+            ("state_fractions", self.state_fractions.len()),
+            ("focus_targets", self.focus_targets.len()),
+            ("focus_distances", self.focus_distances.len()),
+        ];
+        for (name, n) in lens {
+            if n != frames {
+                return Err(Error::invalid(format!(
+                    "clip overview: {name} has {n} entries for {frames} frames"
+                )));
+            }
+        }
+        let finite = self.hand_distances.iter().flatten().all(|v| v.is_finite())
+            && self.state_fractions.iter().all(|v| v.is_finite())
+            && self.focus_targets.iter().all(|v| v.is_finite())
+            && self.focus_distances.iter().all(|v| v.is_finite())
+            && self.heat_spots.iter().all(|(p, w)| p.is_finite() && w.is_finite());
+        if !finite {
+            return Err(Error::invalid("clip overview: a non-finite value".to_string()));
+        }
+        if self.heat_spots.len() > MAX_HEAT_POINTS {
+            return Err(Error::invalid(format!(
+                "clip overview: {} heat spots, at most {MAX_HEAT_POINTS}",
+                self.heat_spots.len()
+            )));
+        }
+        Ok(())
     }
 
     /// Contact spots on the part (0 when no hand came within [`CLIP_HEAT_CONTACT_M`]).

@@ -4,10 +4,9 @@ use burn::tensor::Tensor;
 
 use super::scene::{DnoScene, MotionTensors, ObjectTensors};
 use crate::features::bps_tensor::MIN_DIST_SQ;
-use crate::skeleton::NUM_HAND_EFFECTORS;
+use crate::skeleton::EFFECTORS_PER_HAND;
 
 /// Effectors per hand: wrist + five fingertips (see `HAND_EFFECTOR_NAMES`).
-const EFFECTORS_PER_HAND: usize = NUM_HAND_EFFECTORS / 2;
 
 /// The three loss values of one evaluation, `[1]` each.
 #[derive(Clone, Debug)]

@@ -70,6 +70,9 @@ pub struct AcceptanceOptions {
     /// Let the hand about to move the part take its handle (`object::hand_reach`), as the
     /// product decodes.
     pub hand_reach: bool,
+    /// Let the body step after a held part that leaves the arm's reach
+    /// (`object::body_follow`), as the product decodes.
+    pub body_follow: bool,
 }
 
 /// One prompt's sample and its measures.
@@ -99,6 +102,11 @@ impl AcceptanceReport {
         let close: Vec<_> =
             self.samples.iter().filter(|s| s.direction == Direction::Close).collect();
         (close.iter().filter(|s| s.report.success).count(), close.len())
+    }
+
+    /// Whether the body followed the part (it needs the reach, which needs the coupling).
+    fn body_follows(&self) -> bool {
+        self.options.body_follow && self.options.hand_reach && self.options.hand_coupling
     }
 
     pub fn mean_jitter_m_s2(&self) -> f64 {
@@ -135,11 +143,12 @@ impl AcceptanceReport {
         let ok = self.successes();
         let (close_ok, close_n) = self.closing();
         format!(
-            "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; hand reach: {}; mean jitter {:.1} m/s²",
+            "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; hand reach: {}; body follow: {}; mean jitter {:.1} m/s²",
             100.0 * ok as f64 / n.max(1) as f64,
             self.options.prompts.name(),
             if self.options.hand_coupling { "on" } else { "off" },
             if self.options.hand_reach && self.options.hand_coupling { "on" } else { "off" },
+            if self.body_follows() { "on" } else { "off" },
             self.mean_jitter_m_s2()
         )
     }
@@ -153,6 +162,7 @@ impl AcceptanceReport {
             "prompts": self.options.prompts,
             "hand_coupling": self.options.hand_coupling,
             "hand_reach": self.options.hand_reach && self.options.hand_coupling,
+            "body_follow": self.body_follows(),
             "success": self.successes(),
             "total": self.samples.len(),
             "closing_success": close_ok,
@@ -223,6 +233,7 @@ pub fn run(
         let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
         prepared.hand_coupling = options.hand_coupling;
         prepared.hand_reach = options.hand_reach;
+        prepared.body_follow = options.body_follow;
         let rows = sample_clip(bundle, &prepared, &opts, &device)?
             .into_data()
             .try_to_vec::<f32>()

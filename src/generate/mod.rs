@@ -23,6 +23,7 @@ use crate::object::ArticulatedObject;
 use crate::rng::SplitMix64;
 use crate::skeleton::{Pose, Skeleton};
 
+pub mod clip_transfer;
 mod start_pose;
 pub use start_pose::StartPose;
 
@@ -118,6 +119,9 @@ pub struct Prepared {
     /// Before the coupling, let the hand that is about to move the part take hold of its
     /// handle (`object::hand_reach`); needs `hand_coupling`. Off to measure without it.
     pub hand_reach: bool,
+    /// Let the body step after a held part that leaves the arm's reach
+    /// (`object::body_follow`); needs `hand_reach`. Off to measure without it.
+    pub body_follow: bool,
 }
 
 pub fn prepare(
@@ -205,6 +209,7 @@ pub fn prepare(
         skeleton: skeleton.clone(),
         hand_coupling: true,
         hand_reach: true,
+        body_follow: true,
     })
 }
 
@@ -704,8 +709,14 @@ pub fn finish(
     }
     if let (Some((_, o)), true) = (&scene.object, prepared.hand_coupling) {
         states = if prepared.hand_reach {
-            crate::object::hand_reach::reach_and_couple(&prepared.skeleton, o, &mut poses, &states)?
-                .0
+            crate::object::hand_reach::reach_and_couple(
+                &prepared.skeleton,
+                o,
+                &mut poses,
+                &states,
+                prepared.body_follow,
+            )?
+            .0
         } else {
             let measure =
                 crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
@@ -783,18 +794,46 @@ pub fn start_pose_json(pose: &Pose) -> serde_json::Value {
 /// The raw motion of a generated clip: 30 fps poses and states, plus the model-rate predictions.
 pub fn motion_json(g: &Generated, scene: &Scene, seed: u64) -> serde_json::Value {
     let s = &g.sequence;
-    serde_json::json!({
+    let mut v = serde_json::json!({
         "format": "giraf-motion-v1",
         "prompt": s.text,
         "seed": seed,
         "fps": s.fps,
         "joint_names": crate::skeleton::joints::JOINT_NAMES.to_vec(),
         "object": scene.object.as_ref().map(|(spec, o)| serde_json::json!({ "spec": spec, "placement": o.placement })),
-        "root_translation": s.poses.iter().map(|p| p.root_translation.to_array()).collect::<Vec<_>>(),
-        "rotations_6d": s.poses.iter().map(|p| p.rotations.iter().flat_map(|m| crate::skeleton::matrix_to_6d(*m)).collect::<Vec<f32>>()).collect::<Vec<_>>(),
-        "object_state": s.object_states,
         "model_frames": g.frames.iter().map(|f| serde_json::json!({ "locomotion": f.locomotion, "effectors": f.effectors.iter().map(|e| e.to_array()).collect::<Vec<_>>(), "contacts": f.contacts })).collect::<Vec<_>>(),
-    })
+    });
+    add_motion_frames(&mut v, s);
+    v
+}
+
+/// The per-frame arrays of a motion JSON, from its sequence: `root_translation`,
+/// `rotations_6d`, `object_state` (the clip transfer carries them as raw floats and puts them
+/// back only for an export).
+pub fn add_motion_frames(v: &mut serde_json::Value, s: &MotionSequence) {
+    v["root_translation"] = serde_json::json!(s
+        .poses
+        .iter()
+        .map(|p| p.root_translation.to_array())
+        .collect::<Vec<_>>());
+    v["rotations_6d"] = serde_json::json!(s
+        .poses
+        .iter()
+        .map(|p| p
+            .rotations
+            .iter()
+            .flat_map(|m| crate::skeleton::matrix_to_6d(*m))
+            .collect::<Vec<f32>>())
+        .collect::<Vec<_>>());
+    v["object_state"] = serde_json::json!(s.object_states);
+}
+
+/// A motion's frames as [`motion_from_parts`] takes them: per frame the root and the 6D
+/// rotations of every joint, and the part's states.
+pub struct MotionFrames {
+    pub root: Vec<[f32; 3]>,
+    pub rotations_6d: Vec<Vec<f32>>,
+    pub object_states: Vec<f32>,
 }
 
 /// Reads a motion written by [`motion_json`] back into a sequence (and its catalog object).
@@ -802,17 +841,50 @@ pub fn motion_from_json(
     bytes: &[u8],
     source: &str,
 ) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
-    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
-    let v: serde_json::Value = serde_json::from_slice(bytes).map_err(|e| bad(e.to_string()))?;
+    let v: serde_json::Value = serde_json::from_slice(bytes)
+        .map_err(|e| Error::invalid(format!("motion {source}: {e}")))?;
+    motion_from_value(&v, source, |spec, placement| spec.build_catalog(placement))
+}
+
+fn check_motion_format(v: &serde_json::Value, source: &str) -> Result<()> {
     if v["format"] != "giraf-motion-v1" {
-        return Err(bad(format!("format {}, expected \"giraf-motion-v1\"", v["format"])));
+        return Err(Error::invalid(format!(
+            "motion {source}: format {}, expected \"giraf-motion-v1\"",
+            v["format"]
+        )));
     }
+    Ok(())
+}
+
+/// [`motion_from_json`] of parsed JSON, with the object built by `object` from the motion's
+/// spec and placement (the page's clip transfer also knows uploaded objects).
+pub fn motion_from_value(
+    v: &serde_json::Value,
+    source: &str,
+    object: impl FnOnce(&ObjectSpec, crate::object::Placement) -> Result<ArticulatedObject>,
+) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+    check_motion_format(v, source)?;
+    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
     let root: Vec<[f32; 3]> = serde_json::from_value(v["root_translation"].clone())
         .map_err(|e| bad(format!("root_translation: {e}")))?;
-    let rot: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone())
+    let rotations_6d: Vec<Vec<f32>> = serde_json::from_value(v["rotations_6d"].clone())
         .map_err(|e| bad(format!("rotations_6d: {e}")))?;
-    let states: Vec<f32> = serde_json::from_value(v["object_state"].clone())
+    let object_states: Vec<f32> = serde_json::from_value(v["object_state"].clone())
         .map_err(|e| bad(format!("object_state: {e}")))?;
+    motion_from_parts(v, MotionFrames { root, rotations_6d, object_states }, source, object)
+}
+
+/// [`motion_from_value`] with the per-frame arrays given apart from the rest of the JSON (which
+/// may lack them).
+pub fn motion_from_parts(
+    v: &serde_json::Value,
+    frames: MotionFrames,
+    source: &str,
+    object: impl FnOnce(&ObjectSpec, crate::object::Placement) -> Result<ArticulatedObject>,
+) -> Result<(MotionSequence, Option<ArticulatedObject>)> {
+    check_motion_format(v, source)?;
+    let bad = |m: String| Error::invalid(format!("motion {source}: {m}"));
+    let MotionFrames { root, rotations_6d: rot, object_states: states } = frames;
     if root.is_empty() || root.len() != rot.len() {
         return Err(bad(format!(
             "{} root translations and {} rotation frames",
@@ -843,7 +915,7 @@ pub fn motion_from_json(
             let placement: crate::object::Placement =
                 serde_json::from_value(o["placement"].clone())
                     .map_err(|e| bad(format!("object.placement: {e}")))?;
-            (Some(spec.build_catalog(placement)?), Some((spec, placement)))
+            (Some(object(&spec, placement)?), Some((spec, placement)))
         }
         None => (None, None),
     };

@@ -58,20 +58,48 @@ impl<'a> HandPartDistance<'a> {
     }
 }
 
+/// One frame of the coupling, shared by [`couple_states`] and the hand reach (whose poses
+/// change between frames, so it steps itself): a held part moves towards the intended state, no
+/// faster than the intended trajectory's fastest frame-to-frame step, within its limits; an
+/// unheld part stays where it is.
+#[derive(Clone, Copy, Debug)]
+pub struct CoupleStep {
+    limits: (f32, f32),
+    max_rate: f32,
+}
+
+impl CoupleStep {
+    pub fn new(object: &ArticulatedObject, intended: &[f32]) -> Self {
+        let max_rate = intended.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0f32, f32::max);
+        Self { limits: object.primary().joint.limits, max_rate }
+    }
+
+    /// Where the part starts: the intended first state, within its limits.
+    pub fn start(&self, intended: f32) -> f32 {
+        intended.clamp(self.limits.0, self.limits.1)
+    }
+
+    /// The next state from `state`, towards `intended`, if `held`.
+    pub fn next(&self, state: f32, intended: f32, held: bool) -> f32 {
+        if !held {
+            return state;
+        }
+        let (lo, hi) = self.limits;
+        (state + (intended.clamp(lo, hi) - state).clamp(-self.max_rate, self.max_rate))
+            .clamp(lo, hi)
+    }
+}
+
 /// The coupled state trajectory for `poses` given the intended one (same length).
 pub fn couple_states(measure: &HandPartDistance, poses: &[Pose], intended: &[f32]) -> Vec<f32> {
     assert_eq!(poses.len(), intended.len(), "one state per pose");
     let Some(&first) = intended.first() else { return Vec::new() };
-    let (lo, hi) = measure.object.primary().joint.limits;
-    let max_rate = intended.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0f32, f32::max);
+    let step = CoupleStep::new(measure.object, intended);
     let mut out = Vec::with_capacity(intended.len());
-    let mut state = first.clamp(lo, hi);
+    let mut state = step.start(first);
     out.push(state);
     for (pose, &target) in poses.iter().zip(intended).skip(1) {
-        if measure.distance(pose, state) <= HOLD_DISTANCE_M {
-            state =
-                (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi);
-        }
+        state = step.next(state, target, measure.distance(pose, state) <= HOLD_DISTANCE_M);
         out.push(state);
     }
     out

@@ -16,11 +16,14 @@
 //! the model did not make. The wrist and fingers keep their generated local rotations.
 use glam::{Mat3, Mat4, Quat, Vec3};
 
-use super::hand_coupling::{HandPartDistance, HOLD_DISTANCE_M};
+use super::body_follow::{shift_to_reach, FootPlanter, MAX_FOLLOW_M, MAX_FOLLOW_STEP_M};
+use super::hand_coupling::{CoupleStep, HandPartDistance, HOLD_DISTANCE_M};
 use super::{ArticulatedObject, ObjectState};
 use crate::error::Result;
 use crate::geometry::Bvh;
-use crate::skeleton::{forward_kinematics, Hand, Pose, Skeleton, PARENTS};
+use crate::skeleton::{
+    forward_kinematics, hand_effector_offset, Hand, Pose, Skeleton, EFFECTORS_PER_HAND, PARENTS,
+};
 
 /// A finger pad this close to the part's surface (metres) is taken onto it when the part is
 /// meant to move.
@@ -38,6 +41,14 @@ pub const RAMP_FRAMES: usize = 8;
 /// of a real motion, not a wobble of the generated channel.
 pub const PENDING_FRACTION: f32 = 0.005;
 pub const PENDING_AHEAD_FRACTION: f32 = 0.02;
+/// A hand already holding the part keeps it while the intended state at some frame of the next
+/// this many (30 fps) is still [`PENDING_AHEAD_FRACTION`] of the range away: a part that has
+/// caught up with a slow stretch or a pause of its generated trajectory is not let go (the
+/// hand, no longer reached, drifting off beyond the capture radius) just before the motion
+/// picks up again.
+pub const HOLD_AHEAD_FRAMES: usize = 45;
+/// The body follows until the held spot is this share of the arm's reach from the shoulder.
+pub const FOLLOW_AIM: f32 = 0.95;
 /// Solver passes per frame (one is exact up to rounding; the second mops that up).
 const IK_PASSES: usize = 2;
 
@@ -48,17 +59,28 @@ pub struct ReachReport {
     pub hand: Option<Hand>,
     /// Frames whose arm was moved (any weight above zero).
     pub frames: usize,
+    /// How far the body stepped after the part (metres, horizontal; `super::body_follow`), and
+    /// what its feet did.
+    pub followed_m: f32,
+    pub steps: super::body_follow::StepReport,
 }
+
+/// The fingertips whose mean is the finger pad: the three long fingers that press on a door or
+/// wrap a handle (offsets within one hand's effectors).
+const PAD_TIPS: [usize; 3] = [
+    hand_effector_offset("index_tip"),
+    hand_effector_offset("middle_tip"),
+    hand_effector_offset("ring_tip"),
+];
 
 /// The finger pad of `hand`: the mean of its index, middle and ring fingertips (world).
 pub fn finger_pad(skeleton: &Skeleton, pose: &Pose, hand: Hand) -> Vec3 {
     let eff = forward_kinematics(skeleton, pose).hand_effectors(skeleton);
-    // HAND_EFFECTOR_NAMES: per hand the wrist, then index, middle, pinky, ring, thumb tips.
     let base = match hand {
         Hand::Left => 0,
-        Hand::Right => 6,
+        Hand::Right => EFFECTORS_PER_HAND,
     };
-    (eff[base + 1] + eff[base + 2] + eff[base + 4]) / 3.0
+    PAD_TIPS.iter().map(|&t| eff[base + t]).sum::<Vec3>() / PAD_TIPS.len() as f32
 }
 
 /// Moves `hand`'s finger pad onto `target` by turning the shoulder and the elbow (the elbow
@@ -114,13 +136,16 @@ fn orthonormal(m: Mat3) -> Mat3 {
 }
 
 /// Reaches for the part where it is meant to move (module docs), then couples the part's
-/// states to the hands as [`super::hand_coupling::couple_states`] does. `poses` are changed in
-/// place; returns the coupled states (one per pose) and what the reach did.
+/// states to the hands as [`super::hand_coupling::couple_states`] does. With `follow`, a held
+/// spot that leaves the arm's reach is followed by the whole body, stepping
+/// ([`super::body_follow`]). `poses` are changed in place; returns the coupled states (one per
+/// pose) and what the reach did.
 pub fn reach_and_couple(
     skeleton: &Skeleton,
     object: &ArticulatedObject,
     poses: &mut [Pose],
     intended: &[f32],
+    follow: bool,
 ) -> Result<(Vec<f32>, ReachReport)> {
     assert_eq!(poses.len(), intended.len(), "one state per pose");
     let measure = HandPartDistance::new(skeleton, object)?;
@@ -146,10 +171,7 @@ pub fn reach_and_couple(
         let states = super::hand_coupling::couple_states(&measure, poses, intended);
         return Ok((states, ReachReport::default()));
     }
-    let max_rate = intended.windows(2).map(|w| (w[1] - w[0]).abs()).fold(0.0f32, f32::max);
-    let advance = |state: f32, target: f32| {
-        (state + (target.clamp(lo, hi) - state).clamp(-max_rate, max_rate)).clamp(lo, hi)
-    };
+    let coupling = CoupleStep::new(object, intended);
 
     // Which hand: the one whose pad comes nearest the part (the model's own choice of hand,
     // where it made one).
@@ -176,42 +198,78 @@ pub fn reach_and_couple(
             }
         }
     };
-    // Whether the arm of frame f can put its pad on `target` (world) without overstretching.
-    let reachable = |f: usize, target: Vec3| {
+    // The shoulder of frame f's reaching arm (world, as generated) and the arm's length.
+    let shoulder_and_arm = |f: usize| {
         let fk = forward_kinematics(skeleton, &poses[f]);
         let elbow = PARENTS[hand.wrist()] as usize;
         let at = |j: usize| Vec3::from(fk.world_from_joint[j].translation);
         let shoulder = at(PARENTS[elbow] as usize);
-        let arm = shoulder.distance(at(elbow)) + at(elbow).distance(pads[f][k]);
-        shoulder.distance(target) <= MAX_STRETCH * arm
+        (shoulder, shoulder.distance(at(elbow)) + at(elbow).distance(pads[f][k]))
+    };
+    // Whether the arm of frame f, its body shifted by `offset`, can put its pad on `target`
+    // (world) without overstretching.
+    let reachable = |f: usize, target: Vec3, offset: Vec3| {
+        let (shoulder, arm) = shoulder_and_arm(f);
+        (shoulder + offset).distance(target) <= MAX_STRETCH * arm
+    };
+    let shifted = |f: usize, offset: Vec3| {
+        let mut p = poses[f].clone();
+        p.root_translation += offset;
+        p
     };
 
     // Pass 1: where the reach is wanted and which spot it holds, simulating the part as the
     // coupling will move it once the hand is on it. A reach starts where the pad is within the
     // capture radius and goes on, following the spot as the part moves, while the part is
     // still meant to move and the arm can reach the spot.
+    // With `follow`, a held spot about to leave the arm's reach moves the body after it (at
+    // most MAX_FOLLOW_STEP_M a frame), and the spot stays held while the body catches up.
     let mut spots: Vec<Option<Vec3>> = vec![None; n];
+    let mut offsets = vec![Vec3::ZERO; n];
+    let mut offset = Vec3::ZERO;
     let mut holding: Option<Vec3> = None;
-    let mut state = intended[0].clamp(lo, hi);
+    let mut state = coupling.start(intended[0]);
     for f in 1..n {
         let ahead = intended[(f + RAMP_FRAMES).min(n - 1)].clamp(lo, hi);
         let pending = (intended[f].clamp(lo, hi) - state).abs() > PENDING_FRACTION * range
             && (ahead - state).abs() > PENDING_AHEAD_FRACTION * range;
+        let pad = pads[f][k] + offset;
+        let mut in_reach = false;
+        let keeps = pending
+            || intended[f..=(f + HOLD_AHEAD_FRAMES).min(n - 1)]
+                .iter()
+                .any(|&s| (s.clamp(lo, hi) - state).abs() > PENDING_AHEAD_FRACTION * range);
         holding = match holding {
-            Some(spot)
-                if pending && reachable(f, world_from_part(state).transform_point3(spot)) =>
-            {
-                Some(spot)
-            }
-            _ if pending && nearest_on_part(pads[f][k], state).1 <= CAPTURE_RADIUS_M => {
-                Some(spot_for(pads[f][k], state, ahead))
+            Some(spot) if keeps => {
+                let target = world_from_part(state).transform_point3(spot);
+                let mut catching_up = false;
+                if follow && !reachable(f, target, offset) {
+                    let (shoulder, arm) = shoulder_and_arm(f);
+                    // A little inside the limit, so the shifted arm passes `reachable` despite
+                    // rounding and the spot's motion over the next frame.
+                    let aim = FOLLOW_AIM * MAX_STRETCH * arm;
+                    if let Some(s) = shift_to_reach(shoulder + offset, target, aim) {
+                        let next = offset + s.clamp_length_max(MAX_FOLLOW_STEP_M);
+                        if next.length() <= MAX_FOLLOW_M {
+                            catching_up = next != offset + s;
+                            offset = next;
+                        }
+                    }
+                }
+                in_reach = reachable(f, target, offset);
+                (in_reach || catching_up).then_some(spot)
             }
             _ => None,
         };
-        spots[f] = holding;
-        if holding.is_some() || measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
-            state = advance(state, intended[f]);
+        if holding.is_none() && pending && nearest_on_part(pad, state).1 <= CAPTURE_RADIUS_M {
+            holding = Some(spot_for(pad, state, ahead));
+            in_reach = true;
         }
+        spots[f] = holding;
+        offsets[f] = offset;
+        let held = (holding.is_some() && in_reach)
+            || measure.distance(&shifted(f, offset), state) <= HOLD_DISTANCE_M;
+        state = coupling.next(state, intended[f], held);
     }
     // Eased weights: 1 on the reaching frames, a smoothstep over RAMP_FRAMES either side, each
     // eased frame aiming at the spot of the reaching frame nearest to it.
@@ -232,25 +290,53 @@ pub fn reach_and_couple(
         })
         .collect();
 
-    // Pass 2: the reach, frame by frame, with the part coupled to the reaching hand.
-    let mut states = Vec::with_capacity(n);
-    let mut state = intended[0].clamp(lo, hi);
-    states.push(state);
+    // Pass 2: the body shifted after the part, its feet planted and stepping, then the reach,
+    // frame by frame, with the part coupled to the reaching hand.
     let mut report = ReachReport::default();
+    let offsets = smooth_offsets(&offsets);
+    if offsets.iter().any(|o| *o != Vec3::ZERO) {
+        for (p, o) in poses.iter_mut().zip(&offsets) {
+            p.root_translation += *o;
+        }
+        report.steps = FootPlanter::new(skeleton).plant(poses, &offsets);
+        report.followed_m = offsets.iter().map(|o| o.length()).fold(0.0, f32::max);
+    }
+    let mut states = Vec::with_capacity(n);
+    let mut state = coupling.start(intended[0]);
+    states.push(state);
     for f in 1..n {
         if let Some((weight, spot)) = eased[f] {
             let target = world_from_part(state).transform_point3(spot);
-            let pad = pads[f][k];
+            let pad = pads[f][k] + offsets[f];
             reach_with_arm(skeleton, &mut poses[f], hand, pad.lerp(target, weight));
             report.frames += 1;
             report.hand = Some(hand);
         }
-        if measure.distance(&poses[f], state) <= HOLD_DISTANCE_M {
-            state = advance(state, intended[f]);
-        }
+        state = coupling.next(
+            state,
+            intended[f],
+            measure.distance(&poses[f], state) <= HOLD_DISTANCE_M,
+        );
         states.push(state);
     }
     Ok((states, report))
+}
+
+/// Frames (30 fps) either side over which the body's follow is averaged: it starts and stops
+/// like a walk, not at full speed.
+const FOLLOW_SMOOTHING_FRAMES: usize = 5;
+
+fn smooth_offsets(offsets: &[Vec3]) -> Vec<Vec3> {
+    let n = offsets.len();
+    (0..n)
+        .map(|f| {
+            let (a, b) = (
+                f.saturating_sub(FOLLOW_SMOOTHING_FRAMES),
+                (f + FOLLOW_SMOOTHING_FRAMES).min(n - 1),
+            );
+            offsets[a..=b].iter().sum::<Vec3>() / (b - a + 1) as f32
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -346,7 +432,7 @@ mod tests {
             let coupled =
                 crate::object::hand_coupling::couple_states(&measure, &short, &seq.object_states);
             let (states, report) =
-                reach_and_couple(sk, &obj, &mut short, &seq.object_states).unwrap();
+                reach_and_couple(sk, &obj, &mut short, &seq.object_states, false).unwrap();
             let unheld =
                 crate::object::hand_coupling::unheld_travel_fraction(&measure, &short, &states);
             assert!(unheld <= 0.2, "pull {pull}: unheld travel {unheld}");
@@ -354,6 +440,90 @@ mod tests {
             best_gain = best_gain.max(closed(&states) - closed(&coupled));
         }
         assert!(best_gain > 0.2, "the reach closed no more than the coupling alone: {tried:?}");
+    }
+
+    /// Recorded closings whose body stands still from the moment the part starts to move (the
+    /// eval's failure: the person, as generated, does not walk along): the reach alone loses
+    /// the part once it leaves the arm's reach; with the follow the body steps after it, the
+    /// part closes (held all the way), and the feet step rather than glide.
+    #[test]
+    fn a_body_that_stands_still_steps_after_the_part_it_closes() {
+        let rig = test_rig();
+        let sk = &rig.skeleton;
+        let limits = crate::data::limits::JointLimits::new(&rig);
+        let mut cases = 0;
+        let mut tried = Vec::new();
+        for seed in 0..60 {
+            let (seq, obj) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            if seq.action != crate::data::sequence::Action::Close {
+                continue;
+            }
+            let (lo, hi) = obj.primary().joint.limits;
+            let range = hi - lo;
+            let st = &seq.object_states;
+            let Some(start) = st.iter().position(|&v| v < st[0] - 0.02 * range) else { continue };
+            let f0 = start.saturating_sub(2);
+            let mut frozen = seq.poses.clone();
+            for f in f0..frozen.len() {
+                frozen[f] = seq.poses[f0].clone();
+            }
+            let closed = |s: &[f32]| (s[0] - s.iter().copied().fold(f32::MAX, f32::min)) / range;
+            let mut still = frozen.clone();
+            let (alone, _) = reach_and_couple(sk, &obj, &mut still, st, false).unwrap();
+            let mut walked = frozen.clone();
+            let (followed, report) = reach_and_couple(sk, &obj, &mut walked, st, true).unwrap();
+            tried.push((
+                obj.name.clone(),
+                closed(st),
+                closed(&alone),
+                closed(&followed),
+                report.followed_m,
+            ));
+            if closed(&alone) > 0.6 * closed(st) {
+                continue; // within reach standing: nothing to follow
+            }
+            cases += 1;
+            assert!(
+                closed(&followed) >= closed(&alone) + 0.25 || closed(&followed) >= 0.9 * closed(st),
+                "{}: the follow closed {} (reach alone {}, recorded {}): {report:?}",
+                obj.name,
+                closed(&followed),
+                closed(&alone),
+                closed(st)
+            );
+            assert!(
+                report.followed_m > 0.05 && report.followed_m <= MAX_FOLLOW_M + 1e-4,
+                "{report:?}"
+            );
+            assert!(report.steps.steps >= 1, "{report:?}");
+            assert!(report.steps.max_ankle_error_m < 0.03, "{report:?}");
+            let measure = HandPartDistance::new(sk, &obj).unwrap();
+            let unheld =
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &walked, &followed);
+            assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
+            // Feet on the ground do not glide while the body follows.
+            for leg in 0..2 {
+                let ankle =
+                    |p: &Pose| crate::data::ik::world_frames(&rig, p).1[rig.legs[leg].ankle];
+                let ground = ankle(&frozen[f0]).y;
+                for f in f0 + 1..walked.len() {
+                    let (a, b) = (ankle(&walked[f - 1]), ankle(&walked[f]));
+                    if a.y - ground < 0.005 && b.y - ground < 0.005 {
+                        let slide = Vec3::new(b.x - a.x, 0.0, b.z - a.z).length();
+                        assert!(
+                            slide < 0.015,
+                            "{} leg {leg} frame {f}: glides {slide} m",
+                            obj.name
+                        );
+                    }
+                }
+            }
+            if cases >= 3 {
+                break;
+            }
+        }
+        assert!(cases >= 1, "no closing left the standing arm's reach: {tried:?}");
     }
 
     /// A recorded opening whose reaching arm is pulled 8 cm back from the handle: the coupling
@@ -386,7 +556,7 @@ mod tests {
             crate::object::hand_coupling::couple_states(&measure, &short.poses, &seq.object_states);
         let mut reached = short.poses.clone();
         let (states, report) =
-            reach_and_couple(sk, &obj, &mut reached, &seq.object_states).unwrap();
+            reach_and_couple(sk, &obj, &mut reached, &seq.object_states, false).unwrap();
         assert!(report.frames > 0 && report.hand.is_some(), "{report:?}");
         assert!(
             travel(&states) > travel(&coupled_only) + 0.2,
@@ -409,7 +579,7 @@ mod tests {
         }
         let mut far_poses = far.poses.clone();
         let (far_states, far_report) =
-            reach_and_couple(sk, &obj, &mut far_poses, &seq.object_states).unwrap();
+            reach_and_couple(sk, &obj, &mut far_poses, &seq.object_states, false).unwrap();
         assert_eq!(far_report, ReachReport::default());
         assert_eq!(far_poses, far.poses);
         assert_eq!(
@@ -419,7 +589,7 @@ mod tests {
         // No motion intended: nothing changes.
         let still = vec![seq.object_states[0]; seq.num_frames()];
         let mut poses = short.poses.clone();
-        let (_, r) = reach_and_couple(sk, &obj, &mut poses, &still).unwrap();
+        let (_, r) = reach_and_couple(sk, &obj, &mut poses, &still, false).unwrap();
         assert_eq!(r.frames, 0);
         assert_eq!(poses, short.poses);
     }

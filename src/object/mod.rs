@@ -14,6 +14,7 @@
 //! Frames: the base frame is y up, front +z, the base standing on y = 0 around the origin
 //! (metres); [`Placement`] maps it into the world.
 pub mod articulated;
+pub mod body_follow;
 pub mod catalog;
 pub mod gltf_io;
 pub mod hand_coupling;

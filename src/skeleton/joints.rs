@@ -141,6 +141,31 @@ pub enum EffectorSite {
     Fingertip { tip: usize, phalanx: usize },
 }
 
+/// Hand end-effectors per hand: the wrist and five fingertips.
+pub const EFFECTORS_PER_HAND: usize = NUM_HAND_EFFECTORS / 2;
+
+/// Index of the effector named `name` within one hand's block of [`HAND_EFFECTOR_NAMES`]
+/// (the left hand's names, without the `left_` prefix: "wrist", "index_tip", ...).
+pub const fn hand_effector_offset(name: &str) -> usize {
+    let mut i = 0;
+    while i < EFFECTORS_PER_HAND {
+        let full = HAND_EFFECTOR_NAMES[i].as_bytes();
+        let want = name.as_bytes();
+        // "left_" + name
+        if full.len() == want.len() + 5 {
+            let mut k = 0;
+            while k < want.len() && full[k + 5] == want[k] {
+                k += 1;
+            }
+            if k == want.len() {
+                return i;
+            }
+        }
+        i += 1;
+    }
+    panic!("no hand effector of that name");
+}
+
 /// Names of the 12 hand end-effectors, in feature order: left wrist, left tips (SMPL-X finger
 /// order), right wrist, right tips.
 pub const HAND_EFFECTOR_NAMES: [&str; NUM_HAND_EFFECTORS] = [
@@ -176,9 +201,10 @@ pub const FINGERTIP_NAMES: [&str; 10] = [
 pub fn hand_effector_sites() -> [EffectorSite; NUM_HAND_EFFECTORS] {
     let mut out = [EffectorSite::Joint(0); NUM_HAND_EFFECTORS];
     for (h, hand) in Hand::BOTH.iter().enumerate() {
-        out[h * 6] = EffectorSite::Joint(hand.wrist());
+        out[h * EFFECTORS_PER_HAND] = EffectorSite::Joint(hand.wrist());
         for (f, &phalanx) in hand.distal_phalanges().iter().enumerate() {
-            out[h * 6 + 1 + f] = EffectorSite::Fingertip { tip: h * 5 + f, phalanx };
+            out[h * EFFECTORS_PER_HAND + 1 + f] =
+                EffectorSite::Fingertip { tip: h * 5 + f, phalanx };
         }
     }
     out
@@ -192,6 +218,19 @@ pub fn joint_index(name: &str) -> Option<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The named offsets find each name in both hands' blocks.
+    #[test]
+    fn hand_effector_offsets_name_both_hands() {
+        for (side, base) in [("left", 0), ("right", EFFECTORS_PER_HAND)] {
+            for tip in ["wrist", "index_tip", "middle_tip", "pinky_tip", "ring_tip", "thumb_tip"] {
+                assert_eq!(
+                    HAND_EFFECTOR_NAMES[base + hand_effector_offset(tip)],
+                    format!("{side}_{tip}")
+                );
+            }
+        }
+    }
 
     /// SMPL-X's full 55-joint parent table, as published.
     const SMPLX_PARENTS: [i32; 55] = [

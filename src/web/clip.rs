@@ -41,6 +41,20 @@ impl GeneratedClip {
         }
     }
 
+    /// Per 30 fps frame, 1 where the model predicted locomotion, 0 interaction (one call for
+    /// the phase strip: a call into the wasm costs far more than the loop would).
+    pub fn locomotion_mask(&self) -> Vec<u8> {
+        let f = &self.generated.frames;
+        (0..self.frames() as usize)
+            .map(|i| f[(i / self.stride).min(f.len() - 1)].locomotion as u8)
+            .collect()
+    }
+
+    /// The part's joint value per 30 fps frame (radians or metres; empty without an object).
+    pub fn object_states(&self) -> Vec<f32> {
+        self.generated.sequence.object_states.clone()
+    }
+
     /// Joint value of the part at 30 fps frame `frame` (radians or metres).
     pub fn object_state(&self, frame: u32) -> f32 {
         let s = &self.generated.sequence.object_states;
@@ -87,8 +101,22 @@ impl GeneratedClip {
             .map_err(js_err)
     }
 
+    /// The clip as bytes for another wasm instance (the model worker posts them to the page,
+    /// whose [`ClipReader`](super::ClipReader) reads them back): `generate::clip_transfer`.
+    pub fn to_transfer(&self) -> Vec<u8> {
+        crate::generate::clip_transfer::encode(
+            &self.motion,
+            &self.generated.sequence,
+            self.stride,
+            self.view.as_ref(),
+        )
+    }
+
     /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).
     pub fn motion_json(&self) -> String {
-        self.motion.to_string()
+        // A clip from the worker carries its frames apart from this JSON: put them back.
+        let mut v = self.motion.clone();
+        crate::generate::add_motion_frames(&mut v, &self.generated.sequence);
+        v.to_string()
     }
 }

@@ -5,16 +5,19 @@
 //! adapter/device creation is awaited, rendering only encodes and submits.
 //!
 //! One face per file: [`viewer`] (the canvas renderer), [`model`] (MiniLM + the denoiser),
-//! [`clip`] (a generated clip and its exports). What they compute is the library's, tested
+//! [`clip`] (a generated clip and its exports), [`clip_reader`] (the page's side of the model
+//! worker: a clip from the bytes the worker posts). What they compute is the library's, tested
 //! natively; these files only translate between JavaScript and it.
 
 use wasm_bindgen::prelude::*;
 
 mod clip;
+mod clip_reader;
 mod model;
 mod viewer;
 
 pub use clip::GeneratedClip;
+pub use clip_reader::ClipReader;
 pub use model::GirafModel;
 pub use viewer::GirafViewer;
 
@@ -71,7 +74,20 @@ pub fn object_categories() -> String {
     serde_json::Value::Array(rows).to_string()
 }
 
+extern "C" {
+    /// The module's static constructors (the `inventory` registrations of its dependencies),
+    /// synthesised by wasm-ld.
+    fn __wasm_call_ctors();
+}
+
 #[wasm_bindgen(start)]
 pub fn start() {
+    // Called here, once per instance. Without an explicit call wasm-ld links the crate as a
+    // "command" and runs every constructor again at the top of *every* export: 0.6–1.5 ms per
+    // call into the wasm (each getter, each poll of a generation's future), measured in the
+    // page's CPU profile (inventory's `submit` under `__wasm_call_ctors`).
+    // SAFETY: wasm-ld defines it; this is the first code the instance runs (wasm-bindgen's
+    // start), so the constructors run exactly once, before anything reads what they register.
+    unsafe { __wasm_call_ctors() };
     console_error_panic_hook::set_once();
 }

@@ -228,12 +228,14 @@ impl GirafModel {
         .map_err(js_err)?;
         while let Some(values) = run.step().map_err(js_err)? {
             let values = read_back(values.reshape([1, 4])).await?;
+            // The browser's turn comes before the report, so that a Stop that arrived during
+            // the iteration (a worker message) is answered before the next one starts.
+            super::yield_to_browser().await?;
             let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values))
                 .map_err(|e| js_err(e.to_string()))?;
             json["phase"] = "dno".into();
             json["of"] = total.into();
             report(json)?;
-            super::yield_to_browser().await?;
         }
         run.regenerate().map_err(js_err)
     }
@@ -270,10 +272,11 @@ impl GirafModel {
                 if let Some(x0) = sampler.latest() {
                     read_back(x0.narrow(1, 0, 1).narrow(2, 0, 1).reshape([1, 1])).await?;
                 }
+                // As in the DNO loop: the browser's turn first, then the report a Stop answers.
+                super::yield_to_browser().await?;
                 report(
                     serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }),
                 )?;
-                super::yield_to_browser().await?;
             }
             sampler.finish()
         };

@@ -457,6 +457,11 @@ impl GirafViewer {
         let placement =
             crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
         placement.validate("placement").map_err(js_err)?;
+        // Rebuilding the object's BPS costs ~0.1 s in the wasm: not for the same placement
+        // (the page sets it again around every generation).
+        if o.loaded.object.placement == placement {
+            return Ok(());
+        }
         let mut object = o.loaded.object.clone();
         object.placement = placement;
         o.loaded =

@@ -21,6 +21,7 @@ pub fn success(
     prompt_set: &str,
     hand_coupling: bool,
     hand_reach: bool,
+    body_follow: bool,
 ) -> Result<()> {
     use giraf::eval::acceptance::{AcceptanceOptions, AcceptanceReport, PromptSet};
     use giraf::eval::success::Direction;
@@ -34,6 +35,7 @@ pub fn success(
         distance,
         hand_coupling,
         hand_reach,
+        body_follow,
     };
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;

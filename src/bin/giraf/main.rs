@@ -211,6 +211,10 @@ enum EvalCommand {
         /// what it adds.
         #[arg(long)]
         no_hand_reach: bool,
+        /// Decode without the body stepping after a part that leaves the arm's reach
+        /// (`object::body_follow`), to measure what it adds.
+        #[arg(long)]
+        no_body_follow: bool,
     },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
@@ -641,6 +645,7 @@ fn run(cli: Cli) -> Result<()> {
                     prompts,
                     no_hand_coupling,
                     no_hand_reach,
+                    no_body_follow,
                 }),
             ..
         } => evaluate::success(
@@ -655,6 +660,7 @@ fn run(cli: Cli) -> Result<()> {
             &prompts,
             !no_hand_coupling,
             !no_hand_reach,
+            !no_body_follow,
         ),
         Command::Eval {
             what:
