@@ -43,6 +43,8 @@ export default defineConfig({
   plugins: [serveRepoAssets()],
   // Bundled JS/wasm go to dist/static so that dist/assets is free for the repo's assets.
   build: { assetsDir: 'static', target: 'es2022' },
+  // The model worker (src/worker.ts) imports the wasm-bindgen module: an ES-module worker.
+  worker: { format: 'es' },
   server: { port: 5173, strictPort: false, fs: { allow: ['..'] } },
   preview: { port: 4173 },
 });

@@ -3,7 +3,8 @@
 // share link that reproduces the motion.
 import { status } from './status';
 import { loadModel, type ModelBackend } from './model';
-import type { GeneratedClip, GirafModel, GirafViewer } from '../pkg/giraf.js';
+import { ModelClient } from './model_client';
+import type { ClipReader, GeneratedClip, GirafViewer } from '../pkg/giraf.js';
 
 /** A catalog name, or "upload:<file name>" for an object the person uploaded. */
 type ObjectName = string;
@@ -93,7 +94,33 @@ async function webgpuUsable(): Promise<{ ok: boolean; software: boolean; why: st
   return { ok: true, software, why: '' };
 }
 
+/** Records main-thread tasks of 50 ms or more (`status.longTasks`) where the browser reports them. */
+function observeLongTasks(): void {
+  try {
+    new PerformanceObserver((list) => {
+      for (const e of list.getEntries()) status.longTasks.push({ start: e.startTime, duration: e.duration });
+    }).observe({ type: 'longtask', buffered: true });
+  } catch {
+    // Not reported by this browser (Firefox, Safari): nothing to record.
+  }
+}
+
+/** The page's wasm, compiled (streaming where the server sends application/wasm). */
+async function compileWasm(url: URL): Promise<WebAssembly.Module> {
+  const res = await fetch(url);
+  if (!res.ok) throw new Error(`${url.pathname}: HTTP ${res.status}`);
+  if (res.headers.get('Content-Type')?.startsWith('application/wasm')) {
+    try {
+      return await WebAssembly.compileStreaming(res.clone());
+    } catch {
+      // fall through: compile from the bytes
+    }
+  }
+  return WebAssembly.compile(await res.arrayBuffer());
+}
+
 async function main(): Promise<void> {
+  observeLongTasks();
   // Without WebGPU the page still works: WebGL2 draws, and the model runs on the CPU inside the
   // wasm (burn's flex device), which is much slower. Say so, with the reason.
   const gpu = await webgpuUsable();
@@ -121,9 +148,13 @@ async function main(): Promise<void> {
   }
 
   let wasm: typeof import('../pkg/giraf.js');
+  let wasmModule: WebAssembly.Module;
   try {
     wasm = await import('../pkg/giraf.js');
-    await wasm.default();
+    // Compiled here and instantiated twice: by the page and by the model worker, which gets
+    // this module instead of fetching and compiling 21 MB again.
+    wasmModule = await compileWasm(new URL('../pkg/giraf_bg.wasm', import.meta.url));
+    await wasm.default({ module_or_path: wasmModule });
     // The object list is the crate's category table (`object::CATEGORIES`), not a copy of it.
     const categories = JSON.parse(wasm.object_categories()) as { name: string; label: string; held_out: boolean }[];
     catalogNames = categories.map((c) => c.name);
@@ -181,6 +212,9 @@ async function main(): Promise<void> {
 
   // What the viewer shows, kept so that a new viewer can rebuild it after a device loss.
   let bodyBytes: Uint8Array | null = null;
+  // Reads the clips the model worker posts (made with the body, while the page loads: parsing
+  // it takes longer than a frame).
+  let reader: ClipReader | null = null;
   let objectBytes: { bytes: Uint8Array; source: string } | null = null;
   let recovering = false;
   const recoverFromDeviceLoss = async (why: string): Promise<void> => {
@@ -235,6 +269,7 @@ async function main(): Promise<void> {
     bodyBytes = await fetchBytes('assets/body.glb');
     viewer.set_body_glb(bodyBytes);
     status.body = true;
+    reader = new wasm.ClipReader(bodyBytes);
   } catch (e) {
     warn(`body not shown: ${describe(e)}`);
   }
@@ -458,7 +493,9 @@ async function main(): Promise<void> {
   const exportBvh = input<HTMLButtonElement>('export-bvh');
   const copyLink = input<HTMLButtonElement>('copy-link');
   const dnoBox = input<HTMLInputElement>('dno');
-  let model: GirafModel | null = null;
+  // The model runs in a worker (model_client.ts); the page reads its clips back (ClipReader).
+  let models: ModelClient | null = null;
+  let modelLoaded: ModelBackend | null = null;
   let clip: GeneratedClip | null = null;
   const contactView = input<HTMLSelectElement>('contact-view');
   const legendText = input<HTMLParagraphElement>('legend-text');
@@ -493,15 +530,21 @@ async function main(): Promise<void> {
     requestRender();
   });
   // The locomotion mask along the clip, as a strip under the timeline.
+  // One gradient stop per run of frames in the same phase: a stop per frame (hundreds) made
+  // the browser's style pass take ~0.3 s.
   const paintPhases = (c: GeneratedClip): void => {
     const n = c.frames();
+    const phases = Array.from(c.locomotion_mask(), (m) => (m ? 'locomotion' : 'interaction'));
     const stops: string[] = [];
-    for (let i = 0; i < n; i++) {
-      const colour = c.phase(i) === 'locomotion' ? '#5b8def' : '#f08a3c';
-      stops.push(`${colour} ${((i / n) * 100).toFixed(2)}% ${(((i + 1) / n) * 100).toFixed(2)}%`);
+    for (let a = 0; a < n; ) {
+      let b = a + 1;
+      while (b < n && phases[b] === phases[a]) b++;
+      const colour = phases[a] === 'locomotion' ? '#5b8def' : '#f08a3c';
+      stops.push(`${colour} ${((a / n) * 100).toFixed(2)}% ${((b / n) * 100).toFixed(2)}%`);
+      a = b;
     }
     phaseStrip.style.background = `linear-gradient(to right, ${stops.join(', ')})`;
-    status.phases = Array.from({ length: n }, (_, i) => c.phase(i));
+    status.phases = phases;
   };
 
   // One generation, exactly as the crate's `generate::Request` reads it (serde, unknown fields
@@ -673,18 +716,23 @@ async function main(): Promise<void> {
 
   // One generation runs at a time. Generate pressed while one runs stops it after the step in
   // flight and starts again with the inputs as they are then (the newest press wins); Stop ends
-  // it. The model is called with a progress callback whose `false` answer stops it
-  // (src/web/model.rs: `stop_if_asked`), so no step runs after either.
+  // it. The model runs in a worker (worker.ts): a stop is a message that its progress callback
+  // answers `false` to after the step in flight (src/web/model.rs: `stop_if_asked`), so no
+  // further step runs.
   const stopButton = input<HTMLButtonElement>('stop');
   let generating = false;
   let stopRequested = false;
   let rerun = false;
-  // A backend change while generating frees the model once the generation has ended.
-  let dropModelAfter = false;
+  // The worker's id of the generation in flight (to stop it).
+  let runningId: number | null = null;
+  const stopRunning = (): void => {
+    stopRequested = true;
+    if (runningId !== null) models?.stop(runningId);
+  };
 
   const generate = async (): Promise<void> => {
     if (generating) {
-      stopRequested = true;
+      stopRunning();
       rerun = true;
       setProgress(status.progress, 'stopping, then starting again with the new inputs…');
       return;
@@ -700,34 +748,49 @@ async function main(): Promise<void> {
     generating = true;
     stopRequested = false;
     rerun = false;
+    const pressed = performance.now();
+    status.generationSpan = null;
     status.generationsStarted += 1;
     stopButton.disabled = false;
     try {
       if (r.object !== status.object) await loadObject(r.object);
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       viewer.set_part_state(r.state);
-      if (!model) {
+      models ??= new ModelClient(wasmModule);
+      status.modelInWorker = true;
+      if (!reader) throw new Error('the body (assets/body.glb) did not load: nothing to generate with');
+      if (modelLoaded !== modelBackend) {
         status.generation = 'loading-model';
         setProgress(0, 'loading the model and the text encoder…');
-        model = await loadModel(wasm, '.', (p) => {
-          status.modelBytes = p.loaded;
-          status.modelCachedFiles = p.cached;
-          setProgress(p.total ? p.loaded / p.total : 0, `loading the model: ${(p.loaded / 1e6).toFixed(1)} of ${(p.total / 1e6).toFixed(1)} MB${p.cached ? ` (${p.cached} of ${p.files} files from the cache)` : ''}`);
-        }, modelBackend);
       }
+      models.onLoadProgress = (p) => {
+        status.modelBytes = p.loaded;
+        status.modelCachedFiles = p.cached;
+        setProgress(p.total ? p.loaded / p.total : 0, `loading the model: ${(p.loaded / 1e6).toFixed(1)} of ${(p.total / 1e6).toFixed(1)} MB${p.cached ? ` (${p.cached} of ${p.files} files from the cache)` : ''}`);
+      };
       status.progressLog = [];
-      const upload = uploads.get(r.object);
-      if (upload) model.add_object_glb(upload.bytes, upload.file);
+      const upload = uploads.get(r.object) ?? null;
+      if (upload) reader.add_object_glb(upload.bytes, upload.file);
       const t0 = performance.now();
-      const next = await model.generate(JSON.stringify(r), (p: { phase: string; step?: number; iteration?: number; of?: number; total?: number }): boolean => {
-        if (stopRequested) return false;
-        status.generation = p.phase;
-        status.progressLog.push({ phase: p.phase, step: p.step ?? p.iteration ?? 0, t: performance.now() });
-        if (p.phase === 'text') setProgress(0, 'encoding the prompt…');
-        else if (p.phase === 'sampling') setProgress((p.step ?? 0) / (p.of ?? 1), `sampling: step ${p.step} of ${p.of}`);
-        else if (p.phase === 'dno') setProgress(((p.iteration ?? 0) + 1) / (p.of ?? 1), `DNO: iteration ${(p.iteration ?? 0) + 1} of ${p.of}, loss ${(p.total ?? 0).toFixed(5)}`);
-        return true;
+      const backend = modelBackend;
+      // The model files sit beside the page, whatever folder the worker's script is in.
+      const base = new URL('.', location.href).href.replace(/\/$/, '');
+      const job = await models.generate(JSON.stringify(r), backend, base, upload, (p) => {
+        if (stopRequested) return;
+        const phase = String(p.phase);
+        const step = Number(p.step ?? p.iteration ?? 0);
+        const of = Number(p.of ?? 1);
+        modelLoaded = backend;
+        status.generation = phase;
+        status.progressLog.push({ phase, step, t: performance.now(), gpuSubmits: Number(p.gpu_submits ?? 0), gpuMaps: Number(p.gpu_maps ?? 0) });
+        if (phase === 'text') setProgress(0, 'encoding the prompt…');
+        else if (phase === 'sampling') setProgress(step / of, `sampling: step ${step} of ${of}`);
+        else if (phase === 'dno') setProgress((step + 1) / of, `DNO: iteration ${step + 1} of ${of}, loss ${Number(p.total ?? 0).toFixed(5)}`);
       });
+      runningId = job.id;
+      if (stopRequested) models.stop(job.id);
+      const bytes = await job.clip;
+      const next = reader.read(bytes);
       setPlaying(false);
       clip?.free();
       clip = next;
@@ -740,7 +803,8 @@ async function main(): Promise<void> {
       history.replaceState(null, '', toHash(r));
       status.clipFrames = clip.frames();
       status.clipRoots = Array.from(clip.root_translations());
-      status.clipStates = Array.from({ length: clip.frames() }, (_, i) => clip!.object_state(i));
+      // One call per array: a call into the wasm costs ~0.5 ms here, a per-frame loop 0.1 s.
+      status.clipStates = Array.from(clip.object_states());
       status.clipHandDistances = Array.from(clip.hand_distances());
       status.clipStateFractions = Array.from(clip.state_fractions());
       status.clipHeatSpots = clip.heat_spots();
@@ -755,6 +819,7 @@ async function main(): Promise<void> {
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s${changed}`);
       status.generation = 'done';
       showFrame(0);
+      status.generationSpan = [pressed, performance.now()];
       // The clip plays as soon as it is ready, framed on the person and the part.
       status.autoplays += 1;
       setPlaying(true);
@@ -770,16 +835,12 @@ async function main(): Promise<void> {
         warn(`generation failed: ${describe(e)}`);
         // A lost model device cannot be reused: the next Generate loads the model again (its
         // files come from the cache).
-        if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) dropModelAfter = true;
+        if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) modelLoaded = null;
       }
     } finally {
       generating = false;
       stopButton.disabled = true;
-      if (dropModelAfter) {
-        dropModelAfter = false;
-        model?.free();
-        model = null;
-      }
+      runningId = null;
       if (rerun) {
         rerun = false;
         void generate();
@@ -789,7 +850,7 @@ async function main(): Promise<void> {
   generateButton.addEventListener('click', () => void generate());
   stopButton.addEventListener('click', () => {
     if (!generating) return;
-    stopRequested = true;
+    stopRunning();
     rerun = false;
     stopButton.disabled = true;
     setProgress(status.progress, 'stopping after this step…');
@@ -797,14 +858,11 @@ async function main(): Promise<void> {
   backendSelect.addEventListener('change', () => {
     modelBackend = pickBackend();
     status.backend = `${renderBackend}+${modelBackend}`;
-    // Loaded again on the next Generate, on the new device (its files come from the cache);
-    // a running generation keeps the old one until it ends.
-    if (generating) {
-      dropModelAfter = true;
-      return;
-    }
-    model?.free();
-    model = null;
+    // Loaded again on the next Generate, on the new device (its files come from the cache).
+    // The worker runs its messages in order: a running generation keeps the old model until
+    // it ends, then the drop frees it.
+    models?.drop();
+    modelLoaded = null;
   });
 
   const shared = fromHash();

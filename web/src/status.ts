@@ -74,8 +74,16 @@ export interface GirafStatus {
   backend: string;
   /** Whether the WebGPU adapter is a software one (SwiftShader, llvmpipe). */
   softwareGpu: boolean;
-  /** The last generation's progress events with their time (ms since navigation start). */
-  progressLog: { phase: string; step: number; t: number }[];
+  /** The last generation's progress events with their time (ms since navigation start) and
+   * the model worker's WebGPU queue submissions and buffer maps (readbacks) so far. */
+  progressLog: { phase: string; step: number; t: number; gpuSubmits?: number; gpuMaps?: number }[];
+  /** Main-thread tasks of 50 ms or more since the page loaded (PerformanceObserver
+   * 'longtask'; start and duration in ms), and the last generation's span [press, done]: the
+   * model runs in a worker, so none should fall inside it. */
+  longTasks: { start: number; duration: number }[];
+  generationSpan: [number, number] | null;
+  /** Whether the model runs in a Web Worker (false: not started yet). */
+  modelInWorker: boolean;
 }
 
 declare global {
@@ -129,6 +137,9 @@ export const status: GirafStatus = {
   backend: '',
   softwareGpu: false,
   progressLog: [],
+  longTasks: [],
+  generationSpan: null,
+  modelInWorker: false,
 };
 
 window.__giraf = status;

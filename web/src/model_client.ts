@@ -1,0 +1,92 @@
+// The page's handle on the model worker (worker.ts): generations as promises, their progress
+// and model-loading reports as callbacks, Stop as a message. The main thread never runs the
+// networks; it only turns the finished clip's bytes into a `GeneratedClip` (`ClipReader`).
+import type { LoadProgress, ModelBackend } from './model';
+import type { FromWorker, ToWorker } from './model_protocol';
+
+interface Pending {
+  resolve: (clip: Uint8Array) => void;
+  reject: (e: Error) => void;
+  onProgress: (p: Record<string, unknown>) => void;
+}
+
+export class ModelClient {
+  private readonly worker: Worker;
+  private readonly ready: Promise<void>;
+  private readonly pending = new Map<number, Pending>();
+  private nextId = 1;
+  /** Called with model-file loading progress (the first generation on a backend). */
+  onLoadProgress: ((p: LoadProgress) => void) | null = null;
+
+  /** `module`: the page's compiled wasm, which the worker instantiates too. */
+  constructor(module: WebAssembly.Module) {
+    this.worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'giraf-model' });
+    let ready!: () => void;
+    let fatal!: (e: Error) => void;
+    this.ready = new Promise<void>((res, rej) => {
+      ready = res;
+      fatal = rej;
+    });
+    this.ready.catch(() => {});
+    this.worker.onmessage = (e: MessageEvent<FromWorker>): void => {
+      const m = e.data;
+      switch (m.type) {
+        case 'ready':
+          ready();
+          return;
+        case 'fatal':
+          fatal(new Error(m.message));
+          for (const p of this.pending.values()) p.reject(new Error(m.message));
+          this.pending.clear();
+          return;
+        case 'load-progress':
+          this.onLoadProgress?.(m.progress);
+          return;
+        case 'progress':
+          this.pending.get(m.id)?.onProgress(m.progress);
+          return;
+        case 'done':
+          this.pending.get(m.id)?.resolve(m.clip);
+          this.pending.delete(m.id);
+          return;
+        case 'error':
+          this.pending.get(m.id)?.reject(new Error(m.message));
+          this.pending.delete(m.id);
+          return;
+      }
+    };
+    this.worker.onerror = (e: ErrorEvent): void => {
+      const message = `the model worker failed: ${e.message || 'it could not start (a browser without module workers?)'}`;
+      fatal(new Error(message));
+      for (const p of this.pending.values()) p.reject(new Error(message));
+      this.pending.clear();
+    };
+    this.post({ type: 'init', module });
+  }
+
+  private post(m: ToWorker, transfer: Transferable[] = []): void {
+    this.worker.postMessage(m, transfer);
+  }
+
+  /** Generates a clip for a request JSON; resolves to its transfer bytes, rejects with the
+   * model's error ("stopped" after [`stop`]). `base`: the page's URL folder (absolute), where
+   * the model files are. */
+  async generate(request: string, backend: ModelBackend, base: string, upload: { bytes: Uint8Array; file: string } | null, onProgress: (p: Record<string, unknown>) => void): Promise<{ id: number; clip: Promise<Uint8Array> }> {
+    await this.ready;
+    const id = this.nextId++;
+    const clip = new Promise<Uint8Array>((resolve, reject) => this.pending.set(id, { resolve, reject, onProgress }));
+    // The upload is copied, not transferred: the page keeps it for the viewer and the reader.
+    this.post({ type: 'generate', id, base, backend, request, upload: upload ? { bytes: upload.bytes.slice(), file: upload.file } : null });
+    return { id, clip };
+  }
+
+  /** Ends generation `id` after the step in flight. */
+  stop(id: number): void {
+    this.post({ type: 'stop', id });
+  }
+
+  /** Frees the worker's model (loaded again, from the cache, by the next generation). */
+  drop(): void {
+    this.post({ type: 'drop' });
+  }
+}

@@ -1,0 +1,24 @@
+// The messages between the page (model_client.ts) and the model worker (worker.ts).
+import type { LoadProgress, ModelBackend } from './model';
+
+export type ToWorker =
+  /** Instantiate the wasm (the page's compiled module, or fetch it when absent). */
+  | { type: 'init'; module: WebAssembly.Module | null }
+  /** Generate a clip for a request JSON on `backend`, loading the model files from `base`
+   * first when needed; `upload` is the uploaded object the request names, if any. */
+  | { type: 'generate'; id: number; base: string; backend: ModelBackend; request: string; upload: { bytes: Uint8Array; file: string } | null }
+  /** End generation `id` after the step in flight. */
+  | { type: 'stop'; id: number }
+  /** Free the model (a backend change): the next generation loads it again. */
+  | { type: 'drop' };
+
+export type FromWorker =
+  | { type: 'ready' }
+  | { type: 'fatal'; message: string }
+  | { type: 'load-progress'; progress: LoadProgress }
+  /** A progress report of generation `id` (src/web/model.rs: `GirafModel::generate`). */
+  | { type: 'progress'; id: number; progress: Record<string, unknown> }
+  /** Generation `id` finished: its clip's transfer bytes. */
+  | { type: 'done'; id: number; clip: Uint8Array }
+  /** Generation `id` failed, or was stopped (message "stopped"). */
+  | { type: 'error'; id: number; message: string };

@@ -1,0 +1,112 @@
+// The model worker: MiniLM, the denoiser, DDIM and DNO run here, in the worker's own instance of
+// the wasm (its own WebGPU device or the CPU path), so the page's main thread only renders and
+// answers input while a clip is generated. The page talks to it through model_client.ts; a
+// finished clip crosses as bytes (`GeneratedClip::to_transfer`, read back by `ClipReader`).
+import init, * as giraf from '../pkg/giraf.js';
+import type { GirafModel } from '../pkg/giraf.js';
+import { loadModel, type LoadProgress, type ModelBackend } from './model';
+import type { ToWorker, FromWorker } from './model_protocol';
+
+const scope = self as unknown as {
+  onmessage: ((e: MessageEvent<ToWorker>) => void) | null;
+  postMessage(message: FromWorker, transfer?: Transferable[]): void;
+};
+const post = (m: FromWorker, transfer: Transferable[] = []): void => scope.postMessage(m, transfer);
+const describe = (e: unknown): string => (e instanceof Error ? e.message : String(e));
+
+/** The WebGPU work this worker asked for: queue submissions and buffer maps (each map is a
+ * readback), counted from the prototypes so that every progress report carries the totals and
+ * the page can tell them per step (docs/perf.md). Zero on the CPU path. */
+const gpuCalls = { submits: 0, maps: 0 };
+function countGpuCalls(): void {
+  type Proto = Record<string, (...args: unknown[]) => unknown>;
+  const g = self as unknown as { GPUQueue?: { prototype: Proto }; GPUBuffer?: { prototype: Proto } };
+  const wrap = (proto: Proto | undefined, name: string, count: () => void): void => {
+    const original = proto?.[name];
+    if (!proto || !original) return;
+    proto[name] = function (this: unknown, ...args: unknown[]): unknown {
+      count();
+      return original.apply(this, args);
+    };
+  };
+  wrap(g.GPUQueue?.prototype, 'submit', () => (gpuCalls.submits += 1));
+  wrap(g.GPUBuffer?.prototype, 'mapAsync', () => (gpuCalls.maps += 1));
+}
+countGpuCalls();
+
+let wasm: Promise<typeof giraf> | null = null;
+let model: GirafModel | null = null;
+let modelBackend: ModelBackend | null = null;
+/** The generation the page asked to stop (its id), read by the progress callback. */
+let stopped = -1;
+/** Messages run one at a time, in order (a Stop is handled at once: see onmessage). */
+let queue: Promise<void> = Promise.resolve();
+
+async function ensureModel(base: string, backend: ModelBackend): Promise<GirafModel> {
+  if (model && modelBackend === backend) return model;
+  model?.free();
+  model = null;
+  const w = await wasm!;
+  const onProgress = (p: LoadProgress): void => post({ type: 'load-progress', progress: p });
+  model = await loadModel(w, base, onProgress, backend);
+  modelBackend = backend;
+  return model;
+}
+
+async function handle(m: ToWorker): Promise<void> {
+  switch (m.type) {
+    case 'init':
+      wasm = init(m.module ? { module_or_path: m.module } : undefined).then(() => giraf);
+      try {
+        await wasm;
+        post({ type: 'ready' });
+      } catch (e) {
+        post({ type: 'fatal', message: `the model worker could not load the wasm: ${describe(e)}` });
+      }
+      return;
+    case 'drop':
+      model?.free();
+      model = null;
+      modelBackend = null;
+      return;
+    case 'generate': {
+      const { id } = m;
+      try {
+        if (stopped === id) throw new Error('stopped');
+        const mdl = await ensureModel(m.base, m.backend);
+        if (m.upload) mdl.add_object_glb(m.upload.bytes, m.upload.file);
+        const clip = await mdl.generate(m.request, (p: Record<string, unknown>): boolean => {
+          if (stopped === id) return false;
+          post({ type: 'progress', id, progress: { ...p, gpu_submits: gpuCalls.submits, gpu_maps: gpuCalls.maps } });
+          return true;
+        });
+        const bytes = clip.to_transfer();
+        clip.free();
+        post({ type: 'done', id, clip: bytes }, [bytes.buffer]);
+      } catch (e) {
+        const message = describe(e);
+        // A lost device cannot be reused: the next generation loads the model again.
+        if (/device (was )?lost|DeviceLost|Lost/i.test(message)) {
+          model?.free();
+          model = null;
+          modelBackend = null;
+        }
+        post({ type: 'error', id, message });
+      }
+      return;
+    }
+    case 'stop':
+      return;
+  }
+}
+
+scope.onmessage = (e: MessageEvent<ToWorker>): void => {
+  const m = e.data;
+  // A Stop takes effect between two steps of the generation in flight: it must not wait in
+  // the queue behind it.
+  if (m.type === 'stop') {
+    stopped = m.id;
+    return;
+  }
+  queue = queue.then(() => handle(m));
+};
