@@ -6,8 +6,6 @@ use super::scene::{DnoScene, MotionTensors, ObjectTensors};
 use crate::features::bps_tensor::MIN_DIST_SQ;
 use crate::skeleton::EFFECTORS_PER_HAND;
 
-/// Effectors per hand: wrist + five fingertips (see `HAND_EFFECTOR_NAMES`).
-
 /// The three loss values of one evaluation, `[1]` each.
 #[derive(Clone, Debug)]
 pub struct LossTerms {

@@ -77,7 +77,7 @@ pub fn encode(
         object_states: sequence.object_states.len(),
     };
     let mut json = serde_json::to_vec(&header).expect("a clip header serialises");
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let floats = sequence.num_frames() * FRAME_FLOATS + sequence.object_states.len();
@@ -119,7 +119,7 @@ pub fn decode(
     let at = MAGIC.len();
     let len = u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes")) as usize;
     let body = &bytes[at + 4..];
-    if len > body.len() || len % 4 != 0 {
+    if len > body.len() || !len.is_multiple_of(4) {
         return Err(bad(format!("a header of {len} bytes in {} bytes", body.len())));
     }
     let header: Header =
@@ -278,7 +278,7 @@ mod tests {
         };
         let with_header = |h: &serde_json::Value, raw: &[u8]| {
             let mut json = serde_json::to_vec(h).unwrap();
-            while json.len() % 4 != 0 {
+            while !json.len().is_multiple_of(4) {
                 json.push(b' ');
             }
             let mut out = MAGIC.to_vec();
