@@ -750,6 +750,9 @@ async function main(): Promise<void> {
     rerun = false;
     const pressed = performance.now();
     status.generationSpan = null;
+    // The worker's first report comes a task later: until then the status must not still say
+    // the previous clip's "done" (a waiter would take it for this generation's end).
+    status.generation = 'starting';
     status.generationsStarted += 1;
     stopButton.disabled = false;
     try {

@@ -18,8 +18,8 @@ export interface GirafStatus {
   warnings: string[];
   /** GPU adapter description, once known. */
   adapter: string | null;
-  /** Generation: "idle", "loading-model", "text", "sampling", "dno", "done", "stopped" or
-   * "failed". */
+  /** Generation: "idle", "starting" (pressed, the worker not heard from yet), "loading-model",
+   * "text", "sampling", "dno", "done", "stopped" or "failed". */
   generation: string;
   /** Progress of the current generation, 0..1. */
   progress: number;
