@@ -91,6 +91,7 @@ fn resume_is_exact() {
             locomotion_embedding: Default::default(),
             conditioning: Default::default(),
             hand_goal: false,
+            output_smoothing: Default::default(),
         },
         diffusion: giraf::diffusion::DiffusionConfig {
             train_steps: 100,

@@ -139,6 +139,7 @@ pub fn weights_config() -> DenoiserConfig {
         locomotion_embedding: Default::default(),
         conditioning: Default::default(),
         hand_goal: false,
+        output_smoothing: Default::default(),
     }
 }
 

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::layout::MotionLayout;
+pub use super::output_smoothing::OutputSmoothing;
 use crate::error::{Error, Result};
 
 /// Width of the object-geometry condition vector (see `generate::object_geometry`).
@@ -62,6 +63,10 @@ pub struct DenoiserConfig {
     /// shipped model; `docs/results.md` measures it.
     #[serde(default)]
     pub hand_goal: bool,
+    /// How the head's per-frame outputs become x̂0 (`model::output_smoothing`). Left out of the
+    /// saved config when `none`, so the bundles made before it load and hash as they did.
+    #[serde(default, skip_serializing_if = "OutputSmoothing::is_none")]
+    pub output_smoothing: OutputSmoothing,
 }
 
 /// The object condition of a model: ours, or a baseline re-implemented on the same network so
@@ -129,6 +134,7 @@ impl DenoiserConfig {
             locomotion_embedding: LocomotionEmbedding::Learned,
             conditioning: ObjectConditioning::Giraf,
             hand_goal: false,
+            output_smoothing: OutputSmoothing::None,
         }
     }
 

@@ -60,6 +60,10 @@ pub struct Denoiser {
     pub body_width: usize,
     pub width: usize,
     pub d_model: usize,
+    /// Applied to the head's outputs (`model::output_smoothing`); part of the network, not of
+    /// its weights.
+    #[module(skip)]
+    pub output_smoothing: super::output_smoothing::OutputSmoothing,
 }
 
 impl DenoiserConfig {
@@ -109,6 +113,7 @@ impl DenoiserConfig {
             body_width: bw,
             width: w,
             d_model: d,
+            output_smoothing: self.output_smoothing,
         }
     }
 }
@@ -284,7 +289,8 @@ impl Denoiser {
         let known_frames = input.known_mask.clone().sum_dim(1).clamp_min(1.0); // [B, 1, 1]
         let anchor = (input.known * input.known_mask.expand([b, t, w])).sum_dim(1)
             / known_frames.expand([b, 1, w]);
-        self.head.forward(self.norm_out.forward(h.narrow(1, c, t))) + anchor.expand([b, t, w])
+        let per_frame = self.head.forward(self.norm_out.forward(h.narrow(1, c, t)));
+        self.output_smoothing.apply(per_frame) + anchor.expand([b, t, w])
     }
 }
 
@@ -311,6 +317,7 @@ pub(crate) mod tests {
             locomotion_embedding: Default::default(),
             conditioning: Default::default(),
             hand_goal: false,
+            output_smoothing: Default::default(),
         }
     }
 

@@ -13,6 +13,7 @@ pub mod flops;
 pub mod layout;
 pub mod motion_features;
 pub mod object_condition;
+pub mod output_smoothing;
 
 pub use bundle::{ModelBundle, ModelConfig};
 pub use config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};

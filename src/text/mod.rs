@@ -81,6 +81,29 @@ impl TextEncoder {
         safetensors: (&str, &[u8]),
         device: &Device,
     ) -> Result<Self> {
+        let (config, tokenizer) = Self::config_and_tokenizer(config_json, tokenizer_json)?;
+        let model = BertModel::from_safetensors(&config, safetensors.1, safetensors.0, device)?;
+        Ok(TextEncoder { tokenizer, model, config, device: device.clone() })
+    }
+
+    /// The encoder's architecture and tokenizer with random weights instead of the trained
+    /// ones: the same kernels on the same shapes, so running it once compiles and tunes on a
+    /// GPU what the real encoder will run (the page's warm-up), without fetching its weights.
+    /// Its embeddings mean nothing.
+    pub fn untrained(
+        config_json: (&str, &[u8]),
+        tokenizer_json: (&str, &[u8]),
+        device: &Device,
+    ) -> Result<Self> {
+        let (config, tokenizer) = Self::config_and_tokenizer(config_json, tokenizer_json)?;
+        let model = config.init(device);
+        Ok(TextEncoder { tokenizer, model, config, device: device.clone() })
+    }
+
+    fn config_and_tokenizer(
+        config_json: (&str, &[u8]),
+        tokenizer_json: (&str, &[u8]),
+    ) -> Result<(BertConfig, Tokenizer)> {
         let config = BertConfig::from_json(config_json.1, config_json.0)?;
         let tokenizer = Tokenizer::from_json(tokenizer_json.1, tokenizer_json.0)?
             .with_max_len(DEFAULT_MAX_LEN.min(config.max_position_embeddings))?;
@@ -95,8 +118,7 @@ impl TextEncoder {
                 ),
             ));
         }
-        let model = BertModel::from_safetensors(&config, safetensors.1, safetensors.0, device)?;
-        Ok(TextEncoder { tokenizer, model, config, device: device.clone() })
+        Ok((config, tokenizer))
     }
 
     /// Changes the truncation length (tokens in all, at most max_position_embeddings).

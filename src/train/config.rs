@@ -33,6 +33,9 @@ pub struct ModelShape {
     /// Append the hand goal (handle centre) to the static shape condition (giraf, chois).
     #[serde(default)]
     pub hand_goal: bool,
+    /// `binomial3`: x̂0 through a fixed temporal stencil (`model::output_smoothing`).
+    #[serde(default, skip_serializing_if = "crate::model::config::OutputSmoothing::is_none")]
+    pub output_smoothing: crate::model::config::OutputSmoothing,
 }
 
 impl Default for ModelShape {
@@ -52,6 +55,7 @@ impl Default for ModelShape {
             locomotion_embedding: Default::default(),
             conditioning: Default::default(),
             hand_goal: false,
+            output_smoothing: Default::default(),
         }
     }
 }
@@ -88,6 +92,7 @@ impl ModelShape {
             locomotion_embedding: self.locomotion_embedding,
             conditioning: self.conditioning,
             hand_goal: self.hand_goal,
+            output_smoothing: self.output_smoothing,
         };
         c.validate()?;
         Ok(c)

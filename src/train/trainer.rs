@@ -365,7 +365,10 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         }
     } else if let Some(dir) = &init_dir {
         let bundle = ModelBundle::load_dir(dir, &base_device)?;
+        // The output smoothing is no weight: a bundle trained without it can go on with it.
         let same = |a: &DenoiserConfig| {
+            let a =
+                DenoiserConfig { output_smoothing: denoiser_config.output_smoothing, ..a.clone() };
             serde_json::to_value(a).ok() == serde_json::to_value(&denoiser_config).ok()
         };
         // The one change of network init_from allows: switching the hand goal on, which only
@@ -394,6 +397,9 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             } else {
                 bundle.denoiser
             });
+            if let Some(e) = ema.as_mut() {
+                e.output_smoothing = denoiser_config.output_smoothing;
+            }
         }
         use sha2::Digest;
         let digest = sha2::Sha256::digest(read_file(dir.join(WEIGHTS_FILE))?);
@@ -566,6 +572,7 @@ mod tests {
                 locomotion_embedding: Default::default(),
                 conditioning: Default::default(),
                 hand_goal: false,
+                output_smoothing: Default::default(),
             },
             diffusion: crate::diffusion::DiffusionConfig {
                 train_steps: 100,

@@ -25,6 +25,27 @@ pub struct GirafModel {
 /// Prompt embeddings kept by [`GirafModel`].
 const EMBEDDING_CACHE: usize = 16;
 
+thread_local! {
+    /// This instance's WebGPU device for burn. burn's wgpu runtime can be set up once per
+    /// instance, so every model made here shares it: the warm-up's, the real one, and one
+    /// loaded again after a switch to the CPU and back. Sharing it is also what makes the
+    /// warm-up work: compiled pipelines and autotune results live with the device.
+    static WEBGPU_DEVICE: std::cell::RefCell<Option<burn::tensor::Device>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+async fn webgpu_device() -> Result<burn::tensor::Device, JsError> {
+    if let Some(d) = WEBGPU_DEVICE.with(|d| d.borrow().clone()) {
+        return Ok(d);
+    }
+    let d = burn::tensor::Device::wgpu_options()
+        .init_async()
+        .await
+        .map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?;
+    WEBGPU_DEVICE.with(|slot| *slot.borrow_mut() = Some(d.clone()));
+    Ok(d)
+}
+
 /// The message of a generation the page stopped (its Stop button; a newer Generate).
 pub const STOPPED: &str = "stopped";
 
@@ -78,10 +99,7 @@ impl GirafModel {
         backend: String,
     ) -> Result<GirafModel, JsError> {
         let device = match backend.as_str() {
-            "webgpu" => burn::tensor::Device::wgpu_options()
-                .init_async()
-                .await
-                .map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?,
+            "webgpu" => webgpu_device().await?,
             "cpu" => burn::tensor::Device::flex(),
             other => {
                 return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu")))
@@ -94,6 +112,59 @@ impl GirafModel {
             &device,
         )
         .map_err(js_err)?;
+        Self::with_text(
+            model_config,
+            model_stats,
+            model_weights,
+            start_pose,
+            body_glb,
+            device,
+            text,
+        )
+    }
+
+    /// The model for the page's warm-up: [`GirafModel::new`] on WebGPU with an untrained MiniLM
+    /// of the shipped architecture (`TextEncoder::untrained`), so that one short generation with
+    /// it compiles and tunes every kernel a real Generate runs while the page idles, and only
+    /// the small files are fetched (MiniLM's weights are 24.2 of the first Generate's 28.6 MB).
+    /// What it generates means nothing; the page throws it away.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn for_warm_up(
+        model_config: &[u8],
+        model_stats: &[u8],
+        model_weights: Vec<u8>,
+        start_pose: &[u8],
+        text_config: &[u8],
+        text_tokenizer: &[u8],
+        body_glb: &[u8],
+    ) -> Result<GirafModel, JsError> {
+        let device = webgpu_device().await?;
+        let text = crate::text::TextEncoder::untrained(
+            ("minilm/config.json", text_config),
+            ("minilm/tokenizer.json", text_tokenizer),
+            &device,
+        )
+        .map_err(js_err)?;
+        Self::with_text(
+            model_config,
+            model_stats,
+            model_weights,
+            start_pose,
+            body_glb,
+            device,
+            text,
+        )
+    }
+
+    fn with_text(
+        model_config: &[u8],
+        model_stats: &[u8],
+        model_weights: Vec<u8>,
+        start_pose: &[u8],
+        body_glb: &[u8],
+        device: burn::tensor::Device,
+        text: crate::text::TextEncoder,
+    ) -> Result<GirafModel, JsError> {
         let bundle = crate::model::ModelBundle::from_bytes(
             model_config,
             model_stats,

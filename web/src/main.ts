@@ -764,7 +764,7 @@ async function main(): Promise<void> {
       if (!reader) throw new Error('the body (assets/body.glb) did not load: nothing to generate with');
       if (modelLoaded !== modelBackend) {
         status.generation = 'loading-model';
-        setProgress(0, 'loading the model and the text encoder…');
+        setProgress(0, status.warmUp === 'running' ? 'preparing the GPU kernels, then loading the model…' : 'loading the model and the text encoder…');
       }
       models.onLoadProgress = (p) => {
         status.modelBytes = p.loaded;
@@ -889,6 +889,22 @@ async function main(): Promise<void> {
     if (shared.state !== undefined) stateSlider.value = String(shared.state);
     dnoBox.checked = !!shared.dno;
     void generate();
+  } else if (modelBackend === 'webgpu' && new URLSearchParams(location.search).get('warmup') !== '0') {
+    // The first Generate on a GPU would otherwise spend its first seconds compiling shaders and
+    // tuning kernels. The worker does that now, with a one-step generation on an untrained
+    // MiniLM (its 24 MB of weights stay unfetched until Generate), while the person types.
+    models ??= new ModelClient(wasmModule);
+    status.modelInWorker = true;
+    status.warmUp = 'running';
+    models.onWarmedUp = (ms, error) => {
+      status.warmUp = error ? 'failed' : 'done';
+      status.warmUpMs = ms;
+      status.warmUpError = error;
+      if (error) warn(`warm-up failed (the first Generate compiles the GPU kernels itself): ${error}`);
+    };
+    const base = new URL('.', location.href).href.replace(/\/$/, '');
+    const warm = { ...readRequest(), prompt: 'a person opens the door', steps: 1, windows: 1, dno: undefined };
+    void models.warmUp(JSON.stringify(warm), base);
   }
 }
 

@@ -67,19 +67,22 @@ async function openCache(): Promise<Cache | null> {
 /** "webgpu", or "cpu" (burn's flex device inside the wasm) where the browser has no WebGPU. */
 export type ModelBackend = 'webgpu' | 'cpu';
 
-export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void, backend: ModelBackend = 'webgpu'): Promise<GirafModel> {
+type ModelFile = (typeof FILES)[number];
+
+/** A reader of the model files `files` (checked against the manifest, through the cache). */
+async function modelFiles(base: string, files: readonly ModelFile[], onProgress?: (p: LoadProgress) => void) {
   const manifestRes = await fetch(`${base}/models/manifest.json`, { cache: 'no-cache' });
   if (!manifestRes.ok) throw new Error(`${base}/models/manifest.json: HTTP ${manifestRes.status} (rebuild the page)`);
   const manifest = (await manifestRes.json()) as Manifest;
   const cache = await openCache();
-  const progress: LoadProgress = { loaded: 0, total: 0, cached: 0, files: FILES.length };
-  for (const f of FILES) {
+  const progress: LoadProgress = { loaded: 0, total: 0, cached: 0, files: files.length };
+  for (const f of files) {
     const m = manifest.files[f];
     if (!m) throw new Error(`models/manifest.json does not list ${f}`);
     progress.total += m.size;
   }
   const report = (): void => onProgress?.({ ...progress });
-  const one = async (f: (typeof FILES)[number]): Promise<Uint8Array> => {
+  const one = async (f: ModelFile): Promise<Uint8Array> => {
     const m = manifest.files[f]!;
     const url = `${base}/${f}`;
     const key = `${new URL(url, location.href).href}?sha256=${m.sha256}`;
@@ -112,9 +115,24 @@ export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadPro
     }
     return b;
   };
+  return { one, report, progress };
+}
+
+export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void, backend: ModelBackend = 'webgpu'): Promise<GirafModel> {
+  const { one } = await modelFiles(base, FILES, onProgress);
   const files = await Promise.all(FILES.map(one));
   const [config, stats, weights, start, tConfig, tTok, tWeights, body] = files;
   return wasm.GirafModel.new(config!, stats!, weights!, start!, tConfig!, tTok!, tWeights!, body!, backend);
+}
+
+/** The files of the warm-up's model: all but MiniLM's weights (`GirafModel.for_warm_up`). They
+ * go into the cache like any, so the real model then reads them from disk. */
+const WARM_UP_FILES = FILES.filter((f) => f !== 'models/minilm/model.safetensors');
+
+export async function loadWarmUpModel(wasm: Wasm, base = '.'): Promise<GirafModel> {
+  const { one } = await modelFiles(base, WARM_UP_FILES);
+  const [config, stats, weights, start, tConfig, tTok, body] = await Promise.all(WARM_UP_FILES.map(one));
+  return wasm.GirafModel.for_warm_up(config!, stats!, weights!, start!, tConfig!, tTok!, body!);
 }
 
 declare global {

@@ -17,6 +17,8 @@ export class ModelClient {
   private nextId = 1;
   /** Called with model-file loading progress (the first generation on a backend). */
   onLoadProgress: ((p: LoadProgress) => void) | null = null;
+  /** Called when a warm-up ([`warmUp`]) ends. */
+  onWarmedUp: ((ms: number, error: string | null) => void) | null = null;
 
   /** `module`: the page's compiled wasm, which the worker instantiates too. */
   constructor(module: WebAssembly.Module) {
@@ -53,6 +55,9 @@ export class ModelClient {
           this.pending.get(m.id)?.reject(new Error(m.message));
           this.pending.delete(m.id);
           return;
+        case 'warmed-up':
+          this.onWarmedUp?.(m.ms, m.error);
+          return;
       }
     };
     this.worker.onerror = (e: ErrorEvent): void => {
@@ -78,6 +83,13 @@ export class ModelClient {
     // The upload is copied, not transferred: the page keeps it for the viewer and the reader.
     this.post({ type: 'generate', id, base, backend, request, upload: upload ? { bytes: upload.bytes.slice(), file: upload.file } : null });
     return { id, clip };
+  }
+
+  /** Compiles the WebGPU kernels in the worker while the page idles (WebGPU only). A Generate
+   * posted meanwhile waits behind it in the worker, and finds the kernels ready. */
+  async warmUp(request: string, base: string): Promise<void> {
+    await this.ready;
+    this.post({ type: 'warm-up', base, request });
   }
 
   /** Ends generation `id` after the step in flight. */

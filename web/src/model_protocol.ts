@@ -10,7 +10,10 @@ export type ToWorker =
   /** End generation `id` after the step in flight. */
   | { type: 'stop'; id: number }
   /** Free the model (a backend change): the next generation loads it again. */
-  | { type: 'drop' };
+  | { type: 'drop' }
+  /** Compile and tune the WebGPU kernels before the first Generate: a one-step generation of
+   * `request` with an untrained MiniLM (its weights are not fetched), thrown away after. */
+  | { type: 'warm-up'; base: string; request: string };
 
 export type FromWorker =
   | { type: 'ready' }
@@ -21,4 +24,7 @@ export type FromWorker =
   /** Generation `id` finished: its clip's transfer bytes. */
   | { type: 'done'; id: number; clip: Uint8Array }
   /** Generation `id` failed, or was stopped (message "stopped"). */
-  | { type: 'error'; id: number; message: string };
+  | { type: 'error'; id: number; message: string }
+  /** The warm-up ended: how long it took, or why it failed (the first Generate then compiles
+   * the kernels itself, as without a warm-up). */
+  | { type: 'warmed-up'; ms: number; error: string | null };

@@ -84,6 +84,11 @@ export interface GirafStatus {
   generationSpan: [number, number] | null;
   /** Whether the model runs in a Web Worker (false: not started yet). */
   modelInWorker: boolean;
+  /** The WebGPU warm-up before the first Generate: "off" (the CPU path, a share link that
+   * generates at once, or `?warmup=0`), "running", "done" or "failed"; its time and error. */
+  warmUp: string;
+  warmUpMs: number | null;
+  warmUpError: string | null;
 }
 
 declare global {
@@ -140,6 +145,9 @@ export const status: GirafStatus = {
   longTasks: [],
   generationSpan: null,
   modelInWorker: false,
+  warmUp: 'off',
+  warmUpMs: null,
+  warmUpError: null,
 };
 
 window.__giraf = status;

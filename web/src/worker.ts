@@ -4,7 +4,7 @@
 // finished clip crosses as bytes (`GeneratedClip::to_transfer`, read back by `ClipReader`).
 import init, * as giraf from '../pkg/giraf.js';
 import type { GirafModel } from '../pkg/giraf.js';
-import { loadModel, type LoadProgress, type ModelBackend } from './model';
+import { loadModel, loadWarmUpModel, type LoadProgress, type ModelBackend } from './model';
 import type { ToWorker, FromWorker } from './model_protocol';
 
 const scope = self as unknown as {
@@ -92,6 +92,26 @@ async function handle(m: ToWorker): Promise<void> {
           modelBackend = null;
         }
         post({ type: 'error', id, message });
+      }
+      return;
+    }
+    case 'warm-up': {
+      // Only worth it before the first WebGPU model exists: after that its kernels are built.
+      if (model && modelBackend === 'webgpu') {
+        post({ type: 'warmed-up', ms: 0, error: null });
+        return;
+      }
+      const t0 = performance.now();
+      let warm: GirafModel | null = null;
+      try {
+        warm = await loadWarmUpModel(await wasm!, m.base);
+        const clip = await warm.generate(m.request, () => true);
+        clip.free();
+        post({ type: 'warmed-up', ms: performance.now() - t0, error: null });
+      } catch (e) {
+        post({ type: 'warmed-up', ms: performance.now() - t0, error: describe(e) });
+      } finally {
+        warm?.free();
       }
       return;
     }

@@ -44,7 +44,9 @@ test('MiniLM and the denoiser on WebGPU match the native references', { timeout:
   const page = context.pages()[0] ?? (await context.newPage());
   page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
   page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));
-  await page.goto(`${url}?model=webgpu`, { waitUntil: 'load' });
+  // No warm-up: this test loads its own model on the main thread, and a worker warming up
+  // beside it would only share the cores.
+  await page.goto(`${url}?model=webgpu&warmup=0`, { waitUntil: 'load' });
   await page.waitForFunction(() => typeof window.__girafLoadModel === 'function' || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
 
   // Eight of the fixture's sentences, the short ones (SwiftShader runs MiniLM at seconds per
