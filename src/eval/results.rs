@@ -241,6 +241,19 @@ fn paired_table(r: &ResultsReport, reference: &str) -> String {
     s
 }
 
+/// The share of the part's travel that happened with no hand within 5 cm of it, averaged over
+/// the seen-category samples whose part moved (`SuccessReport::unheld_travel_fraction`); `None`
+/// when no part moved. The decoding's hand coupling makes it 0 by construction; the column
+/// shows that it holds on the whole test split, for every method.
+pub fn unheld_travel_share(scores: &[SampleScores]) -> Option<f32> {
+    let moved: Vec<f32> = scores
+        .iter()
+        .filter(|s| !s.held_out && s.success.moved_fraction > 0.0)
+        .map(|s| s.success.unheld_travel_fraction)
+        .collect();
+    (!moved.is_empty()).then(|| mean(moved.into_iter()))
+}
+
 /// docs/results.md. `reference`: the method (or comma-separated methods) the paired differences
 /// are taken against (default: the first method).
 pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
@@ -289,7 +302,7 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
             f(m.contact_accuracy, 3)
         ));
     }
-    s.push_str("\n## Table 2 — physical plausibility and text–motion agreement\n\n| method | penetration (cm) ↓ | penetration frequency ↓ | jitter (m/s²) ↓ | R-precision top-1 / 2 / 3 ↑ | MM distance ↓ | FID ↓ | diversity → | success ↑ | s per sample |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("\n## Table 2 — physical plausibility and text–motion agreement\n\n| method | penetration (cm) ↓ | penetration frequency ↓ | jitter (m/s²) ↓ | R-precision top-1 / 2 / 3 ↑ | MM distance ↓ | FID ↓ | diversity → | success ↑ | part travel with no hand near ↓ | s per sample |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for m in &rows {
         let (rp, mm, fid, div) = match &m.retrieval {
             Some(x) => (
@@ -300,8 +313,16 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
             ),
             None => ("–".into(), "–".into(), "–".into(), "–".into()),
         };
+        let unheld = r
+            .samples
+            .iter()
+            .find(|(name, _)| {
+                *name == m.method || (std::ptr::eq(*m, &r.ground_truth) && name == "recorded")
+            })
+            .and_then(|(_, scores)| unheld_travel_share(scores))
+            .map_or("–".into(), |u| format!("{:.1}%", u * 100.0));
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {rp} | {mm} | {fid} | {div} | {} | {:.1} |\n",
+            "| {} | {} | {} | {} | {rp} | {mm} | {fid} | {div} | {} | {unheld} | {:.1} |\n",
             m.method,
             f(m.penetration_cm, 2),
             f(m.penetration_frequency, 3),
@@ -511,6 +532,26 @@ mod tests {
 
     /// results.json reads back (NaN written as null comes back NaN) and renders the same
     /// results.md, with the paired table against the first method.
+    #[test]
+    fn unheld_travel_share_averages_the_seen_samples_whose_part_moved() {
+        let c = ContactCounts::default();
+        let with = |held_out: bool, moved: f32, unheld: f32| {
+            let mut s = sample("drawer", held_out, 1.0, c, HandUse::Left, [true, false], true);
+            s.success.moved_fraction = moved;
+            s.success.unheld_travel_fraction = unheld;
+            s
+        };
+        // The still part (moved 0) and the held-out closet do not count.
+        let scores = [
+            with(false, 0.5, 0.2),
+            with(false, 0.8, 0.0),
+            with(false, 0.0, 0.0),
+            with(true, 0.5, 1.0),
+        ];
+        assert!((unheld_travel_share(&scores).unwrap() - 0.1).abs() < 1e-6);
+        assert_eq!(unheld_travel_share(&scores[2..3]), None);
+    }
+
     #[test]
     fn report_round_trips_through_json() {
         let c = ContactCounts {

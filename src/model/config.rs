@@ -248,6 +248,20 @@ pub fn farthest_point_subset(points: &[glam::Vec3], m: usize) -> Vec<usize> {
 mod tests {
     use super::*;
 
+    /// Bundles saved before the output smoothing existed have no such field: they must read as
+    /// `none`, and a `none` config must save exactly as they did (their hashes stay valid).
+    #[test]
+    fn output_smoothing_is_absent_when_none_and_round_trips_otherwise() {
+        let c = DenoiserConfig::paper(64, 0, vec![0, 5, 9]);
+        let j = serde_json::to_value(&c).unwrap();
+        assert!(j.get("output_smoothing").is_none(), "{j}");
+        assert_eq!(serde_json::from_value::<DenoiserConfig>(j).unwrap(), c);
+        let smooth = DenoiserConfig { output_smoothing: OutputSmoothing::Binomial3, ..c };
+        let j = serde_json::to_value(&smooth).unwrap();
+        assert_eq!(j["output_smoothing"], "binomial3");
+        assert_eq!(serde_json::from_value::<DenoiserConfig>(j).unwrap(), smooth);
+    }
+
     #[test]
     fn unknown_fields_and_bad_values_are_errors() {
         let c = DenoiserConfig::paper(64, 0, vec![0, 5, 9]);

@@ -64,6 +64,8 @@ pub struct Denoiser {
     /// its weights.
     #[module(skip)]
     pub output_smoothing: super::output_smoothing::OutputSmoothing,
+    /// The pose channels `[0, pose_width)` (`MotionLayout::pose_channels`).
+    pub pose_width: usize,
 }
 
 impl DenoiserConfig {
@@ -114,6 +116,7 @@ impl DenoiserConfig {
             width: w,
             d_model: d,
             output_smoothing: self.output_smoothing,
+            pose_width: layout.pose_channels(),
         }
     }
 }
@@ -290,7 +293,7 @@ impl Denoiser {
         let anchor = (input.known * input.known_mask.expand([b, t, w])).sum_dim(1)
             / known_frames.expand([b, 1, w]);
         let per_frame = self.head.forward(self.norm_out.forward(h.narrow(1, c, t)));
-        self.output_smoothing.apply(per_frame) + anchor.expand([b, t, w])
+        self.output_smoothing.apply(per_frame, self.pose_width) + anchor.expand([b, t, w])
     }
 }
 

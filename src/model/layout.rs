@@ -119,6 +119,13 @@ impl MotionLayout {
         }
     }
 
+    /// Width of the pose: root translation, 6D rotations and effectors, the first channels.
+    pub fn pose_channels(&self) -> usize {
+        let end = self.group(Group::Effectors).end();
+        debug_assert_eq!(self.group(Group::RootTranslation).offset, 0);
+        end
+    }
+
     pub fn group(&self, g: Group) -> Channels {
         match g {
             Group::RootTranslation => self.root_translation,

@@ -19,6 +19,10 @@ pub enum OutputSmoothing {
     /// repeated past the window's ends. Its gain is cos²(π f / fps): 1 at rest, 0.83 at 2 Hz,
     /// 0.45 at 4 Hz, 0 at the Nyquist rate.
     Binomial3,
+    /// The same stencil on the pose channels only (root translation, 6D rotations, effectors:
+    /// the joints' motion), leaving the part's state, the flags and the per-frame BPS field
+    /// as each frame's token gives them.
+    PoseBinomial3,
 }
 
 impl OutputSmoothing {
@@ -26,11 +30,21 @@ impl OutputSmoothing {
         *self == OutputSmoothing::None
     }
 
-    /// Applies the stencil along the frame axis of `[B, T, W]` outputs.
-    pub fn apply(self, y: Tensor<3>) -> Tensor<3> {
+    /// Applies the stencil along the frame axis of `[B, T, W]` outputs whose first
+    /// `pose_channels` channels are the pose (`MotionLayout::pose_channels`).
+    pub fn apply(self, y: Tensor<3>, pose_channels: usize) -> Tensor<3> {
         match self {
             OutputSmoothing::None => y,
             OutputSmoothing::Binomial3 => binomial3_over_frames(y),
+            OutputSmoothing::PoseBinomial3 => {
+                let w = y.dims()[2];
+                let pose = binomial3_over_frames(y.clone().narrow(2, 0, pose_channels));
+                if pose_channels == w {
+                    pose
+                } else {
+                    Tensor::cat(vec![pose, y.narrow(2, pose_channels, w - pose_channels)], 2)
+                }
+            }
         }
     }
 }
@@ -61,7 +75,8 @@ mod tests {
         let (b, t, w) = (2, 7, 3);
         let y = Tensor::<3>::random([b, t, w], Distribution::Normal(0.0, 1.0), &device);
         let v = values(y.clone());
-        let got = values(OutputSmoothing::Binomial3.apply(y));
+        let got = values(OutputSmoothing::Binomial3.apply(y.clone(), w));
+        let pose_only = values(OutputSmoothing::PoseBinomial3.apply(y, 2));
         let at = |bi: usize, ti: isize, wi: usize| {
             let ti = ti.clamp(0, t as isize - 1) as usize;
             v[(bi * t + ti) * w + wi]
@@ -73,6 +88,9 @@ mod tests {
                         (at(bi, ti - 1, wi) + 2.0 * at(bi, ti, wi) + at(bi, ti + 1, wi)) / 4.0;
                     let g = got[(bi * t + ti as usize) * w + wi];
                     assert!((g - want).abs() < 1e-6, "b {bi} t {ti} w {wi}: {g} vs {want}");
+                    let p = pose_only[(bi * t + ti as usize) * w + wi];
+                    let raw = at(bi, ti, wi);
+                    assert!((p - if wi < 2 { want } else { raw }).abs() < 1e-6);
                 }
             }
         }
@@ -91,14 +109,14 @@ mod tests {
             })
             .collect();
         let y = Tensor::<3>::from_data(TensorData::new(rows, [1, t, 3]), &device);
-        let got = values(OutputSmoothing::Binomial3.apply(y));
+        let got = values(OutputSmoothing::Binomial3.apply(y, 3));
         for i in 1..t - 1 {
             assert!(got[i * 3].abs() < 1e-6, "alternation at {i}: {}", got[i * 3]);
             assert!((got[i * 3 + 1] - 3.5).abs() < 1e-6);
             assert!((got[i * 3 + 2] - 0.25 * i as f32).abs() < 1e-6);
         }
         assert_eq!(
-            values(OutputSmoothing::None.apply(Tensor::<3>::ones([1, 1, 2], &device))),
+            values(OutputSmoothing::None.apply(Tensor::<3>::ones([1, 1, 2], &device), 2)),
             [1.0; 2]
         );
     }
