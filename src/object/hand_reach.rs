@@ -8,7 +8,9 @@
 //!
 //! Decoding therefore closes that last gap with the arm: on frames where the part is meant to
 //! move (its intended state is ahead of where the part is) and one hand's finger pad is within
-//! [`CAPTURE_RADIUS_M`] of the part, a two-bone IK on shoulder and elbow puts the pad on it —
+//! [`CAPTURE_RADIUS_M`] of the part — where it is, or where the model means it to be (a hand
+//! that follows the generated door as it swings is holding it, as far as the model is
+//! concerned) — a two-bone IK on shoulder and elbow puts the pad on it —
 //! on the handle to pull it open, on the nearest point of its surface to push it shut — eased
 //! in and out over [`RAMP_FRAMES`]; the part then follows its intended trajectory through the
 //! coupling, because the hand now holds it. A hand further away than the capture
@@ -261,7 +263,11 @@ pub fn reach_and_couple(
             }
             _ => None,
         };
-        if holding.is_none() && pending && nearest_on_part(pad, state).1 <= CAPTURE_RADIUS_M {
+        // The pad is measured against the part where it is and where the model means it to
+        // be: a hand that follows the generated part as it swings away (the model's own hold)
+        // can be a door's width from the part the coupling has kept shut.
+        let near_part = nearest_on_part(pad, state).1.min(nearest_on_part(pad, intended[f]).1);
+        if holding.is_none() && pending && near_part <= CAPTURE_RADIUS_M {
             holding = Some(spot_for(pad, state, ahead));
             in_reach = true;
         }
@@ -592,5 +598,65 @@ mod tests {
         let (_, r) = reach_and_couple(sk, &obj, &mut poses, &still, false).unwrap();
         assert_eq!(r.frames, 0);
         assert_eq!(poses, short.poses);
+    }
+
+    /// The eval's other near miss: the generated hand follows the generated door as it swings
+    /// open, but the coupling kept the door shut (no hand was within 5 cm of it shut), so the
+    /// hand is a door's swing away from the real part. A recorded opening whose person stands
+    /// half a metre back until the door is a third open, then holds the moving handle as
+    /// recorded: no pad comes within the capture radius of the shut door, yet the hand takes
+    /// hold (it is on the part where the model means it to be) and the door opens, held.
+    #[test]
+    fn a_hand_on_the_part_where_the_model_means_it_takes_hold() {
+        let rig = test_rig();
+        let sk = &rig.skeleton;
+        let limits = crate::data::limits::JointLimits::new(&rig);
+        let mut tried = Vec::new();
+        let mut cases = 0;
+        for seed in 0..60 {
+            let (seq, obj) =
+                sample_interaction(&rig, &limits, "t".into(), seed, Split::Train).unwrap();
+            let part = obj.primary();
+            if seq.action != crate::data::sequence::Action::Open
+                || part.joint.kind != crate::object::JointKind::Revolute
+                || part.handle_center().is_none()
+            {
+                continue;
+            }
+            let measure = HandPartDistance::new(sk, &obj).unwrap();
+            let (lo, hi) = part.joint.limits;
+            let st = &seq.object_states;
+            let travel =
+                |s: &[f32]| (s.iter().copied().fold(f32::MIN, f32::max) - s[0]) / (hi - lo);
+            let Some(g) = st.iter().position(|&v| v > st[0] + 0.33 * (hi - lo)) else { continue };
+            let front = obj.world_from_base().transform_vector3(Vec3::Z).normalize();
+            let mut poses = seq.poses.clone();
+            for p in &mut poses[..g] {
+                p.root_translation += front * 0.5;
+            }
+            // The case only counts where nothing comes near the shut door and the recorded
+            // hand is on the moving one.
+            let nearest_shut =
+                poses.iter().map(|p| measure.distance(p, st[0])).fold(f32::INFINITY, f32::min);
+            let held_recorded = measure.distance(&poses[g], st[g]);
+            tried.push((obj.name.clone(), nearest_shut, held_recorded));
+            if nearest_shut <= CAPTURE_RADIUS_M + 0.02 || held_recorded > HOLD_DISTANCE_M {
+                continue;
+            }
+            cases += 1;
+            let coupled = crate::object::hand_coupling::couple_states(&measure, &poses, st);
+            assert!(travel(&coupled) < 0.05, "{}: the coupling alone opened it", obj.name);
+            let mut reached = poses.clone();
+            let (states, report) = reach_and_couple(sk, &obj, &mut reached, st, true).unwrap();
+            assert!(report.frames > 0 && report.hand.is_some(), "{}: {report:?}", obj.name);
+            assert!(travel(&states) > 0.25, "{}: opened {}", obj.name, travel(&states));
+            let unheld =
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states);
+            assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
+            if cases >= 2 {
+                break;
+            }
+        }
+        assert!(cases >= 1, "no opening kept its hand off the shut door: {tried:?}");
     }
 }
