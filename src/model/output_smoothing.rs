@@ -23,6 +23,14 @@ pub enum OutputSmoothing {
     /// the joints' motion), leaving the part's state, the flags and the per-frame BPS field
     /// as each frame's token gives them.
     PoseBinomial3,
+    /// A third of the way between none and [`OutputSmoothing::Binomial3`]: x̂0[t] = (y[t−1] +
+    /// 4·y[t] + y[t+1]) / 6, gain (2 + cos(2π f / fps)) / 3: 1 at rest, 0.92 at 2 Hz, 0.70 at
+    /// 4 Hz, 1/3 at the Nyquist rate. For weights trained without a stencil, it takes the
+    /// Nyquist band down without moving the DDIM trajectory as far as the full stencil does.
+    LightBinomial3,
+    /// A third of the stencil: x̂0[t] = (y[t−1] + 10·y[t] + y[t+1]) / 12, 2/3 at the Nyquist
+    /// rate (0.96 at 2 Hz, 0.85 at 4 Hz).
+    FaintBinomial3,
 }
 
 impl OutputSmoothing {
@@ -36,6 +44,8 @@ impl OutputSmoothing {
         match self {
             OutputSmoothing::None => y,
             OutputSmoothing::Binomial3 => binomial3_over_frames(y),
+            OutputSmoothing::LightBinomial3 => partial_binomial3_over_frames(y, 2.0 / 3.0),
+            OutputSmoothing::FaintBinomial3 => partial_binomial3_over_frames(y, 1.0 / 3.0),
             OutputSmoothing::PoseBinomial3 => {
                 let w = y.dims()[2];
                 let pose = binomial3_over_frames(y.clone().narrow(2, 0, pose_channels));
@@ -47,6 +57,12 @@ impl OutputSmoothing {
             }
         }
     }
+}
+
+/// `share` of the way from the outputs to the full stencil: (y[t−1] + 2y[t] + y[t+1]) / 4 ·
+/// share + y[t] · (1 − share); its Nyquist gain is 1 − share.
+fn partial_binomial3_over_frames(y: Tensor<3>, share: f32) -> Tensor<3> {
+    binomial3_over_frames(y.clone()) * share + y * (1.0 - share)
 }
 
 fn binomial3_over_frames(y: Tensor<3>) -> Tensor<3> {
@@ -76,7 +92,9 @@ mod tests {
         let y = Tensor::<3>::random([b, t, w], Distribution::Normal(0.0, 1.0), &device);
         let v = values(y.clone());
         let got = values(OutputSmoothing::Binomial3.apply(y.clone(), w));
-        let pose_only = values(OutputSmoothing::PoseBinomial3.apply(y, 2));
+        let pose_only = values(OutputSmoothing::PoseBinomial3.apply(y.clone(), 2));
+        let light = values(OutputSmoothing::LightBinomial3.apply(y.clone(), w));
+        let faint = values(OutputSmoothing::FaintBinomial3.apply(y, w));
         let at = |bi: usize, ti: isize, wi: usize| {
             let ti = ti.clamp(0, t as isize - 1) as usize;
             v[(bi * t + ti) * w + wi]
@@ -91,6 +109,14 @@ mod tests {
                     let p = pose_only[(bi * t + ti as usize) * w + wi];
                     let raw = at(bi, ti, wi);
                     assert!((p - if wi < 2 { want } else { raw }).abs() < 1e-6);
+                    let light_want =
+                        (at(bi, ti - 1, wi) + 4.0 * at(bi, ti, wi) + at(bi, ti + 1, wi)) / 6.0;
+                    let l = light[(bi * t + ti as usize) * w + wi];
+                    assert!((l - light_want).abs() < 1e-5, "light: {l} vs {light_want}");
+                    let faint_want =
+                        (at(bi, ti - 1, wi) + 10.0 * at(bi, ti, wi) + at(bi, ti + 1, wi)) / 12.0;
+                    let f = faint[(bi * t + ti as usize) * w + wi];
+                    assert!((f - faint_want).abs() < 1e-5, "faint: {f} vs {faint_want}");
                 }
             }
         }
