@@ -62,7 +62,10 @@ test('prompt → Generate → progress → timeline → export → share link', 
   watch(page);
   const offences = await guardOrigin(page, url);
   // The model on WebGPU even on SwiftShader (where "auto" would pick the faster CPU path).
-  await page.goto(`${url}?model=webgpu`, { waitUntil: 'load' });
+  // `warmup=0`: this test counts what a fresh profile's first Generate downloads and finds in
+  // the Cache API; the warm-up would have fetched all but MiniLM's weights before it (its own
+  // test, warmup.test.mjs, covers that path).
+  await page.goto(`${url}?model=webgpu&warmup=0`, { waitUntil: 'load' });
   await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 250 });
   assert.equal((await state(page)).error, null);
   assert.equal((await state(page)).backend, 'webgpu+webgpu');

@@ -43,7 +43,11 @@ test('the WebGPU kernels are compiled before the first Generate, without fetchin
       let s = await state();
       assert.equal(s.error, null);
       if (warm) {
-        assert.equal(s.warmUp, 'running', 'a WebGPU page starts warming up on its own');
+        // `ready` is the first rendered frame, which can come before the page has loaded its
+        // object and started the warm-up: the page must start it on its own soon after.
+        await until(() => window.__giraf.warmUp !== 'off', null, 60_000);
+        s = await state();
+        assert.ok(['running', 'done'].includes(s.warmUp), `a WebGPU page starts warming up on its own: ${s.warmUp} ${s.warmUpError}`);
         await until(() => window.__giraf.warmUp !== 'running');
         s = await state();
         assert.equal(s.warmUp, 'done', `warm-up: ${s.warmUpError}`);

@@ -42,7 +42,9 @@ test('the model runs in a worker: no long main-thread task during Generate, on t
     const until = (fn, arg, timeout = 600_000) => page.waitForFunction(fn, arg, { timeout, polling: 100 });
     const ended = () => until(() => ['done', 'failed', 'stopped'].includes(window.__giraf.generation) || !!window.__giraf.error);
 
-    await page.goto(`${url}?model=${backend}`, { waitUntil: 'load' });
+    // `warmup=0`: the Generate's own main-thread budget, with nothing else in the worker
+    // (warmup.test.mjs runs the warm-up; a Generate pressed during it waits behind it).
+    await page.goto(`${url}?model=${backend}&warmup=0`, { waitUntil: 'load' });
     await until(() => window.__giraf?.ready || !!window.__giraf?.error, null, 180_000);
     assert.equal((await state()).error, null);
     assert.equal((await state()).backend.split('+')[1], backend);
