@@ -3,13 +3,14 @@
 // time to the first rendered frame, the first Generate (model load included), and the time per
 // DDIM step once the model is loaded, unguided and guided. Prints one JSON object.
 //
-//   node scripts/bench_page.mjs [--steps 10] [--windows 1] [--cpu] [--dist DIR]
+//   node scripts/bench_page.mjs [--steps 10] [--windows 1] [--cpu | --webgpu] [--dist DIR]
 //
 // --dist measures another build of the page (default web/dist), e.g. a copy of the previous one,
 // so two builds compare in one sitting.
 //
 // --cpu runs the model on the CPU inside the wasm (the page's `?model=cpu`; rendering stays on
-// WebGPU).
+// WebGPU). --webgpu keeps the model on WebGPU even on a software adapter (the page's
+// `?model=webgpu`); without either the page's "auto" picks, which is the CPU on SwiftShader.
 //
 // Not a test (it asserts nothing and takes minutes on SwiftShader); docs/perf.md quotes it.
 import { mkdtempSync, readFileSync, readdirSync, rmSync, statSync } from 'node:fs';
@@ -29,6 +30,7 @@ const opt = (name, fallback) => {
 const STEPS = opt('steps', 10);
 const WINDOWS = opt('windows', 1);
 const CPU = args.includes('--cpu');
+const WEBGPU = args.includes('--webgpu');
 const distArg = args.indexOf('--dist');
 const dist = distArg >= 0 ? args[distArg + 1] : fileURLToPath(new URL('../web/dist/', import.meta.url));
 
@@ -49,7 +51,7 @@ const median = (xs) => {
 };
 try {
   const page = context.pages()[0] ?? (await context.newPage());
-  await page.goto(CPU ? `${url}?model=cpu` : url, { waitUntil: 'load' });
+  await page.goto(CPU ? `${url}?model=cpu` : WEBGPU ? `${url}?model=webgpu` : url, { waitUntil: 'load' });
   await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 100 });
   const ready = await state(page);
   if (ready.error) throw new Error(ready.error);

@@ -105,6 +105,11 @@ function observeLongTasks(): void {
   }
 }
 
+/** The smallest module using a SIMD128 instruction (`i8x16.splat; i8x16.popcnt`, as in the
+ * wasm-feature-detect package): the page's wasm is built with `+simd128` (its CPU path runs
+ * 3× faster, docs/perf.md), so a browser that cannot validate this cannot compile the page. */
+const SIMD_PROBE = new Uint8Array([0, 97, 115, 109, 1, 0, 0, 0, 1, 5, 1, 96, 0, 1, 123, 3, 2, 1, 0, 10, 10, 1, 8, 0, 65, 0, 253, 15, 253, 98, 11]);
+
 /** The page's wasm, compiled (streaming where the server sends application/wasm). */
 async function compileWasm(url: URL): Promise<WebAssembly.Module> {
   const res = await fetch(url);
@@ -149,6 +154,13 @@ async function main(): Promise<void> {
 
   let wasm: typeof import('../pkg/giraf.js');
   let wasmModule: WebAssembly.Module;
+  if (!WebAssembly.validate(SIMD_PROBE)) {
+    fail(
+      'wasm-simd-unavailable: this browser\'s WebAssembly has no SIMD, which the page needs. ' +
+        'Use Chrome/Edge 91+, Firefox 89+ or Safari 16.4+ (on iOS, 16.4+).',
+    );
+    return;
+  }
   try {
     wasm = await import('../pkg/giraf.js');
     // Compiled here and instantiated twice: by the page and by the model worker, which gets

@@ -103,3 +103,31 @@ test('without WebGPU: a clear notice, WebGL2 rendering and the model on the CPU 
   assert.equal(s1.progress, 1);
   await page.screenshot({ path: join(artifacts, 'fallback-page.png') });
 });
+
+test('a browser whose WebAssembly has no SIMD gets a clear error before the wasm is fetched', { timeout: 120_000 }, async (t) => {
+  const { server, url } = await serveStatic(dist);
+  const profile = mkdtempSync(join(tmpdir(), 'giraf-nosimd-'));
+  let context;
+  t.after(async () => {
+    await context?.close().catch(() => {});
+    server.close();
+    rmSync(profile, { recursive: true, force: true });
+  });
+  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGL_ONLY, viewport: { width: 1100, height: 700 } });
+  // A validator without the SIMD opcode prefix (0xfd): what Safari before 16.4 does with it.
+  await context.addInitScript(() => {
+    const validate = WebAssembly.validate;
+    WebAssembly.validate = (bytes) => (new Uint8Array(bytes.buffer ?? bytes).includes(0xfd) ? false : validate(bytes));
+  });
+  const page = context.pages()[0] ?? (await context.newPage());
+  const wasmRequests = [];
+  page.on('request', (r) => {
+    if (r.url().endsWith('.wasm')) wasmRequests.push(r.url());
+  });
+  await page.goto(url, { waitUntil: 'load' });
+  await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 60_000, polling: 100 });
+  const s = await page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
+  assert.match(s.error ?? '', /^wasm-simd-unavailable: .*SIMD.*Safari 16\.4\+/);
+  assert.ok(await page.isVisible('#error'), 'the error is shown on the page');
+  assert.deepEqual(wasmRequests, [], 'the 18 MB wasm is not downloaded for nothing');
+});
