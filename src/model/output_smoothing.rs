@@ -60,19 +60,25 @@ impl OutputSmoothing {
 }
 
 /// `share` of the way from the outputs to the full stencil: (y[t−1] + 2y[t] + y[t+1]) / 4 ·
-/// share + y[t] · (1 − share); its Nyquist gain is 1 − share.
+/// share + y[t] · (1 − share), written as one stencil with neighbour weight share / 4; its
+/// Nyquist gain is 1 − share.
 fn partial_binomial3_over_frames(y: Tensor<3>, share: f32) -> Tensor<3> {
-    binomial3_over_frames(y.clone()) * share + y * (1.0 - share)
+    neighbour_weighted_over_frames(y, 0.25 * share)
 }
 
 fn binomial3_over_frames(y: Tensor<3>) -> Tensor<3> {
+    neighbour_weighted_over_frames(y, 0.25)
+}
+
+/// (y[t−1] + y[t+1]) · w + y[t] · (1 − 2w), the end frames repeated past the window.
+fn neighbour_weighted_over_frames(y: Tensor<3>, w: f32) -> Tensor<3> {
     let t = y.dims()[1];
     if t < 2 {
         return y;
     }
     let previous = Tensor::cat(vec![y.clone().narrow(1, 0, 1), y.clone().narrow(1, 0, t - 1)], 1);
     let next = Tensor::cat(vec![y.clone().narrow(1, 1, t - 1), y.clone().narrow(1, t - 1, 1)], 1);
-    (previous + next + y * 2.0) * 0.25
+    (previous + next) * w + y * (1.0 - 2.0 * w)
 }
 
 #[cfg(test)]

@@ -266,8 +266,13 @@ pub fn reach_and_couple(
         // The pad is measured against the part where it is and where the model means it to
         // be: a hand that follows the generated part as it swings away (the model's own hold)
         // can be a door's width from the part the coupling has kept shut.
-        let near_part = nearest_on_part(pad, state).1.min(nearest_on_part(pad, intended[f]).1);
-        if holding.is_none() && pending && near_part <= CAPTURE_RADIUS_M {
+        // Only on frames where a capture can happen: these two closest-point queries are most
+        // of the pass's cost.
+        let captures = holding.is_none() && pending && {
+            let meant = intended[f].clamp(lo, hi);
+            nearest_on_part(pad, state).1.min(nearest_on_part(pad, meant).1) <= CAPTURE_RADIUS_M
+        };
+        if captures {
             holding = Some(spot_for(pad, state, ahead));
             in_reach = true;
         }
