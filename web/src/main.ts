@@ -805,7 +805,15 @@ async function main(): Promise<void> {
       runningId = job.id;
       if (stopRequested) models.stop(job.id);
       const bytes = await job.clip;
+      const showMs: Record<string, number> = {};
+      let lapStart = performance.now();
+      const lap = (part: string): void => {
+        const now = performance.now();
+        showMs[part] = now - lapStart;
+        lapStart = now;
+      };
       const next = reader.read(bytes);
+      lap('read');
       setPlaying(false);
       clip?.free();
       clip = next;
@@ -823,17 +831,22 @@ async function main(): Promise<void> {
       status.clipHandDistances = Array.from(clip.hand_distances());
       status.clipStateFractions = Array.from(clip.state_fractions());
       status.clipHeatSpots = clip.heat_spots();
+      lap('arrays');
       chartData = { states: status.clipStateFractions, hands: status.clipHandDistances };
       charts.hidden = chartKey.hidden = status.clipStateFractions.length === 0;
       timeline.max = String(clip.frames() - 1);
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
       paintPhases(clip);
+      lap('ui');
       viewer.frame_clip(clip);
+      lap('frame_clip');
       const changed = status.inputsChangedSinceClip ? ' · the inputs changed while it was generating: Generate again to use them' : '';
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s${changed}`);
       status.generation = 'done';
       showFrame(0);
+      lap('first_frame');
+      status.clipShowMs = showMs;
       status.generationSpan = [pressed, performance.now()];
       // The clip plays as soon as it is ready, framed on the person and the part.
       status.autoplays += 1;

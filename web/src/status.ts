@@ -36,6 +36,9 @@ export interface GirafStatus {
   /** The request of the clip shown (JSON), and whether the inputs have changed since. */
   clipRequest: string | null;
   inputsChangedSinceClip: boolean;
+  /** Main-thread milliseconds between the clip's bytes arriving and its first frame drawn, by
+   * part (the worker test prints them: this is the one main-thread stretch of a Generate). */
+  clipShowMs: Record<string, number> | null;
   /** The last generation's error message, if it failed. */
   generationError: string | null;
   /** Model bytes loaded, and how many of its files came from the Cache API. */
@@ -115,6 +118,7 @@ export const status: GirafStatus = {
   clipFrame: 0,
   clipRoots: [],
   clipStates: [],
+  clipShowMs: null,
   generationError: null,
   generationsStarted: 0,
   generationsStopped: 0,

@@ -66,7 +66,7 @@ test('the model runs in a worker: no long main-thread task during Generate, on t
     const inside = s.longTasks.filter((l) => l.start + l.duration > from && l.start < to);
     const longest = Math.max(0, ...inside.map((l) => l.duration));
     const steps = s.progressLog.filter((p) => p.phase === 'sampling');
-    t.diagnostic(`${backend}: Generate ${(to - from).toFixed(0)} ms, ${steps.length} steps, longest main-thread task ${longest.toFixed(0)} ms (${inside.length} ≥ ${LONG_TASK_MS} ms; page load: ${s.longTasks.length - inside.length})`);
+    t.diagnostic(`${backend}: Generate ${(to - from).toFixed(0)} ms, ${steps.length} steps, longest main-thread task ${longest.toFixed(0)} ms (${inside.length} ≥ ${LONG_TASK_MS} ms; page load: ${s.longTasks.length - inside.length}); showing the clip took ${JSON.stringify(s.clipShowMs, (k, v) => (typeof v === 'number' ? Math.round(v * 10) / 10 : v))} ms`);
     // The WebGPU work per DDIM step, counted in the worker: queue submissions, and buffer
     // maps (readbacks), of which a step needs one, the progress report's.
     const per = steps.slice(1).map((p, i) => ({ submits: p.gpuSubmits - steps[i].gpuSubmits, maps: p.gpuMaps - steps[i].gpuMaps }));
