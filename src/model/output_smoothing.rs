@@ -23,7 +23,7 @@ pub enum OutputSmoothing {
     /// the joints' motion), leaving the part's state, the flags and the per-frame BPS field
     /// as each frame's token gives them.
     PoseBinomial3,
-    /// A third of the way between none and [`OutputSmoothing::Binomial3`]: x̂0[t] = (y[t−1] +
+    /// Two thirds of the way from none to [`OutputSmoothing::Binomial3`]: x̂0[t] = (y[t−1] +
     /// 4·y[t] + y[t+1]) / 6, gain (2 + cos(2π f / fps)) / 3: 1 at rest, 0.92 at 2 Hz, 0.70 at
     /// 4 Hz, 1/3 at the Nyquist rate. For weights trained without a stencil, it takes the
     /// Nyquist band down without moving the DDIM trajectory as far as the full stencil does.
@@ -59,15 +59,14 @@ impl OutputSmoothing {
     }
 }
 
-/// `share` of the way from the outputs to the full stencil: (y[t−1] + 2y[t] + y[t+1]) / 4 ·
-/// share + y[t] · (1 − share), written as one stencil with neighbour weight share / 4; its
-/// Nyquist gain is 1 − share.
+/// `share` of the way from the outputs to the full stencil (y[t−1] + 2y[t] + y[t+1]) / 4, i.e.
+/// one stencil with neighbour weight share / 4; its Nyquist gain is 1 − share.
 fn partial_binomial3_over_frames(y: Tensor<3>, share: f32) -> Tensor<3> {
     neighbour_weighted_over_frames(y, 0.25 * share)
 }
 
 fn binomial3_over_frames(y: Tensor<3>) -> Tensor<3> {
-    neighbour_weighted_over_frames(y, 0.25)
+    partial_binomial3_over_frames(y, 1.0)
 }
 
 /// (y[t−1] + y[t+1]) · w + y[t] · (1 − 2w), the end frames repeated past the window.

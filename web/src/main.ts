@@ -769,6 +769,7 @@ async function main(): Promise<void> {
     stopButton.disabled = false;
     try {
       if (r.object !== status.object) await loadObject(r.object);
+      lap('object');
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       viewer.set_part_state(r.state);
       models ??= new ModelClient(wasmModule);
@@ -819,6 +820,7 @@ async function main(): Promise<void> {
       clip = next;
       // The clip is shown in the scene it was made for, whatever was picked meanwhile.
       if (r.object !== status.object) await loadObject(r.object);
+      lap('object');
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       status.clipRequest = JSON.stringify(r);
       status.inputsChangedSinceClip = JSON.stringify(readRequest()) !== status.clipRequest;

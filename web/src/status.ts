@@ -36,8 +36,9 @@ export interface GirafStatus {
   /** The request of the clip shown (JSON), and whether the inputs have changed since. */
   clipRequest: string | null;
   inputsChangedSinceClip: boolean;
-  /** Main-thread milliseconds between the clip's bytes arriving and its first frame drawn, by
-   * part (the worker test prints them: this is the one main-thread stretch of a Generate). */
+  /** Milliseconds between the clip's bytes arriving and its first frame drawn, by part (the
+   * worker test prints them: this is the one main-thread stretch of a Generate). `object` is
+   * the reload of the clip's object where another was picked meanwhile (it awaits fetches). */
   clipShowMs: Record<string, number> | null;
   /** The last generation's error message, if it failed. */
   generationError: string | null;
