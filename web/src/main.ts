@@ -769,7 +769,6 @@ async function main(): Promise<void> {
     stopButton.disabled = false;
     try {
       if (r.object !== status.object) await loadObject(r.object);
-      lap('object');
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       viewer.set_part_state(r.state);
       models ??= new ModelClient(wasmModule);
