@@ -7,7 +7,10 @@
 . "$(dirname "${BASH_SOURCE[0]}")/setup.sh"
 cd "$GIRAF_ROOT"
 
-giraf_need_all
+giraf_require native_tests
+giraf_require browser_tests
+# The Rust tests read the wheels where this run keeps them (GIRAF_CACHE may point elsewhere).
+export GIRAF_MINILM_WHEEL="$GIRAF_MINILM_WHEEL"
 # The body-conversion test must not skip for want of the wheel (src/body/tests.rs).
 export GIRAF_REQUIRE_WHEEL=1
 # Mesa's Vulkan WSI complains on every instance without a runtime dir; give it a private one.
@@ -25,9 +28,9 @@ giraf_step "cargo test --doc" cargo test --doc
 giraf_step "clippy (native, all targets, warnings are errors)" cargo clippy --all-targets -- -D warnings
 # src/web and the browser-only paths compile for wasm32 only: lint them there too.
 giraf_step "clippy (wasm32 library, warnings are errors)" cargo clippy --target wasm32-unknown-unknown --lib -- -D warnings
-giraf_step "wasm build (release) + wasm-bindgen" giraf_build_wasm
+# The web build builds the wasm first (GIRAF_NEEDS[web] in setup.sh).
 giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings
 echo "==> node tests (glTF validator, headless Chromium + WebGPU)" >&2
 mkdir -p artifacts
-exec node --test --test-concurrency=1 web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs
+exec node --test --test-concurrency=1 web/tests/setup.test.mjs web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs web/tests/start.test.mjs

@@ -25,6 +25,15 @@ pub const CLIP_HEAT_MIN_WEIGHT: f32 = 0.5;
 pub const FOCUS_BODY_PAD: Vec3 = Vec3::new(0.5, 1.0, 0.5);
 /// Time constant (seconds) of the camera's smoothing: it follows the walk, not its sway.
 pub const FOCUS_SMOOTHING_S: f32 = 0.4;
+/// A hand effector this close to the part (metres) is in the close-up's box, so the close-up
+/// shows the hand arriving, not only the part.
+pub const CLOSEUP_HAND_RADIUS_M: f32 = 0.35;
+/// The clip's first contact: the first frame a hand comes this close to the part (metres), the
+/// coupling's hold distance.
+pub const FIRST_CONTACT_M: f32 = crate::object::hand_coupling::HOLD_DISTANCE_M;
+/// Seconds before the first contact over which the automatic camera eases from the overview to
+/// the close-up.
+pub const CLOSEUP_LEAD_S: f32 = 0.8;
 
 /// One clip's overview in the scene it was generated for. Serialisable: the page's model worker
 /// computes it and posts it with the clip (`generate::clip_transfer`).
@@ -39,6 +48,14 @@ pub struct ClipView {
     pub focus_targets: Vec<Vec3>,
     /// Per frame: the orbit distance that frames them (smoothed).
     pub focus_distances: Vec<f32>,
+    /// Per frame: the close-up's camera target and orbit distance, framing the moving part
+    /// and the hand effectors near it (smoothed).
+    pub closeup_targets: Vec<Vec3>,
+    pub closeup_distances: Vec<f32>,
+    /// The first frame a hand is within [`FIRST_CONTACT_M`] of the part, if any.
+    pub first_contact: Option<usize>,
+    /// Frames per second of the clip (the easing into the close-up is timed in seconds).
+    pub fps: f32,
     /// Contact spots in the primary part's own frame, with their weights in
     /// [`CLIP_HEAT_MIN_WEIGHT`], 1].
     heat_spots: Vec<(Vec3, f32)>,
@@ -73,15 +90,18 @@ impl ClipView {
         let mut hand_distances = Vec::with_capacity(poses.len());
         let mut contacts: Vec<Vec3> = Vec::new();
         let mut boxes = Vec::with_capacity(poses.len());
+        let mut closeup_boxes = Vec::with_capacity(poses.len());
         for (pose, &state) in poses.iter().zip(states) {
             let joint_state = ObjectState::from_joint_value(part.joint.kind, state);
             let world_from_part = object.world_from_part(object.primary_part, &joint_state);
             let part_from_world = world_from_part.inverse();
             let effectors = forward_kinematics(skeleton, pose).hand_effectors(skeleton);
             let mut nearest = [f32::INFINITY; 2];
+            let mut distances = Vec::with_capacity(effectors.len());
             for (i, p) in effectors.iter().enumerate() {
-                let hit = bvh.closest_point(part_from_world.transform_point3(*p));
+                let hit = bvh.closest_point(part_from_world.transform_point3(*p))?;
                 let d = hit.distance * scale;
+                distances.push(d);
                 let hand = i / EFFECTORS_PER_HAND;
                 nearest[hand] = nearest[hand].min(d);
                 if d <= CLIP_HEAT_CONTACT_M {
@@ -89,32 +109,41 @@ impl ClipView {
                 }
             }
             hand_distances.push(nearest);
-            let (mut box_lo, mut box_hi) =
-                (pose.root_translation - FOCUS_BODY_PAD, pose.root_translation + FOCUS_BODY_PAD);
+            let (mut part_lo, mut part_hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
             for v in &part.mesh.positions {
                 let w = world_from_part.transform_point3(*v);
-                box_lo = box_lo.min(w);
-                box_hi = box_hi.max(w);
+                part_lo = part_lo.min(w);
+                part_hi = part_hi.max(w);
             }
+            let (mut near_lo, mut near_hi) = (part_lo, part_hi);
+            for (p, d) in effectors.iter().zip(&distances) {
+                if *d <= CLOSEUP_HAND_RADIUS_M {
+                    near_lo = near_lo.min(*p);
+                    near_hi = near_hi.max(*p);
+                }
+            }
+            closeup_boxes.push((near_lo, near_hi));
+            let body_lo = pose.root_translation - FOCUS_BODY_PAD;
+            let body_hi = pose.root_translation + FOCUS_BODY_PAD;
+            let (mut box_lo, box_hi) = (part_lo.min(body_lo), part_hi.max(body_hi));
             box_lo.y = box_lo.y.min(0.0);
             boxes.push((box_lo, box_hi));
         }
         let range = (hi - lo).max(1e-6);
         let state_fractions = states.iter().map(|s| ((s - lo) / range).clamp(0.0, 1.0)).collect();
-        let cameras: Vec<OrbitCamera> =
-            boxes.iter().map(|(l, h)| OrbitCamera::framing(*l, *h, 0.0, 0.0)).collect();
         let sigma = FOCUS_SMOOTHING_S * fps;
-        let focus_targets = smooth(&cameras.iter().map(|c| c.target).collect::<Vec<_>>(), sigma);
-        let focus_distances: Vec<f32> =
-            smooth(&cameras.iter().map(|c| Vec3::splat(c.distance)).collect::<Vec<_>>(), sigma)
-                .iter()
-                .map(|d| d.x)
-                .collect();
+        let (focus_targets, focus_distances) = camera_track(&boxes, sigma);
+        let (closeup_targets, closeup_distances) = camera_track(&closeup_boxes, sigma);
+        let first_contact = hand_distances.iter().position(|[l, r]| l.min(*r) <= FIRST_CONTACT_M);
         Ok(Self {
             hand_distances,
             state_fractions,
             focus_targets,
             focus_distances,
+            closeup_targets,
+            closeup_distances,
+            first_contact,
+            fps,
             heat_spots: contact_spots(&contacts),
             primary_part: object.primary_part,
         })
@@ -135,6 +164,8 @@ impl ClipView {
             ("state_fractions", self.state_fractions.len()),
             ("focus_targets", self.focus_targets.len()),
             ("focus_distances", self.focus_distances.len()),
+            ("closeup_targets", self.closeup_targets.len()),
+            ("closeup_distances", self.closeup_distances.len()),
         ];
         for (name, n) in lens {
             if n != frames {
@@ -147,6 +178,11 @@ impl ClipView {
             && self.state_fractions.iter().all(|v| v.is_finite())
             && self.focus_targets.iter().all(|v| v.is_finite())
             && self.focus_distances.iter().all(|v| v.is_finite())
+            && self.closeup_targets.iter().all(|v| v.is_finite())
+            && self.closeup_distances.iter().all(|v| v.is_finite())
+            && self.fps.is_finite()
+            && self.fps > 0.0
+            && self.first_contact.is_none_or(|f| f < frames)
             && self.heat_spots.iter().all(|(p, w)| p.is_finite() && w.is_finite());
         if !finite {
             return Err(Error::invalid("clip overview: a non-finite value".to_string()));
@@ -158,6 +194,32 @@ impl ClipView {
             )));
         }
         Ok(())
+    }
+
+    /// How far frame `frame`'s camera is into the close-up (0: the overview, 1: the close-up):
+    /// `Auto` eases in over [`CLOSEUP_LEAD_S`] before the first contact and stays there.
+    pub fn closeup_weight(&self, shot: CameraShot, frame: usize) -> f32 {
+        match shot {
+            CameraShot::Overview => 0.0,
+            CameraShot::CloseUp => 1.0,
+            CameraShot::Auto => match self.first_contact {
+                None => 0.0,
+                Some(c) => {
+                    let lead = (CLOSEUP_LEAD_S * self.fps).max(1.0);
+                    let t = ((frame as f32 - (c as f32 - lead)) / lead).clamp(0.0, 1.0);
+                    t * t * (3.0 - 2.0 * t)
+                }
+            },
+        }
+    }
+
+    /// The camera target and orbit distance for frame `frame` with `shot`: the overview's and
+    /// the close-up's tracks blended by [`ClipView::closeup_weight`]. `None` past the clip.
+    pub fn camera_at(&self, shot: CameraShot, frame: usize) -> Option<(Vec3, f32)> {
+        let w = self.closeup_weight(shot, frame);
+        let far = (*self.focus_targets.get(frame)?, *self.focus_distances.get(frame)?);
+        let near = (*self.closeup_targets.get(frame)?, *self.closeup_distances.get(frame)?);
+        Some((far.0.lerp(near.0, w), far.1 + (near.1 - far.1) * w))
     }
 
     /// Contact spots on the part (0 when no hand came within [`CLIP_HEAT_CONTACT_M`]).
@@ -226,6 +288,42 @@ fn contact_spots(contacts: &[Vec3]) -> Vec<(Vec3, f32)> {
         .collect()
 }
 
+/// Which camera the viewer takes a clip with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CameraShot {
+    /// The overview until just before the first contact, then the close-up.
+    Auto,
+    /// The person and the part together, the whole walk.
+    Overview,
+    /// The moving part and the hands near it.
+    CloseUp,
+}
+
+impl CameraShot {
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Self::Auto),
+            "overview" => Some(Self::Overview),
+            "closeup" => Some(Self::CloseUp),
+            _ => None,
+        }
+    }
+}
+
+/// Per frame, the camera target and orbit distance that frame each box (at the default view
+/// direction; the viewer keeps the person's own yaw and pitch), smoothed over `sigma` frames.
+fn camera_track(boxes: &[(Vec3, Vec3)], sigma: f32) -> (Vec<Vec3>, Vec<f32>) {
+    let cameras: Vec<OrbitCamera> =
+        boxes.iter().map(|(l, h)| OrbitCamera::framing(*l, *h, 0.0, 0.0)).collect();
+    let targets = smooth(&cameras.iter().map(|c| c.target).collect::<Vec<_>>(), sigma);
+    let distances =
+        smooth(&cameras.iter().map(|c| Vec3::splat(c.distance)).collect::<Vec<_>>(), sigma)
+            .iter()
+            .map(|d| d.x)
+            .collect();
+    (targets, distances)
+}
+
 /// A Gaussian moving average along the frames (`sigma` in frames), renormalised at the ends so
 /// the first and last frames are not pulled towards zero.
 fn smooth(track: &[Vec3], sigma: f32) -> Vec<Vec3> {
@@ -277,7 +375,7 @@ mod tests {
         let mut touched = false;
         for i in (0..n).step_by(7) {
             let [l, r] = view.hand_distances[i];
-            let both = measure.distance(&seq.poses[i], seq.object_states[i]);
+            let both = measure.distance(&seq.poses[i], seq.object_states[i]).unwrap();
             assert!((l.min(r) - both).abs() < 1e-4, "frame {i}: {l} {r} vs {both}");
             touched |= l.min(r) <= CLIP_HEAT_CONTACT_M;
         }
@@ -297,7 +395,7 @@ mod tests {
                 obj.world_mesh(&ObjectState::from_joint_value(obj.primary().joint.kind, state));
             let bvh = Bvh::build(&part_mesh).unwrap();
             for p in &heat.points {
-                assert!(bvh.closest_point(*p).distance < 2e-3, "spot off the object at {state}");
+                assert!(bvh.distance(*p) < 2e-3, "spot off the object at {state}");
             }
         }
         // The camera follows the walk-up: the target moves, smoothly.
@@ -306,6 +404,42 @@ mod tests {
         let jump = view.focus_targets.windows(2).map(|w| w[0].distance(w[1])).fold(0.0, f32::max);
         assert!(jump < 0.05, "largest frame-to-frame camera move {jump} m");
         assert!(view.focus_distances.iter().all(|d| d.is_finite() && *d > 1.0));
+
+        // The close-up: from the first contact on, the part fills at least a fifth of a
+        // 976 × 600 canvas (the page's at 1280 × 760) seen from the page's default direction,
+        // and the automatic shot eases into it before the contact.
+        let c = view.first_contact.expect("a recorded opening touches the part");
+        assert!(view.hand_distances[c].iter().any(|d| *d <= FIRST_CONTACT_M));
+        assert!(view.hand_distances[..c].iter().flatten().all(|d| *d > FIRST_CONTACT_M));
+        assert_eq!(view.closeup_weight(CameraShot::Auto, 0), 0.0);
+        assert_eq!(view.closeup_weight(CameraShot::Auto, c), 1.0);
+        assert_eq!(view.closeup_weight(CameraShot::Overview, c), 0.0);
+        let (w, h) = (976, 600);
+        for f in c..n {
+            let (target, distance) = view.camera_at(CameraShot::Auto, f).unwrap();
+            let camera = OrbitCamera {
+                target,
+                distance,
+                ..OrbitCamera::framing(
+                    Vec3::ZERO,
+                    Vec3::ONE,
+                    crate::demo_scene::VIEW_YAW,
+                    crate::demo_scene::VIEW_PITCH,
+                )
+            };
+            let st = ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[f]);
+            let ys: Vec<f32> = obj
+                .world_part_mesh(obj.primary_part, &st)
+                .positions
+                .iter()
+                .filter_map(|p| camera.project(*p, w, h))
+                .map(|(_, y)| y.clamp(0.0, h as f32))
+                .collect();
+            let extent = ys.iter().copied().fold(f32::MIN, f32::max)
+                - ys.iter().copied().fold(f32::MAX, f32::min);
+            assert!(extent / h as f32 >= 0.2, "frame {f}: the part is {extent} of {h} px tall");
+            assert!(distance < view.focus_distances[f], "frame {f}: the close-up is not closer");
+        }
     }
 
     /// No contact, no spots; a hand far away leaves the heatmap empty.

@@ -38,6 +38,15 @@ impl Error {
     pub fn io(path: impl Into<String>, source: std::io::Error) -> Self {
         Error::Io { path: path.into(), source }
     }
+
+    /// This error as invalid input, with `context` in front ("share link: …"), without
+    /// repeating "invalid input:" when it already is one.
+    pub fn context(self, context: &str) -> Self {
+        match self {
+            Error::InvalidInput(m) => Error::InvalidInput(format!("{context}: {m}")),
+            other => Error::InvalidInput(format!("{context}: {other}")),
+        }
+    }
 }
 
 /// Reads a whole file, naming it in the error.

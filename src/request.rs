@@ -18,6 +18,22 @@ pub const MAX_PROMPT_CHARS: usize = 1000;
 pub const MAX_START_DISTANCE_M: f32 = 20.0;
 /// Object scales a person can mean (a toy fridge to a warehouse door).
 pub const SCALE_RANGE: (f32, f32) = (0.1, 10.0);
+/// How far from the origin an object may stand, in metres along x and z. f32 keeps steps
+/// under 10 µm out to here, and a person a few metres away is still in one scene; beyond it
+/// the geometry's squared distances lose metres (at 1e7 m) and then overflow (1e19 m).
+pub const MAX_PLACEMENT_M: f32 = 100.0;
+/// Object yaw, in degrees either way (a turn and a half is still a typing slip, not a request).
+pub const MAX_YAW_DEG: f32 = 720.0;
+/// The most DDIM steps a request may ask for (the shipped schedules train 1,000).
+pub const MAX_REQUEST_STEPS: usize = 1000;
+/// Guidance scales a request may set (classifier-free guidance beyond ~5 only distorts).
+pub const GUIDANCE_RANGE: (f32, f32) = (0.0, 20.0);
+/// Largest |joint value| of a start state before the object is known (radians or metres);
+/// [`Request::scene`] then holds it to the part's own limits.
+pub const MAX_STATE_ABS: f32 = 10.0;
+/// Tolerance (joint units) on the part's limits for a requested start state: the page's slider
+/// and printed links round.
+pub const STATE_LIMIT_TOLERANCE: f32 = 1e-3;
 /// Largest share-link fragment read: a request is a few hundred bytes; 1 MB links are refused.
 pub const MAX_SHARE_FRAGMENT_BYTES: usize = 16 * 1024;
 /// Objects uploaded in the page are named `upload:<file name>`, never a catalog name.
@@ -101,6 +117,13 @@ impl Default for Request {
     }
 }
 
+/// `value` is finite and within `[lo, hi]`; the error names `field`, the value and the range.
+fn in_range(field: &str, value: f32, (lo, hi): (f32, f32), unit: &str) -> Result<()> {
+    check(value.is_finite() && (lo..=hi).contains(&value), || {
+        format!("{field} {value}{unit} must be in [{lo}, {hi}]{unit}")
+    })
+}
+
 fn check(ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
     if ok {
         Ok(())
@@ -114,7 +137,7 @@ impl Request {
     pub fn parse(bytes: &[u8], source: &str) -> Result<Self> {
         let r: Self =
             serde_json::from_slice(bytes).map_err(|e| Error::invalid(format!("{source}: {e}")))?;
-        r.validate().map_err(|e| Error::invalid(format!("{source}: {e}")))?;
+        r.validate().map_err(|e| e.context(source))?;
         Ok(r)
     }
 
@@ -123,8 +146,9 @@ impl Request {
         self.prompt.trim()
     }
 
-    /// Everything that can be checked without the model: prompt length, object name, finite
-    /// numbers in range, window count, DNO settings.
+    /// Everything that can be checked without the model: prompt length, object name, every
+    /// number finite and in its stated range (each error names the field), window count, the
+    /// start pose, DNO settings.
     pub fn validate(&self) -> Result<()> {
         let chars = self.prompt().chars().count();
         check(chars > 0, || "the prompt is empty".into())?;
@@ -139,29 +163,35 @@ impl Request {
                 ObjectCategory::from_name(&self.object)?;
             }
         }
-        self.placement().validate("placement")?;
-        let (lo, hi) = SCALE_RANGE;
-        check((lo..=hi).contains(&self.scale), || {
-            format!("scale {} must be in [{lo}, {hi}]", self.scale)
-        })?;
-        check(self.state.is_finite(), || format!("initial state {} is not finite", self.state))?;
-        check((0.0..=MAX_START_DISTANCE_M).contains(&self.distance), || {
-            format!("distance {} m must be in [0, {MAX_START_DISTANCE_M}]", self.distance)
-        })?;
+        let m = MAX_PLACEMENT_M;
+        in_range("placement.x", self.placement.x, (-m, m), " m")?;
+        in_range("placement.z", self.placement.z, (-m, m), " m")?;
+        in_range("placement.yaw_deg", self.placement.yaw_deg, (-MAX_YAW_DEG, MAX_YAW_DEG), "°")?;
+        in_range("scale", self.scale, SCALE_RANGE, "")?;
+        in_range("state", self.state, (-MAX_STATE_ABS, MAX_STATE_ABS), "")?;
+        in_range("distance", self.distance, (0.0, MAX_START_DISTANCE_M), " m")?;
         check((1..=MAX_WINDOWS).contains(&self.windows), || {
             format!("windows {} must be in 1..={}", self.windows, MAX_WINDOWS)
         })?;
-        check(self.steps != Some(0), || "steps must be at least 1".into())?;
-        if let Some(g) = self.guidance {
-            check(g.is_finite() && (0.0..=20.0).contains(&g), || {
-                format!("guidance scale {g} must be in [0, 20]")
+        if let Some(steps) = self.steps {
+            check((1..=MAX_REQUEST_STEPS).contains(&steps), || {
+                format!("steps {steps} must be in 1..={MAX_REQUEST_STEPS}")
             })?;
+        }
+        if let Some(g) = self.guidance {
+            in_range("guidance", g, GUIDANCE_RANGE, "")?;
         }
         if let Some(p) = &self.start_pose {
             p.to_pose("of the request")?;
+            let [x, y, z] = p.root_translation;
+            // The person may start anywhere the object may stand, plus the longest start walk.
+            let far = MAX_PLACEMENT_M + MAX_START_DISTANCE_M;
+            in_range("start_pose.root_translation[0]", x, (-far, far), " m")?;
+            in_range("start_pose.root_translation[1]", y, (-2.0, 3.0), " m")?;
+            in_range("start_pose.root_translation[2]", z, (-far, far), " m")?;
         }
         if let Some(d) = &self.dno {
-            d.validate()?;
+            d.validate().map_err(|e| e.context("dno"))?;
         }
         Ok(())
     }
@@ -202,6 +232,14 @@ impl Request {
     pub fn scene(&self, standing: &Pose, uploads: &[(String, ArticulatedObject)]) -> Result<Scene> {
         self.validate()?;
         let (spec, object) = self.object(uploads)?;
+        let (lo, hi) = object.primary().joint.limits;
+        let t = STATE_LIMIT_TOLERANCE;
+        check((lo - t..=hi + t).contains(&self.state), || {
+            format!(
+                "state {} is outside the {:?} part's range [{lo}, {hi}] (joint units: radians or metres)",
+                self.state, object.name
+            )
+        })?;
         let start_pose = match &self.start_pose {
             Some(p) => p.to_pose("of the request")?,
             None => place_facing(standing, &object, self.distance, 0.0),
@@ -291,7 +329,7 @@ impl Request {
             }
             (None, false) => return Err(Error::invalid("share link: empty")),
         };
-        r.validate().map_err(|e| Error::invalid(format!("share link: {e}")))?;
+        r.validate().map_err(|e| e.context("share link"))?;
         Ok(r)
     }
 }
@@ -530,5 +568,183 @@ mod tests {
         let huge = format!("prompt={}&object=drawer", "a".repeat(1 << 20));
         let e = Request::from_share_fragment(&huge).unwrap_err().to_string();
         assert!(e.contains("bytes"), "{e}");
+    }
+
+    mod hostile {
+        //! Random requests, finite, huge, infinite and NaN alike: each is refused with a reason
+        //! or generates on the tiny model, through the whole native path the page's worker
+        //! takes (scene, options, sampling, decoding, the clip overview), never a panic — as a
+        //! JSON request, a share link and an old-style share link.
+        use super::*;
+        use crate::generate::tests::tiny_bundle;
+        use proptest::prelude::*;
+
+        /// Numbers people mean (90 %), and numbers that break things.
+        fn number(lo: f32, hi: f32) -> impl Strategy<Value = f32> {
+            let hostile = [
+                0.0,
+                -0.0,
+                1e-30,
+                -1e-3,
+                100.0,
+                100.5,
+                1e7,
+                -1e7,
+                1e19,
+                1e30,
+                -1e30,
+                f32::MAX,
+                f32::MIN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                f32::NAN,
+            ];
+            prop_oneof![9 => lo..hi, 1 => proptest::sample::select(hostile.to_vec())]
+        }
+
+        fn count(lo: usize, hi: usize) -> impl Strategy<Value = usize> {
+            prop_oneof![9 => lo..=hi, 1 => proptest::sample::select(vec![0, 65, 1001, usize::MAX])]
+        }
+
+        prop_compose! {
+            fn request()(
+                object in proptest::sample::select(vec!["microwave", "drawer", "refrigerator", "closet", "sofa"]),
+                (x, z) in (number(-3.0, 3.0), number(-3.0, 3.0)),
+                yaw_deg in number(-360.0, 360.0),
+                scale in number(0.5, 2.0),
+                state in number(0.0, 1.0),
+                distance in number(0.0, 4.0),
+                seed in any::<u64>(),
+                steps in proptest::option::of(count(1, 3)),
+                windows in count(1, 2),
+                guidance in proptest::option::of(number(0.0, 4.0)),
+                start in proptest::option::weighted(0.2, (number(-3.0, 3.0), number(0.5, 1.2), number(-3.0, 3.0))),
+            ) -> Request {
+                Request {
+                    prompt: "a person opens it with the left hand".into(),
+                    object: object.into(),
+                    placement: PlacementRequest { x, z, yaw_deg },
+                    scale,
+                    state,
+                    distance,
+                    start_pose: start.map(|(x, y, z)| {
+                        let mut p = crate::data::rig::tests::test_rig().skeleton.rest_pose();
+                        p.root_translation = glam::Vec3::new(x, y, z);
+                        StartPose::from_pose(&p)
+                    }),
+                    seed,
+                    steps,
+                    windows,
+                    guidance,
+                    dno: None,
+                }
+            }
+        }
+
+        /// What the page's worker does with a request (src/web/model.rs: `generate`), on the
+        /// tiny model with a fixed embedding.
+        fn generate(r: &Request) -> Result<()> {
+            let rig = crate::data::rig::tests::test_rig();
+            let b = tiny_bundle(2.0);
+            let scene = r.scene(&rig.skeleton.rest_pose(), &[])?;
+            let options = r.options(&b)?;
+            let prepared = crate::generate::prepare(&b, &rig.skeleton, &scene, &[0.1; 8])?;
+            let rows = crate::generate::sample_clip(
+                &b,
+                &prepared,
+                &options,
+                &burn::prelude::Device::flex(),
+            )?;
+            let rows = rows
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| Error::invalid(format!("{e:?}")))?;
+            let g = crate::generate::finish(&b, &scene, &prepared, rows, r.prompt(), r.seed)?;
+            let (_, object) = scene.object.as_ref().expect("a request has an object");
+            let s = &g.sequence;
+            crate::clip_view::ClipView::new(
+                &rig.skeleton,
+                object,
+                &s.poses,
+                &s.object_states,
+                s.fps,
+            )?;
+            Ok(())
+        }
+
+        /// The old `prompt=…&x=…` link of a request (without a start pose, which it cannot
+        /// carry), numbers as JavaScript's `String(n)` would write most of them.
+        fn legacy_link(r: &Request) -> String {
+            let mut f = format!(
+                "prompt={}&object={}&x={}&z={}&yaw={}&scale={}&state={}&distance={}&seed={}&windows={}",
+                percent_encode(&r.prompt), r.object, r.placement.x, r.placement.z,
+                r.placement.yaw_deg, r.scale, r.state, r.distance, r.seed, r.windows
+            );
+            if let Some(s) = r.steps {
+                f += &format!("&steps={s}");
+            }
+            if let Some(g) = r.guidance {
+                f += &format!("&guidance={g}");
+            }
+            f
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
+
+            #[test]
+            fn every_request_is_refused_or_generates(r in request()) {
+                match r.validate() {
+                    Err(e) => {
+                        let e = e.to_string();
+                        prop_assert!(!e.is_empty());
+                    }
+                    Ok(()) => {
+                        // Valid numbers: the scene may still refuse (a state beyond this part's
+                        // limits, a missing upload) but nothing may panic.
+                        if let Err(e) = generate(&r) {
+                            let e = e.to_string();
+                            prop_assert!(e.contains("state") || e.contains("steps"), "{e}");
+                        }
+                    }
+                }
+                // A share link says the same, whichever form it takes.
+                let shared = Request::from_share_fragment(&r.share_fragment());
+                match (&shared, r.validate()) {
+                    (Ok(back), Ok(())) => prop_assert_eq!(back, &r),
+                    (Err(_), Err(_)) => {}
+                    // JSON has no NaN or infinity: those links read as null and are refused.
+                    (Err(e), Ok(())) => prop_assert!(false, "valid request refused as a link: {e}"),
+                    (Ok(_), Err(e)) => prop_assert!(false, "a link let through what validation refuses: {e}"),
+                }
+                if r.start_pose.is_none() {
+                    let old = Request::from_share_fragment(&legacy_link(&r));
+                    prop_assert_eq!(old.is_ok(), r.validate().is_ok(), "{:?}", old.err());
+                    if let Ok(old) = old {
+                        prop_assert!(generate(&old).is_ok() || old.scene(&crate::data::rig::tests::test_rig().skeleton.rest_pose(), &[]).is_err());
+                    }
+                }
+            }
+        }
+
+        /// The link of the report that started this: a fridge a septillion metres away.
+        #[test]
+        fn the_reported_link_is_refused_naming_the_field() {
+            let f = "r=%7B%22prompt%22%3A%22open%20the%20fridge%22%2C%22object%22%3A%22refrigerator%22%2C%22placement%22%3A%7B%22x%22%3A1e30%2C%22z%22%3A0%2C%22yaw_deg%22%3A0%7D%7D";
+            let e = Request::from_share_fragment(f).unwrap_err().to_string();
+            assert!(
+                e.contains("placement.x") && e.contains("1000000000000000000000000000000"),
+                "{e}"
+            );
+            let e = Request {
+                prompt: "open the fridge".into(),
+                placement: PlacementRequest { x: 1e7, z: 0.0, yaw_deg: 0.0 },
+                ..Request::default()
+            }
+            .validate()
+            .unwrap_err()
+            .to_string();
+            assert!(e.contains("placement.x") && e.contains("[-100, 100]"), "{e}");
+        }
     }
 }

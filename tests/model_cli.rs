@@ -540,3 +540,72 @@ fn sample_with_dno_and_bad_dno_configs() {
     assert!(!e.status.success() && stderr(&e).contains("missing.json"), "{}", stderr(&e));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Every README entry point that needs a downloaded wheel says so, naming the file and the
+/// command that fetches it, when it is missing — as on a fresh clone before scripts/setup.sh —
+/// instead of a panic or a Python traceback. And `giraf sample` refuses the reported hostile
+/// placement before loading anything.
+#[test]
+fn entry_points_without_the_wheels_say_what_is_missing() {
+    let missing = std::env::temp_dir().join(format!("giraf-no-wheel-{}.whl", std::process::id()));
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_giraf"))
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("GIRAF_MINILM_WHEEL", &missing)
+            .output()
+            .expect("run giraf")
+    };
+    let out_dir = std::env::temp_dir().join(format!("giraf-no-wheel-out-{}", std::process::id()));
+    let out = out_dir.join("m.glb");
+    let cases: Vec<Vec<&str>> = vec![
+        vec![
+            "sample",
+            "--prompt",
+            "open the fridge",
+            "--object",
+            "refrigerator",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec!["eval", "success", "--out", out_dir.to_str().unwrap()],
+        vec!["eval", "success", "--prompts", "hard", "--out", out_dir.to_str().unwrap()],
+    ];
+    for args in cases {
+        let o = run(&args);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{args:?} succeeded without the wheel");
+        assert!(
+            e.contains(&missing.display().to_string()) && e.contains("scripts/setup.sh"),
+            "{args:?}: {e}"
+        );
+        assert!(!e.contains("panicked") && !e.contains("Traceback"), "{args:?}: {e}");
+    }
+    // The MakeHuman conversion names its wheel too.
+    let o = run(&[
+        "assets",
+        "body",
+        "--wheel",
+        missing.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.contains(&missing.display().to_string()), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    // A fridge 1e30 m away is refused naming the field, before the text encoder is needed.
+    let o = run(&[
+        "sample",
+        "--prompt",
+        "open it",
+        "--object",
+        "refrigerator",
+        "--placement=1e30,0,0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert!(!o.status.success() && e.contains("placement.x"), "{e}");
+    assert!(!e.contains("panicked"), "{e}");
+    let _ = std::fs::remove_dir_all(&out_dir);
+}

@@ -133,7 +133,7 @@ pub fn augment(
         for h in 0..2 {
             let mut best = (f32::INFINITY, Vec3::ZERO);
             for p in &eff[h * NUM_HAND_EFFECTORS / 2..(h + 1) * NUM_HAND_EFFECTORS / 2] {
-                let hit = part_bvh.closest_point(part_from_world.transform_point3(*p));
+                let hit = part_bvh.closest_point(part_from_world.transform_point3(*p))?;
                 if hit.distance < best.0 {
                     best = (hit.distance, hit.point);
                 }

@@ -21,7 +21,9 @@ use super::rig::Rig;
 use super::sequence::{MotionSequence, FPS};
 use super::shard::{write_shard, Record, SequenceEntry, SHARD_FORMAT};
 use super::stats::{FeatureStats, StatsAccumulator};
-use super::synth::{sample_interaction, sample_locomotion, Split, TRAIN_SCALE_RANGE};
+use super::synth::{
+    sample_interaction, sample_locomotion, sample_scene_locomotion, Split, TRAIN_SCALE_RANGE,
+};
 use super::text::{APPROACH_PHRASES, HAND_PHRASES, LOCOMOTION_TEMPLATES, TEMPLATES};
 use crate::error::{Error, Result};
 use crate::features::BpsConfig;
@@ -42,6 +44,11 @@ pub struct CorpusConfig {
     pub test_fraction: f32,
     /// Share of locomotion-only clips in each split (the BABEL side of mixed-domain training).
     pub locomotion_fraction: f32,
+    /// Share of those locomotion clips that have an object in the scene which the person walks
+    /// up to, past or away from without touching (`synth::sample_scene_locomotion`). Corpora
+    /// written before it existed read 0.
+    #[serde(default)]
+    pub scene_locomotion_fraction: f32,
     /// Share of train interactions that are augmented copies of other train interactions.
     pub augmented_fraction: f32,
     /// Sequences per shard file.
@@ -58,7 +65,11 @@ impl Default for CorpusConfig {
             seed: 0,
             val_fraction: 0.08,
             test_fraction: 0.1,
-            locomotion_fraction: 0.25,
+            // A third of the corpus: interactions are also walks (every one starts with an
+            // approach), so locomotion clips need not dominate; more than half of those have
+            // an object in view, the case the network used to open whatever the text said.
+            locomotion_fraction: 0.32,
+            scene_locomotion_fraction: 0.55,
             augmented_fraction: 0.35,
             shard_sequences: 200,
             bps: BpsConfig::default(),
@@ -72,6 +83,8 @@ impl Default for CorpusConfig {
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum JobKind {
     Locomotion,
+    /// Locomotion beside an object that stays untouched.
+    SceneLocomotion,
     Interaction,
     /// An augmented copy of the interaction with seed `parent_seed`.
     Augmented {
@@ -104,6 +117,7 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
     let mut counter = 0u64;
     for (split, count) in [(Split::Train, n_train), (Split::Val, n_val), (Split::Test, n_test)] {
         let loco = ((count as f32) * config.locomotion_fraction).round() as usize;
+        let scene = ((loco as f32) * config.scene_locomotion_fraction).round() as usize;
         let inter = count - loco;
         let aug = if split == Split::Train {
             ((inter as f32) * config.augmented_fraction).round() as usize
@@ -115,7 +129,9 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
         for k in 0..count {
             counter += 1;
             let seed = mix(config.seed, counter);
-            let (prefix, kind) = if k < loco {
+            let (prefix, kind) = if k < scene {
+                ("scene", JobKind::SceneLocomotion)
+            } else if k < loco {
                 ("loco", JobKind::Locomotion)
             } else if k < loco + base || bases.is_empty() {
                 ("synth", JobKind::Interaction)
@@ -150,6 +166,10 @@ pub fn run_job(
     match &job.kind {
         JobKind::Locomotion => {
             Ok((sample_locomotion(rig, limits, job.id.clone(), job.seed)?, None))
+        }
+        JobKind::SceneLocomotion => {
+            let (s, o) = sample_scene_locomotion(rig, limits, job.id.clone(), job.seed, job.split)?;
+            Ok((s, Some(o)))
         }
         JobKind::Interaction => {
             let (s, o) = sample_interaction(rig, limits, job.id.clone(), job.seed, job.split)?;
@@ -201,6 +221,7 @@ pub fn templates_json() -> serde_json::Value {
         "hands": HAND_PHRASES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
         "approach": APPROACH_PHRASES,
         "locomotion": LOCOMOTION_TEMPLATES,
+        "scene_locomotion": super::text::SCENE_LOCOMOTION_TEMPLATES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
     })
 }
 

@@ -494,8 +494,11 @@ pub fn synthesize(
         s.sync();
         s.segment(t, "step_back");
     }
+    // Standing idle after the task, long enough that a window near the end of a clip shows
+    // what comes once it is done: nothing. Without it the network had never seen a finished
+    // task, and the fourth window of "open it and close it again" opened it a second time.
     t = s.plan.len();
-    s.plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+    s.plan.hold(rng.uniform(1.0, 3.5), 0.0, 0.0, None);
     s.sync();
     s.segment(t, "idle");
 
@@ -620,14 +623,10 @@ pub fn synthesize(
                             // Fingers stop on whatever they meet first: the bar or the part
                             // behind and beside it.
                             let dist = |p: Vec3| {
-                                part_bvh.closest_point(part_from_world.transform_point3(p)).distance
-                                    * scale
+                                part_bvh.distance(part_from_world.transform_point3(p)) * scale
                             };
                             let to_handle = |p: Vec3| {
-                                handle_bvh
-                                    .closest_point(part_from_world.transform_point3(p))
-                                    .distance
-                                    * scale
+                                handle_bvh.distance(part_from_world.transform_point3(p)) * scale
                             };
                             let mut probe_pose = probe.clone();
                             // Solve the grasp at the grasp target (not the blended pose).

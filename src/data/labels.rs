@@ -115,8 +115,7 @@ impl<'a> Labeller<'a> {
             let part_bvh = self.part_bvh.as_ref().expect("built with the object");
             let mut hand = [f32::INFINITY; 2];
             for (e, p) in eff.iter().enumerate() {
-                let d =
-                    part_bvh.closest_point(part_from_world.transform_point3(*p)).distance * scale;
+                let d = part_bvh.distance(part_from_world.transform_point3(*p)) * scale;
                 let h = e / (NUM_HAND_EFFECTORS / 2);
                 hand[h] = hand[h].min(d);
             }

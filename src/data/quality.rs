@@ -368,7 +368,7 @@ impl Solid {
             return 0.0;
         }
         if self.pieces.iter().any(|(b, w)| b.contains(p) && w.is_inside(p)) {
-            self.bvh.closest_point(p).distance
+            self.bvh.distance(p)
         } else {
             0.0
         }
@@ -641,10 +641,7 @@ fn measure_one(
                     .map(|&p| part_from_world[pp].transform_point3(p))
                     .collect();
                 let nearest = |bvh: &Bvh| {
-                    local
-                        .iter()
-                        .map(|&p| bvh.closest_point(p).distance)
-                        .fold(f32::INFINITY, f32::min)
+                    local.iter().map(|&p| bvh.distance(p)).fold(f32::INFINITY, f32::min)
                         * scale
                         * 100.0
                 };
@@ -1291,7 +1288,7 @@ mod tests {
                         rng.uniform(b.min.y, b.max.y),
                         rng.uniform(b.min.z, b.max.z),
                     );
-                    if solid.bvh.closest_point(p).distance < 1e-4 {
+                    if solid.bvh.distance(p) < 1e-4 {
                         continue;
                     }
                     assert_eq!(solid.depth(p) > 0.0, whole.is_inside(p), "{} at {p}", cat.name());

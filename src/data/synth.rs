@@ -10,7 +10,7 @@ use super::limits::JointLimits;
 use super::rig::Rig;
 use super::sequence::{Action, HandUse, MotionSequence, ObjectSpec, Provenance, Segment, FPS};
 use super::text::{interaction_text, locomotion_text};
-use super::trajectory::{facing, Facing, GaitKind, RootPlan};
+use super::trajectory::{facing, heading_of, Facing, GaitKind, RootPlan};
 use crate::error::Result;
 use crate::object::CATEGORIES;
 use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
@@ -150,7 +150,15 @@ pub fn sample_interaction(
         start_heading_offset: rng.uniform(-0.8, 0.8),
         gait,
         speed: rng.uniform(v0, v1),
-        open_value: lo + (hi - lo) * rng.uniform(0.6, 1.0),
+        // A closing starts from anywhere between a third open and fully open (people close
+        // half-open drawers too); an opening goes at least 60 % of the way.
+        open_value: lo
+            + (hi - lo)
+                * if action == Action::Close {
+                    rng.uniform(0.3, 1.0)
+                } else {
+                    rng.uniform(0.6, 1.0)
+                },
         initial_value: 0.0,
         move_secs: rng.uniform(1.1, 1.9),
         stand_distance: rng.uniform(0.4, 0.5),
@@ -189,6 +197,161 @@ pub fn sample_interaction(
         provenance: Provenance { generator: "synth".into(), seed, parent: None, detail },
     };
     Ok((seq, object))
+}
+
+/// The kinds of locomotion near an untouched object (keys of
+/// `text::SCENE_LOCOMOTION_TEMPLATES`) and how often each is drawn. Walking up and stopping
+/// is what people ask for most (the hard set's walking prompts are half stops).
+pub const SCENE_LOCOMOTION_KINDS: &[(&str, f32)] = &[
+    ("stop", 0.36),
+    ("past", 0.2),
+    ("turn_away", 0.14),
+    ("back_up", 0.12),
+    ("side_step", 0.1),
+    ("stand", 0.08),
+];
+
+/// One clip of locomotion with an object in the scene that the person never touches (its part
+/// keeps its state, closed or open): walking up to it and stopping, walking past it, turning
+/// away from it, backing away, stepping sideways in front of it, standing by it. Without these
+/// the network had only ever seen an object it was meant to open.
+pub fn sample_scene_locomotion(
+    rig: &Rig,
+    limits: &JointLimits,
+    id: String,
+    seed: u64,
+    split: Split,
+) -> Result<(MotionSequence, ArticulatedObject)> {
+    use std::f32::consts::PI;
+    let mut rng = SplitMix64::new(seed);
+    let (cat, params, placement) = sample_object(&mut rng, split);
+    let mut object = ArticulatedObject::from_catalog(cat, &params)?;
+    object.placement = placement;
+    let (lo, hi) = object.primary().joint.limits;
+    // Mostly closed; an open part must stay untouched too.
+    let state = if rng.next_f64() < 0.75 { lo } else { lo + (hi - lo) * rng.uniform(0.3, 1.0) };
+    let kind = pick(&mut rng, SCENE_LOCOMOTION_KINDS);
+    let gait = match kind {
+        "stop" | "past" => pick(
+            &mut rng,
+            &[(GaitKind::Walk, 0.8), (GaitKind::Jog, 0.12), (GaitKind::CrouchWalk, 0.08)],
+        ),
+        _ => GaitKind::Walk,
+    };
+    let style = BodyStyle::sample(&mut rng);
+    // The object's front in the floor plane: its normal, the axis along its face, the centre
+    // of the face, half its width (world metres).
+    let world_from_base = object.world_from_base();
+    let (blo, bhi) = object.base.bounds();
+    let to_floor = |v: glam::Vec3| Vec2::new(v.x, v.z);
+    let n = to_floor(world_from_base.transform_vector3(glam::Vec3::Z)).normalize();
+    let along = Vec2::new(n.y, -n.x);
+    let front = to_floor(world_from_base.transform_point3(glam::Vec3::new(
+        0.5 * (blo.x + bhi.x),
+        0.0,
+        bhi.z,
+    )));
+    let half_width = 0.5 * (bhi.x - blo.x) * placement.scale;
+    let face = heading_of(-n);
+    let (v0, v1) = gait.speed_range();
+    let speed = rng.uniform(v0, v1);
+    let look = Some(world_from_base.transform_point3(0.5 * (blo + bhi)));
+    let near =
+        |rng: &mut SplitMix64| front + n * rng.uniform(0.5, 1.1) + along * rng.uniform(-0.2, 0.2);
+    let mut plan;
+    match kind {
+        "stop" => {
+            let dir = Vec2::from_angle(rng.uniform(-1.1, 1.1)).rotate(n);
+            let start = front + dir * rng.uniform(1.6, 4.2);
+            plan = RootPlan::start(start, heading_of(-dir) + rng.uniform(-0.7, 0.7));
+            let stand = front + n * rng.uniform(0.55, 1.0) + along * rng.uniform(-0.25, 0.25);
+            plan.walk_to(
+                stand,
+                face + rng.uniform(-0.15, 0.15),
+                gait,
+                speed,
+                Facing::Forward,
+                look,
+            );
+            plan.hold(rng.uniform(1.2, 2.5), 0.0, 0.0, look);
+        }
+        "past" => {
+            let side = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            let off = n * rng.uniform(0.7, 1.8);
+            let start = front + off + along * side * (half_width + rng.uniform(0.8, 2.0));
+            let end = front + off - along * side * (half_width + rng.uniform(1.3, 2.2));
+            let walk = heading_of(-along * side);
+            plan = RootPlan::start(start, walk + rng.uniform(-0.4, 0.4));
+            plan.walk_to(end, walk, gait, speed, Facing::Forward, None);
+            plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+        }
+        "turn_away" => {
+            plan = RootPlan::start(near(&mut rng), face + rng.uniform(-0.3, 0.3));
+            plan.hold(rng.uniform(0.4, 1.0), 0.0, 0.0, look);
+            let away = face + PI + rng.uniform(-0.3, 0.3);
+            if rng.next_f64() < 0.5 {
+                plan.turn_to(away, 1.2, None);
+                plan.hold(rng.uniform(0.8, 1.6), 0.0, 0.0, None);
+            } else {
+                plan.turn_to(away, 1.0, None);
+                let p = plan.last().pos + facing(away) * rng.uniform(1.0, 2.5);
+                plan.walk_to(p, away, GaitKind::Walk, rng.uniform(0.9, 1.3), Facing::Forward, None);
+                plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+            }
+        }
+        "back_up" => {
+            let start = near(&mut rng);
+            let h = face + rng.uniform(-0.2, 0.2);
+            plan = RootPlan::start(start, h);
+            plan.hold(rng.uniform(0.4, 1.0), 0.0, 0.0, look);
+            let back = start + n * rng.uniform(0.8, 1.6);
+            plan.walk_to(back, h, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(h), look);
+            plan.hold(rng.uniform(0.5, 1.2), 0.0, 0.0, look);
+        }
+        "side_step" => {
+            let start = near(&mut rng);
+            let h = face + rng.uniform(-0.2, 0.2);
+            plan = RootPlan::start(start, h);
+            plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, look);
+            let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            let to = start + along * sign * rng.uniform(0.6, 1.4);
+            plan.walk_to(to, h, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(h), look);
+            plan.hold(rng.uniform(0.5, 1.2), 0.0, 0.0, look);
+        }
+        _ => {
+            plan = RootPlan::start(near(&mut rng), face + rng.uniform(-0.3, 0.3));
+            plan.hold(rng.uniform(3.0, 5.0), 0.0, 0.0, look);
+        }
+    }
+    let motion = solve(rig, limits, &plan, &style);
+    let frames = motion.poses.len();
+    let text = super::text::scene_locomotion_text(&mut rng, kind, gait, cat.name());
+    Ok((
+        MotionSequence {
+            id,
+            fps: FPS,
+            poses: motion.poses,
+            object: Some((ObjectSpec::catalog(cat, params), placement)),
+            object_states: vec![state; frames],
+            text,
+            action: Action::Locomotion,
+            hands: HandUse::None,
+            hand_contact: vec![[false; 2]; frames],
+            foot_contact: motion.foot_contact,
+            segments: vec![Segment { start: 0, end: frames, label: format!("scene_{kind}") }],
+            provenance: Provenance {
+                generator: "synth".into(),
+                seed,
+                parent: None,
+                detail: format!(
+                    "scene locomotion kind={kind} gait={} max_leg_error_m={:.4}",
+                    gait.name(),
+                    motion.max_leg_error_m
+                ),
+            },
+        },
+        object,
+    ))
 }
 
 /// One synthetic locomotion clip (BABEL-like): a few legs of walking, jogging, running,
@@ -344,6 +507,37 @@ mod tests {
                 assert!(split == Split::Test || cat != ObjectCategory::Closet);
             }
         }
+    }
+
+    /// Scene locomotion: valid sequences with the object present and its part never moving,
+    /// every kind drawn, and the stops end in front of the object facing it.
+    #[test]
+    fn scene_locomotion_leaves_the_part_alone() {
+        let rig = crate::data::rig::tests::test_rig();
+        let limits = JointLimits::new(&rig);
+        let mut kinds = std::collections::HashSet::new();
+        for seed in 0..24u64 {
+            let (seq, obj) =
+                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
+                    .unwrap();
+            seq.validate().unwrap();
+            assert!(seq.object.is_some() && seq.action == Action::Locomotion);
+            assert!(seq.object_states.iter().all(|s| *s == seq.object_states[0]));
+            assert!(seq.hand_contact.iter().all(|c| !c[0] && !c[1]));
+            let kind = seq.segments[0].label.clone();
+            if kind == "scene_stop" {
+                let prompt = crate::eval::hard_set::hard_prompts()[0].clone();
+                let stop = crate::eval::hard_set::HardPrompt {
+                    task: crate::eval::hard_set::Task::StopInFront,
+                    hand: None,
+                    ..prompt
+                };
+                let v = crate::eval::hard_set::judge(&rig.skeleton, &obj, &seq, &stop).unwrap();
+                assert!(v.pass, "{}: {:?} ({})", seq.id, v.checks, seq.text);
+            }
+            kinds.insert(kind);
+        }
+        assert!(kinds.len() >= 5, "{kinds:?}");
     }
 
     #[test]

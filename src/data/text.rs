@@ -17,6 +17,11 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "someone {approach}pulls {obj} open{hand}",
             "a person {approach}opens the door of {obj}{hand}",
             "the person opens {obj}{hand}",
+            "someone swings {obj} open{hand}",
+            "the person reaches for the handle and opens {obj}{hand}",
+            "a person walks to {obj} and pulls it open{hand}",
+            "go over and open {obj}{hand}",
+            "someone yanks {obj} open{hand}",
         ],
     ),
     (
@@ -26,6 +31,10 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person closing {obj}{hand}",
             "someone {approach}shuts {obj}{hand}",
             "the person pushes {obj} closed{hand}",
+            "someone swings {obj} shut{hand}",
+            "the person shuts {obj} that was left open{hand}",
+            "a person walks to {obj} and pushes it shut{hand}",
+            "go over and close {obj}{hand}",
         ],
     ),
     (
@@ -34,6 +43,9 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person {approach}opens {obj} and closes it again{hand}",
             "a person opening and closing {obj}{hand}",
             "someone opens {obj}, waits a moment and shuts it{hand}",
+            "a person opens {obj}, then closes it{hand}",
+            "someone pulls {obj} open and pushes it shut again{hand}",
+            "the person opens {obj} for a moment and then shuts it{hand}",
         ],
     ),
     (
@@ -42,6 +54,8 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person {approach}opens {obj}, takes something out and closes it{hand}",
             "a person taking something out of {obj}{hand}",
             "someone gets something from {obj}{hand}",
+            "a person fetches an item from {obj}{hand}",
+            "someone opens {obj}, grabs something and closes it again{hand}",
         ],
     ),
     (
@@ -50,20 +64,39 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person {approach}opens {obj}, puts something in and closes it{hand}",
             "a person putting something into {obj}{hand}",
             "someone places an item in {obj}{hand}",
+            "a person stores an item in {obj}{hand}",
+            "someone opens {obj}, puts an item inside and shuts it{hand}",
         ],
     ),
 ];
 
 /// Hand phrases.
 pub const HAND_PHRASES: &[(&str, &[&str])] = &[
-    ("left", &[" with the left hand", " using the left hand", " with the left hand"]),
-    ("right", &[" with the right hand", " using the right hand", " with the right hand"]),
+    (
+        "left",
+        &[" with the left hand", " using the left hand", " with their left hand", " with the left"],
+    ),
+    (
+        "right",
+        &[
+            " with the right hand",
+            " using the right hand",
+            " with their right hand",
+            " with the right",
+        ],
+    ),
     ("both", &[" with both hands", " using both hands", " with two hands"]),
 ];
 
 /// Approach phrases (used when the walk to the object is long).
-pub const APPROACH_PHRASES: &[&str] =
-    &["walks over and ", "walks up and ", "goes over and ", "approaches and "];
+pub const APPROACH_PHRASES: &[&str] = &[
+    "walks over and ",
+    "walks up and ",
+    "goes over and ",
+    "approaches and ",
+    "crosses the room and ",
+    "steps up and ",
+];
 
 /// Locomotion templates; `{gait}` is a gait verb phrase and `{path}` a path phrase.
 pub const LOCOMOTION_TEMPLATES: &[&str] =
@@ -106,6 +139,101 @@ pub fn interaction_text(
     template.replace("{approach}", approach).replace("{obj}", obj).replace("{hand}", hand)
 }
 
+/// Templates of locomotion with an object in the scene that the person does not touch, by
+/// kind; `{obj}` is an object phrase, `{gait}` a gait verb ("walks", "jogs", …) where the kind
+/// has one. The object is named so the network learns that text, not the object's presence,
+/// decides whether it is touched.
+pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
+    (
+        "stop",
+        &[
+            "a person {gait} up to {obj} and stops",
+            "someone {gait} over to {obj} and stands in front of it",
+            "the person {gait} towards {obj} and comes to a halt in front of it",
+            "a person {gait} to {obj} and waits there",
+            "a person approaches {obj} and stops without touching it",
+            "someone {gait} up to {obj}, stops and looks at it",
+            "a person {gait} over to {obj} and stays there",
+        ],
+    ),
+    (
+        "past",
+        &[
+            "a person {gait} past {obj}",
+            "someone {gait} by {obj} without stopping",
+            "the person {gait} along in front of {obj} and keeps going",
+            "a person passes {obj} on the way to the other side",
+            "someone {gait} past {obj} without touching it",
+        ],
+    ),
+    (
+        "turn_away",
+        &[
+            "a person turns away from {obj}",
+            "someone standing at {obj} turns around and faces away from it",
+            "the person turns their back on {obj}",
+            "a person turns away from {obj} and walks off",
+            "someone turns around and leaves {obj} behind",
+        ],
+    ),
+    (
+        "back_up",
+        &[
+            "a person steps back from {obj}",
+            "someone backs away from {obj}",
+            "the person takes a few steps backwards away from {obj}",
+            "a person moves back from {obj} while facing it",
+        ],
+    ),
+    (
+        "side_step",
+        &[
+            "a person steps sideways in front of {obj}",
+            "someone side-steps along {obj}",
+            "the person shuffles to the side in front of {obj}",
+        ],
+    ),
+    (
+        "stand",
+        &[
+            "a person stands in front of {obj}",
+            "someone waits by {obj}",
+            "the person stands still next to {obj} and does nothing",
+            "a person stands at {obj} without opening it",
+        ],
+    ),
+];
+
+/// The gait verb of a scene locomotion sentence (third person).
+fn gait_verb(rng: &mut SplitMix64, gait: GaitKind) -> &'static str {
+    let verbs: &[&str] = match gait {
+        GaitKind::Walk => &["walks", "walks", "strolls", "goes"],
+        GaitKind::Jog => &["jogs", "runs"],
+        GaitKind::Run => &["runs"],
+        GaitKind::CrouchWalk => &["sneaks crouched", "crouch-walks"],
+        GaitKind::Shuffle => &["shuffles", "steps"],
+    };
+    pick(rng, verbs)
+}
+
+/// A sentence for locomotion of `kind` (a key of [`SCENE_LOCOMOTION_TEMPLATES`]) with the
+/// object `category` in the scene, untouched.
+pub fn scene_locomotion_text(
+    rng: &mut SplitMix64,
+    kind: &str,
+    gait: GaitKind,
+    category: &str,
+) -> String {
+    let template = pick(rng, lookup(SCENE_LOCOMOTION_TEMPLATES, kind));
+    let objs = ObjectCategory::from_name(category).map(|c| c.info().phrases).unwrap_or(&[]);
+    let obj_owned = format!("the {}", category.replace('_', " "));
+    // "stands in front of the fridge door" reads oddly: the bare object here.
+    let obj = if objs.is_empty() { obj_owned.as_str() } else { pick(rng, objs) };
+    let obj = obj.trim_end_matches(" door");
+    let gait = gait_verb(rng, gait);
+    template.replace("{obj}", obj).replace("{gait}", gait)
+}
+
 /// A sentence for a locomotion clip described by its gait and path shape.
 pub fn locomotion_text(rng: &mut SplitMix64, gait: GaitKind, path: &str) -> String {
     let gaits: &[&str] = match gait {
@@ -116,4 +244,90 @@ pub fn locomotion_text(rng: &mut SplitMix64, gait: GaitKind, path: &str) -> Stri
         GaitKind::Shuffle => &["shuffles", "takes small steps"],
     };
     pick(rng, LOCOMOTION_TEMPLATES).replace("{gait}", pick(rng, gaits)).replace("{path}", path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sentence the interaction and scene-locomotion templates can write (hand and
+    /// approach phrases included; the "bare object" trimming applied both ways).
+    fn every_sentence() -> std::collections::HashSet<String> {
+        let mut out = std::collections::HashSet::new();
+        let objects: Vec<String> = crate::object::CATEGORIES
+            .iter()
+            .flat_map(|c| {
+                c.phrases
+                    .iter()
+                    .flat_map(|p| [p.to_string(), p.trim_end_matches(" door").to_string()])
+            })
+            .collect();
+        let hands: Vec<&str> = std::iter::once("")
+            .chain(HAND_PHRASES.iter().flat_map(|(_, v)| v.iter().copied()))
+            .collect();
+        let approaches: Vec<&str> =
+            std::iter::once("").chain(APPROACH_PHRASES.iter().copied()).collect();
+        for (_, templates) in TEMPLATES {
+            for t in *templates {
+                for o in &objects {
+                    for h in &hands {
+                        for a in &approaches {
+                            out.insert(
+                                t.replace("{approach}", a).replace("{obj}", o).replace("{hand}", h),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let gaits = [
+            "walks",
+            "strolls",
+            "goes",
+            "jogs",
+            "runs",
+            "sneaks crouched",
+            "crouch-walks",
+            "shuffles",
+            "steps",
+        ];
+        for (_, templates) in SCENE_LOCOMOTION_TEMPLATES {
+            for t in *templates {
+                for o in &objects {
+                    for g in gaits {
+                        out.insert(t.replace("{obj}", o).replace("{gait}", g));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The hard set is worded unlike the training text: none of its prompts is a sentence the
+    /// corpus can contain, so it measures generalisation, not recall.
+    #[test]
+    fn no_hard_set_prompt_is_a_training_sentence() {
+        let all = every_sentence();
+        assert!(all.len() > 5000, "{} sentences", all.len());
+        for p in crate::eval::hard_set::hard_prompts() {
+            assert!(!all.contains(p.prompt), "{:?} is a training sentence", p.prompt);
+        }
+    }
+
+    #[test]
+    fn scene_locomotion_text_names_the_object_and_fills_every_slot() {
+        let mut rng = SplitMix64::new(4);
+        for (kind, _) in SCENE_LOCOMOTION_TEMPLATES {
+            for _ in 0..20 {
+                let t = scene_locomotion_text(&mut rng, kind, GaitKind::Walk, "refrigerator");
+                assert!(
+                    !t.contains('{')
+                        && (t.contains("fridge")
+                            || t.contains("refrigerator")
+                            || t.contains("icebox")),
+                    "{t}"
+                );
+            }
+        }
+    }
 }

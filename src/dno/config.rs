@@ -13,6 +13,21 @@ pub const MAX_STAGES: usize = 8;
 /// natively. The defaults take 40; DNO's paper 300–800.
 pub const MAX_TOTAL_ITERATIONS: usize = 1000;
 
+/// Most DDIM steps of the final regeneration.
+pub const MAX_FINAL_STEPS: usize = 1000;
+/// Largest loss weight: the shipped stages use at most 100; beyond 1e6 Adam's first steps are
+/// all that is left of the schedule.
+pub const MAX_LOSS_WEIGHT: f32 = 1e6;
+/// Largest learning rate on the unit-variance noise (the default is 0.05; at 10 one step
+/// replaces the noise).
+pub const MAX_LEARNING_RATE: f32 = 10.0;
+/// Widest contact radius, metres (a hand a metre off the part is not touching it).
+pub const MAX_CONTACT_RADIUS_M: f32 = 1.0;
+/// Most body-mesh vertices the collision loss skins (the body has ~14,000).
+pub const MAX_COLLISION_VERTICES: usize = 20_000;
+/// Longest stage name, in characters (names are labels in reports).
+pub const MAX_STAGE_NAME_CHARS: usize = 64;
+
 /// Weights of the three losses in one stage (0 switches a loss off).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,8 +133,10 @@ impl DnoConfig {
                 self.ddim_steps
             ));
         }
-        if self.final_steps == Some(0) {
-            return bad("final_steps must be at least 1".into());
+        if let Some(f) = self.final_steps {
+            if f == 0 || f > MAX_FINAL_STEPS {
+                return bad(format!("final_steps {f} must be in 1..={MAX_FINAL_STEPS}"));
+            }
         }
         if self.stages.is_empty() || self.stages.len() > MAX_STAGES {
             return bad(format!("{} stages; need 1..={MAX_STAGES}", self.stages.len()));
@@ -131,14 +148,25 @@ impl DnoConfig {
             ));
         }
         for s in &self.stages {
+            if s.name.chars().count() > MAX_STAGE_NAME_CHARS {
+                return bad(format!(
+                    "a stage name is longer than {MAX_STAGE_NAME_CHARS} characters"
+                ));
+            }
             let w = s.weights;
-            if [w.contact, w.collision, w.smooth].iter().any(|v| !v.is_finite() || *v < 0.0) {
-                return bad(format!("stage {:?}: loss weights must be finite and ≥ 0", s.name));
+            let (lo, hi) = (0.0, MAX_LOSS_WEIGHT);
+            if [w.contact, w.collision, w.smooth].iter().any(|v| !(lo..=hi).contains(v)) {
+                return bad(format!("stage {:?}: loss weights must be in [{lo}, {hi}]", s.name));
             }
         }
-        let positive = [self.learning_rate, self.adam_epsilon, self.contact_radius_m];
-        if positive.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-            return bad("learning_rate, adam_epsilon and contact_radius_m must be positive".into());
+        for (name, v, hi) in [
+            ("learning_rate", self.learning_rate, MAX_LEARNING_RATE),
+            ("adam_epsilon", self.adam_epsilon, 1.0),
+            ("contact_radius_m", self.contact_radius_m, MAX_CONTACT_RADIUS_M),
+        ] {
+            if !(v > 0.0 && v <= hi) {
+                return bad(format!("{name} {v} must be in (0, {hi}]"));
+            }
         }
         let unit = [self.warmup_fraction, self.final_lr_fraction, self.adam_beta1, self.adam_beta2];
         if unit.iter().any(|v| !v.is_finite() || !(0.0..1.0).contains(v)) {
@@ -146,9 +174,11 @@ impl DnoConfig {
                 "warmup_fraction, final_lr_fraction and the Adam betas must be in [0, 1)".into()
             );
         }
-        if self.collision_vertices == 0 || self.sdf_resolution < 4 || self.sdf_resolution > 160 {
+        if !(1..=MAX_COLLISION_VERTICES).contains(&self.collision_vertices)
+            || !(4..=160).contains(&self.sdf_resolution)
+        {
             return bad(format!(
-                "collision_vertices must be ≥ 1 and sdf_resolution in 4..=160 (got {}, {})",
+                "collision_vertices must be in 1..={MAX_COLLISION_VERTICES} and sdf_resolution in 4..=160 (got {}, {})",
                 self.collision_vertices, self.sdf_resolution
             ));
         }

@@ -202,7 +202,7 @@ fn collision_sdf_matches_exact_geometry() {
     let (gb, gp) =
         (gb.into_data().try_to_vec::<f32>().unwrap(), gp.into_data().try_to_vec::<f32>().unwrap());
     let exact = |mesh: &crate::geometry::TriMesh, p: Vec3| {
-        let d = Bvh::build(mesh).unwrap().closest_point(p).distance;
+        let d = Bvh::build(mesh).unwrap().distance(p);
         if WindingNumber::new(mesh).unwrap().is_inside(p) {
             -d
         } else {

@@ -109,6 +109,11 @@ impl AcceptanceReport {
         self.options.body_follow && self.options.hand_reach && self.options.hand_coupling
     }
 
+    /// What the reach and the follow changed over every sample.
+    pub fn corrections(&self) -> DecoderCorrections {
+        DecoderCorrections::of(self.samples.iter().map(|s| &s.generated))
+    }
+
     pub fn mean_jitter_m_s2(&self) -> f64 {
         self.samples.iter().map(|s| s.jitter_m_s2 as f64).sum::<f64>()
             / self.samples.len().max(1) as f64
@@ -150,7 +155,8 @@ impl AcceptanceReport {
             if self.options.hand_reach && self.options.hand_coupling { "on" } else { "off" },
             if self.body_follows() { "on" } else { "off" },
             self.mean_jitter_m_s2()
-        )
+        ) + "; "
+            + &self.corrections().summary()
     }
 
     /// success.json.
@@ -167,6 +173,7 @@ impl AcceptanceReport {
             "total": self.samples.len(),
             "closing_success": close_ok,
             "mean_jitter_m_s2": self.mean_jitter_m_s2(),
+            "decoder_corrections": self.corrections(),
             "samples": samples,
         })
     }
@@ -200,6 +207,84 @@ pub fn prompt_request(
     })
 }
 
+/// Which of the decoder's steps run after the network (the product runs all three; off, they
+/// measure what the network alone does).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub struct Decoding {
+    pub hand_coupling: bool,
+    pub hand_reach: bool,
+    pub body_follow: bool,
+}
+
+/// One request generated on `device` without DNO, decoded as `decoding` says: its scene and
+/// its clip (what every check here samples).
+pub fn generate(
+    bundle: &ModelBundle,
+    body: &Body,
+    encoder: &TextEncoder,
+    standing: &Pose,
+    request: &Request,
+    decoding: Decoding,
+    device: &Device,
+) -> Result<(Scene, Generated)> {
+    let scene = request.scene(standing, &[])?;
+    let opts = request.options(bundle)?;
+    let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
+    let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
+    prepared.hand_coupling = decoding.hand_coupling;
+    prepared.hand_reach = decoding.hand_reach;
+    prepared.body_follow = decoding.body_follow;
+    let rows = sample_clip(bundle, &prepared, &opts, device)?
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("{e:?}")))?;
+    let generated = finish(bundle, &scene, &prepared, rows, request.prompt(), opts.seed)?;
+    Ok((scene, generated))
+}
+
+/// How far the decoder moved the network's motion over a set of clips: the reach's correction
+/// of the reaching hand and the body follow's shift, over the frames where each acts (metres).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct DecoderCorrections {
+    pub reach_frames: usize,
+    pub reach_median_m: f32,
+    pub reach_p95_m: f32,
+    pub follow_frames: usize,
+    pub follow_median_m: f32,
+    pub follow_p95_m: f32,
+}
+
+impl DecoderCorrections {
+    pub fn of<'a>(clips: impl IntoIterator<Item = &'a Generated>) -> Self {
+        use crate::data::quality::Dist;
+        let (mut reach, mut follow) = (Dist::default(), Dist::default());
+        for r in clips.into_iter().filter_map(|g| g.decoding.reach.as_ref()) {
+            r.hand_corrections_m.iter().for_each(|v| reach.push(*v));
+            r.body_shifts_m.iter().for_each(|v| follow.push(*v));
+        }
+        Self {
+            reach_frames: reach.n(),
+            reach_median_m: reach.percentile(0.5),
+            reach_p95_m: reach.percentile(0.95),
+            follow_frames: follow.n(),
+            follow_median_m: follow.percentile(0.5),
+            follow_p95_m: follow.percentile(0.95),
+        }
+    }
+
+    pub fn summary(&self) -> String {
+        format!(
+            "reach correction {:.1} cm median, {:.1} cm p95 over {} frames; body follow {:.1} cm median, {:.1} cm p95 over {} frames",
+            self.reach_median_m * 100.0,
+            self.reach_p95_m * 100.0,
+            self.reach_frames,
+            self.follow_median_m * 100.0,
+            self.follow_p95_m * 100.0,
+            self.follow_frames
+        )
+    }
+}
+
 /// Samples and measures every prompt of `options.prompts` on the CPU; `on_sample` sees each
 /// sample as soon as it is measured.
 pub fn run(
@@ -227,18 +312,13 @@ pub fn run(
                 options.seed + index as u64,
             )?
         };
-        let scene = request.scene(standing, &[])?;
-        let opts = request.options(bundle)?;
-        let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
-        let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
-        prepared.hand_coupling = options.hand_coupling;
-        prepared.hand_reach = options.hand_reach;
-        prepared.body_follow = options.body_follow;
-        let rows = sample_clip(bundle, &prepared, &opts, &device)?
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| Error::invalid(format!("{e:?}")))?;
-        let generated = finish(bundle, &scene, &prepared, rows, request.prompt(), opts.seed)?;
+        let decoding = Decoding {
+            hand_coupling: options.hand_coupling,
+            hand_reach: options.hand_reach,
+            body_follow: options.body_follow,
+        };
+        let (scene, generated) =
+            generate(bundle, body, encoder, standing, &request, decoding, &device)?;
         let obj = &scene.object.as_ref().expect("a request scene has an object").1;
         let report = success::measure(&body.skeleton, obj, &generated.sequence, direction)?;
         let jitter_m_s2 = physical::jitter(body, &generated.sequence);

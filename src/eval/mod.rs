@@ -15,6 +15,10 @@ pub mod evaluator;
 /// Its contrastive training and ground-truth retrieval report (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod evaluator_train;
+/// The harder prompt set: walking with an object present, closings, compounds, off placements
+/// (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod hard_set;
 pub mod metrics;
 pub mod physical;
 #[cfg(not(target_arch = "wasm32"))]

@@ -106,11 +106,11 @@ pub fn measure(
         for v in body.posed_vertices(&seq.poses[i]) {
             let b = base_from_world.transform_point3(v);
             if in_box(b, geometry.base_box) && geometry.base_inside.is_inside(b) {
-                deepest = deepest.max(geometry.base_bvh.closest_point(b).distance * scale);
+                deepest = deepest.max(geometry.base_bvh.distance(b) * scale);
             }
             let p = part_from_world.transform_point3(v);
             if in_box(p, geometry.part_box) && geometry.part_inside.is_inside(p) {
-                deepest = deepest.max(geometry.part_bvh.closest_point(p).distance * scale);
+                deepest = deepest.max(geometry.part_bvh.distance(p) * scale);
             }
         }
         r.frames_measured += 1;

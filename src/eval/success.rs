@@ -86,7 +86,7 @@ pub fn measure(
         &hands,
         &seq.poses,
         &seq.object_states,
-    );
+    )?;
     let (reach, contact, dir, held) = (
         interaction_frames > 0,
         contact_frames >= CONTACT_FRAMES,

@@ -201,14 +201,9 @@ impl DynamicBps {
         let normalization = PartNormalization::from_mesh(part_local)?;
         let normalized_part = part_local.transformed(|p| normalization.normalize(p));
         let bvh = Bvh::build(&normalized_part)?;
-        let (nearest, object_distances): (Vec<Vec3>, Vec<f32>) = basis
-            .points
-            .iter()
-            .map(|&b| {
-                let hit = bvh.closest_point(b);
-                (hit.point, hit.distance)
-            })
-            .unzip();
+        let hits =
+            basis.points.iter().map(|&b| bvh.closest_point(b)).collect::<Result<Vec<_>>>()?;
+        let (nearest, object_distances) = hits.iter().map(|h| (h.point, h.distance)).unzip();
         Ok(Self { config, basis, normalization, normalized_part, bvh, nearest, object_distances })
     }
 

@@ -104,8 +104,7 @@ pub fn try_bench_dynamic_bps(mesh: &TriMesh, k: usize, frames: usize) -> Result<
     let bvh_build_secs = t0.elapsed().as_secs_f64();
 
     let t0 = Instant::now();
-    let via_bvh: Vec<f32> =
-        bps.basis.points.iter().map(|&b| bvh.closest_point(b).distance).collect();
+    let via_bvh: Vec<f32> = bps.basis.points.iter().map(|&b| bvh.distance(b)).collect();
     let bvh_queries_secs = t0.elapsed().as_secs_f64();
 
     let part = bps.normalized_part();

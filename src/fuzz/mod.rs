@@ -140,6 +140,7 @@ pub fn weights_config() -> DenoiserConfig {
         conditioning: Default::default(),
         hand_goal: false,
         output_smoothing: Default::default(),
+        clip_history: false,
     }
 }
 

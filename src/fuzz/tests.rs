@@ -119,7 +119,8 @@ fn seed_motion_json() {
     let (sequence, _) = short_sequences(12).swap_remove(0);
     let request = Request { prompt: "open the fridge".into(), ..Request::default() };
     let scene = request.scene(&shipped_body().skeleton.rest_pose(), &[]).unwrap();
-    let generated = crate::generate::Generated { sequence, frames: vec![] };
+    let generated =
+        crate::generate::Generated { sequence, frames: vec![], decoding: Default::default() };
     let with_object = crate::generate::motion_json(&generated, &scene, 3);
     seed("motion_json", "with-object.json", with_object.to_string().as_bytes());
     let mut without = with_object.clone();

@@ -189,7 +189,7 @@ pub fn decode(
         _ => return Err(bad("an overview needs an object, and an object an overview".into())),
     }
     Ok(ReceivedClip {
-        generated: Generated { sequence, frames },
+        generated: Generated { sequence, frames, decoding: Default::default() },
         object,
         motion: header.motion,
         stride: header.stride,

@@ -122,6 +122,10 @@ pub struct Prepared {
     /// Let the body step after a held part that leaves the arm's reach
     /// (`object::body_follow`); needs `hand_reach`. Off to measure without it.
     pub body_follow: bool,
+    /// The primary part's joint limits (without an object: none) and its start state as a
+    /// fraction of the range (0 without an object), for the clip history.
+    pub part_limits: Option<(f32, f32)>,
+    pub start_fraction: f32,
 }
 
 pub fn prepare(
@@ -210,6 +214,11 @@ pub fn prepare(
         hand_coupling: true,
         hand_reach: true,
         body_follow: true,
+        part_limits: object.map(|o| o.primary().joint.limits),
+        start_fraction: object.map_or(0.0, |o| {
+            let (lo, hi) = o.primary().joint.limits;
+            (scene.initial_state - lo) / (hi - lo).max(1e-6)
+        }),
     })
 }
 
@@ -317,6 +326,7 @@ pub struct WindowSampler<'a> {
     od: Tensor<2>,
     geom: Tensor<2>,
     has: Tensor<2>,
+    history: Tensor<2>,
     keep: Tensor<2>,
     known_in: Tensor<3>,
     known_mask_in: Tensor<3>,
@@ -331,12 +341,14 @@ pub struct WindowSampler<'a> {
 }
 
 impl<'a> WindowSampler<'a> {
-    /// `prefix`: the known first frames `[1, P, W]` (normalised); `noise`: x_T `[1, T, W]`.
+    /// `prefix`: the known first frames `[1, P, W]` (normalised); `noise`: x_T `[1, T, W]`;
+    /// `history`: the clip so far `[1, CLIP_HISTORY_DIM]` (`model::clip_history`).
     pub fn new(
         bundle: &'a ModelBundle,
         prepared: &Prepared,
         prefix: Tensor<3>,
         noise: Tensor<3>,
+        history: Tensor<2>,
         options: &SampleOptions,
     ) -> Self {
         let cfg = &bundle.config;
@@ -387,6 +399,7 @@ impl<'a> WindowSampler<'a> {
                 TensorData::new(vec![if prepared.has_object { 1.0f32 } else { 0.0 }], [1, 1]),
                 &device,
             )),
+            history: rep2(history),
             keep: if guided {
                 Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [2, 1]), &device)
             } else {
@@ -435,6 +448,7 @@ impl<'a> WindowSampler<'a> {
             object_distances: self.od.clone(),
             object_geometry: self.geom.clone(),
             has_object: self.has.clone(),
+            history: self.history.clone(),
             dropout: None,
         };
         let out =
@@ -468,20 +482,6 @@ impl<'a> WindowSampler<'a> {
         while self.step() {}
         self.x0.expect("at least one DDIM step")
     }
-}
-
-/// Samples one window given its known prefix (`prefix`: `[1, P, W]` normalised) and x_T.
-///
-/// # Shapes
-/// - returns x̂0 `[1, T, W]`
-pub fn sample_window(
-    bundle: &ModelBundle,
-    prepared: &Prepared,
-    prefix: Tensor<3>,
-    noise: Tensor<3>,
-    options: &SampleOptions,
-) -> Tensor<3> {
-    WindowSampler::new(bundle, prepared, prefix, noise, options).finish()
 }
 
 /// x_T of every window of a clip, `[1, T, W]` each, from the seed (host-side, see
@@ -610,17 +610,42 @@ impl<'a> ClipSampler<'a> {
             }
             match self.noise.next() {
                 Some(z) => {
+                    let history = self.history();
                     self.current = Some(WindowSampler::new(
                         self.bundle,
                         self.prepared,
                         self.prefix.clone(),
                         z,
+                        history,
                         &self.options,
                     ))
                 }
                 None => return false,
             }
         }
+    }
+
+    /// The next window's clip history (`model::clip_history`): the part's start and its peak
+    /// over the clip's frames up to the window's first, and the time to it. On the device: the
+    /// windows so far are never read back.
+    fn history(&self) -> Tensor<2> {
+        use crate::model::clip_history::{history_tensor, peak_fraction_tensor};
+        let device = self.prefix.device();
+        let start = self.prepared.start_fraction;
+        let frames: usize = self.pieces.iter().map(|p| p.dims()[1]).sum();
+        // The next window's first frame is the first of the prefix it is given.
+        let first = frames.saturating_sub(self.prefix.dims()[1]);
+        let peak = match (self.prepared.part_limits, self.pieces.is_empty()) {
+            (Some(limits), false) => {
+                let layout = self.bundle.config.denoiser.layout();
+                let c = layout.object_state.offset;
+                let stats = (self.bundle.stats.mean[c], self.bundle.stats.std[c]);
+                let rows = Tensor::cat(self.pieces.clone(), 1).narrow(1, 0, first + 1);
+                peak_fraction_tensor(rows, c, stats, limits, start)
+            }
+            _ => Tensor::<2>::from_data(TensorData::new(vec![start], [1, 1]), &device),
+        };
+        history_tensor(start, peak, first as f32 / self.bundle.config.denoiser.fps)
     }
 
     /// The current window's latest x̂0 (`[1, T, W]`), if a step has run: the page reads one
@@ -643,6 +668,18 @@ pub struct Generated {
     pub sequence: MotionSequence,
     /// The decoded model frames (model fps), with the predicted contacts and effectors.
     pub frames: Vec<DecodedFrame>,
+    /// What decoding did beyond the network (30 fps): the part's state as the network meant
+    /// it before the coupling, and what the reach and the body follow changed (`None` where
+    /// they did not run). For measuring how much the decoder does.
+    pub decoding: DecodingReport,
+}
+
+/// See [`Generated::decoding`].
+#[derive(Clone, Debug, Default)]
+pub struct DecodingReport {
+    /// The network's part state per 30 fps frame, before the hand coupling.
+    pub network_states: Vec<f32>,
+    pub reach: Option<crate::object::hand_reach::ReachReport>,
 }
 
 /// Decodes normalised rows read back from [`sample_clip`] into a 30 fps sequence.
@@ -707,20 +744,22 @@ pub fn finish(
         });
         states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
     }
+    let mut decoding = DecodingReport { network_states: states.clone(), reach: None };
     if let (Some((_, o)), true) = (&scene.object, prepared.hand_coupling) {
         states = if prepared.hand_reach {
-            crate::object::hand_reach::reach_and_couple(
+            let (coupled, report) = crate::object::hand_reach::reach_and_couple(
                 &prepared.skeleton,
                 o,
                 &mut poses,
                 &states,
                 prepared.body_follow,
-            )?
-            .0
+            )?;
+            decoding.reach = Some(report);
+            coupled
         } else {
             let measure =
                 crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
-            crate::object::hand_coupling::couple_states(&measure, &poses, &states)
+            crate::object::hand_coupling::couple_states(&measure, &poses, &states)?
         };
     }
     let has_object = scene.object.is_some();
@@ -749,7 +788,7 @@ pub fn finish(
         },
     };
     sequence.validate()?;
-    Ok(Generated { sequence, frames })
+    Ok(Generated { sequence, frames, decoding })
 }
 
 /// Puts `pose` on the floor `distance_m` in front of the object's front face centre, facing it
@@ -1060,6 +1099,7 @@ pub(crate) mod tests {
                     &device,
                 ),
                 has_object: Tensor::ones([1, 1], &device),
+                history: Tensor::zeros([1, crate::model::clip_history::CLIP_HISTORY_DIM], &device),
                 dropout: None,
             });
             let x0 = out * (km.clone().neg() + 1.0).expand([1, t, w])

@@ -16,7 +16,7 @@ use glam::Vec3;
 use super::aabb::Aabb;
 use super::distance::closest_point_on_triangle;
 use super::mesh::TriMesh;
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// Largest number of triangles in a leaf.
 pub const MAX_LEAF_TRIANGLES: usize = 4;
@@ -108,9 +108,25 @@ impl Bvh {
         self.nodes[0].bounds
     }
 
-    /// The exact closest surface point to `p`.
-    pub fn closest_point(&self, p: Vec3) -> SurfaceHit {
-        self.closest_point_within(p, f32::INFINITY).expect("a validated mesh has a triangle")
+    /// The exact closest surface point to `p`. Fails, naming the point, where no distance can
+    /// be had in f32: a non-finite `p`, or one so far from the mesh (beyond ~1e19 units) that
+    /// every squared distance overflows.
+    pub fn closest_point(&self, p: Vec3) -> Result<SurfaceHit> {
+        self.closest_point_within(p, f32::INFINITY).ok_or_else(|| {
+            let why = if p.is_finite() {
+                "it is too far from the mesh for f32 distances"
+            } else {
+                "it is not finite"
+            };
+            Error::invalid(format!("closest surface point to {p}: {why}"))
+        })
+    }
+
+    /// The exact distance from `p` to the surface; +∞ where [`Bvh::closest_point`] fails (a
+    /// non-finite `p`, or one beyond f32's reach), which reads right wherever the distance is
+    /// compared with a threshold: no contact, no penetration.
+    pub fn distance(&self, p: Vec3) -> f32 {
+        self.closest_point_within(p, f32::INFINITY).map_or(f32::INFINITY, |h| h.distance)
     }
 
     /// The exact closest surface point to `p` if it is strictly closer than `max_distance`.
@@ -242,7 +258,7 @@ mod tests {
                 rng.uniform(-spread, spread),
                 rng.uniform(-spread, spread),
             );
-            let hit = bvh.closest_point(p);
+            let hit = bvh.closest_point(p).unwrap();
             let (d, _) = brute(mesh, p);
             assert!((hit.distance - d).abs() <= 1e-6, "{p}: bvh {} brute {d}", hit.distance);
             // The reported triangle really carries the reported point at that distance.
@@ -283,7 +299,7 @@ mod tests {
             soup.append(&TriMesh::new(tri.to_vec(), vec![[0, 1, 2]]));
         }
         let b = Bvh::build(&soup).unwrap();
-        assert!((b.closest_point(Vec3::new(0.2, 0.2, 1.0)).distance - 1.0).abs() < 1e-6);
+        assert!((b.closest_point(Vec3::new(0.2, 0.2, 1.0)).unwrap().distance - 1.0).abs() < 1e-6);
         assert!(Bvh::build(&TriMesh::default()).is_err());
     }
 }

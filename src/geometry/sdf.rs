@@ -91,9 +91,10 @@ impl SdfGrid {
                 let mut prev: Option<f32> = None;
                 for k in 0..dims[2] {
                     let p = grid.node_position(i, j, k);
-                    let hit = prev
-                        .and_then(|q| bvh.closest_point_within(p, q.abs() + step))
-                        .unwrap_or_else(|| bvh.closest_point(p));
+                    let hit = match prev.and_then(|q| bvh.closest_point_within(p, q.abs() + step)) {
+                        Some(hit) => hit,
+                        None => bvh.closest_point(p)?,
+                    };
                     let d = hit.distance;
                     let inside = match prev {
                         Some(q) if q.abs() > step => q < 0.0,

@@ -67,6 +67,11 @@ pub struct DenoiserConfig {
     /// saved config when `none`, so the bundles made before it load and hash as they did.
     #[serde(default, skip_serializing_if = "OutputSmoothing::is_none")]
     pub output_smoothing: OutputSmoothing,
+    /// Condition every window on the clip so far (`model::clip_history`: the part's start and
+    /// peak state, the time elapsed), so that chained windows can do a prompt's actions in
+    /// order. Left out of the saved config when off, so older bundles load and hash as before.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clip_history: bool,
 }
 
 /// The object condition of a model: ours, or a baseline re-implemented on the same network so
@@ -135,6 +140,7 @@ impl DenoiserConfig {
             conditioning: ObjectConditioning::Giraf,
             hand_goal: false,
             output_smoothing: OutputSmoothing::None,
+            clip_history: false,
         }
     }
 

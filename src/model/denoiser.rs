@@ -35,6 +35,9 @@ pub struct DenoiserInput {
     pub object_geometry: Tensor<2>,
     /// 1.0 when the window has an object: `[B, 1]`.
     pub has_object: Tensor<2>,
+    /// The clip so far (`model::clip_history`): `[B, CLIP_HISTORY_DIM]`; read only by a
+    /// network with `clip_history` on (zeros serve the others).
+    pub history: Tensor<2>,
     /// Dropout masks for this step (training only); `None` runs the network deterministically.
     pub dropout: Option<DropoutSeed>,
 }
@@ -52,6 +55,8 @@ pub struct Denoiser {
     pub object_geometry_in: Linear,
     pub no_object: Param<Tensor<1>>,
     pub condition_type: Param<Tensor<2>>,
+    /// The clip-history projection, added to the object token (`clip_history` on).
+    pub history_in: Option<Linear>,
     pub films: Vec<Film>,
     pub layers: Vec<EncoderLayer>,
     pub norm_out: LayerNorm,
@@ -103,6 +108,7 @@ impl DenoiserConfig {
             object_geometry_in: LinearConfig::new(OBJECT_GEOMETRY_DIM, d).init(device),
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
+            history_in: self.clip_history.then(|| history_projection(d, device)),
             // No FiLM without per-frame object channels (the baselines).
             films: if ow > 0 {
                 (0..self.n_layers).map(|_| Film::new(d, device)).collect()
@@ -119,6 +125,13 @@ impl DenoiserConfig {
             pose_width: layout.pose_channels(),
         }
     }
+}
+
+/// The clip-history projection, zero so that switching it on changes nothing until trained.
+fn history_projection(d: usize, device: &Device) -> Linear {
+    LinearConfig::new(crate::model::clip_history::CLIP_HISTORY_DIM, d)
+        .with_initializer(burn::nn::Initializer::Zeros)
+        .init(device)
 }
 
 /// Sinusoidal embedding of integer diffusion steps (computed on the host: steps are known
@@ -151,6 +164,7 @@ impl DenoiserInput {
             object_distances: self.object_distances.clone().narrow(0, start, len),
             object_geometry: self.object_geometry.clone().narrow(0, start, len),
             has_object: self.has_object.clone().narrow(0, start, len),
+            history: self.history.clone().narrow(0, start, len),
             dropout: self.dropout.map(|d| crate::model::dropout::DropoutSeed {
                 first_window: d.first_window + start,
                 ..d
@@ -183,6 +197,15 @@ impl Denoiser {
         let zeros = Tensor::<2>::zeros([extra, d], &w.device());
         self.object_distances_in.weight =
             Param::from_tensor(Tensor::cat(vec![w, zeros], 0).detach());
+        self
+    }
+
+    /// This network with the clip history switched on (`clip_history`): a trained model
+    /// without it goes on training with it, its outputs exactly the parent's until training
+    /// moves the new projection's weights from zero.
+    pub fn with_clip_history(mut self) -> Self {
+        let device = self.head.weight.val().device();
+        self.history_in = Some(history_projection(self.d_model, &device));
         self
     }
 
@@ -267,6 +290,10 @@ impl Denoiser {
             + self.object_geometry_in.forward(input.object_geometry))
             * has.clone()
             + no_object * (has.neg() + 1.0);
+        let object = match &self.history_in {
+            Some(h) => object + h.forward(input.history),
+            None => object,
+        };
         let kinds = self
             .condition_type
             .val()
@@ -321,6 +348,7 @@ pub(crate) mod tests {
             conditioning: Default::default(),
             hand_goal: false,
             output_smoothing: Default::default(),
+            clip_history: false,
         }
     }
 
@@ -349,6 +377,7 @@ pub(crate) mod tests {
             object_distances: n2([b, c.object_shape_dim()]),
             object_geometry: n2([b, OBJECT_GEOMETRY_DIM]),
             has_object: Tensor::ones([b, 1], device),
+            history: n2([b, crate::model::clip_history::CLIP_HISTORY_DIM]),
             dropout: None,
         }
     }
@@ -513,5 +542,23 @@ pub(crate) mod tests {
         assert_eq!(e.len(), 48);
         assert!(e.iter().all(|v| v.abs() <= 1.0));
         assert_ne!(&e[0..16], &e[16..32]);
+    }
+
+    /// Switching the clip history on changes nothing until training moves its weights, and a
+    /// history projection that is trained does read the history.
+    #[test]
+    fn the_clip_history_starts_silent_and_then_matters() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let parent = c.init(&device);
+        let input = random_input(&c, 2, 12, &device);
+        let before = parent.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let mut child = parent.with_clip_history();
+        let after = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(before, after);
+        let h = child.history_in.as_mut().unwrap();
+        h.weight = burn::module::Param::from_tensor(Tensor::ones(h.weight.val().dims(), &device));
+        let moved = child.forward(input).into_data().try_to_vec::<f32>().unwrap();
+        assert_ne!(before, moved);
     }
 }

@@ -4,6 +4,7 @@
 //! The diffusion process lives in [`crate::diffusion`], the training loop in `crate::train`.
 pub mod activation;
 pub mod bundle;
+pub mod clip_history;
 pub mod config;
 pub mod denoiser;
 pub mod dropout;

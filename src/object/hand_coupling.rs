@@ -34,13 +34,14 @@ impl<'a> HandPartDistance<'a> {
     }
 
     /// Distance (metres) from the nearest hand effector of `pose` to the part's surface with
-    /// the part at `state`.
-    pub fn distance(&self, pose: &Pose, state: f32) -> f32 {
+    /// the part at `state`. Fails only where the pose is too far from the part for an f32
+    /// distance (a validated request never gets there).
+    pub fn distance(&self, pose: &Pose, state: f32) -> Result<f32> {
         let effectors = forward_kinematics(self.skeleton, pose).hand_effectors(self.skeleton);
         self.distance_from(&effectors, state)
     }
 
-    fn distance_from(&self, effectors: &[Vec3], state: f32) -> f32 {
+    fn distance_from(&self, effectors: &[Vec3], state: f32) -> Result<f32> {
         let o = self.object;
         let part_from_world = o
             .world_from_part(
@@ -48,13 +49,10 @@ impl<'a> HandPartDistance<'a> {
                 &ObjectState::from_joint_value(o.primary().joint.kind, state),
             )
             .inverse();
-        effectors
-            .iter()
-            .map(|p| {
-                self.part_bvh.closest_point(part_from_world.transform_point3(*p)).distance
-                    * o.placement.scale
-            })
-            .fold(f32::INFINITY, f32::min)
+        effectors.iter().try_fold(f32::INFINITY, |nearest, p| {
+            let hit = self.part_bvh.closest_point(part_from_world.transform_point3(*p))?;
+            Ok(nearest.min(hit.distance * o.placement.scale))
+        })
     }
 }
 
@@ -91,23 +89,31 @@ impl CoupleStep {
 }
 
 /// The coupled state trajectory for `poses` given the intended one (same length).
-pub fn couple_states(measure: &HandPartDistance, poses: &[Pose], intended: &[f32]) -> Vec<f32> {
+pub fn couple_states(
+    measure: &HandPartDistance,
+    poses: &[Pose],
+    intended: &[f32],
+) -> Result<Vec<f32>> {
     assert_eq!(poses.len(), intended.len(), "one state per pose");
-    let Some(&first) = intended.first() else { return Vec::new() };
+    let Some(&first) = intended.first() else { return Ok(Vec::new()) };
     let step = CoupleStep::new(measure.object, intended);
     let mut out = Vec::with_capacity(intended.len());
     let mut state = step.start(first);
     out.push(state);
     for (pose, &target) in poses.iter().zip(intended).skip(1) {
-        state = step.next(state, target, measure.distance(pose, state) <= HOLD_DISTANCE_M);
+        state = step.next(state, target, measure.distance(pose, state)? <= HOLD_DISTANCE_M);
         out.push(state);
     }
-    out
+    Ok(out)
 }
 
 /// Share of the part's travel (sum of |Δstate|) that happens on frames where no hand is within
 /// [`HOLD_DISTANCE_M`] of the part, measured at the frame's start state; 0 when it never moves.
-pub fn unheld_travel_fraction(measure: &HandPartDistance, poses: &[Pose], states: &[f32]) -> f32 {
+pub fn unheld_travel_fraction(
+    measure: &HandPartDistance,
+    poses: &[Pose],
+    states: &[f32],
+) -> Result<f32> {
     let (mut total, mut unheld) = (0.0f64, 0.0f64);
     for i in 1..states.len().min(poses.len()) {
         let step = (states[i] - states[i - 1]).abs() as f64;
@@ -115,15 +121,11 @@ pub fn unheld_travel_fraction(measure: &HandPartDistance, poses: &[Pose], states
             continue;
         }
         total += step;
-        if measure.distance(&poses[i], states[i - 1]) > HOLD_DISTANCE_M {
+        if measure.distance(&poses[i], states[i - 1])? > HOLD_DISTANCE_M {
             unheld += step;
         }
     }
-    if total > 0.0 {
-        (unheld / total) as f32
-    } else {
-        0.0
-    }
+    Ok(if total > 0.0 { (unheld / total) as f32 } else { 0.0 })
 }
 
 #[cfg(test)]
@@ -151,13 +153,13 @@ mod tests {
     fn recorded_motion_is_kept() {
         let (skeleton, seq, object) = synthetic();
         let m = HandPartDistance::new(&skeleton, &object).unwrap();
-        let coupled = couple_states(&m, &seq.poses, &seq.object_states);
+        let coupled = couple_states(&m, &seq.poses, &seq.object_states).unwrap();
         let (lo, hi) = object.primary().joint.limits;
         let range = hi - lo;
         let end_diff = (coupled.last().unwrap() - seq.object_states.last().unwrap()).abs();
         assert!(end_diff < 0.1 * range, "final state moved by {end_diff} of range {range}");
-        assert!(unheld_travel_fraction(&m, &seq.poses, &seq.object_states) < 0.15);
-        assert!(unheld_travel_fraction(&m, &seq.poses, &coupled) < 0.05);
+        assert!(unheld_travel_fraction(&m, &seq.poses, &seq.object_states).unwrap() < 0.15);
+        assert!(unheld_travel_fraction(&m, &seq.poses, &coupled).unwrap() < 0.05);
     }
 
     /// A part that moves while the body stands far away is frozen, and its unheld share is 1.
@@ -176,8 +178,8 @@ mod tests {
         let (lo, hi) = object.primary().joint.limits;
         let swing: Vec<f32> =
             (0..far.len()).map(|i| lo + (hi - lo) * i as f32 / (far.len() - 1) as f32).collect();
-        assert!((unheld_travel_fraction(&m, &far, &swing) - 1.0).abs() < 1e-6);
-        let coupled = couple_states(&m, &far, &swing);
+        assert!((unheld_travel_fraction(&m, &far, &swing).unwrap() - 1.0).abs() < 1e-6);
+        let coupled = couple_states(&m, &far, &swing).unwrap();
         assert!(coupled.iter().all(|&s| s == coupled[0]), "the part moved without a hand");
     }
 }

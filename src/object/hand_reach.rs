@@ -55,7 +55,7 @@ pub const FOLLOW_AIM: f32 = 0.95;
 const IK_PASSES: usize = 2;
 
 /// What the reach did to a clip.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct ReachReport {
     /// The hand that reached, if any frame was changed.
     pub hand: Option<Hand>,
@@ -65,6 +65,11 @@ pub struct ReachReport {
     /// what its feet did.
     pub followed_m: f32,
     pub steps: super::body_follow::StepReport,
+    /// Per frame the reach acts on: how far it moved the reaching hand's finger pad from where
+    /// the network put it (metres; with the body's follow shift taken out).
+    pub hand_corrections_m: Vec<f32>,
+    /// Per frame the body follows on: how far the follow shifted the body (metres).
+    pub body_shifts_m: Vec<f32>,
 }
 
 /// The fingertips whose mean is the finger pad: the three long fingers that press on a door or
@@ -164,13 +169,13 @@ pub fn reach_and_couple(
     };
     // The nearest point of the part's surface to `p` with the part at `s`: part-local, and the
     // distance in metres.
-    let nearest_on_part = |p: Vec3, s: f32| {
-        let hit = surface.closest_point(world_from_part(s).inverse().transform_point3(p));
-        (hit.point, hit.distance * scale)
+    let nearest_on_part = |p: Vec3, s: f32| -> Result<(Vec3, f32)> {
+        let hit = surface.closest_point(world_from_part(s).inverse().transform_point3(p))?;
+        Ok((hit.point, hit.distance * scale))
     };
     let n = poses.len();
     if n < 2 {
-        let states = super::hand_coupling::couple_states(&measure, poses, intended);
+        let states = super::hand_coupling::couple_states(&measure, poses, intended)?;
         return Ok((states, ReachReport::default()));
     }
     let coupling = CoupleStep::new(object, intended);
@@ -182,23 +187,24 @@ pub fn reach_and_couple(
         .map(|p| [finger_pad(skeleton, p, Hand::Left), finger_pad(skeleton, p, Hand::Right)])
         .collect();
     let nearest = |k: usize| {
-        (0..n).map(|f| nearest_on_part(pads[f][k], intended[f]).1).fold(f32::INFINITY, f32::min)
+        (0..n)
+            .try_fold(f32::INFINITY, |d, f| Ok(d.min(nearest_on_part(pads[f][k], intended[f])?.1)))
     };
-    let k = if nearest(0) <= nearest(1) { 0 } else { 1 };
+    let k = if nearest(0)? <= nearest(1)? { 0 } else { 1 };
     let hand = [Hand::Left, Hand::Right][k];
 
     // The spot a reach that starts at frame f holds (part-local): the handle to pull the part
     // open, the nearest point of its surface to push it shut (a door is closed by its face as
     // often as by its handle), just off the surface so the pad rests on it.
-    let spot_for = |pad: Vec3, state: f32, ahead: f32| {
-        let (point, _) = nearest_on_part(pad, state);
-        match part.handle_center() {
+    let spot_for = |pad: Vec3, state: f32, ahead: f32| -> Result<Vec3> {
+        let (point, _) = nearest_on_part(pad, state)?;
+        Ok(match part.handle_center() {
             Some(h) if ahead > state => h,
             _ => {
                 let local_pad = world_from_part(state).inverse().transform_point3(pad);
                 point + (local_pad - point).normalize_or_zero() * (PUSH_STANDOFF_M / scale)
             }
-        }
+        })
     };
     // The shoulder of frame f's reaching arm (world, as generated) and the arm's length.
     let shoulder_and_arm = |f: usize| {
@@ -270,16 +276,16 @@ pub fn reach_and_couple(
         // of the pass's cost.
         let captures = holding.is_none() && pending && {
             let meant = intended[f].clamp(lo, hi);
-            nearest_on_part(pad, state).1.min(nearest_on_part(pad, meant).1) <= CAPTURE_RADIUS_M
+            nearest_on_part(pad, state)?.1.min(nearest_on_part(pad, meant)?.1) <= CAPTURE_RADIUS_M
         };
         if captures {
-            holding = Some(spot_for(pad, state, ahead));
+            holding = Some(spot_for(pad, state, ahead)?);
             in_reach = true;
         }
         spots[f] = holding;
         offsets[f] = offset;
         let held = (holding.is_some() && in_reach)
-            || measure.distance(&shifted(f, offset), state) <= HOLD_DISTANCE_M;
+            || measure.distance(&shifted(f, offset), state)? <= HOLD_DISTANCE_M;
         state = coupling.next(state, intended[f], held);
     }
     // Eased weights: 1 on the reaching frames, a smoothstep over RAMP_FRAMES either side, each
@@ -311,6 +317,7 @@ pub fn reach_and_couple(
         }
         report.steps = FootPlanter::new(skeleton).plant(poses, &offsets);
         report.followed_m = offsets.iter().map(|o| o.length()).fold(0.0, f32::max);
+        report.body_shifts_m = offsets.iter().map(|o| o.length()).filter(|d| *d > 0.0).collect();
     }
     let mut states = Vec::with_capacity(n);
     let mut state = coupling.start(intended[0]);
@@ -320,13 +327,14 @@ pub fn reach_and_couple(
             let target = world_from_part(state).transform_point3(spot);
             let pad = pads[f][k] + offsets[f];
             reach_with_arm(skeleton, &mut poses[f], hand, pad.lerp(target, weight));
+            report.hand_corrections_m.push(finger_pad(skeleton, &poses[f], hand).distance(pad));
             report.frames += 1;
             report.hand = Some(hand);
         }
         state = coupling.next(
             state,
             intended[f],
-            measure.distance(&poses[f], state) <= HOLD_DISTANCE_M,
+            measure.distance(&poses[f], state)? <= HOLD_DISTANCE_M,
         );
         states.push(state);
     }
@@ -441,11 +449,13 @@ mod tests {
                 p.root_translation += front * pull;
             }
             let coupled =
-                crate::object::hand_coupling::couple_states(&measure, &short, &seq.object_states);
+                crate::object::hand_coupling::couple_states(&measure, &short, &seq.object_states)
+                    .unwrap();
             let (states, report) =
                 reach_and_couple(sk, &obj, &mut short, &seq.object_states, false).unwrap();
             let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &short, &states);
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &short, &states)
+                    .unwrap();
             assert!(unheld <= 0.2, "pull {pull}: unheld travel {unheld}");
             tried.push((pull, closed(&coupled), closed(&states), report.frames));
             best_gain = best_gain.max(closed(&states) - closed(&coupled));
@@ -511,7 +521,8 @@ mod tests {
             assert!(report.steps.max_ankle_error_m < 0.03, "{report:?}");
             let measure = HandPartDistance::new(sk, &obj).unwrap();
             let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &walked, &followed);
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &walked, &followed)
+                    .unwrap();
             assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
             // Feet on the ground do not glide while the body follows.
             for leg in 0..2 {
@@ -564,7 +575,8 @@ mod tests {
             p.root_translation += front * 0.08;
         }
         let coupled_only =
-            crate::object::hand_coupling::couple_states(&measure, &short.poses, &seq.object_states);
+            crate::object::hand_coupling::couple_states(&measure, &short.poses, &seq.object_states)
+                .unwrap();
         let mut reached = short.poses.clone();
         let (states, report) =
             reach_and_couple(sk, &obj, &mut reached, &seq.object_states, false).unwrap();
@@ -577,7 +589,8 @@ mod tests {
         );
         assert!(travel(&states) > 0.25);
         let unheld =
-            crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states);
+            crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
+                .unwrap();
         assert!(unheld <= 0.2, "unheld travel {unheld}");
         // The body away from the arm is as generated.
         for (a, b) in short.poses.iter().zip(&reached) {
@@ -596,6 +609,7 @@ mod tests {
         assert_eq!(
             far_states,
             crate::object::hand_coupling::couple_states(&measure, &far.poses, &seq.object_states)
+                .unwrap()
         );
         // No motion intended: nothing changes.
         let still = vec![seq.object_states[0]; seq.num_frames()];
@@ -641,22 +655,26 @@ mod tests {
             }
             // The case only counts where nothing comes near the shut door and the recorded
             // hand is on the moving one.
-            let nearest_shut =
-                poses.iter().map(|p| measure.distance(p, st[0])).fold(f32::INFINITY, f32::min);
-            let held_recorded = measure.distance(&poses[g], st[g]);
+            let nearest_shut = poses
+                .iter()
+                .map(|p| measure.distance(p, st[0]).unwrap())
+                .fold(f32::INFINITY, f32::min);
+            let held_recorded = measure.distance(&poses[g], st[g]).unwrap();
             tried.push((obj.name.clone(), nearest_shut, held_recorded));
             if nearest_shut <= CAPTURE_RADIUS_M + 0.02 || held_recorded > HOLD_DISTANCE_M {
                 continue;
             }
             cases += 1;
-            let coupled = crate::object::hand_coupling::couple_states(&measure, &poses, st);
+            let coupled =
+                crate::object::hand_coupling::couple_states(&measure, &poses, st).unwrap();
             assert!(travel(&coupled) < 0.05, "{}: the coupling alone opened it", obj.name);
             let mut reached = poses.clone();
             let (states, report) = reach_and_couple(sk, &obj, &mut reached, st, true).unwrap();
             assert!(report.frames > 0 && report.hand.is_some(), "{}: {report:?}", obj.name);
             assert!(travel(&states) > 0.25, "{}: opened {}", obj.name, travel(&states));
             let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states);
+                crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
+                    .unwrap();
             assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
             if cases >= 2 {
                 break;

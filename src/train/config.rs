@@ -36,6 +36,9 @@ pub struct ModelShape {
     /// `binomial3`: x̂0 through a fixed temporal stencil (`model::output_smoothing`).
     #[serde(default, skip_serializing_if = "crate::model::config::OutputSmoothing::is_none")]
     pub output_smoothing: crate::model::config::OutputSmoothing,
+    /// Condition each window on the clip so far (`model::clip_history`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clip_history: bool,
 }
 
 impl Default for ModelShape {
@@ -56,6 +59,7 @@ impl Default for ModelShape {
             conditioning: Default::default(),
             hand_goal: false,
             output_smoothing: Default::default(),
+            clip_history: false,
         }
     }
 }
@@ -93,6 +97,7 @@ impl ModelShape {
             conditioning: self.conditioning,
             hand_goal: self.hand_goal,
             output_smoothing: self.output_smoothing,
+            clip_history: self.clip_history,
         };
         c.validate()?;
         Ok(c)

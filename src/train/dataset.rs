@@ -14,6 +14,7 @@ use crate::data::sequence::Action;
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
 use crate::diffusion::NoiseSchedule;
 use crate::error::{Error, Result};
+use crate::model::clip_history::{ClipHistory, CLIP_HISTORY_DIM};
 use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use crate::model::denoiser::DenoiserInput;
 use crate::model::layout::MotionLayout;
@@ -33,6 +34,9 @@ pub struct SequenceFeatures {
     pub object_distances: Vec<f32>,
     pub geometry: [f32; OBJECT_GEOMETRY_DIM],
     pub has_object: bool,
+    /// The part's state per model frame as a fraction of its range (empty without an object):
+    /// what the windows' clip history is taken from (`model::clip_history`).
+    pub state_fractions: Vec<f32>,
 }
 
 impl SequenceFeatures {
@@ -122,6 +126,16 @@ pub fn load_split(
                 None => [0.0; OBJECT_GEOMETRY_DIM],
             };
             let initial_state = seq.object_states.first().copied().unwrap_or(0.0);
+            let state_fractions = match &object {
+                Some(o) => {
+                    let (lo, hi) = o.primary().joint.limits;
+                    picked
+                        .iter()
+                        .map(|&i| (seq.object_states[i] - lo) / (hi - lo).max(1e-6))
+                        .collect()
+                }
+                None => Vec::new(),
+            };
             let object_distances = object_shape_condition(
                 config,
                 object.as_ref(),
@@ -142,6 +156,7 @@ pub fn load_split(
                 object_distances,
                 geometry,
                 has_object: object.is_some(),
+                state_fractions,
             });
         }
     }
@@ -189,6 +204,8 @@ pub struct HostBatch {
     pub object_distances: Vec<f32>,
     pub object_geometry: Vec<f32>,
     pub has_object: Vec<f32>,
+    /// `model::clip_history` per window (`CLIP_HISTORY_DIM` values each).
+    pub history: Vec<f32>,
     /// Frames each loss group averages over. [`WindowDataset::batch`] counts this batch's own;
     /// a sub-batch of a split step carries the whole batch's, so that the sub-batch losses (and
     /// gradients) add up to the whole batch's.
@@ -240,6 +257,7 @@ impl HostBatch {
             object_distances: t2(&self.object_distances, k),
             object_geometry: t2(&self.object_geometry, OBJECT_GEOMETRY_DIM),
             has_object,
+            history: t2(&self.history, CLIP_HISTORY_DIM),
             dropout: None,
         };
         Batch { input, target, masks }
@@ -315,6 +333,7 @@ impl WindowDataset {
             object_distances: Vec::with_capacity(b * k),
             object_geometry: Vec::with_capacity(b * OBJECT_GEOMETRY_DIM),
             has_object: Vec::with_capacity(b),
+            history: Vec::with_capacity(b * CLIP_HISTORY_DIM),
             counts: self.frame_counts(windows),
         };
         for (bi, &(si, start)) in windows.iter().enumerate() {
@@ -351,6 +370,8 @@ impl WindowDataset {
             hb.object_distances.extend_from_slice(&s.object_distances);
             hb.object_geometry.extend_from_slice(&s.geometry);
             hb.has_object.push(if s.has_object { 1.0 } else { 0.0 });
+            let history = ClipHistory::of_window(&s.state_fractions, start, opts.config.fps);
+            hb.history.extend_from_slice(&history.to_array());
             rng.fill_normal(&mut hb.noise, t * w);
         }
         hb
@@ -588,6 +609,7 @@ mod tests {
             object_distances: Vec::new(),
             geometry: [0.0; OBJECT_GEOMETRY_DIM],
             has_object: true,
+            state_fractions: Vec::new(),
         };
         let ds = WindowDataset {
             layout: MotionLayout::new(2),

@@ -376,27 +376,38 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let adds_hand_goal = !bundle.config.denoiser.hand_goal
             && same(&DenoiserConfig { hand_goal: true, ..bundle.config.denoiser.clone() })
             && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
-        if !same(&bundle.config.denoiser) && !adds_hand_goal {
-            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal switched on)", dir.join(CONFIG_FILE).display())));
+        // Or switching the clip history on, which adds a projection that starts at zero
+        // (`Denoiser::with_clip_history`).
+        let adds_clip_history = !bundle.config.denoiser.clip_history
+            && same(&DenoiserConfig { clip_history: true, ..bundle.config.denoiser.clone() });
+        if !same(&bundle.config.denoiser) && !adds_hand_goal && !adds_clip_history {
+            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal or the clip history switched on)", dir.join(CONFIG_FILE).display())));
         }
         let weights = read_file(dir.join(WEIGHTS_FILE))?;
         let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
-        if adds_hand_goal {
+        let grow = |d: crate::model::Denoiser| {
+            if adds_hand_goal {
+                d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM)
+            } else if adds_clip_history {
+                d.with_clip_history()
+            } else {
+                d
+            }
+        };
+        if adds_hand_goal || adds_clip_history {
             let mut parent = bundle.config.denoiser.init(&device);
             crate::model::bundle::load_weights(&mut parent, weights, &weights_name)?;
-            model = parent.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
-            log("switching the hand goal on: its inputs start at zero weight");
+            model = grow(parent);
+            log(if adds_hand_goal {
+                "switching the hand goal on: its inputs start at zero weight"
+            } else {
+                "switching the clip history on: its projection starts at zero weight"
+            });
         } else {
             crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
         }
         if config.ema_decay > 0.0 {
-            ema = Some(if adds_hand_goal {
-                bundle
-                    .denoiser
-                    .with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM)
-            } else {
-                bundle.denoiser
-            });
+            ema = Some(grow(bundle.denoiser));
             if let Some(e) = ema.as_mut() {
                 e.output_smoothing = denoiser_config.output_smoothing;
             }
@@ -573,6 +584,7 @@ mod tests {
                 conditioning: Default::default(),
                 hand_goal: false,
                 output_smoothing: Default::default(),
+                clip_history: false,
             },
             diffusion: crate::diffusion::DiffusionConfig {
                 train_steps: 100,

@@ -41,6 +41,16 @@ pub(crate) async fn yield_to_browser() -> Result<(), JsError> {
     Ok(())
 }
 
+/// Panics inside a future, after a turn of the browser's event loop: the kind of trap that
+/// used to leave the model worker hung (the generation's promise never settles, and every later
+/// message waits behind it). The page's tests call it to prove the worker is replaced after a
+/// trap (web/tests/trap.test.mjs); it harms nothing but the instance that calls it.
+#[wasm_bindgen]
+pub async fn trap_for_test() -> Result<(), JsError> {
+    yield_to_browser().await?;
+    panic!("trap_for_test: a deliberate panic in the model's wasm");
+}
+
 /// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
 #[wasm_bindgen]
 pub fn share_fragment(request_json: &str) -> Result<String, JsError> {

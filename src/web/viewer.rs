@@ -14,11 +14,10 @@ use super::{js_err, GeneratedClip};
 use crate::demo_scene::VIEWER_BPS_POINTS as BPS_POINTS;
 const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
 
-/// The loaded body: its rest mesh on the GPU and its rest skinning matrices.
+/// The loaded body and its mesh on the GPU.
 struct BodyState {
     body: Body,
     id: SkinnedMeshId,
-    rest_world_from_bind: Vec<Mat4>,
 }
 
 /// The loaded object (with the dynamic BPS of its primary part) and its meshes on the GPU, in
@@ -58,9 +57,19 @@ pub struct GirafViewer {
     follow_zoom: f32,
     /// The pelvis of the clip frame shown (world), for [`GirafViewer::body_screen_height`].
     shown_root: Option<Vec3>,
+    /// Which camera a clip is shown with, and how far the shown frame is into the close-up.
+    shot: CameraShot,
+    closeup_weight: f32,
+    /// The pose generation starts from (the model's standing pose, `start_pose.json`; the
+    /// rest pose until the page hands it over) and the start distance: before a clip the body
+    /// stands where the next one will start (`Request::scene`).
+    standing: Option<crate::skeleton::Pose>,
+    start_distance_m: f32,
+    /// The start pose the body shows before a clip (world), once placed.
+    preview: Option<crate::skeleton::Pose>,
 }
 
-use crate::clip_view::FOCUS_BODY_PAD as CLIP_BODY_PAD;
+use crate::clip_view::{CameraShot, FOCUS_BODY_PAD as CLIP_BODY_PAD};
 
 #[wasm_bindgen]
 impl GirafViewer {
@@ -120,6 +129,11 @@ impl GirafViewer {
             follow: true,
             follow_zoom: 1.0,
             shown_root: None,
+            shot: CameraShot::Auto,
+            closeup_weight: 0.0,
+            standing: None,
+            start_distance_m: crate::request::Request::default().distance,
+            preview: None,
             surface,
             config,
             renderer: Renderer::new(ctx),
@@ -140,8 +154,8 @@ impl GirafViewer {
         self.renderer.context().adapter_info.clone()
     }
 
-    /// Loads the skinned body GLB (`assets/body.glb`) and shows it in its rest pose, standing in
-    /// front of the object.
+    /// Loads the skinned body GLB (`assets/body.glb`) and shows it where the next generation
+    /// starts (see [`GirafViewer::set_standing_pose_json`]).
     pub fn set_body_glb(&mut self, bytes: &[u8]) -> Result<(), JsError> {
         let body = Body::from_glb(bytes, "body.glb").map_err(js_err)?;
         let data = demo_scene::skinned_mesh(&body);
@@ -149,8 +163,7 @@ impl GirafViewer {
         self.renderer.clear_skinned_meshes();
         let id = self.renderer.add_skinned_mesh(&data, BODY_COLOR).map_err(js_err)?;
         self.renderer.set_skinned_visible(id, self.show_body).map_err(js_err)?;
-        let rest_world_from_bind = body.rest_skinning_matrices();
-        self.body = Some(BodyState { body, id, rest_world_from_bind });
+        self.body = Some(BodyState { body, id });
         self.place_body()?;
         self.frame_scene();
         Ok(())
@@ -308,6 +321,88 @@ impl GirafViewer {
     pub fn set_follow(&mut self, follow: bool) {
         self.follow = follow;
         self.follow_zoom = 1.0;
+    }
+
+    /// The camera a clip is shown with: "auto" (the overview, easing into the close-up just
+    /// before the first contact), "overview" (the person and the part) or "closeup" (the part
+    /// and the hands near it).
+    pub fn set_camera_shot(&mut self, shot: &str) -> Result<(), JsError> {
+        self.shot = CameraShot::parse(shot).ok_or_else(|| {
+            js_err(format!("unknown camera {shot:?}: use auto, overview or closeup"))
+        })?;
+        self.follow_zoom = 1.0;
+        Ok(())
+    }
+
+    /// How far the shown clip frame's camera is into the close-up (0 overview … 1 close-up).
+    pub fn closeup_weight(&self) -> f32 {
+        self.closeup_weight
+    }
+
+    /// The shown clip's first contact frame (a hand within the hold distance), -1 for none.
+    pub fn first_contact_frame(&self) -> i32 {
+        self.clip_view.as_ref().and_then(|v| v.first_contact).map_or(-1, |f| f as i32)
+    }
+
+    /// The moving part's height on the canvas as a fraction of the canvas height (its mesh's
+    /// vertices projected, clipped to the canvas); 0 without an object. The browser test's
+    /// check that the close-up shows the contact large.
+    pub fn part_screen_height(&self) -> f32 {
+        let Some(o) = &self.object else { return 0.0 };
+        let object = &o.loaded.object;
+        let state =
+            crate::object::ObjectState::from_joint_value(object.primary().joint.kind, o.state);
+        let (w, h) = (self.config.width, self.config.height);
+        let ys: Vec<f32> = object
+            .world_part_mesh(object.primary_part, &state)
+            .positions
+            .iter()
+            .filter_map(|p| self.camera.project(*p, w, h))
+            .map(|(_, y)| y.clamp(0.0, h as f32))
+            .collect();
+        let (lo, hi) = ys.iter().fold((f32::MAX, f32::MIN), |(l, u), y| (l.min(*y), u.max(*y)));
+        if ys.is_empty() {
+            0.0
+        } else {
+            (hi - lo) / h.max(1) as f32
+        }
+    }
+
+    /// The standing pose generation starts from (`assets/model/start_pose.json`, the start-pose
+    /// JSON layout); the body stands in it where the next clip starts.
+    pub fn set_standing_pose_json(&mut self, bytes: &[u8]) -> Result<(), JsError> {
+        // Read as generation reads it: 52 joints in the skeleton's order, finite, valid.
+        let pose = crate::generate::read_start_pose(bytes, "start_pose.json").map_err(js_err)?;
+        self.standing = Some(pose);
+        self.place_body()
+    }
+
+    /// Metres between the object's front and the person at the start (the request's
+    /// `distance`): the body moves there before a clip.
+    pub fn set_start_distance(&mut self, metres: f32) -> Result<(), JsError> {
+        let max = crate::request::MAX_START_DISTANCE_M;
+        if !(metres.is_finite() && (0.0..=max).contains(&metres)) {
+            return Err(js_err(format!("start distance {metres} m must be in [0, {max}] m")));
+        }
+        self.start_distance_m = metres;
+        self.place_body()
+    }
+
+    /// Where the body stands before a clip: `[x, y, z, heading°]` (pelvis, world; heading about
+    /// +y, 0 = facing +z); empty without a body.
+    pub fn preview_root(&self) -> Vec<f32> {
+        let Some(p) = &self.preview else { return Vec::new() };
+        let f = p.rotations[0] * Vec3::Z;
+        let r = p.root_translation;
+        vec![r.x, r.y, r.z, f.x.atan2(f.z).to_degrees()]
+    }
+
+    /// The object's base centre on the floor, `[x, z]` (world); empty without an object.
+    pub fn object_center(&self) -> Vec<f32> {
+        let Some(o) = &self.object else { return Vec::new() };
+        let (lo, hi) = o.loaded.object.world_base_mesh().bounds();
+        let c = 0.5 * (lo + hi);
+        vec![c.x, c.z]
     }
 
     pub fn following(&self) -> bool {
@@ -478,9 +573,10 @@ impl GirafViewer {
         let seq = &clip.generated.sequence;
         let i = (frame as usize).min(seq.num_frames() - 1);
         self.shown_root = Some(seq.poses[i].root_translation);
-        if let Some(v) = self.clip_view.as_ref().filter(|_| self.follow) {
-            if let (Some(t), Some(d)) = (v.focus_targets.get(i), v.focus_distances.get(i)) {
-                self.camera.target = *t;
+        if let Some(v) = &self.clip_view {
+            self.closeup_weight = v.closeup_weight(self.shot, i);
+            if let Some((t, d)) = v.camera_at(self.shot, i).filter(|_| self.follow) {
+                self.camera.target = t;
                 self.camera.distance = (d * self.follow_zoom).clamp(0.1, 100.0);
             }
         }
@@ -543,16 +639,30 @@ impl GirafViewer {
         Ok(())
     }
 
-    /// Where the body stands: in front of the *closed* object, so it does not move with the slider.
-    fn world_from_body(&self) -> Mat4 {
-        demo_scene::world_from_body(self.object.as_ref().map(|o| o.loaded.bounds(0.0)))
+    /// The start pose of the next generation, as `Request::scene` makes it: the standing pose
+    /// placed `start_distance_m` in front of the object, facing it (it does not move with the
+    /// part's slider: the object's base decides the place). Without an object, the pose as it is.
+    fn start_pose(&self) -> Option<crate::skeleton::Pose> {
+        let b = self.body.as_ref()?;
+        let standing = self.standing.clone().unwrap_or_else(|| b.body.skeleton.rest_pose());
+        Some(match &self.object {
+            Some(o) => crate::generate::place_facing(
+                &standing,
+                &o.loaded.object,
+                self.start_distance_m,
+                0.0,
+            ),
+            None => standing,
+        })
     }
 
     fn place_body(&mut self) -> Result<(), JsError> {
-        let place = self.world_from_body();
+        let Some(pose) = self.start_pose() else { return Ok(()) };
         let Some(b) = &self.body else { return Ok(()) };
-        let m: Vec<Mat4> = b.rest_world_from_bind.iter().map(|m| place * *m).collect();
-        self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)
+        let m = b.body.skinning_matrices(&pose);
+        self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
+        self.preview = Some(pose);
+        Ok(())
     }
 
     fn scene_bounds(&self) -> Option<(Vec3, Vec3)> {
@@ -567,7 +677,11 @@ impl GirafViewer {
         }
         match (self.clip_bounds, &self.body) {
             (Some(c), _) => grow(c),
-            (None, Some(b)) => grow(demo_scene::body_bounds(&b.body, self.world_from_body())),
+            (None, Some(_)) => {
+                if let Some(p) = &self.preview {
+                    grow((p.root_translation - CLIP_BODY_PAD, p.root_translation + CLIP_BODY_PAD));
+                }
+            }
             (None, None) => {}
         }
         bounds

@@ -210,6 +210,13 @@ async function main(): Promise<void> {
         status.objectScreen = Array.from(viewer.object_screen_position(), (v) => v * scale);
         status.following = viewer.following();
         status.bodyScreenHeight = viewer.body_screen_height();
+        status.partScreenHeight = viewer.part_screen_height();
+        status.cameraShot = viewer.closeup_weight() >= 0.5 ? 'closeup' : 'overview';
+        status.firstContactFrame = viewer.first_contact_frame();
+        const preview = Array.from(viewer.preview_root());
+        status.previewRoot = preview.slice(0, 3);
+        status.previewHeadingDeg = preview.length === 4 ? preview[3]! : null;
+        status.objectCenter = Array.from(viewer.object_center());
         if (!status.ready) {
           status.firstFrameMs = performance.now();
           status.ready = true;
@@ -228,6 +235,14 @@ async function main(): Promise<void> {
   // it takes longer than a frame).
   let reader: ClipReader | null = null;
   let objectBytes: { bytes: Uint8Array; source: string } | null = null;
+  // The model's standing pose (assets/model/start_pose.json): before a clip the body stands in
+  // it where the next generation starts, the start distance in front of the object.
+  let standingBytes: Uint8Array | null = null;
+  const distanceInput = el<HTMLInputElement>('distance');
+  const startDistance = (): number => {
+    const d = Number(distanceInput.value);
+    return Number.isFinite(d) ? Math.min(20, Math.max(0, d)) : 2;
+  };
   let recovering = false;
   const recoverFromDeviceLoss = async (why: string): Promise<void> => {
     if (recovering) return;
@@ -243,7 +258,11 @@ async function main(): Promise<void> {
       if (objectBytes) fresh.set_object_glb(objectBytes.bytes, objectBytes.source);
       fresh.set_show_points(showPoints.checked);
       fresh.set_show_body(showBody.checked);
-      fresh.set_contact_view(viewerContactView(contactView.value));
+      // Read from the DOM: this can run before the generation controls below are wired.
+      fresh.set_contact_view(viewerContactView(el<HTMLSelectElement>('contact-view').value));
+      fresh.set_camera_shot(el<HTMLSelectElement>('camera').value);
+      if (standingBytes) fresh.set_standing_pose_json(standingBytes);
+      fresh.set_start_distance(startDistance());
       const camera = [viewer.camera_yaw(), viewer.camera_pitch(), viewer.camera_distance()] as const;
       const target = Array.from(viewer.camera_target());
       viewer.free();
@@ -285,6 +304,35 @@ async function main(): Promise<void> {
   } catch (e) {
     warn(`body not shown: ${describe(e)}`);
   }
+  try {
+    standingBytes = await fetchBytes('assets/model/start_pose.json');
+    viewer.set_standing_pose_json(standingBytes);
+  } catch (e) {
+    standingBytes = null;
+    warn(`the body stands in its rest pose: ${describe(e)}`);
+  }
+  const applyStartDistance = (): void => {
+    try {
+      viewer.set_start_distance(startDistance());
+    } catch (e) {
+      warn(describe(e));
+    }
+    requestRender();
+  };
+  applyStartDistance();
+  distanceInput.addEventListener('input', applyStartDistance);
+  const cameraSelect = el<HTMLSelectElement>('camera');
+  cameraSelect.addEventListener('change', () => {
+    try {
+      viewer.set_camera_shot(cameraSelect.value);
+      status.cameraMode = cameraSelect.value;
+      viewer.set_follow(true);
+    } catch (e) {
+      warn(describe(e));
+    }
+    if (clip) showFrame(status.clipFrame);
+    requestRender();
+  });
 
   // ---- object + part slider ----
   const updateStateLabel = (): void => {
@@ -507,6 +555,21 @@ async function main(): Promise<void> {
   const dnoBox = input<HTMLInputElement>('dno');
   // The model runs in a worker (model_client.ts); the page reads its clips back (ClipReader).
   let models: ModelClient | null = null;
+  /** The worker, made on first use; after a trap in its wasm it is replaced by a fresh one,
+   * whose model loads again (from the cache) on the next Generate. */
+  const modelClient = (): ModelClient => {
+    if (models) return models;
+    const client = new ModelClient(wasmModule);
+    client.onRestart = (why) => {
+      status.modelRestarts = client.restarts;
+      modelLoaded = null;
+      warn(`model-restarted: the model's wasm trapped (${why}); a fresh worker replaced it`);
+    };
+    status.modelInWorker = true;
+    models = client;
+    return client;
+  };
+  window.__girafTrapModel = () => modelClient().trapForTest();
   let modelLoaded: ModelBackend | null = null;
   let clip: GeneratedClip | null = null;
   const contactView = input<HTMLSelectElement>('contact-view');
@@ -771,8 +834,7 @@ async function main(): Promise<void> {
       if (r.object !== status.object) await loadObject(r.object);
       viewer.set_object_placement(r.placement.x, r.placement.z, r.placement.yaw_deg, r.scale);
       viewer.set_part_state(r.state);
-      models ??= new ModelClient(wasmModule);
-      status.modelInWorker = true;
+      const models = modelClient();
       if (!reader) throw new Error('the body (assets/body.glb) did not load: nothing to generate with');
       if (modelLoaded !== modelBackend) {
         status.generation = 'loading-model';
@@ -911,7 +973,7 @@ async function main(): Promise<void> {
     };
     if (shared.prompt) promptBox.value = shared.prompt;
     set('pos-x', shared.placement?.x); set('pos-z', shared.placement?.z); set('yaw', shared.placement?.yaw_deg); set('scale', shared.scale);
-    set('distance', shared.distance); set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
+    set('distance', shared.distance); applyStartDistance(); set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
     if (shared.state !== undefined) stateSlider.value = String(shared.state);
     dnoBox.checked = !!shared.dno;
     void generate();
@@ -919,8 +981,7 @@ async function main(): Promise<void> {
     // The first Generate on a GPU would otherwise spend its first seconds compiling shaders and
     // tuning kernels. The worker does that now, with a one-step generation on an untrained
     // MiniLM (its 24 MB of weights stay unfetched until Generate), while the person types.
-    models ??= new ModelClient(wasmModule);
-    status.modelInWorker = true;
+    const models = modelClient();
     status.warmUp = 'running';
     models.onWarmedUp = (ms, error) => {
       status.warmUp = error ? 'failed' : 'done';

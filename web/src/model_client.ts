@@ -1,6 +1,12 @@
 // The page's handle on the model worker (worker.ts): generations as promises, their progress
 // and model-loading reports as callbacks, Stop as a message. The main thread never runs the
 // networks; it only turns the finished clip's bytes into a `GeneratedClip` (`ClipReader`).
+//
+// A trap in the worker's wasm (a Rust panic, out of memory) leaves that instance unusable, and
+// a trap inside a future leaves the generation's promise unsettled for ever, with every later
+// message queued behind it. So a trap replaces the whole worker: the generation in flight fails
+// with a message saying so, `onRestart` tells the page, and the next one runs in a fresh worker
+// (the same compiled module; the model files come from the cache).
 import type { LoadProgress, ModelBackend } from './model';
 import type { FromWorker, ToWorker } from './model_protocol';
 
@@ -11,18 +17,28 @@ interface Pending {
 }
 
 export class ModelClient {
-  private readonly worker: Worker;
-  private readonly ready: Promise<void>;
+  private worker!: Worker;
+  private ready!: Promise<void>;
   private readonly pending = new Map<number, Pending>();
   private nextId = 1;
+  /** Workers replaced after a trap. */
+  restarts = 0;
   /** Called with model-file loading progress (the first generation on a backend). */
   onLoadProgress: ((p: LoadProgress) => void) | null = null;
   /** Called when a warm-up ([`warmUp`]) ends. */
   onWarmedUp: ((ms: number, error: string | null) => void) | null = null;
+  /** Called after a trapped worker was replaced (its model is gone: the next generation loads
+   * it again), with what the worker reported. */
+  onRestart: ((why: string) => void) | null = null;
 
   /** `module`: the page's compiled wasm, which the worker instantiates too. */
-  constructor(module: WebAssembly.Module) {
-    this.worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'giraf-model' });
+  constructor(private readonly module: WebAssembly.Module) {
+    this.start();
+  }
+
+  private start(): void {
+    const worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'giraf-model' });
+    this.worker = worker;
     let ready!: () => void;
     let fatal!: (e: Error) => void;
     this.ready = new Promise<void>((res, rej) => {
@@ -30,16 +46,24 @@ export class ModelClient {
       fatal = rej;
     });
     this.ready.catch(() => {});
-    this.worker.onmessage = (e: MessageEvent<FromWorker>): void => {
+    const failAll = (message: string): void => {
+      for (const p of this.pending.values()) p.reject(new Error(message));
+      this.pending.clear();
+    };
+    let started = false;
+    worker.onmessage = (e: MessageEvent<FromWorker>): void => {
       const m = e.data;
       switch (m.type) {
         case 'ready':
+          started = true;
           ready();
           return;
         case 'fatal':
           fatal(new Error(m.message));
-          for (const p of this.pending.values()) p.reject(new Error(m.message));
-          this.pending.clear();
+          failAll(m.message);
+          return;
+        case 'trapped':
+          this.replace(worker, m.message);
           return;
         case 'load-progress':
           this.onLoadProgress?.(m.progress);
@@ -60,13 +84,29 @@ export class ModelClient {
           return;
       }
     };
-    this.worker.onerror = (e: ErrorEvent): void => {
-      const message = `the model worker failed: ${e.message || 'it could not start (a browser without module workers?)'}`;
-      fatal(new Error(message));
-      for (const p of this.pending.values()) p.reject(new Error(message));
-      this.pending.clear();
+    worker.onerror = (e: ErrorEvent): void => {
+      if (!started) {
+        const message = `the model worker failed: ${e.message || 'it could not start (a browser without module workers?)'}`;
+        fatal(new Error(message));
+        failAll(message);
+        return;
+      }
+      // An uncaught error after start: a trap the worker could not report itself.
+      this.replace(worker, e.message || 'an uncaught error in the model worker');
     };
-    this.post({ type: 'init', module });
+    this.post({ type: 'init', module: this.module });
+  }
+
+  /** Replaces `worker` (if it is still the current one) after a trap. */
+  private replace(worker: Worker, why: string): void {
+    if (worker !== this.worker) return;
+    worker.terminate();
+    const message = `the model crashed (${why}) and was restarted: press Generate again`;
+    for (const p of this.pending.values()) p.reject(new Error(message));
+    this.pending.clear();
+    this.restarts += 1;
+    this.start();
+    this.onRestart?.(why);
   }
 
   private post(m: ToWorker, transfer: Transferable[] = []): void {
@@ -100,5 +140,11 @@ export class ModelClient {
   /** Frees the worker's model (loaded again, from the cache, by the next generation). */
   drop(): void {
     this.post({ type: 'drop' });
+  }
+
+  /** Makes the worker's wasm panic (tests only: web/tests/trap.test.mjs). */
+  async trapForTest(): Promise<void> {
+    await this.ready;
+    this.post({ type: 'trap-for-test' });
   }
 }

@@ -13,11 +13,17 @@ export type ToWorker =
   | { type: 'drop' }
   /** Compile and tune the WebGPU kernels before the first Generate: a one-step generation of
    * `request` with an untrained MiniLM (its weights are not fetched), thrown away after. */
-  | { type: 'warm-up'; base: string; request: string };
+  | { type: 'warm-up'; base: string; request: string }
+  /** Panic inside the wasm (`trap_for_test`): the tests' way to prove a trapped worker is
+   * replaced. */
+  | { type: 'trap-for-test' };
 
 export type FromWorker =
   | { type: 'ready' }
   | { type: 'fatal'; message: string }
+  /** The wasm trapped (a Rust panic, out of memory): this instance is unusable and the page
+   * replaces the whole worker. */
+  | { type: 'trapped'; message: string }
   | { type: 'load-progress'; progress: LoadProgress }
   /** A progress report of generation `id` (src/web/model.rs: `GirafModel::generate`). */
   | { type: 'progress'; id: number; progress: Record<string, unknown> }

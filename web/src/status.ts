@@ -93,6 +93,21 @@ export interface GirafStatus {
   warmUp: string;
   warmUpMs: number | null;
   warmUpError: string | null;
+  /** Model workers replaced after a trap in their wasm (model_client.ts). */
+  modelRestarts: number;
+  /** Where the body stands before a clip: its pelvis (world, m), the way it faces (degrees
+   * about +y, 0 = +z) and the object's base centre on the floor (x, z): the start of the next
+   * generation (`Request::scene`). */
+  previewRoot: number[];
+  previewHeadingDeg: number | null;
+  objectCenter: number[];
+  /** The camera: "auto" (the overview, then the close-up from the clip's first contact),
+   * "overview" or "closeup"; which one the shown frame uses; the clip's first contact frame
+   * (-1: none); and the moving part's height on the canvas as a fraction of it. */
+  cameraMode: string;
+  cameraShot: string;
+  firstContactFrame: number;
+  partScreenHeight: number;
 }
 
 declare global {
@@ -100,6 +115,8 @@ declare global {
     __giraf: GirafStatus;
     /** Destroys the viewer's GPU device, as a driver reset would (the recovery test). */
     __girafLoseDevice?: () => void;
+    /** Makes the model worker's wasm panic (the trap-recovery test). */
+    __girafTrapModel?: () => Promise<void>;
   }
 }
 
@@ -153,6 +170,14 @@ export const status: GirafStatus = {
   warmUp: 'off',
   warmUpMs: null,
   warmUpError: null,
+  modelRestarts: 0,
+  previewRoot: [],
+  previewHeadingDeg: null,
+  objectCenter: [],
+  cameraMode: 'auto',
+  cameraShot: 'overview',
+  firstContactFrame: -1,
+  partScreenHeight: 0,
 };
 
 window.__giraf = status;

@@ -84,6 +84,7 @@ async function handle(m: ToWorker): Promise<void> {
         clip.free();
         post({ type: 'done', id, clip: bytes }, [bytes.buffer]);
       } catch (e) {
+        if (isTrap(e)) return reportTrap(e);
         const message = describe(e);
         // A lost device cannot be reused: the next generation loads the model again.
         if (/device (was )?lost|DeviceLost|Lost/i.test(message)) {
@@ -109,16 +110,37 @@ async function handle(m: ToWorker): Promise<void> {
         clip.free();
         post({ type: 'warmed-up', ms: performance.now() - t0, error: null });
       } catch (e) {
+        if (isTrap(e)) reportTrap(e);
         post({ type: 'warmed-up', ms: performance.now() - t0, error: describe(e) });
       } finally {
         warm?.free();
       }
       return;
     }
+    case 'trap-for-test':
+      await (await wasm!).trap_for_test();
+      return;
     case 'stop':
       return;
   }
 }
+
+/** A trap (a Rust panic is one: `unreachable`) leaves the wasm instance in an unknown state, and
+ * one inside a future leaves its promise unsettled for ever. Either way the page must replace
+ * this worker; it is told here, once. */
+let trapped = false;
+const isTrap = (e: unknown): boolean => e instanceof WebAssembly.RuntimeError;
+const reportTrap = (e: unknown): void => {
+  if (trapped) return;
+  trapped = true;
+  post({ type: 'trapped', message: describe(e) });
+};
+self.addEventListener('error', (e: ErrorEvent) => {
+  if (isTrap(e.error)) reportTrap(e.error);
+});
+self.addEventListener('unhandledrejection', (e: PromiseRejectionEvent) => {
+  if (isTrap(e.reason)) reportTrap(e.reason);
+});
 
 scope.onmessage = (e: MessageEvent<ToWorker>): void => {
   const m = e.data;

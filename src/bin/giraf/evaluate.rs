@@ -25,6 +25,10 @@ pub fn success(
 ) -> Result<()> {
     use giraf::eval::acceptance::{AcceptanceOptions, AcceptanceReport, PromptSet};
     use giraf::eval::success::Direction;
+    if prompt_set == "hard" {
+        let decoding = giraf::eval::acceptance::Decoding { hand_coupling, hand_reach, body_follow };
+        return hard(model, body, out, steps, guidance, seed, decoding);
+    }
     let options = AcceptanceOptions {
         prompts: PromptSet::from_name(prompt_set)
             .map_err(|e| Error::invalid(format!("--prompts: {e}")))?,
@@ -82,6 +86,62 @@ pub fn success(
     )?;
     giraf::error::write_file(
         out.join("success.json"),
+        report.to_json(&model.display().to_string()).to_string().as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Seeds per prompt of the hard set: `seed`, `seed + 100`, `seed + 200`.
+const HARD_SEEDS: usize = 3;
+
+/// `giraf eval success --prompts hard`: `eval::hard_set` with three seeds, printed as a table
+/// and written as one .glb + motion JSON per sample and hard.json.
+fn hard(
+    model: &Path,
+    body: &Path,
+    out: &Path,
+    steps: Option<usize>,
+    guidance: Option<f32>,
+    seed: u64,
+    decoding: giraf::eval::acceptance::Decoding,
+) -> Result<()> {
+    use giraf::eval::hard_set::{HardOptions, HardReport};
+    let device = Device::flex();
+    let bundle = ModelBundle::load_dir(model, &device)?;
+    let body =
+        giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
+    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+    let p = model.join("start_pose.json");
+    let standing =
+        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
+    let options = HardOptions {
+        seeds: (0..HARD_SEEDS as u64).map(|k| seed + 100 * k).collect(),
+        steps,
+        guidance,
+        decoding,
+    };
+    println!("{}", HardReport::TABLE_HEADER);
+    let report = giraf::eval::hard_set::run(&bundle, &body, &encoder, &standing, &options, |s| {
+        let file = out.join(format!("{:02}-{}-s{}.glb", s.index, s.prompt.object, s.request.seed));
+        let obj = s.scene.object.as_ref().map(|(_, o)| o);
+        giraf::export::gltf_animation::write_sequence_glb(
+            &file,
+            &body,
+            obj,
+            &s.generated.sequence,
+        )?;
+        let mut motion = giraf::generate::motion_json(&s.generated, &s.scene, s.request.seed);
+        motion["request"] = serde_json::to_value(&s.request).expect("a request serialises");
+        motion["network_states"] =
+            serde_json::to_value(&s.generated.decoding.network_states).expect("states serialise");
+        giraf::error::write_file(file.with_extension("json"), motion.to_string().as_bytes())?;
+        println!("{}", HardReport::table_row(s));
+        Ok(())
+    })?;
+    println!("\n{}", report.summary());
+    giraf::error::write_file(
+        out.join("hard.json"),
         report.to_json(&model.display().to_string()).to_string().as_bytes(),
     )?;
     Ok(())

@@ -199,8 +199,9 @@ enum EvalCommand {
         /// Start distance in front of the object, metres.
         #[arg(long, default_value_t = 1.5)]
         distance: f32,
-        /// acceptance (the training templates' wording) or paraphrase (16 prompts worded
-        /// unlike them).
+        /// acceptance (the training templates' wording), paraphrase (16 prompts worded
+        /// unlike them) or hard (44 prompts with their own scenes: walking with the object
+        /// present, closings, compounds, off placements; three seeds each, `eval::hard_set`).
         #[arg(long, default_value = "acceptance")]
         prompts: String,
         /// Decode the part's motion as the network generates it, without gating it by the
