@@ -244,7 +244,9 @@ impl Request {
             Some(p) => p.to_pose("of the request")?,
             None => place_facing(standing, &object, self.distance, 0.0),
         };
-        Ok(Scene { object: Some((spec, object)), initial_state: self.state, start_pose })
+        // Within the tolerance a rounded limit is the limit itself.
+        let initial_state = self.state.clamp(lo, hi);
+        Ok(Scene { object: Some((spec, object)), initial_state, start_pose })
     }
 
     /// The sampling settings: the model's, with the request's steps, guidance and windows.
@@ -700,11 +702,14 @@ mod tests {
                         prop_assert!(!e.is_empty());
                     }
                     Ok(()) => {
-                        // Valid numbers: the scene may still refuse (a state beyond this part's
-                        // limits, a missing upload) but nothing may panic.
+                        // Valid numbers: the scene may still refuse a state beyond this part's
+                        // limits, and the tiny model more steps than it was trained with;
+                        // anything else must generate.
                         if let Err(e) = generate(&r) {
-                            let e = e.to_string();
-                            prop_assert!(e.contains("state") || e.contains("steps"), "{e}");
+                            let standing = crate::data::rig::tests::test_rig().skeleton.rest_pose();
+                            let refused_state = r.scene(&standing, &[]).is_err() && e.to_string().contains("state");
+                            let too_many_steps = e.to_string().contains("sample steps");
+                            prop_assert!(refused_state || too_many_steps, "{e}");
                         }
                     }
                 }
@@ -721,7 +726,12 @@ mod tests {
                     let old = Request::from_share_fragment(&legacy_link(&r));
                     prop_assert_eq!(old.is_ok(), r.validate().is_ok(), "{:?}", old.err());
                     if let Ok(old) = old {
-                        prop_assert!(generate(&old).is_ok() || old.scene(&crate::data::rig::tests::test_rig().skeleton.rest_pose(), &[]).is_err());
+                        let standing = crate::data::rig::tests::test_rig().skeleton.rest_pose();
+                        let e = generate(&old).err().map(|e| e.to_string());
+                        prop_assert!(
+                            e.is_none() || old.scene(&standing, &[]).is_err() || e.as_deref().is_some_and(|e| e.contains("sample steps")),
+                            "{e:?}"
+                        );
                     }
                 }
             }

@@ -92,6 +92,7 @@ fn resume_is_exact() {
             conditioning: Default::default(),
             hand_goal: false,
             output_smoothing: Default::default(),
+            clip_history: false,
         },
         diffusion: giraf::diffusion::DiffusionConfig {
             train_steps: 100,
@@ -213,6 +214,21 @@ fn resume_is_exact() {
     );
     let mg = giraf::model::ModelBundle::load_dir(&data.join("run-h"), &device).unwrap();
     assert!(mg.config.denoiser.hand_goal);
+    // So is switching the clip history on: its projection starts at zero, the first loss is
+    // the parent's, and the bundle it writes reads the history.
+    let history = TrainConfig {
+        model: ModelShape { clip_history: true, ..cfg.model.clone() },
+        ..tiny_lr.clone()
+    };
+    let ch = run(&history, &data, &data.join("run-clip"), None).unwrap();
+    assert!(
+        (ch.train_loss[0].1 - hd.train_loss[0].1).abs() <= 1e-5 * hd.train_loss[0].1.abs(),
+        "with the clip history {} vs without {}",
+        ch.train_loss[0].1,
+        hd.train_loss[0].1
+    );
+    let mc = giraf::model::ModelBundle::load_dir(&data.join("run-clip"), &device).unwrap();
+    assert!(mc.config.denoiser.clip_history && mc.denoiser.history_in.is_some());
     // A bundle of another shape is refused with the file named.
     let other =
         TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };

@@ -1,5 +1,5 @@
 //! `GirafViewer`: the WebGPU (or WebGL2) canvas renderer of the page.
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use wasm_bindgen::prelude::*;
 use web_sys::HtmlCanvasElement;
 

@@ -55,6 +55,7 @@ pub fn random_input(
         object_distances: r2([1, c.object_shape_dim()]),
         object_geometry: r2([1, giraf::model::OBJECT_GEOMETRY_DIM]),
         has_object: Tensor::ones([1, 1], device),
+        history: r2([1, giraf::model::clip_history::CLIP_HISTORY_DIM]),
         dropout: None,
     }
 }
