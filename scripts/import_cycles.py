@@ -10,6 +10,27 @@ def modname(path):
     parts=p.split('/')
     if parts[-1] in ('mod','lib'): parts=parts[:-1]
     return '::'.join(parts) or 'crate'
+def drop_test_code(s):
+    """Removes every `#[cfg(test)]` item: a `mod … { … }` through its closing brace, any other
+    item through the end of its braces or its `;`. (Cutting at the first `#[cfg(test)]` left the
+    rest of a file unread when a test-only helper came before the code.)"""
+    out=[];i=0
+    while True:
+        j=s.find('#[cfg(test)]',i)
+        if j<0: out.append(s[i:]); break
+        out.append(s[i:j])
+        k=j+len('#[cfg(test)]')
+        # the item ends at the `;` before any `{`, or at the brace that closes its first `{`
+        depth=0;end=len(s)
+        for n in range(k,len(s)):
+            ch=s[n]
+            if ch==';' and depth==0: end=n+1; break
+            if ch=='{': depth+=1
+            elif ch=='}':
+                depth-=1
+                if depth==0: end=n+1; break
+        i=end
+    return ''.join(out)
 for dp,dn,fn in os.walk(root):
     if 'bin' in dp: continue
     for f in fn:
@@ -17,9 +38,7 @@ for dp,dn,fn in os.walk(root):
         if not f.endswith('.rs') or f == 'tests.rs': continue
         path=os.path.join(dp,f); m=modname(path)
         s="\n".join(l for l in open(path).read().split("\n") if not l.strip().startswith("//"))
-        # drop test modules
-        i=s.find('#[cfg(test)]')
-        if i>=0: s=s[:i]
+        s=drop_test_code(s)
         for u in re.findall(r'crate::([a-z_]+(?:::[a-z_]+)?)', s):
             edges[m].add(u)
 level=int(sys.argv[1]) if len(sys.argv)>1 else 1

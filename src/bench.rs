@@ -224,6 +224,12 @@ pub fn run_torch_reference(
     script: &Path,
     shape: &serde_json::Value,
 ) -> Result<TorchTiming> {
+    if !python.exists() {
+        return Err(Error::asset(
+            python.display().to_string(),
+            "missing: scripts/reference/setup_torch.sh makes this venv with PyPI torch (about 4 GB), or pass --python",
+        ));
+    }
     let out = std::process::Command::new(python)
         .arg(script)
         .arg(shape.to_string())

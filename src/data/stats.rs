@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::labels::FrameLabels;
 use super::sequence::MotionSequence;
 use crate::skeleton::joints::{NUM_HAND_EFFECTORS, NUM_JOINTS};
-use crate::skeleton::matrix_to_6d;
+use crate::skeleton::{matrix_to_6d, Pose};
 
 /// A named slice of the feature vector.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,20 +40,29 @@ pub fn feature_len() -> usize {
     feature_layout().iter().map(|f| f.len).sum()
 }
 
-/// world ← canonical frame of a sequence.
+/// world ← canonical frame of a sequence ([`canonical_frame_of`] its object's placement).
 pub fn canonical_frame(seq: &MotionSequence) -> Affine3A {
-    match &seq.object {
-        Some((_, p)) => Affine3A::from_rotation_translation(
+    canonical_frame_of(seq.object.as_ref().map(|(_, p)| p), &seq.poses[0])
+}
+
+/// world ← canonical: the object's base frame without scale, or (no object) the floor under
+/// the first pelvis facing its heading. The one rule of the corpus statistics and the model's
+/// inputs (`model::motion_features::canonical_frame`).
+pub fn canonical_frame_of(
+    placement: Option<&crate::object::Placement>,
+    first_pose: &Pose,
+) -> Affine3A {
+    match placement {
+        Some(p) => Affine3A::from_rotation_translation(
             glam::Quat::from_rotation_y(p.yaw_rad),
             Vec3::new(p.position_xz[0], 0.0, p.position_xz[1]),
         ),
         None => {
-            let p0 = &seq.poses[0];
-            let f = p0.rotations[0] * Vec3::Z;
+            let f = first_pose.rotations[0] * Vec3::Z;
             let yaw = f.x.atan2(f.z);
             Affine3A::from_rotation_translation(
                 glam::Quat::from_rotation_y(yaw),
-                Vec3::new(p0.root_translation.x, 0.0, p0.root_translation.z),
+                Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z),
             )
         }
     }

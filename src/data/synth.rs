@@ -516,7 +516,7 @@ mod tests {
         let rig = crate::data::rig::tests::test_rig();
         let limits = JointLimits::new(&rig);
         let mut kinds = std::collections::HashSet::new();
-        for seed in 0..24u64 {
+        for seed in 0..40u64 {
             let (seq, obj) =
                 sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
                     .unwrap();
@@ -525,14 +525,18 @@ mod tests {
             assert!(seq.object_states.iter().all(|s| *s == seq.object_states[0]));
             assert!(seq.hand_contact.iter().all(|c| !c[0] && !c[1]));
             let kind = seq.segments[0].label.clone();
-            if kind == "scene_stop" {
-                let prompt = crate::eval::hard_set::hard_prompts()[0].clone();
-                let stop = crate::eval::hard_set::HardPrompt {
-                    task: crate::eval::hard_set::Task::StopInFront,
-                    hand: None,
-                    ..prompt
-                };
-                let v = crate::eval::hard_set::judge(&rig.skeleton, &obj, &seq, &stop).unwrap();
+            // The recorded clip does what its text says, by the hard set's own judge.
+            use crate::eval::hard_set::{hard_prompts, judge, HardPrompt, Task};
+            let task = match kind.as_str() {
+                "scene_stop" => Some(Task::StopInFront),
+                "scene_past" => Some(Task::WalkPast),
+                "scene_turn_away" => Some(Task::TurnAway),
+                "scene_back_up" => Some(Task::BackUp),
+                _ => None,
+            };
+            if let Some(task) = task {
+                let prompt = HardPrompt { task, hand: None, ..hard_prompts()[0].clone() };
+                let v = judge(&rig.skeleton, &obj, &seq, &prompt).unwrap();
                 assert!(v.pass, "{}: {:?} ({})", seq.id, v.checks, seq.text);
             }
             kinds.insert(kind);

@@ -378,9 +378,11 @@ pub fn heading(pose: &Pose, joints: &[Vec3]) -> f32 {
     f.x.atan2(f.z)
 }
 
-/// world ← canonical for a clip: the floor under the first frame's pelvis, turned to its heading.
-/// Canonical positions are `R_y(−yaw₀) · (p − (x₀, 0, z₀))`; heights are kept.
-pub fn canonical_frame(first_pose: &Pose, first_joints: &[Vec3]) -> (Quat, Vec3) {
+/// The evaluator's own frame of a clip: the floor under the first frame's pelvis, turned to the
+/// heading its hips give (not the model's canonical frame, which is the object's: the
+/// evaluator must score motion with or without an object alike). Positions in it are
+/// `R_y(−yaw₀) · (p − (x₀, 0, z₀))`; heights are kept.
+pub fn evaluator_frame(first_pose: &Pose, first_joints: &[Vec3]) -> (Quat, Vec3) {
     let yaw = heading(first_pose, first_joints);
     (
         Quat::from_rotation_y(yaw),
@@ -434,7 +436,7 @@ pub fn sequence_features(
         cache[i].clone().expect("filled above")
     };
     let first_joints = forward_kinematics(skeleton, &seq.poses[0]).positions();
-    let (rot0, origin) = canonical_frame(&seq.poses[0], &first_joints);
+    let (rot0, origin) = evaluator_frame(&seq.poses[0], &first_joints);
     let inv0 = rot0.inverse();
     let yaw0 = heading(&seq.poses[0], &first_joints);
     // Canonical joints and heading per resampled frame.
@@ -802,10 +804,6 @@ pub struct RetrievalReport {
     pub texts_with_duplicate_in_batch: f32,
 }
 
-fn euclid(a: &[f32], b: &[f32]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()
-}
-
 /// [`RetrievalReport`] of pairs `(text[i], motion[i])`; `text_ids[i]` identifies identical texts.
 /// Orders are shuffled with [`SplitMix64`] seeded `seed + r` for `r < repeats` (the corpus
 /// stores locomotion and interactions in blocks, which would otherwise make every batch one kind).
@@ -844,8 +842,10 @@ pub fn retrieval(
         for b in 0..n / batch {
             let idx = &order[b * batch..(b + 1) * batch];
             for &i in idx {
-                let mut d: Vec<(f64, usize)> =
-                    idx.iter().map(|&j| (euclid(&text[i], &motion[j]), j)).collect();
+                let mut d: Vec<(f64, usize)> = idx
+                    .iter()
+                    .map(|&j| (crate::eval::metrics::euclidean(&text[i], &motion[j]), j))
+                    .collect();
                 d.sort_by(|a, b| a.0.total_cmp(&b.0));
                 for (kk, s) in same.iter_mut().enumerate() {
                     *s += d[..=kk].iter().any(|&(_, j)| text_ids[j] == text_ids[i]) as usize as f64;

@@ -59,6 +59,14 @@ impl Category {
     pub const ALL: [Category; 4] =
         [Category::Walking, Category::Closing, Category::Compound, Category::Opening];
 
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name).ok_or_else(|| {
+            crate::error::Error::invalid(format!(
+                "hard-set category {name:?}: expected walking, closing, compound or opening"
+            ))
+        })
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Category::Walking => "walking",
@@ -626,6 +634,8 @@ impl SceneGeometry {
 pub struct HardOptions {
     /// Each prompt is sampled with each seed (plus its index).
     pub seeds: Vec<u64>,
+    /// Only the prompts of this category (all with `None`).
+    pub category: Option<Category>,
     pub steps: Option<usize>,
     pub guidance: Option<f32>,
     pub decoding: Decoding,
@@ -740,6 +750,9 @@ pub fn run(
     let mut samples = Vec::new();
     for &seed in &options.seeds {
         for (index, prompt) in hard_prompts().into_iter().enumerate() {
+            if options.category.is_some_and(|c| c != prompt.category) {
+                continue;
+            }
             let request = prompt.request(seed + index as u64, options.steps, options.guidance)?;
             let (scene, generated) =
                 generate(bundle, body, encoder, standing, &request, options.decoding, &device)?;

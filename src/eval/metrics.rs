@@ -445,7 +445,7 @@ fn check_pairs<T: AsRef<[f32]>>(text: &[T], motion: &[T], what: &str) -> Result<
     Ok(())
 }
 
-fn euclidean(a: &[f32], b: &[f32]) -> f64 {
+pub(crate) fn euclidean(a: &[f32], b: &[f32]) -> f64 {
     a.iter().zip(b).map(|(x, y)| ((x - y) as f64).powi(2)).sum::<f64>().sqrt()
 }
 

@@ -69,22 +69,10 @@ impl MotionFeaturizer {
 }
 
 /// world ← canonical for a scene: the object's base frame without scale, or (no object) the
-/// floor under the first pelvis facing its heading — the same rule as the corpus statistics.
+/// floor under the first pelvis facing its heading. The one rule of the model's inputs and of
+/// the corpus statistics (`data::stats`).
 pub fn canonical_frame(object: Option<&ArticulatedObject>, first_pose: &Pose) -> Affine3A {
-    match object {
-        Some(o) => Affine3A::from_rotation_translation(
-            glam::Quat::from_rotation_y(o.placement.yaw_rad),
-            Vec3::new(o.placement.position_xz[0], 0.0, o.placement.position_xz[1]),
-        ),
-        None => {
-            let f = first_pose.rotations[0] * Vec3::Z;
-            let yaw = f.x.atan2(f.z);
-            Affine3A::from_rotation_translation(
-                glam::Quat::from_rotation_y(yaw),
-                Vec3::new(first_pose.root_translation.x, 0.0, first_pose.root_translation.z),
-            )
-        }
-    }
+    crate::data::stats::canonical_frame_of(object.map(|o| &o.placement), first_pose)
 }
 
 /// The object condition vector, all in the canonical frame:

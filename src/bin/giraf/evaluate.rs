@@ -25,9 +25,21 @@ pub fn success(
 ) -> Result<()> {
     use giraf::eval::acceptance::{AcceptanceOptions, AcceptanceReport, PromptSet};
     use giraf::eval::success::Direction;
-    if prompt_set == "hard" {
+    if let Some(rest) = prompt_set.strip_prefix("hard") {
         let decoding = giraf::eval::acceptance::Decoding { hand_coupling, hand_reach, body_follow };
-        return hard(model, body, out, steps, guidance, seed, decoding);
+        let category = match rest.strip_prefix(':') {
+            Some(c) => Some(
+                giraf::eval::hard_set::Category::from_name(c)
+                    .map_err(|e| Error::invalid(format!("--prompts: {e}")))?,
+            ),
+            None if rest.is_empty() => None,
+            None => {
+                return Err(Error::invalid(format!(
+                    "--prompts {prompt_set:?}: expected hard or hard:<category>"
+                )))
+            }
+        };
+        return hard(model, body, out, steps, guidance, seed, decoding, category);
     }
     let options = AcceptanceOptions {
         prompts: PromptSet::from_name(prompt_set)
@@ -96,6 +108,7 @@ const HARD_SEEDS: usize = 3;
 
 /// `giraf eval success --prompts hard`: `eval::hard_set` with three seeds, printed as a table
 /// and written as one .glb + motion JSON per sample and hard.json.
+#[allow(clippy::too_many_arguments)]
 fn hard(
     model: &Path,
     body: &Path,
@@ -104,6 +117,7 @@ fn hard(
     guidance: Option<f32>,
     seed: u64,
     decoding: giraf::eval::acceptance::Decoding,
+    category: Option<giraf::eval::hard_set::Category>,
 ) -> Result<()> {
     use giraf::eval::hard_set::{HardOptions, HardReport};
     let device = Device::flex();
@@ -117,6 +131,7 @@ fn hard(
     std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
     let options = HardOptions {
         seeds: (0..HARD_SEEDS as u64).map(|k| seed + 100 * k).collect(),
+        category,
         steps,
         guidance,
         decoding,

@@ -201,7 +201,8 @@ enum EvalCommand {
         distance: f32,
         /// acceptance (the training templates' wording), paraphrase (16 prompts worded
         /// unlike them) or hard (44 prompts with their own scenes: walking with the object
-        /// present, closings, compounds, off placements; three seeds each, `eval::hard_set`).
+        /// present, closings, compounds, off placements; three seeds each, `eval::hard_set`;
+        /// `hard:<category>` for one category).
         #[arg(long, default_value = "acceptance")]
         prompts: String,
         /// Decode the part's motion as the network generates it, without gating it by the
