@@ -573,14 +573,15 @@ async function main(): Promise<void> {
   let modelLoaded: ModelBackend | null = null;
   let clip: GeneratedClip | null = null;
   const contactView = input<HTMLSelectElement>('contact-view');
-  const legendText = input<HTMLParagraphElement>('legend-text');
+  const legendText = input<HTMLElement>('legend-text');
   const phaseStrip = input<HTMLDivElement>('phase-strip');
+  // One sentence per view: what its colours mean (shown beside the legend bar, under the view).
   const LEGENDS: Record<string, string> = {
-    distance: 'Each dot is a basis point of the dynamic BPS, fixed to the moving part; its colour is its distance to the part\'s surface (o_d). The field moves with the part.',
-    contacts: 'Lit (orange) basis points are this frame\'s contact labels: the part-surface point nearest to them is within 2 cm of a hand effector (wrist or fingertip). These are what the model learns to predict.',
-    hands: 'Each basis point coloured by its distance to the nearest hand effector (the per-frame dynamic-BPS feature, same scale as the legend); white dots join each effector to its nearest basis point.',
-    surface: 'The moving part painted by how close this frame\'s hands are to each spot of its surface: yellow-white where a wrist or fingertip touches, red within a few cm, dark blue beyond 15 cm. Scrub or play to watch the grasp travel with the part.',
-    clip: 'The whole clip at once: every spot of the moving part a wrist or fingertip came within 3 cm of, brighter the longer the hands stayed there. A door opened by its handle glows at the handle; a part that is all dark blue was never touched.',
+    distance: 'Each dot is a basis point of the dynamic BPS, fixed to the moving part, coloured by its distance to the part\'s surface (o_d).',
+    contacts: 'Lit (orange) basis points are this frame\'s contact labels, the part points within 2 cm of a wrist or fingertip: what the model learns to predict.',
+    hands: 'Each basis point coloured by its distance to the nearest hand effector (the per-frame BPS feature); white dots join each effector to its nearest point.',
+    surface: 'The part painted by how close this frame\'s hands are: yellow-white where a wrist or fingertip touches, red within a few cm, dark blue beyond 15 cm.',
+    clip: 'The whole clip at once: every spot of the part a wrist or fingertip came within 3 cm of, brighter the longer the hands stayed.',
   };
   // sRGB stops of the surface heatmap's ramp (shaders/static_mesh.wgsl: heat_color).
   const SURFACE_GRADIENT = 'linear-gradient(to right, rgb(255, 238, 160) 0%, rgb(239, 79, 39) 29%, rgb(52, 63, 124) 100%)';

@@ -49,7 +49,8 @@ test('hostile link, start pose, a trapped worker replaced, the close-up', { time
   // 1. The link from the report: a fridge 1e30 m away. Refused, naming the field; nothing runs.
   const hostile = { prompt: 'open the fridge', object: 'refrigerator', placement: { x: 1e30, z: 0, yaw_deg: 0 } };
   await page.goto(`${url}?model=cpu#r=${encodeURIComponent(JSON.stringify(hostile))}`, { waitUntil: 'load' });
-  await page.waitForFunction(() => (window.__giraf?.ready && window.__giraf.previewRoot.length === 3) || !!window.__giraf?.error, null, { timeout: 180_000, polling: 200 });
+  // Ready, with the body placed in front of the loaded object (the object arrives after the first frame).
+  await page.waitForFunction(() => (window.__giraf?.ready && window.__giraf.previewRoot.length === 3 && window.__giraf.objectCenter.length === 2) || !!window.__giraf?.error, null, { timeout: 180_000, polling: 200 });
   let s = await state();
   assert.equal(s.error, null);
   const refusal = s.warnings.find((w) => /share link not used/.test(w));
@@ -142,6 +143,17 @@ test('hostile link, start pose, a trapped worker replaced, the close-up', { time
   const wide = await scrub(contact);
   assert.equal(wide.cameraShot, 'overview');
   assert.ok(wide.partScreenHeight < heights[0], 'the overview shows the part smaller');
+  // Each contact view's legend and its one-sentence caption are on screen with the view, not
+  // below the panel's fold.
+  for (const view of ['distance', 'contacts', 'hands', 'surface', 'clip']) {
+    await page.selectOption('#contact-view', view);
+    const box = await page.locator('#legend').boundingBox();
+    const caption = (await page.textContent('#legend-text')).trim();
+    assert.ok(box && box.y >= 0 && box.y + box.height <= 760 && box.x + box.width <= 1280, `${view}: the legend is on screen at 1280×760: ${JSON.stringify(box)}`);
+    assert.ok(caption.length > 20 && caption.split(/[.:;]\s+[A-Z]/).length === 1, `${view}: one sentence: ${caption}`);
+  }
+  await page.selectOption('#contact-view', 'none');
+  assert.equal(await page.locator('#legend').isVisible(), false, 'no legend without a contact view');
   await page.selectOption('#camera', 'closeup');
   const near = await scrub(0);
   assert.equal(near.cameraShot, 'closeup');
