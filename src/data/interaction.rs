@@ -494,11 +494,11 @@ pub fn synthesize(
         s.sync();
         s.segment(t, "step_back");
     }
-    // Standing idle after the task, long enough that a window near the end of a clip shows
+    // Standing idle after the task (1.5–5 s), long enough that a window near the end of a clip shows
     // what comes once it is done: nothing. Without it the network had never seen a finished
     // task, and the fourth window of "open it and close it again" opened it a second time.
     t = s.plan.len();
-    s.plan.hold(rng.uniform(1.0, 3.5), 0.0, 0.0, None);
+    s.plan.hold(rng.uniform(1.5, 5.0), 0.0, 0.0, None);
     s.sync();
     s.segment(t, "idle");
 

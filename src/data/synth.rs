@@ -199,6 +199,13 @@ pub fn sample_interaction(
     Ok((seq, object))
 }
 
+/// Seconds a locomotion clip ends standing (scene locomotion and free locomotion alike). Long
+/// enough that the second and later windows of a generation see what comes after the walk —
+/// standing there — as often as the first: with the ~0.5 s it was, a clip "walk to the fridge
+/// and stop" was shorter than two windows, its second window was never trained, and the network
+/// walked back off or opened the door in it.
+pub const STAND_AFTER_S: (f32, f32) = (3.0, 6.0);
+
 /// The kinds of locomotion near an untouched object (keys of
 /// `text::SCENE_LOCOMOTION_TEMPLATES`) and how often each is drawn. Walking up and stopping
 /// is what people ask for most (the hard set's walking prompts are half stops).
@@ -273,7 +280,7 @@ pub fn sample_scene_locomotion(
                 Facing::Forward,
                 look,
             );
-            plan.hold(rng.uniform(1.2, 2.5), 0.0, 0.0, look);
+            plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, look);
         }
         "past" => {
             let side = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
@@ -283,7 +290,7 @@ pub fn sample_scene_locomotion(
             let walk = heading_of(-along * side);
             plan = RootPlan::start(start, walk + rng.uniform(-0.4, 0.4));
             plan.walk_to(end, walk, gait, speed, Facing::Forward, None);
-            plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+            plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, None);
         }
         "turn_away" => {
             plan = RootPlan::start(near(&mut rng), face + rng.uniform(-0.3, 0.3));
@@ -291,12 +298,12 @@ pub fn sample_scene_locomotion(
             let away = face + PI + rng.uniform(-0.3, 0.3);
             if rng.next_f64() < 0.5 {
                 plan.turn_to(away, 1.2, None);
-                plan.hold(rng.uniform(0.8, 1.6), 0.0, 0.0, None);
+                plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, None);
             } else {
                 plan.turn_to(away, 1.0, None);
                 let p = plan.last().pos + facing(away) * rng.uniform(1.0, 2.5);
                 plan.walk_to(p, away, GaitKind::Walk, rng.uniform(0.9, 1.3), Facing::Forward, None);
-                plan.hold(rng.uniform(0.3, 0.8), 0.0, 0.0, None);
+                plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, None);
             }
         }
         "back_up" => {
@@ -306,7 +313,7 @@ pub fn sample_scene_locomotion(
             plan.hold(rng.uniform(0.4, 1.0), 0.0, 0.0, look);
             let back = start + n * rng.uniform(0.8, 1.6);
             plan.walk_to(back, h, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(h), look);
-            plan.hold(rng.uniform(0.5, 1.2), 0.0, 0.0, look);
+            plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, look);
         }
         "side_step" => {
             let start = near(&mut rng);
@@ -316,11 +323,11 @@ pub fn sample_scene_locomotion(
             let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
             let to = start + along * sign * rng.uniform(0.6, 1.4);
             plan.walk_to(to, h, GaitKind::Shuffle, rng.uniform(0.4, 0.6), Facing::Fixed(h), look);
-            plan.hold(rng.uniform(0.5, 1.2), 0.0, 0.0, look);
+            plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, look);
         }
         _ => {
             plan = RootPlan::start(near(&mut rng), face + rng.uniform(-0.3, 0.3));
-            plan.hold(rng.uniform(3.0, 5.0), 0.0, 0.0, look);
+            plan.hold(rng.uniform(STAND_AFTER_S.0 + 3.0, STAND_AFTER_S.1 + 3.0), 0.0, 0.0, look);
         }
     }
     let motion = solve(rig, limits, &plan, &style);
@@ -459,7 +466,7 @@ pub fn sample_locomotion(
             path_text = " backwards";
         }
     }
-    plan.hold(rng.uniform(0.3, 1.0), 0.0, 0.0, None);
+    plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, None);
     let motion = solve(rig, limits, &plan, &style);
     let n = motion.poses.len();
     segments.push(Segment { start: 0, end: n, label: "locomotion".into() });
