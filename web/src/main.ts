@@ -10,6 +10,16 @@ import type { ClipReader, GeneratedClip, GirafViewer } from '../pkg/giraf.js';
 type ObjectName = string;
 /** The catalog's names, from the crate's category table once the wasm has loaded. */
 let catalogNames: readonly string[] = [];
+
+/** Resolves in a new task, after the browser has had the chance to handle input and paint. */
+function nextTask(): Promise<void> {
+  return new Promise((resolve) => {
+    const channel = new MessageChannel();
+    channel.port1.onmessage = () => resolve();
+    channel.port2.postMessage(null);
+  });
+}
+
 const isCatalog = (name: string | null): boolean => !!name && catalogNames.includes(name);
 /** Uploads larger than this are refused before parsing (the catalog objects are < 100 kB). */
 // The same limit as the loader's (MAX_OBJECT_GLB_BYTES in src/object/gltf_io.rs), checked before reading.
@@ -877,6 +887,10 @@ async function main(): Promise<void> {
       };
       const next = reader.read(bytes);
       lap('read');
+      // Showing a clip is three pieces of ~20 ms each on a slow machine (decode, the arrays, the
+      // first frame): the event loop runs between them, so no one task holds the page ≥ 50 ms.
+      await nextTask();
+      lapStart = performance.now();
       setPlaying(false);
       clip?.free();
       clip = next;
@@ -905,6 +919,8 @@ async function main(): Promise<void> {
       lap('ui');
       viewer.frame_clip(clip);
       lap('frame_clip');
+      await nextTask();
+      lapStart = performance.now();
       const changed = status.inputsChangedSinceClip ? ' · the inputs changed while it was generating: Generate again to use them' : '';
       setProgress(1, `done: ${clip.frames()} frames (${(clip.frames() / clip.fps()).toFixed(1)} s) in ${((performance.now() - t0) / 1000).toFixed(1)} s${changed}`);
       status.generation = 'done';
