@@ -68,3 +68,5 @@ print('cycles (strongly connected groups) at depth',level,':',sccs if sccs else 
 for comp in sccs:
     for a in comp:
         print('  ',a,'->',sorted(x for x in g[a] if x in comp))
+# Non-zero when imports go in a circle, so the test command can hold the layering.
+sys.exit(1 if sccs else 0)

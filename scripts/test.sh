@@ -23,6 +23,9 @@ if [ "${CI:-}" = true ]; then
     export CARGO_PROFILE_DEV_DEBUG=line-tables-only CARGO_INCREMENTAL=0
 fi
 giraf_step "rustfmt (rustfmt.toml)" cargo fmt --check
+# The layers (docs/ARCHITECTURE.md) hold: no imports in a circle between folders or files.
+giraf_step "import cycles (folders)" python3 scripts/import_cycles.py 1
+giraf_step "import cycles (files)" python3 scripts/import_cycles.py 2
 giraf_step "cargo test (native, all targets)" cargo test --all-targets
 giraf_step "cargo test --doc" cargo test --doc
 giraf_step "clippy (native, all targets, warnings are errors)" cargo clippy --all-targets -- -D warnings

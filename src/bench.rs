@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::diffusion::NoiseSchedule;
 use crate::error::{read_file, Error, Result};
-use crate::generate::{place_facing, prepare, read_start_pose, sample_clip, SampleOptions, Scene};
+use crate::generate::{place_facing, read_start_pose_of, SampleOptions, Scene};
 use crate::model::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use crate::model::layout::Group;
 use crate::model::motion_features::MotionStats;
@@ -59,28 +59,20 @@ pub fn sampling(
         yaw_rad: 0.0,
         scale: 1.0,
     })?;
-    let p = model.join("start_pose.json");
-    let start = place_facing(
-        &read_start_pose(&read_file(&p)?, &p.display().to_string())?,
-        &object,
-        2.0,
-        0.0,
-    );
+    let start = place_facing(&read_start_pose_of(model)?, &object, 2.0, 0.0);
     let scene = Scene { object: Some((spec, object)), initial_state: 0.0, start_pose: start };
     let text = vec![0.05f32; bundle.config.denoiser.text_dim];
-    let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
     let mut opts = SampleOptions::from_bundle(&bundle, 0);
     opts.windows = 1;
     if let Some(s) = steps {
         opts.sample_steps = s;
     }
+    let generator = crate::generator::Generator::new(&bundle, &body, &device);
+    let generation = generator.prepare(scene, &text, "", opts.clone())?;
     let mut times = Vec::new();
     for _ in 0..repeat.max(1) {
         let t = Instant::now();
-        let rows = sample_clip(&bundle, &prepared, &opts, &device)?
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| Error::invalid(format!("{e:?}")))?;
+        let rows = generator.sample(&generation, |_| {})?.rows;
         times.push(t.elapsed().as_secs_f64());
         if rows.iter().any(|v| !v.is_finite()) {
             return Err(Error::invalid("sampling produced non-finite values"));

@@ -30,7 +30,7 @@ pub const FOCUS_SMOOTHING_S: f32 = 0.4;
 pub const CLOSEUP_HAND_RADIUS_M: f32 = 0.35;
 /// The clip's first contact: the first frame a hand comes this close to the part (metres), the
 /// coupling's hold distance.
-pub const FIRST_CONTACT_M: f32 = crate::object::hand_coupling::HOLD_DISTANCE_M;
+pub const FIRST_CONTACT_M: f32 = crate::decoding::hand_coupling::HOLD_DISTANCE_M;
 /// Seconds before the first contact over which the automatic camera eases from the overview to
 /// the close-up.
 pub const CLOSEUP_LEAD_S: f32 = 0.8;
@@ -371,7 +371,7 @@ mod tests {
         assert_eq!(view.hand_distances.len(), n);
         assert_eq!(view.focus_targets.len(), n);
         let measure =
-            crate::object::hand_coupling::HandPartDistance::new(&rig.skeleton, &obj).unwrap();
+            crate::decoding::hand_coupling::HandPartDistance::new(&rig.skeleton, &obj).unwrap();
         let mut touched = false;
         for i in (0..n).step_by(7) {
             let [l, r] = view.hand_distances[i];

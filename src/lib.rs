@@ -26,6 +26,7 @@ pub mod bench;
 pub mod body;
 pub mod clip_view;
 pub mod data;
+pub mod decoding;
 pub mod demo_scene;
 pub mod diffusion;
 pub mod dno;
@@ -36,6 +37,7 @@ pub mod features;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod fuzz;
 pub mod generate;
+pub mod generator;
 pub mod geometry;
 pub mod gltf;
 pub mod model;

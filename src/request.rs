@@ -36,8 +36,7 @@ pub const MAX_STATE_ABS: f32 = 10.0;
 pub const STATE_LIMIT_TOLERANCE: f32 = 1e-3;
 /// Largest share-link fragment read: a request is a few hundred bytes; 1 MB links are refused.
 pub const MAX_SHARE_FRAGMENT_BYTES: usize = 16 * 1024;
-/// Objects uploaded in the page are named `upload:<file name>`, never a catalog name.
-pub const UPLOAD_PREFIX: &str = "upload:";
+pub use crate::generate::UPLOAD_PREFIX;
 
 /// An uploaded object GLB as the page takes it (`GirafModel::add_object_glb`): the GIRAF
 /// convention (docs/objects.md) read from `bytes`, and the dynamic BPS of its movable part
@@ -91,7 +90,7 @@ pub struct Request {
     /// Chained windows.
     pub windows: usize,
     /// Classifier-free guidance scale (default: the model's).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none", serialize_with = "non_finite_as_text")]
     pub guidance: Option<f32>,
     /// Refine with diffusion noise optimisation using these settings.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -129,6 +128,19 @@ fn check(ok: bool, problem: impl FnOnce() -> String) -> Result<()> {
         Ok(())
     } else {
         Err(Error::invalid(problem()))
+    }
+}
+
+/// JSON has no infinity or NaN and serde_json writes them as `null`, which an optional field
+/// reads back as "not set": a link to a request with an infinite guidance would silently mean
+/// the model's default. Written as text, such a link is refused when read.
+fn non_finite_as_text<S: serde::Serializer>(
+    v: &Option<f32>,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    match v {
+        Some(x) if !x.is_finite() => s.serialize_str(&x.to_string()),
+        _ => serde::Serialize::serialize(v, s),
     }
 }
 
@@ -646,26 +658,28 @@ mod tests {
         /// What the page's worker does with a request (src/web/model.rs: `generate`), on the
         /// tiny model with a fixed embedding.
         fn generate(r: &Request) -> Result<()> {
-            let rig = crate::data::rig::tests::test_rig();
+            thread_local! {
+                // Loaded once: the property test generates up to 96 requests.
+                static BODY: crate::body::Body = crate::body::tests::shipped_body();
+            }
+            BODY.with(|body| generate_on(body, r))
+        }
+
+        fn generate_on(body: &crate::body::Body, r: &Request) -> Result<()> {
             let b = tiny_bundle(2.0);
-            let scene = r.scene(&rig.skeleton.rest_pose(), &[])?;
-            let options = r.options(&b)?;
-            let prepared = crate::generate::prepare(&b, &rig.skeleton, &scene, &[0.1; 8])?;
-            let rows = crate::generate::sample_clip(
-                &b,
-                &prepared,
-                &options,
-                &burn::prelude::Device::flex(),
+            let device = burn::prelude::Device::flex();
+            let generator = crate::generator::Generator::new(&b, body, &device);
+            let generation = generator.prepare_request(
+                r,
+                r.scene(&body.skeleton.rest_pose(), &[])?,
+                &[0.1; 8],
             )?;
-            let rows = rows
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| Error::invalid(format!("{e:?}")))?;
-            let g = crate::generate::finish(&b, &scene, &prepared, rows, r.prompt(), r.seed)?;
+            let g = generator.generate(&generation)?;
+            let scene = &generation.scene;
             let (_, object) = scene.object.as_ref().expect("a request has an object");
             let s = &g.sequence;
             crate::clip_view::ClipView::new(
-                &rig.skeleton,
+                &body.skeleton,
                 object,
                 &s.poses,
                 &s.object_states,

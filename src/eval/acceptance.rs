@@ -3,15 +3,13 @@
 //! from the model's standing pose in front of the catalog object and measured by
 //! [`success::measure`] and [`physical::jitter`]. `giraf eval success` prints and writes what
 //! [`run`] returns.
-use burn::tensor::Device;
 use serde::Serialize;
 
-use crate::body::Body;
 use crate::error::{Error, Result};
 use crate::eval::physical;
 use crate::eval::success::{self, Direction, SuccessReport};
-use crate::generate::{finish, prepare, sample_clip, Generated, Scene};
-use crate::model::ModelBundle;
+use crate::generate::{Decoding, Generated};
+use crate::generator::{Generation, Generator};
 use crate::request::Request;
 use crate::skeleton::Pose;
 use crate::text::TextEncoder;
@@ -65,14 +63,8 @@ pub struct AcceptanceOptions {
     pub seed: u64,
     /// Metres between the object's front and the person.
     pub distance: f32,
-    /// Gate the part's motion by the hands (`object::hand_coupling`), as the product decodes.
-    pub hand_coupling: bool,
-    /// Let the hand about to move the part take its handle (`object::hand_reach`), as the
-    /// product decodes.
-    pub hand_reach: bool,
-    /// Let the body step after a held part that leaves the arm's reach
-    /// (`object::body_follow`), as the product decodes.
-    pub body_follow: bool,
+    /// The decoder's steps after the network (the product's: all of them).
+    pub decoding: Decoding,
 }
 
 /// One prompt's sample and its measures.
@@ -81,7 +73,8 @@ pub struct AcceptanceSample {
     pub object: &'static str,
     pub direction: Direction,
     pub request: Request,
-    pub scene: Scene,
+    /// The generation's inputs: its scene, and what its motion file is written from.
+    pub generation: Generation,
     pub generated: Generated,
     pub report: SuccessReport,
     pub jitter_m_s2: f32,
@@ -102,11 +95,6 @@ impl AcceptanceReport {
         let close: Vec<_> =
             self.samples.iter().filter(|s| s.direction == Direction::Close).collect();
         (close.iter().filter(|s| s.report.success).count(), close.len())
-    }
-
-    /// Whether the body followed the part (it needs the reach, which needs the coupling).
-    fn body_follows(&self) -> bool {
-        self.options.body_follow && self.options.hand_reach && self.options.hand_coupling
     }
 
     /// What the reach and the follow changed over every sample.
@@ -151,9 +139,9 @@ impl AcceptanceReport {
             "success: {ok}/{n} = {:.0}%, closing {close_ok}/{close_n} (reach ∧ contact ≤ 2 cm on ≥ 6 frames ∧ part moved ≥ 25% of its range the requested way ∧ ≤ 20% of its travel with no hand within 5 cm); prompts: {}; hand coupling: {}; hand reach: {}; body follow: {}; mean jitter {:.1} m/s²",
             100.0 * ok as f64 / n.max(1) as f64,
             self.options.prompts.name(),
-            if self.options.hand_coupling { "on" } else { "off" },
-            if self.options.hand_reach && self.options.hand_coupling { "on" } else { "off" },
-            if self.body_follows() { "on" } else { "off" },
+            on_off(self.options.decoding.hand_coupling()),
+            on_off(self.options.decoding.hand_reach()),
+            on_off(self.options.decoding.body_follow()),
             self.mean_jitter_m_s2()
         ) + "; "
             + &self.corrections().summary()
@@ -166,9 +154,10 @@ impl AcceptanceReport {
         serde_json::json!({
             "model": model,
             "prompts": self.options.prompts,
-            "hand_coupling": self.options.hand_coupling,
-            "hand_reach": self.options.hand_reach && self.options.hand_coupling,
-            "body_follow": self.body_follows(),
+            "decoding": self.options.decoding,
+            "hand_coupling": self.options.decoding.hand_coupling(),
+            "hand_reach": self.options.decoding.hand_reach(),
+            "body_follow": self.options.decoding.body_follow(),
             "success": self.successes(),
             "total": self.samples.len(),
             "closing_success": close_ok,
@@ -207,39 +196,32 @@ pub fn prompt_request(
     })
 }
 
-/// Which of the decoder's steps run after the network (the product runs all three; off, they
-/// measure what the network alone does).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub struct Decoding {
-    pub hand_coupling: bool,
-    pub hand_reach: bool,
-    pub body_follow: bool,
+fn on_off(b: bool) -> &'static str {
+    if b {
+        "on"
+    } else {
+        "off"
+    }
 }
 
-/// One request generated on `device` without DNO, decoded as `decoding` says: its scene and
-/// its clip (what every check here samples).
+/// One request generated without DNO, decoded as `decoding` says: its generation (the scene
+/// and what the motion file is written from) and its clip (what every check here samples).
 pub fn generate(
-    bundle: &ModelBundle,
-    body: &Body,
+    generator: &Generator,
     encoder: &TextEncoder,
     standing: &Pose,
     request: &Request,
     decoding: Decoding,
-    device: &Device,
-) -> Result<(Scene, Generated)> {
-    let scene = request.scene(standing, &[])?;
-    let opts = request.options(bundle)?;
+) -> Result<(Generation, Generated)> {
+    if request.dno.is_some() {
+        return Err(Error::invalid("the acceptance checks sample without DNO"));
+    }
     let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
-    let mut prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
-    prepared.hand_coupling = decoding.hand_coupling;
-    prepared.hand_reach = decoding.hand_reach;
-    prepared.body_follow = decoding.body_follow;
-    let rows = sample_clip(bundle, &prepared, &opts, device)?
-        .into_data()
-        .try_to_vec::<f32>()
-        .map_err(|e| Error::invalid(format!("{e:?}")))?;
-    let generated = finish(bundle, &scene, &prepared, rows, request.prompt(), opts.seed)?;
-    Ok((scene, generated))
+    let generation = generator
+        .prepare_request(request, request.scene(standing, &[])?, &text)?
+        .with_decoding(decoding);
+    let generated = generator.generate(&generation)?;
+    Ok((generation, generated))
 }
 
 /// How far the decoder moved the network's motion over a set of clips: the reach's correction
@@ -288,14 +270,13 @@ impl DecoderCorrections {
 /// Samples and measures every prompt of `options.prompts` on the CPU; `on_sample` sees each
 /// sample as soon as it is measured.
 pub fn run(
-    bundle: &ModelBundle,
-    body: &Body,
+    generator: &Generator,
     encoder: &TextEncoder,
     standing: &Pose,
     options: &AcceptanceOptions,
     mut on_sample: impl FnMut(&AcceptanceSample) -> Result<()>,
 ) -> Result<AcceptanceReport> {
-    let device = Device::flex();
+    let body = generator.body;
     let mut samples = Vec::new();
     for (index, (object, prompt, direction, start_fraction)) in
         options.prompts.prompts().into_iter().enumerate()
@@ -312,14 +293,9 @@ pub fn run(
                 options.seed + index as u64,
             )?
         };
-        let decoding = Decoding {
-            hand_coupling: options.hand_coupling,
-            hand_reach: options.hand_reach,
-            body_follow: options.body_follow,
-        };
-        let (scene, generated) =
-            generate(bundle, body, encoder, standing, &request, decoding, &device)?;
-        let obj = &scene.object.as_ref().expect("a request scene has an object").1;
+        let (generation, generated) =
+            generate(generator, encoder, standing, &request, options.decoding)?;
+        let obj = &generation.scene.object.as_ref().expect("a request scene has an object").1;
         let report = success::measure(&body.skeleton, obj, &generated.sequence, direction)?;
         let jitter_m_s2 = physical::jitter(body, &generated.sequence);
         let sample = AcceptanceSample {
@@ -327,7 +303,7 @@ pub fn run(
             object,
             direction,
             request,
-            scene,
+            generation,
             generated,
             report,
             jitter_m_s2,

@@ -1,15 +1,12 @@
 //! `giraf eval dno`: every acceptance prompt sampled plainly (with the DNO solver's steps, the
 //! noise DNO starts from), refined by DNO, and sampled with the model's own steps as a second
 //! reference; all three measured by `eval::physical` and `eval::success`.
-use burn::tensor::Device;
-
-use crate::body::Body;
 use crate::dno::DnoConfig;
 use crate::error::{Error, Result};
 use crate::eval::physical::{measure as physical, ObjectGeometry, PhysicalReport};
 use crate::eval::success::{acceptance_prompts, measure as success, Direction, SuccessReport};
-use crate::generate::{finish, prepare, sample_clip, Generated, SampleOptions, Scene};
-use crate::model::bundle::ModelBundle;
+use crate::generate::{Generated, SampleOptions, Scene};
+use crate::generator::Generator;
 use crate::object::ArticulatedObject;
 use crate::skeleton::Pose;
 use crate::text::TextEncoder;
@@ -147,28 +144,15 @@ impl DnoEvalReport {
     }
 }
 
-fn rows(
-    bundle: &ModelBundle,
-    prepared: &crate::generate::Prepared,
-    opts: &SampleOptions,
-    device: &Device,
-) -> Result<Vec<f32>> {
-    sample_clip(bundle, prepared, opts, device)?
-        .into_data()
-        .try_to_vec::<f32>()
-        .map_err(|e| Error::invalid(format!("{e:?}")))
-}
-
 /// Runs the comparison, calling `on_sample` after each prompt (to print or write it).
 pub fn run(
-    bundle: &ModelBundle,
-    body: &Body,
+    generator: &Generator,
     encoder: &TextEncoder,
     start_pose: &Pose,
     options: &DnoEvalOptions,
     mut on_sample: impl FnMut(&DnoEvalSample) -> Result<()>,
 ) -> Result<DnoEvalReport> {
-    let device = Device::flex();
+    let (bundle, body) = (generator.bundle, generator.body);
     let config = &options.config;
     let prompts = acceptance_prompts();
     if let Some(bad) = options.pick.iter().find(|&&i| i >= prompts.len()) {
@@ -188,49 +172,32 @@ pub fn run(
             continue;
         }
         let seed = options.seed + i as u64;
-        let scene = crate::eval::acceptance::prompt_request(
+        let request = crate::eval::acceptance::prompt_request(
             name,
             &prompt,
             start_fraction,
             options.distance,
             seed,
-        )?
-        .scene(start_pose, &[])?;
+        )?;
         let text = encoder.embed_to_vec(&[prompt.as_str()])?.remove(0);
-        let prepared = prepare(bundle, &body.skeleton, &scene, &text)?;
         let mut opts = SampleOptions::from_bundle(bundle, seed);
         opts.windows = options.windows;
+        // The same scene three ways: plain with the final steps (the noise DNO starts from),
+        // refined, and plain with the model's own steps.
+        let scene = request.scene(start_pose, &[])?;
+        let plain_opts = SampleOptions { sample_steps: report.final_steps, ..opts.clone() };
+        let plain = generator.prepare(scene.clone(), &text, &prompt, plain_opts)?;
+        let mut dno = generator.prepare(scene.clone(), &text, &prompt, opts.clone())?;
+        dno.dno = Some(config.clone());
+        let reference = generator.prepare(scene.clone(), &text, &prompt, opts)?;
         let obj = scene.object.as_ref().expect("an acceptance prompt has an object").1.clone();
         let geometry = ObjectGeometry::new(&obj)?;
-        let refined = crate::dno::refine(
-            bundle,
-            body,
-            &scene,
-            &prepared,
-            &opts,
-            config.clone(),
-            &device,
-            |_| {},
-        )?;
+        let g0 = generator.generate(&plain)?;
+        let sampled = generator.sample(&dno, |_| {})?;
+        let refined = sampled.dno.expect("a generation with DNO settings is refined");
         report.seconds_per_iteration.push(refined.seconds_per_iteration);
-        let plain_opts = SampleOptions { sample_steps: report.final_steps, ..opts.clone() };
-        let g0 = finish(
-            bundle,
-            &scene,
-            &prepared,
-            rows(bundle, &prepared, &plain_opts, &device)?,
-            &prompt,
-            seed,
-        )?;
-        let g1 = finish(bundle, &scene, &prepared, refined.rows, &prompt, seed)?;
-        let g2 = finish(
-            bundle,
-            &scene,
-            &prepared,
-            rows(bundle, &prepared, &opts, &device)?,
-            &prompt,
-            seed,
-        )?;
+        let g1 = generator.finish(&dno, sampled.rows)?;
+        let g2 = generator.generate(&reference)?;
         let mut measured = Vec::new();
         let mut succeeded = Vec::new();
         for g in [&g0, &g1, &g2] {

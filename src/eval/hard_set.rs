@@ -4,19 +4,17 @@
 //! (open then close, take out, put in), and openings at placements, yaws and scales off the
 //! training distribution with a named hand. `giraf eval success --prompts hard` samples each
 //! with three seeds and judges it with [`judge`]; the criteria are the constants below.
-use burn::tensor::Device;
 use glam::Vec3;
 use serde::Serialize;
 
-use crate::body::Body;
 use crate::data::labels::Labeller;
 use crate::data::sequence::MotionSequence;
 use crate::error::Result;
-use crate::eval::acceptance::{generate, DecoderCorrections, Decoding};
+use crate::eval::acceptance::{generate, DecoderCorrections};
 use crate::eval::success::{self, Direction, CONTACT_FRAMES, CONTACT_M, MAX_UNHELD_TRAVEL};
 use crate::features::bps::BpsConfig;
-use crate::generate::{Generated, Scene};
-use crate::model::ModelBundle;
+use crate::generate::{Decoding, Generated};
+use crate::generator::{Generation, Generator};
 use crate::object::ArticulatedObject;
 use crate::request::{PlacementRequest, Request};
 use crate::skeleton::{Hand, Pose, Skeleton};
@@ -505,9 +503,10 @@ pub fn judge(
             let (before, after) = (touching(0..peak + 1), touching(peak..n));
             check("contact opening", before >= CONTACT_FRAMES, before as f32);
             check("contact closing", after >= CONTACT_FRAMES, after as f32);
-            let measure = crate::object::hand_coupling::HandPartDistance::new(skeleton, object)?;
-            let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &seq.poses, states)?;
+            let measure = crate::decoding::hand_coupling::HandPartDistance::new(skeleton, object)?;
+            let unheld = crate::decoding::hand_coupling::unheld_travel_fraction(
+                &measure, &seq.poses, states,
+            )?;
             check("held", unheld <= MAX_UNHELD_TRAVEL, unheld);
         }
         walking => {
@@ -645,7 +644,7 @@ pub struct HardSample {
     pub index: usize,
     pub prompt: HardPrompt,
     pub request: Request,
-    pub scene: Scene,
+    pub generation: Generation,
     pub generated: Generated,
     pub verdict: Verdict,
     pub jitter_m_s2: f32,
@@ -702,10 +701,8 @@ impl HardReport {
             s += &format!("; {} {}", c.name(), pct(self.passed(Some(c))));
         }
         s + &format!(
-            "; decoding: coupling {}, reach {}, follow {}; {}",
-            self.options.decoding.hand_coupling,
-            self.options.decoding.hand_reach,
-            self.options.decoding.body_follow,
+            "; decoding: {}; {}",
+            self.options.decoding.name(),
             DecoderCorrections::of(self.samples.iter().map(|s| &s.generated)).summary()
         )
     }
@@ -739,14 +736,13 @@ impl HardReport {
 /// Samples every prompt with every seed on the CPU and judges it; `on_sample` sees each sample
 /// as soon as it is judged.
 pub fn run(
-    bundle: &ModelBundle,
-    body: &Body,
+    generator: &Generator,
     encoder: &TextEncoder,
     standing: &Pose,
     options: &HardOptions,
     mut on_sample: impl FnMut(&HardSample) -> Result<()>,
 ) -> Result<HardReport> {
-    let device = Device::flex();
+    let body = generator.body;
     let mut samples = Vec::new();
     for &seed in &options.seeds {
         for (index, prompt) in hard_prompts().into_iter().enumerate() {
@@ -754,13 +750,14 @@ pub fn run(
                 continue;
             }
             let request = prompt.request(seed + index as u64, options.steps, options.guidance)?;
-            let (scene, generated) =
-                generate(bundle, body, encoder, standing, &request, options.decoding, &device)?;
-            let object = &scene.object.as_ref().expect("a request scene has an object").1;
+            let (generation, generated) =
+                generate(generator, encoder, standing, &request, options.decoding)?;
+            let object =
+                &generation.scene.object.as_ref().expect("a request scene has an object").1;
             let verdict = judge(&body.skeleton, object, &generated.sequence, &prompt)?;
             let jitter_m_s2 = crate::eval::physical::jitter(body, &generated.sequence);
             let sample =
-                HardSample { index, prompt, request, scene, generated, verdict, jitter_m_s2 };
+                HardSample { index, prompt, request, generation, generated, verdict, jitter_m_s2 };
             on_sample(&sample)?;
             samples.push(sample);
         }

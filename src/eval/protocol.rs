@@ -21,7 +21,8 @@ use crate::eval::physical::{self, ObjectGeometry};
 pub use crate::eval::scores::SampleScores;
 use crate::eval::success::{self, Direction};
 use crate::features::bps::BpsConfig;
-use crate::generate::{finish, prepare, sample_clip, SampleOptions, Scene};
+use crate::generate::{SampleOptions, Scene};
+use crate::generator::Generator;
 use crate::model::ModelBundle;
 use crate::object::{ArticulatedObject, ObjectCategory};
 use crate::skeleton::forward_kinematics;
@@ -303,20 +304,17 @@ impl Method {
         )
     }
 
-    /// Generates sample `sample` of `case` (30 fps, world frame).
-    #[allow(clippy::too_many_arguments)]
+    /// Generates sample `sample` of `case` (30 fps, world frame) on `body` and `device`.
     pub fn generate(
         &self,
         body: &Body,
+        device: &Device,
         case: &TestCase,
         text_embedding: &[f32],
-        sample: usize,
-        seed: u64,
+        (sample, seed): (usize, u64),
         options: &ProtocolOptions,
-        device: &Device,
     ) -> Result<MotionSequence> {
-        let scene = case.scene();
-        let prepared = prepare(&self.bundle, &body.skeleton, &scene, text_embedding)?;
+        let generator = Generator::new(&self.bundle, body, device);
         let d = &self.bundle.config.denoiser;
         let mut opts = SampleOptions::from_bundle(&self.bundle, seed);
         if let Some(s) = options.steps {
@@ -329,28 +327,11 @@ impl Method {
             d.frame_stride(),
             options.max_windows,
         );
-        let rows = match &self.spec.dno {
-            None => sample_clip(&self.bundle, &prepared, &opts, device)?
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| {
-                    Error::invalid(format!("{}: reading the sample: {e:?}", self.spec.name))
-                })?,
-            Some(config) => {
-                crate::dno::refine(
-                    &self.bundle,
-                    body,
-                    &scene,
-                    &prepared,
-                    &opts,
-                    config.clone(),
-                    device,
-                    |_| {},
-                )?
-                .rows
-            }
-        };
-        let mut g = finish(&self.bundle, &scene, &prepared, rows, &case.gt.text, seed)?.sequence;
+        let mut generation =
+            generator.prepare(case.scene(), text_embedding, &case.gt.text, opts)?;
+        generation.dno = self.spec.dno.clone();
+        let mut g =
+            generator.generate(&generation).map_err(|e| e.context(&self.spec.name))?.sequence;
         g.id = format!("{}-{}-{sample}", case.gt.id, self.spec.name);
         Ok(g)
     }
@@ -389,7 +370,7 @@ pub fn run_method(
         for s in 0..options.samples {
             let seed = options.seed + 1000 * i as u64 + s as u64;
             let t0 = std::time::Instant::now();
-            let g = method.generate(body, case, &text[i], s, seed, options, device)?;
+            let g = method.generate(body, device, case, &text[i], (s, seed), options)?;
             let mut sc = score(body, case, &geometries[i], &g, options)?;
             sc.sample = s;
             sc.seed = seed;

@@ -9,7 +9,7 @@
 //! - **direction**: the part moves at least [`MOVE_FRACTION`] of its range the requested way
 //!   (open: above the start; close: below it);
 //! - **held**: at most [`MAX_UNHELD_TRAVEL`] of the part's travel happens on frames where no
-//!   hand is within 5 cm of it (`object::hand_coupling::unheld_travel_fraction`): a door that
+//!   hand is within 5 cm of it (`decoding::hand_coupling::unheld_travel_fraction`): a door that
 //!   swings open while the hands hang by the body has not been opened by the person.
 use serde::Serialize;
 
@@ -81,8 +81,8 @@ pub fn measure(
         Direction::Open => seq.object_states.iter().copied().fold(f32::MIN, f32::max) - s0,
         Direction::Close => s0 - seq.object_states.iter().copied().fold(f32::MAX, f32::min),
     } / range;
-    let hands = crate::object::hand_coupling::HandPartDistance::new(skeleton, object)?;
-    let unheld = crate::object::hand_coupling::unheld_travel_fraction(
+    let hands = crate::decoding::hand_coupling::HandPartDistance::new(skeleton, object)?;
+    let unheld = crate::decoding::hand_coupling::unheld_travel_fraction(
         &hands,
         &seq.poses,
         &seq.object_states,

@@ -9,7 +9,8 @@ use crate::data::sequence::ObjectSpec;
 use crate::error::{Error, Result};
 use crate::eval::physical::{measure as physical, ObjectGeometry};
 use crate::eval::success::{measure as success, Direction, SuccessReport};
-use crate::generate::{finish, place_facing, prepare, sample_clip, SampleOptions, Scene};
+use crate::generate::{place_facing, SampleOptions, Scene};
+use crate::generator::Generator;
 use crate::model::bundle::ModelBundle;
 use crate::object::{ArticulatedObject, CatalogParams, ObjectCategory, Placement};
 use crate::skeleton::Pose;
@@ -76,40 +77,35 @@ impl SweepSample {
     }
 }
 
-/// Samples `samples` clips of `prompt` ("open" direction) per handle height, starting
-/// `distance_m` in front of the drawer, facing it.
-#[allow(clippy::too_many_arguments)]
+/// Samples `settings.samples` clips of `text` (the prompt's embedding; "open" direction) per
+/// handle height, starting `settings.distance_m` in front of the drawer, facing it, from `start`.
 pub fn drawer_height_sweep(
-    bundle: &ModelBundle,
-    body: &Body,
+    generator: &Generator,
     start: &Pose,
     text: &[f32],
-    heights: &[f32],
-    samples: usize,
-    options: &SampleOptions,
-    distance_m: f32,
-    device: &Device,
+    settings: &SweepSettings,
 ) -> Result<Vec<SweepSample>> {
-    let mut out = Vec::with_capacity(heights.len() * samples);
-    for (hi, &h) in heights.iter().enumerate() {
+    let mut options = SampleOptions::from_bundle(generator.bundle, settings.seed);
+    options.windows = settings.windows;
+    if let Some(s) = settings.steps {
+        options.sample_steps = s;
+    }
+    let mut out = Vec::with_capacity(settings.heights.len() * settings.samples);
+    for (hi, &h) in settings.heights.iter().enumerate() {
         let (spec, object) = drawer_at_height(h)?;
         let geometry = ObjectGeometry::new(&object)?;
         let scene = Scene {
             object: Some((spec, object.clone())),
             initial_state: 0.0,
-            start_pose: place_facing(start, &object, distance_m, 0.0),
+            start_pose: place_facing(start, &object, settings.distance_m, 0.0),
         };
-        let prepared = prepare(bundle, &body.skeleton, &scene, text)?;
-        for s in 0..samples {
-            let seed = options.seed + 1000 * hi as u64 + s as u64;
+        for s in 0..settings.samples {
+            let seed = settings.seed + 1000 * hi as u64 + s as u64;
             let opts = SampleOptions { seed, ..options.clone() };
-            let rows = sample_clip(bundle, &prepared, &opts, device)?
-                .into_data()
-                .try_to_vec::<f32>()
-                .map_err(|e| Error::invalid(format!("{e:?}")))?;
-            let g = finish(bundle, &scene, &prepared, rows, "", seed)?;
-            let r = success(&body.skeleton, &object, &g.sequence, Direction::Open)?;
-            let p = physical(body, &object, &geometry, &g.sequence, 2)?;
+            let generation = generator.prepare(scene.clone(), text, "", opts)?;
+            let g = generator.generate(&generation)?;
+            let r = success(&generator.body.skeleton, &object, &g.sequence, Direction::Open)?;
+            let p = physical(generator.body, &object, &geometry, &g.sequence, 2)?;
             out.push(SweepSample {
                 handle_height_m: h,
                 seed,
@@ -175,22 +171,7 @@ pub fn sweep_method(
     let p = if p.exists() { p } else { std::path::PathBuf::from("assets/model/start_pose.json") };
     let pose =
         crate::generate::read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())?;
-    let mut opts = SampleOptions::from_bundle(&bundle, settings.seed);
-    opts.windows = settings.windows;
-    if let Some(s) = settings.steps {
-        opts.sample_steps = s;
-    }
-    drawer_height_sweep(
-        &bundle,
-        body,
-        &pose,
-        text,
-        &settings.heights,
-        settings.samples,
-        &opts,
-        settings.distance_m,
-        device,
-    )
+    drawer_height_sweep(&Generator::new(&bundle, body, device), &pose, text, settings)
 }
 
 /// The sweep's table: every method's scores, and the command that regenerates all of them.

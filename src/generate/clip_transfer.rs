@@ -16,13 +16,13 @@
 //! coupling), not the raw decoded one.
 use serde::{Deserialize, Serialize};
 
+use super::UPLOAD_PREFIX;
 use super::{motion_from_parts, Generated, MotionFrames};
 use crate::clip_view::ClipView;
 use crate::data::sequence::MotionSequence;
 use crate::error::{Error, Result};
 use crate::model::motion_features::DecodedFrame;
 use crate::object::ArticulatedObject;
-use crate::request::UPLOAD_PREFIX;
 use crate::skeleton::{matrix_to_6d, NUM_HAND_EFFECTORS, NUM_JOINTS};
 
 /// The first bytes of a transfer; a page and a worker from different builds refuse each other.

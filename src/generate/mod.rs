@@ -25,13 +25,17 @@ use crate::skeleton::{Pose, Skeleton};
 
 pub mod clip_transfer;
 mod start_pose;
+pub use crate::decoding::Decoding;
+
+/// Objects uploaded in the page are named `upload:<file name>`, never a catalog name.
+pub const UPLOAD_PREFIX: &str = "upload:";
 pub use start_pose::StartPose;
 
 /// Most chained windows a generation may ask for.
 pub const MAX_WINDOWS: usize = 64;
 
 /// What the person starts from.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Scene {
     /// The object (its spec is kept for the output sequence) and its placement inside.
     pub object: Option<(ObjectSpec, ArticulatedObject)>,
@@ -113,15 +117,8 @@ pub struct Prepared {
     pub object_box: Option<(Vec3, Vec3)>,
     /// The body the clip is decoded for (the hands that hold the part).
     pub skeleton: Skeleton,
-    /// Decode the part's motion gated by the hands (`object::hand_coupling`); off only to
-    /// measure what the network alone generates.
-    pub hand_coupling: bool,
-    /// Before the coupling, let the hand that is about to move the part take hold of its
-    /// handle (`object::hand_reach`); needs `hand_coupling`. Off to measure without it.
-    pub hand_reach: bool,
-    /// Let the body step after a held part that leaves the arm's reach
-    /// (`object::body_follow`); needs `hand_reach`. Off to measure without it.
-    pub body_follow: bool,
+    /// Which of the decoder's steps run after the network (all of them in the product).
+    pub decoding: Decoding,
     /// The primary part's joint limits (without an object: none) and its start state as a
     /// fraction of the range (0 without an object), for the clip history.
     pub part_limits: Option<(f32, f32)>,
@@ -211,9 +208,7 @@ pub fn prepare(
         world_from_canonical,
         object_box,
         skeleton: skeleton.clone(),
-        hand_coupling: true,
-        hand_reach: true,
-        body_follow: true,
+        decoding: Decoding::default(),
         part_limits: object.map(|o| o.primary().joint.limits),
         start_fraction: object.map_or(0.0, |o| {
             let (lo, hi) = o.primary().joint.limits;
@@ -679,7 +674,7 @@ pub struct Generated {
 pub struct DecodingReport {
     /// The network's part state per 30 fps frame, before the hand coupling.
     pub network_states: Vec<f32>,
-    pub reach: Option<crate::object::hand_reach::ReachReport>,
+    pub reach: Option<crate::decoding::hand_reach::ReachReport>,
 }
 
 /// Decodes normalised rows read back from [`sample_clip`] into a 30 fps sequence.
@@ -745,21 +740,21 @@ pub fn finish(
         states.push(fa.object_state + (fb.object_state - fa.object_state) * s);
     }
     let mut decoding = DecodingReport { network_states: states.clone(), reach: None };
-    if let (Some((_, o)), true) = (&scene.object, prepared.hand_coupling) {
-        states = if prepared.hand_reach {
-            let (coupled, report) = crate::object::hand_reach::reach_and_couple(
+    if let (Some((_, o)), true) = (&scene.object, prepared.decoding.hand_coupling()) {
+        states = if prepared.decoding.hand_reach() {
+            let (coupled, report) = crate::decoding::hand_reach::reach_and_couple(
                 &prepared.skeleton,
                 o,
                 &mut poses,
                 &states,
-                prepared.body_follow,
+                prepared.decoding.body_follow(),
             )?;
             decoding.reach = Some(report);
             coupled
         } else {
             let measure =
-                crate::object::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
-            crate::object::hand_coupling::couple_states(&measure, &poses, &states)?
+                crate::decoding::hand_coupling::HandPartDistance::new(&prepared.skeleton, o)?;
+            crate::decoding::hand_coupling::couple_states(&measure, &poses, &states)?
         };
     }
     let has_object = scene.object.is_some();
@@ -823,6 +818,13 @@ pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
     let p: StartPose = serde_json::from_slice(bytes)
         .map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
     p.to_pose(source)
+}
+
+/// The standing pose a model bundle's generations start from: `<model_dir>/start_pose.json`.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn read_start_pose_of(model_dir: &std::path::Path) -> Result<Pose> {
+    let p = model_dir.join("start_pose.json");
+    read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())
 }
 
 /// The start-pose JSON of a pose (inverse of [`read_start_pose`]).

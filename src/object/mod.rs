@@ -8,17 +8,12 @@
 //!   `part_2`); `part_1` (left door) is its primary part, the other stays closed unless posed.
 //! - [`catalog`]: procedural drawer, microwave, refrigerator, washing machine, closet.
 //! - [`gltf_io`]: GLB writing/reading following docs/objects.md, and `write_catalog`.
-//! - [`hand_coupling`]: generated part motion gated by the hands (the part moves only while held).
-//! - [`hand_reach`]: the hand about to move the part takes hold of its handle (arm IK).
 //!
 //! Frames: the base frame is y up, front +z, the base standing on y = 0 around the origin
 //! (metres); [`Placement`] maps it into the world.
 pub mod articulated;
-pub mod body_follow;
 pub mod catalog;
 pub mod gltf_io;
-pub mod hand_coupling;
-pub mod hand_reach;
 pub mod joint;
 
 pub use articulated::{ArticulatedObject, Part, Placement};

@@ -2,6 +2,7 @@
 use wasm_bindgen::prelude::*;
 
 use crate::body::Body;
+use crate::generator::{Generation, Generator};
 use crate::object::ArticulatedObject;
 
 use super::{js_err, GeneratedClip};
@@ -224,8 +225,13 @@ impl GirafModel {
         read_back(self.text.embed(&refs).map_err(js_err)?).await
     }
 
-    /// The request of a JSON string from the page (`request::Request`), and its scene.
-    fn request(
+    fn generator(&self) -> Generator<'_> {
+        Generator::new(&self.bundle, &self.body, &self.device)
+    }
+
+    /// A request JSON from the page (`request::Request`) and its scene: a bad request or link
+    /// fails here, before anything is embedded or sampled.
+    fn parse(
         &self,
         request_json: &str,
     ) -> Result<(crate::request::Request, crate::generate::Scene), JsError> {
@@ -235,17 +241,21 @@ impl GirafModel {
         Ok((request, scene))
     }
 
+    /// A parsed request made ready to sample: its prompt embedded (awaited) and its model inputs.
+    async fn prepare(
+        &self,
+        (request, scene): (crate::request::Request, crate::generate::Scene),
+    ) -> Result<Generation, JsError> {
+        let text = self.embed_prompt(request.prompt()).await?;
+        self.generator().prepare_request(&request, scene, &text).map_err(js_err)
+    }
+
     /// Generates a clip for a request JSON (`request::Request`, without DNO) and returns its
     /// *normalised* model rows (frames × channels), the same numbers `giraf sample` computes
     /// natively for the same request.
     pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
-        let (request, scene) = self.request(&request_json)?;
-        let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
-            .map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let rows = crate::generate::sample_clip(&self.bundle, &prepared, &opts, &self.device)
-            .map_err(js_err)?;
+        let generation = self.prepare(self.parse(&request_json)?).await?;
+        let rows = self.generator().sampler(&generation).map_err(js_err)?.finish();
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
     }
@@ -260,16 +270,10 @@ impl GirafModel {
         request_json: String,
         progress: js_sys::Function,
     ) -> Result<Vec<f32>, JsError> {
-        let (request, scene) = self.request(&request_json)?;
-        let text = self.embed_prompt(request.prompt()).await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
-            .map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let config = request.dno.clone().unwrap_or_default();
+        let generation = self.prepare(self.parse(&request_json)?).await?;
+        let config = generation.dno.clone().unwrap_or_default();
         let rows = self
-            .dno_rows(&scene, &prepared, &opts, config, |json| {
-                report_progress(&progress, &json, "DNO progress")
-            })
+            .dno_rows(&generation, config, |json| report_progress(&progress, &json, "DNO progress"))
             .await?;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
@@ -280,23 +284,13 @@ impl GirafModel {
     /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
     async fn dno_rows(
         &self,
-        scene: &crate::generate::Scene,
-        prepared: &crate::generate::Prepared,
-        opts: &crate::generate::SampleOptions,
+        generation: &Generation,
         config: crate::dno::DnoConfig,
         mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>,
     ) -> Result<burn::tensor::Tensor<3>, JsError> {
         let total = config.total_iterations();
-        let mut run = crate::dno::DnoRun::new(
-            &self.bundle,
-            &self.body,
-            scene,
-            prepared,
-            opts,
-            config,
-            &self.device,
-        )
-        .map_err(js_err)?;
+        let generator = self.generator();
+        let mut run = generator.dno(generation, config).map_err(js_err)?;
         while let Some(values) = run.step().map_err(js_err)? {
             let values = read_back(values.reshape([1, 4])).await?;
             // The browser's turn comes before the report, so that a Stop that arrived during
@@ -322,22 +316,15 @@ impl GirafModel {
         progress: js_sys::Function,
     ) -> Result<GeneratedClip, JsError> {
         let report = |json: serde_json::Value| report_progress(&progress, &json, "progress");
-        let (request, scene) = self.request(&request_json)?;
-        let prompt = request.prompt().to_string();
-        let seed = request.seed;
+        let parsed = self.parse(&request_json)?;
         report(serde_json::json!({ "phase": "text" }))?;
-        let text = self.embed_prompt(&prompt).await?;
+        let generation = self.prepare(parsed).await?;
         super::yield_to_browser().await?;
-        let prepared = crate::generate::prepare(&self.bundle, &self.body.skeleton, &scene, &text)
-            .map_err(js_err)?;
-        let opts = request.options(&self.bundle).map_err(js_err)?;
-        let rows = if let Some(config) = request.dno.clone() {
-            self.dno_rows(&scene, &prepared, &opts, config, report).await?
+        let generator = self.generator();
+        let rows = if let Some(config) = generation.dno.clone() {
+            self.dno_rows(&generation, config, report).await?
         } else {
-            let noise = crate::generate::clip_noise(&self.bundle, &opts, &self.device);
-            let mut sampler =
-                crate::generate::ClipSampler::new(&self.bundle, &prepared, noise, &opts)
-                    .map_err(js_err)?;
+            let mut sampler = generator.sampler(&generation).map_err(js_err)?;
             let total = sampler.total_steps();
             while sampler.step() {
                 if let Some(x0) = sampler.latest() {
@@ -353,13 +340,10 @@ impl GirafModel {
         };
         let [_, f, w] = rows.dims();
         let rows = read_back(rows.reshape([f, w])).await?;
-        let generated =
-            crate::generate::finish(&self.bundle, &scene, &prepared, rows, &prompt, seed)
-                .map_err(js_err)?;
-        let mut motion = crate::generate::motion_json(&generated, &scene, seed);
-        motion["request"] = serde_json::to_value(&request).map_err(|e| js_err(e.to_string()))?;
+        let generated = generator.finish(&generation, rows).map_err(js_err)?;
+        let motion = generation.motion_json(&generated);
         let stride = self.bundle.config.denoiser.frame_stride();
-        let object = scene.object.as_ref().map(|(_, o)| o.clone());
+        let object = generation.scene.object.as_ref().map(|(_, o)| o.clone());
         let seq = &generated.sequence;
         let view = object
             .as_ref()

@@ -3,30 +3,98 @@
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
+use giraf::generate::Decoding;
+use giraf::generator::Generator;
 use giraf::model::ModelBundle;
 use giraf::{Error, Result};
 
+/// `giraf eval success`'s flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct SuccessArgs {
+    #[arg(long, default_value = "assets/model")]
+    pub model: PathBuf,
+    #[arg(long, default_value = "assets/body.glb")]
+    pub body: PathBuf,
+    /// Where the samples (.glb + .json) and success.json go.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub steps: Option<usize>,
+    #[arg(long, default_value_t = 2)]
+    pub windows: usize,
+    /// Classifier-free guidance scale (default: the model's).
+    #[arg(long)]
+    pub guidance: Option<f32>,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Start distance in front of the object, metres.
+    #[arg(long, default_value_t = 1.5)]
+    pub distance: f32,
+    /// acceptance (the training templates' wording), paraphrase (16 prompts worded
+    /// unlike them) or hard (44 prompts with their own scenes: walking with the object
+    /// present, closings, compounds, off placements; three seeds each, `eval::hard_set`;
+    /// `hard:<category>` for one category).
+    #[arg(long, default_value = "acceptance")]
+    pub prompts: String,
+    /// How far the decoder goes after the network: network (the part as generated),
+    /// hand-coupling (the part moves only in a hand), hand-reach (… and the hand takes the
+    /// handle first), body-follow (… and the body steps after the part: the product's).
+    #[arg(long, default_value = "body-follow", value_parser = parse_decoding)]
+    pub decoding: Decoding,
+}
+
+fn parse_decoding(s: &str) -> std::result::Result<Decoding, String> {
+    Decoding::from_name(s).map_err(|e| e.to_string())
+}
+
+/// The model, the body, the text encoder and the standing pose every `eval success` run loads.
+struct Loaded {
+    device: Device,
+    bundle: ModelBundle,
+    body: giraf::body::Body,
+    encoder: giraf::text::TextEncoder,
+    standing: giraf::skeleton::Pose,
+}
+
+impl Loaded {
+    fn load(model: &Path, body: &Path) -> Result<Self> {
+        let device = Device::flex();
+        let bundle = ModelBundle::load_dir(model, &device)?;
+        let body = giraf::body::Body::from_glb(
+            &giraf::error::read_file(body)?,
+            &body.display().to_string(),
+        )?;
+        let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+        let standing = giraf::generate::read_start_pose_of(model)?;
+        Ok(Self { device, bundle, body, encoder, standing })
+    }
+
+    fn generator(&self) -> Generator<'_> {
+        Generator::new(&self.bundle, &self.body, &self.device)
+    }
+}
+
+/// Writes one sample's .glb and its motion JSON (with the request) beside it.
+fn write_sample(
+    file: &Path,
+    body: &giraf::body::Body,
+    generation: &giraf::generator::Generation,
+    generated: &giraf::generate::Generated,
+    extra: impl FnOnce(&mut serde_json::Value),
+) -> Result<()> {
+    let obj = generation.scene.object.as_ref().map(|(_, o)| o);
+    giraf::export::gltf_animation::write_sequence_glb(file, body, obj, &generated.sequence)?;
+    let mut motion = generation.motion_json(generated);
+    extra(&mut motion);
+    giraf::error::write_file(file.with_extension("json"), motion.to_string().as_bytes())
+}
+
 /// `giraf eval success`: `eval::acceptance`, printed as a table and written as one .glb + motion
 /// JSON per prompt, a contact sheet and success.json.
-#[allow(clippy::too_many_arguments)]
-pub fn success(
-    model: &Path,
-    body: &Path,
-    out: &Path,
-    steps: Option<usize>,
-    windows: usize,
-    guidance: Option<f32>,
-    seed: u64,
-    distance: f32,
-    prompt_set: &str,
-    hand_coupling: bool,
-    hand_reach: bool,
-    body_follow: bool,
-) -> Result<()> {
+pub fn success(args: &SuccessArgs) -> Result<()> {
     use giraf::eval::acceptance::{AcceptanceOptions, AcceptanceReport, PromptSet};
     use giraf::eval::success::Direction;
-    if let Some(rest) = prompt_set.strip_prefix("hard") {
-        let decoding = giraf::eval::acceptance::Decoding { hand_coupling, hand_reach, body_follow };
+    if let Some(rest) = args.prompts.strip_prefix("hard") {
         let category = match rest.strip_prefix(':') {
             Some(c) => Some(
                 giraf::eval::hard_set::Category::from_name(c)
@@ -35,70 +103,64 @@ pub fn success(
             None if rest.is_empty() => None,
             None => {
                 return Err(Error::invalid(format!(
-                    "--prompts {prompt_set:?}: expected hard or hard:<category>"
+                    "--prompts {:?}: expected hard or hard:<category>",
+                    args.prompts
                 )))
             }
         };
-        return hard(model, body, out, steps, guidance, seed, decoding, category);
+        return hard(args, category);
     }
     let options = AcceptanceOptions {
-        prompts: PromptSet::from_name(prompt_set)
+        prompts: PromptSet::from_name(&args.prompts)
             .map_err(|e| Error::invalid(format!("--prompts: {e}")))?,
-        steps,
-        windows,
-        guidance,
-        seed,
-        distance,
-        hand_coupling,
-        hand_reach,
-        body_follow,
+        steps: args.steps,
+        windows: args.windows,
+        guidance: args.guidance,
+        seed: args.seed,
+        distance: args.distance,
+        decoding: args.decoding,
     };
-    let device = Device::flex();
-    let bundle = ModelBundle::load_dir(model, &device)?;
-    let body =
-        giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
-    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
-    let p = model.join("start_pose.json");
-    let standing =
-        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+    let loaded = Loaded::load(&args.model, &args.body)?;
+    let out = &args.out;
     println!("{}", AcceptanceReport::TABLE_HEADER);
-    let report =
-        giraf::eval::acceptance::run(&bundle, &body, &encoder, &standing, &options, |s| {
+    let report = giraf::eval::acceptance::run(
+        &loaded.generator(),
+        &loaded.encoder,
+        &loaded.standing,
+        &options,
+        |s| {
             let file = out.join(format!(
                 "{:02}-{}-{}.glb",
                 s.index,
                 s.object,
                 if s.direction == Direction::Open { "open" } else { "close" }
             ));
-            let obj = s.scene.object.as_ref().map(|(_, o)| o);
-            giraf::export::gltf_animation::write_sequence_glb(
-                &file,
-                &body,
-                obj,
-                &s.generated.sequence,
-            )?;
-            let mut motion = giraf::generate::motion_json(&s.generated, &s.scene, s.request.seed);
-            motion["request"] = serde_json::to_value(&s.request).expect("a request serialises");
-            giraf::error::write_file(file.with_extension("json"), motion.to_string().as_bytes())?;
+            write_sample(&file, &loaded.body, &s.generation, &s.generated, |_| {})?;
             println!("{}", AcceptanceReport::table_row(s));
             Ok(())
-        })?;
+        },
+    )?;
     println!("\n{}", report.summary());
     let sheet: Vec<_> = report
         .samples
         .iter()
-        .map(|s| (s.generated.sequence.clone(), s.scene.object.as_ref().map(|(_, o)| o.clone())))
+        .map(|s| {
+            (
+                s.generated.sequence.clone(),
+                s.generation.scene.object.as_ref().map(|(_, o)| o.clone()),
+            )
+        })
         .collect();
     giraf::data::preview::write_contact_sheet(
         out.join("contact_sheet.png"),
-        &body,
+        &loaded.body,
         &sheet,
         8,
         (120, 120),
     )?;
     giraf::error::write_file(
         out.join("success.json"),
-        report.to_json(&model.display().to_string()).to_string().as_bytes(),
+        report.to_json(&args.model.display().to_string()).to_string().as_bytes(),
     )?;
     Ok(())
 }
@@ -108,56 +170,40 @@ const HARD_SEEDS: usize = 3;
 
 /// `giraf eval success --prompts hard`: `eval::hard_set` with three seeds, printed as a table
 /// and written as one .glb + motion JSON per sample and hard.json.
-#[allow(clippy::too_many_arguments)]
-fn hard(
-    model: &Path,
-    body: &Path,
-    out: &Path,
-    steps: Option<usize>,
-    guidance: Option<f32>,
-    seed: u64,
-    decoding: giraf::eval::acceptance::Decoding,
-    category: Option<giraf::eval::hard_set::Category>,
-) -> Result<()> {
+fn hard(args: &SuccessArgs, category: Option<giraf::eval::hard_set::Category>) -> Result<()> {
     use giraf::eval::hard_set::{HardOptions, HardReport};
-    let device = Device::flex();
-    let bundle = ModelBundle::load_dir(model, &device)?;
-    let body =
-        giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
-    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
-    let p = model.join("start_pose.json");
-    let standing =
-        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+    let loaded = Loaded::load(&args.model, &args.body)?;
+    let out = &args.out;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
     let options = HardOptions {
-        seeds: (0..HARD_SEEDS as u64).map(|k| seed + 100 * k).collect(),
+        seeds: (0..HARD_SEEDS as u64).map(|k| args.seed + 100 * k).collect(),
         category,
-        steps,
-        guidance,
-        decoding,
+        steps: args.steps,
+        guidance: args.guidance,
+        decoding: args.decoding,
     };
     println!("{}", HardReport::TABLE_HEADER);
-    let report = giraf::eval::hard_set::run(&bundle, &body, &encoder, &standing, &options, |s| {
-        let file = out.join(format!("{:02}-{}-s{}.glb", s.index, s.prompt.object, s.request.seed));
-        let obj = s.scene.object.as_ref().map(|(_, o)| o);
-        giraf::export::gltf_animation::write_sequence_glb(
-            &file,
-            &body,
-            obj,
-            &s.generated.sequence,
-        )?;
-        let mut motion = giraf::generate::motion_json(&s.generated, &s.scene, s.request.seed);
-        motion["request"] = serde_json::to_value(&s.request).expect("a request serialises");
-        motion["network_states"] =
-            serde_json::to_value(&s.generated.decoding.network_states).expect("states serialise");
-        giraf::error::write_file(file.with_extension("json"), motion.to_string().as_bytes())?;
-        println!("{}", HardReport::table_row(s));
-        Ok(())
-    })?;
+    let report = giraf::eval::hard_set::run(
+        &loaded.generator(),
+        &loaded.encoder,
+        &loaded.standing,
+        &options,
+        |s| {
+            let file =
+                out.join(format!("{:02}-{}-s{}.glb", s.index, s.prompt.object, s.request.seed));
+            write_sample(&file, &loaded.body, &s.generation, &s.generated, |motion| {
+                motion["network_states"] =
+                    serde_json::to_value(&s.generated.decoding.network_states)
+                        .expect("states serialise");
+            })?;
+            println!("{}", HardReport::table_row(s));
+            Ok(())
+        },
+    )?;
     println!("\n{}", report.summary());
     giraf::error::write_file(
         out.join("hard.json"),
-        report.to_json(&model.display().to_string()).to_string().as_bytes(),
+        report.to_json(&args.model.display().to_string()).to_string().as_bytes(),
     )?;
     Ok(())
 }
@@ -268,18 +314,12 @@ pub fn dno_eval(
 ) -> Result<()> {
     use giraf::eval::dno_eval::{run, DnoEvalOptions, DnoEvalSample};
     use giraf::eval::success::Direction;
-    let device = Device::flex();
-    let bundle = ModelBundle::load_dir(model, &device)?;
-    let body =
-        giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
-    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
-    let p = model.join("start_pose.json");
-    let pose =
-        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
+    let loaded = Loaded::load(model, body)?;
+    let body = &loaded.body;
     let options = DnoEvalOptions { windows, seed, distance, config, pick: pick.to_vec(), stride };
     let (mut sheet_before, mut sheet_after) = (Vec::new(), Vec::new());
     println!("{}", DnoEvalSample::TABLE_HEADER);
-    let report = run(&bundle, &body, &encoder, &pose, &options, |s| {
+    let report = run(&loaded.generator(), &loaded.encoder, &loaded.standing, &options, |s| {
         let file = out.join(format!(
             "{:02}-{}-{}-dno.glb",
             s.index,
@@ -288,7 +328,7 @@ pub fn dno_eval(
         ));
         giraf::export::gltf_animation::write_sequence_glb(
             &file,
-            &body,
+            body,
             Some(&s.object),
             &s.after.sequence,
         )?;
@@ -305,7 +345,7 @@ pub fn dno_eval(
     for (name, sheet) in [("before", &sheet_before), ("after", &sheet_after)] {
         giraf::data::preview::write_contact_sheet(
             out.join(format!("contact_sheet_{name}.png")),
-            &body,
+            body,
             sheet,
             8,
             (120, 120),

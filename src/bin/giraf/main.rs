@@ -179,45 +179,7 @@ enum EvalCommand {
     },
     /// Sample the 16 acceptance prompts (four per training object) and report the fraction that
     /// reach the object, touch the part and move it the requested way.
-    Success {
-        #[arg(long, default_value = "assets/model")]
-        model: PathBuf,
-        #[arg(long, default_value = "assets/body.glb")]
-        body: PathBuf,
-        /// Where the samples (.glb + .json) and success.json go.
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long)]
-        steps: Option<usize>,
-        #[arg(long, default_value_t = 2)]
-        windows: usize,
-        /// Classifier-free guidance scale (default: the model's).
-        #[arg(long)]
-        guidance: Option<f32>,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Start distance in front of the object, metres.
-        #[arg(long, default_value_t = 1.5)]
-        distance: f32,
-        /// acceptance (the training templates' wording), paraphrase (16 prompts worded
-        /// unlike them) or hard (44 prompts with their own scenes: walking with the object
-        /// present, closings, compounds, off placements; three seeds each, `eval::hard_set`;
-        /// `hard:<category>` for one category).
-        #[arg(long, default_value = "acceptance")]
-        prompts: String,
-        /// Decode the part's motion as the network generates it, without gating it by the
-        /// hands (to measure the network alone).
-        #[arg(long)]
-        no_hand_coupling: bool,
-        /// Decode without the hand reaching for the handle (`object::hand_reach`), to measure
-        /// what it adds.
-        #[arg(long)]
-        no_hand_reach: bool,
-        /// Decode without the body stepping after a part that leaves the arm's reach
-        /// (`object::body_follow`), to measure what it adds.
-        #[arg(long)]
-        no_body_follow: bool,
-    },
+    Success(evaluate::SuccessArgs),
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
     Report {
@@ -633,37 +595,7 @@ fn run(cli: Cli) -> Result<()> {
             jobs,
             append,
         ),
-        Command::Eval {
-            what:
-                Some(EvalCommand::Success {
-                    model,
-                    body,
-                    out,
-                    steps,
-                    windows,
-                    guidance,
-                    seed,
-                    distance,
-                    prompts,
-                    no_hand_coupling,
-                    no_hand_reach,
-                    no_body_follow,
-                }),
-            ..
-        } => evaluate::success(
-            &model,
-            &body,
-            &out,
-            steps,
-            windows,
-            guidance,
-            seed,
-            distance,
-            &prompts,
-            !no_hand_coupling,
-            !no_hand_reach,
-            !no_body_follow,
-        ),
+        Command::Eval { what: Some(EvalCommand::Success(args)), .. } => evaluate::success(&args),
         Command::Eval {
             what:
                 Some(EvalCommand::Dno {

@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use burn::tensor::Device;
-use giraf::generate::{finish, prepare, sample_clip, StartPose};
+use giraf::generate::StartPose;
+use giraf::generator::Generator;
 use giraf::model::ModelBundle;
 use giraf::request::{PlacementRequest, Request};
 use giraf::{Error, Result};
@@ -162,47 +163,29 @@ pub fn run(
     let bundle = ModelBundle::load_dir(model, &device)?;
     let body =
         giraf::body::Body::from_glb(&giraf::error::read_file(body)?, &body.display().to_string())?;
-    let p = model.join("start_pose.json");
-    let standing =
-        giraf::generate::read_start_pose(&giraf::error::read_file(&p)?, &p.display().to_string())?;
-    let scene = request.scene(&standing, &[])?;
-    let mut opts = request.options(&bundle)?;
-    let prompt = request.prompt();
+    let standing = giraf::generate::read_start_pose_of(model)?;
+    let generator = Generator::new(&bundle, &body, &device);
     let t0 = std::time::Instant::now();
     let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
-    let text = encoder.embed_to_vec(&[prompt])?.remove(0);
+    let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
     let t_text = t0.elapsed().as_secs_f64();
-    let prepared = prepare(&bundle, &body.skeleton, &scene, &text)?;
+    let generation = generator.prepare_request(request, request.scene(&standing, &[])?, &text)?;
     let t1 = std::time::Instant::now();
+    let total = request.dno.as_ref().map_or(0, |c| c.total_iterations());
+    let sampled = generator.sample(&generation, |it| {
+        eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
+    })?;
+    let mut opts = generation.options.clone();
     let mut dno_report = serde_json::Value::Null;
-    let rows = match &request.dno {
-        None => sample_clip(&bundle, &prepared, &opts, &device)?
-            .into_data()
-            .try_to_vec::<f32>()
-            .map_err(|e| Error::invalid(format!("{e:?}")))?,
-        Some(config) => {
-            let total = config.total_iterations();
-            let r = giraf::dno::refine(
-                &bundle,
-                &body,
-                &scene,
-                &prepared,
-                &opts,
-                config.clone(),
-                &device,
-                |it| {
-                    eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
-                },
-            )?;
-            println!(
-                "DNO: {total} iterations, {:.2} s each; contact {:.5} → {:.5} m², collision {:.6} → {:.6} m, smooth {:.5} → {:.5} m (plain sample vs refined, {} DDIM steps)",
-                r.seconds_per_iteration, r.before[0], r.after[0], r.before[1], r.after[1], r.before[2], r.after[2], config.final_steps.unwrap_or(config.ddim_steps)
-            );
-            dno_report = serde_json::json!({ "config": config, "iterations": r.iterations, "before": { "contact": r.before[0], "collision": r.before[1], "smooth": r.before[2] }, "after": { "contact": r.after[0], "collision": r.after[1], "smooth": r.after[2] }, "seconds_per_iteration": r.seconds_per_iteration });
-            opts.sample_steps = config.final_steps.unwrap_or(config.ddim_steps);
-            r.rows
-        }
-    };
+    if let (Some(r), Some(config)) = (&sampled.dno, &request.dno) {
+        println!(
+            "DNO: {total} iterations, {:.2} s each; contact {:.5} → {:.5} m², collision {:.6} → {:.6} m, smooth {:.5} → {:.5} m (plain sample vs refined, {} DDIM steps)",
+            r.seconds_per_iteration, r.before[0], r.after[0], r.before[1], r.after[1], r.before[2], r.after[2], config.final_steps.unwrap_or(config.ddim_steps)
+        );
+        dno_report = serde_json::json!({ "config": config, "iterations": r.iterations, "before": { "contact": r.before[0], "collision": r.before[1], "smooth": r.before[2] }, "after": { "contact": r.after[0], "collision": r.after[1], "smooth": r.after[2] }, "seconds_per_iteration": r.seconds_per_iteration });
+        opts.sample_steps = config.final_steps.unwrap_or(config.ddim_steps);
+    }
+    let rows = sampled.rows;
     let t_sample = t1.elapsed().as_secs_f64();
     if let Some(path) = rows_out {
         // The request with the model's defaults written out, so the reference does not change
@@ -222,12 +205,11 @@ pub fn run(
         });
         giraf::error::write_file(path, reference.to_string().as_bytes())?;
     }
-    let generated = finish(&bundle, &scene, &prepared, rows, prompt, request.seed)?;
-    let object = scene.object.as_ref().map(|(_, o)| o);
+    let generated = generator.finish(&generation, rows)?;
+    let object = generation.scene.object.as_ref().map(|(_, o)| o);
     giraf::export::gltf_animation::write_sequence_glb(out, &body, object, &generated.sequence)?;
     let json_path = out.with_extension("json");
-    let mut motion = giraf::generate::motion_json(&generated, &scene, request.seed);
-    motion["request"] = serde_json::to_value(request).expect("a request serialises");
+    let mut motion = generation.motion_json(&generated);
     if !dno_report.is_null() {
         motion["dno"] = dno_report;
     }

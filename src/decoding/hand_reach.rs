@@ -20,9 +20,9 @@ use glam::{Mat3, Mat4, Quat, Vec3};
 
 use super::body_follow::{shift_to_reach, FootPlanter, MAX_FOLLOW_M, MAX_FOLLOW_STEP_M};
 use super::hand_coupling::{CoupleStep, HandPartDistance, HOLD_DISTANCE_M};
-use super::{ArticulatedObject, ObjectState};
 use crate::error::Result;
 use crate::geometry::Bvh;
+use crate::object::{ArticulatedObject, ObjectState};
 use crate::skeleton::{
     forward_kinematics, hand_effector_offset, Hand, Pose, Skeleton, EFFECTORS_PER_HAND, PARENTS,
 };
@@ -449,12 +449,12 @@ mod tests {
                 p.root_translation += front * pull;
             }
             let coupled =
-                crate::object::hand_coupling::couple_states(&measure, &short, &seq.object_states)
+                crate::decoding::hand_coupling::couple_states(&measure, &short, &seq.object_states)
                     .unwrap();
             let (states, report) =
                 reach_and_couple(sk, &obj, &mut short, &seq.object_states, false).unwrap();
             let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &short, &states)
+                crate::decoding::hand_coupling::unheld_travel_fraction(&measure, &short, &states)
                     .unwrap();
             assert!(unheld <= 0.2, "pull {pull}: unheld travel {unheld}");
             tried.push((pull, closed(&coupled), closed(&states), report.frames));
@@ -520,9 +520,10 @@ mod tests {
             assert!(report.steps.steps >= 1, "{report:?}");
             assert!(report.steps.max_ankle_error_m < 0.03, "{report:?}");
             let measure = HandPartDistance::new(sk, &obj).unwrap();
-            let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &walked, &followed)
-                    .unwrap();
+            let unheld = crate::decoding::hand_coupling::unheld_travel_fraction(
+                &measure, &walked, &followed,
+            )
+            .unwrap();
             assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
             // Feet on the ground do not glide while the body follows.
             for leg in 0..2 {
@@ -574,9 +575,12 @@ mod tests {
         for p in &mut short.poses {
             p.root_translation += front * 0.08;
         }
-        let coupled_only =
-            crate::object::hand_coupling::couple_states(&measure, &short.poses, &seq.object_states)
-                .unwrap();
+        let coupled_only = crate::decoding::hand_coupling::couple_states(
+            &measure,
+            &short.poses,
+            &seq.object_states,
+        )
+        .unwrap();
         let mut reached = short.poses.clone();
         let (states, report) =
             reach_and_couple(sk, &obj, &mut reached, &seq.object_states, false).unwrap();
@@ -589,7 +593,7 @@ mod tests {
         );
         assert!(travel(&states) > 0.25);
         let unheld =
-            crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
+            crate::decoding::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
                 .unwrap();
         assert!(unheld <= 0.2, "unheld travel {unheld}");
         // The body away from the arm is as generated.
@@ -608,7 +612,7 @@ mod tests {
         assert_eq!(far_poses, far.poses);
         assert_eq!(
             far_states,
-            crate::object::hand_coupling::couple_states(&measure, &far.poses, &seq.object_states)
+            crate::decoding::hand_coupling::couple_states(&measure, &far.poses, &seq.object_states)
                 .unwrap()
         );
         // No motion intended: nothing changes.
@@ -666,14 +670,14 @@ mod tests {
             }
             cases += 1;
             let coupled =
-                crate::object::hand_coupling::couple_states(&measure, &poses, st).unwrap();
+                crate::decoding::hand_coupling::couple_states(&measure, &poses, st).unwrap();
             assert!(travel(&coupled) < 0.05, "{}: the coupling alone opened it", obj.name);
             let mut reached = poses.clone();
             let (states, report) = reach_and_couple(sk, &obj, &mut reached, st, true).unwrap();
             assert!(report.frames > 0 && report.hand.is_some(), "{}: {report:?}", obj.name);
             assert!(travel(&states) > 0.25, "{}: opened {}", obj.name, travel(&states));
             let unheld =
-                crate::object::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
+                crate::decoding::hand_coupling::unheld_travel_fraction(&measure, &reached, &states)
                     .unwrap();
             assert!(unheld <= 0.2, "{}: unheld travel {unheld}", obj.name);
             if cases >= 2 {
