@@ -4,6 +4,7 @@
 import { status } from './status';
 import { loadModel, type ModelBackend } from './model';
 import { ModelClient } from './model_client';
+import { canvasPng, encodeFrames, recordCanvas, recordingFormat } from './recording';
 import type { ClipReader, GeneratedClip, GirafViewer } from '../pkg/giraf.js';
 
 /** A catalog name, or "upload:<file name>" for an object the person uploaded. */
@@ -207,6 +208,8 @@ async function main(): Promise<void> {
 
   // ---- rendering on demand (SwiftShader in CI is slow: never spin) ----
   let pending = false;
+  // Run in the task of each frame drawn, right after it (the video recording copies it).
+  let afterRender: (() => void) | null = null;
   const requestRender = (): void => {
     if (pending || status.error) return;
     pending = true;
@@ -214,6 +217,7 @@ async function main(): Promise<void> {
       pending = false;
       try {
         viewer.render();
+        afterRender?.();
         status.frames += 1;
         status.points = viewer.point_count();
         const scale = canvas.clientWidth / Math.max(1, canvas.width);
@@ -562,6 +566,9 @@ async function main(): Promise<void> {
   const exportGlb = input<HTMLButtonElement>('export-glb');
   const exportBvh = input<HTMLButtonElement>('export-bvh');
   const copyLink = input<HTMLButtonElement>('copy-link');
+  const recordVideo = input<HTMLButtonElement>('record-video');
+  const savePng = input<HTMLButtonElement>('save-png');
+  savePng.disabled = false;
   const dnoBox = input<HTMLInputElement>('dno');
   // The model runs in a worker (model_client.ts); the page reads its clips back (ClipReader).
   let models: ModelClient | null = null;
@@ -793,6 +800,57 @@ async function main(): Promise<void> {
   copyLink.addEventListener('click', () => {
     void navigator.clipboard?.writeText(location.href).catch(() => warn('clipboard unavailable'));
   });
+  // The video: every frame of the clip drawn and encoded in turn (WebCodecs), or, where the
+  // browser has no VP8 encoder, the clip played once and recorded as the view draws it.
+  const canRecord = (): boolean => !!recordingFormat() || typeof VideoEncoder !== 'undefined';
+  if (!canRecord()) recordVideo.title = 'this browser cannot record video (no MediaRecorder or WebCodecs)';
+  const record = async (shown: GeneratedClip): Promise<void> => {
+    const frames = shown.frames();
+    const lengthMs = (frames / shown.fps()) * 1000;
+    setPlaying(false);
+    const drawFrame = (f: number): void => {
+      showFrame(f);
+      viewer.render();
+    };
+    const exact = await encodeFrames(canvas, frames, shown.fps(), drawFrame, (done, of) => {
+      recordVideo.textContent = `Recording… ${Math.round((100 * done) / of)} %`;
+    });
+    const start = (): void => {
+      showFrame(0);
+      setPlaying(true);
+    };
+    const r = exact ?? (await recordCanvas(canvas, lengthMs, shown.fps(), { start, stop: () => setPlaying(false), onRendered: (copy) => (afterRender = copy) }));
+    status.lastRecording = { bytes: r.blob.size, mimeType: r.blob.type, durationMs: r.durationMs, clipMs: lengthMs, frames: r.frames, frameExact: !!exact };
+    window.__girafLastRecording = r.blob;
+    download(r.blob, `giraf-motion.${r.format.extension}`, r.blob.type);
+  };
+  recordVideo.addEventListener('click', () => {
+    if (!clip || status.recording === 'recording') return;
+    status.recording = 'recording';
+    recordVideo.disabled = true;
+    recordVideo.textContent = 'Recording…';
+    record(clip)
+      .then(() => {
+        status.recording = 'done';
+      })
+      .catch((e) => {
+        status.recording = 'failed';
+        warn(`video recording failed: ${describe(e)}`);
+      })
+      .finally(() => {
+        recordVideo.disabled = !clip || !canRecord();
+        recordVideo.textContent = 'Record video';
+      });
+  });
+  savePng.addEventListener('click', () => {
+    canvasPng(canvas, () => viewer.render())
+      .then((png) => {
+        status.lastPngBytes = png.size;
+        window.__girafLastPng = png;
+        download(png, 'giraf-frame.png', 'image/png');
+      })
+      .catch((e) => warn(`saving the image failed: ${describe(e)}`));
+  });
 
   const setProgress = (value: number, label: string): void => {
     status.progress = value;
@@ -915,6 +973,7 @@ async function main(): Promise<void> {
       timeline.max = String(clip.frames() - 1);
       timeline.disabled = false;
       playButton.disabled = exportGlb.disabled = exportBvh.disabled = copyLink.disabled = false;
+      recordVideo.disabled = !canRecord();
       paintPhases(clip);
       lap('ui');
       viewer.frame_clip(clip);

@@ -108,6 +108,12 @@ export interface GirafStatus {
   cameraShot: string;
   firstContactFrame: number;
   partScreenHeight: number;
+  /** The video export: "idle", "recording", "done" or "failed"; the last recording (its size,
+   * type, its length and the clip's, ms, the frames in it, and whether every frame was encoded
+   * in turn (WebCodecs) rather than recorded in real time) and the last still image's size. */
+  recording: string;
+  lastRecording: { bytes: number; mimeType: string; durationMs: number; clipMs: number; frames: number; frameExact: boolean } | null;
+  lastPngBytes: number;
 }
 
 declare global {
@@ -117,6 +123,9 @@ declare global {
     __girafLoseDevice?: () => void;
     /** Makes the model worker's wasm panic (the trap-recovery test). */
     __girafTrapModel?: () => Promise<void>;
+    /** The last video recording and still image (the export test plays and decodes them). */
+    __girafLastRecording?: Blob;
+    __girafLastPng?: Blob;
   }
 }
 
@@ -178,6 +187,9 @@ export const status: GirafStatus = {
   cameraShot: 'overview',
   firstContactFrame: -1,
   partScreenHeight: 0,
+  recording: 'idle',
+  lastRecording: null,
+  lastPngBytes: 0,
 };
 
 window.__giraf = status;
