@@ -249,6 +249,42 @@ impl TrainConfig {
 mod tests {
     use super::*;
 
+    /// Formats stay loadable: every committed training config parses and validates, and every
+    /// committed model bundle (the shipped one and each checkpoint a continue config starts
+    /// from) loads with its weights.
+    #[test]
+    fn every_committed_config_and_bundle_loads() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut configs = 0;
+        for e in std::fs::read_dir(root.join("scripts/configs")).unwrap() {
+            let path = e.unwrap().path();
+            if path.extension().is_some_and(|x| x == "json") {
+                let bytes = std::fs::read(&path).unwrap();
+                TrainConfig::parse(&bytes, &path.display().to_string()).unwrap();
+                configs += 1;
+            }
+        }
+        TrainConfig::parse(
+            &std::fs::read(root.join("assets/model/train.json")).unwrap(),
+            "train.json",
+        )
+        .unwrap();
+        let mut bundles = vec![root.join("assets/model")];
+        for e in std::fs::read_dir(root.join("checkpoints")).into_iter().flatten() {
+            bundles.push(e.unwrap().path());
+        }
+        let device = burn::tensor::Device::flex();
+        for dir in &bundles {
+            crate::model::ModelBundle::load_dir(dir, &device)
+                .unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+        }
+        assert!(
+            configs >= 10 && bundles.len() >= 2,
+            "{configs} configs, {} bundles",
+            bundles.len()
+        );
+    }
+
     #[test]
     fn cosine_schedule_runs_from_max_to_min() {
         let c = TrainConfig { steps: 1000, warmup_steps: 100, ..TrainConfig::default() };
