@@ -167,10 +167,12 @@ pub fn sweep_method(
     device: &Device,
 ) -> Result<Vec<SweepSample>> {
     let bundle = ModelBundle::load_dir(dir, device)?;
-    let p = dir.join("start_pose.json");
-    let p = if p.exists() { p } else { std::path::PathBuf::from("assets/model/start_pose.json") };
-    let pose =
-        crate::generate::read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())?;
+    let own = dir.join("start_pose.json").exists();
+    let pose = crate::generate::read_start_pose_of(if own {
+        dir
+    } else {
+        std::path::Path::new("assets/model")
+    })?;
     drawer_height_sweep(&Generator::new(&bundle, body, device), &pose, text, settings)
 }
 

@@ -210,36 +210,45 @@ async function main(): Promise<void> {
   let pending = false;
   // Run in the task of each frame drawn, right after it (the video recording copies it).
   let afterRender: (() => void) | null = null;
+  // Whether something changed since the last frame drawn: a frame drawn at once (`renderNow`,
+  // the video export's) makes the one already requested for the next animation frame redundant.
+  let dirty = false;
+  const renderNow = (): void => {
+    dirty = false;
+    try {
+      viewer.render();
+      afterRender?.();
+      status.frames += 1;
+      status.points = viewer.point_count();
+      const scale = canvas.clientWidth / Math.max(1, canvas.width);
+      status.objectScreen = Array.from(viewer.object_screen_position(), (v) => v * scale);
+      status.following = viewer.following();
+      status.bodyScreenHeight = viewer.body_screen_height();
+      status.partScreenHeight = viewer.part_screen_height();
+      status.cameraShot = viewer.closeup_weight() >= 0.5 ? 'closeup' : 'overview';
+      status.firstContactFrame = viewer.first_contact_frame();
+      const preview = Array.from(viewer.preview_root());
+      status.previewRoot = preview.slice(0, 3);
+      status.previewHeadingDeg = preview.length === 4 ? preview[3]! : null;
+      status.objectCenter = Array.from(viewer.object_center());
+      if (!status.ready) {
+        status.firstFrameMs = performance.now();
+        status.ready = true;
+        statusLine.textContent = `ready · ${status.adapter ?? ''}`;
+      }
+    } catch (e) {
+      if (describe(e).startsWith('device-lost')) void recoverFromDeviceLoss(describe(e));
+      else fail(`render-failed: ${describe(e)}`);
+    }
+  };
   const requestRender = (): void => {
-    if (pending || status.error) return;
+    if (status.error) return;
+    dirty = true;
+    if (pending) return;
     pending = true;
     requestAnimationFrame(() => {
       pending = false;
-      try {
-        viewer.render();
-        afterRender?.();
-        status.frames += 1;
-        status.points = viewer.point_count();
-        const scale = canvas.clientWidth / Math.max(1, canvas.width);
-        status.objectScreen = Array.from(viewer.object_screen_position(), (v) => v * scale);
-        status.following = viewer.following();
-        status.bodyScreenHeight = viewer.body_screen_height();
-        status.partScreenHeight = viewer.part_screen_height();
-        status.cameraShot = viewer.closeup_weight() >= 0.5 ? 'closeup' : 'overview';
-        status.firstContactFrame = viewer.first_contact_frame();
-        const preview = Array.from(viewer.preview_root());
-        status.previewRoot = preview.slice(0, 3);
-        status.previewHeadingDeg = preview.length === 4 ? preview[3]! : null;
-        status.objectCenter = Array.from(viewer.object_center());
-        if (!status.ready) {
-          status.firstFrameMs = performance.now();
-          status.ready = true;
-          statusLine.textContent = `ready · ${status.adapter ?? ''}`;
-        }
-      } catch (e) {
-        if (describe(e).startsWith('device-lost')) void recoverFromDeviceLoss(describe(e));
-        else fail(`render-failed: ${describe(e)}`);
-      }
+      if (dirty && !status.error) renderNow();
     });
   };
 
@@ -810,7 +819,7 @@ async function main(): Promise<void> {
     setPlaying(false);
     const drawFrame = (f: number): void => {
       showFrame(f);
-      viewer.render();
+      renderNow();
     };
     const exact = await encodeFrames(canvas, frames, shown.fps(), drawFrame, (done, of) => {
       recordVideo.textContent = `Recording… ${Math.round((100 * done) / of)} %`;
@@ -843,7 +852,7 @@ async function main(): Promise<void> {
       });
   });
   savePng.addEventListener('click', () => {
-    canvasPng(canvas, () => viewer.render())
+    canvasPng(canvas, renderNow)
       .then((png) => {
         status.lastPngBytes = png.size;
         window.__girafLastPng = png;

@@ -178,6 +178,12 @@ function stringEl(id: number, value: string): Uint8Array {
   return el(id, new TextEncoder().encode(value));
 }
 
+// Element IDs used below beside the named ones (Matroska/WebM spec): EBML header 4286 version,
+// 42F7 read version, 42F2 max ID length, 42F3 max size length, 4282 doc type, 4287/4285 doc
+// type (read) version; Info 4D80 muxing app, 5741 writing app; Tracks AE entry, D7 number,
+// 73C5 UID, 83 type (1 = video), 86 codec ID, 23E383 default duration (ns), E0 video with B0/BA
+// pixel width/height; Cluster E7 timecode, A3 SimpleBlock; Cues BB point, B3 time, B7 position
+// with F7 track and F1 cluster position.
 /**
  * A seekable WebM of `frames` (in presentation order, the first a key frame): one cluster per
  * key frame, cues pointing at each, and the duration of `frames.length` frames at `fps`.
