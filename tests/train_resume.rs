@@ -93,6 +93,7 @@ fn resume_is_exact() {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            intent: false,
         },
         diffusion: giraf::diffusion::DiffusionConfig {
             train_steps: 100,
@@ -229,6 +230,36 @@ fn resume_is_exact() {
     );
     let mc = giraf::model::ModelBundle::load_dir(&data.join("run-clip"), &device).unwrap();
     assert!(mc.config.denoiser.clip_history && mc.denoiser.history_in.is_some());
+    // And the intent head, together with the clip history: both start silent (the first loss is
+    // the parent's); the head is fitted to the corpus's sentences before the first step, the
+    // fit is recorded in the bundle's config, and the bundle it writes reads the sentences.
+    let intent = TrainConfig {
+        model: ModelShape { clip_history: true, intent: true, ..cfg.model.clone() },
+        ..tiny_lr.clone()
+    };
+    let ih = run(&intent, &data, &data.join("run-intent"), None).unwrap();
+    assert!(
+        (ih.train_loss[0].1 - hd.train_loss[0].1).abs() <= 1e-5 * hd.train_loss[0].1.abs(),
+        "with the intent head {} vs without {}",
+        ih.train_loss[0].1,
+        hd.train_loss[0].1
+    );
+    let mi = giraf::model::ModelBundle::load_dir(&data.join("run-intent"), &device).unwrap();
+    assert!(
+        mi.config.denoiser.intent
+            && mi.config.training["intent_fit"]["train"]["sentences"].as_u64() > Some(0)
+    );
+    let p = mi
+        .denoiser
+        .intent_probabilities(burn::tensor::Tensor::from_data(
+            burn::tensor::TensorData::new(fake_embed(&["x".into()]).unwrap().concat(), [1, 384]),
+            &device,
+        ))
+        .unwrap()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    assert!(p[..6].iter().any(|&v| (v - 1.0 / 6.0).abs() > 1e-3), "the head was not fitted: {p:?}");
     // A bundle of another shape is refused with the file named.
     let other =
         TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };

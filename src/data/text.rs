@@ -22,6 +22,8 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person walks to {obj} and pulls it open{hand}",
             "go over and open {obj}{hand}",
             "someone yanks {obj} open{hand}",
+            "open up {obj}{hand}",
+            "pull {obj} open{hand}",
         ],
     ),
     (
@@ -35,6 +37,8 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "the person shuts {obj} that was left open{hand}",
             "a person walks to {obj} and pushes it shut{hand}",
             "go over and close {obj}{hand}",
+            "give {obj} a push until it shuts{hand}",
+            "close up {obj}{hand}",
         ],
     ),
     (
@@ -46,6 +50,10 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "a person opens {obj}, then closes it{hand}",
             "someone pulls {obj} open and pushes it shut again{hand}",
             "the person opens {obj} for a moment and then shuts it{hand}",
+            "open {obj} briefly, then close it{hand}",
+            "quickly open {obj} and close it{hand}",
+            "open {obj} up and then shut it{hand}",
+            "go and open {obj}, then close it once more{hand}",
         ],
     ),
     (
@@ -56,6 +64,8 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "someone gets something from {obj}{hand}",
             "a person fetches an item from {obj}{hand}",
             "someone opens {obj}, grabs something and closes it again{hand}",
+            "grab something out of {obj}{hand}",
+            "take an item out of {obj}{hand}",
         ],
     ),
     (
@@ -66,6 +76,8 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
             "someone places an item in {obj}{hand}",
             "a person stores an item in {obj}{hand}",
             "someone opens {obj}, puts an item inside and shuts it{hand}",
+            "put an item into {obj}{hand}",
+            "store something in {obj}{hand}",
         ],
     ),
 ];

@@ -19,6 +19,9 @@ pub mod evaluator_train;
 /// (native only).
 #[cfg(not(target_arch = "wasm32"))]
 pub mod hard_set;
+/// How the intent head reads the evaluation prompts (native only).
+#[cfg(not(target_arch = "wasm32"))]
+pub mod intent_readout;
 pub mod metrics;
 pub mod physical;
 #[cfg(not(target_arch = "wasm32"))]

@@ -72,6 +72,11 @@ pub struct DenoiserConfig {
     /// order. Left out of the saved config when off, so older bundles load and hash as before.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clip_history: bool,
+    /// Read the sentence's action and hand with a classifier over its embedding and give the
+    /// class probabilities to the text token (`model::intent`). Left out of the saved config
+    /// when off, so older bundles load and hash as before.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub intent: bool,
 }
 
 /// The object condition of a model: ours, or a baseline re-implemented on the same network so
@@ -141,6 +146,7 @@ impl DenoiserConfig {
             hand_goal: false,
             output_smoothing: OutputSmoothing::None,
             clip_history: false,
+            intent: false,
         }
     }
 

@@ -10,6 +10,7 @@ use super::config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};
 use super::dropout::DropoutSeed;
 use super::encoder_layer::{EncoderLayer, EncoderLayerConfig};
 use super::film::{Film, ObjectFrameEmbedding};
+use super::intent::{IntentHead, INTENT_DIM};
 
 /// Everything the denoiser sees for a batch of B windows of T frames with W channels.
 #[derive(Clone, Debug)]
@@ -57,6 +58,10 @@ pub struct Denoiser {
     pub condition_type: Param<Tensor<2>>,
     /// The clip-history projection, added to the object token (`clip_history` on).
     pub history_in: Option<Linear>,
+    /// The sentence's action and hand as the network reads them (`intent` on).
+    pub intent: Option<IntentHead>,
+    /// The intent probabilities' projection, added to the text token (`intent` on).
+    pub intent_in: Option<Linear>,
     pub films: Vec<Film>,
     pub layers: Vec<EncoderLayer>,
     pub norm_out: LayerNorm,
@@ -109,6 +114,8 @@ impl DenoiserConfig {
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
             history_in: self.clip_history.then(|| history_projection(d, device)),
+            intent: self.intent.then(|| IntentHead::new(self.text_dim, device)),
+            intent_in: self.intent.then(|| intent_projection(d, device)),
             // No FiLM without per-frame object channels (the baselines).
             films: if ow > 0 {
                 (0..self.n_layers).map(|_| Film::new(d, device)).collect()
@@ -132,6 +139,11 @@ fn history_projection(d: usize, device: &Device) -> Linear {
     LinearConfig::new(crate::model::clip_history::CLIP_HISTORY_DIM, d)
         .with_initializer(burn::nn::Initializer::Zeros)
         .init(device)
+}
+
+/// The intent projection, zero so that switching the intent on changes nothing until trained.
+fn intent_projection(d: usize, device: &Device) -> Linear {
+    LinearConfig::new(INTENT_DIM, d).with_initializer(burn::nn::Initializer::Zeros).init(device)
 }
 
 /// Sinusoidal embedding of integer diffusion steps (computed on the host: steps are known
@@ -209,6 +221,22 @@ impl Denoiser {
         self
     }
 
+    /// This network with the intent head switched on (`intent`): an unfitted head and a zero
+    /// projection, so its outputs are exactly the parent's until the head is fitted
+    /// (`train::intent_fit`) and training moves the projection.
+    pub fn with_intent(mut self, text_dim: usize) -> Self {
+        let device = self.head.weight.val().device();
+        self.intent = Some(IntentHead::new(text_dim, &device));
+        self.intent_in = Some(intent_projection(self.d_model, &device));
+        self
+    }
+
+    /// The intent head's class probabilities for sentence embeddings `[B, text_dim]`:
+    /// `[B, INTENT_DIM]` (`model::intent::IntentReading` reads a row), or `None` without it.
+    pub fn intent_probabilities(&self, text: Tensor<2>) -> Option<Tensor<2>> {
+        self.intent.as_ref().map(|h| h.probabilities(text))
+    }
+
     /// [`Denoiser::forward`] with the batch's windows split over up to `threads` threads.
     /// burn's CPU device runs an op on the calling thread only, so a guided step (the
     /// conditional and unconditional window) would otherwise leave a core idle. On an autodiff
@@ -283,7 +311,15 @@ impl Denoiser {
         let step = self.step_mlp_out.forward(silu(self.step_mlp_in.forward(step)));
         let keep = input.text_keep.expand([b, d]);
         let null_text = self.null_text.val().reshape([1, d]).expand([b, d]);
-        let text = self.text_in.forward(input.text) * keep.clone() + null_text * (keep.neg() + 1.0);
+        let read = match (&self.intent, &self.intent_in) {
+            (Some(head), Some(proj)) => Some(proj.forward(head.probabilities(input.text.clone()))),
+            _ => None,
+        };
+        let text = match read {
+            Some(r) => self.text_in.forward(input.text) + r,
+            None => self.text_in.forward(input.text),
+        };
+        let text = text * keep.clone() + null_text * (keep.neg() + 1.0);
         let has = input.has_object.expand([b, d]);
         let no_object = self.no_object.val().reshape([1, d]).expand([b, d]);
         let object = (self.object_distances_in.forward(input.object_distances)
@@ -349,6 +385,7 @@ pub(crate) mod tests {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            intent: false,
         }
     }
 
@@ -560,5 +597,37 @@ pub(crate) mod tests {
         h.weight = burn::module::Param::from_tensor(Tensor::ones(h.weight.val().dims(), &device));
         let moved = child.forward(input).into_data().try_to_vec::<f32>().unwrap();
         assert_ne!(before, moved);
+    }
+
+    /// Switching the intent head on changes nothing until its projection is trained; then the
+    /// reading matters only where the text is kept (classifier-free guidance drops it with the
+    /// text).
+    #[test]
+    fn the_intent_starts_silent_and_then_follows_the_text() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let parent = c.init(&device);
+        let mut input = random_input(&c, 2, 12, &device);
+        let before = parent.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let mut child = parent.with_intent(c.text_dim);
+        let after = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(before, after);
+        let ones = |w: &Param<Tensor<2>>| Param::from_tensor(Tensor::ones(w.val().dims(), &device));
+        let head = child.intent.as_mut().unwrap();
+        head.action.weight = Param::from_tensor(Tensor::random(
+            head.action.weight.val().dims(),
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        ));
+        let proj = child.intent_in.as_mut().unwrap();
+        proj.weight = ones(&proj.weight);
+        let moved = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        assert_ne!(before, moved);
+        // With the text dropped, the reading is dropped too: the same output as without it.
+        input.text_keep = Tensor::zeros([2, 1], &device);
+        let dropped = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        child.intent_in = Some(intent_projection(c.d_model, &device));
+        let silent = child.forward(input).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(dropped, silent);
     }
 }

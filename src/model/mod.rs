@@ -11,6 +11,7 @@ pub mod dropout;
 pub mod encoder_layer;
 pub mod film;
 pub mod flops;
+pub mod intent;
 pub mod layout;
 pub mod motion_features;
 pub mod object_condition;

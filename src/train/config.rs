@@ -39,6 +39,9 @@ pub struct ModelShape {
     /// Condition each window on the clip so far (`model::clip_history`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clip_history: bool,
+    /// Give the text token the intent head's reading of the sentence (`model::intent`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub intent: bool,
 }
 
 impl Default for ModelShape {
@@ -60,6 +63,7 @@ impl Default for ModelShape {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            intent: false,
         }
     }
 }
@@ -98,6 +102,7 @@ impl ModelShape {
             hand_goal: self.hand_goal,
             output_smoothing: self.output_smoothing,
             clip_history: self.clip_history,
+            intent: self.intent,
         };
         c.validate()?;
         Ok(c)

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use super::loss::{FrameCounts, LossMasks};
 use crate::data::corpus::Manifest;
-use crate::data::sequence::Action;
+use crate::data::sequence::{Action, HandUse};
 use crate::data::shard::{sequence_from, Shard, SHARD_FORMAT};
 use crate::diffusion::NoiseSchedule;
 use crate::error::{Error, Result};
@@ -31,6 +31,8 @@ pub struct SequenceFeatures {
     pub text: usize,
     /// What the sequence shows (training can weigh its windows by it).
     pub action: Action,
+    /// Which hands the sequence uses (the intent head's labels, `train::intent_fit`).
+    pub hands: HandUse,
     pub object_distances: Vec<f32>,
     pub geometry: [f32; OBJECT_GEOMETRY_DIM],
     pub has_object: bool,
@@ -153,6 +155,7 @@ pub fn load_split(
                 frames: picked.len(),
                 text,
                 action: entry.action,
+                hands: entry.hands,
                 object_distances,
                 geometry,
                 has_object: object.is_some(),
@@ -606,6 +609,7 @@ mod tests {
             frames: 40,
             text: 0,
             action,
+            hands: HandUse::Right,
             object_distances: Vec::new(),
             geometry: [0.0; OBJECT_GEOMETRY_DIM],
             has_object: true,

@@ -3,6 +3,7 @@
 pub mod config;
 pub mod dataset;
 pub mod ema;
+pub mod intent_fit;
 pub mod loss;
 pub mod parallel_step;
 pub mod plot;

@@ -313,6 +313,9 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let device = base_device.clone().autodiff();
     device.seed(config.seed);
     let mut model = denoiser_config.init(&device);
+    // A new intent head (a fresh network's, or one switched on by init_from) is fitted to the
+    // corpus's sentences before the first step; a resumed run's or a parent's is kept.
+    let mut fit_intent = denoiser_config.intent && !resuming;
     let mut optim = AdamConfig::new().init();
     let mut ema: Option<Denoiser> = None;
     let mut history = TrainHistory {
@@ -355,12 +358,15 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         log(&format!("resuming at step {} of {}", history.step, config.steps));
         // The parent's record was made when the run started; carry it into this session's
         // bundle (the run directory's config.json holds it since the first checkpoint).
-        if config.init_from.is_some() {
-            let path = out.join(CONFIG_FILE);
+        // So is the intent head's fit, made before the first step.
+        let path = out.join(CONFIG_FILE);
+        if config.init_from.is_some() || denoiser_config.intent {
             let saved: serde_json::Value = serde_json::from_slice(&read_file(&path)?)
                 .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
-            if let Some(parent) = saved["training"].get("init_from") {
-                model_config.training["init_from"] = parent.clone();
+            for key in ["init_from", "intent_fit"] {
+                if let Some(v) = saved["training"].get(key) {
+                    model_config.training[key] = v.clone();
+                }
             }
         }
     } else if let Some(dir) = &init_dir {
@@ -371,38 +377,55 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
                 DenoiserConfig { output_smoothing: denoiser_config.output_smoothing, ..a.clone() };
             serde_json::to_value(a).ok() == serde_json::to_value(&denoiser_config).ok()
         };
-        // The one change of network init_from allows: switching the hand goal on, which only
-        // appends inputs (their weights start at zero, see `with_object_shape_inputs_appended`).
-        let adds_hand_goal = !bundle.config.denoiser.hand_goal
-            && same(&DenoiserConfig { hand_goal: true, ..bundle.config.denoiser.clone() })
+        // The changes of network init_from allows: switching on features that only add inputs
+        // or a projection starting at zero weight, so the grown network's outputs are the
+        // parent's until training moves them — the hand goal (appended shape inputs, see
+        // `with_object_shape_inputs_appended`), the clip history (`with_clip_history`), the
+        // intent head (`with_intent`, fitted below).
+        let parent = &bundle.config.denoiser;
+        let adds_hand_goal = !parent.hand_goal
+            && denoiser_config.hand_goal
             && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
-        // Or switching the clip history on, which adds a projection that starts at zero
-        // (`Denoiser::with_clip_history`).
-        let adds_clip_history = !bundle.config.denoiser.clip_history
-            && same(&DenoiserConfig { clip_history: true, ..bundle.config.denoiser.clone() });
-        if !same(&bundle.config.denoiser) && !adds_hand_goal && !adds_clip_history {
-            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal or the clip history switched on)", dir.join(CONFIG_FILE).display())));
+        let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
+        let adds_intent = !parent.intent && denoiser_config.intent;
+        let grown = DenoiserConfig {
+            hand_goal: parent.hand_goal || adds_hand_goal,
+            clip_history: parent.clip_history || adds_clip_history,
+            intent: parent.intent || adds_intent,
+            ..parent.clone()
+        };
+        if !same(&grown) {
+            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history or the intent head switched on)", dir.join(CONFIG_FILE).display())));
         }
+        fit_intent = adds_intent;
         let weights = read_file(dir.join(WEIGHTS_FILE))?;
         let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
-        let grow = |d: crate::model::Denoiser| {
+        let text_dim = denoiser_config.text_dim;
+        let grow = |mut d: crate::model::Denoiser| {
             if adds_hand_goal {
-                d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM)
-            } else if adds_clip_history {
-                d.with_clip_history()
-            } else {
-                d
+                d = d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
             }
+            if adds_clip_history {
+                d = d.with_clip_history();
+            }
+            if adds_intent {
+                d = d.with_intent(text_dim);
+            }
+            d
         };
-        if adds_hand_goal || adds_clip_history {
+        if adds_hand_goal || adds_clip_history || adds_intent {
             let mut parent = bundle.config.denoiser.init(&device);
             crate::model::bundle::load_weights(&mut parent, weights, &weights_name)?;
             model = grow(parent);
-            log(if adds_hand_goal {
-                "switching the hand goal on: its inputs start at zero weight"
-            } else {
-                "switching the clip history on: its projection starts at zero weight"
-            });
+            for (added, what) in [
+                (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
+                (adds_clip_history, "the clip history (its projection starts at zero weight)"),
+                (adds_intent, "the intent head (its projection starts at zero weight)"),
+            ] {
+                if added {
+                    log(&format!("switching on {what}"));
+                }
+            }
         } else {
             crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
         }
@@ -417,6 +440,37 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
         model_config.training["init_from"] = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
         log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
+    }
+    if fit_intent {
+        let t = Instant::now();
+        let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
+            super::intent_fit::label_sentences(
+                ds.sequences.iter().map(|q| (q.text, q.action, q.hands)),
+                emb,
+            )
+        };
+        let (train_sentences, val_sentences) =
+            (label(&train_ds, &train_text), label(&val_ds, &val_text));
+        let head = super::intent_fit::fit(&train_sentences, &base_device)?;
+        let (a_train, a_val) = (
+            super::intent_fit::accuracy(&head, &train_sentences)?,
+            super::intent_fit::accuracy(&head, &val_sentences)?,
+        );
+        log(&format!(
+            "fitted the intent head on {} sentences in {:.1} s: action / hand accuracy {:.3} / {:.3} (train), {:.3} / {:.3} on {} val sentences",
+            a_train.sentences,
+            t.elapsed().as_secs_f64(),
+            a_train.action,
+            a_train.hands,
+            a_val.action,
+            a_val.hands,
+            a_val.sentences
+        ));
+        model_config.training["intent_fit"] = serde_json::json!({ "train": a_train, "val": a_val });
+        if let Some(e) = ema.as_mut() {
+            e.intent = Some(head.valid());
+        }
+        model.intent = Some(head);
     }
     log(&format!(
         "model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}",
@@ -585,6 +639,7 @@ mod tests {
                 hand_goal: false,
                 output_smoothing: Default::default(),
                 clip_history: false,
+                intent: false,
             },
             diffusion: crate::diffusion::DiffusionConfig {
                 train_steps: 100,

@@ -357,3 +357,31 @@ pub fn dno_eval(
     )?;
     Ok(())
 }
+
+/// `giraf eval intent`: every prompt's reading, a table per set, optionally a JSON.
+pub fn intent(model: &Path, out: Option<&Path>) -> Result<()> {
+    let device = Device::flex();
+    let bundle = ModelBundle::load_dir(model, &device)?;
+    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+    let read = giraf::eval::intent_readout::read_all(&bundle, &encoder)?;
+    for r in &read {
+        let mark = |ok: bool| if ok { "ok " } else { "BAD" };
+        println!(
+            "{} {:<10} {:<44} {}{}",
+            mark(r.action_right() && r.hand_right() != Some(false)),
+            r.set,
+            r.reading.summary(),
+            r.prompt,
+            r.expected_hand.map(|h| format!("  [hand: {}]", h.name())).unwrap_or_default()
+        );
+    }
+    println!("\n{}", giraf::eval::intent_readout::summary(&read));
+    if let Some(out) = out {
+        giraf::error::write_file(
+            out,
+            &serde_json::to_vec_pretty(&read).expect("readings serialise"),
+        )?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}

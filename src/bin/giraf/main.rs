@@ -180,6 +180,15 @@ enum EvalCommand {
     /// Sample the 16 acceptance prompts (four per training object) and report the fraction that
     /// reach the object, touch the part and move it the requested way.
     Success(evaluate::SuccessArgs),
+    /// How the model's intent head reads every acceptance, paraphrase and hard-set prompt
+    /// (action and hand against what the prompt asks), without sampling motion.
+    Intent {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        /// Also write every prompt's reading here (JSON).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
     Report {
@@ -596,6 +605,9 @@ fn run(cli: Cli) -> Result<()> {
             append,
         ),
         Command::Eval { what: Some(EvalCommand::Success(args)), .. } => evaluate::success(&args),
+        Command::Eval { what: Some(EvalCommand::Intent { model, out }), .. } => {
+            evaluate::intent(&model, out.as_deref())
+        }
         Command::Eval {
             what:
                 Some(EvalCommand::Dno {

@@ -1,0 +1,112 @@
+//! How a model's intent head (`model::intent`) reads the evaluation prompts: for every prompt of
+//! the acceptance, paraphrase and hard sets, the action and hand it reads against the ones the
+//! prompt asks for. The hard set's wordings are unlike the training templates, so this is the
+//! check that the head generalises past the corpus's sentences before any motion is sampled.
+use serde::Serialize;
+
+use crate::data::sequence::{Action, HandUse};
+use crate::error::{Error, Result};
+use crate::eval::acceptance::PromptSet;
+use crate::eval::hard_set::{hard_prompts, Task};
+use crate::eval::success::Direction;
+use crate::model::intent::{IntentReading, INTENT_DIM};
+use crate::model::ModelBundle;
+use crate::skeleton::Hand;
+use crate::text::TextEncoder;
+
+/// One prompt and what the head made of it.
+#[derive(Clone, Debug, Serialize)]
+pub struct ReadPrompt {
+    pub set: &'static str,
+    pub prompt: String,
+    /// The actions that count as right ("take the bowl out" may read as take_out or
+    /// open_close: both open and close the part).
+    pub expected_actions: Vec<Action>,
+    /// The hand the prompt names, if one.
+    pub expected_hand: Option<HandUse>,
+    pub reading: IntentReading,
+}
+
+impl ReadPrompt {
+    pub fn action_right(&self) -> bool {
+        self.expected_actions.contains(&self.reading.action)
+    }
+
+    /// `None` when the prompt names no hand.
+    pub fn hand_right(&self) -> Option<bool> {
+        self.expected_hand.map(|h| h == self.reading.hands)
+    }
+}
+
+/// Actions a hard-set task accepts.
+pub fn actions_of(task: Task) -> Vec<Action> {
+    match task {
+        Task::Open => vec![Action::Open],
+        Task::Close => vec![Action::Close],
+        Task::OpenThenClose => vec![Action::OpenClose, Action::TakeOut, Action::PutIn],
+        Task::StopInFront | Task::WalkPast | Task::TurnAway | Task::BackUp | Task::WalkAndStand => {
+            vec![Action::Locomotion]
+        }
+    }
+}
+
+fn hand_use(h: Hand) -> HandUse {
+    match h {
+        Hand::Left => HandUse::Left,
+        Hand::Right => HandUse::Right,
+    }
+}
+
+/// Reads every prompt of the three sets with `bundle`'s head.
+pub fn read_all(bundle: &ModelBundle, encoder: &TextEncoder) -> Result<Vec<ReadPrompt>> {
+    let mut asked: Vec<(&'static str, String, Vec<Action>, Option<HandUse>)> = Vec::new();
+    for set in [PromptSet::Acceptance, PromptSet::Paraphrase] {
+        for (_, prompt, direction, _) in set.prompts() {
+            let action = match direction {
+                Direction::Open => Action::Open,
+                Direction::Close => Action::Close,
+            };
+            asked.push((set.name(), prompt, vec![action], None));
+        }
+    }
+    for p in hard_prompts() {
+        asked.push(("hard", p.prompt.to_string(), actions_of(p.task), p.hand.map(hand_use)));
+    }
+    let texts: Vec<&str> = asked.iter().map(|a| a.1.as_str()).collect();
+    let embeddings = encoder.embed(&texts)?;
+    let probabilities = bundle
+        .denoiser
+        .intent_probabilities(embeddings)
+        .ok_or_else(|| {
+            Error::invalid("this model has no intent head (`intent` is off in its config)")
+        })?
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("intent probabilities: {e:?}")))?;
+    Ok(asked
+        .into_iter()
+        .zip(probabilities.chunks_exact(INTENT_DIM))
+        .map(|((set, prompt, expected_actions, expected_hand), p)| ReadPrompt {
+            set,
+            prompt,
+            expected_actions,
+            expected_hand,
+            reading: IntentReading::from_probabilities(p),
+        })
+        .collect())
+}
+
+/// Per set: prompts, actions read right, prompts naming a hand, hands read right.
+pub fn summary(read: &[ReadPrompt]) -> String {
+    let mut out = String::from(
+        "| set | prompts | action right | hand named | hand right |\n|---|---|---|---|---|\n",
+    );
+    for set in ["acceptance", "paraphrase", "hard"] {
+        let rows: Vec<&ReadPrompt> = read.iter().filter(|r| r.set == set).collect();
+        let actions = rows.iter().filter(|r| r.action_right()).count();
+        let named = rows.iter().filter(|r| r.expected_hand.is_some()).count();
+        let hands = rows.iter().filter(|r| r.hand_right() == Some(true)).count();
+        out += &format!("| {set} | {} | {actions} | {named} | {hands} |\n", rows.len());
+    }
+    out
+}

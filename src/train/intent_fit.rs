@@ -1,0 +1,196 @@
+//! Fits the intent head (`model::intent`) to the corpus's sentences before the denoiser trains.
+//!
+//! Each distinct training sentence gets as targets the share of its sequences with each action
+//! and each hand use: a sentence that names no hand ("a person opens the washer") is used with
+//! either hand in the corpus and so learns the corpus's mix, not a guess. The fit is a soft
+//! cross-entropy with an L2 penalty (the sentences are few and templated; the penalty keeps the
+//! classifier from leaning on one template word, which is what lets it read wordings it never
+//! saw). Full batch, Adam, a few hundred steps: seconds on a CPU.
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::activation::log_softmax;
+use burn::tensor::{Device, Tensor, TensorData};
+
+use crate::data::sequence::{Action, HandUse};
+use crate::error::{Error, Result};
+use crate::model::intent::{action_index, hand_index, IntentHead, INTENT_ACTIONS, INTENT_HANDS};
+
+/// Adam steps of the fit.
+pub const FIT_STEPS: usize = 400;
+/// Adam's learning rate for the fit.
+pub const FIT_LEARNING_RATE: f64 = 0.05;
+/// Weight of the squared-weight penalty (per weight, summed).
+pub const FIT_L2: f32 = 1e-4;
+
+/// One distinct sentence's embedding and target distributions.
+pub struct LabelledSentence {
+    pub embedding: Vec<f32>,
+    /// Share of the sentence's sequences per action (order of `INTENT_ACTIONS`).
+    pub actions: [f32; INTENT_ACTIONS.len()],
+    /// Share per hand use (order of `INTENT_HANDS`).
+    pub hands: [f32; INTENT_HANDS.len()],
+}
+
+/// Groups `(text index, action, hands)` of sequences into one labelled sentence per text index
+/// (`embeddings[i]` is text `i`'s); texts no sequence uses are left out.
+pub fn label_sentences(
+    sequences: impl IntoIterator<Item = (usize, Action, HandUse)>,
+    embeddings: &[Vec<f32>],
+) -> Vec<LabelledSentence> {
+    let mut counts =
+        vec![([0f32; INTENT_ACTIONS.len()], [0f32; INTENT_HANDS.len()]); embeddings.len()];
+    for (text, action, hands) in sequences {
+        counts[text].0[action_index(action)] += 1.0;
+        counts[text].1[hand_index(hands)] += 1.0;
+    }
+    counts
+        .into_iter()
+        .zip(embeddings)
+        .filter(|((a, _), _)| a.iter().sum::<f32>() > 0.0)
+        .map(|((mut a, mut h), e)| {
+            let (sa, sh) = (a.iter().sum::<f32>(), h.iter().sum::<f32>());
+            a.iter_mut().for_each(|v| *v /= sa);
+            h.iter_mut().for_each(|v| *v /= sh);
+            LabelledSentence { embedding: e.clone(), actions: a, hands: h }
+        })
+        .collect()
+}
+
+/// How well a head reads labelled sentences: the share whose most probable action (hand use)
+/// is their most frequent one. Hand accuracy counts only sentences with one clear hand use
+/// (a share above one half), since an unnamed hand has no right answer.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct IntentAccuracy {
+    pub sentences: usize,
+    pub action: f32,
+    pub hands: f32,
+}
+
+pub fn accuracy(head: &IntentHead, sentences: &[LabelledSentence]) -> Result<IntentAccuracy> {
+    if sentences.is_empty() {
+        return Ok(IntentAccuracy { sentences: 0, action: f32::NAN, hands: f32::NAN });
+    }
+    let device = head.action.weight.val().device();
+    let p = head.probabilities(embeddings_tensor(sentences, &device)?);
+    let p = p
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("intent probabilities: {e:?}")))?;
+    let argmax = |v: &[f32]| {
+        v.iter()
+            .copied()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |b, (i, x)| if x > b.1 { (i, x) } else { b })
+    };
+    let (mut action_ok, mut hand_ok, mut hand_n) = (0usize, 0usize, 0usize);
+    for (s, row) in sentences.iter().zip(p.chunks_exact(crate::model::intent::INTENT_DIM)) {
+        let (pa, ph) = row.split_at(INTENT_ACTIONS.len());
+        action_ok += usize::from(argmax(pa).0 == argmax(&s.actions).0);
+        let (want, share) = argmax(&s.hands);
+        if share > 0.5 {
+            hand_n += 1;
+            hand_ok += usize::from(argmax(ph).0 == want);
+        }
+    }
+    Ok(IntentAccuracy {
+        sentences: sentences.len(),
+        action: action_ok as f32 / sentences.len() as f32,
+        hands: if hand_n == 0 { f32::NAN } else { hand_ok as f32 / hand_n as f32 },
+    })
+}
+
+fn embeddings_tensor(sentences: &[LabelledSentence], device: &Device) -> Result<Tensor<2>> {
+    let dim = sentences[0].embedding.len();
+    if sentences.iter().any(|s| s.embedding.len() != dim) {
+        return Err(Error::invalid("intent fit: sentence embeddings differ in width"));
+    }
+    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
+    Ok(Tensor::from_data(TensorData::new(flat, [sentences.len(), dim]), device))
+}
+
+/// Fits a head to `sentences` on `device` (without autodiff; the fit wraps it). The result
+/// lives on the autodiff device (a training network's); `Module::valid` gives the plain one.
+pub fn fit(sentences: &[LabelledSentence], device: &Device) -> Result<IntentHead> {
+    if sentences.is_empty() {
+        return Err(Error::invalid("intent fit: no labelled sentences"));
+    }
+    let ad = device.clone().autodiff();
+    let dim = sentences[0].embedding.len();
+    let x = embeddings_tensor(sentences, &ad)?;
+    let n = sentences.len();
+    let targets = |f: &dyn Fn(&LabelledSentence) -> Vec<f32>, k: usize| {
+        let flat: Vec<f32> = sentences.iter().flat_map(f).collect();
+        Tensor::<2>::from_data(TensorData::new(flat, [n, k]), &ad)
+    };
+    let ta = targets(&|s| s.actions.to_vec(), INTENT_ACTIONS.len());
+    let th = targets(&|s| s.hands.to_vec(), INTENT_HANDS.len());
+    let mut head = IntentHead::new(dim, &ad);
+    let mut optim = AdamConfig::new().init();
+    for _ in 0..FIT_STEPS {
+        let (la, lh) = head.logits(x.clone());
+        let ce =
+            |logits: Tensor<2>, t: Tensor<2>| (log_softmax(logits, 1) * t).sum().neg() / n as f32;
+        let l2 = head.action.weight.val().powi_scalar(2).sum()
+            + head.hands.weight.val().powi_scalar(2).sum();
+        let loss = ce(la, ta.clone()) + ce(lh, th.clone()) + l2 * FIT_L2;
+        let grads = GradientsParams::from_grads(loss.backward(), &head);
+        head = optim.step(FIT_LEARNING_RATE, head, grads);
+    }
+    Ok(head)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Sentences as points: each class owns a direction, with a little spread.
+    fn toy(n_per: usize, seed: u64) -> Vec<LabelledSentence> {
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let mut out = Vec::new();
+        for (ai, &a) in INTENT_ACTIONS.iter().enumerate() {
+            for k in 0..n_per {
+                let h = INTENT_HANDS[(ai + k) % INTENT_HANDS.len()];
+                let mut e = vec![0f32; 16];
+                e[ai] = 1.0;
+                e[8 + hand_index(h)] = 1.0;
+                for v in &mut e {
+                    *v += 0.1 * rng.normal() as f32;
+                }
+                let mut actions = [0.0; 6];
+                actions[action_index(a)] = 1.0;
+                let mut hands = [0.0; 4];
+                hands[hand_index(h)] = 1.0;
+                out.push(LabelledSentence { embedding: e, actions, hands });
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_fit_reads_held_out_points_of_separable_classes() {
+        let device = Device::flex();
+        let head = fit(&toy(12, 1), &device).unwrap();
+        let acc = accuracy(&head, &toy(6, 2)).unwrap();
+        assert_eq!(acc.sentences, 36);
+        assert!(acc.action > 0.97 && acc.hands > 0.97, "{acc:?}");
+        let untrained = accuracy(&IntentHead::new(16, &device), &toy(6, 2)).unwrap();
+        assert!(untrained.action < 0.5, "{untrained:?}");
+    }
+
+    #[test]
+    fn targets_are_the_shares_of_each_sentences_sequences() {
+        let e = vec![vec![1.0, 0.0], vec![0.0, 1.0], vec![0.5, 0.5]];
+        let s = label_sentences(
+            [
+                (0, Action::Open, HandUse::Left),
+                (0, Action::Open, HandUse::Right),
+                (0, Action::Close, HandUse::Right),
+                (1, Action::Locomotion, HandUse::None),
+            ],
+            &e,
+        );
+        assert_eq!(s.len(), 2, "text 2 has no sequence");
+        assert_eq!(s[0].actions[action_index(Action::Open)], 2.0 / 3.0);
+        assert_eq!(s[0].hands[hand_index(HandUse::Right)], 2.0 / 3.0);
+        assert_eq!(s[1].actions[action_index(Action::Locomotion)], 1.0);
+    }
+}
