@@ -152,8 +152,10 @@ pub fn interaction_text(
 }
 
 /// Templates of locomotion with an object in the scene that the person does not touch, by
-/// kind; `{obj}` is an object phrase, `{gait}` a gait verb ("walks", "jogs", …) where the kind
-/// has one. The object is named so the network learns that text, not the object's presence,
+/// kind; `{obj}` is an object phrase, `{gait}` a gait verb ("walks", "jogs", …) and `{go}` its
+/// imperative ("walk", "jog", …) where the kind has one; the imperatives are there because
+/// people type commands, and an intent head that saw "stops" only in the third person read
+/// "… and stop" as a closing (docs/training.md, stage 14). The object is named so the network learns that text, not the object's presence,
 /// decides whether it is touched.
 pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
     (
@@ -166,6 +168,10 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "a person approaches {obj} and stops without touching it",
             "someone {gait} up to {obj}, stops and looks at it",
             "a person {gait} over to {obj} and stays there",
+            "{go} up to {obj} and stop there",
+            "{go} over to {obj} and stay put",
+            "make your way to {obj} and stand still",
+            "{go} towards {obj} and come to a stop",
         ],
     ),
     (
@@ -176,6 +182,8 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "the person {gait} along in front of {obj} and keeps going",
             "a person passes {obj} on the way to the other side",
             "someone {gait} past {obj} without touching it",
+            "{go} right past {obj}",
+            "{go} along {obj} and keep going",
         ],
     ),
     (
@@ -186,6 +194,8 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "the person turns their back on {obj}",
             "a person turns away from {obj} and walks off",
             "someone turns around and leaves {obj} behind",
+            "turn around and face away from {obj}",
+            "turn away from {obj} and leave it be",
         ],
     ),
     (
@@ -195,6 +205,8 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "someone backs away from {obj}",
             "the person takes a few steps backwards away from {obj}",
             "a person moves back from {obj} while facing it",
+            "step backwards away from {obj}",
+            "move away from {obj} backwards",
         ],
     ),
     (
@@ -203,6 +215,7 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "a person steps sideways in front of {obj}",
             "someone side-steps along {obj}",
             "the person shuffles to the side in front of {obj}",
+            "step to the side in front of {obj}",
         ],
     ),
     (
@@ -212,6 +225,8 @@ pub const SCENE_LOCOMOTION_TEMPLATES: &[(&str, &[&str])] = &[
             "someone waits by {obj}",
             "the person stands still next to {obj} and does nothing",
             "a person stands at {obj} without opening it",
+            "stand in front of {obj} and do nothing",
+            "just wait next to {obj}",
         ],
     ),
 ];
@@ -224,6 +239,18 @@ fn gait_verb(rng: &mut SplitMix64, gait: GaitKind) -> &'static str {
         GaitKind::Run => &["runs"],
         GaitKind::CrouchWalk => &["sneaks crouched", "crouch-walks"],
         GaitKind::Shuffle => &["shuffles", "steps"],
+    };
+    pick(rng, verbs)
+}
+
+/// The gait verb of an imperative scene locomotion sentence.
+fn gait_imperative(rng: &mut SplitMix64, gait: GaitKind) -> &'static str {
+    let verbs: &[&str] = match gait {
+        GaitKind::Walk => &["walk", "walk", "stroll", "go"],
+        GaitKind::Jog => &["jog", "run"],
+        GaitKind::Run => &["run"],
+        GaitKind::CrouchWalk => &["sneak crouched", "crouch-walk"],
+        GaitKind::Shuffle => &["shuffle", "step"],
     };
     pick(rng, verbs)
 }
@@ -242,8 +269,9 @@ pub fn scene_locomotion_text(
     // "stands in front of the fridge door" reads oddly: the bare object here.
     let obj = if objs.is_empty() { obj_owned.as_str() } else { pick(rng, objs) };
     let obj = obj.trim_end_matches(" door");
+    let go = gait_imperative(rng, gait);
     let gait = gait_verb(rng, gait);
-    template.replace("{obj}", obj).replace("{gait}", gait)
+    template.replace("{obj}", obj).replace("{gait}", gait).replace("{go}", go)
 }
 
 /// A sentence for a locomotion clip described by its gait and path shape.
@@ -303,11 +331,26 @@ mod tests {
             "shuffles",
             "steps",
         ];
+        let imperatives = [
+            "walk",
+            "stroll",
+            "go",
+            "jog",
+            "run",
+            "sneak crouched",
+            "crouch-walk",
+            "shuffle",
+            "step",
+        ];
         for (_, templates) in SCENE_LOCOMOTION_TEMPLATES {
             for t in *templates {
                 for o in &objects {
                     for g in gaits {
-                        out.insert(t.replace("{obj}", o).replace("{gait}", g));
+                        for go in imperatives {
+                            out.insert(
+                                t.replace("{obj}", o).replace("{gait}", g).replace("{go}", go),
+                            );
+                        }
                     }
                 }
             }

@@ -3,7 +3,7 @@
 //! Each distinct training sentence gets as targets the share of its sequences with each action
 //! and each hand use: a sentence that names no hand ("a person opens the washer") is used with
 //! either hand in the corpus and so learns the corpus's mix, not a guess. The fit is a soft
-//! cross-entropy with an L2 penalty (the sentences are few and templated; the penalty keeps the
+//! cross-entropy, each action class weighted alike, with an L2 penalty (the sentences are few and templated; the penalty keeps the
 //! classifier from leaning on one template word, which is what lets it read wordings it never
 //! saw). Full batch, Adam, a few hundred steps: seconds on a CPU.
 use burn::optim::{AdamConfig, GradientsParams};
@@ -121,14 +121,31 @@ pub fn fit(sentences: &[LabelledSentence], device: &Device) -> Result<IntentHead
         let flat: Vec<f32> = sentences.iter().flat_map(f).collect();
         Tensor::<2>::from_data(TensorData::new(flat, [n, k]), &ad)
     };
+    // Each action class weighs the same in the loss however many distinct sentences it has:
+    // scene locomotion writes far more of them (gait × kind × object) than a take-out does, and
+    // unweighted the head learned "an imperative sentence is locomotion".
+    let class_of = |s: &LabelledSentence| {
+        s.actions
+            .iter()
+            .enumerate()
+            .fold((0, f32::NEG_INFINITY), |b, (i, &x)| if x > b.1 { (i, x) } else { b })
+            .0
+    };
+    let mut per_class = [0usize; INTENT_ACTIONS.len()];
+    sentences.iter().for_each(|s| per_class[class_of(s)] += 1);
+    let classes = per_class.iter().filter(|&&c| c > 0).count() as f32;
+    let weights: Vec<f32> =
+        sentences.iter().map(|s| 1.0 / (classes * per_class[class_of(s)] as f32)).collect();
+    let w = Tensor::<2>::from_data(TensorData::new(weights, [n, 1]), &ad);
     let ta = targets(&|s| s.actions.to_vec(), INTENT_ACTIONS.len());
     let th = targets(&|s| s.hands.to_vec(), INTENT_HANDS.len());
     let mut head = IntentHead::new(dim, &ad);
     let mut optim = AdamConfig::new().init();
     for _ in 0..FIT_STEPS {
         let (la, lh) = head.logits(x.clone());
-        let ce =
-            |logits: Tensor<2>, t: Tensor<2>| (log_softmax(logits, 1) * t).sum().neg() / n as f32;
+        let ce = |logits: Tensor<2>, t: Tensor<2>| {
+            (log_softmax(logits, 1) * t).sum_dim(1).mul(w.clone()).sum().neg()
+        };
         let l2 = head.action.weight.val().powi_scalar(2).sum()
             + head.hands.weight.val().powi_scalar(2).sum();
         let loss = ce(la, ta.clone()) + ce(lh, th.clone()) + l2 * FIT_L2;
