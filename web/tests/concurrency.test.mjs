@@ -16,15 +16,17 @@ const { chromium } = await import('playwright-core');
 const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 
-test('Stop, Generate twice, inputs and backend changed mid-generation, device lost during DNO', { timeout: 900_000 }, async (t) => {
+/** A headless Chromium on a fresh profile over the built page, its console kept in
+ * artifacts/<name>-console.log and its uncaught errors in `pageErrors`; closed after the test. */
+async function launch(t, name) {
   mkdirSync(artifacts, { recursive: true });
   const { server, url } = await serveStatic(dist);
-  const profile = mkdtempSync(join(tmpdir(), 'giraf-concurrency-'));
+  const profile = mkdtempSync(join(tmpdir(), `giraf-${name}-`));
   const log = [];
   const pageErrors = [];
   let context;
   t.after(async () => {
-    writeFileSync(join(artifacts, 'concurrency-console.log'), log.join('\n') + '\n');
+    writeFileSync(join(artifacts, `${name}-console.log`), log.join('\n') + '\n');
     await context?.close().catch(() => {});
     server.close();
     rmSync(profile, { recursive: true, force: true });
@@ -33,6 +35,11 @@ test('Stop, Generate twice, inputs and backend changed mid-generation, device lo
   const page = context.pages()[0] ?? (await context.newPage());
   page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
   page.on('pageerror', (e) => { log.push(`[pageerror] ${e.stack ?? e}`); pageErrors.push(String(e)); });
+  return { url, page, pageErrors };
+}
+
+test('Stop, Generate twice, inputs and backend changed mid-generation, device lost during DNO', { timeout: 900_000 }, async (t) => {
+  const { url, page, pageErrors } = await launch(t, 'concurrency');
   const offences = await guardOrigin(page, url);
   const state = () => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
   const until = (fn, arg, timeout = 300_000) => page.waitForFunction(fn, arg, { timeout, polling: 50 });
@@ -156,4 +163,46 @@ test('Stop, Generate twice, inputs and backend changed mid-generation, device lo
 
   assert.deepEqual(pageErrors, [], 'no uncaught errors');
   assert.deepEqual(await offences(), []);
+});
+
+// A device loss can come while the page is still fetching its assets: recovery must rebuild
+// what exists at that moment and the boot must go on (it once reached for controls wired later,
+// which threw, and the page died with "device-lost … could not be made").
+test('the GPU device lost while the assets load', { timeout: 300_000 }, async (t) => {
+  const { url, page, pageErrors } = await launch(t, 'early-loss');
+  // Hold the standing pose back until the device has been lost and the loss seen.
+  let release;
+  const held = new Promise((resolve) => (release = resolve));
+  let asked = false;
+  await page.route('**/assets/model/start_pose.json', async (route) => {
+    asked = true;
+    await held;
+    await route.continue();
+  });
+  await page.goto(url, { waitUntil: 'load' });
+  const until = (fn, arg, timeout = 180_000) => page.waitForFunction(fn, arg, { timeout, polling: 50 });
+  await until(() => typeof window.__girafLoseDevice === 'function' || !!window.__giraf?.error);
+  await until(() => window.__giraf.body || window.__giraf.warnings.length > 0 || !!window.__giraf.error);
+  for (let i = 0; i < 100 && !asked; i++) await page.waitForTimeout(100);
+  assert.ok(asked, 'the page is waiting for its standing pose');
+  await page.evaluate(() => window.__girafLoseDevice());
+  // The loss shows at the next frame drawn: resizing the view asks for one.
+  await page.setViewportSize({ width: 1200, height: 700 });
+  // Recovered (or failed) while the boot still waits: what it rebuilds is what exists now.
+  await until(() => window.__giraf.deviceRecoveries > 0 || !!window.__giraf.error, null, 60_000);
+  const during = await page.evaluate(() => ({ error: window.__giraf.error, object: window.__giraf.object }));
+  assert.equal(during.error, null, `recovery during the boot: ${during.error}`);
+  assert.equal(during.object, null, 'the recovery ran before the object was loaded');
+  release();
+  await until(() => window.__giraf.object === 'microwave' || !!window.__giraf.error);
+  const s = await page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
+  t.diagnostic(`losses ${s.deviceLosses}, recoveries ${s.deviceRecoveries}, object ${s.object}, frames ${s.frames}`);
+  assert.equal(s.error, null, `recovery during the boot: ${s.error}`);
+  assert.equal(s.deviceLosses, 1);
+  assert.equal(s.deviceRecoveries, 1);
+  assert.ok(s.body, 'the body came back');
+  const frames = s.frames;
+  await page.selectOption('#contact-view', 'contacts');
+  await until((n) => window.__giraf.frames > n, frames, 60_000);
+  assert.deepEqual(pageErrors, [], 'no uncaught errors');
 });
