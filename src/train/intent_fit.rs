@@ -170,7 +170,7 @@ mod tests {
                 e[ai] = 1.0;
                 e[8 + hand_index(h)] = 1.0;
                 for v in &mut e {
-                    *v += 0.1 * rng.normal() as f32;
+                    *v += 0.1 * rng.normal();
                 }
                 let mut actions = [0.0; 6];
                 actions[action_index(a)] = 1.0;
