@@ -190,6 +190,131 @@ fn save_checkpoint(
 }
 
 /// Trains (or resumes) a run. Returns the history at the end of this session.
+/// A fresh run's network and weight average from a bundle's weights (`init_from`).
+struct StartedFrom {
+    model: Denoiser,
+    ema: Option<Denoiser>,
+    /// The intent head was switched on: it is unfitted and must be fitted before the first step.
+    adds_intent: bool,
+    /// The parent's record for the bundle's config (its folder, weights hash and training).
+    record: serde_json::Value,
+}
+
+/// Loads the bundle in `dir` as the start of a run of `denoiser_config`. The changes of network
+/// init_from allows are switching on features that only add inputs or a projection starting at
+/// zero weight, so the grown network's outputs are the parent's until training moves them: the
+/// hand goal (appended shape inputs, `with_object_shape_inputs_appended`), the clip history
+/// (`with_clip_history`), the intent head (`with_intent`, fitted by the caller).
+fn start_from_bundle(
+    dir: &Path,
+    denoiser_config: &DenoiserConfig,
+    ema_decay: f64,
+    device: &Device,
+    base_device: &Device,
+    log: &mut dyn FnMut(&str),
+) -> Result<StartedFrom> {
+    let bundle = ModelBundle::load_dir(dir, base_device)?;
+    // The output smoothing is no weight: a bundle trained without it can go on with it.
+    let same = |a: &DenoiserConfig| {
+        let a = DenoiserConfig { output_smoothing: denoiser_config.output_smoothing, ..a.clone() };
+        serde_json::to_value(a).ok() == serde_json::to_value(denoiser_config).ok()
+    };
+    let parent = &bundle.config.denoiser;
+    let adds_hand_goal = !parent.hand_goal
+        && denoiser_config.hand_goal
+        && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
+    let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
+    let adds_intent = !parent.intent && denoiser_config.intent;
+    let grown = DenoiserConfig {
+        hand_goal: parent.hand_goal || adds_hand_goal,
+        clip_history: parent.clip_history || adds_clip_history,
+        intent: parent.intent || adds_intent,
+        ..parent.clone()
+    };
+    if !same(&grown) {
+        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history or the intent head switched on)", dir.join(CONFIG_FILE).display())));
+    }
+    let weights = read_file(dir.join(WEIGHTS_FILE))?;
+    let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
+    let text_dim = denoiser_config.text_dim;
+    let grow = |mut d: Denoiser| {
+        if adds_hand_goal {
+            d = d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
+        }
+        if adds_clip_history {
+            d = d.with_clip_history();
+        }
+        if adds_intent {
+            d = d.with_intent(text_dim);
+        }
+        d
+    };
+    let mut model = parent.init(device);
+    crate::model::bundle::load_weights(&mut model, weights.clone(), &weights_name)?;
+    let mut model = grow(model);
+    model.output_smoothing = denoiser_config.output_smoothing;
+    for (added, what) in [
+        (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
+        (adds_clip_history, "the clip history (its projection starts at zero weight)"),
+        (adds_intent, "the intent head (its projection starts at zero weight)"),
+    ] {
+        if added {
+            log(&format!("switching on {what}"));
+        }
+    }
+    let ema = (ema_decay > 0.0).then(|| {
+        let mut e = grow(bundle.denoiser);
+        e.output_smoothing = denoiser_config.output_smoothing;
+        e
+    });
+    use sha2::Digest;
+    let hex: String = sha2::Sha256::digest(&weights).iter().map(|b| format!("{b:02x}")).collect();
+    log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
+    let record = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
+    Ok(StartedFrom { model, ema, adds_intent, record })
+}
+
+/// Fits a new intent head to the training split's sentences (`train::intent_fit`), puts it into
+/// the network and its weight average, and returns the fit's record (accuracy on the training
+/// and validation sentences) for the bundle's config.
+fn fit_intent_head(
+    (train_ds, train_text): (&WindowDataset, &[Vec<f32>]),
+    (val_ds, val_text): (&WindowDataset, &[Vec<f32>]),
+    base_device: &Device,
+    model: &mut Denoiser,
+    ema: Option<&mut Denoiser>,
+    log: &mut dyn FnMut(&str),
+) -> Result<serde_json::Value> {
+    let t = Instant::now();
+    let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
+        super::intent_fit::label_sentences(
+            ds.sequences.iter().map(|q| (q.text, q.action, q.hands)),
+            emb,
+        )
+    };
+    let (train_sentences, val_sentences) = (label(train_ds, train_text), label(val_ds, val_text));
+    let head = super::intent_fit::fit(&train_sentences, base_device)?;
+    let (a_train, a_val) = (
+        super::intent_fit::accuracy(&head, &train_sentences)?,
+        super::intent_fit::accuracy(&head, &val_sentences)?,
+    );
+    log(&format!(
+        "fitted the intent head on {} sentences in {:.1} s: action / hand accuracy {:.3} / {:.3} (train), {:.3} / {:.3} on {} val sentences",
+        a_train.sentences,
+        t.elapsed().as_secs_f64(),
+        a_train.action,
+        a_train.hands,
+        a_val.action,
+        a_val.hands,
+        a_val.sentences
+    ));
+    if let Some(e) = ema {
+        e.intent = Some(head.valid());
+    }
+    model.intent = Some(head);
+    Ok(serde_json::json!({ "train": a_train, "val": a_val }))
+}
+
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
     config.validate()?;
     let TrainOptions {
@@ -370,107 +495,23 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             }
         }
     } else if let Some(dir) = &init_dir {
-        let bundle = ModelBundle::load_dir(dir, &base_device)?;
-        // The output smoothing is no weight: a bundle trained without it can go on with it.
-        let same = |a: &DenoiserConfig| {
-            let a =
-                DenoiserConfig { output_smoothing: denoiser_config.output_smoothing, ..a.clone() };
-            serde_json::to_value(a).ok() == serde_json::to_value(&denoiser_config).ok()
-        };
-        // The changes of network init_from allows: switching on features that only add inputs
-        // or a projection starting at zero weight, so the grown network's outputs are the
-        // parent's until training moves them — the hand goal (appended shape inputs, see
-        // `with_object_shape_inputs_appended`), the clip history (`with_clip_history`), the
-        // intent head (`with_intent`, fitted below).
-        let parent = &bundle.config.denoiser;
-        let adds_hand_goal = !parent.hand_goal
-            && denoiser_config.hand_goal
-            && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
-        let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
-        let adds_intent = !parent.intent && denoiser_config.intent;
-        let grown = DenoiserConfig {
-            hand_goal: parent.hand_goal || adds_hand_goal,
-            clip_history: parent.clip_history || adds_clip_history,
-            intent: parent.intent || adds_intent,
-            ..parent.clone()
-        };
-        if !same(&grown) {
-            return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history or the intent head switched on)", dir.join(CONFIG_FILE).display())));
-        }
-        fit_intent = adds_intent;
-        let weights = read_file(dir.join(WEIGHTS_FILE))?;
-        let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
-        let text_dim = denoiser_config.text_dim;
-        let grow = |mut d: crate::model::Denoiser| {
-            if adds_hand_goal {
-                d = d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
-            }
-            if adds_clip_history {
-                d = d.with_clip_history();
-            }
-            if adds_intent {
-                d = d.with_intent(text_dim);
-            }
-            d
-        };
-        if adds_hand_goal || adds_clip_history || adds_intent {
-            let mut parent = bundle.config.denoiser.init(&device);
-            crate::model::bundle::load_weights(&mut parent, weights, &weights_name)?;
-            model = grow(parent);
-            for (added, what) in [
-                (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
-                (adds_clip_history, "the clip history (its projection starts at zero weight)"),
-                (adds_intent, "the intent head (its projection starts at zero weight)"),
-            ] {
-                if added {
-                    log(&format!("switching on {what}"));
-                }
-            }
-        } else {
-            crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
-        }
-        if config.ema_decay > 0.0 {
-            ema = Some(grow(bundle.denoiser));
-            if let Some(e) = ema.as_mut() {
-                e.output_smoothing = denoiser_config.output_smoothing;
-            }
-        }
-        use sha2::Digest;
-        let digest = sha2::Sha256::digest(read_file(dir.join(WEIGHTS_FILE))?);
-        let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
-        model_config.training["init_from"] = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
-        log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
+        let started =
+            start_from_bundle(dir, &denoiser_config, config.ema_decay, &device, &base_device, log)?;
+        model = started.model;
+        ema = started.ema;
+        fit_intent = started.adds_intent;
+        model_config.training["init_from"] = started.record;
     }
     if fit_intent {
-        let t = Instant::now();
-        let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
-            super::intent_fit::label_sentences(
-                ds.sequences.iter().map(|q| (q.text, q.action, q.hands)),
-                emb,
-            )
-        };
-        let (train_sentences, val_sentences) =
-            (label(&train_ds, &train_text), label(&val_ds, &val_text));
-        let head = super::intent_fit::fit(&train_sentences, &base_device)?;
-        let (a_train, a_val) = (
-            super::intent_fit::accuracy(&head, &train_sentences)?,
-            super::intent_fit::accuracy(&head, &val_sentences)?,
-        );
-        log(&format!(
-            "fitted the intent head on {} sentences in {:.1} s: action / hand accuracy {:.3} / {:.3} (train), {:.3} / {:.3} on {} val sentences",
-            a_train.sentences,
-            t.elapsed().as_secs_f64(),
-            a_train.action,
-            a_train.hands,
-            a_val.action,
-            a_val.hands,
-            a_val.sentences
-        ));
-        model_config.training["intent_fit"] = serde_json::json!({ "train": a_train, "val": a_val });
-        if let Some(e) = ema.as_mut() {
-            e.intent = Some(head.valid());
-        }
-        model.intent = Some(head);
+        let fit = fit_intent_head(
+            (&train_ds, &train_text),
+            (&val_ds, &val_text),
+            &base_device,
+            &mut model,
+            ema.as_mut(),
+            log,
+        )?;
+        model_config.training["intent_fit"] = fit;
     }
     log(&format!(
         "model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}",
