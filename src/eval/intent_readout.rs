@@ -110,3 +110,45 @@ pub fn summary(read: &[ReadPrompt]) -> String {
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(
+        set: &'static str,
+        expected: Vec<Action>,
+        hand: Option<HandUse>,
+        p: &[f32],
+    ) -> ReadPrompt {
+        ReadPrompt {
+            set,
+            prompt: String::new(),
+            expected_actions: expected,
+            expected_hand: hand,
+            reading: IntentReading::from_probabilities(p),
+        }
+    }
+
+    #[test]
+    fn every_hard_task_accepts_an_action_and_the_table_counts_right() {
+        for p in hard_prompts() {
+            assert!(!actions_of(p.task).is_empty(), "{:?}", p.task);
+        }
+        assert!(actions_of(Task::OpenThenClose).contains(&Action::TakeOut));
+        // Reads as close (index 2) with the right hand (index 1).
+        let close_right = [0.0, 0.1, 0.8, 0.1, 0.0, 0.0, 0.1, 0.8, 0.1, 0.0];
+        let rows = vec![
+            read("hard", vec![Action::Close], Some(HandUse::Right), &close_right),
+            read("hard", vec![Action::Close], Some(HandUse::Left), &close_right),
+            read("hard", vec![Action::Open], None, &close_right),
+            read("acceptance", vec![Action::Close], None, &close_right),
+        ];
+        assert!(rows[0].action_right() && rows[0].hand_right() == Some(true));
+        assert_eq!(rows[1].hand_right(), Some(false));
+        assert_eq!(rows[2].hand_right(), None);
+        let table = summary(&rows);
+        assert!(table.contains("| hard | 3 | 2 | 2 | 1 |"), "{table}");
+        assert!(table.contains("| acceptance | 1 | 1 | 0 | 0 |"), "{table}");
+    }
+}
