@@ -312,7 +312,10 @@ impl Denoiser {
         let keep = input.text_keep.expand([b, d]);
         let null_text = self.null_text.val().reshape([1, d]).expand([b, d]);
         let read = match (&self.intent, &self.intent_in) {
-            (Some(head), Some(proj)) => Some(proj.forward(head.probabilities(input.text.clone()))),
+            (Some(head), Some(proj)) => Some(
+                proj.forward(head.probabilities(input.text.clone()))
+                    .mul_scalar(super::intent::INTENT_GAIN),
+            ),
             _ => None,
         };
         let text = match read {

@@ -35,6 +35,12 @@ pub const INTENT_HANDS: [HandUse; 4] =
     [HandUse::Left, HandUse::Right, HandUse::Both, HandUse::None];
 /// Width of the probabilities the denoiser gets.
 pub const INTENT_DIM: usize = INTENT_ACTIONS.len() + INTENT_HANDS.len();
+/// The projection's output is scaled by this. It starts at zero (a grown network is its
+/// parent until trained), and Adam moves each weight by about the learning rate per step, so at
+/// the fine-tuning rates (6e-5) an unscaled projection needed thousands of steps to reach the
+/// size of the text token it is added to: stages 14a and 14b still ignored the reading at step
+/// 2,250 (docs/training.md). The gain makes its weights move ten times as fast, nothing else.
+pub const INTENT_GAIN: f32 = 10.0;
 
 /// Index of `action` in [`INTENT_ACTIONS`].
 pub fn action_index(action: Action) -> usize {
