@@ -169,6 +169,23 @@ pub fn run(
     let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
     let text = encoder.embed_to_vec(&[request.prompt()])?.remove(0);
     let t_text = t0.elapsed().as_secs_f64();
+    // How the network reads the prompt (models with an intent head): printed, and kept in the
+    // motion JSON, so a surprising clip can be traced to a misread prompt.
+    let reading = match bundle.denoiser.intent_probabilities(burn::tensor::Tensor::from_data(
+        burn::tensor::TensorData::new(text.clone(), [1, text.len()]),
+        &device,
+    )) {
+        Some(p) => {
+            let p = p
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| giraf::Error::invalid(format!("intent probabilities: {e:?}")))?;
+            let r = giraf::model::intent::IntentReading::from_probabilities(&p);
+            println!("the model reads the prompt as: {}", r.summary());
+            Some(r)
+        }
+        None => None,
+    };
     let generation = generator.prepare_request(request, request.scene(&standing, &[])?, &text)?;
     let t1 = std::time::Instant::now();
     let total = request.dno.as_ref().map_or(0, |c| c.total_iterations());
@@ -212,6 +229,9 @@ pub fn run(
     let mut motion = generation.motion_json(&generated);
     if !dno_report.is_null() {
         motion["dno"] = dno_report;
+    }
+    if let Some(r) = reading {
+        motion["intent"] = serde_json::to_value(r).expect("a reading serialises");
     }
     giraf::error::write_file(&json_path, &motion.to_string().into_bytes())?;
     println!(
