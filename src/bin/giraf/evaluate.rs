@@ -362,6 +362,12 @@ pub fn dno_eval(
 pub fn intent(model: &Path, out: Option<&Path>) -> Result<()> {
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;
+    if !bundle.config.denoiser.intent {
+        return Err(Error::invalid(format!(
+            "{}: this model has no intent head (`intent` is off in its denoiser config)",
+            model.join(giraf::model::bundle::CONFIG_FILE).display()
+        )));
+    }
     let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
     let read = giraf::eval::intent_readout::read_all(&bundle, &encoder)?;
     for r in &read {
