@@ -83,6 +83,14 @@ impl IntentHead {
     }
 }
 
+/// The index and value of the largest of `v` (the first on a tie; `(0, -inf)` when empty).
+pub fn argmax(v: &[f32]) -> (usize, f32) {
+    v.iter()
+        .copied()
+        .enumerate()
+        .fold((0, f32::NEG_INFINITY), |b, (i, x)| if x > b.1 { (i, x) } else { b })
+}
+
 /// How the network read one sentence: the most probable action and hand, with their
 /// probabilities (all of them in `action_probabilities` / `hand_probabilities`, in the order of
 /// [`INTENT_ACTIONS`] / [`INTENT_HANDS`]).
@@ -101,16 +109,7 @@ impl IntentReading {
     pub fn from_probabilities(p: &[f32]) -> Self {
         assert_eq!(p.len(), INTENT_DIM, "intent probabilities have {INTENT_DIM} values");
         let (a, h) = p.split_at(INTENT_ACTIONS.len());
-        let best = |v: &[f32]| {
-            v.iter().copied().enumerate().fold((0, f32::NEG_INFINITY), |b, (i, x)| {
-                if x > b.1 {
-                    (i, x)
-                } else {
-                    b
-                }
-            })
-        };
-        let ((ai, ap), (hi, hp)) = (best(a), best(h));
+        let ((ai, ap), (hi, hp)) = (argmax(a), argmax(h));
         Self {
             action: INTENT_ACTIONS[ai],
             action_probability: ap,

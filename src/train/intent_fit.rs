@@ -12,7 +12,9 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use crate::data::sequence::{Action, HandUse};
 use crate::error::{Error, Result};
-use crate::model::intent::{action_index, hand_index, IntentHead, INTENT_ACTIONS, INTENT_HANDS};
+use crate::model::intent::{
+    action_index, argmax, hand_index, IntentHead, INTENT_ACTIONS, INTENT_HANDS,
+};
 
 /// Adam steps of the fit.
 pub const FIT_STEPS: usize = 400;
@@ -75,12 +77,6 @@ pub fn accuracy(head: &IntentHead, sentences: &[LabelledSentence]) -> Result<Int
         .into_data()
         .try_to_vec::<f32>()
         .map_err(|e| Error::invalid(format!("intent probabilities: {e:?}")))?;
-    let argmax = |v: &[f32]| {
-        v.iter()
-            .copied()
-            .enumerate()
-            .fold((0, f32::NEG_INFINITY), |b, (i, x)| if x > b.1 { (i, x) } else { b })
-    };
     let (mut action_ok, mut hand_ok, mut hand_n) = (0usize, 0usize, 0usize);
     for (s, row) in sentences.iter().zip(p.chunks_exact(crate::model::intent::INTENT_DIM)) {
         let (pa, ph) = row.split_at(INTENT_ACTIONS.len());
@@ -124,13 +120,7 @@ pub fn fit(sentences: &[LabelledSentence], device: &Device) -> Result<IntentHead
     // Each action class weighs the same in the loss however many distinct sentences it has:
     // scene locomotion writes far more of them (gait × kind × object) than a take-out does, and
     // unweighted the head learned "an imperative sentence is locomotion".
-    let class_of = |s: &LabelledSentence| {
-        s.actions
-            .iter()
-            .enumerate()
-            .fold((0, f32::NEG_INFINITY), |b, (i, &x)| if x > b.1 { (i, x) } else { b })
-            .0
-    };
+    let class_of = |s: &LabelledSentence| argmax(&s.actions).0;
     let mut per_class = [0usize; INTENT_ACTIONS.len()];
     sentences.iter().for_each(|s| per_class[class_of(s)] += 1);
     let classes = per_class.iter().filter(|&&c| c > 0).count() as f32;

@@ -235,6 +235,8 @@ fn start_from_bundle(
         return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history or the intent head switched on)", dir.join(CONFIG_FILE).display())));
     }
     let weights = read_file(dir.join(WEIGHTS_FILE))?;
+    use sha2::Digest;
+    let hex: String = sha2::Sha256::digest(&weights).iter().map(|b| format!("{b:02x}")).collect();
     let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
     let text_dim = denoiser_config.text_dim;
     let grow = |mut d: Denoiser| {
@@ -250,7 +252,7 @@ fn start_from_bundle(
         d
     };
     let mut model = parent.init(device);
-    crate::model::bundle::load_weights(&mut model, weights.clone(), &weights_name)?;
+    crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
     let mut model = grow(model);
     model.output_smoothing = denoiser_config.output_smoothing;
     for (added, what) in [
@@ -267,8 +269,6 @@ fn start_from_bundle(
         e.output_smoothing = denoiser_config.output_smoothing;
         e
     });
-    use sha2::Digest;
-    let hex: String = sha2::Sha256::digest(&weights).iter().map(|b| format!("{b:02x}")).collect();
     log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
     let record = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
     Ok(StartedFrom { model, ema, adds_intent, record })
