@@ -24,7 +24,7 @@ def tensors(path, names):
             a, b = header[k]["data_offsets"]
             f.seek(8 + n + a)
             raw = f.read(b - a)
-            fmt = {"F32": "f", "I64": "q"}[header[k]["dtype"]]
+            fmt = {"F32": "f", "I64": "q", "U8": "B"}[header[k]["dtype"]]
             out[k] = struct.unpack("<%d%s" % (len(raw) // struct.calcsize(fmt), fmt), raw)
         return out
 

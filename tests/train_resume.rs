@@ -93,6 +93,7 @@ fn resume_is_exact() {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            clip_history_gain: 1.0,
             intent: false,
         },
         diffusion: giraf::diffusion::DiffusionConfig {
@@ -230,6 +231,22 @@ fn resume_is_exact() {
     );
     let mc = giraf::model::ModelBundle::load_dir(&data.join("run-clip"), &device).unwrap();
     assert!(mc.config.denoiser.clip_history && mc.denoiser.history_in.is_some());
+    // A parent's clip history may go on at another gain: its projection is rescaled by the old
+    // gain over the new, so the first loss is still the parent's, and the bundle keeps the gain.
+    let louder = TrainConfig {
+        model: ModelShape { clip_history: true, clip_history_gain: 10.0, ..cfg.model.clone() },
+        init_from: Some(data.join("run-clip").display().to_string()),
+        ..tiny_lr.clone()
+    };
+    let lg = run(&louder, &data, &data.join("run-gain"), None).unwrap();
+    assert!(
+        (lg.train_loss[0].1 - ch.train_loss[0].1).abs() <= 1e-5 * ch.train_loss[0].1.abs(),
+        "at gain 10 {} vs at gain 1 {}",
+        lg.train_loss[0].1,
+        ch.train_loss[0].1
+    );
+    let ml = giraf::model::ModelBundle::load_dir(&data.join("run-gain"), &device).unwrap();
+    assert_eq!((ml.config.denoiser.clip_history_gain, ml.denoiser.history_gain), (10.0, 10.0));
     // And the intent head, together with the clip history: both start silent (the first loss is
     // the parent's); the head is fitted to the corpus's sentences before the first step, the
     // fit is recorded in the bundle's config, and the bundle it writes reads the sentences.

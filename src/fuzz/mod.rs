@@ -141,6 +141,7 @@ pub fn weights_config() -> DenoiserConfig {
         hand_goal: false,
         output_smoothing: Default::default(),
         clip_history: false,
+        clip_history_gain: 1.0,
         intent: false,
     }
 }

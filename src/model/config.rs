@@ -72,11 +72,25 @@ pub struct DenoiserConfig {
     /// order. Left out of the saved config when off, so older bundles load and hash as before.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clip_history: bool,
+    /// The clip-history projection's output is scaled by this, so that a zero-initialised
+    /// projection grows as fast as the network needs it to (the why: `model::clip_history`).
+    /// Left out of the saved config at 1, the value every bundle made before it was trained
+    /// with, so they load, hash and compute as before.
+    #[serde(default = "unit_gain", skip_serializing_if = "is_unit_gain")]
+    pub clip_history_gain: f32,
     /// Read the sentence's action and hand with a classifier over its embedding and give the
     /// class probabilities to the text token (`model::intent`). Left out of the saved config
     /// when off, so older bundles load and hash as before.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub intent: bool,
+}
+
+pub(crate) fn unit_gain() -> f32 {
+    1.0
+}
+
+pub(crate) fn is_unit_gain(g: &f32) -> bool {
+    *g == 1.0
 }
 
 /// The object condition of a model: ours, or a baseline re-implemented on the same network so
@@ -146,6 +160,7 @@ impl DenoiserConfig {
             hand_goal: false,
             output_smoothing: OutputSmoothing::None,
             clip_history: false,
+            clip_history_gain: 1.0,
             intent: false,
         }
     }
@@ -200,6 +215,12 @@ impl DenoiserConfig {
             return bad(format!(
                 "need window_frames ≥ 2 and 1 ≤ max_prefix_frames < window_frames (got {} / {})",
                 self.window_frames, self.max_prefix_frames
+            ));
+        }
+        if !(self.clip_history_gain.is_finite() && self.clip_history_gain > 0.0) {
+            return bad(format!(
+                "clip_history_gain {} must be a positive number",
+                self.clip_history_gain
             ));
         }
         if !(self.fps > 0.0 && self.fps <= 30.0) || (30.0 / self.fps).fract().abs() > 1e-4 {

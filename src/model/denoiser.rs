@@ -58,6 +58,9 @@ pub struct Denoiser {
     pub condition_type: Param<Tensor<2>>,
     /// The clip-history projection, added to the object token (`clip_history` on).
     pub history_in: Option<Linear>,
+    /// `DenoiserConfig::clip_history_gain`: a constant of the network, not a weight.
+    #[module(skip)]
+    pub history_gain: f32,
     /// The sentence's action and hand as the network reads them (`intent` on).
     pub intent: Option<IntentHead>,
     /// The intent probabilities' projection, added to the text token (`intent` on).
@@ -114,6 +117,7 @@ impl DenoiserConfig {
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
             history_in: self.clip_history.then(|| history_projection(d, device)),
+            history_gain: self.clip_history_gain,
             intent: self.intent.then(|| IntentHead::new(self.text_dim, device)),
             intent_in: self.intent.then(|| intent_projection(d, device)),
             // No FiLM without per-frame object channels (the baselines).
@@ -215,9 +219,24 @@ impl Denoiser {
     /// This network with the clip history switched on (`clip_history`): a trained model
     /// without it goes on training with it, its outputs exactly the parent's until training
     /// moves the new projection's weights from zero.
-    pub fn with_clip_history(mut self) -> Self {
+    pub fn with_clip_history(mut self, gain: f32) -> Self {
         let device = self.head.weight.val().device();
         self.history_in = Some(history_projection(self.d_model, &device));
+        self.history_gain = gain;
+        self
+    }
+
+    /// This network with its clip-history projection scaled by `gain` instead of its own, the
+    /// weights divided so that its outputs stay what they were.
+    pub fn with_clip_history_gain(mut self, gain: f32) -> Self {
+        if let Some(h) = self.history_in.as_mut() {
+            let k = self.history_gain / gain;
+            h.weight = Param::from_tensor(h.weight.val().mul_scalar(k).detach());
+            if let Some(b) = h.bias.take() {
+                h.bias = Some(Param::from_tensor(b.val().mul_scalar(k).detach()));
+            }
+        }
+        self.history_gain = gain;
         self
     }
 
@@ -330,7 +349,7 @@ impl Denoiser {
             * has.clone()
             + no_object * (has.neg() + 1.0);
         let object = match &self.history_in {
-            Some(h) => object + h.forward(input.history),
+            Some(h) => object + h.forward(input.history).mul_scalar(self.history_gain),
             None => object,
         };
         let kinds = self
@@ -388,6 +407,7 @@ pub(crate) mod tests {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            clip_history_gain: 1.0,
             intent: false,
         }
     }
@@ -593,13 +613,31 @@ pub(crate) mod tests {
         let parent = c.init(&device);
         let input = random_input(&c, 2, 12, &device);
         let before = parent.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
-        let mut child = parent.with_clip_history();
+        let mut child = parent.with_clip_history(1.0);
         let after = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(before, after);
         let h = child.history_in.as_mut().unwrap();
-        h.weight = burn::module::Param::from_tensor(Tensor::ones(h.weight.val().dims(), &device));
-        let moved = child.forward(input).into_data().try_to_vec::<f32>().unwrap();
-        assert_ne!(before, moved);
+        // Random, not constant, weights: a constant shift of the token is what a layer norm
+        // takes out again.
+        h.weight = burn::module::Param::from_tensor(Tensor::random(
+            h.weight.val().dims(),
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        ));
+        let moved = child.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let diff = before.iter().zip(&moved).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(diff > 1e-3, "a trained history projection must matter (diff {diff})");
+        // A new gain with the weights divided by it computes the same network (to rounding),
+        // while the gain alone, on the same weights, does not.
+        let g = |d: &Denoiser| d.forward(input.clone()).into_data().try_to_vec::<f32>().unwrap();
+        let rescaled = child.clone().with_clip_history_gain(10.0);
+        assert_eq!(rescaled.history_gain, 10.0);
+        let diff = moved.iter().zip(g(&rescaled)).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(diff < 1e-4, "rescaled history differs by {diff}");
+        let mut louder = child;
+        louder.history_gain = 10.0;
+        let diff = moved.iter().zip(g(&louder)).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(diff > 1e-3, "the gain must scale the history's effect (diff {diff})");
     }
 
     /// Switching the intent head on changes nothing until its projection is trained; then the

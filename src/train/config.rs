@@ -39,6 +39,12 @@ pub struct ModelShape {
     /// Condition each window on the clip so far (`model::clip_history`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub clip_history: bool,
+    /// Scale of the clip-history projection (`DenoiserConfig::clip_history_gain`).
+    #[serde(
+        default = "crate::model::config::unit_gain",
+        skip_serializing_if = "crate::model::config::is_unit_gain"
+    )]
+    pub clip_history_gain: f32,
     /// Give the text token the intent head's reading of the sentence (`model::intent`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub intent: bool,
@@ -63,6 +69,7 @@ impl Default for ModelShape {
             hand_goal: false,
             output_smoothing: Default::default(),
             clip_history: false,
+            clip_history_gain: 1.0,
             intent: false,
         }
     }
@@ -102,6 +109,7 @@ impl ModelShape {
             hand_goal: self.hand_goal,
             output_smoothing: self.output_smoothing,
             clip_history: self.clip_history,
+            clip_history_gain: self.clip_history_gain,
             intent: self.intent,
         };
         c.validate()?;

@@ -225,9 +225,18 @@ fn start_from_bundle(
         && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
     let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
     let adds_intent = !parent.intent && denoiser_config.intent;
+    // The history's gain is no weight either: a parent's projection is rescaled to the run's.
+    let regains_history = parent.clip_history
+        && denoiser_config.clip_history
+        && parent.clip_history_gain != denoiser_config.clip_history_gain;
     let grown = DenoiserConfig {
         hand_goal: parent.hand_goal || adds_hand_goal,
         clip_history: parent.clip_history || adds_clip_history,
+        clip_history_gain: if parent.clip_history || adds_clip_history {
+            denoiser_config.clip_history_gain
+        } else {
+            parent.clip_history_gain
+        },
         intent: parent.intent || adds_intent,
         ..parent.clone()
     };
@@ -244,7 +253,10 @@ fn start_from_bundle(
             d = d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
         }
         if adds_clip_history {
-            d = d.with_clip_history();
+            d = d.with_clip_history(denoiser_config.clip_history_gain);
+        }
+        if regains_history {
+            d = d.with_clip_history_gain(denoiser_config.clip_history_gain);
         }
         if adds_intent {
             d = d.with_intent(text_dim);
@@ -680,6 +692,7 @@ mod tests {
                 hand_goal: false,
                 output_smoothing: Default::default(),
                 clip_history: false,
+                clip_history_gain: 1.0,
                 intent: false,
             },
             diffusion: crate::diffusion::DiffusionConfig {
