@@ -448,6 +448,30 @@ pub struct WindowSampling {
     /// "close" is weak next to "open", which most clips show.
     #[serde(skip_serializing_if = "BTreeMap::is_empty")]
     pub action_weights: BTreeMap<Action, f64>,
+    /// Which clips the locomotion batches draw from (`all`: every window far from the object).
+    #[serde(skip_serializing_if = "LocomotionPool::is_all")]
+    pub locomotion_pool: LocomotionPool,
+}
+
+/// The clips a locomotion batch draws its windows from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LocomotionPool {
+    /// Every window with no frame near the object, of any clip (the default).
+    #[default]
+    All,
+    /// Only clips without an object. The far windows of clips with one (the standing after a
+    /// task, scene locomotion away from the object) then reach training only inside their
+    /// clip's interaction windows: in corpus12+ they made "standing 1.2-2.5 m from a closed
+    /// part" mean "stay" in 46-54 % of the draws, and every opening stopped walking up
+    /// (docs/training.md, stage 14; `scripts/window_mass.py` counts it).
+    ObjectFree,
+}
+
+impl LocomotionPool {
+    pub fn is_all(&self) -> bool {
+        *self == Self::All
+    }
 }
 
 impl WindowSampling {
@@ -473,7 +497,10 @@ impl WindowSampling {
     }
 
     pub fn is_uniform(&self) -> bool {
-        !self.per_sequence && self.start_fraction == 0.0 && self.action_weights.is_empty()
+        !self.per_sequence
+            && self.start_fraction == 0.0
+            && self.action_weights.is_empty()
+            && self.locomotion_pool.is_all()
     }
 
     /// Cumulative draw weights of `ds.interaction_runs`; `None` when every run weighs alike.
@@ -507,13 +534,29 @@ pub fn draw_training_windows(
     if sampling.is_uniform() || ds.interaction_runs.is_empty() {
         return draw_windows(ds, batch_size, p_interaction, rng);
     }
-    let interaction = ds.locomotion_windows.is_empty() || rng.next_f64() < p_interaction;
+    let free = |w: &WindowRef| !ds.sequences[w.0 as usize].has_object;
+    let has_pool = match sampling.locomotion_pool {
+        LocomotionPool::All => !ds.locomotion_windows.is_empty(),
+        LocomotionPool::ObjectFree => ds.locomotion_windows.iter().any(free),
+    };
+    let interaction = !has_pool || rng.next_f64() < p_interaction;
     if !interaction {
+        let draw = |rng: &mut SplitMix64| {
+            ds.locomotion_windows[rng.below(ds.locomotion_windows.len() as u64) as usize]
+        };
         return (
             false,
             (0..batch_size)
-                .map(|_| {
-                    ds.locomotion_windows[rng.below(ds.locomotion_windows.len() as u64) as usize]
+                .map(|_| match sampling.locomotion_pool {
+                    LocomotionPool::All => draw(rng),
+                    // Rejection: object-free clips hold a large share of the pool (about half
+                    // in corpus14), and `has_pool` says there is one.
+                    LocomotionPool::ObjectFree => loop {
+                        let w = draw(rng);
+                        if free(&w) {
+                            break w;
+                        }
+                    },
                 })
                 .collect(),
         );
@@ -655,6 +698,57 @@ mod tests {
         assert!(
             serde_json::from_str::<WindowSampling>(r#"{"action_weights": {"shut": 1}}"#).is_err()
         );
+    }
+
+    /// An object-free locomotion pool draws only the windows of clips without an object, and a
+    /// corpus with none of those draws interaction batches only.
+    #[test]
+    fn object_free_locomotion_pool_skips_object_clips() {
+        let seq = |has_object| SequenceFeatures {
+            id: String::new(),
+            rows: Vec::new(),
+            frames: 40,
+            text: 0,
+            action: if has_object { Action::Open } else { Action::Locomotion },
+            hands: HandUse::Right,
+            object_distances: Vec::new(),
+            geometry: [0.0; OBJECT_GEOMETRY_DIM],
+            has_object,
+            state_fractions: Vec::new(),
+        };
+        let mut ds = WindowDataset {
+            layout: MotionLayout::new(2),
+            window_frames: 4,
+            sequences: vec![seq(true), seq(false)],
+            texts: Vec::new(),
+            // The object clip's far windows (its approach, its idle tail) and the free walk's.
+            locomotion_windows: vec![(0, 0), (0, 20), (0, 24), (1, 0), (1, 4)],
+            interaction_windows: vec![(0, 8), (0, 12)],
+            interaction_runs: vec![0..2],
+        };
+        let sampling = |pool| WindowSampling {
+            per_sequence: true,
+            locomotion_pool: pool,
+            ..Default::default()
+        };
+        let (mut rng, mut from_object_clip) = (SplitMix64::new(9), [0usize; 2]);
+        for (k, pool) in [LocomotionPool::All, LocomotionPool::ObjectFree].into_iter().enumerate() {
+            for _ in 0..200 {
+                let (inter, ws) = draw_training_windows(&ds, 8, 0.0, &sampling(pool), &mut rng);
+                assert!(!inter);
+                from_object_clip[k] += ws.iter().filter(|w| w.0 == 0).count();
+            }
+        }
+        assert!(from_object_clip[0] > 400, "the whole pool: {}", from_object_clip[0]);
+        assert_eq!(from_object_clip[1], 0);
+        ds.locomotion_windows.retain(|w| w.0 == 0);
+        let (inter, ws) =
+            draw_training_windows(&ds, 8, 0.0, &sampling(LocomotionPool::ObjectFree), &mut rng);
+        assert!(inter && ws.iter().all(|w| w.0 == 0));
+        let parsed: WindowSampling =
+            serde_json::from_str(r#"{"locomotion_pool": "object_free"}"#).unwrap();
+        assert_eq!(parsed.locomotion_pool, LocomotionPool::ObjectFree);
+        assert!(!serde_json::to_string(&WindowSampling::default()).unwrap().contains("pool"));
     }
 
     #[test]
