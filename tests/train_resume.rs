@@ -95,6 +95,7 @@ fn resume_is_exact() {
             clip_history: false,
             clip_history_gain: 1.0,
             intent: false,
+            text_film: false,
         },
         diffusion: giraf::diffusion::DiffusionConfig {
             train_steps: 100,
@@ -277,6 +278,22 @@ fn resume_is_exact() {
         .try_to_vec::<f32>()
         .unwrap();
     assert!(p[..6].iter().any(|&v| (v - 1.0 / 6.0).abs() > 1e-3), "the head was not fitted: {p:?}");
+    // And FiLM from the text: every new FiLM starts as the identity, the first loss is the
+    // parent's, and the bundle it writes has one per layer.
+    let text_film = TrainConfig {
+        model: ModelShape { text_film: true, ..cfg.model.clone() },
+        ..tiny_lr.clone()
+    };
+    let tf = run(&text_film, &data, &data.join("run-text-film"), None).unwrap();
+    assert!(
+        (tf.train_loss[0].1 - hd.train_loss[0].1).abs() <= 1e-5 * hd.train_loss[0].1.abs(),
+        "with the text FiLM {} vs without {}",
+        tf.train_loss[0].1,
+        hd.train_loss[0].1
+    );
+    let mt = giraf::model::ModelBundle::load_dir(&data.join("run-text-film"), &device).unwrap();
+    assert!(mt.config.denoiser.text_film);
+    assert_eq!(mt.denoiser.text_films.len(), mt.config.denoiser.n_layers);
     // A bundle of another shape is refused with the file named.
     let other =
         TrainConfig { model: ModelShape { d_model: 16, ..cfg.model.clone() }, ..tiny_lr.clone() };

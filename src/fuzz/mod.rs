@@ -143,6 +143,7 @@ pub fn weights_config() -> DenoiserConfig {
         clip_history: false,
         clip_history_gain: 1.0,
         intent: false,
+        text_film: false,
     }
 }
 

@@ -83,6 +83,13 @@ pub struct DenoiserConfig {
     /// when off, so older bundles load and hash as before.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub intent: bool,
+    /// FiLM every frame of every layer from the text token as well as from the object's
+    /// per-frame channels: the sentence then modulates each frame directly, instead of only
+    /// through attention to its one condition token (which, trained on corpora where the
+    /// approach never depended on the words, left the path deaf to them: docs/training.md,
+    /// stage 15). Starts as the identity. Left out of the saved config when off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub text_film: bool,
 }
 
 pub(crate) fn unit_gain() -> f32 {
@@ -162,6 +169,7 @@ impl DenoiserConfig {
             clip_history: false,
             clip_history_gain: 1.0,
             intent: false,
+            text_film: false,
         }
     }
 

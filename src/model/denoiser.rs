@@ -66,6 +66,8 @@ pub struct Denoiser {
     /// The intent probabilities' projection, added to the text token (`intent` on).
     pub intent_in: Option<Linear>,
     pub films: Vec<Film>,
+    /// Per layer, FiLM from the text token (`text_film` on; empty otherwise).
+    pub text_films: Vec<Film>,
     pub layers: Vec<EncoderLayer>,
     pub norm_out: LayerNorm,
     pub head: Linear,
@@ -122,6 +124,11 @@ impl DenoiserConfig {
             intent_in: self.intent.then(|| intent_projection(d, device)),
             // No FiLM without per-frame object channels (the baselines).
             films: if ow > 0 {
+                (0..self.n_layers).map(|_| Film::new(d, device)).collect()
+            } else {
+                Vec::new()
+            },
+            text_films: if self.text_film {
                 (0..self.n_layers).map(|_| Film::new(d, device)).collect()
             } else {
                 Vec::new()
@@ -237,6 +244,15 @@ impl Denoiser {
             }
         }
         self.history_gain = gain;
+        self
+    }
+
+    /// This network with FiLM from the text token switched on (`text_film`): every new FiLM
+    /// starts as the identity, so its outputs are exactly the parent's until trained.
+    pub fn with_text_film(mut self) -> Self {
+        let device = self.head.weight.val().device();
+        self.text_films =
+            (0..self.layers.len()).map(|_| Film::new(self.d_model, &device)).collect();
         self
     }
 
@@ -357,18 +373,28 @@ impl Denoiser {
             .val()
             .reshape([1, DenoiserConfig::CONDITION_TOKENS, d])
             .expand([b, DenoiserConfig::CONDITION_TOKENS, d]);
+        // The text token after guidance's drop, for every frame (`text_film`).
+        let text_frames = (!self.text_films.is_empty())
+            .then(|| text.clone().reshape([b, 1, d]).expand([b, t, d]));
         let conditions = Tensor::stack::<3>(vec![step, text, object], 1) + kinds;
 
         let c = DenoiserConfig::CONDITION_TOKENS;
         let mut h = Tensor::cat(vec![conditions, frames], 1);
         for (i, layer) in self.layers.iter().enumerate() {
-            h = match (&film_in, self.films.get(i)) {
-                (Some(e), Some(film)) => {
-                    let cond = h.clone().narrow(1, 0, c);
-                    let fr = film.forward(h.narrow(1, c, t), e.clone());
-                    layer.forward(Tensor::cat(vec![cond, fr], 1), seed)
+            let object_film = film_in.as_ref().zip(self.films.get(i));
+            let text_film = text_frames.as_ref().zip(self.text_films.get(i));
+            h = if object_film.is_none() && text_film.is_none() {
+                layer.forward(h, seed)
+            } else {
+                let cond = h.clone().narrow(1, 0, c);
+                let mut fr = h.narrow(1, c, t);
+                if let Some((e, film)) = object_film {
+                    fr = film.forward(fr, e.clone());
                 }
-                _ => layer.forward(h, seed),
+                if let Some((e, film)) = text_film {
+                    fr = film.forward(fr, e.clone());
+                }
+                layer.forward(Tensor::cat(vec![cond, fr], 1), seed)
             };
         }
         // Residual to the known frames: the head predicts the motion relative to the mean of
@@ -409,6 +435,7 @@ pub(crate) mod tests {
             clip_history: false,
             clip_history_gain: 1.0,
             intent: false,
+            text_film: false,
         }
     }
 
@@ -638,6 +665,47 @@ pub(crate) mod tests {
         louder.history_gain = 10.0;
         let diff = moved.iter().zip(g(&louder)).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(diff > 1e-3, "the gain must scale the history's effect (diff {diff})");
+    }
+
+    /// FiLM from the text starts as the identity; trained, it makes the output follow the
+    /// sentence on every frame, and guidance's dropped text (the null token) reaches it too.
+    #[test]
+    fn the_text_film_starts_silent_and_then_follows_the_text() {
+        let device = Device::flex();
+        let c = tiny_config();
+        let parent = c.init(&device);
+        let input = random_input(&c, 2, 12, &device);
+        let out =
+            |m: &Denoiser, i: DenoiserInput| m.forward(i).into_data().try_to_vec::<f32>().unwrap();
+        let before = out(&parent, input.clone());
+        let mut child = parent.with_text_film();
+        assert_eq!(child.text_films.len(), c.n_layers);
+        assert_eq!(before, out(&child, input.clone()));
+        for film in child.text_films.iter_mut() {
+            film.scale_shift.weight = Param::from_tensor(Tensor::random(
+                film.scale_shift.weight.dims(),
+                Distribution::Normal(0.0, 0.5),
+                &device,
+            ));
+        }
+        let trained = out(&child, input.clone());
+        let other_text = DenoiserInput {
+            text: Tensor::random(input.text.dims(), Distribution::Normal(0.0, 1.0), &device),
+            ..input.clone()
+        };
+        let moved = out(&child, other_text.clone());
+        let diff = trained.iter().zip(&moved).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(diff > 1e-3, "another sentence must change the frames (diff {diff})");
+        // With the text dropped (guidance's unconditional pass) the sentence no longer matters.
+        let dropped = |i: DenoiserInput| DenoiserInput { text_keep: i.text_keep.zeros_like(), ..i };
+        assert_eq!(out(&child, dropped(input)), out(&child, dropped(other_text)));
+        // A config with it on builds the films; one saved without it reads as off.
+        assert_eq!(
+            DenoiserConfig { text_film: true, ..c.clone() }.init(&device).text_films.len(),
+            2
+        );
+        let json = serde_json::to_value(&c).unwrap();
+        assert!(json.get("text_film").is_none());
     }
 
     /// Switching the intent head on changes nothing until its projection is trained; then the

@@ -48,6 +48,9 @@ pub struct ModelShape {
     /// Give the text token the intent head's reading of the sentence (`model::intent`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub intent: bool,
+    /// FiLM every frame from the text token too (`DenoiserConfig::text_film`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub text_film: bool,
 }
 
 impl Default for ModelShape {
@@ -71,6 +74,7 @@ impl Default for ModelShape {
             clip_history: false,
             clip_history_gain: 1.0,
             intent: false,
+            text_film: false,
         }
     }
 }
@@ -111,6 +115,7 @@ impl ModelShape {
             clip_history: self.clip_history,
             clip_history_gain: self.clip_history_gain,
             intent: self.intent,
+            text_film: self.text_film,
         };
         c.validate()?;
         Ok(c)

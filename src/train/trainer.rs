@@ -204,7 +204,8 @@ struct StartedFrom {
 /// init_from allows are switching on features that only add inputs or a projection starting at
 /// zero weight, so the grown network's outputs are the parent's until training moves them: the
 /// hand goal (appended shape inputs, `with_object_shape_inputs_appended`), the clip history
-/// (`with_clip_history`), the intent head (`with_intent`, fitted by the caller).
+/// (`with_clip_history`), the intent head (`with_intent`, fitted by the caller), FiLM from the
+/// text (`with_text_film`).
 fn start_from_bundle(
     dir: &Path,
     denoiser_config: &DenoiserConfig,
@@ -225,6 +226,7 @@ fn start_from_bundle(
         && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
     let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
     let adds_intent = !parent.intent && denoiser_config.intent;
+    let adds_text_film = !parent.text_film && denoiser_config.text_film;
     // The history's gain is no weight either: a parent's projection is rescaled to the run's.
     let regains_history = parent.clip_history
         && denoiser_config.clip_history
@@ -238,10 +240,11 @@ fn start_from_bundle(
             parent.clip_history_gain
         },
         intent: parent.intent || adds_intent,
+        text_film: parent.text_film || adds_text_film,
         ..parent.clone()
     };
     if !same(&grown) {
-        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history or the intent head switched on)", dir.join(CONFIG_FILE).display())));
+        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history, the intent head or the text FiLM switched on)", dir.join(CONFIG_FILE).display())));
     }
     let weights = read_file(dir.join(WEIGHTS_FILE))?;
     use sha2::Digest;
@@ -261,6 +264,9 @@ fn start_from_bundle(
         if adds_intent {
             d = d.with_intent(text_dim);
         }
+        if adds_text_film {
+            d = d.with_text_film();
+        }
         d
     };
     let mut model = parent.init(device);
@@ -271,6 +277,7 @@ fn start_from_bundle(
         (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
         (adds_clip_history, "the clip history (its projection starts at zero weight)"),
         (adds_intent, "the intent head (its projection starts at zero weight)"),
+        (adds_text_film, "FiLM from the text (each starts as the identity)"),
     ] {
         if added {
             log(&format!("switching on {what}"));
@@ -694,6 +701,7 @@ mod tests {
                 clip_history: false,
                 clip_history_gain: 1.0,
                 intent: false,
+                text_film: false,
             },
             diffusion: crate::diffusion::DiffusionConfig {
                 train_steps: 100,
