@@ -724,7 +724,7 @@ mod tests {
             // The object clip's far windows (its approach, its idle tail) and the free walk's.
             locomotion_windows: vec![(0, 0), (0, 20), (0, 24), (1, 0), (1, 4)],
             interaction_windows: vec![(0, 8), (0, 12)],
-            interaction_runs: vec![0..2],
+            interaction_runs: std::iter::once(0..2).collect(),
         };
         let sampling = |pool| WindowSampling {
             per_sequence: true,
