@@ -6,7 +6,7 @@ walks more than 0.5 m towards the object.
 
     python3 scripts/window_mass.py /work/data/corpus14 \
         [--weights '{"close": 3, "open_close": 2.5, "take_out": 2, "put_in": 2}'] \
-        [--p-interaction 0.85] [--start-fraction 0.3] [--locomotion-pool object_free]
+        [--p-interaction 0.85] [--start-fraction 0.3] [--locomotion-pool object_free|task_free]
 
 It mirrors `train::dataset` (windows of 60 model frames at 15 fps, a hop of 4; a window is an
 interaction window when any frame is near the object, by the shard's locomotion mask; interaction
@@ -35,7 +35,7 @@ def main():
     p.add_argument("--weights", default='{"close": 3.0, "open_close": 2.5, "take_out": 2.0, "put_in": 2.0}')
     p.add_argument("--p-interaction", type=float, default=0.85)
     p.add_argument("--start-fraction", type=float, default=0.3)
-    p.add_argument("--locomotion-pool", choices=["all", "object_free"], default="all")
+    p.add_argument("--locomotion-pool", choices=["all", "object_free", "task_free"], default="all")
     a = p.parse_args()
     weights = json.loads(a.weights)
     manifest = json.load(open(f"{a.corpus}/manifest.json"))
@@ -80,7 +80,7 @@ def main():
             continue
         if inter:
             runs.append((weights.get(s["action"], 1.0), kind, [situation(0)], [situation(w) for w in inter]))
-        if a.locomotion_pool == "all":
+        if a.locomotion_pool == "all" or (a.locomotion_pool == "task_free" and s["action"] == "locomotion"):
             loco += [("L:" + kind, situation(w)) for w in loc]
     total_loco = len(loco) + free_loco
     total_weight = sum(r[0] for r in runs)

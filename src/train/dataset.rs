@@ -466,6 +466,11 @@ pub enum LocomotionPool {
     /// part" mean "stay" in 46-54 % of the draws, and every opening stopped walking up
     /// (docs/training.md, stage 14; `scripts/window_mass.py` counts it).
     ObjectFree,
+    /// Only clips with no task: object-free walks and the scene walks past, up to, around and
+    /// away from an object. `object_free` also dropped the scene walks that never come near the
+    /// object (most of "walk past", half of the rest), so no walking sentence with an object in
+    /// view reached training; the task clips' idle tails stay out as with `object_free`.
+    TaskFree,
 }
 
 impl LocomotionPool {
@@ -534,10 +539,19 @@ pub fn draw_training_windows(
     if sampling.is_uniform() || ds.interaction_runs.is_empty() {
         return draw_windows(ds, batch_size, p_interaction, rng);
     }
-    let free = |w: &WindowRef| !ds.sequences[w.0 as usize].has_object;
+    let free = |w: &WindowRef| {
+        let s = &ds.sequences[w.0 as usize];
+        match sampling.locomotion_pool {
+            LocomotionPool::All => true,
+            LocomotionPool::ObjectFree => !s.has_object,
+            LocomotionPool::TaskFree => s.action == Action::Locomotion,
+        }
+    };
     let has_pool = match sampling.locomotion_pool {
         LocomotionPool::All => !ds.locomotion_windows.is_empty(),
-        LocomotionPool::ObjectFree => ds.locomotion_windows.iter().any(free),
+        LocomotionPool::ObjectFree | LocomotionPool::TaskFree => {
+            ds.locomotion_windows.iter().any(free)
+        }
     };
     let interaction = !has_pool || rng.next_f64() < p_interaction;
     if !interaction {
@@ -551,7 +565,7 @@ pub fn draw_training_windows(
                     LocomotionPool::All => draw(rng),
                     // Rejection: object-free clips hold a large share of the pool (about half
                     // in corpus14), and `has_pool` says there is one.
-                    LocomotionPool::ObjectFree => loop {
+                    LocomotionPool::ObjectFree | LocomotionPool::TaskFree => loop {
                         let w = draw(rng);
                         if free(&w) {
                             break w;
@@ -700,16 +714,17 @@ mod tests {
         );
     }
 
-    /// An object-free locomotion pool draws only the windows of clips without an object, and a
-    /// corpus with none of those draws interaction batches only.
+    /// An object-free locomotion pool draws only the windows of clips without an object; a
+    /// task-free one also the scene walks (an object in view, no task), never a task clip's far
+    /// windows; a corpus with none of those draws interaction batches only.
     #[test]
     fn object_free_locomotion_pool_skips_object_clips() {
-        let seq = |has_object| SequenceFeatures {
+        let seq = |has_object, action| SequenceFeatures {
             id: String::new(),
             rows: Vec::new(),
             frames: 40,
             text: 0,
-            action: if has_object { Action::Open } else { Action::Locomotion },
+            action,
             hands: HandUse::Right,
             object_distances: Vec::new(),
             geometry: [0.0; OBJECT_GEOMETRY_DIM],
@@ -719,10 +734,15 @@ mod tests {
         let mut ds = WindowDataset {
             layout: MotionLayout::new(2),
             window_frames: 4,
-            sequences: vec![seq(true), seq(false)],
+            sequences: vec![
+                seq(true, Action::Open),
+                seq(false, Action::Locomotion),
+                seq(true, Action::Locomotion),
+            ],
             texts: Vec::new(),
-            // The object clip's far windows (its approach, its idle tail) and the free walk's.
-            locomotion_windows: vec![(0, 0), (0, 20), (0, 24), (1, 0), (1, 4)],
+            // The task clip's far windows (its approach, its idle tail), the free walk's and the
+            // scene walk's (it never comes near the object).
+            locomotion_windows: vec![(0, 0), (0, 20), (0, 24), (1, 0), (1, 4), (2, 0), (2, 4)],
             interaction_windows: vec![(0, 8), (0, 12)],
             interaction_runs: std::iter::once(0..2).collect(),
         };
@@ -731,23 +751,32 @@ mod tests {
             locomotion_pool: pool,
             ..Default::default()
         };
-        let (mut rng, mut from_object_clip) = (SplitMix64::new(9), [0usize; 2]);
-        for (k, pool) in [LocomotionPool::All, LocomotionPool::ObjectFree].into_iter().enumerate() {
+        let pools = [LocomotionPool::All, LocomotionPool::ObjectFree, LocomotionPool::TaskFree];
+        let (mut rng, mut drawn) = (SplitMix64::new(9), [[0usize; 3]; 3]);
+        for (k, pool) in pools.into_iter().enumerate() {
             for _ in 0..200 {
                 let (inter, ws) = draw_training_windows(&ds, 8, 0.0, &sampling(pool), &mut rng);
                 assert!(!inter);
-                from_object_clip[k] += ws.iter().filter(|w| w.0 == 0).count();
+                for w in ws {
+                    drawn[k][w.0 as usize] += 1;
+                }
             }
         }
-        assert!(from_object_clip[0] > 400, "the whole pool: {}", from_object_clip[0]);
-        assert_eq!(from_object_clip[1], 0);
+        // All: 3 of 7 windows are the task clip's.
+        assert!(drawn[0][0] > 500 && drawn[0][2] > 300, "the whole pool: {:?}", drawn[0]);
+        assert_eq!((drawn[1][0], drawn[1][2]), (0, 0), "object-free: {:?}", drawn[1]);
+        assert_eq!(drawn[2][0], 0, "task-free: {:?}", drawn[2]);
+        assert!(drawn[2][1] > 600 && drawn[2][2] > 600, "task-free: {:?}", drawn[2]);
         ds.locomotion_windows.retain(|w| w.0 == 0);
-        let (inter, ws) =
-            draw_training_windows(&ds, 8, 0.0, &sampling(LocomotionPool::ObjectFree), &mut rng);
-        assert!(inter && ws.iter().all(|w| w.0 == 0));
-        let parsed: WindowSampling =
-            serde_json::from_str(r#"{"locomotion_pool": "object_free"}"#).unwrap();
-        assert_eq!(parsed.locomotion_pool, LocomotionPool::ObjectFree);
+        for pool in [LocomotionPool::ObjectFree, LocomotionPool::TaskFree] {
+            let (inter, ws) = draw_training_windows(&ds, 8, 0.0, &sampling(pool), &mut rng);
+            assert!(inter && ws.iter().all(|w| w.0 == 0));
+        }
+        for (json, pool) in [("object_free", LocomotionPool::ObjectFree), ("task_free", pools[2])] {
+            let parsed: WindowSampling =
+                serde_json::from_str(&format!(r#"{{"locomotion_pool": "{json}"}}"#)).unwrap();
+            assert_eq!(parsed.locomotion_pool, pool);
+        }
         assert!(!serde_json::to_string(&WindowSampling::default()).unwrap().contains("pool"));
     }
 

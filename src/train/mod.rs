@@ -7,6 +7,7 @@ pub mod intent_fit;
 pub mod loss;
 pub mod parallel_step;
 pub mod plot;
+pub mod text_gap;
 pub mod trainer;
 
 pub use config::{ModelShape, TrainConfig};

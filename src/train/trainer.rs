@@ -664,11 +664,11 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::train::config::ModelShape;
 
-    fn fake_embed(texts: &[String]) -> Result<Vec<Vec<f32>>> {
+    pub(crate) fn fake_embed(texts: &[String]) -> Result<Vec<Vec<f32>>> {
         Ok(texts
             .iter()
             .map(|t| {
@@ -680,7 +680,7 @@ mod tests {
             .collect())
     }
 
-    fn tiny_train_config(data: &Path) -> TrainConfig {
+    pub(crate) fn tiny_train_config(data: &Path) -> TrainConfig {
         TrainConfig {
             data: data.display().to_string(),
             model: ModelShape {

@@ -391,3 +391,40 @@ pub fn intent(model: &Path, out: Option<&Path>) -> Result<()> {
     }
     Ok(())
 }
+
+/// `giraf eval text-gap`: the loss table with own, shuffled and null text.
+pub fn text_gap(model: &Path, data: &Path, batches: usize, out: Option<&Path>) -> Result<()> {
+    let device = Device::flex();
+    let bundle = ModelBundle::load_dir(model, &device)?;
+    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+    let mut embed = |texts: &[String]| {
+        let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
+        let mut all = Vec::with_capacity(refs.len());
+        for chunk in refs.chunks(64) {
+            all.extend(encoder.embed_to_vec(chunk)?);
+        }
+        Ok(all)
+    };
+    let opts = giraf::train::text_gap::TextGapOptions { batches, ..Default::default() };
+    let report = giraf::train::text_gap::measure(
+        &bundle,
+        &model.display().to_string(),
+        data,
+        &mut embed,
+        &opts,
+        &device,
+    )?;
+    print!("{}", report.table());
+    println!(
+        "{:.0} % of shuffled windows got another prompt; gap % = (shuffled - own) / own",
+        100.0 * report.shuffled_differing
+    );
+    if let Some(out) = out {
+        giraf::error::write_file(
+            out,
+            &serde_json::to_vec_pretty(&report).expect("report serialises"),
+        )?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}

@@ -189,6 +189,20 @@ enum EvalCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Does the network read the text? Validation loss with each window's own sentence, another
+    /// window's, and the null text, at fixed diffusion steps; clip-start windows apart.
+    TextGap {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long)]
+        data: PathBuf,
+        /// Batches of 32 windows per (kind, step, condition).
+        #[arg(long, default_value_t = 4)]
+        batches: usize,
+        /// Also write every row (per loss group) here (JSON).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
     Report {
@@ -607,6 +621,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval { what: Some(EvalCommand::Success(args)), .. } => evaluate::success(&args),
         Command::Eval { what: Some(EvalCommand::Intent { model, out }), .. } => {
             evaluate::intent(&model, out.as_deref())
+        }
+        Command::Eval { what: Some(EvalCommand::TextGap { model, data, batches, out }), .. } => {
+            evaluate::text_gap(&model, &data, batches, out.as_deref())
         }
         Command::Eval {
             what:
