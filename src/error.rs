@@ -23,9 +23,106 @@ pub enum Error {
     /// The GPU renderer could not be set up or failed.
     #[error("render: {0}")]
     Render(String),
+    /// The caller asked the work to end (the page's Stop, a newer Generate); nothing failed.
+    #[error("stopped")]
+    Stopped,
+    /// The GPU device went away (a driver reset, a GPU process crash, a faulted kernel): work on
+    /// it cannot go on, and a new device must be made.
+    #[error("device lost: {0}")]
+    DeviceLost(String),
+    /// Something outside the library failed where it should not (a browser call, a callback
+    /// that threw): a bug or an environment problem, not the caller's input.
+    #[error("{0}")]
+    Internal(String),
+}
+
+/// What kind of failure an [`Error`] is: what callers match on (the page tells a Stop from a
+/// failure, and a lost device from a bad request, by this, never by the message). The page's
+/// TypeScript copy is generated from [`ErrorKind::ALL`] (`web/src/generated/error_kind.ts`, kept
+/// equal by a test).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorKind {
+    Io,
+    Gltf,
+    Asset,
+    InvalidInput,
+    Render,
+    Stopped,
+    DeviceLost,
+    Internal,
+}
+
+impl ErrorKind {
+    pub const ALL: [ErrorKind; 8] = [
+        ErrorKind::Io,
+        ErrorKind::Gltf,
+        ErrorKind::Asset,
+        ErrorKind::InvalidInput,
+        ErrorKind::Render,
+        ErrorKind::Stopped,
+        ErrorKind::DeviceLost,
+        ErrorKind::Internal,
+    ];
+
+    /// `web/src/generated/error_kind.ts`: the kinds as a TypeScript union and list.
+    pub fn typescript() -> String {
+        let names: Vec<String> = Self::ALL.iter().map(|k| format!("'{}'", k.name())).collect();
+        format!(
+            "// Generated from src/error.rs (`ErrorKind::typescript`); do not edit. The test\n\
+             // `error::tests::the_page_error_kinds_are_the_rust_ones` keeps it equal.\n\
+             /** What kind of failure an error from the wasm is (its `kind` property). */\n\
+             export type ErrorKind = {};\n\n\
+             export const ERROR_KINDS: readonly ErrorKind[] = [{}];\n",
+            names.join(" | "),
+            names.join(", ")
+        )
+    }
+
+    /// The name the page sees (`error.kind` in JavaScript).
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorKind::Io => "io",
+            ErrorKind::Gltf => "gltf",
+            ErrorKind::Asset => "asset",
+            ErrorKind::InvalidInput => "invalid_input",
+            ErrorKind::Render => "render",
+            ErrorKind::Stopped => "stopped",
+            ErrorKind::DeviceLost => "device_lost",
+            ErrorKind::Internal => "internal",
+        }
+    }
 }
 
 impl Error {
+    pub fn kind(&self) -> ErrorKind {
+        match self {
+            Error::Io { .. } => ErrorKind::Io,
+            Error::Gltf { .. } => ErrorKind::Gltf,
+            Error::Asset { .. } => ErrorKind::Asset,
+            Error::InvalidInput(_) => ErrorKind::InvalidInput,
+            Error::Render(_) => ErrorKind::Render,
+            Error::Stopped => ErrorKind::Stopped,
+            Error::DeviceLost(_) => ErrorKind::DeviceLost,
+            Error::Internal(_) => ErrorKind::Internal,
+        }
+    }
+
+    pub fn internal(msg: impl Into<String>) -> Self {
+        Error::Internal(msg.into())
+    }
+
+    /// A failed tensor read or kernel launch: a poisoned device is a lost one (every later
+    /// operation on it fails too); anything else is the backend's own failure.
+    pub fn from_execution(e: burn::tensor::ExecutionError, what: &str) -> Self {
+        match e {
+            burn::tensor::ExecutionError::DevicePoisoned { reason } => {
+                Error::DeviceLost(format!("{what}: {reason}"))
+            }
+            other => Error::Internal(format!("{what}: {other}")),
+        }
+    }
+
     pub fn gltf(source_name: impl Into<String>, problem: impl Into<String>) -> Self {
         Error::Gltf { source_name: source_name.into(), problem: problem.into() }
     }
@@ -80,4 +177,50 @@ pub fn write_file(path: impl AsRef<std::path::Path>, bytes: &[u8]) -> Result<()>
         let _ = std::fs::remove_file(&tmp);
         Error::io(path.display().to_string(), e)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The page matches errors by kind: its TypeScript copy of the kinds is generated from this
+    /// enum, and must be the committed one (`GIRAF_WRITE_GENERATED=1` rewrites it).
+    #[test]
+    fn the_page_error_kinds_are_the_rust_ones() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/web/src/generated/error_kind.ts");
+        let want = ErrorKind::typescript();
+        if std::env::var_os("GIRAF_WRITE_GENERATED").is_some() {
+            write_file(path, want.as_bytes()).unwrap();
+        }
+        let have = std::fs::read_to_string(path).unwrap_or_default();
+        assert_eq!(have, want, "{path} is stale: run with GIRAF_WRITE_GENERATED=1");
+        for kind in ErrorKind::ALL {
+            let json = serde_json::to_string(&kind).unwrap();
+            assert_eq!(json, format!("\"{}\"", kind.name()));
+        }
+    }
+
+    #[test]
+    fn every_error_has_its_kind() {
+        let cases = [
+            (Error::io("f", std::io::Error::other("x")), ErrorKind::Io),
+            (Error::gltf("g.glb", "x"), ErrorKind::Gltf),
+            (Error::asset("a", "x"), ErrorKind::Asset),
+            (Error::invalid("x"), ErrorKind::InvalidInput),
+            (Error::Render("x".into()), ErrorKind::Render),
+            (Error::Stopped, ErrorKind::Stopped),
+            (Error::DeviceLost("x".into()), ErrorKind::DeviceLost),
+            (Error::internal("x"), ErrorKind::Internal),
+        ];
+        assert_eq!(cases.len(), ErrorKind::ALL.len());
+        for (e, k) in cases {
+            assert_eq!(e.kind(), k, "{e}");
+        }
+        let poisoned = burn::tensor::ExecutionError::DevicePoisoned { reason: "fault".into() };
+        let e = Error::from_execution(poisoned, "reading back");
+        assert_eq!(e.kind(), ErrorKind::DeviceLost);
+        assert!(e.to_string().contains("reading back: fault"), "{e}");
+        let other = Error::from_execution(burn::tensor::ExecutionError::generic("x"), "r");
+        assert_eq!(other.kind(), ErrorKind::Internal);
+    }
 }

@@ -4,7 +4,7 @@ use wasm_bindgen::prelude::*;
 use crate::body::Body;
 use crate::object::ArticulatedObject;
 
-use super::js_err;
+use super::JsResult;
 
 /// A generated clip in the page: 30 fps poses and object states, the model-rate predictions,
 /// and its exports. Made by [`GirafModel::generate`].
@@ -86,19 +86,19 @@ impl GeneratedClip {
     }
 
     /// Animated glTF (body + object), ready to download.
-    pub fn to_glb(&self) -> Result<Vec<u8>, JsError> {
+    pub fn to_glb(&self) -> JsResult<Vec<u8>> {
         crate::export::gltf_animation::sequence_to_glb(
             &self.body,
             self.object.as_ref(),
             &self.generated.sequence,
         )
-        .map_err(js_err)
+        .map_err(JsValue::from)
     }
 
     /// The body animation as BVH text.
-    pub fn to_bvh(&self) -> Result<String, JsError> {
+    pub fn to_bvh(&self) -> JsResult<String> {
         crate::export::bvh::sequence_to_bvh(&self.body.skeleton, &self.generated.sequence)
-            .map_err(js_err)
+            .map_err(JsValue::from)
     }
 
     /// The clip as bytes for another wasm instance (the model worker posts them to the page,

@@ -7,7 +7,7 @@ use wasm_bindgen::prelude::*;
 use crate::body::Body;
 use crate::object::ArticulatedObject;
 
-use super::{js_err, GeneratedClip};
+use super::{GeneratedClip, JsResult};
 
 #[wasm_bindgen]
 pub struct ClipReader {
@@ -20,14 +20,14 @@ pub struct ClipReader {
 impl ClipReader {
     /// `body_glb`: the same body file the worker's model loaded.
     #[wasm_bindgen(constructor)]
-    pub fn new(body_glb: &[u8]) -> Result<ClipReader, JsError> {
-        Ok(Self { body: Body::from_glb(body_glb, "body.glb").map_err(js_err)?, uploaded: vec![] })
+    pub fn new(body_glb: &[u8]) -> JsResult<ClipReader> {
+        Ok(Self { body: Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?, uploaded: vec![] })
     }
 
     /// Registers an uploaded object GLB under the name clips will carry (`upload:<file_name>`,
     /// as `GirafModel::add_object_glb` returns it); the same file name again replaces it.
-    pub fn add_object_glb(&mut self, bytes: &[u8], file_name: String) -> Result<String, JsError> {
-        let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(js_err)?;
+    pub fn add_object_glb(&mut self, bytes: &[u8], file_name: String) -> JsResult<String> {
+        let object = ArticulatedObject::from_glb(bytes, &file_name).map_err(JsValue::from)?;
         let name = format!("{}{file_name}", crate::request::UPLOAD_PREFIX);
         self.uploaded.retain(|(n, _)| *n != name);
         self.uploaded.push((name.clone(), object));
@@ -36,10 +36,10 @@ impl ClipReader {
 
     /// The clip of transfer bytes (`GeneratedClip::to_transfer` in the worker); damaged or
     /// foreign bytes are refused with the problem named.
-    pub fn read(&self, bytes: &[u8]) -> Result<GeneratedClip, JsError> {
+    pub fn read(&self, bytes: &[u8]) -> JsResult<GeneratedClip> {
         let c =
             crate::generate::clip_transfer::decode(bytes, "from the model worker", &self.uploaded)
-                .map_err(js_err)?;
+                .map_err(JsValue::from)?;
         Ok(GeneratedClip {
             generated: c.generated,
             object: c.object,

@@ -21,15 +21,34 @@ pub use clip_reader::ClipReader;
 pub use model::GirafModel;
 pub use viewer::GirafViewer;
 
-pub(crate) fn js_err(e: impl std::fmt::Display) -> JsError {
-    JsError::new(&e.to_string())
+/// What every exported function returns: the error is a JavaScript `Error` whose `kind`
+/// (`ErrorKind::name`: "stopped", "device_lost", "invalid_input", …) is what the page matches on.
+pub(crate) type JsResult<T> = Result<T, JsValue>;
+
+/// A JavaScript `Error` with the message and `kind` of `e`.
+pub(crate) fn js_error(e: &crate::Error) -> JsValue {
+    let error = js_sys::Error::new(&e.to_string());
+    // Setting a property on a fresh Error object cannot fail.
+    let _ = js_sys::Reflect::set(&error, &"kind".into(), &e.kind().name().into());
+    error.into()
+}
+
+/// A failure of the glue itself (a browser call, a callback): `ErrorKind::Internal`.
+pub(crate) fn js_err(e: impl std::fmt::Display) -> JsValue {
+    js_error(&crate::Error::internal(e.to_string()))
+}
+
+impl From<crate::Error> for JsValue {
+    fn from(e: crate::Error) -> Self {
+        js_error(&e)
+    }
 }
 
 /// Lets the browser run its event loop (input, rendering, a Stop press) before the next step.
 /// On the CPU device every await inside a step is already ready, so without this a whole
 /// generation would be one task that blocks the page. A message on a fresh channel is a task
 /// of its own without setTimeout's 4 ms clamp on nested timers, in a window and in a worker.
-pub(crate) async fn yield_to_browser() -> Result<(), JsError> {
+pub(crate) async fn yield_to_browser() -> JsResult<()> {
     let channel = web_sys::MessageChannel::new().map_err(|e| js_err(format!("{e:?}")))?;
     let port = channel.port1();
     let promise = js_sys::Promise::new(&mut |resolve, _reject| {
@@ -46,32 +65,32 @@ pub(crate) async fn yield_to_browser() -> Result<(), JsError> {
 /// message waits behind it). The page's tests call it to prove the worker is replaced after a
 /// trap (web/tests/trap.test.mjs); it harms nothing but the instance that calls it.
 #[wasm_bindgen]
-pub async fn trap_for_test() -> Result<(), JsError> {
+pub async fn trap_for_test() -> JsResult<()> {
     yield_to_browser().await?;
     panic!("trap_for_test: a deliberate panic in the model's wasm");
 }
 
 /// The share-link fragment (`r=…`, without `#`) of a request JSON; refuses an invalid request.
 #[wasm_bindgen]
-pub fn share_fragment(request_json: &str) -> Result<String, JsError> {
+pub fn share_fragment(request_json: &str) -> JsResult<String> {
     Ok(crate::request::Request::parse(request_json.as_bytes(), "request")
-        .map_err(js_err)?
+        .map_err(JsValue::from)?
         .share_fragment())
 }
 
 /// The request JSON of a share-link fragment (this form or the older `prompt=…&x=…` one);
 /// a malformed or out-of-range link is refused with the field named.
 #[wasm_bindgen]
-pub fn request_from_share_fragment(fragment: &str) -> Result<String, JsError> {
-    let r = crate::request::Request::from_share_fragment(fragment).map_err(js_err)?;
-    serde_json::to_string(&r).map_err(js_err)
+pub fn request_from_share_fragment(fragment: &str) -> JsResult<String> {
+    let r = crate::request::Request::from_share_fragment(fragment).map_err(JsValue::from)?;
+    serde_json::to_string(&r).map_err(|e| js_err(format!("request JSON: {e}")))
 }
 
 /// The compact form of a text-encoder safetensors file (`text::compact`): what the page build
 /// ships in place of the wheel's f32 weights (scripts/compact_text_weights.mjs runs it in Node).
 #[wasm_bindgen]
-pub fn compact_text_weights(safetensors: &[u8], source: &str) -> Result<Vec<u8>, JsError> {
-    crate::text::compact::compact_q8(safetensors, source).map_err(js_err)
+pub fn compact_text_weights(safetensors: &[u8], source: &str) -> JsResult<Vec<u8>> {
+    crate::text::compact::compact_q8(safetensors, source).map_err(JsValue::from)
 }
 
 /// The catalog for the page's object list: `[{name, label, held_out}]` in table order.

@@ -5,7 +5,7 @@ use crate::body::Body;
 use crate::generator::{Generation, Generator};
 use crate::object::ArticulatedObject;
 
-use super::{js_err, GeneratedClip};
+use super::{js_err, GeneratedClip, JsResult};
 
 /// The generative model in the page: MiniLM + the denoiser on burn's WebGPU device. The page
 /// fetches the files and hands over bytes; every tensor read is awaited (`into_data_async`).
@@ -35,26 +35,23 @@ thread_local! {
         const { std::cell::RefCell::new(None) };
 }
 
-async fn webgpu_device() -> Result<burn::tensor::Device, JsError> {
+async fn webgpu_device() -> JsResult<burn::tensor::Device> {
     if let Some(d) = WEBGPU_DEVICE.with(|d| d.borrow().clone()) {
         return Ok(d);
     }
     let d = burn::tensor::Device::wgpu_options()
         .init_async()
         .await
-        .map_err(|e| js_err(format!("WebGPU device for the model: {e:?}")))?;
+        .map_err(|e| crate::Error::Render(format!("WebGPU device for the model: {e:?}")))?;
     WEBGPU_DEVICE.with(|slot| *slot.borrow_mut() = Some(d.clone()));
     Ok(d)
 }
 
-/// The message of a generation the page stopped (its Stop button; a newer Generate).
-pub const STOPPED: &str = "stopped";
-
 /// A progress callback ends the generation by returning `false`: the page's Stop takes effect
 /// after the step in flight, with nothing read back or decoded after it.
-fn stop_if_asked(answer: &JsValue) -> Result<(), JsError> {
+fn stop_if_asked(answer: &JsValue) -> JsResult<()> {
     if answer.as_bool() == Some(false) {
-        Err(js_err(STOPPED))
+        Err(crate::Error::Stopped.into())
     } else {
         Ok(())
     }
@@ -65,18 +62,17 @@ fn report_progress(
     progress: &js_sys::Function,
     json: &serde_json::Value,
     what: &str,
-) -> Result<(), JsError> {
+) -> JsResult<()> {
     let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err(what))?;
-    let answer = progress
-        .call1(&JsValue::NULL, &obj)
-        .map_err(|e| js_err(format!("{what} callback threw: {e:?}")))?;
+    // What the callback throws goes to the caller as it is (with its own kind, if any).
+    let answer = progress.call1(&JsValue::NULL, &obj)?;
     stop_if_asked(&answer)
 }
 
-async fn read_back(t: burn::tensor::Tensor<2>) -> Result<Vec<f32>, JsError> {
+async fn read_back(t: burn::tensor::Tensor<2>) -> JsResult<Vec<f32>> {
     t.into_data_async()
         .await
-        .map_err(|e| js_err(format!("{e:?}")))?
+        .map_err(|e| crate::Error::from_execution(e, "reading a tensor back"))?
         .try_to_vec::<f32>()
         .map_err(|e| js_err(format!("{e:?}")))
 }
@@ -98,12 +94,15 @@ impl GirafModel {
         text_weights: &[u8],
         body_glb: &[u8],
         backend: String,
-    ) -> Result<GirafModel, JsError> {
+    ) -> JsResult<GirafModel> {
         let device = match backend.as_str() {
             "webgpu" => webgpu_device().await?,
             "cpu" => burn::tensor::Device::flex(),
             other => {
-                return Err(js_err(format!("unknown model backend {other:?}: use webgpu or cpu")))
+                return Err(crate::Error::invalid(format!(
+                    "unknown model backend {other:?}: use webgpu or cpu"
+                ))
+                .into())
             }
         };
         let text = crate::text::TextEncoder::from_named_bytes(
@@ -112,7 +111,7 @@ impl GirafModel {
             ("minilm/model.safetensors", text_weights),
             &device,
         )
-        .map_err(js_err)?;
+        .map_err(JsValue::from)?;
         Self::with_text(
             model_config,
             model_stats,
@@ -138,14 +137,14 @@ impl GirafModel {
         text_config: &[u8],
         text_tokenizer: &[u8],
         body_glb: &[u8],
-    ) -> Result<GirafModel, JsError> {
+    ) -> JsResult<GirafModel> {
         let device = webgpu_device().await?;
         let text = crate::text::TextEncoder::untrained(
             ("minilm/config.json", text_config),
             ("minilm/tokenizer.json", text_tokenizer),
             &device,
         )
-        .map_err(js_err)?;
+        .map_err(JsValue::from)?;
         Self::with_text(
             model_config,
             model_stats,
@@ -165,17 +164,17 @@ impl GirafModel {
         body_glb: &[u8],
         device: burn::tensor::Device,
         text: crate::text::TextEncoder,
-    ) -> Result<GirafModel, JsError> {
+    ) -> JsResult<GirafModel> {
         let bundle = crate::model::ModelBundle::from_bytes(
             model_config,
             model_stats,
             model_weights,
             &device,
         )
-        .map_err(js_err)?;
-        let body = Body::from_glb(body_glb, "body.glb").map_err(js_err)?;
+        .map_err(JsValue::from)?;
+        let body = Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?;
         let start_pose =
-            crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(js_err)?;
+            crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(JsValue::from)?;
         Ok(Self {
             device,
             text,
@@ -189,13 +188,13 @@ impl GirafModel {
 
     /// The prompt's sentence embedding, from the cache when it was embedded recently. No
     /// RefCell borrow is held across the await.
-    async fn embed_prompt(&self, prompt: &str) -> Result<Vec<f32>, JsError> {
+    async fn embed_prompt(&self, prompt: &str) -> JsResult<Vec<f32>> {
         let cached =
             self.embeddings.borrow().iter().find(|(p, _)| p == prompt).map(|(_, e)| e.clone());
         if let Some(e) = cached {
             return Ok(e);
         }
-        let e = read_back(self.text.embed(&[prompt]).map_err(js_err)?).await?;
+        let e = read_back(self.text.embed(&[prompt]).map_err(JsValue::from)?).await?;
         let mut cache = self.embeddings.borrow_mut();
         cache.retain(|(p, _)| p != prompt);
         if cache.len() >= EMBEDDING_CACHE {
@@ -209,10 +208,10 @@ impl GirafModel {
     /// and returns the name to pass as `object`: `upload:<file_name>`. A file that is not a GLB,
     /// breaks the convention or has no usable movable part is refused with its name and the
     /// problem. Uploading the same file name again replaces it.
-    pub fn add_object_glb(&self, bytes: &[u8], file_name: String) -> Result<String, JsError> {
+    pub fn add_object_glb(&self, bytes: &[u8], file_name: String) -> JsResult<String> {
         let (name, object) =
             crate::request::upload_object(bytes, &file_name, &self.bundle.config.denoiser)
-                .map_err(js_err)?;
+                .map_err(JsValue::from)?;
         let mut uploaded = self.uploaded.borrow_mut();
         uploaded.retain(|(n, _)| *n != name);
         uploaded.push((name.clone(), object));
@@ -220,9 +219,9 @@ impl GirafModel {
     }
 
     /// Sentence embeddings, `prompts.len() × 384` values.
-    pub async fn embed(&self, prompts: Vec<String>) -> Result<Vec<f32>, JsError> {
+    pub async fn embed(&self, prompts: Vec<String>) -> JsResult<Vec<f32>> {
         let refs: Vec<&str> = prompts.iter().map(String::as_str).collect();
-        read_back(self.text.embed(&refs).map_err(js_err)?).await
+        read_back(self.text.embed(&refs).map_err(JsValue::from)?).await
     }
 
     fn generator(&self) -> Generator<'_> {
@@ -234,10 +233,10 @@ impl GirafModel {
     fn parse(
         &self,
         request_json: &str,
-    ) -> Result<(crate::request::Request, crate::generate::Scene), JsError> {
+    ) -> JsResult<(crate::request::Request, crate::generate::Scene)> {
         let request =
-            crate::request::Request::parse(request_json.as_bytes(), "request").map_err(js_err)?;
-        let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(js_err)?;
+            crate::request::Request::parse(request_json.as_bytes(), "request").map_err(JsValue::from)?;
+        let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(JsValue::from)?;
         Ok((request, scene))
     }
 
@@ -245,17 +244,17 @@ impl GirafModel {
     async fn prepare(
         &self,
         (request, scene): (crate::request::Request, crate::generate::Scene),
-    ) -> Result<Generation, JsError> {
+    ) -> JsResult<Generation> {
         let text = self.embed_prompt(request.prompt()).await?;
-        self.generator().prepare_request(&request, scene, &text).map_err(js_err)
+        self.generator().prepare_request(&request, scene, &text).map_err(JsValue::from)
     }
 
     /// Generates a clip for a request JSON (`request::Request`, without DNO) and returns its
     /// *normalised* model rows (frames × channels), the same numbers `giraf sample` computes
     /// natively for the same request.
-    pub async fn sample_rows(&self, request_json: String) -> Result<Vec<f32>, JsError> {
+    pub async fn sample_rows(&self, request_json: String) -> JsResult<Vec<f32>> {
         let generation = self.prepare(self.parse(&request_json)?).await?;
-        let rows = self.generator().sampler(&generation).map_err(js_err)?.finish();
+        let rows = self.generator().sampler(&generation).map_err(JsValue::from)?.finish();
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
     }
@@ -269,7 +268,7 @@ impl GirafModel {
         &self,
         request_json: String,
         progress: js_sys::Function,
-    ) -> Result<Vec<f32>, JsError> {
+    ) -> JsResult<Vec<f32>> {
         let generation = self.prepare(self.parse(&request_json)?).await?;
         let config = generation.dno.clone().unwrap_or_default();
         let rows = self
@@ -286,12 +285,12 @@ impl GirafModel {
         &self,
         generation: &Generation,
         config: crate::dno::DnoConfig,
-        mut report: impl FnMut(serde_json::Value) -> Result<(), JsError>,
-    ) -> Result<burn::tensor::Tensor<3>, JsError> {
+        mut report: impl FnMut(serde_json::Value) -> JsResult<()>,
+    ) -> JsResult<burn::tensor::Tensor<3>> {
         let total = config.total_iterations();
         let generator = self.generator();
-        let mut run = generator.dno(generation, config).map_err(js_err)?;
-        while let Some(values) = run.step().map_err(js_err)? {
+        let mut run = generator.dno(generation, config).map_err(JsValue::from)?;
+        while let Some(values) = run.step().map_err(JsValue::from)? {
             let values = read_back(values.reshape([1, 4])).await?;
             // The browser's turn comes before the report, so that a Stop that arrived during
             // the iteration (a worker message) is answered before the next one starts.
@@ -302,19 +301,19 @@ impl GirafModel {
             json["of"] = total.into();
             report(json)?;
         }
-        run.regenerate().map_err(js_err)
+        run.regenerate().map_err(JsValue::from)
     }
 
     /// The page's generation of a request JSON (`request::Request`): embeds the prompt,
     /// samples (reporting `{phase: "sampling", step, of}` after each DDIM step, once the GPU has
     /// finished it) or, when the request has `dno`, samples and refines (`{phase: "dno",
     /// iteration, of, ...losses}`), then decodes the clip. A `progress` call that returns
-    /// `false` stops the generation there with the error [`STOPPED`].
+    /// `false` stops the generation there with the error `crate::Error::Stopped` (kind "stopped").
     pub async fn generate(
         &self,
         request_json: String,
         progress: js_sys::Function,
-    ) -> Result<GeneratedClip, JsError> {
+    ) -> JsResult<GeneratedClip> {
         let report = |json: serde_json::Value| report_progress(&progress, &json, "progress");
         let parsed = self.parse(&request_json)?;
         report(serde_json::json!({ "phase": "text" }))?;
@@ -324,7 +323,7 @@ impl GirafModel {
         let rows = if let Some(config) = generation.dno.clone() {
             self.dno_rows(&generation, config, report).await?
         } else {
-            let mut sampler = generator.sampler(&generation).map_err(js_err)?;
+            let mut sampler = generator.sampler(&generation).map_err(JsValue::from)?;
             let total = sampler.total_steps();
             while sampler.step() {
                 if let Some(x0) = sampler.latest() {
@@ -340,7 +339,7 @@ impl GirafModel {
         };
         let [_, f, w] = rows.dims();
         let rows = read_back(rows.reshape([f, w])).await?;
-        let generated = generator.finish(&generation, rows).map_err(js_err)?;
+        let generated = generator.finish(&generation, rows).map_err(JsValue::from)?;
         let motion = generation.motion_json(&generated);
         let stride = self.bundle.config.denoiser.frame_stride();
         let object = generation.scene.object.as_ref().map(|(_, o)| o.clone());
@@ -357,7 +356,7 @@ impl GirafModel {
                 )
             })
             .transpose()
-            .map_err(js_err)?;
+            .map_err(JsValue::from)?;
         Ok(GeneratedClip { view, object, body: self.body.clone(), generated, stride, motion })
     }
 

@@ -9,7 +9,7 @@ use crate::features::bps::BpsConfig;
 use crate::object::{ArticulatedObject, JointKind};
 use crate::render::{OrbitCamera, RenderContext, Renderer, SkinnedMeshId, StaticMeshId};
 
-use super::{js_err, GeneratedClip};
+use super::{GeneratedClip, JsResult};
 
 use crate::demo_scene::VIEWER_BPS_POINTS as BPS_POINTS;
 const ORBIT_RADIANS_PER_PIXEL: f32 = 0.008;
@@ -75,7 +75,7 @@ use crate::clip_view::{CameraShot, FOCUS_BODY_PAD as CLIP_BODY_PAD};
 impl GirafViewer {
     /// Creates the viewer on a canvas. `backend`: "webgpu", or "webgl" (WebGL2) where the
     /// browser has no WebGPU. Rejects with a readable message when neither works.
-    pub async fn new(canvas: HtmlCanvasElement, backend: String) -> Result<GirafViewer, JsError> {
+    pub async fn new(canvas: HtmlCanvasElement, backend: String) -> JsResult<GirafViewer> {
         console_error_panic_hook::set_once();
         let width = canvas.width().max(1);
         let height = canvas.height().max(1);
@@ -83,9 +83,10 @@ impl GirafViewer {
             "webgpu" => wgpu::Backends::BROWSER_WEBGPU,
             "webgl" => wgpu::Backends::GL,
             other => {
-                return Err(js_err(format!(
+                return Err(crate::Error::invalid(format!(
                     "unknown renderer backend {other:?}: use webgpu or webgl"
-                )))
+                ))
+                .into())
             }
         };
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
@@ -94,9 +95,11 @@ impl GirafViewer {
         });
         let surface = instance
             .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
-            .map_err(|e| js_err(format!("could not create a {backend} canvas surface: {e}")))?;
+            .map_err(|e| {
+                crate::Error::Render(format!("could not create a {backend} canvas surface: {e}"))
+            })?;
         let (mut ctx, adapter) =
-            RenderContext::new(&instance, Some(&surface), None).await.map_err(js_err)?;
+            RenderContext::new(&instance, Some(&surface), None).await.map_err(JsValue::from)?;
         let caps = surface.get_capabilities(&adapter);
         let format = caps
             .formats
@@ -106,10 +109,12 @@ impl GirafViewer {
                 matches!(f, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Rgba8Unorm)
             })
             .or_else(|| caps.formats.first().copied())
-            .ok_or_else(|| js_err("the canvas supports no texture format"))?;
+            .ok_or_else(|| crate::Error::Render("the canvas supports no texture format".into()))?;
         let mut config = surface
             .get_default_config(&adapter, width, height)
-            .ok_or_else(|| js_err("the canvas surface is not supported by this adapter"))?;
+            .ok_or_else(|| {
+                crate::Error::Render("the canvas surface is not supported by this adapter".into())
+            })?;
         config.format = format;
         config.usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
         config.alpha_mode = wgpu::CompositeAlphaMode::Opaque;
@@ -156,13 +161,13 @@ impl GirafViewer {
 
     /// Loads the skinned body GLB (`assets/body.glb`) and shows it where the next generation
     /// starts (see [`GirafViewer::set_standing_pose_json`]).
-    pub fn set_body_glb(&mut self, bytes: &[u8]) -> Result<(), JsError> {
-        let body = Body::from_glb(bytes, "body.glb").map_err(js_err)?;
+    pub fn set_body_glb(&mut self, bytes: &[u8]) -> JsResult<()> {
+        let body = Body::from_glb(bytes, "body.glb").map_err(JsValue::from)?;
         let data = demo_scene::skinned_mesh(&body);
         self.body = None;
         self.renderer.clear_skinned_meshes();
-        let id = self.renderer.add_skinned_mesh(&data, BODY_COLOR).map_err(js_err)?;
-        self.renderer.set_skinned_visible(id, self.show_body).map_err(js_err)?;
+        let id = self.renderer.add_skinned_mesh(&data, BODY_COLOR).map_err(JsValue::from)?;
+        self.renderer.set_skinned_visible(id, self.show_body).map_err(JsValue::from)?;
         self.body = Some(BodyState { body, id });
         self.place_body()?;
         self.frame_scene();
@@ -175,20 +180,20 @@ impl GirafViewer {
         &mut self,
         bytes: &[u8],
         source_name: Option<String>,
-    ) -> Result<(), JsError> {
+    ) -> JsResult<()> {
         let name = source_name.unwrap_or_else(|| "object.glb".to_string());
-        let object = ArticulatedObject::from_glb(bytes, &name).map_err(js_err)?;
+        let object = ArticulatedObject::from_glb(bytes, &name).map_err(JsValue::from)?;
         let loaded =
             LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() })
-                .map_err(js_err)?;
+                .map_err(JsValue::from)?;
         let (lo, hi) = loaded.state_range();
         let state = 0.0f32.clamp(lo, hi);
         self.renderer.clear_static_meshes();
         self.object = None;
         let mut meshes = Vec::new();
         for m in loaded.static_meshes(state) {
-            let id = self.renderer.add_static_mesh(&m.mesh).map_err(js_err)?;
-            self.renderer.set_world_from_mesh(id, m.world_from_mesh).map_err(js_err)?;
+            let id = self.renderer.add_static_mesh(&m.mesh).map_err(JsValue::from)?;
+            self.renderer.set_world_from_mesh(id, m.world_from_mesh).map_err(JsValue::from)?;
             meshes.push(id);
         }
         self.object = Some(ObjectState { loaded, meshes, state });
@@ -206,16 +211,16 @@ impl GirafViewer {
 
     /// Sets the primary part's joint value (radians for hinges, metres for sliders), clamped to
     /// the joint's range; returns the value applied.
-    pub fn set_part_state(&mut self, value: f32) -> Result<f32, JsError> {
+    pub fn set_part_state(&mut self, value: f32) -> JsResult<f32> {
         let Some(o) = self.object.as_mut() else { return Ok(0.0) };
         if !value.is_finite() {
-            return Err(js_err(format!("part state {value} is not a number")));
+            return Err(crate::Error::invalid(format!("part state {value} is not a number")).into());
         }
         o.state = o.loaded.object.primary().joint.clamp(value);
         let applied = o.state;
         // Same meshes, same order: only their model matrices change.
         for (id, m) in o.meshes.iter().zip(o.loaded.mesh_transforms(applied)) {
-            self.renderer.set_world_from_mesh(*id, m).map_err(js_err)?;
+            self.renderer.set_world_from_mesh(*id, m).map_err(JsValue::from)?;
         }
         self.update_points()?;
         Ok(applied)
@@ -256,16 +261,16 @@ impl GirafViewer {
         DISTANCE_COLORMAP.css_gradient_reversed(9)
     }
 
-    pub fn set_show_points(&mut self, show: bool) -> Result<(), JsError> {
+    pub fn set_show_points(&mut self, show: bool) -> JsResult<()> {
         self.show_points = show;
         self.update_points()?;
         Ok(())
     }
 
-    pub fn set_show_body(&mut self, show: bool) -> Result<(), JsError> {
+    pub fn set_show_body(&mut self, show: bool) -> JsResult<()> {
         self.show_body = show;
         if let Some(b) = &self.body {
-            self.renderer.set_skinned_visible(b.id, show).map_err(js_err)?;
+            self.renderer.set_skinned_visible(b.id, show).map_err(JsValue::from)?;
         }
         Ok(())
     }
@@ -326,9 +331,9 @@ impl GirafViewer {
     /// The camera a clip is shown with: "auto" (the overview, easing into the close-up just
     /// before the first contact), "overview" (the person and the part) or "closeup" (the part
     /// and the hands near it).
-    pub fn set_camera_shot(&mut self, shot: &str) -> Result<(), JsError> {
+    pub fn set_camera_shot(&mut self, shot: &str) -> JsResult<()> {
         self.shot = CameraShot::parse(shot).ok_or_else(|| {
-            js_err(format!("unknown camera {shot:?}: use auto, overview or closeup"))
+            crate::Error::invalid(format!("unknown camera {shot:?}: use auto, overview or closeup"))
         })?;
         self.follow_zoom = 1.0;
         Ok(())
@@ -370,19 +375,22 @@ impl GirafViewer {
 
     /// The standing pose generation starts from (`assets/model/start_pose.json`, the start-pose
     /// JSON layout); the body stands in it where the next clip starts.
-    pub fn set_standing_pose_json(&mut self, bytes: &[u8]) -> Result<(), JsError> {
+    pub fn set_standing_pose_json(&mut self, bytes: &[u8]) -> JsResult<()> {
         // Read as generation reads it: 52 joints in the skeleton's order, finite, valid.
-        let pose = crate::generate::read_start_pose(bytes, "start_pose.json").map_err(js_err)?;
+        let pose = crate::generate::read_start_pose(bytes, "start_pose.json").map_err(JsValue::from)?;
         self.standing = Some(pose);
         self.place_body()
     }
 
     /// Metres between the object's front and the person at the start (the request's
     /// `distance`): the body moves there before a clip.
-    pub fn set_start_distance(&mut self, metres: f32) -> Result<(), JsError> {
+    pub fn set_start_distance(&mut self, metres: f32) -> JsResult<()> {
         let max = crate::request::MAX_START_DISTANCE_M;
         if !(metres.is_finite() && (0.0..=max).contains(&metres)) {
-            return Err(js_err(format!("start distance {metres} m must be in [0, {max}] m")));
+            return Err(crate::Error::invalid(format!(
+                "start distance {metres} m must be in [0, {max}] m"
+            ))
+            .into());
         }
         self.start_distance_m = metres;
         self.place_body()
@@ -485,9 +493,9 @@ impl GirafViewer {
         self.renderer.context().device.destroy();
     }
 
-    pub fn render(&mut self) -> Result<(), JsError> {
+    pub fn render(&mut self) -> JsResult<()> {
         if let Some(why) = self.device_lost() {
-            return Err(js_err(format!("device-lost: the GPU device was lost ({why})")));
+            return Err(crate::Error::DeviceLost(format!("the canvas's GPU device ({why})")).into());
         }
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
@@ -496,12 +504,16 @@ impl GirafViewer {
                 self.surface.configure(&self.renderer.context().device, &self.config);
                 return Ok(());
             }
-            other => return Err(js_err(format!("canvas texture unavailable: {other:?}"))),
+            other => {
+                return Err(
+                    crate::Error::Render(format!("canvas texture unavailable: {other:?}")).into()
+                )
+            }
         };
         let view = frame.texture.create_view(&wgpu::TextureViewDescriptor::default());
         self.renderer
             .render(&self.camera, &view, self.config.width, self.config.height)
-            .map_err(js_err)?;
+            .map_err(JsValue::from)?;
         self.renderer.context().queue.present(frame);
         self.frames += 1;
         Ok(())
@@ -547,11 +559,11 @@ impl GirafViewer {
         z: f32,
         yaw_deg: f32,
         scale: f32,
-    ) -> Result<(), JsError> {
+    ) -> JsResult<()> {
         let Some(o) = self.object.as_mut() else { return Ok(()) };
         let placement =
             crate::object::Placement { position_xz: [x, z], yaw_rad: yaw_deg.to_radians(), scale };
-        placement.validate("placement").map_err(js_err)?;
+        placement.validate("placement").map_err(JsValue::from)?;
         // Rebuilding the object's BPS costs ~0.1 s in the wasm: not for the same placement
         // (the page sets it again around every generation).
         if o.loaded.object.placement == placement {
@@ -561,7 +573,7 @@ impl GirafViewer {
         object.placement = placement;
         o.loaded =
             LoadedObject::new(object, BpsConfig { num_points: BPS_POINTS, ..BpsConfig::default() })
-                .map_err(js_err)?;
+                .map_err(JsValue::from)?;
         let state = o.state;
         self.set_part_state(state)?;
         self.place_body()
@@ -569,7 +581,7 @@ impl GirafViewer {
 
     /// Shows frame `frame` of a generated clip: the body in that frame's pose (world space) and
     /// the part at that frame's state. Out-of-range frames clamp to the clip.
-    pub fn show_clip_frame(&mut self, clip: &GeneratedClip, frame: u32) -> Result<(), JsError> {
+    pub fn show_clip_frame(&mut self, clip: &GeneratedClip, frame: u32) -> JsResult<()> {
         let seq = &clip.generated.sequence;
         let i = (frame as usize).min(seq.num_frames() - 1);
         self.shown_root = Some(seq.poses[i].root_translation);
@@ -586,7 +598,7 @@ impl GirafViewer {
                     .hand_effectors(&b.body.skeleton),
             );
             let m = b.body.skinning_matrices(&seq.poses[i]);
-            self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
+            self.renderer.set_skinning_matrices(b.id, &m).map_err(JsValue::from)?;
         }
         match seq.object_states.get(i) {
             Some(&s) => {
@@ -602,9 +614,9 @@ impl GirafViewer {
     /// line from each effector to its nearest point), "surface" (the contact heatmap on the
     /// part: it glows where a hand is near) or "clip" (the heatmap of the whole clip: where the
     /// hands touched the part, brighter where they stayed). All but the first need a clip.
-    pub fn set_contact_view(&mut self, view: &str) -> Result<(), JsError> {
+    pub fn set_contact_view(&mut self, view: &str) -> JsResult<()> {
         self.contact_view = demo_scene::ContactView::parse(view).ok_or_else(|| {
-            js_err(format!(
+            crate::Error::invalid(format!(
                 "unknown contact view {view:?}: use distance, contacts, hands, surface or clip"
             ))
         })?;
@@ -615,7 +627,7 @@ impl GirafViewer {
 
 impl GirafViewer {
     /// BPS basis points in world space (they ride with the primary part), coloured by o_d.
-    fn update_points(&mut self) -> Result<(), JsError> {
+    fn update_points(&mut self) -> JsResult<()> {
         let points = match (&self.object, self.show_points, &self.hands) {
             (Some(o), true, Some(h)) => o.loaded.contact_points(o.state, h, self.contact_view),
             (Some(o), true, None) => o.loaded.bps_points(o.state),
@@ -633,7 +645,7 @@ impl GirafViewer {
             for (id, on_part) in o.meshes.iter().zip(o.loaded.primary_part_meshes()) {
                 self.renderer
                     .set_static_heat(*id, heat.as_ref().filter(|_| on_part))
-                    .map_err(js_err)?;
+                    .map_err(JsValue::from)?;
             }
         }
         Ok(())
@@ -656,11 +668,11 @@ impl GirafViewer {
         })
     }
 
-    fn place_body(&mut self) -> Result<(), JsError> {
+    fn place_body(&mut self) -> JsResult<()> {
         let Some(pose) = self.start_pose() else { return Ok(()) };
         let Some(b) = &self.body else { return Ok(()) };
         let m = b.body.skinning_matrices(&pose);
-        self.renderer.set_skinning_matrices(b.id, &m).map_err(js_err)?;
+        self.renderer.set_skinning_matrices(b.id, &m).map_err(JsValue::from)?;
         self.preview = Some(pose);
         Ok(())
     }

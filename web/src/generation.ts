@@ -8,6 +8,7 @@ import { status } from './status';
 import type { ModelBackend } from './model';
 import { ModelClient } from './model_client';
 import { describe, el, nextTask, pageBase, warn } from './page';
+import { errorKind } from './errors';
 import { readRequest, toHash, type Request, type ShareCodec } from './share';
 import type { Player } from './player';
 import type { SceneControls } from './scene_controls';
@@ -117,7 +118,8 @@ export class GenerationController {
     try {
       await this.run(r, pressed);
     } catch (e) {
-      if (describe(e) === 'stopped') {
+      const kind = errorKind(e);
+      if (kind === 'stopped') {
         status.generation = 'stopped';
         status.generationsStopped += 1;
         this.setProgress(0, this.restartAsked() ? 'stopped: starting again with the new inputs…' : `stopped${this.player.clip ? ': the previous clip is kept' : ''}`);
@@ -128,7 +130,7 @@ export class GenerationController {
         warn(`generation failed: ${describe(e)}`);
         // A lost model device cannot be reused: the next Generate loads the model again (its
         // files come from the cache).
-        if (/device (was )?lost|DeviceLost|Lost/i.test(describe(e))) this.modelLoaded = null;
+        if (kind === 'device_lost') this.modelLoaded = null;
       }
     } finally {
       const again = this.restartAsked();

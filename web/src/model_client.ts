@@ -9,6 +9,7 @@
 // (the same compiled module; the model files come from the cache).
 import type { LoadProgress, ModelBackend } from './model';
 import type { FromWorker, ToWorker } from './model_protocol';
+import { kindedError } from './errors';
 
 interface Pending {
   resolve: (clip: Uint8Array) => void;
@@ -76,7 +77,7 @@ export class ModelClient {
           this.pending.delete(m.id);
           return;
         case 'error':
-          this.pending.get(m.id)?.reject(new Error(m.message));
+          this.pending.get(m.id)?.reject(kindedError(m.kind, m.message));
           this.pending.delete(m.id);
           return;
         case 'warmed-up':

@@ -1,5 +1,6 @@
 // The messages between the page (model_client.ts) and the model worker (worker.ts).
 import type { LoadProgress, ModelBackend } from './model';
+import type { ErrorKind } from './errors';
 
 export type ToWorker =
   /** Instantiate the wasm (the page's compiled module, or fetch it when absent). */
@@ -29,8 +30,8 @@ export type FromWorker =
   | { type: 'progress'; id: number; progress: Record<string, unknown> }
   /** Generation `id` finished: its clip's transfer bytes. */
   | { type: 'done'; id: number; clip: Uint8Array }
-  /** Generation `id` failed, or was stopped (message "stopped"). */
-  | { type: 'error'; id: number; message: string }
+  /** Generation `id` failed, or was stopped (kind 'stopped'). */
+  | { type: 'error'; id: number; kind: ErrorKind; message: string }
   /** The warm-up ended: how long it took, or why it failed (the first Generate then compiles
    * the kernels itself, as without a warm-up). */
   | { type: 'warmed-up'; ms: number; error: string | null };

@@ -24,10 +24,7 @@ export function warn(message: string): void {
   console.warn(message);
 }
 
-export function describe(e: unknown): string {
-  if (e instanceof Error) return e.message;
-  return String(e);
-}
+export { describe } from './errors';
 
 export async function fetchBytes(url: string): Promise<Uint8Array> {
   const res = await fetch(url);

@@ -2,6 +2,7 @@
 // refused): read from the page's inputs, written into and read back from the share link (the
 // crate serialises and checks both ways), and filled back into the inputs.
 import { el, warn, describe } from './page';
+import { errorKind } from './errors';
 
 /** A catalog name, or "upload:<file name>" for an object the person uploaded. */
 export type ObjectName = string;
@@ -48,7 +49,7 @@ export function fromHash(codec: ShareCodec, isCatalog: (name: string | null) => 
     if (!isCatalog(r.object ?? null)) delete r.object;
     return r;
   } catch (e) {
-    warn(`share link not used: ${describe(e)}`);
+    warn(`share link not used (${errorKind(e)}): ${describe(e)}`);
     return null;
   }
 }

@@ -7,6 +7,7 @@
 import type { GirafViewer } from '../pkg/giraf.js';
 import { status } from './status';
 import { describe, el, fail, fitToCss, warn } from './page';
+import { errorKind } from './errors';
 
 type ViewerModule = { GirafViewer: { new: (canvas: HTMLCanvasElement, backend: string) => Promise<GirafViewer> } };
 
@@ -78,7 +79,7 @@ export class ViewerHost {
         el<HTMLParagraphElement>('status').textContent = `ready · ${status.adapter ?? ''}`;
       }
     } catch (e) {
-      if (describe(e).startsWith('device-lost')) void this.recover(describe(e));
+      if (errorKind(e) === 'device_lost') void this.recover(describe(e));
       else fail(`render-failed: ${describe(e)}`);
     }
   }

@@ -6,13 +6,13 @@ import init, * as giraf from '../pkg/giraf.js';
 import type { GirafModel } from '../pkg/giraf.js';
 import { loadModel, loadWarmUpModel, type LoadProgress, type ModelBackend } from './model';
 import type { ToWorker, FromWorker } from './model_protocol';
+import { describe, errorKind, kindedError } from './errors';
 
 const scope = self as unknown as {
   onmessage: ((e: MessageEvent<ToWorker>) => void) | null;
   postMessage(message: FromWorker, transfer?: Transferable[]): void;
 };
 const post = (m: FromWorker, transfer: Transferable[] = []): void => scope.postMessage(m, transfer);
-const describe = (e: unknown): string => (e instanceof Error ? e.message : String(e));
 
 /** The WebGPU work this worker asked for: queue submissions and buffer maps (each map is a
  * readback), counted from the prototypes so that every progress report carries the totals and
@@ -72,7 +72,7 @@ async function handle(m: ToWorker): Promise<void> {
     case 'generate': {
       const { id } = m;
       try {
-        if (stopped === id) throw new Error('stopped');
+        if (stopped === id) throw kindedError('stopped', 'stopped');
         const mdl = await ensureModel(m.base, m.backend);
         if (m.upload) mdl.add_object_glb(m.upload.bytes, m.upload.file);
         const clip = await mdl.generate(m.request, (p: Record<string, unknown>): boolean => {
@@ -85,14 +85,14 @@ async function handle(m: ToWorker): Promise<void> {
         post({ type: 'done', id, clip: bytes }, [bytes.buffer]);
       } catch (e) {
         if (isTrap(e)) return reportTrap(e);
-        const message = describe(e);
+        const kind = errorKind(e);
         // A lost device cannot be reused: the next generation loads the model again.
-        if (/device (was )?lost|DeviceLost|Lost/i.test(message)) {
+        if (kind === 'device_lost') {
           model?.free();
           model = null;
           modelBackend = null;
         }
-        post({ type: 'error', id, message });
+        post({ type: 'error', id, kind, message: describe(e) });
       }
       return;
     }
