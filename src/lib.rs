@@ -42,6 +42,7 @@ pub mod geometry;
 pub mod gltf;
 pub mod model;
 pub mod object;
+pub mod progress;
 pub mod render;
 pub mod request;
 pub mod rng;

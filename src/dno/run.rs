@@ -17,6 +17,7 @@ use crate::model::bundle::ModelBundle;
 
 /// One iteration's numbers (losses of the noise *before* that iteration's update).
 #[derive(Clone, Debug, PartialEq, Serialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 pub struct IterationReport {
     pub iteration: usize,
     pub stage: usize,

@@ -302,10 +302,9 @@ mod tests {
     #[test]
     fn the_gap_is_measured_for_every_kind_step_and_condition() {
         let data = small_corpus("text-gap");
-        let manifest: crate::data::corpus::Manifest = serde_json::from_slice(
-            &crate::error::read_file(data.join("manifest.json")).unwrap(),
-        )
-        .unwrap();
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&crate::error::read_file(data.join("manifest.json")).unwrap())
+                .unwrap();
         let cfg = crate::train::trainer::tests::tiny_train_config(&data);
         let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
         let device = Device::flex();
@@ -324,7 +323,8 @@ mod tests {
         let opts = TextGapOptions { batches: 1, batch_size: 4, steps: vec![10, 90], window_hop: 4 };
         let report =
             measure(&bundle, "tiny", &data, &mut |t| fake_embed(t), &opts, &device).unwrap();
-        let kinds = report.rows.iter().map(|r| r.windows).collect::<std::collections::BTreeSet<_>>();
+        let kinds =
+            report.rows.iter().map(|r| r.windows).collect::<std::collections::BTreeSet<_>>();
         assert!(kinds.len() >= 2, "{kinds:?}");
         assert_eq!(report.rows.len(), kinds.len() * 2 * 3);
         for r in &report.rows {

@@ -21,7 +21,10 @@ impl ClipReader {
     /// `body_glb`: the same body file the worker's model loaded.
     #[wasm_bindgen(constructor)]
     pub fn new(body_glb: &[u8]) -> JsResult<ClipReader> {
-        Ok(Self { body: Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?, uploaded: vec![] })
+        Ok(Self {
+            body: Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?,
+            uploaded: vec![],
+        })
     }
 
     /// Registers an uploaded object GLB under the name clips will carry (`upload:<file_name>`,

@@ -4,6 +4,7 @@ use wasm_bindgen::prelude::*;
 use crate::body::Body;
 use crate::generator::{Generation, Generator};
 use crate::object::ArticulatedObject;
+use crate::progress::Progress;
 
 use super::{js_err, GeneratedClip, JsResult};
 
@@ -58,12 +59,9 @@ fn stop_if_asked(answer: &JsValue) -> JsResult<()> {
 }
 
 /// Hands one progress report to the page's callback; `what` names the caller in errors.
-fn report_progress(
-    progress: &js_sys::Function,
-    json: &serde_json::Value,
-    what: &str,
-) -> JsResult<()> {
-    let obj = js_sys::JSON::parse(&json.to_string()).map_err(|_| js_err(what))?;
+fn report_progress(progress: &js_sys::Function, report: &Progress, what: &str) -> JsResult<()> {
+    let json = serde_json::to_string(report).map_err(|e| js_err(format!("{what}: {e}")))?;
+    let obj = js_sys::JSON::parse(&json).map_err(|_| js_err(what))?;
     // What the callback throws goes to the caller as it is (with its own kind, if any).
     let answer = progress.call1(&JsValue::NULL, &obj)?;
     stop_if_asked(&answer)
@@ -173,8 +171,8 @@ impl GirafModel {
         )
         .map_err(JsValue::from)?;
         let body = Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?;
-        let start_pose =
-            crate::generate::read_start_pose(start_pose, "start_pose.json").map_err(JsValue::from)?;
+        let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json")
+            .map_err(JsValue::from)?;
         Ok(Self {
             device,
             text,
@@ -234,9 +232,10 @@ impl GirafModel {
         &self,
         request_json: &str,
     ) -> JsResult<(crate::request::Request, crate::generate::Scene)> {
-        let request =
-            crate::request::Request::parse(request_json.as_bytes(), "request").map_err(JsValue::from)?;
-        let scene = request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(JsValue::from)?;
+        let request = crate::request::Request::parse(request_json.as_bytes(), "request")
+            .map_err(JsValue::from)?;
+        let scene =
+            request.scene(&self.start_pose, &self.uploaded.borrow()).map_err(JsValue::from)?;
         Ok((request, scene))
     }
 
@@ -262,7 +261,8 @@ impl GirafModel {
     /// Samples and refines a clip with DNO on WebGPU (the same loop as `giraf sample --dno`)
     /// for a request JSON whose `dno` holds the settings (absent: the defaults), returning the
     /// normalised rows of the regenerated clip. `progress` is called after every iteration with
-    /// `{iteration, of, stage, stage_name, learning_rate, total, contact, collision, smooth}`;
+    /// its `Progress::Dno` (`{phase: "dno", iteration, of, stage, stage_name, learning_rate,
+    /// total, contact, collision, smooth}`);
     /// each iteration awaits its four loss values, nothing else is read back.
     pub async fn refine_rows(
         &self,
@@ -272,7 +272,7 @@ impl GirafModel {
         let generation = self.prepare(self.parse(&request_json)?).await?;
         let config = generation.dno.clone().unwrap_or_default();
         let rows = self
-            .dno_rows(&generation, config, |json| report_progress(&progress, &json, "DNO progress"))
+            .dno_rows(&generation, config, |p| report_progress(&progress, &p, "DNO progress"))
             .await?;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
@@ -285,7 +285,7 @@ impl GirafModel {
         &self,
         generation: &Generation,
         config: crate::dno::DnoConfig,
-        mut report: impl FnMut(serde_json::Value) -> JsResult<()>,
+        mut report: impl FnMut(Progress) -> JsResult<()>,
     ) -> JsResult<burn::tensor::Tensor<3>> {
         let total = config.total_iterations();
         let generator = self.generator();
@@ -295,11 +295,10 @@ impl GirafModel {
             // The browser's turn comes before the report, so that a Stop that arrived during
             // the iteration (a worker message) is answered before the next one starts.
             super::yield_to_browser().await?;
-            let mut json = serde_json::to_value(run.report(run.iterations_done() - 1, &values))
-                .map_err(|e| js_err(e.to_string()))?;
-            json["phase"] = "dno".into();
-            json["of"] = total.into();
-            report(json)?;
+            report(Progress::Dno {
+                of: total,
+                report: run.report(run.iterations_done() - 1, &values),
+            })?;
         }
         run.regenerate().map_err(JsValue::from)
     }
@@ -314,9 +313,9 @@ impl GirafModel {
         request_json: String,
         progress: js_sys::Function,
     ) -> JsResult<GeneratedClip> {
-        let report = |json: serde_json::Value| report_progress(&progress, &json, "progress");
+        let report = |p: Progress| report_progress(&progress, &p, "progress");
         let parsed = self.parse(&request_json)?;
-        report(serde_json::json!({ "phase": "text" }))?;
+        report(Progress::Text)?;
         let generation = self.prepare(parsed).await?;
         super::yield_to_browser().await?;
         let generator = self.generator();
@@ -331,9 +330,7 @@ impl GirafModel {
                 }
                 // As in the DNO loop: the browser's turn first, then the report a Stop answers.
                 super::yield_to_browser().await?;
-                report(
-                    serde_json::json!({ "phase": "sampling", "step": sampler.steps_done(), "of": total }),
-                )?;
+                report(Progress::Sampling { step: sampler.steps_done(), of: total })?;
             }
             sampler.finish()
         };

@@ -93,9 +93,8 @@ impl GirafViewer {
             backends,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
-        let surface = instance
-            .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
-            .map_err(|e| {
+        let surface =
+            instance.create_surface(wgpu::SurfaceTarget::Canvas(canvas)).map_err(|e| {
                 crate::Error::Render(format!("could not create a {backend} canvas surface: {e}"))
             })?;
         let (mut ctx, adapter) =
@@ -110,11 +109,9 @@ impl GirafViewer {
             })
             .or_else(|| caps.formats.first().copied())
             .ok_or_else(|| crate::Error::Render("the canvas supports no texture format".into()))?;
-        let mut config = surface
-            .get_default_config(&adapter, width, height)
-            .ok_or_else(|| {
-                crate::Error::Render("the canvas surface is not supported by this adapter".into())
-            })?;
+        let mut config = surface.get_default_config(&adapter, width, height).ok_or_else(|| {
+            crate::Error::Render("the canvas surface is not supported by this adapter".into())
+        })?;
         config.format = format;
         config.usage = wgpu::TextureUsages::RENDER_ATTACHMENT;
         config.alpha_mode = wgpu::CompositeAlphaMode::Opaque;
@@ -176,11 +173,7 @@ impl GirafViewer {
 
     /// Loads an articulated object GLB (base + movable parts; `source_name` names it in errors),
     /// closes its primary part and computes that part's dynamic BPS.
-    pub fn set_object_glb(
-        &mut self,
-        bytes: &[u8],
-        source_name: Option<String>,
-    ) -> JsResult<()> {
+    pub fn set_object_glb(&mut self, bytes: &[u8], source_name: Option<String>) -> JsResult<()> {
         let name = source_name.unwrap_or_else(|| "object.glb".to_string());
         let object = ArticulatedObject::from_glb(bytes, &name).map_err(JsValue::from)?;
         let loaded =
@@ -377,7 +370,8 @@ impl GirafViewer {
     /// JSON layout); the body stands in it where the next clip starts.
     pub fn set_standing_pose_json(&mut self, bytes: &[u8]) -> JsResult<()> {
         // Read as generation reads it: 52 joints in the skeleton's order, finite, valid.
-        let pose = crate::generate::read_start_pose(bytes, "start_pose.json").map_err(JsValue::from)?;
+        let pose =
+            crate::generate::read_start_pose(bytes, "start_pose.json").map_err(JsValue::from)?;
         self.standing = Some(pose);
         self.place_body()
     }

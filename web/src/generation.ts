@@ -166,15 +166,13 @@ export class GenerationController {
     // The model files sit beside the page, whatever folder the worker's script is in.
     const job = await models.generate(JSON.stringify(r), backend, pageBase(), upload, (p) => {
       if (this.stopAsked) return;
-      const phase = String(p.phase);
-      const step = Number(p.step ?? p.iteration ?? 0);
-      const of = Number(p.of ?? 1);
       this.modelLoaded = backend;
-      status.generation = phase;
-      status.progressLog.push({ phase, step, t: performance.now(), gpuSubmits: Number(p.gpu_submits ?? 0), gpuMaps: Number(p.gpu_maps ?? 0) });
-      if (phase === 'text') this.setProgress(0, 'encoding the prompt…');
-      else if (phase === 'sampling') this.setProgress(step / of, `sampling: step ${step} of ${of}`);
-      else if (phase === 'dno') this.setProgress((step + 1) / of, `DNO: iteration ${step + 1} of ${of}, loss ${Number(p.total ?? 0).toFixed(5)}`);
+      status.generation = p.phase;
+      const step = p.phase === 'sampling' ? p.step : p.phase === 'dno' ? p.iteration : 0;
+      status.progressLog.push({ phase: p.phase, step, t: performance.now(), gpuSubmits: p.gpu_submits, gpuMaps: p.gpu_maps });
+      if (p.phase === 'text') this.setProgress(0, 'encoding the prompt…');
+      else if (p.phase === 'sampling') this.setProgress(p.step / p.of, `sampling: step ${p.step} of ${p.of}`);
+      else this.setProgress((p.iteration + 1) / p.of, `DNO: iteration ${p.iteration + 1} of ${p.of}, loss ${p.total.toFixed(5)}`);
     });
     this.runningId = job.id;
     if (this.stopAsked) models.stop(job.id);

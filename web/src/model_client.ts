@@ -8,13 +8,13 @@
 // with a message saying so, `onRestart` tells the page, and the next one runs in a fresh worker
 // (the same compiled module; the model files come from the cache).
 import type { LoadProgress, ModelBackend } from './model';
-import type { FromWorker, ToWorker } from './model_protocol';
+import type { FromWorker, ToWorker, WorkerProgress } from './model_protocol';
 import { kindedError } from './errors';
 
 interface Pending {
   resolve: (clip: Uint8Array) => void;
   reject: (e: Error) => void;
-  onProgress: (p: Record<string, unknown>) => void;
+  onProgress: (p: WorkerProgress) => void;
 }
 
 export class ModelClient {
@@ -117,7 +117,7 @@ export class ModelClient {
   /** Generates a clip for a request JSON; resolves to its transfer bytes, rejects with the
    * model's error ("stopped" after [`stop`]). `base`: the page's URL folder (absolute), where
    * the model files are. */
-  async generate(request: string, backend: ModelBackend, base: string, upload: { bytes: Uint8Array; file: string } | null, onProgress: (p: Record<string, unknown>) => void): Promise<{ id: number; clip: Promise<Uint8Array> }> {
+  async generate(request: string, backend: ModelBackend, base: string, upload: { bytes: Uint8Array; file: string } | null, onProgress: (p: WorkerProgress) => void): Promise<{ id: number; clip: Promise<Uint8Array> }> {
     await this.ready;
     const id = this.nextId++;
     const clip = new Promise<Uint8Array>((resolve, reject) => this.pending.set(id, { resolve, reject, onProgress }));

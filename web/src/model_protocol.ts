@@ -1,6 +1,10 @@
 // The messages between the page (model_client.ts) and the model worker (worker.ts).
 import type { LoadProgress, ModelBackend } from './model';
 import type { ErrorKind } from './errors';
+import type { Progress } from './generated/Progress';
+
+/** A generation's progress (src/progress.rs) and the worker's count of GPU calls so far. */
+export type WorkerProgress = Progress & { gpu_submits: number; gpu_maps: number };
 
 export type ToWorker =
   /** Instantiate the wasm (the page's compiled module, or fetch it when absent). */
@@ -27,7 +31,7 @@ export type FromWorker =
   | { type: 'trapped'; message: string }
   | { type: 'load-progress'; progress: LoadProgress }
   /** A progress report of generation `id` (src/web/model.rs: `GirafModel::generate`). */
-  | { type: 'progress'; id: number; progress: Record<string, unknown> }
+  | { type: 'progress'; id: number; progress: WorkerProgress }
   /** Generation `id` finished: its clip's transfer bytes. */
   | { type: 'done'; id: number; clip: Uint8Array }
   /** Generation `id` failed, or was stopped (kind 'stopped'). */

@@ -7,6 +7,7 @@ import type { GirafModel } from '../pkg/giraf.js';
 import { loadModel, loadWarmUpModel, type LoadProgress, type ModelBackend } from './model';
 import type { ToWorker, FromWorker } from './model_protocol';
 import { describe, errorKind, kindedError } from './errors';
+import type { Progress } from './generated/Progress';
 
 const scope = self as unknown as {
   onmessage: ((e: MessageEvent<ToWorker>) => void) | null;
@@ -75,7 +76,7 @@ async function handle(m: ToWorker): Promise<void> {
         if (stopped === id) throw kindedError('stopped', 'stopped');
         const mdl = await ensureModel(m.base, m.backend);
         if (m.upload) mdl.add_object_glb(m.upload.bytes, m.upload.file);
-        const clip = await mdl.generate(m.request, (p: Record<string, unknown>): boolean => {
+        const clip = await mdl.generate(m.request, (p: Progress): boolean => {
           if (stopped === id) return false;
           post({ type: 'progress', id, progress: { ...p, gpu_submits: gpuCalls.submits, gpu_maps: gpuCalls.maps } });
           return true;

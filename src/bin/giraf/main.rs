@@ -622,9 +622,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval { what: Some(EvalCommand::Intent { model, out }), .. } => {
             evaluate::intent(&model, out.as_deref())
         }
-        Command::Eval { what: Some(EvalCommand::TextGap { model, data, batches, out }), .. } => {
-            evaluate::text_gap(&model, &data, batches, out.as_deref())
-        }
+        Command::Eval {
+            what: Some(EvalCommand::TextGap { model, data, batches, out }), ..
+        } => evaluate::text_gap(&model, &data, batches, out.as_deref()),
         Command::Eval {
             what:
                 Some(EvalCommand::Dno {
