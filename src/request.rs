@@ -56,6 +56,7 @@ pub fn upload_object(
 
 /// Where the object stands: metres on the floor and degrees about +y.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 #[serde(deny_unknown_fields, default)]
 pub struct PlacementRequest {
     pub x: f32,
@@ -66,6 +67,7 @@ pub struct PlacementRequest {
 /// Everything that decides a generated motion. Absent fields take the defaults below, so a
 /// share link or a script names only what it changes; unknown fields are refused.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS), ts(optional_fields))]
 #[serde(deny_unknown_fields, default)]
 pub struct Request {
     pub prompt: String,
@@ -83,6 +85,8 @@ pub struct Request {
     /// An explicit start pose instead of the model's standing pose placed `distance` in front.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start_pose: Option<StartPose>,
+    // A JSON number (the page's seeds are far below 2^53).
+    #[cfg_attr(test, ts(type = "number"))]
     pub seed: u64,
     /// DDIM steps (default: the model's).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -93,7 +97,9 @@ pub struct Request {
     #[serde(skip_serializing_if = "Option::is_none", serialize_with = "non_finite_as_text")]
     pub guidance: Option<f32>,
     /// Refine with diffusion noise optimisation using these settings.
+    // Every DNO setting has a default: `{}` asks for DNO as the model ships it.
     #[serde(skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(test, ts(type = "Partial<DnoConfig>", optional))]
     pub dno: Option<DnoConfig>,
 }
 
@@ -392,6 +398,24 @@ fn percent_decode(s: &str) -> std::result::Result<String, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The page builds its requests with the TypeScript type derived from these (ts-rs, in
+    /// web/src/generated/Request.ts): one file with every type a request holds.
+    #[test]
+    fn the_page_request_type_is_the_rust_one() {
+        use ts_rs::TS;
+        let cfg = ts_rs::Config::new();
+        let decls = [
+            Request::decl(&cfg),
+            PlacementRequest::decl(&cfg),
+            StartPose::decl(&cfg),
+            DnoConfig::decl(&cfg),
+            crate::dno::DnoStage::decl(&cfg),
+            crate::dno::LossWeights::decl(&cfg),
+        ];
+        let file = decls.iter().map(|d| format!("export {d}")).collect::<Vec<_>>().join("\n\n");
+        crate::progress::tests::check_generated("Request", file);
+    }
 
     fn request() -> Request {
         Request {

@@ -30,6 +30,7 @@ pub const MAX_STAGE_NAME_CHARS: usize = 64;
 
 /// Weights of the three losses in one stage (0 switches a loss off).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 #[serde(deny_unknown_fields)]
 pub struct LossWeights {
     /// L_contact: squared distance (m²) from the object's predicted contact vertices to the hands.
@@ -42,6 +43,7 @@ pub struct LossWeights {
 
 /// One optimisation stage: its iterations and loss weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 #[serde(deny_unknown_fields)]
 pub struct DnoStage {
     pub name: String,
@@ -50,6 +52,7 @@ pub struct DnoStage {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 #[serde(deny_unknown_fields, default)]
 pub struct DnoConfig {
     /// DDIM steps of the differentiable solver used while optimising (the paper: 10). Memory

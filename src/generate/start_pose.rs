@@ -8,6 +8,7 @@ use crate::skeleton::Pose;
 
 /// A start pose in the start-pose JSON layout (world frame, the skeleton's joint order).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(test, derive(ts_rs::TS))]
 #[serde(deny_unknown_fields)]
 pub struct StartPose {
     pub root_translation: [f32; 3],

@@ -4,14 +4,12 @@
 import { el, warn, describe } from './page';
 import { errorKind } from './errors';
 
+import type { Request } from './generated/Request';
+
+export type { Request };
+
 /** A catalog name, or "upload:<file name>" for an object the person uploaded. */
 export type ObjectName = string;
-
-export interface Request {
-  prompt: string; object: ObjectName; placement: { x: number; z: number; yaw_deg: number }; scale: number;
-  state: number; distance: number; seed: number; steps: number; windows: number; guidance: number;
-  dno?: Record<string, never>;
-}
 
 export type Shared = Partial<Request>;
 
