@@ -96,6 +96,7 @@ fn resume_is_exact() {
             clip_history_gain: 1.0,
             intent: false,
             text_film: false,
+            path_intent: false,
         },
         diffusion: giraf::diffusion::DiffusionConfig {
             train_steps: 100,

@@ -10,6 +10,7 @@ use crate::eval::acceptance::PromptSet;
 use crate::eval::hard_set::{hard_prompts, Task};
 use crate::eval::success::Direction;
 use crate::model::intent::{IntentReading, INTENT_DIM};
+use crate::model::path_intent::{PathClass, PathReading, PATH_DIM};
 use crate::model::ModelBundle;
 use crate::skeleton::Hand;
 use crate::text::TextEncoder;
@@ -25,11 +26,19 @@ pub struct ReadPrompt {
     /// The hand the prompt names, if one.
     pub expected_hand: Option<HandUse>,
     pub reading: IntentReading,
+    /// The paths that count as right, and the path head's reading (models with one).
+    pub expected_paths: Vec<PathClass>,
+    pub path: Option<PathReading>,
 }
 
 impl ReadPrompt {
     pub fn action_right(&self) -> bool {
         self.expected_actions.contains(&self.reading.action)
+    }
+
+    /// `None` without a path head.
+    pub fn path_right(&self) -> Option<bool> {
+        self.path.as_ref().map(|p| self.expected_paths.contains(&p.path))
     }
 
     /// `None` when the prompt names no hand.
@@ -50,6 +59,19 @@ pub fn actions_of(task: Task) -> Vec<Action> {
     }
 }
 
+/// Paths a hard-set task accepts ("walk to the microwave and stand there" is a stop in front
+/// or standing by it).
+pub fn paths_of(task: Task) -> Vec<PathClass> {
+    match task {
+        Task::Open | Task::Close | Task::OpenThenClose => vec![PathClass::Task],
+        Task::StopInFront => vec![PathClass::Stop],
+        Task::WalkPast => vec![PathClass::Past],
+        Task::TurnAway => vec![PathClass::TurnAway],
+        Task::BackUp => vec![PathClass::BackUp],
+        Task::WalkAndStand => vec![PathClass::Stop, PathClass::Stand],
+    }
+}
+
 fn hand_use(h: Hand) -> HandUse {
     match h {
         Hand::Left => HandUse::Left,
@@ -59,21 +81,36 @@ fn hand_use(h: Hand) -> HandUse {
 
 /// Reads every prompt of the three sets with `bundle`'s head.
 pub fn read_all(bundle: &ModelBundle, encoder: &TextEncoder) -> Result<Vec<ReadPrompt>> {
-    let mut asked: Vec<(&'static str, String, Vec<Action>, Option<HandUse>)> = Vec::new();
+    type Asked = (&'static str, String, Vec<Action>, Option<HandUse>, Vec<PathClass>);
+    let mut asked: Vec<Asked> = Vec::new();
     for set in [PromptSet::Acceptance, PromptSet::Paraphrase] {
         for (_, prompt, direction, _) in set.prompts() {
             let action = match direction {
                 Direction::Open => Action::Open,
                 Direction::Close => Action::Close,
             };
-            asked.push((set.name(), prompt, vec![action], None));
+            asked.push((set.name(), prompt, vec![action], None, vec![PathClass::Task]));
         }
     }
     for p in hard_prompts() {
-        asked.push(("hard", p.prompt.to_string(), actions_of(p.task), p.hand.map(hand_use)));
+        asked.push((
+            "hard",
+            p.prompt.to_string(),
+            actions_of(p.task),
+            p.hand.map(hand_use),
+            paths_of(p.task),
+        ));
     }
     let texts: Vec<&str> = asked.iter().map(|a| a.1.as_str()).collect();
     let embeddings = encoder.embed(&texts)?;
+    let paths = match bundle.denoiser.path_probabilities(embeddings.clone()) {
+        Some(p) => Some(
+            p.into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| Error::invalid(format!("path probabilities: {e:?}")))?,
+        ),
+        None => None,
+    };
     let probabilities = bundle
         .denoiser
         .intent_probabilities(embeddings)
@@ -86,12 +123,19 @@ pub fn read_all(bundle: &ModelBundle, encoder: &TextEncoder) -> Result<Vec<ReadP
     Ok(asked
         .into_iter()
         .zip(probabilities.chunks_exact(INTENT_DIM))
-        .map(|((set, prompt, expected_actions, expected_hand), p)| ReadPrompt {
-            set,
-            prompt,
-            expected_actions,
-            expected_hand,
-            reading: IntentReading::from_probabilities(p),
+        .enumerate()
+        .map(|(i, ((set, prompt, expected_actions, expected_hand, expected_paths), p))| {
+            ReadPrompt {
+                set,
+                prompt,
+                expected_actions,
+                expected_hand,
+                reading: IntentReading::from_probabilities(p),
+                expected_paths,
+                path: paths
+                    .as_ref()
+                    .map(|v| PathReading::from_probabilities(&v[i * PATH_DIM..(i + 1) * PATH_DIM])),
+            }
         })
         .collect())
 }
@@ -99,14 +143,17 @@ pub fn read_all(bundle: &ModelBundle, encoder: &TextEncoder) -> Result<Vec<ReadP
 /// Per set: prompts, actions read right, prompts naming a hand, hands read right.
 pub fn summary(read: &[ReadPrompt]) -> String {
     let mut out = String::from(
-        "| set | prompts | action right | hand named | hand right |\n|---|---|---|---|---|\n",
+        "| set | prompts | action right | hand named | hand right | path right |\n|---|---|---|---|---|---|\n",
     );
     for set in ["acceptance", "paraphrase", "hard"] {
         let rows: Vec<&ReadPrompt> = read.iter().filter(|r| r.set == set).collect();
         let actions = rows.iter().filter(|r| r.action_right()).count();
         let named = rows.iter().filter(|r| r.expected_hand.is_some()).count();
         let hands = rows.iter().filter(|r| r.hand_right() == Some(true)).count();
-        out += &format!("| {set} | {} | {actions} | {named} | {hands} |\n", rows.len());
+        let paths = rows.iter().filter(|r| r.path_right() == Some(true)).count();
+        let path =
+            if rows.iter().any(|r| r.path.is_some()) { paths.to_string() } else { "—".into() };
+        out += &format!("| {set} | {} | {actions} | {named} | {hands} | {path} |\n", rows.len());
     }
     out
 }
@@ -127,6 +174,8 @@ mod tests {
             expected_actions: expected,
             expected_hand: hand,
             reading: IntentReading::from_probabilities(p),
+            expected_paths: vec![PathClass::Task],
+            path: None,
         }
     }
 
@@ -147,8 +196,19 @@ mod tests {
         assert!(rows[0].action_right() && rows[0].hand_right() == Some(true));
         assert_eq!(rows[1].hand_right(), Some(false));
         assert_eq!(rows[2].hand_right(), None);
+        let mut rows = rows;
         let table = summary(&rows);
-        assert!(table.contains("| hard | 3 | 2 | 2 | 1 |"), "{table}");
-        assert!(table.contains("| acceptance | 1 | 1 | 0 | 0 |"), "{table}");
+        assert!(table.contains("| hard | 3 | 2 | 2 | 1 | — |"), "{table}");
+        assert!(table.contains("| acceptance | 1 | 1 | 0 | 0 | — |"), "{table}");
+        // A path head's reading counts where the model has one.
+        for p in hard_prompts() {
+            assert!(!paths_of(p.task).is_empty(), "{:?}", p.task);
+        }
+        let past = [0.0, 0.0, 0.1, 0.9, 0.0, 0.0, 0.0, 0.0];
+        rows[0].path = Some(PathReading::from_probabilities(&past));
+        rows[1].expected_paths = vec![PathClass::Past];
+        rows[1].path = Some(PathReading::from_probabilities(&past));
+        assert_eq!((rows[0].path_right(), rows[1].path_right()), (Some(false), Some(true)));
+        assert!(summary(&rows).contains("| hard | 3 | 2 | 2 | 1 | 1 |"), "{}", summary(&rows));
     }
 }

@@ -144,6 +144,7 @@ pub fn weights_config() -> DenoiserConfig {
         clip_history_gain: 1.0,
         intent: false,
         text_film: false,
+        path_intent: false,
     }
 }
 

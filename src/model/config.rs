@@ -90,6 +90,11 @@ pub struct DenoiserConfig {
     /// stage 15). Starts as the identity. Left out of the saved config when off.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub text_film: bool,
+    /// A path head beside the intent head: which way a sentence without a task sends the person
+    /// (walk past, stop in front, turn away, …; `model::path_intent`), added to the text token
+    /// through a projection that starts at zero. Left out of the saved config when off.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub path_intent: bool,
 }
 
 pub(crate) fn unit_gain() -> f32 {
@@ -170,6 +175,7 @@ impl DenoiserConfig {
             clip_history_gain: 1.0,
             intent: false,
             text_film: false,
+            path_intent: false,
         }
     }
 
@@ -206,6 +212,9 @@ impl DenoiserConfig {
         let bad = |m: String| Err(Error::invalid(format!("denoiser config: {m}")));
         if self.d_model == 0 || self.n_layers == 0 || self.n_heads == 0 || self.d_ff == 0 {
             return bad("d_model, n_layers, n_heads and d_ff must be positive".into());
+        }
+        if self.path_intent && !self.intent {
+            return bad("path_intent reads beside the intent head: switch intent on too".into());
         }
         if !self.d_model.is_multiple_of(self.n_heads) {
             return bad(format!(

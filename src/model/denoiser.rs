@@ -11,6 +11,7 @@ use super::dropout::DropoutSeed;
 use super::encoder_layer::{EncoderLayer, EncoderLayerConfig};
 use super::film::{Film, ObjectFrameEmbedding};
 use super::intent::{IntentHead, INTENT_DIM};
+use super::path_intent::{PathHead, PATH_DIM};
 
 /// Everything the denoiser sees for a batch of B windows of T frames with W channels.
 #[derive(Clone, Debug)]
@@ -65,6 +66,10 @@ pub struct Denoiser {
     pub intent: Option<IntentHead>,
     /// The intent probabilities' projection, added to the text token (`intent` on).
     pub intent_in: Option<Linear>,
+    /// Where a sentence without a task sends the person (`path_intent` on).
+    pub path: Option<PathHead>,
+    /// The path probabilities' projection, added to the text token (`path_intent` on).
+    pub path_in: Option<Linear>,
     pub films: Vec<Film>,
     /// Per layer, FiLM from the text token (`text_film` on; empty otherwise).
     pub text_films: Vec<Film>,
@@ -122,6 +127,8 @@ impl DenoiserConfig {
             history_gain: self.clip_history_gain,
             intent: self.intent.then(|| IntentHead::new(self.text_dim, device)),
             intent_in: self.intent.then(|| intent_projection(d, device)),
+            path: self.path_intent.then(|| PathHead::new(self.text_dim, device)),
+            path_in: self.path_intent.then(|| zero_projection(PATH_DIM, d, device)),
             // No FiLM without per-frame object channels (the baselines).
             films: if ow > 0 {
                 (0..self.n_layers).map(|_| Film::new(d, device)).collect()
@@ -154,7 +161,11 @@ fn history_projection(d: usize, device: &Device) -> Linear {
 
 /// The intent projection, zero so that switching the intent on changes nothing until trained.
 fn intent_projection(d: usize, device: &Device) -> Linear {
-    LinearConfig::new(INTENT_DIM, d).with_initializer(burn::nn::Initializer::Zeros).init(device)
+    zero_projection(INTENT_DIM, d, device)
+}
+
+fn zero_projection(from: usize, d: usize, device: &Device) -> Linear {
+    LinearConfig::new(from, d).with_initializer(burn::nn::Initializer::Zeros).init(device)
 }
 
 /// Sinusoidal embedding of integer diffusion steps (computed on the host: steps are known
@@ -266,6 +277,20 @@ impl Denoiser {
         self
     }
 
+    /// This network with the path head switched on (`path_intent`): unfitted, with a zero
+    /// projection, so its outputs are the parent's until fitted and trained.
+    pub fn with_path_intent(mut self, text_dim: usize) -> Self {
+        let device = self.head.weight.val().device();
+        self.path = Some(PathHead::new(text_dim, &device));
+        self.path_in = Some(zero_projection(PATH_DIM, self.d_model, &device));
+        self
+    }
+
+    /// The path head's class probabilities `[B, PATH_DIM]` (`PathReading` reads a row).
+    pub fn path_probabilities(&self, text: Tensor<2>) -> Option<Tensor<2>> {
+        self.path.as_ref().map(|h| h.probabilities(text))
+    }
+
     /// The intent head's class probabilities for sentence embeddings `[B, text_dim]`:
     /// `[B, INTENT_DIM]` (`model::intent::IntentReading` reads a row), or `None` without it.
     pub fn intent_probabilities(&self, text: Tensor<2>) -> Option<Tensor<2>> {
@@ -353,10 +378,17 @@ impl Denoiser {
             ),
             _ => None,
         };
-        let text = match read {
-            Some(r) => self.text_in.forward(input.text) + r,
-            None => self.text_in.forward(input.text),
+        let read_path = match (&self.path, &self.path_in) {
+            (Some(head), Some(proj)) => Some(
+                proj.forward(head.probabilities(input.text.clone()))
+                    .mul_scalar(super::intent::INTENT_GAIN),
+            ),
+            _ => None,
         };
+        let mut text = self.text_in.forward(input.text);
+        for r in [read, read_path].into_iter().flatten() {
+            text = text + r;
+        }
         let text = text * keep.clone() + null_text * (keep.neg() + 1.0);
         let has = input.has_object.expand([b, d]);
         let no_object = self.no_object.val().reshape([1, d]).expand([b, d]);
@@ -436,6 +468,7 @@ pub(crate) mod tests {
             clip_history_gain: 1.0,
             intent: false,
             text_film: false,
+            path_intent: false,
         }
     }
 
@@ -738,5 +771,44 @@ pub(crate) mod tests {
         child.intent_in = Some(intent_projection(c.d_model, &device));
         let silent = child.forward(input).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(dropped, silent);
+    }
+
+    /// The path head likewise: silent when switched on, read once its classifier and projection
+    /// are non-zero, dropped with the text; and its config needs the intent head.
+    #[test]
+    fn the_path_head_starts_silent_and_then_follows_the_text() {
+        let device = Device::flex();
+        let c = DenoiserConfig { intent: true, ..tiny_config() };
+        let parent = c.init(&device);
+        let mut input = random_input(&c, 2, 12, &device);
+        let out = |m: &Denoiser, i: &DenoiserInput| {
+            m.forward(i.clone()).into_data().try_to_vec::<f32>().unwrap()
+        };
+        let before = out(&parent, &input);
+        let mut child = parent.with_path_intent(c.text_dim);
+        assert_eq!(before, out(&child, &input));
+        let head = child.path.as_mut().unwrap();
+        head.classes.weight = Param::from_tensor(Tensor::random(
+            head.classes.weight.val().dims(),
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        ));
+        let proj = child.path_in.as_mut().unwrap();
+        proj.weight = Param::from_tensor(Tensor::ones(proj.weight.val().dims(), &device));
+        assert_ne!(before, out(&child, &input));
+        input.text_keep = Tensor::zeros([2, 1], &device);
+        let dropped = out(&child, &input);
+        child.path_in = Some(zero_projection(PATH_DIM, c.d_model, &device));
+        assert_eq!(dropped, out(&child, &input));
+        let p = child.path_probabilities(input.text.clone()).unwrap();
+        assert_eq!(p.dims(), [2, PATH_DIM]);
+        // A config with a path head but no intent head is refused; a grown one initialises alike.
+        let lone = DenoiserConfig { intent: false, path_intent: true, ..tiny_config() };
+        assert!(lone.validate().unwrap_err().to_string().contains("path_intent"));
+        let grown = DenoiserConfig { path_intent: true, ..c };
+        assert!(grown.init(&device).path.is_some());
+        let json = serde_json::to_value(&grown).unwrap();
+        assert_eq!(json["path_intent"], true);
+        assert!(serde_json::to_value(&tiny_config()).unwrap().get("path_intent").is_none());
     }
 }

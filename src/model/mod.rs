@@ -16,6 +16,7 @@ pub mod layout;
 pub mod motion_features;
 pub mod object_condition;
 pub mod output_smoothing;
+pub mod path_intent;
 
 pub use bundle::{ModelBundle, ModelConfig};
 pub use config::{DenoiserConfig, OBJECT_GEOMETRY_DIM};

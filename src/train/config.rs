@@ -51,6 +51,9 @@ pub struct ModelShape {
     /// FiLM every frame from the text token too (`DenoiserConfig::text_film`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub text_film: bool,
+    /// Give the text token the path head's reading too (`DenoiserConfig::path_intent`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub path_intent: bool,
 }
 
 impl Default for ModelShape {
@@ -75,6 +78,7 @@ impl Default for ModelShape {
             clip_history_gain: 1.0,
             intent: false,
             text_film: false,
+            path_intent: false,
         }
     }
 }
@@ -116,6 +120,7 @@ impl ModelShape {
             clip_history_gain: self.clip_history_gain,
             intent: self.intent,
             text_film: self.text_film,
+            path_intent: self.path_intent,
         };
         c.validate()?;
         Ok(c)

@@ -20,6 +20,7 @@ use crate::model::denoiser::DenoiserInput;
 use crate::model::layout::MotionLayout;
 use crate::model::motion_features::{object_geometry, MotionFeaturizer, MotionStats};
 use crate::model::object_condition::object_shape_condition;
+use crate::model::path_intent::PathClass;
 use crate::rng::SplitMix64;
 
 /// One featurised sequence at the model's frame rate.
@@ -33,6 +34,9 @@ pub struct SequenceFeatures {
     pub action: Action,
     /// Which hands the sequence uses (the intent head's labels, `train::intent_fit`).
     pub hands: HandUse,
+    /// Where the sequence's path goes (the path head's label; `None` for a scene kind the head
+    /// does not know).
+    pub path: Option<PathClass>,
     pub object_distances: Vec<f32>,
     pub geometry: [f32; OBJECT_GEOMETRY_DIM],
     pub has_object: bool,
@@ -156,6 +160,11 @@ pub fn load_split(
                 text,
                 action: entry.action,
                 hands: entry.hands,
+                path: PathClass::of_clip(
+                    entry.action,
+                    object.is_some(),
+                    seq.segments.first().map(|g| g.label.as_str()),
+                ),
                 object_distances,
                 geometry,
                 has_object: object.is_some(),
@@ -667,6 +676,7 @@ mod tests {
             text: 0,
             action,
             hands: HandUse::Right,
+            path: None,
             object_distances: Vec::new(),
             geometry: [0.0; OBJECT_GEOMETRY_DIM],
             has_object: true,
@@ -726,6 +736,7 @@ mod tests {
             text: 0,
             action,
             hands: HandUse::Right,
+            path: None,
             object_distances: Vec::new(),
             geometry: [0.0; OBJECT_GEOMETRY_DIM],
             has_object,

@@ -15,6 +15,9 @@ use crate::error::{Error, Result};
 use crate::model::intent::{
     action_index, argmax, hand_index, IntentHead, INTENT_ACTIONS, INTENT_HANDS,
 };
+#[cfg(test)]
+use crate::model::path_intent::PATH_CLASSES;
+use crate::model::path_intent::{PathClass, PathHead, PATH_DIM};
 
 /// Adam steps of the fit.
 pub const FIT_STEPS: usize = 400;
@@ -145,9 +148,131 @@ pub fn fit(sentences: &[LabelledSentence], device: &Device) -> Result<IntentHead
     Ok(head)
 }
 
+/// One distinct sentence's embedding and its share of sequences per path class (order of
+/// `PATH_CLASSES`).
+pub struct PathSentence {
+    pub embedding: Vec<f32>,
+    pub paths: [f32; PATH_DIM],
+}
+
+/// Groups `(text index, path)` of sequences into one labelled sentence per text index; clips
+/// with no known path and texts no clip uses are left out.
+pub fn label_paths(
+    sequences: impl IntoIterator<Item = (usize, Option<PathClass>)>,
+    embeddings: &[Vec<f32>],
+) -> Vec<PathSentence> {
+    let mut counts = vec![[0f32; PATH_DIM]; embeddings.len()];
+    for (text, path) in sequences {
+        if let Some(p) = path {
+            counts[text][p.index()] += 1.0;
+        }
+    }
+    counts
+        .into_iter()
+        .zip(embeddings)
+        .filter(|(c, _)| c.iter().sum::<f32>() > 0.0)
+        .map(|(mut c, e)| {
+            let n = c.iter().sum::<f32>();
+            c.iter_mut().for_each(|v| *v /= n);
+            PathSentence { embedding: e.clone(), paths: c }
+        })
+        .collect()
+}
+
+/// Fits a path head as [`fit`] fits the intent head: soft cross-entropy, every class weighted
+/// alike (task sentences outnumber any one walking kind several times), L2 [`FIT_L2`].
+pub fn fit_path(sentences: &[PathSentence], device: &Device) -> Result<PathHead> {
+    if sentences.is_empty() {
+        return Err(Error::invalid("path fit: no labelled sentences"));
+    }
+    let ad = device.clone().autodiff();
+    let dim = sentences[0].embedding.len();
+    if sentences.iter().any(|s| s.embedding.len() != dim) {
+        return Err(Error::invalid("path fit: sentence embeddings differ in width"));
+    }
+    let n = sentences.len();
+    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
+    let x = Tensor::<2>::from_data(TensorData::new(flat, [n, dim]), &ad);
+    let class_of = |s: &PathSentence| argmax(&s.paths).0;
+    let mut per_class = [0usize; PATH_DIM];
+    sentences.iter().for_each(|s| per_class[class_of(s)] += 1);
+    let classes = per_class.iter().filter(|&&c| c > 0).count() as f32;
+    let weights: Vec<f32> =
+        sentences.iter().map(|s| 1.0 / (classes * per_class[class_of(s)] as f32)).collect();
+    let w = Tensor::<2>::from_data(TensorData::new(weights, [n, 1]), &ad);
+    let targets: Vec<f32> = sentences.iter().flat_map(|s| s.paths).collect();
+    let t = Tensor::<2>::from_data(TensorData::new(targets, [n, PATH_DIM]), &ad);
+    let mut head = PathHead::new(dim, &ad);
+    let mut optim = AdamConfig::new().init();
+    for _ in 0..FIT_STEPS {
+        let ce = (log_softmax(head.logits(x.clone()), 1) * t.clone())
+            .sum_dim(1)
+            .mul(w.clone())
+            .sum()
+            .neg();
+        let loss = ce + head.classes.weight.val().powi_scalar(2).sum() * FIT_L2;
+        let grads = GradientsParams::from_grads(loss.backward(), &head);
+        head = optim.step(FIT_LEARNING_RATE, head, grads);
+    }
+    Ok(head)
+}
+
+/// The share of `sentences` whose most probable path is their most frequent one.
+pub fn path_accuracy(head: &PathHead, sentences: &[PathSentence]) -> Result<f32> {
+    if sentences.is_empty() {
+        return Ok(f32::NAN);
+    }
+    let device = head.classes.weight.val().device();
+    let dim = sentences[0].embedding.len();
+    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
+    let p = head
+        .probabilities(Tensor::from_data(TensorData::new(flat, [sentences.len(), dim]), &device))
+        .into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::invalid(format!("path probabilities: {e:?}")))?;
+    let right = sentences
+        .iter()
+        .zip(p.chunks_exact(PATH_DIM))
+        .filter(|(s, row)| argmax(row).0 == argmax(&s.paths).0)
+        .count();
+    Ok(right as f32 / sentences.len() as f32)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Path classes as directions in a 12-wide space: the fit reads held-out points, and the
+    /// unfitted head does not.
+    #[test]
+    fn the_path_fit_reads_held_out_points() {
+        let toy = |n_per: usize, seed: u64| {
+            let mut rng = crate::rng::SplitMix64::new(seed);
+            let mut out = Vec::new();
+            for c in PATH_CLASSES {
+                for _ in 0..n_per {
+                    let mut e = vec![0f32; 12];
+                    e[c.index()] = 1.0;
+                    e.iter_mut().for_each(|v| *v += 0.1 * rng.normal());
+                    let mut paths = [0.0; PATH_DIM];
+                    paths[c.index()] = 1.0;
+                    out.push(PathSentence { embedding: e, paths });
+                }
+            }
+            out
+        };
+        let device = Device::flex();
+        let head = fit_path(&toy(10, 3), &device).unwrap();
+        let acc = path_accuracy(&head, &toy(5, 4)).unwrap();
+        assert!(acc > 0.97, "{acc}");
+        assert!(path_accuracy(&PathHead::new(12, &device), &toy(5, 4)).unwrap() < 0.5);
+        let labelled = label_paths(
+            [(0, Some(PathClass::Past)), (0, Some(PathClass::Stop)), (1, None), (0, None)],
+            &[vec![1.0], vec![2.0]],
+        );
+        assert_eq!(labelled.len(), 1, "text 1 has no known path");
+        assert_eq!(labelled[0].paths[PathClass::Past.index()], 0.5);
+    }
 
     /// Sentences as points: each class owns a direction, with a little spread.
     fn toy(n_per: usize, seed: u64) -> Vec<LabelledSentence> {

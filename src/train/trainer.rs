@@ -196,6 +196,8 @@ struct StartedFrom {
     ema: Option<Denoiser>,
     /// The intent head was switched on: it is unfitted and must be fitted before the first step.
     adds_intent: bool,
+    /// The path head was switched on: unfitted, as the intent head.
+    adds_path_intent: bool,
     /// The parent's record for the bundle's config (its folder, weights hash and training).
     record: serde_json::Value,
 }
@@ -227,6 +229,7 @@ fn start_from_bundle(
     let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
     let adds_intent = !parent.intent && denoiser_config.intent;
     let adds_text_film = !parent.text_film && denoiser_config.text_film;
+    let adds_path_intent = !parent.path_intent && denoiser_config.path_intent;
     // The history's gain is no weight either: a parent's projection is rescaled to the run's.
     let regains_history = parent.clip_history
         && denoiser_config.clip_history
@@ -241,10 +244,11 @@ fn start_from_bundle(
         },
         intent: parent.intent || adds_intent,
         text_film: parent.text_film || adds_text_film,
+        path_intent: parent.path_intent || adds_path_intent,
         ..parent.clone()
     };
     if !same(&grown) {
-        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history, the intent head or the text FiLM switched on)", dir.join(CONFIG_FILE).display())));
+        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history, the intent head, the text FiLM or the path head switched on)", dir.join(CONFIG_FILE).display())));
     }
     let weights = read_file(dir.join(WEIGHTS_FILE))?;
     use sha2::Digest;
@@ -267,6 +271,9 @@ fn start_from_bundle(
         if adds_text_film {
             d = d.with_text_film();
         }
+        if adds_path_intent {
+            d = d.with_path_intent(text_dim);
+        }
         d
     };
     let mut model = parent.init(device);
@@ -278,6 +285,7 @@ fn start_from_bundle(
         (adds_clip_history, "the clip history (its projection starts at zero weight)"),
         (adds_intent, "the intent head (its projection starts at zero weight)"),
         (adds_text_film, "FiLM from the text (each starts as the identity)"),
+        (adds_path_intent, "the path head (its projection starts at zero weight)"),
     ] {
         if added {
             log(&format!("switching on {what}"));
@@ -290,7 +298,7 @@ fn start_from_bundle(
     });
     log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
     let record = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
-    Ok(StartedFrom { model, ema, adds_intent, record })
+    Ok(StartedFrom { model, ema, adds_intent, adds_path_intent, record })
 }
 
 /// Fits a new intent head to the training split's sentences (`train::intent_fit`), puts it into
@@ -332,6 +340,43 @@ fn fit_intent_head(
     }
     model.intent = Some(head);
     Ok(serde_json::json!({ "train": a_train, "val": a_val }))
+}
+
+/// Fits a new path head (`train::intent_fit::fit_path`) as [`fit_intent_head`] fits the intent
+/// head, and returns the fit's record.
+fn fit_path_head(
+    (train_ds, train_text): (&WindowDataset, &[Vec<f32>]),
+    (val_ds, val_text): (&WindowDataset, &[Vec<f32>]),
+    base_device: &Device,
+    model: &mut Denoiser,
+    ema: Option<&mut Denoiser>,
+    log: &mut dyn FnMut(&str),
+) -> Result<serde_json::Value> {
+    use super::intent_fit::{fit_path, label_paths, path_accuracy};
+    let t = Instant::now();
+    let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
+        label_paths(ds.sequences.iter().map(|q| (q.text, q.path)), emb)
+    };
+    let (train_sentences, val_sentences) = (label(train_ds, train_text), label(val_ds, val_text));
+    let head = fit_path(&train_sentences, base_device)?;
+    let (a_train, a_val) =
+        (path_accuracy(&head, &train_sentences)?, path_accuracy(&head, &val_sentences)?);
+    log(&format!(
+        "fitted the path head on {} sentences in {:.1} s: accuracy {a_train:.3} (train), {a_val:.3} on {} val sentences",
+        train_sentences.len(),
+        t.elapsed().as_secs_f64(),
+        val_sentences.len()
+    ));
+    if let Some(e) = ema {
+        e.path = Some(head.valid());
+    }
+    model.path = Some(head);
+    Ok(serde_json::json!({
+        "train_sentences": train_sentences.len(),
+        "train_accuracy": a_train,
+        "val_sentences": val_sentences.len(),
+        "val_accuracy": a_val,
+    }))
 }
 
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
@@ -460,6 +505,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     // A new intent head (a fresh network's, or one switched on by init_from) is fitted to the
     // corpus's sentences before the first step; a resumed run's or a parent's is kept.
     let mut fit_intent = denoiser_config.intent && !resuming;
+    let mut fit_path = denoiser_config.path_intent && !resuming;
     let mut optim = AdamConfig::new().init();
     let mut ema: Option<Denoiser> = None;
     let mut history = TrainHistory {
@@ -504,10 +550,10 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         // bundle (the run directory's config.json holds it since the first checkpoint).
         // So is the intent head's fit, made before the first step.
         let path = out.join(CONFIG_FILE);
-        if config.init_from.is_some() || denoiser_config.intent {
+        if config.init_from.is_some() || denoiser_config.intent || denoiser_config.path_intent {
             let saved: serde_json::Value = serde_json::from_slice(&read_file(&path)?)
                 .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
-            for key in ["init_from", "intent_fit"] {
+            for key in ["init_from", "intent_fit", "path_fit"] {
                 if let Some(v) = saved["training"].get(key) {
                     model_config.training[key] = v.clone();
                 }
@@ -519,6 +565,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         model = started.model;
         ema = started.ema;
         fit_intent = started.adds_intent;
+        fit_path = started.adds_path_intent;
         model_config.training["init_from"] = started.record;
     }
     if fit_intent {
@@ -531,6 +578,17 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             log,
         )?;
         model_config.training["intent_fit"] = fit;
+    }
+    if fit_path {
+        let fit = fit_path_head(
+            (&train_ds, &train_text),
+            (&val_ds, &val_text),
+            &base_device,
+            &mut model,
+            ema.as_mut(),
+            log,
+        )?;
+        model_config.training["path_fit"] = fit;
     }
     log(&format!(
         "model: {} parameters ({} layers, d_model {}), window {} frames at {} fps, batch {}",
@@ -702,6 +760,7 @@ pub(crate) mod tests {
                 clip_history_gain: 1.0,
                 intent: false,
                 text_film: false,
+                path_intent: false,
             },
             diffusion: crate::diffusion::DiffusionConfig {
                 train_steps: 100,

@@ -373,10 +373,13 @@ pub fn intent(model: &Path, out: Option<&Path>) -> Result<()> {
     for r in &read {
         let mark = |ok: bool| if ok { "ok " } else { "BAD" };
         println!(
-            "{} {:<10} {:<44} {}{}",
-            mark(r.action_right() && r.hand_right() != Some(false)),
+            "{} {:<10} {:<44} {:<16} {}{}",
+            mark(
+                r.action_right() && r.hand_right() != Some(false) && r.path_right() != Some(false)
+            ),
             r.set,
             r.reading.summary(),
+            r.path.as_ref().map(|p| p.summary()).unwrap_or_default(),
             r.prompt,
             r.expected_hand.map(|h| format!("  [hand: {}]", h.name())).unwrap_or_default()
         );
