@@ -127,7 +127,7 @@ impl<'a> Generator<'a> {
                 Ok(Sampled { rows, dno: None })
             }
             Some(config) => {
-                let refined = crate::dno::refine(
+                let run = crate::dno::DnoRun::new(
                     self.bundle,
                     self.body,
                     &g.scene,
@@ -135,8 +135,8 @@ impl<'a> Generator<'a> {
                     &g.options,
                     config.clone(),
                     self.device,
-                    on_dno,
                 )?;
+                let refined = crate::dno::refine(run, on_dno)?;
                 Ok(Sampled { rows: refined.rows.clone(), dno: Some(refined) })
             }
         }

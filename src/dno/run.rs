@@ -202,25 +202,14 @@ pub struct Refined {
     pub seconds_per_iteration: f64,
 }
 
-/// Native convenience: runs every iteration (synchronous reads), then regenerates.
+/// Native convenience: runs every iteration of `run` (synchronous reads), then regenerates.
 #[cfg(not(target_arch = "wasm32"))]
-#[allow(clippy::too_many_arguments)]
-pub fn refine(
-    bundle: &ModelBundle,
-    body: &Body,
-    scene: &Scene,
-    prepared: &Prepared,
-    options: &SampleOptions,
-    config: DnoConfig,
-    device: &Device,
-    mut on_iteration: impl FnMut(&IterationReport),
-) -> Result<Refined> {
+pub fn refine(mut run: DnoRun, mut on_iteration: impl FnMut(&IterationReport)) -> Result<Refined> {
     let read = |t: Tensor<1>| {
         t.into_data()
             .try_to_vec::<f32>()
             .map_err(|e| Error::invalid(format!("DNO: reading losses: {e:?}")))
     };
-    let mut run = DnoRun::new(bundle, body, scene, prepared, options, config, device)?;
     let before = read(run.evaluate(run.regenerate()?))?;
     let mut iterations = Vec::new();
     let t0 = std::time::Instant::now();

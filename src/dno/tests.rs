@@ -354,7 +354,9 @@ fn stages_run_in_order_and_the_clip_is_regenerated() {
         .try_to_vec::<f32>()
         .unwrap();
     assert_ne!(got, plain);
-    let refined = refine(&b, &body, &scene, &prepared, &o, config, &device, |_| {}).unwrap();
+    let refined =
+        refine(DnoRun::new(&b, &body, &scene, &prepared, &o, config, &device).unwrap(), |_| {})
+            .unwrap();
     assert_eq!(refined.rows, got, "refine is the loop plus regeneration");
     assert_eq!(refined.iterations, reports);
     // The noise moved but stayed on its shell (keep_noise_norm).
@@ -411,16 +413,14 @@ fn each_loss_falls_with_the_shipped_model() {
     // the weights (a sample already touching starts near 0, and its first step overshoots).
     let plain_contact = |seed: u64| {
         let probe = DnoConfig { stages: vec![only("contact", 1, 1.0, 0.0, 0.0)], ..config.clone() };
-        refine(&b, &body, &scene, &prepared, &options(&b, seed), probe, &device, |_| {})
-            .unwrap()
-            .iterations[0]
-            .contact
+        let run = DnoRun::new(&b, &body, &scene, &prepared, &options(&b, seed), probe, &device);
+        refine(run.unwrap(), |_| {}).unwrap().iterations[0].contact
     };
     let seed = (0..8u64)
         .find(|&s| plain_contact(s) >= 0.01)
         .expect("one of seeds 0-7 leaves the hand off the part");
-    let r =
-        refine(&b, &body, &scene, &prepared, &options(&b, seed), config, &device, |_| {}).unwrap();
+    let run = DnoRun::new(&b, &body, &scene, &prepared, &options(&b, seed), config, &device);
+    let r = refine(run.unwrap(), |_| {}).unwrap();
     let pick = |r: &IterationReport, k: usize| [r.contact, r.collision, r.smooth][k];
     for (k, name) in ["contact", "collision", "smooth"].iter().enumerate() {
         let (first, last) = (pick(&r.iterations[k * n], k), pick(&r.iterations[k * n + n - 1], k));

@@ -208,24 +208,92 @@ fn hard(args: &SuccessArgs, category: Option<giraf::eval::hard_set::Category>) -
     Ok(())
 }
 
+/// `giraf eval heights`'s flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct HeightsArgs {
+    /// `NAME=MODEL_DIR` (or `ours` for assets/model), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "ours")]
+    pub methods: Vec<String>,
+    /// Handle heights, metres.
+    #[arg(long, value_delimiter = ',', default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2")]
+    pub heights: Vec<f32>,
+    #[arg(long, default_value_t = 4)]
+    pub samples: usize,
+    #[arg(long)]
+    pub steps: Option<usize>,
+    #[arg(long, default_value_t = 2)]
+    pub windows: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 1.5)]
+    pub distance: f32,
+    #[arg(long, default_value = "a person opens the drawer with the right hand")]
+    pub prompt: String,
+    #[arg(long, default_value = "assets/body.glb")]
+    pub body: PathBuf,
+    #[arg(long, default_value = "docs/results/heights.json")]
+    pub out: PathBuf,
+    #[arg(long, default_value = "docs/results-heights.md")]
+    pub results_md: PathBuf,
+    /// Methods run at once, each on its own thread.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Add these methods to the existing OUT (swept with the same settings, which is
+    /// checked) instead of starting a new one; a method already there is replaced.
+    #[arg(long)]
+    pub append: bool,
+}
+
+/// `giraf eval dno`'s flags.
+#[derive(clap::Args, Clone, Debug)]
+pub struct DnoArgs {
+    #[arg(long, default_value = "assets/model")]
+    pub model: PathBuf,
+    #[arg(long, default_value = "assets/body.glb")]
+    pub body: PathBuf,
+    /// Where the refined samples (.glb + .json) and dno.json go.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 2)]
+    pub windows: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 1.5)]
+    pub distance: f32,
+    /// DNO settings (JSON); default: the built-in ones.
+    #[arg(long)]
+    pub dno_config: Option<PathBuf>,
+    /// Iterations of every stage (overrides the config's).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Only these prompt indices, e.g. "0,5,10,15" (a quick look).
+    #[arg(long, value_delimiter = ',')]
+    pub pick: Vec<usize>,
+    /// Penetration is measured on every N-th 30 fps frame.
+    #[arg(long, default_value_t = 2)]
+    pub stride: usize,
+}
+
 /// `giraf eval heights`: the drawer-height sweep (`eval::sweep`) for each method, its contact
 /// sheets, heights.json and the markdown table.
-#[allow(clippy::too_many_arguments)]
-pub fn heights(
-    methods: &[String],
-    heights: &[f32],
-    samples: usize,
-    steps: Option<usize>,
-    windows: usize,
-    seed: u64,
-    distance: f32,
-    prompt: &str,
-    body: &Path,
-    out: &Path,
-    results_md: &Path,
-    jobs: usize,
-    append: bool,
-) -> Result<()> {
+pub fn heights(args: &HeightsArgs) -> Result<()> {
+    let HeightsArgs {
+        methods,
+        heights,
+        samples,
+        steps,
+        windows,
+        seed,
+        distance,
+        prompt,
+        body,
+        out,
+        results_md,
+        jobs,
+        append,
+    } = args;
+    let (samples, steps, windows, seed, distance, jobs, append) =
+        (*samples, *steps, *windows, *seed, *distance, *jobs, *append);
     use giraf::eval::sweep::{sweep_method, SweepSettings, SweepTable};
     let settings = SweepSettings {
         heights: heights.to_vec(),
@@ -300,18 +368,11 @@ pub fn heights(
 
 /// `giraf eval dno` (`eval::dno_eval`): the table as it runs, the summary, one refined .glb +
 /// motion JSON per prompt, before/after contact sheets and dno.json.
-#[allow(clippy::too_many_arguments)]
-pub fn dno_eval(
-    model: &Path,
-    body: &Path,
-    out: &Path,
-    windows: usize,
-    seed: u64,
-    distance: f32,
-    config: giraf::dno::DnoConfig,
-    pick: &[usize],
-    stride: usize,
-) -> Result<()> {
+pub fn dno_eval(args: &DnoArgs) -> Result<()> {
+    let DnoArgs { model, body, out, windows, seed, distance, dno_config, iterations, pick, stride } =
+        args;
+    let config = crate::sample::dno_config(dno_config.as_deref(), *iterations, None)?;
+    let (windows, seed, distance, stride) = (*windows, *seed, *distance, *stride);
     use giraf::eval::dno_eval::{run, DnoEvalOptions, DnoEvalSample};
     use giraf::eval::success::Direction;
     let loaded = Loaded::load(model, body)?;

@@ -216,72 +216,10 @@ enum EvalCommand {
     /// Drawer-height sweep: the default drawer rebuilt with its handle at each height, every
     /// method prompted from the same start pose; success, contact distance and penetration per
     /// height, in a JSON and a markdown table.
-    Heights {
-        /// `NAME=MODEL_DIR` (or `ours` for assets/model), comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "ours")]
-        methods: Vec<String>,
-        /// Handle heights, metres.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            default_value = "0.35,0.45,0.55,0.65,0.75,0.9,1.05,1.2"
-        )]
-        heights: Vec<f32>,
-        #[arg(long, default_value_t = 4)]
-        samples: usize,
-        #[arg(long)]
-        steps: Option<usize>,
-        #[arg(long, default_value_t = 2)]
-        windows: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        #[arg(long, default_value_t = 1.5)]
-        distance: f32,
-        #[arg(long, default_value = "a person opens the drawer with the right hand")]
-        prompt: String,
-        #[arg(long, default_value = "assets/body.glb")]
-        body: PathBuf,
-        #[arg(long, default_value = "docs/results/heights.json")]
-        out: PathBuf,
-        #[arg(long, default_value = "docs/results-heights.md")]
-        results_md: PathBuf,
-        /// Methods run at once, each on its own thread.
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
-        /// Add these methods to the existing OUT (swept with the same settings, which is
-        /// checked) instead of starting a new one; a method already there is replaced.
-        #[arg(long)]
-        append: bool,
-    },
+    Heights(evaluate::HeightsArgs),
     /// DNO before/after on the 16 acceptance prompts: penetration, contact distance and jitter
     /// (exact CPU geometry) and task success of the plain and the refined samples.
-    Dno {
-        #[arg(long, default_value = "assets/model")]
-        model: PathBuf,
-        #[arg(long, default_value = "assets/body.glb")]
-        body: PathBuf,
-        /// Where the refined samples (.glb + .json) and dno.json go.
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, default_value_t = 2)]
-        windows: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        #[arg(long, default_value_t = 1.5)]
-        distance: f32,
-        /// DNO settings (JSON); default: the built-in ones.
-        #[arg(long)]
-        dno_config: Option<PathBuf>,
-        /// Iterations of every stage (overrides the config's).
-        #[arg(long)]
-        iterations: Option<usize>,
-        /// Only these prompt indices, e.g. "0,5,10,15" (a quick look).
-        #[arg(long, value_delimiter = ',')]
-        pick: Vec<usize>,
-        /// Penetration is measured on every N-th 30 fps frame.
-        #[arg(long, default_value_t = 2)]
-        stride: usize,
-    },
+    Dno(evaluate::DnoArgs),
 }
 
 #[derive(Subcommand)]
@@ -585,39 +523,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {}", results_md.display());
             Ok(())
         }
-        Command::Eval {
-            what:
-                Some(EvalCommand::Heights {
-                    methods,
-                    heights,
-                    samples,
-                    steps,
-                    windows,
-                    seed,
-                    distance,
-                    prompt,
-                    body,
-                    out,
-                    results_md,
-                    jobs,
-                    append,
-                }),
-            ..
-        } => evaluate::heights(
-            &methods,
-            &heights,
-            samples,
-            steps,
-            windows,
-            seed,
-            distance,
-            &prompt,
-            &body,
-            &out,
-            &results_md,
-            jobs,
-            append,
-        ),
+        Command::Eval { what: Some(EvalCommand::Heights(args)), .. } => evaluate::heights(&args),
         Command::Eval { what: Some(EvalCommand::Success(args)), .. } => evaluate::success(&args),
         Command::Eval { what: Some(EvalCommand::Intent { model, out }), .. } => {
             evaluate::intent(&model, out.as_deref())
@@ -625,25 +531,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval {
             what: Some(EvalCommand::TextGap { model, data, batches, out }), ..
         } => evaluate::text_gap(&model, &data, batches, out.as_deref()),
-        Command::Eval {
-            what:
-                Some(EvalCommand::Dno {
-                    model,
-                    body,
-                    out,
-                    windows,
-                    seed,
-                    distance,
-                    dno_config,
-                    iterations,
-                    pick,
-                    stride,
-                }),
-            ..
-        } => {
-            let config = sample::dno_config(dno_config.as_deref(), iterations, None)?;
-            evaluate::dno_eval(&model, &body, &out, windows, seed, distance, config, &pick, stride)
-        }
+        Command::Eval { what: Some(EvalCommand::Dno(args)), .. } => evaluate::dno_eval(&args),
         Command::Export { motion, body, out } => {
             let (seq, object) = giraf::generate::motion_from_json(
                 &giraf::error::read_file(&motion)?,
