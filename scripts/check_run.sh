@@ -1,15 +1,20 @@
 #!/usr/bin/env bash
 # A training run's behaviour in two minutes (issue #33): the acceptance prompts (seed 0, the
 # shipped faint stencil) and the path check — four sentences in one scene, which differ only in
-# where the person should go — with the root paths of both (scripts/root_paths.py).
+# where the person should go — with the root paths of both (scripts/root_paths.py); then, when
+# the run names its corpus (run.json) or DATA is given, whether it reads the text at the start
+# of task clips and scene walks (`giraf eval text-gap`, step 950).
 #
-#   scripts/check_run.sh RUN_DIR OUT [GIRAF]     e.g. scripts/check_run.sh /work/runs/stage16 /tmp/s16
+#   scripts/check_run.sh RUN_DIR OUT [GIRAF] [DATA]   e.g. scripts/check_run.sh /work/runs/stage16 /tmp/s16
 #
 # RUN_DIR is a run directory or bundle (config.json, stats.json, denoiser.bpk); OUT gets
 # OUT/bundle, OUT/acceptance (samples + success.json) and OUT/paths (the path check).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-run=$1; out=$2; G=${3:-target/release/giraf}
+run=$1; out=$2; G=${3:-target/release/giraf}; data=${4:-}
+if [ -z "$data" ] && [ -f "$run/run.json" ]; then
+  data=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1])).get("data", ""))' "$run/run.json")
+fi
 export XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-$(mktemp -d)}
 rm -rf "$out"; mkdir -p "$out/bundle" "$out/paths"
 cp "$run/config.json" "$run/stats.json" "$run/denoiser.bpk" "$out/bundle/"
@@ -29,3 +34,8 @@ for obj in drawer refrigerator; do
 done
 echo "path check (object at the origin, the person 1.85 m out facing it):"
 python3 scripts/root_paths.py "$out/paths"
+if [ -n "$data" ] && [ -f "$data/manifest.json" ]; then
+  echo "text gap on $data (loss with own / another / the null sentence):"
+  nice "$G" eval text-gap --model "$out/bundle" --data "$data" --out "$out/text_gap.json" 2>&1 \
+    | grep -E "^windows|(clipstart|scenestart) +950"
+fi
