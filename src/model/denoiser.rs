@@ -809,6 +809,6 @@ pub(crate) mod tests {
         assert!(grown.init(&device).path.is_some());
         let json = serde_json::to_value(&grown).unwrap();
         assert_eq!(json["path_intent"], true);
-        assert!(serde_json::to_value(&tiny_config()).unwrap().get("path_intent").is_none());
+        assert!(serde_json::to_value(tiny_config()).unwrap().get("path_intent").is_none());
     }
 }

@@ -128,7 +128,7 @@ pub fn measure(
     bundle: &ModelBundle,
     model_name: &str,
     data: &std::path::Path,
-    embed: &mut dyn FnMut(&[String]) -> Result<Vec<Vec<f32>>>,
+    embed: &mut super::trainer::TextEmbedder,
     opts: &TextGapOptions,
     device: &Device,
 ) -> Result<TextGapReport> {
