@@ -209,6 +209,12 @@ pub const STAND_AFTER_S: (f32, f32) = (3.0, 6.0);
 /// The kinds of locomotion near an untouched object (keys of
 /// `text::SCENE_LOCOMOTION_TEMPLATES`) and how often each is drawn. Walking up and stopping
 /// is what people ask for most (the hard set's walking prompts are half stops).
+/// Share of the walks past that start in front of the object, facing it — where every
+/// generation starts (the others start to one side, already walking across). Without them a
+/// "walk past" from in front had no clip to follow: stage 18 stepped sideways and walked back in
+/// its second window (docs/training.md, stage 18).
+pub const PAST_FROM_FRONT: f64 = 0.5;
+
 pub const SCENE_LOCOMOTION_KINDS: &[(&str, f32)] = &[
     ("stop", 0.36),
     ("past", 0.2),
@@ -266,6 +272,8 @@ pub fn sample_scene_locomotion(
     let near =
         |rng: &mut SplitMix64| front + n * rng.uniform(0.5, 1.1) + along * rng.uniform(-0.2, 0.2);
     let mut plan;
+    // Where a walk past starts ("side" or "front"), for the provenance.
+    let mut past_start = "side";
     match kind {
         "stop" => {
             let dir = Vec2::from_angle(rng.uniform(-1.1, 1.1)).rotate(n);
@@ -285,11 +293,26 @@ pub fn sample_scene_locomotion(
         "past" => {
             let side = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
             let off = n * rng.uniform(0.7, 1.8);
-            let start = front + off + along * side * (half_width + rng.uniform(0.8, 2.0));
             let end = front + off - along * side * (half_width + rng.uniform(1.3, 2.2));
-            let walk = heading_of(-along * side);
-            plan = RootPlan::start(start, walk + rng.uniform(-0.4, 0.4));
-            plan.walk_to(end, walk, gait, speed, Facing::Forward, None);
+            if rng.next_f64() < PAST_FROM_FRONT {
+                // From in front, facing the object as every generation starts: turn towards
+                // the far side and walk by. Both ends lie in front of the face, so the straight
+                // walk between them never reaches the object.
+                let dir = Vec2::from_angle(rng.uniform(-0.8, 0.8)).rotate(n);
+                let start = front + dir * rng.uniform(1.4, 3.2);
+                plan = RootPlan::start(start, heading_of(-dir) + rng.uniform(-0.3, 0.3));
+                plan.hold(rng.uniform(0.2, 0.8), 0.0, 0.0, None);
+                let walk = heading_of(end - start);
+                plan.turn_to(walk, 0.7, None);
+                plan.walk_to(end, walk, gait, speed, Facing::Forward, None);
+                past_start = "front";
+            } else {
+                // From one side, already walking across the front.
+                let start = front + off + along * side * (half_width + rng.uniform(0.8, 2.0));
+                let walk = heading_of(-along * side);
+                plan = RootPlan::start(start, walk + rng.uniform(-0.4, 0.4));
+                plan.walk_to(end, walk, gait, speed, Facing::Forward, None);
+            }
             plan.hold(rng.uniform(STAND_AFTER_S.0, STAND_AFTER_S.1), 0.0, 0.0, None);
         }
         "turn_away" => {
@@ -351,9 +374,10 @@ pub fn sample_scene_locomotion(
                 seed,
                 parent: None,
                 detail: format!(
-                    "scene locomotion kind={kind} gait={} max_leg_error_m={:.4}",
+                    "scene locomotion kind={kind} gait={} max_leg_error_m={:.4}{}",
                     gait.name(),
-                    motion.max_leg_error_m
+                    motion.max_leg_error_m,
+                    if kind == "past" { format!(" from={past_start}") } else { String::new() }
                 ),
             },
         },
@@ -523,7 +547,8 @@ mod tests {
         let rig = crate::data::rig::tests::test_rig();
         let limits = JointLimits::new(&rig);
         let mut kinds = std::collections::HashSet::new();
-        for seed in 0..40u64 {
+        let mut front_pasts = 0;
+        for seed in 0..80u64 {
             let (seq, obj) =
                 sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
                     .unwrap();
@@ -546,9 +571,18 @@ mod tests {
                 let v = judge(&rig.skeleton, &obj, &seq, &prompt).unwrap();
                 assert!(v.pass, "{}: {:?} ({})", seq.id, v.checks, seq.text);
             }
+            if seq.provenance.detail.contains("from=front") {
+                front_pasts += 1;
+                // It starts facing the object, 1.4 m or more out.
+                let start = seq.poses[0].root_translation;
+                let [ox, oz] = obj.placement.position_xz;
+                let d = (start.x - ox).hypot(start.z - oz);
+                assert!(d > 1.4, "{}: starts {d} m from the object", seq.id);
+            }
             kinds.insert(kind);
         }
         assert!(kinds.len() >= 5, "{kinds:?}");
+        assert!(front_pasts >= 1, "no walk past from in front in 80 seeds");
     }
 
     #[test]
