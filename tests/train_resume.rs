@@ -102,6 +102,7 @@ fn resume_is_exact() {
             train_steps: 100,
             sample_steps: 10,
             guidance_scale: 1.0,
+            ..Default::default()
         },
         batch_size: 4,
         steps: 8,

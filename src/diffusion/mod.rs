@@ -4,4 +4,4 @@ pub mod ddim;
 pub mod schedule;
 
 pub use ddim::{ddim_timesteps, Ddim};
-pub use schedule::{DiffusionConfig, NoiseSchedule};
+pub use schedule::{DiffusionConfig, MaskInit, NoiseSchedule, ARRIVAL_SPEED_M_S};

@@ -15,11 +15,49 @@ pub struct DiffusionConfig {
     pub sample_steps: usize,
     /// Classifier-free guidance scale w: x̂ = x̂_∅ + w (x̂_text − x̂_∅); 1 = conditional only.
     pub guidance_scale: f32,
+    /// How the first window's locomotion mask starts, before the first prediction (left out of
+    /// the saved config at its default, so older bundles load and hash as before).
+    #[serde(default, skip_serializing_if = "MaskInit::is_start")]
+    pub mask_init: MaskInit,
+}
+
+/// The locomotion mask is an input of every DDIM step, taken from the previous step's x̂0; the
+/// first step has no x̂0 and needs a guess. In training the mask is the data's own, so a task
+/// clip's first window always shows the switch to interaction where the person arrives, and a
+/// window whose every frame is locomotion is one that never gets near the object — since corpus12
+/// the scene walks that stop short, pass or turn away. Told "locomotion throughout" by the
+/// `Start` guess, stages 15–20 drifted on every opening; told that a person walking up would
+/// arrive, they walk up and open (docs/training.md, "The locomotion mask's first guess").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MaskInit {
+    /// Every frame takes the start frame's mask (away from the object: locomotion throughout).
+    #[default]
+    Start,
+    /// Locomotion until a person walking straight at [`ARRIVAL_SPEED_M_S`] from the start would
+    /// come within the near distance of the object, interaction after (for the window that knows
+    /// only the scene's start; chained windows keep `Start`, their prefix says where they are).
+    Arrival,
+}
+
+/// The walking pace of [`MaskInit::Arrival`]: the corpus's openings from 1.6–2.3 m cover about
+/// 0.9 m in their first 2 s, accelerating from standing.
+pub const ARRIVAL_SPEED_M_S: f32 = 0.8;
+
+impl MaskInit {
+    pub fn is_start(&self) -> bool {
+        *self == MaskInit::Start
+    }
 }
 
 impl Default for DiffusionConfig {
     fn default() -> Self {
-        Self { train_steps: 1000, sample_steps: 100, guidance_scale: 2.0 }
+        Self {
+            train_steps: 1000,
+            sample_steps: 100,
+            guidance_scale: 2.0,
+            mask_init: MaskInit::Start,
+        }
     }
 }
 

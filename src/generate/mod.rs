@@ -54,6 +54,9 @@ pub struct SampleOptions {
     pub windows: usize,
     /// Frames each window inherits from the previous one.
     pub chain_overlap: usize,
+    /// The first window's locomotion mask before the first prediction (the model's own,
+    /// `DiffusionConfig::mask_init`).
+    pub mask_init: crate::diffusion::MaskInit,
 }
 
 impl SampleOptions {
@@ -65,6 +68,7 @@ impl SampleOptions {
             guidance_scale: c.diffusion.guidance_scale,
             windows: 1,
             chain_overlap: c.denoiser.max_prefix_frames.min(8),
+            mask_init: c.diffusion.mask_init,
         }
     }
 
@@ -304,6 +308,25 @@ impl NearObject {
     }
 }
 
+/// The first interaction frame of [`MaskInit::Arrival`](crate::diffusion::MaskInit): the
+/// model frames a person walking straight from the start row's root at
+/// [`ARRIVAL_SPEED_M_S`](crate::diffusion::ARRIVAL_SPEED_M_S) needs to come within
+/// [`NEAR_OBJECT_M`] of the object's box (across the floor), plus the mask's own
+/// [`INTERACTION_ONSET_FRAMES`]. Host values only: the start row and the box are known before
+/// any tensor exists.
+pub fn arrival_onset(bundle: &ModelBundle, start_row: &[f32], (lo, hi): (Vec3, Vec3)) -> usize {
+    let r = bundle.config.denoiser.layout().root_translation;
+    let at = |k: usize| {
+        start_row[r.offset + k] * bundle.stats.std[r.offset + k] + bundle.stats.mean[r.offset + k]
+    };
+    let (x, z) = (at(0), at(2));
+    let dx = (lo.x - x).max(0.0) + (x - hi.x).max(0.0);
+    let dz = (lo.z - z).max(0.0) + (z - hi.z).max(0.0);
+    let travel = (dx.hypot(dz) - NEAR_OBJECT_M).max(0.0);
+    let secs = travel / crate::diffusion::ARRIVAL_SPEED_M_S;
+    (secs * bundle.config.denoiser.fps).ceil() as usize + INTERACTION_ONSET_FRAMES as usize
+}
+
 /// One window's denoising, a DDIM step per [`WindowSampler::step`]: the conditions that stay
 /// the same at every step are built once (with the unconditional copy when guided); the
 /// locomotion mask follows each step's x̂0. Works on any device, autodiff included (DNO
@@ -357,12 +380,23 @@ impl<'a> WindowSampler<'a> {
         let known_mask = Tensor::<3>::from_data(TensorData::new(km, [1, t, 1]), &device);
         let layout = d.layout();
         let near = NearObject::new(bundle, prepared, &device);
-        // Before the first prediction every frame takes the start's mask (the last known frame's).
-        let loco = match &near {
-            Some(n) => {
+        // Before the first prediction every frame takes the start's mask (the last known frame's),
+        // or, for the window that knows only the scene's start, the arrival guess.
+        let arrival = match (options.mask_init, &prepared.object_box) {
+            (crate::diffusion::MaskInit::Arrival, Some(object_box)) if p == 1 => {
+                Some(arrival_onset(bundle, &prepared.start_row, *object_box))
+            }
+            _ => None,
+        };
+        let loco = match (&near, arrival) {
+            (Some(_), Some(onset)) => {
+                let v: Vec<f32> = (0..t).map(|f| if f < onset { 1.0 } else { 0.0 }).collect();
+                Tensor::<3>::from_data(TensorData::new(v, [1, t, 1]), &device)
+            }
+            (Some(n), None) => {
                 (n.flags(prefix.clone().narrow(1, p - 1, 1), &layout).neg() + 1.0).expand([1, t, 1])
             }
-            None => Tensor::ones([1, t, 1], &device),
+            (None, _) => Tensor::ones([1, t, 1], &device),
         };
         let guided = (options.guidance_scale - 1.0).abs() > 1e-6;
         let rep = |v: Tensor<3>| if guided { Tensor::cat(vec![v.clone(), v], 0) } else { v };
@@ -999,7 +1033,12 @@ pub(crate) mod tests {
         let w = c.layout().width();
         let config = ModelConfig::new(
             c.clone(),
-            DiffusionConfig { train_steps: 100, sample_steps: 8, guidance_scale: guidance },
+            DiffusionConfig {
+                train_steps: 100,
+                sample_steps: 8,
+                guidance_scale: guidance,
+                ..Default::default()
+            },
         );
         ModelBundle {
             config,
@@ -1020,6 +1059,50 @@ pub(crate) mod tests {
 
     fn rows(b: &ModelBundle, p: &Prepared, o: &SampleOptions) -> Vec<f32> {
         sample_clip(b, p, o, &Device::flex()).unwrap().into_data().try_to_vec::<f32>().unwrap()
+    }
+
+    /// The arrival guess against walking it out: step a point from the start root towards the
+    /// box's nearest floor point at the arrival pace, one model frame at a time, until it is
+    /// within the near distance. Without an object it changes nothing.
+    #[test]
+    fn the_arrival_mask_starts_where_a_walk_would_arrive() {
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(2.0);
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let (lo, hi) = p.object_box.unwrap();
+        let r = b.config.denoiser.layout().root_translation;
+        let root = |k: usize| {
+            p.start_row[r.offset + k] * b.stats.std[r.offset + k] + b.stats.mean[r.offset + k]
+        };
+        let mut at = glam::Vec2::new(root(0), root(2));
+        let nearest = glam::Vec2::new(at.x.clamp(lo.x, hi.x), at.y.clamp(lo.z, hi.z));
+        let dir = (nearest - at).normalize();
+        let step = crate::diffusion::ARRIVAL_SPEED_M_S / b.config.denoiser.fps;
+        let mut frames = 0;
+        while at.distance(nearest) > NEAR_OBJECT_M + 1e-4 {
+            at += dir * step;
+            frames += 1;
+        }
+        let onset = arrival_onset(&b, &p.start_row, (lo, hi));
+        assert_eq!(onset, frames + INTERACTION_ONSET_FRAMES as usize);
+        assert!(onset > INTERACTION_ONSET_FRAMES as usize, "the start is 1.5 m out");
+        let start = SampleOptions { windows: 1, ..SampleOptions::from_bundle(&b, 4) };
+        let arrival =
+            SampleOptions { mask_init: crate::diffusion::MaskInit::Arrival, ..start.clone() };
+        // (The tiny untrained network does not read the mask, so the two guesses are compared
+        // on trained weights only: docs/training.md.)
+        let free = Scene { object: None, ..s };
+        let pf = prepare(&b, &rig.skeleton, &free, &[0.1; 8]).unwrap();
+        assert_eq!(rows(&b, &pf, &start), rows(&b, &pf, &arrival));
+        // Saved only when it is not the default.
+        let json = serde_json::to_value(&b.config.diffusion).unwrap();
+        assert!(json.get("mask_init").is_none());
+        let parsed: DiffusionConfig = serde_json::from_value(serde_json::json!({
+            "train_steps": 100, "sample_steps": 8, "guidance_scale": 2.0, "mask_init": "arrival"
+        }))
+        .unwrap();
+        assert_eq!(parsed.mask_init, crate::diffusion::MaskInit::Arrival);
     }
 
     #[test]

@@ -245,7 +245,12 @@ mod tests {
         let w = c.layout().width();
         let config = ModelConfig::new(
             c.clone(),
-            DiffusionConfig { train_steps: 50, sample_steps: 5, guidance_scale: 1.0 },
+            DiffusionConfig {
+                train_steps: 50,
+                sample_steps: 5,
+                guidance_scale: 1.0,
+                ..Default::default()
+            },
         );
         let stats = MotionStats { mean: vec![0.1; w], std: vec![2.0; w], frames: 3 };
         let denoiser = c.init(&device);

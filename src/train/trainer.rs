@@ -766,6 +766,7 @@ pub(crate) mod tests {
                 train_steps: 100,
                 sample_steps: 10,
                 guidance_scale: 1.0,
+                ..Default::default()
             },
             batch_size: 4,
             steps: 8,
