@@ -143,6 +143,7 @@ impl TrainingBench {
             train_steps: self.config.diffusion.train_steps,
             text_embeddings: &self.text,
             text_dropout: true,
+            mask_guess: self.config.mask_guess,
         };
         let mut start = Instant::now();
         for step in 0..warmup + steps {

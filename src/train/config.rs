@@ -169,6 +169,10 @@ pub struct TrainConfig {
     /// How interaction windows are drawn (`train::dataset::WindowSampling`; default uniform).
     #[serde(default, skip_serializing_if = "is_uniform_sampling")]
     pub window_sampling: crate::train::dataset::WindowSampling,
+    /// Show some high-noise windows the sampler's first guess of the locomotion mask
+    /// (`train::dataset::MaskGuess`; off by default).
+    #[serde(default, skip_serializing_if = "crate::train::dataset::MaskGuess::is_off")]
+    pub mask_guess: crate::train::dataset::MaskGuess,
 }
 
 fn is_uniform_sampling(s: &crate::train::dataset::WindowSampling) -> bool {
@@ -212,6 +216,7 @@ impl Default for TrainConfig {
             ema_decay: 0.0,
             init_from: None,
             window_sampling: Default::default(),
+            mask_guess: Default::default(),
         }
     }
 }
@@ -249,6 +254,7 @@ impl TrainConfig {
             )));
         }
         self.window_sampling.validate()?;
+        self.mask_guess.validate()?;
         if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
             return Err(Error::invalid(
                 "p_interaction_start and p_interaction_end must be probabilities",

@@ -209,7 +209,11 @@ pub struct HostBatch {
     pub steps: Vec<usize>,
     pub known: Vec<f32>,
     pub known_mask: Vec<f32>,
+    /// 1.0 on locomotion frames: the data's own; the loss masks come from it.
     pub locomotion_mask: Vec<f32>,
+    /// The locomotion mask the network is shown: the data's own, or for a window drawn by
+    /// [`MaskGuess`] the sampler's first guess.
+    pub locomotion_mask_in: Vec<f32>,
     pub valid: Vec<f32>,
     pub text: Vec<f32>,
     pub text_keep: Vec<f32>,
@@ -263,7 +267,7 @@ impl HostBatch {
             steps: self.steps.clone(),
             known: t3(&self.known, w),
             known_mask: t3(&self.known_mask, 1),
-            locomotion_mask,
+            locomotion_mask: t3(&self.locomotion_mask_in, 1),
             text: t2(&self.text, text_dim),
             text_keep: t2(&self.text_keep, 1),
             object_distances: t2(&self.object_distances, k),
@@ -285,6 +289,51 @@ pub struct BatchOptions<'a> {
     pub text_embeddings: &'a [Vec<f32>],
     /// Apply classifier-free-guidance text dropout (training) or not (validation).
     pub text_dropout: bool,
+    /// Show some high-noise windows the sampler's first guess of the locomotion mask (training
+    /// only; validation keeps the data's own so its loss compares across runs).
+    pub mask_guess: MaskGuess,
+}
+
+/// The locomotion mask is an input of every DDIM step, and at the first step the sampler has no
+/// x̂0 to take it from: it guesses (`diffusion::MaskInit::Start`: every frame takes the last
+/// known frame's mask). Trained only on the data's own masks, the network learned to trust the
+/// mask most at high noise, where it says most: a task clip's start shows exactly where the
+/// person arrives, and "far in every frame" means a walk that never gets there — so told the
+/// guess, stages 15–20 walked past every object they were asked to open (docs/training.md, "The
+/// locomotion mask's first guess"). Drawn with probability `rate` for windows at diffusion steps
+/// ≥ `from_step` × train_steps, the network sees that guess in training and has to read the
+/// text and the object for where the interaction starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaskGuess {
+    pub rate: f64,
+    /// The lowest diffusion step, as a fraction of train_steps, at which a window may be shown
+    /// the guess.
+    pub from_step: f64,
+}
+
+impl MaskGuess {
+    pub fn is_off(&self) -> bool {
+        self.rate == 0.0
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.rate) || !(0.0..=1.0).contains(&self.from_step) {
+            return Err(Error::invalid(format!(
+                "mask_guess: rate {} and from_step {} must be in [0, 1]",
+                self.rate, self.from_step
+            )));
+        }
+        Ok(())
+    }
+
+    /// Whether a window at diffusion `step` of `train_steps` is shown the guess; draws from `rng`
+    /// only when the guess is on, so runs without it assemble the same batches as before.
+    fn shows_guess(&self, step: usize, train_steps: usize, rng: &mut SplitMix64) -> bool {
+        !self.is_off()
+            && step as f64 >= self.from_step * train_steps as f64
+            && rng.next_f64() < self.rate
+    }
 }
 
 /// The generator of one window's random draws in a batch: a function of the batch seed and the
@@ -339,6 +388,7 @@ impl WindowDataset {
             known: vec![0.0; b * t * w],
             known_mask: vec![0.0; b * t],
             locomotion_mask: Vec::with_capacity(b * t),
+            locomotion_mask_in: Vec::with_capacity(b * t),
             valid: Vec::with_capacity(b * t),
             text: Vec::with_capacity(b * opts.config.text_dim),
             text_keep: Vec::with_capacity(b),
@@ -377,6 +427,14 @@ impl WindowDataset {
                 hb.known_mask[bi * t + f] = 1.0;
             }
             let keep = !(opts.text_dropout && rng.next_f64() < opts.config.text_dropout);
+            let own = &hb.locomotion_mask[bi * t..(bi + 1) * t];
+            if opts.mask_guess.shows_guess(hb.steps[bi], opts.train_steps, &mut rng) {
+                // What `generate::WindowSampler` starts from: the last known frame's mask.
+                let guess = own[prefix.min(t) - 1];
+                hb.locomotion_mask_in.extend(std::iter::repeat_n(guess, t));
+            } else {
+                hb.locomotion_mask_in.extend_from_slice(own);
+            }
             hb.text.extend_from_slice(&opts.text_embeddings[s.text]);
             hb.text_keep.push(if keep { 1.0 } else { 0.0 });
             hb.object_distances.extend_from_slice(&s.object_distances);

@@ -153,6 +153,7 @@ pub fn measure(
         train_steps,
         text_embeddings: &text,
         text_dropout: false,
+        mask_guess: Default::default(),
     };
     let schedule = NoiseSchedule::cosine(train_steps);
     let weights = LossWeights::default();

@@ -613,6 +613,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         train_steps: config.diffusion.train_steps,
         text_embeddings: &train_text,
         text_dropout: true,
+        mask_guess: config.mask_guess,
     };
     let val_opts = BatchOptions {
         config: &denoiser_config,
@@ -620,6 +621,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         train_steps: config.diffusion.train_steps,
         text_embeddings: &val_text,
         text_dropout: false,
+        mask_guess: Default::default(),
     };
     let end = stop_at.unwrap_or(config.steps).min(config.steps);
     let session = Instant::now();
@@ -861,6 +863,63 @@ pub(crate) mod tests {
         assert!(e.contains("t.json"), "{e}");
     }
 
+    /// The mask guess: off, the network sees the data's own locomotion mask; on, a window at a
+    /// diffusion step at or above `from_step` sees the sampler's first guess (the last known
+    /// frame's mask in every frame) while the loss masks keep the data's own; below it nothing
+    /// changes. Task-clip starts (the mask switches inside the window) are among the windows.
+    #[test]
+    fn mask_guess_shows_the_samplers_first_guess_at_high_noise() {
+        use super::super::dataset::MaskGuess;
+        let data = small_corpus("maskguess");
+        let cfg = tiny_train_config(&data);
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let ds = load_split(&data, "train", &dc, 4, true).unwrap();
+        let w = ds.layout.width();
+        let stats =
+            MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let text = fake_embed(&ds.texts).unwrap();
+        let opts = |mask_guess| BatchOptions {
+            config: &dc,
+            stats: &stats,
+            train_steps: 100,
+            text_embeddings: &text,
+            text_dropout: true,
+            mask_guess,
+        };
+        let windows: Vec<WindowRef> = ds.interaction_windows.iter().copied().take(48).collect();
+        let t = ds.window_frames;
+        let off = ds.batch(&windows, 0, 11, &opts(MaskGuess::default()));
+        assert_eq!(off.locomotion_mask_in, off.locomotion_mask, "off: the data's own mask");
+        let on = ds.batch(&windows, 0, 11, &opts(MaskGuess { rate: 1.0, from_step: 0.5 }));
+        assert_eq!(on.locomotion_mask, off.locomotion_mask, "the loss keeps the data's mask");
+        let (mut guessed, mut switched) = (0, 0);
+        for bi in 0..windows.len() {
+            let own = &on.locomotion_mask[bi * t..(bi + 1) * t];
+            let shown = &on.locomotion_mask_in[bi * t..(bi + 1) * t];
+            let prefix = (0..t).filter(|&f| on.known_mask[bi * t + f] > 0.0).count();
+            if on.steps[bi] >= 50 {
+                assert!(shown.iter().all(|&v| v == own[prefix - 1]), "window {bi}");
+                guessed += 1;
+                switched += usize::from(own.iter().any(|&v| v != own[0]));
+            } else {
+                assert_eq!(shown, own, "window {bi} at step {} is below from_step", on.steps[bi]);
+            }
+        }
+        assert!(guessed > 10 && switched > 0, "{guessed} guessed, {switched} with a switch");
+        let bad = serde_json::to_value(TrainConfig {
+            mask_guess: MaskGuess { rate: 1.5, from_step: 0.5 },
+            ..cfg.clone()
+        })
+        .unwrap()
+        .to_string();
+        let e = TrainConfig::parse(bad.as_bytes(), "g.json").unwrap_err().to_string();
+        assert!(e.contains("g.json") && e.contains("mask_guess"), "{e}");
+        let json = serde_json::to_value(&cfg).unwrap();
+        assert!(json.get("mask_guess").is_none(), "off, the config is written as before");
+    }
+
     /// A tiny denoiser overfits one window: its x0 loss on fixed (step, noise) draws falls by
     /// more than 10×.
     #[test]
@@ -885,6 +944,7 @@ pub(crate) mod tests {
             train_steps: 100,
             text_embeddings: &text,
             text_dropout: false,
+            mask_guess: Default::default(),
         };
         let window = vec![ds.interaction_windows[0]; 4];
         let schedule = NoiseSchedule::cosine(100);
