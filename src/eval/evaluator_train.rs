@@ -424,13 +424,7 @@ pub fn train(
     if text.embedding_dim() != TEXT_EMBEDDING_DIM {
         return Err(Error::invalid(format!("evaluator: the text encoder gives {}-D embeddings, the evaluator takes {TEXT_EMBEDDING_DIM}", text.embedding_dim())));
     }
-    let mut embed = |texts: &[String]| -> Result<Vec<Vec<f32>>> {
-        let mut out = Vec::with_capacity(texts.len());
-        for chunk in texts.chunks(TEXT_ENCODER_BATCH) {
-            out.extend(text.embed_to_vec(&chunk.iter().map(String::as_str).collect::<Vec<_>>())?);
-        }
-        Ok(out)
-    };
+    let mut embed = |texts: &[String]| text.embed_all(texts, TEXT_ENCODER_BATCH);
     train_with_embedder(corpus, out, config, skeleton, &mut embed, progress)
 }
 

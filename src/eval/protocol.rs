@@ -394,11 +394,8 @@ pub fn cases_and_text(
             cases.push(c);
         }
     }
-    let mut text = Vec::with_capacity(cases.len());
-    for chunk in cases.chunks(16) {
-        let prompts: Vec<&str> = chunk.iter().map(|c| c.gt.text.as_str()).collect();
-        text.extend(encoder.embed_to_vec(&prompts)?);
-    }
+    let prompts: Vec<String> = cases.iter().map(|c| c.gt.text.clone()).collect();
+    let text = encoder.embed_all(&prompts, crate::text::EMBED_ALL_BATCH)?;
     Ok((cases, text))
 }
 

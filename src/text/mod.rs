@@ -48,6 +48,9 @@ pub const MINILM_SAFETENSORS_SHA256: &str =
 /// Environment variable that overrides [`default_wheel_path`].
 pub const MINILM_WHEEL_ENV: &str = "GIRAF_MINILM_WHEEL";
 
+/// Sentences per batch of the trainer's [`TextEncoder::embed_all`].
+pub const EMBED_ALL_BATCH: usize = 16;
+
 /// A tokenizer and a BERT-family encoder that turn prompts into unit-length sentence embeddings.
 #[derive(Debug)]
 pub struct TextEncoder {
@@ -215,6 +218,19 @@ impl TextEncoder {
             .try_to_vec::<f32>()
             .map_err(|e| Error::invalid(format!("reading embeddings back: {e:?}")))?;
         Ok(flat.chunks(dim).map(<[f32]>::to_vec).collect())
+    }
+
+    /// [`TextEncoder::embed_to_vec`] of any number of sentences, `batch` at a time (a corpus's
+    /// thousands of prompts padded as one batch would pad every one to the longest; the
+    /// trainer's and the protocol's batch is [`EMBED_ALL_BATCH`]).
+    #[cfg(not(target_arch = "wasm32"))]
+    pub fn embed_all(&self, texts: &[String], batch: usize) -> Result<Vec<Vec<f32>>> {
+        let mut out = Vec::with_capacity(texts.len());
+        for chunk in texts.chunks(batch.max(1)) {
+            let refs: Vec<&str> = chunk.iter().map(String::as_str).collect();
+            out.extend(self.embed_to_vec(&refs)?);
+        }
+        Ok(out)
     }
 
     /// Loads `config.json`, `tokenizer.json` and `model.safetensors` from a folder (a Hugging Face

@@ -6,6 +6,7 @@
 //! cross-entropy, each action class weighted alike, with an L2 penalty (the sentences are few and templated; the penalty keeps the
 //! classifier from leaning on one template word, which is what lets it read wordings it never
 //! saw). Full batch, Adam, a few hundred steps: seconds on a CPU.
+use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::activation::log_softmax;
 use burn::tensor::{Device, Tensor, TensorData};
@@ -75,7 +76,8 @@ pub fn accuracy(head: &IntentHead, sentences: &[LabelledSentence]) -> Result<Int
         return Ok(IntentAccuracy { sentences: 0, action: f32::NAN, hands: f32::NAN });
     }
     let device = head.action.weight.val().device();
-    let p = head.probabilities(embeddings_tensor(sentences, &device)?);
+    let x = embedding_rows(sentences.iter().map(|s| s.embedding.as_slice()), "intent", &device)?;
+    let p = head.probabilities(x);
     let p = p
         .into_data()
         .try_to_vec::<f32>()
@@ -97,13 +99,61 @@ pub fn accuracy(head: &IntentHead, sentences: &[LabelledSentence]) -> Result<Int
     })
 }
 
-fn embeddings_tensor(sentences: &[LabelledSentence], device: &Device) -> Result<Tensor<2>> {
-    let dim = sentences[0].embedding.len();
-    if sentences.iter().any(|s| s.embedding.len() != dim) {
-        return Err(Error::invalid("intent fit: sentence embeddings differ in width"));
+/// The fit's design matrix, one sentence embedding per row.
+fn embedding_rows<'a>(
+    rows: impl ExactSizeIterator<Item = &'a [f32]>,
+    what: &str,
+    device: &Device,
+) -> Result<Tensor<2>> {
+    let n = rows.len();
+    let mut flat = Vec::new();
+    let mut dim = None;
+    for row in rows {
+        if *dim.get_or_insert(row.len()) != row.len() {
+            return Err(Error::invalid(format!("{what} fit: sentence embeddings differ in width")));
+        }
+        flat.extend_from_slice(row);
     }
-    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
-    Ok(Tensor::from_data(TensorData::new(flat, [sentences.len(), dim]), device))
+    Ok(Tensor::from_data(TensorData::new(flat, [n, dim.unwrap_or(0)]), device))
+}
+
+/// `[n, k]` soft targets, one row per sentence.
+fn target_rows(
+    rows: impl Iterator<Item = Vec<f32>>,
+    n: usize,
+    k: usize,
+    device: &Device,
+) -> Tensor<2> {
+    let flat: Vec<f32> = rows.flatten().collect();
+    Tensor::from_data(TensorData::new(flat, [n, k]), device)
+}
+
+/// `[n, 1]` loss weights under which every class present weighs the same, however many
+/// distinct sentences it has: scene locomotion writes far more of them (gait × kind × object)
+/// than a take-out does, and task sentences outnumber any one walking kind; unweighted, the
+/// heads learned "an imperative sentence is locomotion".
+fn class_balance(classes: &[usize], k: usize, device: &Device) -> Tensor<2> {
+    let mut per_class = vec![0usize; k];
+    classes.iter().for_each(|&c| per_class[c] += 1);
+    let present = per_class.iter().filter(|&&c| c > 0).count() as f32;
+    let weights: Vec<f32> =
+        classes.iter().map(|&c| 1.0 / (present * per_class[c] as f32)).collect();
+    Tensor::from_data(TensorData::new(weights, [classes.len(), 1]), device)
+}
+
+/// Weighted soft cross-entropy of `logits` against the target shares.
+fn soft_cross_entropy(logits: Tensor<2>, targets: Tensor<2>, weights: Tensor<2>) -> Tensor<1> {
+    (log_softmax(logits, 1) * targets).sum_dim(1).mul(weights).sum().neg()
+}
+
+/// [`FIT_STEPS`] full-batch Adam steps at [`FIT_LEARNING_RATE`] on `loss(head)`.
+fn descend<M: Module>(mut head: M, loss: impl Fn(&M) -> Tensor<1>) -> M {
+    let mut optim = AdamConfig::new().init();
+    for _ in 0..FIT_STEPS {
+        let grads = GradientsParams::from_grads(loss(&head).backward(), &head);
+        head = optim.step(FIT_LEARNING_RATE, head, grads);
+    }
+    head
 }
 
 /// Fits a head to `sentences` on `device` (without autodiff; the fit wraps it). The result
@@ -113,39 +163,22 @@ pub fn fit(sentences: &[LabelledSentence], device: &Device) -> Result<IntentHead
         return Err(Error::invalid("intent fit: no labelled sentences"));
     }
     let ad = device.clone().autodiff();
-    let dim = sentences[0].embedding.len();
-    let x = embeddings_tensor(sentences, &ad)?;
     let n = sentences.len();
-    let targets = |f: &dyn Fn(&LabelledSentence) -> Vec<f32>, k: usize| {
-        let flat: Vec<f32> = sentences.iter().flat_map(f).collect();
-        Tensor::<2>::from_data(TensorData::new(flat, [n, k]), &ad)
-    };
-    // Each action class weighs the same in the loss however many distinct sentences it has:
-    // scene locomotion writes far more of them (gait × kind × object) than a take-out does, and
-    // unweighted the head learned "an imperative sentence is locomotion".
-    let class_of = |s: &LabelledSentence| argmax(&s.actions).0;
-    let mut per_class = [0usize; INTENT_ACTIONS.len()];
-    sentences.iter().for_each(|s| per_class[class_of(s)] += 1);
-    let classes = per_class.iter().filter(|&&c| c > 0).count() as f32;
-    let weights: Vec<f32> =
-        sentences.iter().map(|s| 1.0 / (classes * per_class[class_of(s)] as f32)).collect();
-    let w = Tensor::<2>::from_data(TensorData::new(weights, [n, 1]), &ad);
-    let ta = targets(&|s| s.actions.to_vec(), INTENT_ACTIONS.len());
-    let th = targets(&|s| s.hands.to_vec(), INTENT_HANDS.len());
-    let mut head = IntentHead::new(dim, &ad);
-    let mut optim = AdamConfig::new().init();
-    for _ in 0..FIT_STEPS {
+    let x = embedding_rows(sentences.iter().map(|s| s.embedding.as_slice()), "intent", &ad)?;
+    let classes: Vec<usize> = sentences.iter().map(|s| argmax(&s.actions).0).collect();
+    let w = class_balance(&classes, INTENT_ACTIONS.len(), &ad);
+    let ta =
+        target_rows(sentences.iter().map(|s| s.actions.to_vec()), n, INTENT_ACTIONS.len(), &ad);
+    let th = target_rows(sentences.iter().map(|s| s.hands.to_vec()), n, INTENT_HANDS.len(), &ad);
+    let head = IntentHead::new(x.dims()[1], &ad);
+    Ok(descend(head, |head| {
         let (la, lh) = head.logits(x.clone());
-        let ce = |logits: Tensor<2>, t: Tensor<2>| {
-            (log_softmax(logits, 1) * t).sum_dim(1).mul(w.clone()).sum().neg()
-        };
         let l2 = head.action.weight.val().powi_scalar(2).sum()
             + head.hands.weight.val().powi_scalar(2).sum();
-        let loss = ce(la, ta.clone()) + ce(lh, th.clone()) + l2 * FIT_L2;
-        let grads = GradientsParams::from_grads(loss.backward(), &head);
-        head = optim.step(FIT_LEARNING_RATE, head, grads);
-    }
-    Ok(head)
+        soft_cross_entropy(la, ta.clone(), w.clone())
+            + soft_cross_entropy(lh, th.clone(), w.clone())
+            + l2 * FIT_L2
+    }))
 }
 
 /// One distinct sentence's embedding and its share of sequences per path class (order of
@@ -180,41 +213,22 @@ pub fn label_paths(
 }
 
 /// Fits a path head as [`fit`] fits the intent head: soft cross-entropy, every class weighted
-/// alike (task sentences outnumber any one walking kind several times), L2 [`FIT_L2`].
+/// alike, L2 [`FIT_L2`].
 pub fn fit_path(sentences: &[PathSentence], device: &Device) -> Result<PathHead> {
     if sentences.is_empty() {
         return Err(Error::invalid("path fit: no labelled sentences"));
     }
     let ad = device.clone().autodiff();
-    let dim = sentences[0].embedding.len();
-    if sentences.iter().any(|s| s.embedding.len() != dim) {
-        return Err(Error::invalid("path fit: sentence embeddings differ in width"));
-    }
     let n = sentences.len();
-    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
-    let x = Tensor::<2>::from_data(TensorData::new(flat, [n, dim]), &ad);
-    let class_of = |s: &PathSentence| argmax(&s.paths).0;
-    let mut per_class = [0usize; PATH_DIM];
-    sentences.iter().for_each(|s| per_class[class_of(s)] += 1);
-    let classes = per_class.iter().filter(|&&c| c > 0).count() as f32;
-    let weights: Vec<f32> =
-        sentences.iter().map(|s| 1.0 / (classes * per_class[class_of(s)] as f32)).collect();
-    let w = Tensor::<2>::from_data(TensorData::new(weights, [n, 1]), &ad);
-    let targets: Vec<f32> = sentences.iter().flat_map(|s| s.paths).collect();
-    let t = Tensor::<2>::from_data(TensorData::new(targets, [n, PATH_DIM]), &ad);
-    let mut head = PathHead::new(dim, &ad);
-    let mut optim = AdamConfig::new().init();
-    for _ in 0..FIT_STEPS {
-        let ce = (log_softmax(head.logits(x.clone()), 1) * t.clone())
-            .sum_dim(1)
-            .mul(w.clone())
-            .sum()
-            .neg();
-        let loss = ce + head.classes.weight.val().powi_scalar(2).sum() * FIT_L2;
-        let grads = GradientsParams::from_grads(loss.backward(), &head);
-        head = optim.step(FIT_LEARNING_RATE, head, grads);
-    }
-    Ok(head)
+    let x = embedding_rows(sentences.iter().map(|s| s.embedding.as_slice()), "path", &ad)?;
+    let classes: Vec<usize> = sentences.iter().map(|s| argmax(&s.paths).0).collect();
+    let w = class_balance(&classes, PATH_DIM, &ad);
+    let t = target_rows(sentences.iter().map(|s| s.paths.to_vec()), n, PATH_DIM, &ad);
+    let head = PathHead::new(x.dims()[1], &ad);
+    Ok(descend(head, |head| {
+        soft_cross_entropy(head.logits(x.clone()), t.clone(), w.clone())
+            + head.classes.weight.val().powi_scalar(2).sum() * FIT_L2
+    }))
 }
 
 /// The share of `sentences` whose most probable path is their most frequent one.
@@ -223,10 +237,9 @@ pub fn path_accuracy(head: &PathHead, sentences: &[PathSentence]) -> Result<f32>
         return Ok(f32::NAN);
     }
     let device = head.classes.weight.val().device();
-    let dim = sentences[0].embedding.len();
-    let flat: Vec<f32> = sentences.iter().flat_map(|s| s.embedding.iter().copied()).collect();
+    let x = embedding_rows(sentences.iter().map(|s| s.embedding.as_slice()), "path", &device)?;
     let p = head
-        .probabilities(Tensor::from_data(TensorData::new(flat, [sentences.len(), dim]), &device))
+        .probabilities(x)
         .into_data()
         .try_to_vec::<f32>()
         .map_err(|e| Error::invalid(format!("path probabilities: {e:?}")))?;

@@ -156,11 +156,11 @@ pub fn measure(
         mask_guess: Default::default(),
     };
     let schedule = NoiseSchedule::cosine(train_steps);
-    let weights = LossWeights::default();
+    let weights = run_loss_weights(bundle);
     let layout = dc.layout();
     let root = layout.group(Group::RootTranslation);
     let kinds = [
-        (WindowKind::Interaction, interaction_windows(&ds)),
+        (WindowKind::Interaction, ds.interaction_windows.clone()),
         (WindowKind::ClipStart, clip_starts(&ds, |a| a != Action::Locomotion)),
         (WindowKind::SceneStart, clip_starts(&ds, |a| a == Action::Locomotion)),
         (WindowKind::Locomotion, ds.locomotion_windows.clone()),
@@ -247,8 +247,16 @@ pub fn measure(
     })
 }
 
-fn interaction_windows(ds: &WindowDataset) -> Vec<WindowRef> {
-    ds.interaction_windows.clone()
+/// The loss weights the bundle was trained with (its training record's config), so the table
+/// scores what the run optimised; bundles without a record score with the defaults.
+fn run_loss_weights(bundle: &ModelBundle) -> LossWeights {
+    bundle
+        .config
+        .training
+        .get("config")
+        .and_then(|c| c.get("loss"))
+        .and_then(|l| serde_json::from_value(l.clone()).ok())
+        .unwrap_or_default()
 }
 
 /// The first window of every clip with an object whose action passes `keep`.

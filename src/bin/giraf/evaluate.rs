@@ -461,14 +461,7 @@ pub fn text_gap(model: &Path, data: &Path, batches: usize, out: Option<&Path>) -
     let device = Device::flex();
     let bundle = ModelBundle::load_dir(model, &device)?;
     let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
-    let mut embed = |texts: &[String]| {
-        let refs: Vec<&str> = texts.iter().map(String::as_str).collect();
-        let mut all = Vec::with_capacity(refs.len());
-        for chunk in refs.chunks(64) {
-            all.extend(encoder.embed_to_vec(chunk)?);
-        }
-        Ok(all)
-    };
+    let mut embed = |texts: &[String]| encoder.embed_all(texts, giraf::text::EMBED_ALL_BATCH);
     let opts = giraf::train::text_gap::TextGapOptions { batches, ..Default::default() };
     let report = giraf::train::text_gap::measure(
         &bundle,

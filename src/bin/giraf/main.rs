@@ -419,13 +419,10 @@ fn run(cli: Cli) -> Result<()> {
                         &burn::tensor::Device::flex(),
                     )?);
                 }
-                let enc = encoder.as_ref().expect("just loaded");
-                let mut out = Vec::with_capacity(texts.len());
-                for chunk in texts.chunks(16) {
-                    let refs: Vec<&str> = chunk.iter().map(String::as_str).collect();
-                    out.extend(enc.embed_to_vec(&refs)?);
-                }
-                Ok(out)
+                encoder
+                    .as_ref()
+                    .expect("just loaded")
+                    .embed_all(texts, giraf::text::EMBED_ALL_BATCH)
             };
             let mut log = |m: &str| eprintln!("{m}");
             let h = giraf::train::train(
