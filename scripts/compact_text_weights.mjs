@@ -1,6 +1,6 @@
 // node scripts/compact_text_weights.mjs IN.safetensors OUT.safetensors
 // Writes the compact form of a text-encoder checkpoint (i8 matrices with per-row scales,
-// src/text/compact.rs) with the crate's own code, run from the page's wasm build (web/pkg), so
+// crates/giraf-core/src/text/compact.rs) with the crate's own code, run from the page's wasm build (web/pkg), so
 // the page ships exactly what the native loader is tested on. Writes OUT atomically.
 import { readFileSync, renameSync, writeFileSync } from 'node:fs';
 import { dirname, join } from 'node:path';

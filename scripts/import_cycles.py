@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-# Import circles between modules of src/ (not the CLI, not tests, not comments):
+# Import circles between modules of both crates, crates/giraf-core/src/ and src/ (not the CLI,
+# not tests, not comments). The root crate re-exports core's modules by name, so `crate::model`
+# in src/ and `crate::model` in core are one module here:
 #   python3 scripts/import_cycles.py 1   # between top-level folders
 #   python3 scripts/import_cycles.py 2   # between files / submodules
 import re,os,sys,collections,itertools
-root='src'
+roots=['crates/giraf-core/src','src']
 edges=collections.defaultdict(set)  # module path -> module paths used
-def modname(path):
+def modname(path, root):
     p=path[len(root)+1:-3]
     parts=p.split('/')
     if parts[-1] in ('mod','lib'): parts=parts[:-1]
@@ -31,15 +33,15 @@ def drop_test_code(s):
                 if depth==0: end=n+1; break
         i=end
     return ''.join(out)
-for dp,dn,fn in os.walk(root):
-    if 'bin' in dp: continue
+for root,dp,fn in ((r,dp,fn) for r in roots for dp,dn,fn in os.walk(r)):
+    if 'bin' in dp.split('/'): continue
     for f in fn:
         # tests.rs files are `#[cfg(test)] mod tests;` modules: test code, like the cut below.
         if not f.endswith('.rs') or f == 'tests.rs': continue
-        path=os.path.join(dp,f); m=modname(path)
+        path=os.path.join(dp,f); m=modname(path, root)
         s="\n".join(l for l in open(path).read().split("\n") if not l.strip().startswith("//"))
         s=drop_test_code(s)
-        for u in re.findall(r'crate::([a-z_]+(?:::[a-z_]+)?)', s):
+        for u in re.findall(r'(?:crate|giraf_core|giraf)::([a-z_]+(?:::[a-z_]+)?)', s):
             edges[m].add(u)
 level=int(sys.argv[1]) if len(sys.argv)>1 else 1
 def top(x,n): return '::'.join(x.split('::')[:n])

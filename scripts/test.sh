@@ -11,7 +11,7 @@ giraf_require native_tests
 giraf_require browser_tests
 # The Rust tests read the wheels where this run keeps them (GIRAF_CACHE may point elsewhere).
 export GIRAF_MINILM_WHEEL="$GIRAF_MINILM_WHEEL"
-# The body-conversion test must not skip for want of the wheel (src/body/tests.rs).
+# The body-conversion test must not skip for want of the wheel (crates/giraf-core/src/body/tests.rs).
 export GIRAF_REQUIRE_WHEEL=1
 # Mesa's Vulkan WSI complains on every instance without a runtime dir; give it a private one.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
@@ -29,8 +29,8 @@ giraf_step "import cycles (files)" python3 scripts/import_cycles.py 2
 giraf_step "cargo test (native, all targets)" cargo test --all-targets
 giraf_step "cargo test --doc" cargo test --doc
 giraf_step "clippy (native, all targets, warnings are errors)" cargo clippy --all-targets -- -D warnings
-# src/web and the browser-only paths compile for wasm32 only: lint them there too.
-giraf_step "clippy (wasm32 library, warnings are errors)" cargo clippy --target wasm32-unknown-unknown --lib -- -D warnings
+# crates/giraf-core/src/web and the browser-only paths compile for wasm32 only: lint them there too.
+giraf_step "clippy (wasm32 library, warnings are errors)" cargo clippy --target wasm32-unknown-unknown -p giraf-core --lib -- -D warnings
 # The web build builds the wasm first (GIRAF_NEEDS[web] in setup.sh).
 giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings

@@ -1,56 +1,24 @@
 //! GIRAF: text-conditioned diffusion of full-body human interactions with articulated objects,
 //! one code path for the browser (wasm32 + WebGPU) and the native CLI.
 //!
-//! Layout (one component per file; see docs/ARCHITECTURE.md):
-//! - [`skeleton`]: the 52-joint SMPL-X-ordered skeleton, 6D rotations, FK and skinning (glam and burn).
-//! - [`body`]: the skinned body asset (converted MakeHuman mesh) and the SMPL-X npz loader.
-//! - [`object`]: articulated objects (base + movable part), the procedural catalog, glTF I/O.
-//! - [`geometry`]: triangle meshes, BVH, exact distances, inside/outside, SDF grid.
-//! - [`features`]: dynamic BPS and contact labels.
-//! - [`gltf`]: GLB writing and reading shared by body, objects and export.
-//! - [`data`]: the data engine (synthetic corpus, augmentation, ParaHome loader, shards).
-//! - [`eval`]: task success of generated interactions.
-//! - [`export`]: animated glTF and BVH export of motion sequences.
-//! - [`model`]: the motion layout and the denoiser (transformer + FiLM).
-//! - [`diffusion`]: noise schedule, x0 objective, DDIM sampling.
-//! - [`dno`]: diffusion noise optimisation (contact, collision, smoothness) through DDIM.
-//! - [`generate`]: prompt + object + start pose → motion clip (CLI and browser share it).
-//! - [`render`]: the wgpu renderer (WGSL in shaders/), headless natively and on a canvas in the web.
-//! - `bench` (native): sampling and training timings, ours beside a PyTorch replica.
-//! - `fuzz` (native): every decoder of outside bytes as a fuzz target (docs/reliability.md).
-// Joint, leg and hand indices address several parallel arrays at once; an index loop reads
-// truer than a zip of iterators there.
+//! Two crates (docs/ARCHITECTURE.md, "Crates"): `giraf-core` (crates/giraf-core) holds everything
+//! the browser runs — body, objects, features, the data engine, the network, diffusion, DNO,
+//! generation, the renderer and the wasm-bindgen face — and is re-exported here module by module,
+//! so `giraf::model`, `giraf::generate` … name the same items as ever. This crate adds what only
+//! runs natively and must never reach the wasm:
+//! - [`train`]: the trainer (dataset windows, losses, the fitted heads, checkpoints).
+//! - [`eval`]: task success, the hard set, the protocol, the evaluator, DNO and seed sweeps.
+//! - [`bench`]: sampling and training timings, ours beside a PyTorch replica.
+//! - [`fuzz`]: every decoder of outside bytes as a fuzz target (docs/reliability.md).
+//! - the `giraf` CLI (src/bin/giraf).
 #![allow(clippy::needless_range_loop)]
-#[cfg(not(target_arch = "wasm32"))]
-pub mod bench;
-pub mod body;
-pub mod clip_view;
-pub mod data;
-pub mod decoding;
-pub mod demo_scene;
-pub mod diffusion;
-pub mod dno;
-pub mod error;
-pub mod eval;
-pub mod export;
-pub mod features;
-#[cfg(not(target_arch = "wasm32"))]
-pub mod fuzz;
-pub mod generate;
-pub mod generator;
-pub mod geometry;
-pub mod gltf;
-pub mod model;
-pub mod object;
-pub mod progress;
-pub mod render;
-pub mod request;
-pub mod rng;
-pub mod skeleton;
-pub mod text;
-#[cfg(not(target_arch = "wasm32"))]
-pub mod train;
-#[cfg(target_arch = "wasm32")]
-pub mod web;
+pub use giraf_core::{
+    body, clip_view, data, decoding, demo_scene, diffusion, dno, error, export, features, generate,
+    generator, geometry, gltf, model, object, progress, render, request, rng, skeleton, text,
+    Error, Result, REPO_ROOT,
+};
 
-pub use error::{Error, Result};
+pub mod bench;
+pub mod eval;
+pub mod fuzz;
+pub mod train;

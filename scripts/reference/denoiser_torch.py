@@ -1,4 +1,4 @@
-"""PyTorch eager replica of giraf's denoiser (src/model/denoiser.rs, film.rs) and its training
+"""PyTorch eager replica of giraf's denoiser (crates/giraf-core/src/model/denoiser.rs, film.rs) and its training
 step, for the trainer benchmark only (`giraf bench train --reference`). Never a dependency of
 the crate or its tests.
 

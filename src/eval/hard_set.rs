@@ -768,8 +768,49 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::rig::tests::test_rig;
     use crate::data::synth::{sample_interaction, Split};
+    use giraf_core::test_support::test_rig;
+
+    /// The hard set is worded unlike the training text: none of its prompts is a sentence the
+    /// corpus can contain, so it measures generalisation, not recall.
+    #[test]
+    fn no_hard_set_prompt_is_a_training_sentence() {
+        let all = crate::data::text::every_sentence();
+        assert!(all.len() > 5000, "{} sentences", all.len());
+        for p in hard_prompts() {
+            assert!(!all.contains(p.prompt), "{:?} is a training sentence", p.prompt);
+        }
+    }
+
+    /// The synthetic scene walks do what their text says, by this set's own judge: a stop stops
+    /// in front, a walk past passes, a turn away turns away, a back-up backs up.
+    #[test]
+    fn synthetic_scene_walks_pass_the_judge() {
+        use crate::data::limits::JointLimits;
+        use crate::data::synth::sample_scene_locomotion;
+        let rig = test_rig();
+        let limits = JointLimits::new(&rig);
+        let mut judged = 0;
+        for seed in 0..80u64 {
+            let (seq, obj) =
+                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
+                    .unwrap();
+            let task = match seq.segments[0].label.as_str() {
+                "scene_stop" => Some(Task::StopInFront),
+                "scene_past" => Some(Task::WalkPast),
+                "scene_turn_away" => Some(Task::TurnAway),
+                "scene_back_up" => Some(Task::BackUp),
+                _ => None,
+            };
+            if let Some(task) = task {
+                let prompt = HardPrompt { task, hand: None, ..hard_prompts()[0].clone() };
+                let v = judge(&rig.skeleton, &obj, &seq, &prompt).unwrap();
+                assert!(v.pass, "{}: {:?} ({})", seq.id, v.checks, seq.text);
+                judged += 1;
+            }
+        }
+        assert!(judged >= 40, "only {judged} of 80 scene walks had a judged kind");
+    }
 
     #[test]
     fn the_set_has_what_the_issue_asks_for() {

@@ -171,7 +171,7 @@ mod tests {
     /// clip played at a constant speed has no jitter.
     #[test]
     fn metrics_see_penetration_contact_and_jitter() {
-        let body = crate::body::tests::shipped_body();
+        let body = giraf_core::test_support::shipped_body();
         let rig = Rig::new(&body.skeleton);
         let limits = crate::data::limits::JointLimits::new(&rig);
         let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), 5, Split::Train).unwrap();

@@ -583,8 +583,8 @@ mod tests {
     /// agreement, and the task succeeds with the hands its text names.
     #[test]
     fn ground_truth_against_itself_is_perfect() {
-        use crate::data::rig::tests::test_rig;
         use crate::data::synth::{sample_interaction, Split};
+        use giraf_core::test_support::test_rig;
         let rig = test_rig();
         let limits = crate::data::limits::JointLimits::new(&rig);
         let body = crate::body::Body::from_glb(

@@ -196,8 +196,8 @@ pub fn acceptance_prompts() -> Vec<(&'static str, String, Direction, f32)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::data::rig::tests::test_rig;
     use crate::data::synth::{sample_interaction, Split};
+    use giraf_core::test_support::test_rig;
 
     /// The synthetic ground truth succeeds on its own task; the same motion with a frozen part
     /// fails the direction check, and a body kept far away fails reach and contact.

@@ -8,7 +8,6 @@
 //! Native only: the page's decoders are the same functions, compiled to wasm.
 #![cfg(not(target_arch = "wasm32"))]
 
-mod files;
 mod limited_alloc;
 mod mutate;
 
@@ -16,7 +15,7 @@ use std::sync::OnceLock;
 
 use burn::tensor::Device;
 
-pub use files::Files;
+pub use giraf_core::fuzz_inputs::{text_config, Files, PARAHOME_FILES, TEXT_CONFIG_JSON};
 pub use limited_alloc::{LimitedAllocator, MAX_ALLOCATION_BYTES};
 pub use mutate::Mutator;
 
@@ -148,16 +147,6 @@ pub fn weights_config() -> DenoiserConfig {
     }
 }
 
-/// A small BERT for the safetensors target (the names and shapes MiniLM has, smaller).
-pub fn text_config() -> crate::text::BertConfig {
-    crate::text::BertConfig::from_json(TEXT_CONFIG_JSON.as_bytes(), "config.json")
-        .expect("the fuzz BERT config parses")
-}
-
-pub const TEXT_CONFIG_JSON: &str = r#"{"model_type": "bert", "vocab_size": 12, "hidden_size": 8,
- "num_attention_heads": 2, "num_hidden_layers": 1, "intermediate_size": 16,
- "max_position_embeddings": 16, "type_vocab_size": 2, "layer_norm_eps": 1e-12}"#;
-
 fn object_glb(data: &[u8]) {
     let Ok((_, object)) = crate::request::upload_object(data, "upload.glb", shipped_denoiser())
     else {
@@ -194,20 +183,6 @@ fn body_glb(data: &[u8]) {
 fn smplx_npz(data: &[u8]) {
     let _ = crate::body::smplx_npz::load_smplx_npz(data, "motion.npz");
 }
-
-/// The files a ParaHome release holds for one sequence, relative to the release root; nothing
-/// else is written.
-pub const PARAHOME_FILES: &[&str] = &[
-    "seq/s1/object_transformations.pkl",
-    "seq/s1/joint_states.pkl",
-    "seq/s1/text_annotation.json",
-    "seq/s1/text_annotations.json",
-    "seq/s1/joint_positions.pkl",
-    "seq/s1/object_in_scene.json",
-    "smplx_seq/s1/smplx_pose.pkl",
-    "smplx_seq/s1/smplx_params.pkl",
-    "joint_info.pkl",
-];
 
 fn parahome_sequence(data: &[u8]) {
     let files = Files::unpack(data);

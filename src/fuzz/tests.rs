@@ -7,25 +7,13 @@ use std::path::PathBuf;
 
 use super::*;
 
-fn seeds_dir(target: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fuzz/seeds").join(target)
-}
+use giraf_core::fuzz_inputs::seeds_dir;
 
-/// Writes one seed (with `GIRAF_WRITE_FUZZ_SEEDS=1`) or checks that it is committed.
+/// Writes one seed (with `GIRAF_WRITE_FUZZ_SEEDS=1`) or checks that it is committed, then runs it
+/// through its target: a seed is a valid input.
 pub(crate) fn seed(target_name: &str, name: &str, bytes: &[u8]) {
     assert!(target(target_name).is_some(), "no fuzz target {target_name}");
-    let path = seeds_dir(target_name).join(name);
-    if std::env::var_os("GIRAF_WRITE_FUZZ_SEEDS").is_some() {
-        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-        std::fs::write(&path, bytes).unwrap();
-    } else {
-        assert!(
-            path.is_file(),
-            "{} is missing: write the seeds with GIRAF_WRITE_FUZZ_SEEDS=1 cargo test --lib seed",
-            path.display()
-        );
-    }
-    // A seed is a valid input: it must pass through its target.
+    giraf_core::fuzz_inputs::seed(target_name, name, bytes);
     run(target_name, bytes);
 }
 
@@ -49,7 +37,7 @@ fn seed_weights() {
 #[test]
 fn seed_corpus() {
     use crate::data::corpus::{CorpusConfig, CorpusWriter};
-    let rig = crate::data::rig::tests::test_rig();
+    let rig = giraf_core::test_support::test_rig();
     let dir = std::env::temp_dir().join(format!("giraf-fuzz-seed-corpus-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let bps = crate::features::bps::BpsConfig { num_points: 16, ..Default::default() };
@@ -89,7 +77,7 @@ fn short_sequences(
     frames: usize,
 ) -> Vec<(crate::data::sequence::MotionSequence, Option<crate::object::ArticulatedObject>)> {
     use crate::data::corpus::{plan, run_job, CorpusConfig, JobKind};
-    let rig = crate::data::rig::tests::test_rig();
+    let rig = giraf_core::test_support::test_rig();
     let limits = crate::data::limits::JointLimits::new(&rig);
     let jobs = plan(&CorpusConfig { sequences: 40, seed: 2, ..CorpusConfig::default() });
     [JobKind::Interaction, JobKind::Locomotion]
@@ -150,7 +138,7 @@ fn seed_requests_and_share_links() {
 
 #[test]
 fn every_target_has_seeds_and_the_repo_seeds_exist() {
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let root = PathBuf::from(crate::REPO_ROOT);
     for (target_name, path) in repo_seeds() {
         assert!(target(target_name).is_some(), "fuzz/repo-seeds.txt names no target {target_name}");
         assert!(root.join(path).is_file(), "fuzz/repo-seeds.txt: {path} is missing");
@@ -159,6 +147,11 @@ fn every_target_has_seeds_and_the_repo_seeds_exist() {
         let generated = std::fs::read_dir(seeds_dir(t.name)).map(|d| d.count()).unwrap_or(0);
         let repo = repo_seeds().iter().filter(|(n, _)| *n == t.name).count();
         assert!(generated + repo > 0, "fuzz target {} has no seeds", t.name);
+    }
+    // The seed writers of giraf-core's tests name their target by folder: each must be one.
+    for e in std::fs::read_dir(root.join("fuzz/seeds")).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(target(&name).is_some(), "fuzz/seeds/{name} belongs to no fuzz target");
     }
 }
 

@@ -53,8 +53,8 @@ pub fn update(ema: Denoiser, model: &Denoiser, decay: f64, step: usize) -> Denoi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::denoiser::tests::tiny_config;
     use burn::tensor::Device;
+    use giraf_core::test_support::tiny_config;
 
     fn first_weight(m: &Denoiser) -> Vec<f32> {
         m.head.weight.val().into_data().try_to_vec::<f32>().unwrap()

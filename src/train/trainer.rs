@@ -786,7 +786,7 @@ pub(crate) mod tests {
     pub(crate) fn small_corpus(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("giraf-train-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let rig = crate::data::rig::tests::test_rig();
+        let rig = giraf_core::test_support::test_rig();
         let cfg = crate::data::corpus::CorpusConfig {
             sequences: 12,
             seed: 5,

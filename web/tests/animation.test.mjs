@@ -1,4 +1,4 @@
-// Animated sequence exports (src/export/gltf_animation.rs) pass the Khronos glTF validator with
+// Animated sequence exports (crates/giraf-core/src/export/gltf_animation.rs) pass the Khronos glTF validator with
 // zero errors. The files are written by the Rust test
 // `export::gltf_animation::tests::writes_sample_with_times_and_pelvis_track`, which
 // scripts/test.sh runs before the node tests; run `cargo test --lib export::` first when running

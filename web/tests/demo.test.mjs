@@ -327,7 +327,7 @@ test('prompt → Generate → progress → timeline → export → share link', 
   assert.equal(h.error, null);
   assert.equal(h.generation, 'idle', 'a refused link generates nothing');
   t.diagnostic(`refused link: ${h.warnings.find((w) => /share link/.test(w))}`);
-  // The refusal is the wasm's typed error (src/error.rs `ErrorKind`), not a message the page parsed.
+  // The refusal is the wasm's typed error (crates/giraf-core/src/error.rs `ErrorKind`), not a message the page parsed.
   assert.ok(h.warnings.some((w) => /share link not used \(invalid_input\)/.test(w)), `the refusal's kind: ${h.warnings.join(' | ')}`);
   const markup = '<img src=x onerror="window.__pwned=1">';
   const frag = `r=${encodeURIComponent(JSON.stringify({ prompt: markup, object: 'drawer', steps: 1, windows: 1 }))}`;

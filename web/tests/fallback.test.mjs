@@ -18,7 +18,7 @@ const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
-// The page's MiniLM is the compact form (src/text/compact.rs): compared with the native
+// The page's MiniLM is the compact form (crates/giraf-core/src/text/compact.rs): compared with the native
 // compact embeddings, to the same tolerance as before.
 const compact = JSON.parse(readFileSync(join(fixtures, 'minilm_compact_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));

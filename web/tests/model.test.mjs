@@ -16,7 +16,7 @@ const dist = fileURLToPath(new URL('../dist/', import.meta.url));
 const fixtures = fileURLToPath(new URL('../../tests/fixtures/', import.meta.url));
 const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
 const minilm = JSON.parse(readFileSync(join(fixtures, 'minilm_reference.json'), 'utf8'));
-// The page ships the compact weights (src/text/compact.rs): its embeddings are compared with the
+// The page ships the compact weights (crates/giraf-core/src/text/compact.rs): its embeddings are compared with the
 // native ones of the same weights, and with sentence-transformers' f32 ones at cosine 0.999.
 const compact = JSON.parse(readFileSync(join(fixtures, 'minilm_compact_reference.json'), 'utf8'));
 const sample = JSON.parse(readFileSync(join(fixtures, 'sample_reference.json'), 'utf8'));
