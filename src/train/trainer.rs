@@ -8,7 +8,9 @@
 //!
 //! The run directory is always a loadable model bundle (config.json, stats.json, denoiser.bpk)
 //! plus `checkpoint/` (weights, optimiser state, history), `run.json`, `text_embeddings.json` and
-//! `loss_curve.png`.
+//! `loss_curve.png` (`train::checkpoint`). The run's other jobs are files of their own: the
+//! prompt embeddings (`train::text_cache`), a start from a bundle (`train::init_from`), the
+//! fitted heads (`train::head_fit`).
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -16,24 +18,22 @@ use burn::module::Module;
 use burn::optim::AdamConfig;
 #[cfg(test)]
 use burn::optim::GradientsParams;
-use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
+use super::checkpoint::{self, save_checkpoint};
 use super::config::TrainConfig;
 use super::dataset::{
     draw_mixed_windows, draw_training_windows, draw_windows, interaction_probability, load_split,
     BatchOptions, WindowDataset, WindowRef,
 };
+use super::init_from::start_from_bundle;
 use super::loss::x0_loss;
 use super::parallel_step::{step_gradients, StepInputs};
-use super::plot::loss_curve_png;
+use super::{head_fit, text_cache};
 use crate::diffusion::NoiseSchedule;
-use crate::error::{read_file, write_file, Error, Result};
-use crate::model::bundle::{
-    weights_bytes, ModelBundle, ModelConfig, CONFIG_FILE, STATS_FILE, WEIGHTS_FILE,
-};
-use crate::model::config::DenoiserConfig;
+use crate::error::{read_file, Error, Result};
+use crate::model::bundle::{ModelConfig, STATS_FILE};
 use crate::model::denoiser::Denoiser;
 use crate::model::motion_features::MotionStats;
 use crate::rng::SplitMix64;
@@ -74,30 +74,10 @@ pub struct TrainOptions<'a> {
     pub threads: usize,
 }
 
-#[derive(Serialize, Deserialize)]
-struct TextCache {
-    texts: Vec<String>,
-    embeddings: Vec<Vec<f32>>,
-}
-
 fn step_rng(seed: u64, step: usize) -> SplitMix64 {
     SplitMix64::new(
         seed ^ 0x7472_6169_6e00_0000 ^ (step as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15),
     )
-}
-
-fn embeddings_for(ds: &WindowDataset, cache: &TextCache) -> Result<Vec<Vec<f32>>> {
-    ds.texts
-        .iter()
-        .map(|t| {
-            cache
-                .texts
-                .iter()
-                .position(|c| c == t)
-                .map(|i| cache.embeddings[i].clone())
-                .ok_or_else(|| Error::invalid(format!("no embedding for prompt {t:?}")))
-        })
-        .collect()
 }
 
 /// Mean validation loss over fixed batches (same windows, steps and noise every time).
@@ -133,252 +113,71 @@ fn shipped<'a>(model: &'a Denoiser, ema: Option<&'a Denoiser>) -> std::borrow::C
     }
 }
 
-const EMA_FILE: &str = "ema.bpk";
-
-fn save_checkpoint(
-    out: &Path,
-    model: &Denoiser,
-    ema: Option<&Denoiser>,
-    optim: &burn::optim::ModuleOptimizer,
-    history: &TrainHistory,
-    model_config: &ModelConfig,
-    stats: &MotionStats,
-) -> Result<()> {
-    let ck = out.join("checkpoint");
-    let tmp = out.join("checkpoint.tmp");
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| Error::io(tmp.display().to_string(), e))?;
-    let weights = weights_bytes(model, &tmp.join(WEIGHTS_FILE).display().to_string())?;
-    write_file(tmp.join(WEIGHTS_FILE), &weights)?;
-    let weights = match ema {
-        Some(e) => {
-            let bytes = weights_bytes(e, &tmp.join(EMA_FILE).display().to_string())?;
-            write_file(tmp.join(EMA_FILE), &bytes)?;
-            bytes
-        }
-        None => weights,
-    };
-    optim.save(tmp.join("optimizer.bpk")).map_err(|e| {
-        Error::io(
-            tmp.join("optimizer.bpk").display().to_string(),
-            std::io::Error::other(format!("{e:?}")),
-        )
-    })?;
-    write_file(
-        tmp.join("history.json"),
-        &serde_json::to_vec(history).expect("history serialises"),
-    )?;
-    // Swap in atomically enough: a crash leaves either the old or the new checkpoint whole.
-    let old = out.join("checkpoint.old");
-    let _ = std::fs::remove_dir_all(&old);
-    if ck.exists() {
-        std::fs::rename(&ck, &old).map_err(|e| Error::io(ck.display().to_string(), e))?;
+/// The normalisation a run trains with: a parent bundle's (its weights expect it), the run's own
+/// when it resumes, or else measured on the training split.
+fn run_stats(
+    init_dir: Option<&Path>,
+    resumed_stats: Option<PathBuf>,
+    train_ds: &WindowDataset,
+    layout: &crate::model::layout::MotionLayout,
+) -> Result<MotionStats> {
+    if let Some(path) = init_dir.map(|d| d.join(STATS_FILE)).or(resumed_stats) {
+        let s: MotionStats = serde_json::from_slice(&read_file(&path)?)
+            .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
+        s.validate(layout.width(), &path.display().to_string())?;
+        return Ok(s);
     }
-    std::fs::rename(&tmp, &ck).map_err(|e| Error::io(ck.display().to_string(), e))?;
-    let _ = std::fs::remove_dir_all(&old);
-    // The run directory itself is a bundle of the latest weights.
-    let mut mc = model_config.clone();
-    mc.training["history"] = serde_json::json!({ "step": history.step, "wall_secs": history.wall_secs, "last_train_loss": history.train_loss.last(), "last_val_loss": history.val_loss.last() });
-    write_file(out.join(CONFIG_FILE), &serde_json::to_vec_pretty(&mc).expect("config serialises"))?;
-    write_file(out.join(STATS_FILE), &serde_json::to_vec(stats).expect("stats serialise"))?;
-    write_file(out.join(WEIGHTS_FILE), &weights)?;
-    write_file(
-        out.join("loss_curve.png"),
-        &loss_curve_png(&history.train_loss, &history.val_loss)?,
-    )?;
-    Ok(())
+    let w = layout.width();
+    let mut s =
+        MotionStats::from_rows(w, train_ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+    // Binary ±1 channels keep unit scale: their std is tiny where they are almost always −1
+    // (contacts), and dividing by it would make rare contacts huge.
+    for c in layout.contacts.range().chain(layout.locomotion.range()) {
+        s.mean[c] = 0.0;
+        s.std[c] = 1.0;
+    }
+    Ok(s)
+}
+
+/// The progress line every `log_every` steps: loss and windows/s since the last line, ETA.
+struct ProgressLine {
+    since: Instant,
+    windows: usize,
+    loss: (f64, usize),
+}
+
+impl ProgressLine {
+    fn new() -> Self {
+        Self { since: Instant::now(), windows: 0, loss: (0.0, 0) }
+    }
+
+    fn add(&mut self, windows: usize, loss: f64) {
+        self.windows += windows;
+        self.loss = (self.loss.0 + loss, self.loss.1 + 1);
+    }
+
+    fn take(&mut self, history: &TrainHistory, config: &TrainConfig, lr: f64) -> String {
+        let rate = self.windows as f64 / self.since.elapsed().as_secs_f64().max(1e-9);
+        let left = (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
+        let width = 30;
+        let filled = (history.step * width / config.steps).min(width);
+        let line = format!(
+            "[{}{}] step {}/{} loss {:.4} lr {:.2e} {:.1} windows/s eta {:.0} min",
+            "#".repeat(filled),
+            ".".repeat(width - filled),
+            history.step,
+            config.steps,
+            self.loss.0 / self.loss.1.max(1) as f64,
+            lr,
+            rate,
+            left / 60.0
+        );
+        *self = Self::new();
+        line
+    }
 }
 
 /// Trains (or resumes) a run. Returns the history at the end of this session.
-/// A fresh run's network and weight average from a bundle's weights (`init_from`).
-struct StartedFrom {
-    model: Denoiser,
-    ema: Option<Denoiser>,
-    /// The intent head was switched on: it is unfitted and must be fitted before the first step.
-    adds_intent: bool,
-    /// The path head was switched on: unfitted, as the intent head.
-    adds_path_intent: bool,
-    /// The parent's record for the bundle's config (its folder, weights hash and training).
-    record: serde_json::Value,
-}
-
-/// Loads the bundle in `dir` as the start of a run of `denoiser_config`. The changes of network
-/// init_from allows are switching on features that only add inputs or a projection starting at
-/// zero weight, so the grown network's outputs are the parent's until training moves them: the
-/// hand goal (appended shape inputs, `with_object_shape_inputs_appended`), the clip history
-/// (`with_clip_history`), the intent head (`with_intent`, fitted by the caller), FiLM from the
-/// text (`with_text_film`).
-fn start_from_bundle(
-    dir: &Path,
-    denoiser_config: &DenoiserConfig,
-    ema_decay: f64,
-    device: &Device,
-    base_device: &Device,
-    log: &mut dyn FnMut(&str),
-) -> Result<StartedFrom> {
-    let bundle = ModelBundle::load_dir(dir, base_device)?;
-    // The output smoothing is no weight: a bundle trained without it can go on with it.
-    let same = |a: &DenoiserConfig| {
-        let a = DenoiserConfig { output_smoothing: denoiser_config.output_smoothing, ..a.clone() };
-        serde_json::to_value(a).ok() == serde_json::to_value(denoiser_config).ok()
-    };
-    let parent = &bundle.config.denoiser;
-    let adds_hand_goal = !parent.hand_goal
-        && denoiser_config.hand_goal
-        && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
-    let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
-    let adds_intent = !parent.intent && denoiser_config.intent;
-    let adds_text_film = !parent.text_film && denoiser_config.text_film;
-    let adds_path_intent = !parent.path_intent && denoiser_config.path_intent;
-    // The history's gain is no weight either: a parent's projection is rescaled to the run's.
-    let regains_history = parent.clip_history
-        && denoiser_config.clip_history
-        && parent.clip_history_gain != denoiser_config.clip_history_gain;
-    let grown = DenoiserConfig {
-        hand_goal: parent.hand_goal || adds_hand_goal,
-        clip_history: parent.clip_history || adds_clip_history,
-        clip_history_gain: if parent.clip_history || adds_clip_history {
-            denoiser_config.clip_history_gain
-        } else {
-            parent.clip_history_gain
-        },
-        intent: parent.intent || adds_intent,
-        text_film: parent.text_film || adds_text_film,
-        path_intent: parent.path_intent || adds_path_intent,
-        ..parent.clone()
-    };
-    if !same(&grown) {
-        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history, the intent head, the text FiLM or the path head switched on)", dir.join(CONFIG_FILE).display())));
-    }
-    let weights = read_file(dir.join(WEIGHTS_FILE))?;
-    use sha2::Digest;
-    let hex: String = sha2::Sha256::digest(&weights).iter().map(|b| format!("{b:02x}")).collect();
-    let weights_name = dir.join(WEIGHTS_FILE).display().to_string();
-    let text_dim = denoiser_config.text_dim;
-    let grow = |mut d: Denoiser| {
-        if adds_hand_goal {
-            d = d.with_object_shape_inputs_appended(crate::model::config::HAND_GOAL_DIM);
-        }
-        if adds_clip_history {
-            d = d.with_clip_history(denoiser_config.clip_history_gain);
-        }
-        if regains_history {
-            d = d.with_clip_history_gain(denoiser_config.clip_history_gain);
-        }
-        if adds_intent {
-            d = d.with_intent(text_dim);
-        }
-        if adds_text_film {
-            d = d.with_text_film();
-        }
-        if adds_path_intent {
-            d = d.with_path_intent(text_dim);
-        }
-        d
-    };
-    let mut model = parent.init(device);
-    crate::model::bundle::load_weights(&mut model, weights, &weights_name)?;
-    let mut model = grow(model);
-    model.output_smoothing = denoiser_config.output_smoothing;
-    for (added, what) in [
-        (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
-        (adds_clip_history, "the clip history (its projection starts at zero weight)"),
-        (adds_intent, "the intent head (its projection starts at zero weight)"),
-        (adds_text_film, "FiLM from the text (each starts as the identity)"),
-        (adds_path_intent, "the path head (its projection starts at zero weight)"),
-    ] {
-        if added {
-            log(&format!("switching on {what}"));
-        }
-    }
-    let ema = (ema_decay > 0.0).then(|| {
-        let mut e = grow(bundle.denoiser);
-        e.output_smoothing = denoiser_config.output_smoothing;
-        e
-    });
-    log(&format!("starting from the weights in {} (sha256 {})", dir.display(), &hex[..16]));
-    let record = serde_json::json!({ "dir": dir.display().to_string(), "weights_sha256": hex, "parent_training": bundle.config.training });
-    Ok(StartedFrom { model, ema, adds_intent, adds_path_intent, record })
-}
-
-/// Fits a new intent head to the training split's sentences (`train::intent_fit`), puts it into
-/// the network and its weight average, and returns the fit's record (accuracy on the training
-/// and validation sentences) for the bundle's config.
-fn fit_intent_head(
-    (train_ds, train_text): (&WindowDataset, &[Vec<f32>]),
-    (val_ds, val_text): (&WindowDataset, &[Vec<f32>]),
-    base_device: &Device,
-    model: &mut Denoiser,
-    ema: Option<&mut Denoiser>,
-    log: &mut dyn FnMut(&str),
-) -> Result<serde_json::Value> {
-    let t = Instant::now();
-    let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
-        super::intent_fit::label_sentences(
-            ds.sequences.iter().map(|q| (q.text, q.action, q.hands)),
-            emb,
-        )
-    };
-    let (train_sentences, val_sentences) = (label(train_ds, train_text), label(val_ds, val_text));
-    let head = super::intent_fit::fit(&train_sentences, base_device)?;
-    let (a_train, a_val) = (
-        super::intent_fit::accuracy(&head, &train_sentences)?,
-        super::intent_fit::accuracy(&head, &val_sentences)?,
-    );
-    log(&format!(
-        "fitted the intent head on {} sentences in {:.1} s: action / hand accuracy {:.3} / {:.3} (train), {:.3} / {:.3} on {} val sentences",
-        a_train.sentences,
-        t.elapsed().as_secs_f64(),
-        a_train.action,
-        a_train.hands,
-        a_val.action,
-        a_val.hands,
-        a_val.sentences
-    ));
-    if let Some(e) = ema {
-        e.intent = Some(head.valid());
-    }
-    model.intent = Some(head);
-    Ok(serde_json::json!({ "train": a_train, "val": a_val }))
-}
-
-/// Fits a new path head (`train::intent_fit::fit_path`) as [`fit_intent_head`] fits the intent
-/// head, and returns the fit's record.
-fn fit_path_head(
-    (train_ds, train_text): (&WindowDataset, &[Vec<f32>]),
-    (val_ds, val_text): (&WindowDataset, &[Vec<f32>]),
-    base_device: &Device,
-    model: &mut Denoiser,
-    ema: Option<&mut Denoiser>,
-    log: &mut dyn FnMut(&str),
-) -> Result<serde_json::Value> {
-    use super::intent_fit::{fit_path, label_paths, path_accuracy};
-    let t = Instant::now();
-    let label = |ds: &WindowDataset, emb: &[Vec<f32>]| {
-        label_paths(ds.sequences.iter().map(|q| (q.text, q.path)), emb)
-    };
-    let (train_sentences, val_sentences) = (label(train_ds, train_text), label(val_ds, val_text));
-    let head = fit_path(&train_sentences, base_device)?;
-    let (a_train, a_val) =
-        (path_accuracy(&head, &train_sentences)?, path_accuracy(&head, &val_sentences)?);
-    log(&format!(
-        "fitted the path head on {} sentences in {:.1} s: accuracy {a_train:.3} (train), {a_val:.3} on {} val sentences",
-        train_sentences.len(),
-        t.elapsed().as_secs_f64(),
-        val_sentences.len()
-    ));
-    if let Some(e) = ema {
-        e.path = Some(head.valid());
-    }
-    model.path = Some(head);
-    Ok(serde_json::json!({
-        "train_sentences": train_sentences.len(),
-        "train_accuracy": a_train,
-        "val_sentences": val_sentences.len(),
-        "val_accuracy": a_val,
-    }))
-}
-
 pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory> {
     config.validate()?;
     let TrainOptions {
@@ -398,16 +197,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let denoiser_config = config.model.resolve(&manifest.config.bps)?;
     let mut model_config = ModelConfig::new(denoiser_config.clone(), config.diffusion.clone());
     model_config.training = serde_json::json!({ "config": config, "data": data_dir.display().to_string(), "corpus_sequences": manifest.sequences.len() });
-
-    // A run directory belongs to one config.
-    let run_file = out.join("run.json");
-    if run_file.exists() {
-        let prev = TrainConfig::parse(&read_file(&run_file)?, &run_file.display().to_string())?;
-        if &prev != config {
-            return Err(Error::invalid(format!("{} holds a run with a different config; use the same config to resume or another --out", out.display())));
-        }
-    }
-    write_file(&run_file, &serde_json::to_vec_pretty(config).expect("config serialises"))?;
+    checkpoint::claim(&out, config)?;
 
     let t0 = Instant::now();
     let include_augmented = !config.ablation.no_augmentation;
@@ -426,78 +216,18 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         t0.elapsed().as_secs_f64()
     ));
 
-    let layout = denoiser_config.layout();
-    let stats_path = out.join(STATS_FILE);
-    // A run killed between the two renames of `save_checkpoint` left only the previous
-    // checkpoint, under its old name: take it back.
-    let (ck, ck_old) = (out.join("checkpoint"), out.join("checkpoint.old"));
-    if !ck.join("history.json").exists() && ck_old.join("history.json").exists() {
-        let _ = std::fs::remove_dir_all(&ck);
-        std::fs::rename(&ck_old, &ck).map_err(|e| Error::io(ck_old.display().to_string(), e))?;
-    }
-    let resuming = ck.join("history.json").exists();
-    // A run started from a bundle keeps that bundle's normalisation: its weights expect it.
+    let resuming = checkpoint::recover(&out)?;
     let init_dir =
         if resuming { None } else { config.init_from.as_ref().map(std::path::PathBuf::from) };
-    let stats_source = match &init_dir {
-        Some(d) => Some(d.join(STATS_FILE)),
-        None => Some(stats_path.clone()).filter(|p| resuming && p.exists()),
-    };
-    let stats = if let Some(stats_path) = stats_source {
-        let s: MotionStats = serde_json::from_slice(&read_file(&stats_path)?)
-            .map_err(|e| Error::invalid(format!("{}: {e}", stats_path.display())))?;
-        s.validate(layout.width(), &stats_path.display().to_string())?;
-        s
-    } else {
-        let w = layout.width();
-        let mut s = MotionStats::from_rows(
-            w,
-            train_ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)),
-        );
-        // Binary ±1 channels keep unit scale: their std is tiny where they are almost always −1
-        // (contacts), and dividing by it would make rare contacts huge.
-        for c in layout.contacts.range().chain(layout.locomotion.range()) {
-            s.mean[c] = 0.0;
-            s.std[c] = 1.0;
-        }
-        s
-    };
-
-    let cache_path = out.join("text_embeddings.json");
-    let mut cache: TextCache = if cache_path.exists() {
-        serde_json::from_slice(&read_file(&cache_path)?)
-            .map_err(|e| Error::invalid(format!("{}: {e}", cache_path.display())))?
-    } else {
-        TextCache { texts: Vec::new(), embeddings: Vec::new() }
-    };
-    let missing: Vec<String> = train_ds
-        .texts
-        .iter()
-        .chain(&val_ds.texts)
-        .filter(|t| !cache.texts.contains(t))
-        .cloned()
-        .collect::<std::collections::BTreeSet<_>>()
-        .into_iter()
-        .collect();
-    if !missing.is_empty() {
-        let t = Instant::now();
-        let e = embed(&missing)?;
-        if e.len() != missing.len() || e.iter().any(|v| v.len() != denoiser_config.text_dim) {
-            return Err(Error::invalid(
-                "text embedder returned the wrong number or size of embeddings",
-            ));
-        }
-        cache.texts.extend(missing.iter().cloned());
-        cache.embeddings.extend(e);
-        write_file(&cache_path, &serde_json::to_vec(&cache).expect("cache serialises"))?;
-        log(&format!(
-            "embedded {} distinct prompts in {:.1} s",
-            missing.len(),
-            t.elapsed().as_secs_f64()
-        ));
-    }
-    let train_text = embeddings_for(&train_ds, &cache)?;
-    let val_text = embeddings_for(&val_ds, &cache)?;
+    let stats_path = out.join(STATS_FILE);
+    let stats = run_stats(
+        init_dir.as_deref(),
+        Some(stats_path).filter(|p| resuming && p.exists()),
+        &train_ds,
+        &denoiser_config.layout(),
+    )?;
+    let [train_text, val_text] =
+        text_cache::embed_splits(&out, [&train_ds, &val_ds], embed, denoiser_config.text_dim, log)?;
 
     let device = base_device.clone().autodiff();
     device.seed(config.seed);
@@ -514,50 +244,13 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         train_frames,
         ..Default::default()
     };
-    let ck = out.join("checkpoint");
-    if ck.join("history.json").exists() {
-        let mut store = BurnpackStore::from_file(ck.join(WEIGHTS_FILE));
-        let r = model.load_from(&mut store).map_err(|e| {
-            Error::asset(ck.join(WEIGHTS_FILE).display().to_string(), e.to_string())
-        })?;
-        if !r.missing.is_empty() || !r.errors.is_empty() {
-            return Err(Error::asset(
-                ck.join(WEIGHTS_FILE).display().to_string(),
-                "checkpoint does not fit the config",
-            ));
-        }
-        if config.ema_decay > 0.0 {
-            let mut e = denoiser_config.init(&base_device);
-            let path = ck.join(EMA_FILE);
-            let r = e
-                .load_from(&mut BurnpackStore::from_file(&path))
-                .map_err(|err| Error::asset(path.display().to_string(), err.to_string()))?;
-            if !r.missing.is_empty() || !r.errors.is_empty() {
-                return Err(Error::asset(
-                    path.display().to_string(),
-                    "the weight average does not fit the config",
-                ));
-            }
-            ema = Some(e);
-        }
-        optim = optim.load(ck.join("optimizer.bpk")).map_err(|e| {
-            Error::asset(ck.join("optimizer.bpk").display().to_string(), format!("{e:?}"))
-        })?;
-        history = serde_json::from_slice(&read_file(ck.join("history.json"))?)
-            .map_err(|e| Error::invalid(format!("{}: {e}", ck.join("history.json").display())))?;
+    if resuming {
+        let r =
+            checkpoint::load(&out, &mut model, &denoiser_config, config.ema_decay, &base_device)?;
+        (ema, optim, history) = (r.ema, r.optim, r.history);
         log(&format!("resuming at step {} of {}", history.step, config.steps));
-        // The parent's record was made when the run started; carry it into this session's
-        // bundle (the run directory's config.json holds it since the first checkpoint).
-        // So is the intent head's fit, made before the first step.
-        let path = out.join(CONFIG_FILE);
         if config.init_from.is_some() || denoiser_config.intent || denoiser_config.path_intent {
-            let saved: serde_json::Value = serde_json::from_slice(&read_file(&path)?)
-                .map_err(|e| Error::invalid(format!("{}: {e}", path.display())))?;
-            for key in ["init_from", "intent_fit", "path_fit"] {
-                if let Some(v) = saved["training"].get(key) {
-                    model_config.training[key] = v.clone();
-                }
-            }
+            checkpoint::carry_start_records(&out, &mut model_config.training)?;
         }
     } else if let Some(dir) = &init_dir {
         let started =
@@ -569,7 +262,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         model_config.training["init_from"] = started.record;
     }
     if fit_intent {
-        let fit = fit_intent_head(
+        let fit = head_fit::fit_intent_head(
             (&train_ds, &train_text),
             (&val_ds, &val_text),
             &base_device,
@@ -580,7 +273,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         model_config.training["intent_fit"] = fit;
     }
     if fit_path {
-        let fit = fit_path_head(
+        let fit = head_fit::fit_path_head(
             (&train_ds, &train_text),
             (&val_ds, &val_text),
             &base_device,
@@ -626,9 +319,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let end = stop_at.unwrap_or(config.steps).min(config.steps);
     let session = Instant::now();
     let wall_before = history.wall_secs;
-    let mut window_start = Instant::now();
-    let mut windows_since = 0usize;
-    let mut loss_since = (0.0f64, 0usize);
+    let mut progress = ProgressLine::new();
     while history.step < end {
         let step = history.step;
         let mut rng = step_rng(config.seed, step);
@@ -671,31 +362,12 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         history.step += 1;
         history.windows_seen += windows.len();
         history.train_loss.push((history.step, loss_value));
-        windows_since += windows.len();
-        loss_since = (loss_since.0 + loss_value, loss_since.1 + 1);
+        progress.add(windows.len(), loss_value);
         history.wall_secs = wall_before + session.elapsed().as_secs_f64();
         let out_of_time = time_limit_secs.is_some_and(|l| session.elapsed().as_secs_f64() >= l);
         let last = history.step == end || out_of_time;
         if history.step.is_multiple_of(config.log_every) || last {
-            let rate = windows_since as f64 / window_start.elapsed().as_secs_f64().max(1e-9);
-            let left =
-                (config.steps - history.step) as f64 * config.batch_size as f64 / rate.max(1e-9);
-            let width = 30;
-            let filled = (history.step * width / config.steps).min(width);
-            log(&format!(
-                "[{}{}] step {}/{} loss {:.4} lr {:.2e} {:.1} windows/s eta {:.0} min",
-                "#".repeat(filled),
-                ".".repeat(width - filled),
-                history.step,
-                config.steps,
-                loss_since.0 / loss_since.1.max(1) as f64,
-                config.learning_rate(step),
-                rate,
-                left / 60.0
-            ));
-            window_start = Instant::now();
-            windows_since = 0;
-            loss_since = (0.0, 0);
+            log(&progress.take(&history, config, config.learning_rate(step)));
         }
         if history.step.is_multiple_of(config.val_every) || history.step == config.steps {
             let v = validation_loss(
