@@ -913,20 +913,20 @@ pub(crate) mod tests {
         }
     }
 
-    /// A 30 fps clip: the pelvis walks from `start` toward `yaw` at `speed` m/s (turning at
-    /// `turn` rad/s), and the left or right shoulder swings up by `arm` radians over the clip.
-    #[allow(clippy::too_many_arguments)]
-    pub fn clip(
-        skeleton: &Skeleton,
-        id: &str,
-        text: &str,
-        frames: usize,
-        start: Vec3,
-        yaw: f32,
-        speed: f32,
-        turn: f32,
-        arm: (usize, f32),
-    ) -> MotionSequence {
+    /// A 30 fps test walk: the pelvis walks from `start` toward `yaw` at `speed` m/s (turning
+    /// at `turn` rad/s), and the joint `arm.0` swings up by `arm.1` radians over the clip.
+    pub struct Walk {
+        pub frames: usize,
+        pub start: Vec3,
+        pub yaw: f32,
+        pub speed: f32,
+        pub turn: f32,
+        pub arm: (usize, f32),
+    }
+
+    /// The [`Walk`] as a sequence named `id` with the sentence `text`.
+    pub fn clip(skeleton: &Skeleton, id: &str, text: &str, walk: Walk) -> MotionSequence {
+        let Walk { frames, start, yaw, speed, turn, arm } = walk;
         let rest = skeleton.rest_pose();
         let mut p = Vec3::new(start.x, rest.root_translation.y, start.z);
         let poses: Vec<Pose> = (0..frames)
@@ -1003,7 +1003,19 @@ pub(crate) mod tests {
     #[test]
     fn embedding_is_invariant_to_world_translation_and_yaw() {
         let sk = skeleton();
-        let a = clip(&sk, "a", "t", 70, Vec3::new(0.3, 0.0, -0.2), 0.4, 1.2, 0.5, (16, 1.0));
+        let a = clip(
+            &sk,
+            "a",
+            "t",
+            Walk {
+                frames: 70,
+                start: Vec3::new(0.3, 0.0, -0.2),
+                yaw: 0.4,
+                speed: 1.2,
+                turn: 0.5,
+                arm: (16, 1.0),
+            },
+        );
         let q = Mat3::from_rotation_y(2.1);
         let shift = Vec3::new(3.5, 0.0, -7.25);
         let mut b = a.clone();
@@ -1028,8 +1040,25 @@ pub(crate) mod tests {
     #[test]
     fn padding_does_not_change_a_short_clip() {
         let sk = skeleton();
-        let short = clip(&sk, "s", "t", 25, Vec3::ZERO, 0.0, 1.0, 0.0, (17, 1.2));
-        let long = clip(&sk, "l", "t", 90, Vec3::ZERO, 1.0, 0.5, -0.3, (16, 0.8));
+        let short = clip(
+            &sk,
+            "s",
+            "t",
+            Walk { frames: 25, start: Vec3::ZERO, yaw: 0.0, speed: 1.0, turn: 0.0, arm: (17, 1.2) },
+        );
+        let long = clip(
+            &sk,
+            "l",
+            "t",
+            Walk {
+                frames: 90,
+                start: Vec3::ZERO,
+                yaw: 1.0,
+                speed: 0.5,
+                turn: -0.3,
+                arm: (16, 0.8),
+            },
+        );
         let ev = untrained(&sk, &[&short, &long], tiny_config());
         let alone = ev.embed_motions(&sk, &[&short]).unwrap();
         let batched = ev.embed_motions(&sk, &[&long, &short]).unwrap();
@@ -1048,7 +1077,19 @@ pub(crate) mod tests {
         assert!(max_diff(&alone, &e) < 1e-5, "{}", max_diff(&alone, &e));
         // Longer than max_frames (48 at 15 fps) is cropped.
         assert_eq!(sequence_features(&sk, &long, ev.config()).unwrap().frames, 45);
-        let longer = clip(&sk, "l", "t", 200, Vec3::ZERO, 1.0, 0.5, -0.3, (16, 0.8));
+        let longer = clip(
+            &sk,
+            "l",
+            "t",
+            Walk {
+                frames: 200,
+                start: Vec3::ZERO,
+                yaw: 1.0,
+                speed: 0.5,
+                turn: -0.3,
+                arm: (16, 0.8),
+            },
+        );
         assert_eq!(sequence_features(&sk, &longer, ev.config()).unwrap().frames, 48);
     }
 
@@ -1083,7 +1124,12 @@ pub(crate) mod tests {
     #[test]
     fn bad_files_give_errors_naming_them() {
         let sk = skeleton();
-        let a = clip(&sk, "a", "t", 30, Vec3::ZERO, 0.0, 1.0, 0.0, (16, 1.0));
+        let a = clip(
+            &sk,
+            "a",
+            "t",
+            Walk { frames: 30, start: Vec3::ZERO, yaw: 0.0, speed: 1.0, turn: 0.0, arm: (16, 1.0) },
+        );
         let ev = untrained(&sk, &[&a], tiny_config());
         let dir =
             std::env::temp_dir().join(format!("giraf-evaluator-files-{}", std::process::id()));

@@ -509,7 +509,7 @@ pub fn train_with_embedder(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::evaluator::tests::{clip, skeleton, tiny_config};
+    use crate::eval::evaluator::tests::{clip, skeleton, tiny_config, Walk};
     use glam::Vec3;
 
     fn fake_embedding(text: &str) -> Vec<f32> {
@@ -535,17 +535,17 @@ mod tests {
             .map(|i| {
                 let (name, speed, arm) = kinds[i % 4];
                 let text = format!("a person: {name} {}", i % 8 / 4);
-                clip(
-                    sk,
-                    &format!("c{i}"),
-                    &text,
-                    40 + 5 * (i % 5),
-                    Vec3::new(rng.uniform(-2.0, 2.0), 0.0, rng.uniform(-2.0, 2.0)),
-                    rng.uniform(-3.0, 3.0),
+                // Fields in the order the draws were made before `Walk` (struct fields evaluate
+                // in the order written).
+                let walk = Walk {
+                    frames: 40 + 5 * (i % 5),
+                    start: Vec3::new(rng.uniform(-2.0, 2.0), 0.0, rng.uniform(-2.0, 2.0)),
+                    yaw: rng.uniform(-3.0, 3.0),
                     speed,
-                    rng.uniform(-0.5, 0.5),
+                    turn: rng.uniform(-0.5, 0.5),
                     arm,
-                )
+                };
+                clip(sk, &format!("c{i}"), &text, walk)
             })
             .collect()
     }

@@ -343,19 +343,26 @@ pub struct MethodRun {
     pub clips: Vec<MotionSequence>,
 }
 
-/// Runs `method` on every case, `options.samples` times each. `text[i]` is case i's MiniLM
-/// embedding. `progress(done, total, last)` after every sample.
-#[allow(clippy::too_many_arguments)]
+/// The test set a method runs on: the cases, each one's exact object geometry and its
+/// sentence's MiniLM embedding, index by index.
+#[derive(Clone, Copy)]
+pub struct CaseSet<'a> {
+    pub cases: &'a [TestCase],
+    pub geometries: &'a [ObjectGeometry],
+    pub text: &'a [Vec<f32>],
+}
+
+/// Runs `method` on every case of `set`, `options.samples` times each. `progress(done, total,
+/// last)` after every sample.
 pub fn run_method(
     method: &Method,
     body: &Body,
-    cases: &[TestCase],
-    geometries: &[ObjectGeometry],
-    text: &[Vec<f32>],
+    set: CaseSet,
     options: &ProtocolOptions,
     device: &Device,
     progress: &mut dyn FnMut(usize, usize, &SampleScores),
 ) -> Result<MethodRun> {
+    let CaseSet { cases, geometries, text } = set;
     if cases.len() != text.len() || cases.len() != geometries.len() {
         return Err(Error::invalid(format!(
             "protocol: {} cases, {} text embeddings, {} geometries",
@@ -503,7 +510,7 @@ mod tests {
     /// recordings do (FID 0), and held-out cases do not count, whatever their clips are.
     #[test]
     fn text_motion_metrics_score_seen_cases_against_the_recordings() {
-        use crate::eval::evaluator::tests::{clip, skeleton, tiny_config, untrained};
+        use crate::eval::evaluator::tests::{clip, skeleton, tiny_config, untrained, Walk};
         let sk = skeleton();
         let object = ArticulatedObject::catalog(ObjectCategory::Drawer);
         let n = 40;
@@ -513,12 +520,14 @@ mod tests {
                     &sk,
                     &format!("c{i}"),
                     &format!("text {}", i % 12),
-                    48,
-                    Vec3::new(i as f32 * 0.1, 0.0, 0.0),
-                    i as f32 * 0.3,
-                    0.5 + (i % 5) as f32 * 0.3,
-                    (i % 3) as f32 * 0.2 - 0.2,
-                    (16 + i % 2 * 4, 0.3 + (i % 7) as f32 * 0.1),
+                    Walk {
+                        frames: 48,
+                        start: Vec3::new(i as f32 * 0.1, 0.0, 0.0),
+                        yaw: i as f32 * 0.3,
+                        speed: 0.5 + (i % 5) as f32 * 0.3,
+                        turn: (i % 3) as f32 * 0.2 - 0.2,
+                        arm: (16 + i % 2 * 4, 0.3 + (i % 7) as f32 * 0.1),
+                    },
                 ),
                 object: object.clone(),
                 category: "drawer".into(),
@@ -541,12 +550,29 @@ mod tests {
         let mut other = recorded_clips.clone();
         for (i, c) in other.iter_mut().enumerate() {
             if cases[i].held_out {
-                *c = clip(&sk, "x", "x", 48, Vec3::ZERO, 0.0, 2.5, 1.0, (16, 1.2));
+                *c = clip(
+                    &sk,
+                    "x",
+                    "x",
+                    Walk {
+                        frames: 48,
+                        start: Vec3::ZERO,
+                        yaw: 0.0,
+                        speed: 2.5,
+                        turn: 1.0,
+                        arm: (16, 1.2),
+                    },
+                );
             }
         }
         // The check can fail: the same replacement on a seen case changes the scores.
         let mut seen_changed = recorded_clips.clone();
-        seen_changed[0] = clip(&sk, "x", "x", 48, Vec3::ZERO, 0.0, 2.5, 1.0, (16, 1.2));
+        seen_changed[0] = clip(
+            &sk,
+            "x",
+            "x",
+            Walk { frames: 48, start: Vec3::ZERO, yaw: 0.0, speed: 2.5, turn: 1.0, arm: (16, 1.2) },
+        );
         let all = [&recorded_clips[..], &other[..], &seen_changed[..]];
         let (rec, per) = text_motion_metrics(&ev, &sk, &cases, &text, 1, &all, 7).unwrap();
         assert_eq!(per.len(), 3);

@@ -1,7 +1,7 @@
 // Animated sequence exports (crates/giraf-core/src/export/gltf_animation.rs) pass the Khronos glTF validator with
 // zero errors. The files are written by the Rust test
 // `export::gltf_animation::tests::writes_sample_with_times_and_pelvis_track`, which
-// scripts/test.sh runs before the node tests; run `cargo test --lib export::` first when running
+// scripts/test.sh runs before the node tests; run `cargo test -p giraf-core --lib export::` first when running
 // this file on its own. Missing files skip (with the reason) rather than fail, so this file can
 // run before any cargo build.
 import { test } from 'node:test';
@@ -26,7 +26,7 @@ for (const f of samples) {
   const path = `${artifacts}${f}`;
   const skip = existsSync(path)
     ? false
-    : `${path} is missing: run \`cargo test --lib export::gltf_animation\` first`;
+    : `${path} is missing: run \`cargo test -p giraf-core --lib export::gltf_animation\` first`;
 
   test(`${f} passes the glTF validator`, { skip }, async () => {
     const report = await validateFile(path);

@@ -161,12 +161,15 @@ pub fn run(a: ProtocolArgs) -> Result<()> {
             let name = spec.name.clone();
             let method = Method::load(spec.clone(), &device)?;
             eprintln!("method {name}: {}", method.describe());
+            let set = giraf::eval::protocol::CaseSet {
+                cases: &cases,
+                geometries: &geometries,
+                text: &text,
+            };
             let run = run_method(
                 &method,
                 &body,
-                &cases,
-                &geometries,
-                &text,
+                set,
                 &options,
                 &device,
                 &mut |done, total, last| {
