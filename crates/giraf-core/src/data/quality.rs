@@ -478,18 +478,25 @@ fn horizontal(a: Vec3, b: Vec3) -> f32 {
     Vec2::new(b.x - a.x, b.z - a.z).length()
 }
 
+/// What every sequence of a [`measure`] run is measured against: the body, its rig, bound and
+/// hand vertices (computed once per run), the joint limits and the options.
+#[derive(Clone, Copy)]
+struct Measurer<'a> {
+    body: &'a Body,
+    rig: &'a Rig,
+    bound: &'a BodyBound,
+    hand_vertex: &'a [bool],
+    limits: &'a JointLimits,
+    opts: &'a QualityOptions,
+}
+
 /// Measures one sequence.
-#[allow(clippy::too_many_arguments)]
 fn measure_one(
-    body: &Body,
-    rig: &Rig,
-    bound: &BodyBound,
-    hand_vertex: &[bool],
-    limits: &JointLimits,
+    m: Measurer,
     seq: &MotionSequence,
     object: Option<&ArticulatedObject>,
-    opts: &QualityOptions,
 ) -> Result<QualityReport> {
+    let Measurer { body, rig, bound, hand_vertex, limits, opts } = m;
     seq.validate()?;
     let built;
     let object = match (&seq.object, object) {
@@ -759,19 +766,12 @@ pub fn measure(
     let rig = Rig::new(&body.skeleton);
     let bound = body_bound(body);
     let hand_vertex = hand_vertices(body);
+    let measurer =
+        Measurer { body, rig: &rig, bound: &bound, hand_vertex: &hand_vertex, limits, opts };
     let run = |worker: usize, workers: usize| -> Result<QualityReport> {
         let mut r = QualityReport { options: *opts, ..Default::default() };
         for (seq, obj) in items.iter().skip(worker).step_by(workers) {
-            r.merge(&measure_one(
-                body,
-                &rig,
-                &bound,
-                &hand_vertex,
-                limits,
-                seq,
-                obj.as_ref(),
-                opts,
-            )?);
+            r.merge(&measure_one(measurer, seq, obj.as_ref())?);
         }
         Ok(r)
     };
