@@ -413,23 +413,32 @@ fn revolute(pivot: Vec3, axis: Vec3, max: f32) -> ArticulationJoint {
     ArticulationJoint { kind: JointKind::Revolute, axis, pivot, limits: (0.0, max) }
 }
 
-/// A hinged door panel over the front face at z = `front_z`, spanning x in [x0, x1] and y in
-/// [y0, y1], `thickness` thick, hinged on its left (`hinge_left`) or right edge so it swings out
-/// toward +z; with a vertical bar handle near the free edge at `handle_y`.
-#[allow(clippy::too_many_arguments)]
-fn door(
-    name: &str,
-    x0: f32,
-    x1: f32,
-    y0: f32,
-    y1: f32,
+/// A hinged door panel over the front face at z = `front_z`, spanning x in `x` and y in `y`,
+/// `thickness` thick, hinged on its left (`hinge_left`) or right edge so it swings out toward
+/// +z by up to `max` rad; with a vertical bar handle `handle_len` long near the free edge at
+/// `handle_y`.
+struct Door {
+    x: (f32, f32),
+    y: (f32, f32),
     front_z: f32,
     thickness: f32,
     hinge_left: bool,
     handle_y: f32,
     handle_len: f32,
     max: f32,
-) -> Part {
+}
+
+fn door(name: &str, d: Door) -> Part {
+    let Door {
+        x: (x0, x1),
+        y: (y0, y1),
+        front_z,
+        thickness,
+        hinge_left,
+        handle_y,
+        handle_len,
+        max,
+    } = d;
     let panel = cuboid(Vec3::new(x0, y0, front_z), Vec3::new(x1, y1, front_z + thickness));
     let hx = if hinge_left { x1 - 0.05 } else { x0 + 0.05 };
     let handle = bar_handle(hx, handle_y, front_z + thickness, handle_len, true);
@@ -555,16 +564,16 @@ impl ArticulatedObject {
                 )?;
                 vec![door(
                     "part",
-                    dx0,
-                    dx1,
-                    dy0,
-                    dy1,
-                    front,
-                    0.03,
-                    true,
-                    p.handle_height,
-                    handle_len,
-                    p.max_opening,
+                    Door {
+                        x: (dx0, dx1),
+                        y: (dy0, dy1),
+                        front_z: front,
+                        thickness: 0.03,
+                        hinge_left: true,
+                        handle_y: p.handle_height,
+                        handle_len,
+                        max: p.max_opening,
+                    },
                 )]
             }
             ObjectCategory::Refrigerator => {
@@ -586,16 +595,16 @@ impl ArticulatedObject {
                 )?;
                 vec![door(
                     "part",
-                    -hw,
-                    hw,
-                    y0,
-                    y1,
-                    fz,
-                    0.05,
-                    false,
-                    p.handle_height,
-                    len,
-                    p.max_opening,
+                    Door {
+                        x: (-hw, hw),
+                        y: (y0, y1),
+                        front_z: fz,
+                        thickness: 0.05,
+                        hinge_left: false,
+                        handle_y: p.handle_height,
+                        handle_len: len,
+                        max: p.max_opening,
+                    },
                 )]
             }
             ObjectCategory::WashingMachine => {
@@ -646,29 +655,29 @@ impl ArticulatedObject {
                 vec![
                     door(
                         "part_1",
-                        -hw,
-                        -0.003,
-                        y0,
-                        y1,
-                        fz,
-                        t,
-                        true,
-                        p.handle_height,
-                        len,
-                        p.max_opening,
+                        Door {
+                            x: (-hw, -0.003),
+                            y: (y0, y1),
+                            front_z: fz,
+                            thickness: t,
+                            hinge_left: true,
+                            handle_y: p.handle_height,
+                            handle_len: len,
+                            max: p.max_opening,
+                        },
                     ),
                     door(
                         "part_2",
-                        0.003,
-                        hw,
-                        y0,
-                        y1,
-                        fz,
-                        t,
-                        false,
-                        p.handle_height,
-                        len,
-                        p.max_opening,
+                        Door {
+                            x: (0.003, hw),
+                            y: (y0, y1),
+                            front_z: fz,
+                            thickness: t,
+                            hinge_left: false,
+                            handle_y: p.handle_height,
+                            handle_len: len,
+                            max: p.max_opening,
+                        },
                     ),
                 ]
             }
