@@ -12,7 +12,8 @@ use glam::{Mat3, Quat, Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
 use super::ik::{
-    arm_chain, set_world_rotation, solve_ccd, solve_leg, world_frames, CcdSettings, Effector,
+    arm_chain, set_world_rotation, solve_ccd, solve_leg, world_frames, CcdGoal, CcdSettings,
+    Effector,
 };
 use super::limits::JointLimits;
 use super::rig::Rig;
@@ -290,9 +291,11 @@ pub fn augment(
                 limits,
                 &mut pose,
                 chain,
-                Effector { joint: wrist, offset: knuckles },
-                target + rot * knuckles,
-                Some(rot),
+                CcdGoal {
+                    effector: Effector { joint: wrist, offset: knuckles },
+                    target: target + rot * knuckles,
+                    end_world_rotation: Some(rot),
+                },
                 CcdSettings { iterations: 60, tolerance_m: 5e-4 },
             );
             if on_contact {

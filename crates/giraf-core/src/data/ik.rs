@@ -136,23 +136,29 @@ impl Default for CcdSettings {
     }
 }
 
+/// Where [`solve_ccd`] takes an effector: to `target`, optionally held at a world rotation.
+#[derive(Clone, Copy, Debug)]
+pub struct CcdGoal {
+    pub effector: Effector,
+    pub target: Vec3,
+    pub end_world_rotation: Option<Mat3>,
+}
+
 /// Cyclic coordinate descent: for each joint of `chain` from the tip inward, rotate it (scaled by
 /// its weight, then clamped to its limits) to swing the effector toward `target`. Joints are
 /// `(joint, weight)`; a weight below 1 spreads the work over the chain (the spine should help a
 /// reach, not do it). If `end_world_rotation` is given, the effector's joint is held at that world
 /// rotation (within its limits) throughout — a hand that must keep its grasp orientation.
 /// Returns the final distance to the target.
-#[allow(clippy::too_many_arguments)]
 pub fn solve_ccd(
     rig: &Rig,
     limits: &JointLimits,
     pose: &mut Pose,
     chain: &[(usize, f32)],
-    effector: Effector,
-    target: Vec3,
-    end_world_rotation: Option<Mat3>,
+    goal: CcdGoal,
     settings: CcdSettings,
 ) -> f32 {
+    let CcdGoal { effector, target, end_world_rotation } = goal;
     let mut err = f32::INFINITY;
     for iteration in 0..settings.iterations {
         // Orientation sub-steps in the first two thirds; the last third is position only, so
@@ -329,9 +335,11 @@ mod tests {
                 &limits,
                 &mut pose,
                 &arm_chain(&rig, hand),
-                Effector { joint: wrist, offset: Vec3::ZERO },
-                target,
-                None,
+                CcdGoal {
+                    effector: Effector { joint: wrist, offset: Vec3::ZERO },
+                    target,
+                    end_world_rotation: None,
+                },
                 CcdSettings { iterations: 200, tolerance_m: 1e-4 },
             );
             worst = worst.max(err);

@@ -19,7 +19,7 @@ use glam::{Mat3, Quat, Vec2, Vec3};
 
 use super::gait::{solve, BodyStyle};
 use super::ik::{
-    arm_chain, grasp_surface, set_finger, solve_ccd, world_frames, CcdSettings, Effector,
+    arm_chain, grasp_surface, set_finger, solve_ccd, world_frames, CcdGoal, CcdSettings, Effector,
 };
 use super::limits::JointLimits;
 use super::rig::{aim, Rig};
@@ -596,9 +596,11 @@ pub fn synthesize(
                     limits,
                     &mut poses[i],
                     &chain,
-                    Effector { joint: arm.wrist, offset: Vec3::ZERO },
-                    target.0,
-                    Some(target.1),
+                    CcdGoal {
+                        effector: Effector { joint: arm.wrist, offset: Vec3::ZERO },
+                        target: target.0,
+                        end_world_rotation: Some(target.1),
+                    },
                     CcdSettings { iterations: 45, tolerance_m: 5e-4 },
                 );
                 if pass + 1 < if both { 2 } else { 1 } {
@@ -635,9 +637,11 @@ pub fn synthesize(
                                 limits,
                                 &mut probe_pose,
                                 &chain,
-                                Effector { joint: arm.wrist, offset: Vec3::ZERO },
-                                grasp_pos,
-                                Some(grasp_rot),
+                                CcdGoal {
+                                    effector: Effector { joint: arm.wrist, offset: Vec3::ZERO },
+                                    target: grasp_pos,
+                                    end_world_rotation: Some(grasp_rot),
+                                },
                                 CcdSettings { iterations: 45, tolerance_m: 5e-4 },
                             );
                             probe = probe_pose;

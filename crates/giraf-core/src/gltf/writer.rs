@@ -219,7 +219,6 @@ impl GlbBuilder {
         self.buffer_views.len() - 1
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn push_accessor(
         &mut self,
         bytes: &[u8],
