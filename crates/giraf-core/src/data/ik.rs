@@ -256,22 +256,20 @@ fn finger_points(rig: &Rig, pose: &Pose, hand: Hand, finger: usize) -> [Vec3; 4]
 pub const FINGER_SKIN_M: f32 = 0.007;
 pub const TIP_SKIN_M: f32 = 0.004;
 
-/// Closes each finger of `hand` onto a handle: per finger, among the curls (from `start` to
-/// `max_curl`) at which no phalanx joint comes closer than its skin depth to `obstacle` (the
+/// Closes each finger of `hand` onto a handle: per finger, among the `curls` at which no
+/// phalanx joint comes closer than its skin depth to `obstacle` (the first distance field: the
 /// whole part, handle included) — i.e. the skin touches but does not sink in — pick the one
-/// whose fingertip is nearest to `target` (the handle). If no curl is clear of the obstacle,
+/// whose fingertip is nearest to `target` (the second: the handle). If no curl is clear of the obstacle,
 /// the one nearest the target is used. Returns each finger's curl.
-#[allow(clippy::too_many_arguments)]
 pub fn grasp_surface(
     rig: &Rig,
     limits: &JointLimits,
     pose: &mut Pose,
     hand: Hand,
-    obstacle: &dyn Fn(Vec3) -> f32,
-    target: &dyn Fn(Vec3) -> f32,
-    start: f32,
-    max_curl: f32,
+    (obstacle, target): (&dyn Fn(Vec3) -> f32, &dyn Fn(Vec3) -> f32),
+    curls: std::ops::RangeInclusive<f32>,
 ) -> [f32; 5] {
+    let (start, max_curl) = curls.into_inner();
     let mut out = [max_curl; 5];
     let steps = 40;
     for (finger, curl) in out.iter_mut().enumerate() {

@@ -646,7 +646,12 @@ pub fn synthesize(
                             );
                             probe = probe_pose;
                             let c = grasp_surface(
-                                rig, limits, &mut probe, hand, &dist, &to_handle, 0.0, 0.95,
+                                rig,
+                                limits,
+                                &mut probe,
+                                hand,
+                                (&dist, &to_handle),
+                                0.0..=0.95,
                             );
                             if matches!(mode, HandMode::OnHandle | HandMode::ToHandle(_)) {
                                 grasp_curls[hi_] = Some(c);
