@@ -406,11 +406,15 @@ fn each_loss_falls_with_the_shipped_model() {
         ],
         collision_vertices: 512,
         sdf_resolution: 32,
+        // Two warm-up iterations per stage, as the default (0.1 of 20) has: with one (0.1 of 8),
+        // the stage-21 weights' first full-rate step took seed 0's contact loss from 0.018 to
+        // 0.62 m², and eight iterations did not bring it back (0.071).
+        warmup_fraction: 0.25,
         ..DnoConfig::default()
     };
-    // The first seed whose plain sample leaves the hand clearly off the part (contact loss
-    // ≥ 0.01 m²), so the contact stage has something to fix; which seed that is changes with
-    // the weights (a sample already touching starts near 0, and its first step overshoots).
+    // The first seed whose plain sample leaves the hand off the part (contact loss ≥ 0.01 m²),
+    // so the contact stage has something to fix; which seed that is changes with the weights
+    // (a sample already touching starts near 0, and its first step overshoots).
     let plain_contact = |seed: u64| {
         let probe = DnoConfig { stages: vec![only("contact", 1, 1.0, 0.0, 0.0)], ..config.clone() };
         let run = DnoRun::new(&b, &body, &scene, &prepared, &options(&b, seed), probe, &device);
