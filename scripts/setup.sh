@@ -211,7 +211,10 @@ giraf_need_minilm_wheel() {
 # Release wasm + JS bindings into web/pkg (what the page imports).
 giraf_build_wasm() {
     giraf_require wasm
-    local wasm="$GIRAF_ROOT/target/$GIRAF_WASM_TARGET/web/giraf_core.wasm"
+    # cargo writes under $CARGO_TARGET_DIR when it is set (relative to the root, as cargo reads it here).
+    local target_dir="${CARGO_TARGET_DIR:-target}"
+    case "$target_dir" in /*) ;; *) target_dir="$GIRAF_ROOT/$target_dir" ;; esac
+    local wasm="$target_dir/$GIRAF_WASM_TARGET/web/giraf_core.wasm"
     (cd "$GIRAF_ROOT" && cargo build --profile web --target "$GIRAF_WASM_TARGET" -p giraf-core --lib)
     if [ -f "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" ] && [ "$GIRAF_ROOT/web/pkg/giraf_bg.wasm" -nt "$wasm" ] \
         && [ "$GIRAF_ROOT/web/pkg/giraf.js" -nt "$wasm" ]; then
