@@ -280,6 +280,39 @@ fn resume_is_exact() {
         .try_to_vec::<f32>()
         .unwrap();
     assert!(p[..6].iter().any(|&v| (v - 1.0 / 6.0).abs() > 1e-3), "the head was not fitted: {p:?}");
+    // A run from a bundle that has the head keeps it as it is (the head's output is detached
+    // from the loss, so training never moves it) unless the config asks for a refit, which fits
+    // it to this run's corpus and records the fit.
+    let probabilities = |m: &giraf::model::ModelBundle| {
+        m.denoiser
+            .intent_probabilities(burn::tensor::Tensor::from_data(
+                burn::tensor::TensorData::new(
+                    fake_embed(&["a person opens the drawer".into()]).unwrap().concat(),
+                    [1, 384],
+                ),
+                &device,
+            ))
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+    };
+    let kept = TrainConfig {
+        init_from: Some(data.join("run-intent").display().to_string()),
+        ..intent.clone()
+    };
+    run(&kept, &data, &data.join("run-intent-kept"), None).unwrap();
+    let mk = giraf::model::ModelBundle::load_dir(&data.join("run-intent-kept"), &device).unwrap();
+    assert!(mk.config.training.get("intent_fit").is_none(), "a kept head was refitted");
+    assert_eq!(probabilities(&mk), probabilities(&mi), "a kept head changed");
+    let refit = TrainConfig { refit_heads: true, ..kept };
+    run(&refit, &data, &data.join("run-intent-refit"), None).unwrap();
+    let mr = giraf::model::ModelBundle::load_dir(&data.join("run-intent-refit"), &device).unwrap();
+    assert!(
+        mr.config.training["intent_fit"]["train"]["sentences"].as_u64() > Some(0),
+        "refit_heads did not fit the head: {}",
+        mr.config.training
+    );
     // And FiLM from the text: every new FiLM starts as the identity, the first loss is the
     // parent's, and the bundle it writes has one per layer.
     let text_film = TrainConfig {

@@ -173,6 +173,12 @@ pub struct TrainConfig {
     /// (`train::dataset::MaskGuess`; off by default).
     #[serde(default, skip_serializing_if = "crate::train::dataset::MaskGuess::is_off")]
     pub mask_guess: crate::train::dataset::MaskGuess,
+    /// With `init_from`: fit the intent and path heads afresh to this run's corpus instead of
+    /// keeping the parent's. The heads' outputs are detached from the denoising loss, so a kept
+    /// head never learns a new corpus's sentences (stage 22 read "get the milk out of the
+    /// fridge", a sentence corpus20 added, as locomotion at 0.54). Ignored on resume.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub refit_heads: bool,
 }
 
 fn is_uniform_sampling(s: &crate::train::dataset::WindowSampling) -> bool {
@@ -217,6 +223,7 @@ impl Default for TrainConfig {
             init_from: None,
             window_sampling: Default::default(),
             mask_guess: Default::default(),
+            refit_heads: false,
         }
     }
 }

@@ -233,7 +233,8 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     device.seed(config.seed);
     let mut model = denoiser_config.init(&device);
     // A new intent head (a fresh network's, or one switched on by init_from) is fitted to the
-    // corpus's sentences before the first step; a resumed run's or a parent's is kept.
+    // corpus's sentences before the first step; a resumed run's is kept, a parent's unless
+    // the config asks to refit it (`refit_heads`).
     let mut fit_intent = denoiser_config.intent && !resuming;
     let mut fit_path = denoiser_config.path_intent && !resuming;
     let mut optim = AdamConfig::new().init();
@@ -257,8 +258,8 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
             start_from_bundle(dir, &denoiser_config, config.ema_decay, &device, &base_device, log)?;
         model = started.model;
         ema = started.ema;
-        fit_intent = started.adds_intent;
-        fit_path = started.adds_path_intent;
+        fit_intent = started.adds_intent || (config.refit_heads && denoiser_config.intent);
+        fit_path = started.adds_path_intent || (config.refit_heads && denoiser_config.path_intent);
         model_config.training["init_from"] = started.record;
     }
     if fit_intent {
