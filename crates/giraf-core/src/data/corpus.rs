@@ -221,6 +221,8 @@ pub fn templates_json() -> serde_json::Value {
         "hands": HAND_PHRASES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
         "approach": APPROACH_PHRASES,
         "locomotion": LOCOMOTION_TEMPLATES,
+        "items": super::text::ITEM_TEMPLATES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
+        "item_names": super::text::ITEMS.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
         "scene_locomotion": super::text::SCENE_LOCOMOTION_TEMPLATES.iter().map(|(a, t)| (a.to_string(), t.to_vec())).collect::<std::collections::BTreeMap<_, _>>(),
     })
 }

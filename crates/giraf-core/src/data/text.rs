@@ -82,6 +82,50 @@ pub const TEMPLATES: &[(&str, &[&str])] = &[
     ),
 ];
 
+/// Take-out and put-in sentences that name the thing moved (`{item}`, from [`ITEMS`]). People
+/// say "get the milk out of the fridge", not "take something out"; with only the generic
+/// templates the intent head read "get a drink out of the fridge" as a walk (locomotion 0.51)
+/// while "take something out of the fridge" read as a take-out (0.98).
+pub const ITEM_TEMPLATES: &[(&str, &[&str])] = &[
+    (
+        "take_out",
+        &[
+            "get {item} out of {obj}{hand}",
+            "a person takes {item} out of {obj}{hand}",
+            "someone opens {obj} and takes out {item}{hand}",
+            "grab {item} from {obj}{hand}",
+            "fetch {item} from {obj} and close it again{hand}",
+        ],
+    ),
+    (
+        "put_in",
+        &[
+            "put {item} away in {obj}{hand}",
+            "a person puts {item} into {obj}{hand}",
+            "someone opens {obj}, puts {item} inside and closes it{hand}",
+            "place {item} in {obj}{hand}",
+            "store {item} in {obj} and shut it{hand}",
+        ],
+    ),
+];
+
+/// What a person takes out of or puts into each object category. The hard set's own items ("a
+/// drink", "your food", "something") are not here, so its prompts stay sentences the model
+/// never trained on (giraf's `eval::hard_set` test `no_hard_set_prompt_is_a_training_sentence`).
+pub const ITEMS: &[(&str, &[&str])] = &[
+    (
+        "refrigerator",
+        &["the milk", "a bottle of water", "the butter", "some juice", "a carton of eggs"],
+    ),
+    ("microwave", &["the plate", "a bowl of soup", "the leftovers", "a mug of tea"]),
+    ("drawer", &["a spoon", "the scissors", "the keys", "a pen"]),
+    ("washing_machine", &["the laundry", "a towel", "the wet clothes"]),
+    ("closet", &["a coat", "a jacket", "the umbrella"]),
+];
+
+/// Share of take-outs and put-ins whose sentence names the item.
+pub const ITEM_SHARE: f64 = 0.5;
+
 /// Hand phrases.
 pub const HAND_PHRASES: &[(&str, &[&str])] = &[
     (
@@ -131,7 +175,16 @@ pub fn interaction_text(
     hands: HandUse,
     long_approach: bool,
 ) -> String {
-    let template = pick(rng, lookup(TEMPLATES, action.name()));
+    let items = lookup(ITEMS, category);
+    let with_item = matches!(action, Action::TakeOut | Action::PutIn)
+        && !items.is_empty()
+        && rng.next_f64() < ITEM_SHARE;
+    let template = if with_item {
+        pick(rng, lookup(ITEM_TEMPLATES, action.name()))
+    } else {
+        pick(rng, lookup(TEMPLATES, action.name()))
+    };
+    let item = if with_item { pick(rng, items) } else { "" };
     let objs = ObjectCategory::from_name(category).map(|c| c.info().phrases).unwrap_or(&[]);
     let obj_owned = format!("the {}", category.replace('_', " "));
     let obj = if objs.is_empty() { obj_owned.as_str() } else { pick(rng, objs) };
@@ -148,7 +201,11 @@ pub fn interaction_text(
     let bare =
         template.contains("the door of") || matches!(action, Action::TakeOut | Action::PutIn);
     let obj = if bare { obj.trim_end_matches(" door") } else { obj };
-    template.replace("{approach}", approach).replace("{obj}", obj).replace("{hand}", hand)
+    template
+        .replace("{approach}", approach)
+        .replace("{obj}", obj)
+        .replace("{hand}", hand)
+        .replace("{item}", item)
 }
 
 /// Templates of locomotion with an object in the scene that the person does not touch, by
@@ -316,6 +373,18 @@ pub fn every_sentence() -> std::collections::HashSet<String> {
             }
         }
     }
+    let items: Vec<&str> = ITEMS.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+    for (_, templates) in ITEM_TEMPLATES {
+        for t in *templates {
+            for o in &objects {
+                for h in &hands {
+                    for i in &items {
+                        out.insert(t.replace("{obj}", o).replace("{hand}", h).replace("{item}", i));
+                    }
+                }
+            }
+        }
+    }
     let gaits = [
         "walks",
         "strolls",
@@ -346,6 +415,36 @@ pub fn every_sentence() -> std::collections::HashSet<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Take-outs and put-ins name their item about `ITEM_SHARE` of the time, an item of the
+    /// object's own category, with every slot filled; other actions never do.
+    #[test]
+    fn take_outs_name_an_item_of_their_object() {
+        let mut rng = SplitMix64::new(11);
+        let fridge_items = lookup(ITEMS, "refrigerator");
+        let n = 400;
+        let named = (0..n)
+            .filter(|_| {
+                let t = interaction_text(
+                    &mut rng,
+                    Action::TakeOut,
+                    "refrigerator",
+                    HandUse::Right,
+                    false,
+                );
+                assert!(!t.contains('{'), "{t}");
+                fridge_items.iter().any(|i| t.contains(i))
+            })
+            .count();
+        assert!((named as f64 / n as f64 - ITEM_SHARE).abs() < 0.08, "{named} of {n}");
+        for _ in 0..100 {
+            let t = interaction_text(&mut rng, Action::Open, "microwave", HandUse::Left, true);
+            assert!(!lookup(ITEMS, "microwave").iter().any(|i| t.contains(i)), "{t}");
+        }
+        for (cat, _) in ITEMS {
+            assert!(crate::object::ObjectCategory::from_name(cat).is_ok(), "{cat}");
+        }
+    }
 
     #[test]
     fn scene_locomotion_text_names_the_object_and_fills_every_slot() {
