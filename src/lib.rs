@@ -13,9 +13,9 @@
 //! - the `giraf` CLI (src/bin/giraf).
 #![allow(clippy::needless_range_loop)]
 pub use giraf_core::{
-    body, clip_view, data, decoding, demo_scene, diffusion, dno, error, export, features, generate,
-    generator, geometry, gltf, model, object, progress, render, request, rng, skeleton, text,
-    Error, Result, REPO_ROOT,
+    body, clip_transfer, clip_view, data, decoding, demo_scene, diffusion, dno, error, export,
+    features, generate, generator, geometry, gltf, model, motion_file, object, progress, render,
+    request, rng, skeleton, text, Error, Result, REPO_ROOT,
 };
 
 pub mod bench;

@@ -268,7 +268,10 @@ fn corpus(data: &[u8]) {
 }
 
 fn motion_json(data: &[u8]) {
-    let Ok((seq, object)) = crate::generate::motion_from_json(data, "motion.json") else { return };
+    let Ok((seq, object)) = crate::motion_file::MotionFile::read_sequence(data, "motion.json")
+    else {
+        return;
+    };
     // What `giraf export` does next; a motion that loads must export.
     let body = shipped_body();
     crate::export::gltf_animation::sequence_to_glb(body, object.as_ref(), &seq)

@@ -109,12 +109,11 @@ fn seed_motion_json() {
     let scene = request.scene(&shipped_body().skeleton.rest_pose(), &[]).unwrap();
     let generated =
         crate::generate::Generated { sequence, frames: vec![], decoding: Default::default() };
-    let with_object = crate::generate::motion_json(&generated, &scene, 3);
-    seed("motion_json", "with-object.json", with_object.to_string().as_bytes());
-    let mut without = with_object.clone();
-    without["object"] = serde_json::Value::Null;
-    without["object_state"] = serde_json::json!([]);
-    seed("motion_json", "body-only.json", without.to_string().as_bytes());
+    let with_object = crate::motion_file::MotionFile::of(&generated, &scene, 3);
+    seed("motion_json", "with-object.json", with_object.to_json().as_bytes());
+    let without =
+        crate::motion_file::MotionFile { object: None, object_state: Vec::new(), ..with_object };
+    seed("motion_json", "body-only.json", without.to_json().as_bytes());
 }
 
 #[test]

@@ -2,7 +2,7 @@
 // models/minilm/ (extracted from the PyPI wheel at build time), handed to the wasm as bytes.
 // Files are kept in the Cache API under their sha256 (from models/manifest.json, written at
 // build time), so a second visit loads ~100 MB from disk and a rebuilt file is fetched again.
-import type { GirafModel } from '../pkg/giraf.js';
+import type { GirafModel, ModelFiles } from '../pkg/giraf.js';
 
 type Wasm = typeof import('../pkg/giraf.js');
 
@@ -118,11 +118,17 @@ async function modelFiles(base: string, files: readonly ModelFile[], onProgress?
   return { one, report, progress };
 }
 
+/** The fetched files as the wasm takes them: each under the path it came from
+ * (crates/giraf-core/src/model/file_set.rs checks the names and that none is missing). */
+function handOver(wasm: Wasm, paths: readonly ModelFile[], bytes: Uint8Array[]): ModelFiles {
+  const set = new wasm.ModelFiles();
+  paths.forEach((p, i) => set.add(p, bytes[i]!));
+  return set;
+}
+
 export async function loadModel(wasm: Wasm, base = '.', onProgress?: (p: LoadProgress) => void, backend: ModelBackend = 'webgpu'): Promise<GirafModel> {
   const { one } = await modelFiles(base, FILES, onProgress);
-  const files = await Promise.all(FILES.map(one));
-  const [config, stats, weights, start, tConfig, tTok, tWeights, body] = files;
-  return wasm.GirafModel.new(config!, stats!, weights!, start!, tConfig!, tTok!, tWeights!, body!, backend);
+  return wasm.GirafModel.new(handOver(wasm, FILES, await Promise.all(FILES.map(one))), backend);
 }
 
 /** The files of the warm-up's model: all but MiniLM's weights (`GirafModel.for_warm_up`). They
@@ -131,8 +137,7 @@ const WARM_UP_FILES = FILES.filter((f) => f !== 'models/minilm/model.safetensors
 
 export async function loadWarmUpModel(wasm: Wasm, base = '.'): Promise<GirafModel> {
   const { one } = await modelFiles(base, WARM_UP_FILES);
-  const [config, stats, weights, start, tConfig, tTok, body] = await Promise.all(WARM_UP_FILES.map(one));
-  return wasm.GirafModel.for_warm_up(config!, stats!, weights!, start!, tConfig!, tTok!, body!);
+  return wasm.GirafModel.for_warm_up(handOver(wasm, WARM_UP_FILES, await Promise.all(WARM_UP_FILES.map(one))));
 }
 
 declare global {

@@ -16,14 +16,14 @@
 //! coupling), not the raw decoded one.
 use serde::{Deserialize, Serialize};
 
-use super::UPLOAD_PREFIX;
-use super::{motion_from_parts, Generated, MotionFrames};
 use crate::clip_view::ClipView;
 use crate::data::sequence::MotionSequence;
 use crate::error::{Error, Result};
+use crate::generate::{Generated, UPLOAD_PREFIX};
 use crate::model::motion_features::DecodedFrame;
+use crate::motion_file::MotionFile;
 use crate::object::ArticulatedObject;
-use crate::skeleton::{matrix_to_6d, NUM_HAND_EFFECTORS, NUM_JOINTS};
+use crate::skeleton::{matrix_to_6d, NUM_JOINTS};
 
 /// The first bytes of a transfer; a page and a worker from different builds refuse each other.
 pub const MAGIC: &[u8; 8] = b"GIRAFCT2";
@@ -33,8 +33,8 @@ const FRAME_FLOATS: usize = 3 + NUM_JOINTS * 6;
 
 #[derive(Serialize, Deserialize)]
 struct Header {
-    /// `giraf-motion-v1` without `root_translation`, `rotations_6d`, `object_state`.
-    motion: serde_json::Value,
+    /// The motion file without its per-frame arrays.
+    motion: MotionFile,
     /// 30 fps frames per model frame.
     stride: usize,
     view: Option<ClipView>,
@@ -47,30 +47,23 @@ pub struct ReceivedClip {
     pub generated: Generated,
     /// The placed object it was generated for.
     pub object: Option<ArticulatedObject>,
-    /// Its motion JSON without the per-frame arrays (`generate::add_motion_frames` puts them
-    /// back from `generated.sequence` for an export).
-    pub motion: serde_json::Value,
+    /// Its motion file without the per-frame arrays (`MotionFile::set_frames` puts them back
+    /// from `generated.sequence` for an export).
+    pub motion: MotionFile,
     pub stride: usize,
     pub view: Option<ClipView>,
 }
 
-/// The transfer bytes of a clip: its motion JSON ([`motion_json`](super::motion_json), the page
-/// adds the request; its per-frame arrays are not read, `sequence` supplies them), its
-/// model-frame stride and its overview.
+/// The transfer bytes of a clip: its motion file (its per-frame arrays are not read,
+/// `sequence` supplies them), its model-frame stride and its overview.
 pub fn encode(
-    motion: &serde_json::Value,
+    motion: &MotionFile,
     sequence: &MotionSequence,
     stride: usize,
     view: Option<&ClipView>,
 ) -> Vec<u8> {
-    let mut meta = motion.clone();
-    if let Some(m) = meta.as_object_mut() {
-        for key in ["root_translation", "rotations_6d", "object_state"] {
-            m.remove(key);
-        }
-    }
     let header = Header {
-        motion: meta,
+        motion: motion.without_frames(),
         stride,
         view: view.cloned(),
         frames: sequence.num_frames(),
@@ -141,27 +134,26 @@ pub fn decode(
     let values: Vec<f32> =
         raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect();
     let (poses, states) = values.split_at(header.frames * FRAME_FLOATS);
-    let frames = MotionFrames {
-        root: poses.chunks_exact(FRAME_FLOATS).map(|f| [f[0], f[1], f[2]]).collect(),
+    let full = MotionFile {
+        root_translation: poses.chunks_exact(FRAME_FLOATS).map(|f| [f[0], f[1], f[2]]).collect(),
         rotations_6d: poses.chunks_exact(FRAME_FLOATS).map(|f| f[3..].to_vec()).collect(),
-        object_states: states.to_vec(),
+        object_state: states.to_vec(),
+        ..header.motion.clone()
     };
-    let (sequence, object) =
-        motion_from_parts(&header.motion, frames, source, |spec, placement| match spec {
-            crate::data::sequence::ObjectSpec::Glb { path, .. } => {
-                let name = format!("{UPLOAD_PREFIX}{path}");
-                let (_, o) = uploads.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-                    bad(format!("it names the uploaded object {path:?}, which is not loaded here"))
-                })?;
-                let mut o = o.clone();
-                o.placement = placement;
-                Ok(o)
-            }
-            catalog => catalog.build_catalog(placement),
-        })?;
+    let (sequence, object) = full.to_sequence(source, |spec, placement| match spec {
+        crate::data::sequence::ObjectSpec::Glb { path, .. } => {
+            let name = format!("{UPLOAD_PREFIX}{path}");
+            let (_, o) = uploads.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+                bad(format!("it names the uploaded object {path:?}, which is not loaded here"))
+            })?;
+            let mut o = o.clone();
+            o.placement = placement;
+            Ok(o)
+        }
+        catalog => catalog.build_catalog(placement),
+    })?;
     let n = sequence.num_frames();
-    let model: Vec<ModelFrameWire> = serde_json::from_value(header.motion["model_frames"].clone())
-        .map_err(|e| bad(format!("model_frames: {e}")))?;
+    let model = &header.motion.model_frames;
     if model.is_empty() || (model.len() - 1) * header.stride + 1 != n {
         return Err(bad(format!(
             "{} model frames at a stride of {} do not make {n} frames",
@@ -170,7 +162,7 @@ pub fn decode(
         )));
     }
     let frames = model
-        .into_iter()
+        .iter()
         .enumerate()
         .map(|(i, m)| {
             let at = i * header.stride;
@@ -179,7 +171,7 @@ pub fn decode(
                 object_state: sequence.object_states.get(at).copied().unwrap_or(0.0),
                 locomotion: m.locomotion,
                 effectors: m.effectors.map(glam::Vec3::from_array),
-                contacts: m.contacts,
+                contacts: m.contacts.clone(),
             }
         })
         .collect();
@@ -197,18 +189,11 @@ pub fn decode(
     })
 }
 
-#[derive(Deserialize)]
-struct ModelFrameWire {
-    locomotion: bool,
-    effectors: [[f32; 3]; NUM_HAND_EFFECTORS],
-    contacts: Vec<bool>,
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::generate::tests::{scene, tiny_bundle};
-    use crate::generate::{finish, motion_json, prepare, sample_clip, SampleOptions};
+    use crate::generate::{finish, prepare, sample_clip, SampleOptions};
 
     /// A tiny model's clip through the transfer: the same frames, states, phases and overview,
     /// and the same exports; a damaged transfer is refused with the problem named.
@@ -230,7 +215,7 @@ mod tests {
         let view =
             ClipView::new(&rig.skeleton, object, &seq.poses, &seq.object_states, seq.fps).unwrap();
         let stride = b.config.denoiser.frame_stride();
-        let bytes = encode(&motion_json(&g, &s, 5), &g.sequence, stride, Some(&view));
+        let bytes = encode(&MotionFile::of(&g, &s, 5), &g.sequence, stride, Some(&view));
         let got = decode(&bytes, "test", &[]).unwrap();
 
         let (a, r) = (&g.sequence, &got.generated.sequence);
@@ -257,14 +242,12 @@ mod tests {
         assert_eq!(v.heat_spot_count(), view.heat_spot_count());
         assert_eq!(got.stride, stride);
         // The motion JSON without its per-frame arrays, which come back from the sequence.
-        let want = motion_json(&g, &s, 5);
-        for key in ["format", "prompt", "seed", "joint_names", "object"] {
-            assert_eq!(got.motion[key], want[key], "{key}");
-        }
+        let want = MotionFile::of(&g, &s, 5);
+        assert_eq!(got.motion, want.without_frames());
         let mut full = got.motion.clone();
-        crate::generate::add_motion_frames(&mut full, &got.generated.sequence);
-        assert_eq!(full["root_translation"], want["root_translation"]);
-        assert_eq!(full["object_state"], want["object_state"]);
+        full.set_frames(&got.generated.sequence);
+        assert_eq!(full.root_translation, want.root_translation);
+        assert_eq!(full.object_state, want.object_state);
 
         // Damage: another build's bytes, a cut buffer, a missing model frame, an unknown
         // upload, a short overview, not a transfer at all. The header is re-encoded with the

@@ -36,7 +36,7 @@ pub const FIRST_CONTACT_M: f32 = crate::decoding::hand_coupling::HOLD_DISTANCE_M
 pub const CLOSEUP_LEAD_S: f32 = 0.8;
 
 /// One clip's overview in the scene it was generated for. Serialisable: the page's model worker
-/// computes it and posts it with the clip (`generate::clip_transfer`).
+/// computes it and posts it with the clip (`crate::clip_transfer`).
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ClipView {
     /// Per frame: the nearest left- and right-hand effector's distance to the part's surface at

@@ -13,8 +13,7 @@ use crate::body::Body;
 use crate::dno::{DnoConfig, DnoRun};
 use crate::error::Result;
 use crate::generate::{
-    clip_noise, finish, motion_json, prepare, ClipSampler, Decoding, Generated, Prepared,
-    SampleOptions, Scene,
+    clip_noise, finish, prepare, ClipSampler, Decoding, Generated, Prepared, SampleOptions, Scene,
 };
 use crate::model::bundle::ModelBundle;
 use crate::request::Request;
@@ -152,12 +151,11 @@ impl<'a> Generator<'a> {
 
 impl Generation {
     /// The motion file of a finished clip of this generation, with the request that made it.
-    pub fn motion_json(&self, generated: &Generated) -> serde_json::Value {
-        let mut motion = motion_json(generated, &self.scene, self.options.seed);
-        if let Some(r) = &self.request {
-            motion["request"] = serde_json::to_value(r).expect("a request serialises");
+    pub fn motion_file(&self, generated: &Generated) -> crate::motion_file::MotionFile {
+        crate::motion_file::MotionFile {
+            request: self.request.clone(),
+            ..crate::motion_file::MotionFile::of(generated, &self.scene, self.options.seed)
         }
-        motion
     }
 
     /// The same generation decoded differently (to measure what the decoder adds).
@@ -204,14 +202,14 @@ mod tests {
         assert_eq!(native.sequence.poses, stepped.sequence.poses);
         assert_eq!(native.sequence.object_states, stepped.sequence.object_states);
 
-        let motion = generation.motion_json(&native);
-        assert_eq!(motion["request"], serde_json::to_value(&request).unwrap());
-        assert_eq!(motion["seed"], 7);
+        let motion = generation.motion_file(&native);
+        assert_eq!(motion.request.as_ref(), Some(&request));
+        assert_eq!(motion.seed, 7);
         // A scene built in code has no request to write.
         let bare = generator
             .prepare(generation.scene.clone(), &[0.1; 8], "", generation.options.clone())
             .unwrap();
-        assert!(bare.motion_json(&native).get("request").is_none());
+        assert!(bare.motion_file(&native).request.is_none());
     }
 
     /// A decoding that stops at the network leaves the part as generated: the report keeps

@@ -22,6 +22,7 @@
 // truer than a zip of iterators there.
 #![allow(clippy::needless_range_loop)]
 pub mod body;
+pub mod clip_transfer;
 pub mod clip_view;
 pub mod data;
 pub mod decoding;
@@ -37,6 +38,7 @@ pub mod generator;
 pub mod geometry;
 pub mod gltf;
 pub mod model;
+pub mod motion_file;
 pub mod object;
 pub mod progress;
 pub mod render;

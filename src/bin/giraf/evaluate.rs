@@ -80,13 +80,13 @@ fn write_sample(
     body: &giraf::body::Body,
     generation: &giraf::generator::Generation,
     generated: &giraf::generate::Generated,
-    extra: impl FnOnce(&mut serde_json::Value),
+    extra: impl FnOnce(&mut giraf::motion_file::MotionFile),
 ) -> Result<()> {
     let obj = generation.scene.object.as_ref().map(|(_, o)| o);
     giraf::export::gltf_animation::write_sequence_glb(file, body, obj, &generated.sequence)?;
-    let mut motion = generation.motion_json(generated);
+    let mut motion = generation.motion_file(generated);
     extra(&mut motion);
-    giraf::error::write_file(file.with_extension("json"), motion.to_string().as_bytes())
+    giraf::error::write_file(file.with_extension("json"), motion.to_json().as_bytes())
 }
 
 /// `giraf eval success`: `eval::acceptance`, printed as a table and written as one .glb + motion
@@ -192,9 +192,7 @@ fn hard(args: &SuccessArgs, category: Option<giraf::eval::hard_set::Category>) -
             let file =
                 out.join(format!("{:02}-{}-s{}.glb", s.index, s.prompt.object, s.request.seed));
             write_sample(&file, &loaded.body, &s.generation, &s.generated, |motion| {
-                motion["network_states"] =
-                    serde_json::to_value(&s.generated.decoding.network_states)
-                        .expect("states serialise");
+                motion.network_states = Some(s.generated.decoding.network_states.clone());
             })?;
             println!("{}", HardReport::table_row(s));
             Ok(())
@@ -395,7 +393,7 @@ pub fn dno_eval(args: &DnoArgs) -> Result<()> {
         )?;
         giraf::error::write_file(
             file.with_extension("json"),
-            giraf::generate::motion_json(&s.after, &s.scene, s.seed).to_string().as_bytes(),
+            giraf::motion_file::MotionFile::of(&s.after, &s.scene, s.seed).to_json().as_bytes(),
         )?;
         sheet_before.push((s.before.sequence.clone(), Some(s.object.clone())));
         sheet_after.push((s.after.sequence.clone(), Some(s.object.clone())));

@@ -530,7 +530,7 @@ fn run(cli: Cli) -> Result<()> {
         } => evaluate::text_gap(&model, &data, batches, out.as_deref()),
         Command::Eval { what: Some(EvalCommand::Dno(args)), .. } => evaluate::dno_eval(&args),
         Command::Export { motion, body, out } => {
-            let (seq, object) = giraf::generate::motion_from_json(
+            let (seq, object) = giraf::motion_file::MotionFile::read_sequence(
                 &giraf::error::read_file(&motion)?,
                 &motion.display().to_string(),
             )?;

@@ -193,13 +193,19 @@ pub fn run(
         eprintln!("dno {:>3}/{total} {:<10} lr {:.4}  total {:.6}  contact {:.6} m²  collision {:.6} m  smooth {:.5} m", it.iteration + 1, it.stage_name, it.learning_rate, it.total, it.contact, it.collision, it.smooth);
     })?;
     let mut opts = generation.options.clone();
-    let mut dno_report = serde_json::Value::Null;
+    let mut dno_report = None;
     if let (Some(r), Some(config)) = (&sampled.dno, &request.dno) {
         println!(
             "DNO: {total} iterations, {:.2} s each; contact {:.5} → {:.5} m², collision {:.6} → {:.6} m, smooth {:.5} → {:.5} m (plain sample vs refined, {} DDIM steps)",
             r.seconds_per_iteration, r.before[0], r.after[0], r.before[1], r.after[1], r.before[2], r.after[2], config.final_steps.unwrap_or(config.ddim_steps)
         );
-        dno_report = serde_json::json!({ "config": config, "iterations": r.iterations, "before": { "contact": r.before[0], "collision": r.before[1], "smooth": r.before[2] }, "after": { "contact": r.after[0], "collision": r.after[1], "smooth": r.after[2] }, "seconds_per_iteration": r.seconds_per_iteration });
+        dno_report = Some(giraf::motion_file::DnoSummary {
+            config: config.clone(),
+            iterations: r.iterations.clone(),
+            before: giraf::motion_file::DnoLosses::from_array(r.before),
+            after: giraf::motion_file::DnoLosses::from_array(r.after),
+            seconds_per_iteration: r.seconds_per_iteration,
+        });
         opts.sample_steps = config.final_steps.unwrap_or(config.ddim_steps);
     }
     let rows = sampled.rows;
@@ -226,14 +232,12 @@ pub fn run(
     let object = generation.scene.object.as_ref().map(|(_, o)| o);
     giraf::export::gltf_animation::write_sequence_glb(out, &body, object, &generated.sequence)?;
     let json_path = out.with_extension("json");
-    let mut motion = generation.motion_json(&generated);
-    if !dno_report.is_null() {
-        motion["dno"] = dno_report;
-    }
-    if let Some(r) = reading {
-        motion["intent"] = serde_json::to_value(r).expect("a reading serialises");
-    }
-    giraf::error::write_file(&json_path, &motion.to_string().into_bytes())?;
+    let motion = giraf::motion_file::MotionFile {
+        dno: dno_report,
+        intent: reading,
+        ..generation.motion_file(&generated)
+    };
+    giraf::error::write_file(&json_path, motion.to_json().as_bytes())?;
     println!(
         "wrote {} and {}: {} frames ({:.1} s at 30 fps), text {:.1} s, sampling {:.1} s ({} windows × {} DDIM steps, guidance {})",
         out.display(),

@@ -20,6 +20,18 @@ pub fn ddim_timesteps(train_steps: usize, sample_steps: usize) -> Vec<usize> {
     v
 }
 
+/// The DDIM update (η = 0): x_{t_next} from x_t and x̂0, with ᾱ at both steps. The one copy of
+/// the formula: [`Ddim::step`] and the generator's stepwise `WindowSampler` both call it.
+pub fn ddim_update(
+    x_t: Tensor<3>,
+    x0: Tensor<3>,
+    alpha_bar: f64,
+    alpha_bar_next: f64,
+) -> Tensor<3> {
+    let eps = (x_t - x0.clone() * alpha_bar.sqrt() as f32) / (1.0 - alpha_bar).sqrt() as f32;
+    x0 * alpha_bar_next.sqrt() as f32 + eps * (1.0 - alpha_bar_next).sqrt() as f32
+}
+
 pub struct Ddim<'a> {
     pub schedule: &'a NoiseSchedule,
     pub timesteps: Vec<usize>,
@@ -32,10 +44,7 @@ impl<'a> Ddim<'a> {
 
     /// One DDIM update from step `t` to the next (cleaner) step `t_next`, given x̂0.
     pub fn step(&self, x_t: Tensor<3>, x0: Tensor<3>, t: usize, t_next: usize) -> Tensor<3> {
-        let ab = self.schedule.alpha_bar[t];
-        let ab_next = self.schedule.alpha_bar[t_next];
-        let eps = (x_t - x0.clone() * ab.sqrt() as f32) / (1.0 - ab).sqrt() as f32;
-        x0 * ab_next.sqrt() as f32 + eps * (1.0 - ab_next).sqrt() as f32
+        ddim_update(x_t, x0, self.schedule.alpha_bar[t], self.schedule.alpha_bar[t_next])
     }
 
     /// Runs the whole chain from `noise` (x_T) and returns the final x̂0. `predict(x_t, t, i)`

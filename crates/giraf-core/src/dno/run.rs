@@ -16,7 +16,7 @@ use crate::generate::{clip_noise, sample_clip_from_noise, Prepared, SampleOption
 use crate::model::bundle::ModelBundle;
 
 /// One iteration's numbers (losses of the noise *before* that iteration's update).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 #[cfg_attr(test, derive(ts_rs::TS))]
 pub struct IterationReport {
     pub iteration: usize,

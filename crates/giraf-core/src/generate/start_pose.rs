@@ -54,3 +54,23 @@ impl StartPose {
         Ok(pose)
     }
 }
+
+/// Reads a start pose: `{"root_translation": [x, y, z], "rotations_6d": [52 × 6]}` (world frame,
+/// root rotation included, the skeleton's joint order).
+pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
+    let p: StartPose = serde_json::from_slice(bytes)
+        .map_err(|e| Error::invalid(format!("start pose {source}: {e}")))?;
+    p.to_pose(source)
+}
+
+/// The standing pose a model bundle's generations start from: `<model_dir>/start_pose.json`.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn read_start_pose_of(model_dir: &std::path::Path) -> Result<Pose> {
+    let p = model_dir.join("start_pose.json");
+    read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())
+}
+
+/// The start-pose JSON of a pose (inverse of [`read_start_pose`]).
+pub fn start_pose_json(pose: &Pose) -> serde_json::Value {
+    serde_json::to_value(StartPose::from_pose(pose)).expect("a pose serialises")
+}

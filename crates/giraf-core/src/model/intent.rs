@@ -94,7 +94,7 @@ pub fn argmax(v: &[f32]) -> (usize, f32) {
 /// How the network read one sentence: the most probable action and hand, with their
 /// probabilities (all of them in `action_probabilities` / `hand_probabilities`, in the order of
 /// [`INTENT_ACTIONS`] / [`INTENT_HANDS`]).
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IntentReading {
     pub action: Action,
     pub action_probability: f32,

@@ -9,6 +9,7 @@ pub mod config;
 pub mod denoiser;
 pub mod dropout;
 pub mod encoder_layer;
+pub mod file_set;
 pub mod film;
 pub mod flops;
 pub mod intent;

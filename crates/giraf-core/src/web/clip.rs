@@ -14,7 +14,7 @@ pub struct GeneratedClip {
     pub(super) object: Option<ArticulatedObject>,
     pub(super) body: Body,
     pub(super) stride: usize,
-    pub(super) motion: serde_json::Value,
+    pub(super) motion: crate::motion_file::MotionFile,
     /// Charts, heatmap and camera track (`None` without an object).
     pub(super) view: Option<crate::clip_view::ClipView>,
 }
@@ -102,9 +102,9 @@ impl GeneratedClip {
     }
 
     /// The clip as bytes for another wasm instance (the model worker posts them to the page,
-    /// whose [`ClipReader`](super::ClipReader) reads them back): `generate::clip_transfer`.
+    /// whose [`ClipReader`](super::ClipReader) reads them back): `crate::clip_transfer`.
     pub fn to_transfer(&self) -> Vec<u8> {
-        crate::generate::clip_transfer::encode(
+        crate::clip_transfer::encode(
             &self.motion,
             &self.generated.sequence,
             self.stride,
@@ -115,8 +115,8 @@ impl GeneratedClip {
     /// The raw motion JSON (`giraf-motion-v1`, what `giraf export --motion` reads).
     pub fn motion_json(&self) -> String {
         // A clip from the worker carries its frames apart from this JSON: put them back.
-        let mut v = self.motion.clone();
-        crate::generate::add_motion_frames(&mut v, &self.generated.sequence);
-        v.to_string()
+        let mut file = self.motion.clone();
+        file.set_frames(&self.generated.sequence);
+        file.to_json()
     }
 }

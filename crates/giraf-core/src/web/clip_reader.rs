@@ -1,5 +1,5 @@
 //! `ClipReader`: the page's side of the model worker. The worker generates a clip in its own
-//! wasm instance and posts its transfer bytes (`generate::clip_transfer`); the reader turns them
+//! wasm instance and posts its transfer bytes (`crate::clip_transfer`); the reader turns them
 //! into a [`GeneratedClip`] the viewer can show and export, on the main thread, without the
 //! networks (parsing and rebuilding the object only: no FK, no distance queries).
 use wasm_bindgen::prelude::*;
@@ -40,9 +40,8 @@ impl ClipReader {
     /// The clip of transfer bytes (`GeneratedClip::to_transfer` in the worker); damaged or
     /// foreign bytes are refused with the problem named.
     pub fn read(&self, bytes: &[u8]) -> JsResult<GeneratedClip> {
-        let c =
-            crate::generate::clip_transfer::decode(bytes, "from the model worker", &self.uploaded)
-                .map_err(JsValue::from)?;
+        let c = crate::clip_transfer::decode(bytes, "from the model worker", &self.uploaded)
+            .map_err(JsValue::from)?;
         Ok(GeneratedClip {
             generated: c.generated,
             object: c.object,

@@ -18,7 +18,7 @@ mod viewer;
 
 pub use clip::GeneratedClip;
 pub use clip_reader::ClipReader;
-pub use model::GirafModel;
+pub use model::{GirafModel, ModelFiles};
 pub use viewer::GirafViewer;
 
 /// What every exported function returns: the error is a JavaScript `Error` whose `kind`

@@ -3,6 +3,7 @@ use wasm_bindgen::prelude::*;
 
 use crate::body::Body;
 use crate::generator::{Generation, Generator};
+use crate::model::file_set::{self, ModelFileSet};
 use crate::object::ArticulatedObject;
 use crate::progress::Progress;
 
@@ -22,6 +23,27 @@ pub struct GirafModel {
     /// The last prompts' embeddings, newest last: MiniLM is the slowest part of a warm
     /// Generate on emulated WebGPU, and people re-roll the seed far more often than they edit.
     embeddings: std::cell::RefCell<Vec<(String, Vec<f32>)>>,
+}
+
+/// The model's files as the page hands them over: each by the path it was fetched from
+/// (`model::file_set`), so a missing or misnamed file is an error naming it.
+#[wasm_bindgen]
+#[derive(Default)]
+pub struct ModelFiles {
+    set: ModelFileSet,
+}
+
+#[wasm_bindgen]
+impl ModelFiles {
+    #[wasm_bindgen(constructor)]
+    pub fn new() -> ModelFiles {
+        ModelFiles::default()
+    }
+
+    /// Adds the bytes fetched from `path` (one of `model::file_set::PATHS`).
+    pub fn add(&mut self, path: &str, bytes: Vec<u8>) -> JsResult<()> {
+        self.set.add(path, bytes).map_err(JsValue::from)
+    }
 }
 
 /// Prompt embeddings kept by [`GirafModel`].
@@ -77,22 +99,10 @@ async fn read_back(t: burn::tensor::Tensor<2>) -> JsResult<Vec<f32>> {
 
 #[wasm_bindgen]
 impl GirafModel {
-    /// `model_*`: the bundle files (config.json, stats.json, denoiser.bpk, start_pose.json);
-    /// `text_*`: MiniLM's config.json, tokenizer.json, model.safetensors; `body_glb`: the body.
-    /// `backend`: "webgpu", or "cpu" (burn's pure-Rust flex device in the wasm, for browsers
-    /// without WebGPU: the same numbers, much slower).
-    #[allow(clippy::too_many_arguments)]
-    pub async fn new(
-        model_config: &[u8],
-        model_stats: &[u8],
-        model_weights: Vec<u8>,
-        start_pose: &[u8],
-        text_config: &[u8],
-        text_tokenizer: &[u8],
-        text_weights: &[u8],
-        body_glb: &[u8],
-        backend: String,
-    ) -> JsResult<GirafModel> {
+    /// `files`: the model's files by the path the page fetched each from
+    /// (`model::file_set::PATHS`). `backend`: "webgpu", or "cpu" (burn's pure-Rust flex device
+    /// in the wasm, for browsers without WebGPU: the same numbers, much slower).
+    pub async fn new(mut files: ModelFiles, backend: String) -> JsResult<GirafModel> {
         let device = match backend.as_str() {
             "webgpu" => webgpu_device().await?,
             "cpu" => burn::tensor::Device::flex(),
@@ -103,76 +113,53 @@ impl GirafModel {
                 .into())
             }
         };
+        let set = &mut files.set;
         let text = crate::text::TextEncoder::from_named_bytes(
-            ("minilm/config.json", text_config),
-            ("minilm/tokenizer.json", text_tokenizer),
-            ("minilm/model.safetensors", text_weights),
+            (file_set::TEXT_CONFIG, &set.take(file_set::TEXT_CONFIG)?),
+            (file_set::TEXT_TOKENIZER, &set.take(file_set::TEXT_TOKENIZER)?),
+            (file_set::TEXT_WEIGHTS, &set.take(file_set::TEXT_WEIGHTS)?),
             &device,
         )
         .map_err(JsValue::from)?;
-        Self::with_text(
-            model_config,
-            model_stats,
-            model_weights,
-            start_pose,
-            body_glb,
-            device,
-            text,
-        )
+        Self::with_text(set, device, text)
     }
 
     /// The model for the page's warm-up: [`GirafModel::new`] on WebGPU with an untrained MiniLM
     /// of the shipped architecture (`TextEncoder::untrained`), so that one short generation with
     /// it compiles and tunes every kernel a real Generate runs while the page idles, and only
-    /// the small files are fetched (MiniLM's weights are 24.2 of the first Generate's 28.6 MB).
-    /// What it generates means nothing; the page throws it away.
-    #[allow(clippy::too_many_arguments)]
-    pub async fn for_warm_up(
-        model_config: &[u8],
-        model_stats: &[u8],
-        model_weights: Vec<u8>,
-        start_pose: &[u8],
-        text_config: &[u8],
-        text_tokenizer: &[u8],
-        body_glb: &[u8],
-    ) -> JsResult<GirafModel> {
+    /// the small files are fetched (MiniLM's weights are 24.2 of the first Generate's 28.6 MB:
+    /// `files` may leave them out). What it generates means nothing; the page throws it away.
+    pub async fn for_warm_up(mut files: ModelFiles) -> JsResult<GirafModel> {
         let device = webgpu_device().await?;
+        let set = &mut files.set;
         let text = crate::text::TextEncoder::untrained(
-            ("minilm/config.json", text_config),
-            ("minilm/tokenizer.json", text_tokenizer),
+            (file_set::TEXT_CONFIG, &set.take(file_set::TEXT_CONFIG)?),
+            (file_set::TEXT_TOKENIZER, &set.take(file_set::TEXT_TOKENIZER)?),
             &device,
         )
         .map_err(JsValue::from)?;
-        Self::with_text(
-            model_config,
-            model_stats,
-            model_weights,
-            start_pose,
-            body_glb,
-            device,
-            text,
-        )
+        Self::with_text(set, device, text)
     }
 
     fn with_text(
-        model_config: &[u8],
-        model_stats: &[u8],
-        model_weights: Vec<u8>,
-        start_pose: &[u8],
-        body_glb: &[u8],
+        set: &mut ModelFileSet,
         device: burn::tensor::Device,
         text: crate::text::TextEncoder,
     ) -> JsResult<GirafModel> {
         let bundle = crate::model::ModelBundle::from_bytes(
-            model_config,
-            model_stats,
-            model_weights,
+            &set.take(file_set::MODEL_CONFIG)?,
+            &set.take(file_set::MODEL_STATS)?,
+            set.take(file_set::MODEL_WEIGHTS)?,
             &device,
         )
         .map_err(JsValue::from)?;
-        let body = Body::from_glb(body_glb, "body.glb").map_err(JsValue::from)?;
-        let start_pose = crate::generate::read_start_pose(start_pose, "start_pose.json")
-            .map_err(JsValue::from)?;
+        let body =
+            Body::from_glb(&set.take(file_set::BODY)?, file_set::BODY).map_err(JsValue::from)?;
+        let start_pose = crate::generate::read_start_pose(
+            &set.take(file_set::START_POSE)?,
+            file_set::START_POSE,
+        )
+        .map_err(JsValue::from)?;
         Ok(Self {
             device,
             text,
@@ -337,7 +324,7 @@ impl GirafModel {
         let [_, f, w] = rows.dims();
         let rows = read_back(rows.reshape([f, w])).await?;
         let generated = generator.finish(&generation, rows).map_err(JsValue::from)?;
-        let motion = generation.motion_json(&generated);
+        let motion = generation.motion_file(&generated);
         let stride = self.bundle.config.denoiser.frame_stride();
         let object = generation.scene.object.as_ref().map(|(_, o)| o.clone());
         let seq = &generated.sequence;
