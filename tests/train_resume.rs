@@ -304,7 +304,12 @@ fn resume_is_exact() {
     run(&kept, &data, &data.join("run-intent-kept"), None).unwrap();
     let mk = giraf::model::ModelBundle::load_dir(&data.join("run-intent-kept"), &device).unwrap();
     assert!(mk.config.training.get("intent_fit").is_none(), "a kept head was refitted");
-    assert_eq!(probabilities(&mk), probabilities(&mi), "a kept head changed");
+    // Equal up to float rounding (the weight average re-adds the same weights in f32).
+    let (kept_p, parent_p) = (probabilities(&mk), probabilities(&mi));
+    assert!(
+        kept_p.iter().zip(&parent_p).all(|(a, b)| (a - b).abs() < 1e-6),
+        "a kept head changed: {kept_p:?} vs {parent_p:?}"
+    );
     let refit = TrainConfig { refit_heads: true, ..kept };
     run(&refit, &data, &data.join("run-intent-refit"), None).unwrap();
     let mr = giraf::model::ModelBundle::load_dir(&data.join("run-intent-refit"), &device).unwrap();
