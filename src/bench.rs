@@ -144,6 +144,7 @@ impl TrainingBench {
             text_embeddings: &self.text,
             text_dropout: true,
             mask_guess: self.config.mask_guess,
+            chain_prefix: self.config.chain_prefix,
         };
         let mut start = Instant::now();
         for step in 0..warmup + steps {

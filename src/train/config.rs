@@ -173,6 +173,10 @@ pub struct TrainConfig {
     /// (`train::dataset::MaskGuess`; off by default).
     #[serde(default, skip_serializing_if = "crate::train::dataset::MaskGuess::is_off")]
     pub mask_guess: crate::train::dataset::MaskGuess,
+    /// Give some windows exactly the prefix the sampler chains with
+    /// (`train::dataset::ChainPrefix`; off by default).
+    #[serde(default, skip_serializing_if = "crate::train::dataset::ChainPrefix::is_off")]
+    pub chain_prefix: crate::train::dataset::ChainPrefix,
     /// With `init_from`: fit the intent and path heads afresh to this run's corpus instead of
     /// keeping the parent's. The heads' outputs are detached from the denoising loss, so a kept
     /// head never learns a new corpus's sentences (stage 22 read "get the milk out of the
@@ -223,6 +227,7 @@ impl Default for TrainConfig {
             init_from: None,
             window_sampling: Default::default(),
             mask_guess: Default::default(),
+            chain_prefix: Default::default(),
             refit_heads: false,
         }
     }
@@ -262,6 +267,7 @@ impl TrainConfig {
         }
         self.window_sampling.validate()?;
         self.mask_guess.validate()?;
+        self.chain_prefix.validate(self.model.max_prefix_frames)?;
         if !p(self.p_interaction_start) || !p(self.p_interaction_end) {
             return Err(Error::invalid(
                 "p_interaction_start and p_interaction_end must be probabilities",

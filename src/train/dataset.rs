@@ -292,6 +292,59 @@ pub struct BatchOptions<'a> {
     /// Show some high-noise windows the sampler's first guess of the locomotion mask (training
     /// only; validation keeps the data's own so its loss compares across runs).
     pub mask_guess: MaskGuess,
+    /// Give some windows exactly the prefix the sampler chains with (training only).
+    pub chain_prefix: ChainPrefix,
+}
+
+/// A chained window in `generate` is given the previous window's last `chain_overlap` frames
+/// (8), but training drew the prefix length uniformly (half the windows 1 frame, the rest
+/// 1..=`max_prefix_frames`): 8 known frames came up in one window in twenty. Stage 23's
+/// open-then-close clips advanced the part across chained windows three times slower than
+/// the corpus moves it (docs/training.md, the compound trace): the continuation of a motion
+/// from a chained prefix is what the network saw least. With probability `share` a window
+/// is given exactly `frames` known frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChainPrefix {
+    pub share: f64,
+    pub frames: usize,
+}
+
+impl ChainPrefix {
+    pub fn is_off(&self) -> bool {
+        self.share == 0.0
+    }
+
+    pub fn validate(&self, max_prefix_frames: usize) -> Result<()> {
+        if !(0.0..=1.0).contains(&self.share) {
+            return Err(Error::invalid(format!(
+                "chain_prefix.share {} must be in [0, 1]",
+                self.share
+            )));
+        }
+        if !self.is_off() && !(1..=max_prefix_frames).contains(&self.frames) {
+            return Err(Error::invalid(format!(
+                "chain_prefix.frames {} must be in 1..={max_prefix_frames} (model.max_prefix_frames)",
+                self.frames
+            )));
+        }
+        Ok(())
+    }
+
+    /// The prefix length of one window; draws from `rng` beyond the uniform draw only when on,
+    /// so runs without it assemble the same batches as before.
+    fn draw(&self, max_prefix_frames: usize, rng: &mut SplitMix64) -> usize {
+        if !self.is_off() && rng.next_f64() < self.share {
+            return self.frames;
+        }
+        // Half the windows know only their first frame (the initial pose), the others up to
+        // `max_prefix_frames` (chaining).
+        if rng.next_f64() < 0.5 {
+            1
+        } else {
+            1 + rng.below(max_prefix_frames as u64) as usize
+        }
+    }
 }
 
 /// The locomotion mask is an input of every DDIM step, and at the first step the sampler has no
@@ -413,13 +466,7 @@ impl WindowDataset {
                 hb.target.extend_from_slice(&row);
             }
             hb.steps.push(rng.below(opts.train_steps as u64) as usize);
-            // Prefix length: half the windows know only their first frame (the initial pose),
-            // the others up to `max_prefix_frames` (chaining).
-            let prefix = if rng.next_f64() < 0.5 {
-                1
-            } else {
-                1 + rng.below(opts.config.max_prefix_frames as u64) as usize
-            };
+            let prefix = opts.chain_prefix.draw(opts.config.max_prefix_frames, &mut rng);
             for f in 0..prefix.min(t) {
                 let o = (bi * t + f) * w;
                 let (dst, src) = (&mut hb.known[o..o + w], &hb.target[o..o + w]);
@@ -518,6 +565,32 @@ pub struct WindowSampling {
     /// Which clips the locomotion batches draw from (`all`: every window far from the object).
     #[serde(skip_serializing_if = "LocomotionPool::is_all")]
     pub locomotion_pool: LocomotionPool,
+    /// Share of interaction-batch windows that start while the part is moving (its state
+    /// changes by more than [`MOVING_FRACTION_PER_FRAME`] of its range per model frame at the
+    /// window's first frame): the windows a chained sampler has to carry a motion on through.
+    /// Falls back to any window of the drawn sequence when none of a few tries moves.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub moving_fraction: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// A part counts as moving at a frame when its state changes by more than this fraction of
+/// its range per model frame (an opening over the whole range in 2.5 s at 15 fps is 0.027).
+pub const MOVING_FRACTION_PER_FRAME: f32 = 0.005;
+
+/// Whether the part of `s` moves at model frame `f`.
+fn part_moving_at(s: &SequenceFeatures, f: usize) -> bool {
+    let n = s.state_fractions.len();
+    if n < 2 {
+        return false;
+    }
+    let (a, b) = (f.saturating_sub(1).min(n - 1), (f + 1).min(n - 1));
+    b > a
+        && (s.state_fractions[b] - s.state_fractions[a]).abs() / (b - a) as f32
+            > MOVING_FRACTION_PER_FRAME
 }
 
 /// The clips a locomotion batch draws its windows from.
@@ -554,6 +627,14 @@ impl WindowSampling {
                 self.start_fraction
             )));
         }
+        if !(0.0..=1.0).contains(&self.moving_fraction)
+            || self.start_fraction + self.moving_fraction > 1.0
+        {
+            return Err(Error::invalid(format!(
+                "window_sampling.moving_fraction {} must be in [0, 1] and, with start_fraction {}, at most 1",
+                self.moving_fraction, self.start_fraction
+            )));
+        }
         for (action, &w) in &self.action_weights {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(Error::invalid(format!(
@@ -571,6 +652,7 @@ impl WindowSampling {
     pub fn is_uniform(&self) -> bool {
         !self.per_sequence
             && self.start_fraction == 0.0
+            && self.moving_fraction == 0.0
             && self.action_weights.is_empty()
             && self.locomotion_pool.is_all()
     }
@@ -654,9 +736,23 @@ pub fn draw_training_windows(
             };
             let run = &ds.interaction_runs[r];
             let first = ds.interaction_windows[run.start];
-            if rng.next_f64() < sampling.start_fraction {
+            let u = rng.next_f64();
+            if u < sampling.start_fraction {
                 // The sequence's own first frame, even when its first window is all walking.
                 (first.0, 0)
+            } else if u < sampling.start_fraction + sampling.moving_fraction {
+                let pick = |rng: &mut SplitMix64| {
+                    ds.interaction_windows[run.start + rng.below(run.len() as u64) as usize]
+                };
+                let s = &ds.sequences[first.0 as usize];
+                let mut w = pick(rng);
+                for _ in 0..16 {
+                    if part_moving_at(s, w.1 as usize) {
+                        break;
+                    }
+                    w = pick(rng);
+                }
+                w
             } else if sampling.per_sequence || weights.is_some() {
                 ds.interaction_windows[run.start + rng.below(run.len() as u64) as usize]
             } else {
@@ -722,6 +818,56 @@ mod tests {
             draw_windows(&ds, 8, 0.5, &mut b)
         );
         assert!(WindowSampling { start_fraction: 1.5, ..Default::default() }.validate().is_err());
+    }
+
+    /// `moving_fraction` of the draws start while the part moves; the part of this clip moves
+    /// on frames 40–60 of 400 only, which uniform draws start in one window in twenty.
+    #[test]
+    fn moving_fraction_draws_windows_where_the_part_moves() {
+        let states: Vec<f32> =
+            (0..400).map(|f| ((f as f32 - 40.0) / 20.0).clamp(0.0, 1.0)).collect();
+        let ds = WindowDataset {
+            layout: MotionLayout::new(2),
+            window_frames: 4,
+            sequences: vec![SequenceFeatures {
+                id: String::new(),
+                rows: Vec::new(),
+                frames: 400,
+                text: 0,
+                action: Action::Open,
+                hands: HandUse::Right,
+                path: None,
+                object_distances: Vec::new(),
+                geometry: [0.0; OBJECT_GEOMETRY_DIM],
+                has_object: true,
+                state_fractions: states,
+            }],
+            texts: Vec::new(),
+            locomotion_windows: Vec::new(),
+            interaction_windows: (0..99).map(|k| (0, 4 * k)).collect(),
+            interaction_runs: vec![0..99],
+        };
+        let share = |moving_fraction| {
+            let sampling =
+                WindowSampling { per_sequence: true, moving_fraction, ..Default::default() };
+            sampling.validate().unwrap();
+            let mut rng = SplitMix64::new(9);
+            let (mut moving, mut n) = (0, 0);
+            for _ in 0..200 {
+                for w in draw_training_windows(&ds, 16, 1.0, &sampling, &mut rng).1 {
+                    moving += part_moving_at(&ds.sequences[0], w.1 as usize) as usize;
+                    n += 1;
+                }
+            }
+            moving as f64 / n as f64
+        };
+        let (off, on) = (share(0.0), share(0.5));
+        assert!(off < 0.08, "uniform: {off}");
+        // Half drawn moving (17 tries find one of the 6 moving starts in 99 at 1 − 0.94^17 ≈ 0.65), plus the uniform rest.
+        assert!((0.28..0.42).contains(&on), "moving share {on}");
+        let bad =
+            WindowSampling { start_fraction: 0.6, moving_fraction: 0.5, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("moving_fraction"));
     }
 
     /// Action weights scale a sequence's share of the draws; bad weights are refused.

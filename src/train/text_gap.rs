@@ -154,6 +154,7 @@ pub fn measure(
         text_embeddings: &text,
         text_dropout: false,
         mask_guess: Default::default(),
+        chain_prefix: Default::default(),
     };
     let schedule = NoiseSchedule::cosine(train_steps);
     let weights = run_loss_weights(bundle);

@@ -308,6 +308,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         text_embeddings: &train_text,
         text_dropout: true,
         mask_guess: config.mask_guess,
+        chain_prefix: config.chain_prefix,
     };
     let val_opts = BatchOptions {
         config: &denoiser_config,
@@ -316,6 +317,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
         text_embeddings: &val_text,
         text_dropout: false,
         mask_guess: Default::default(),
+        chain_prefix: Default::default(),
     };
     let end = stop_at.unwrap_or(config.steps).min(config.steps);
     let session = Instant::now();
@@ -560,6 +562,7 @@ pub(crate) mod tests {
             text_embeddings: &text,
             text_dropout: true,
             mask_guess,
+            chain_prefix: Default::default(),
         };
         let windows: Vec<WindowRef> = ds.interaction_windows.iter().copied().take(48).collect();
         let t = ds.window_frames;
@@ -593,6 +596,62 @@ pub(crate) mod tests {
         assert!(json.get("mask_guess").is_none(), "off, the config is written as before");
     }
 
+    /// With `chain_prefix` on, about `share` of the windows know exactly the chained prefix;
+    /// off, the batches are those of before (same prefixes, same noise).
+    #[test]
+    fn chain_prefix_gives_windows_the_samplers_prefix() {
+        use super::super::dataset::{ChainPrefix, HostBatch};
+        let data = small_corpus("chain_prefix");
+        let cfg = tiny_train_config(&data);
+        let manifest: crate::data::corpus::Manifest =
+            serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
+        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let ds = load_split(&data, "train", &dc, 4, true).unwrap();
+        let w = ds.layout.width();
+        let stats =
+            MotionStats::from_rows(w, ds.sequences.iter().flat_map(|q| q.rows.chunks_exact(w)));
+        let text = fake_embed(&ds.texts).unwrap();
+        let opts = |chain_prefix| BatchOptions {
+            config: &dc,
+            stats: &stats,
+            train_steps: 100,
+            text_embeddings: &text,
+            text_dropout: true,
+            mask_guess: Default::default(),
+            chain_prefix,
+        };
+        let windows: Vec<WindowRef> =
+            (0..400).map(|k| ds.interaction_windows[k % ds.interaction_windows.len()]).collect();
+        let t = ds.window_frames;
+        let prefixes = |hb: &HostBatch| -> Vec<usize> {
+            (0..hb.b)
+                .map(|bi| (0..t).filter(|&f| hb.known_mask[bi * t + f] > 0.0).count())
+                .collect()
+        };
+        let frames = dc.max_prefix_frames.min(8);
+        let off = ds.batch(&windows, 0, 3, &opts(ChainPrefix::default()));
+        let on = ds.batch(&windows, 0, 3, &opts(ChainPrefix { share: 0.5, frames }));
+        let share =
+            |p: &[usize]| p.iter().filter(|&&n| n == frames).count() as f64 / p.len() as f64;
+        let (s_off, s_on) = (share(&prefixes(&off)), share(&prefixes(&on)));
+        // Off: half the windows 1 frame, the other half uniform over 1..=max (1 in 20 at 10);
+        // on, half of them exactly `frames`, the other half drawn as before.
+        let uniform = 0.5 / dc.max_prefix_frames as f64;
+        assert!((s_off - uniform).abs() < 0.05, "off: {s_off}, expected {uniform}");
+        assert!((s_on - (0.5 + 0.5 * uniform)).abs() < 0.07, "on: {s_on}");
+        assert_eq!(off.target, on.target, "the windows themselves do not change");
+        let bad = serde_json::to_value(TrainConfig {
+            chain_prefix: ChainPrefix { share: 0.3, frames: dc.max_prefix_frames + 1 },
+            ..cfg.clone()
+        })
+        .unwrap()
+        .to_string();
+        let e = TrainConfig::parse(bad.as_bytes(), "g.json").unwrap_err().to_string();
+        assert!(e.contains("g.json") && e.contains("chain_prefix.frames"), "{e}");
+        let json = serde_json::to_value(&cfg).unwrap();
+        assert!(json.get("chain_prefix").is_none(), "off, the config is written as before");
+    }
+
     /// A tiny denoiser overfits one window: its x0 loss on fixed (step, noise) draws falls by
     /// more than 10×.
     #[test]
@@ -618,6 +677,7 @@ pub(crate) mod tests {
             text_embeddings: &text,
             text_dropout: false,
             mask_guess: Default::default(),
+            chain_prefix: Default::default(),
         };
         let window = vec![ds.interaction_windows[0]; 4];
         let schedule = NoiseSchedule::cosine(100);
