@@ -13,6 +13,8 @@ giraf_require browser_tests
 export GIRAF_MINILM_WHEEL="$GIRAF_MINILM_WHEEL"
 # The body-conversion test must not skip for want of the wheel (crates/giraf-core/src/body/tests.rs).
 export GIRAF_REQUIRE_WHEEL=1
+# Nor the Blender export test for want of Blender (tests/export_tools.rs).
+export GIRAF_REQUIRE_BLENDER=1
 # Mesa's Vulkan WSI complains on every instance without a runtime dir; give it a private one.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     XDG_RUNTIME_DIR=$(mktemp -d) && export XDG_RUNTIME_DIR
@@ -36,4 +38,4 @@ giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings
 echo "==> node tests (glTF validator, headless Chromium + WebGPU)" >&2
 mkdir -p artifacts
-exec node --test --test-concurrency=1 web/tests/setup.test.mjs web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs web/tests/export.test.mjs web/tests/start.test.mjs
+exec node --test --test-concurrency=1 web/tests/setup.test.mjs web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs web/tests/export.test.mjs web/tests/engines.test.mjs web/tests/start.test.mjs

@@ -118,7 +118,8 @@ enum Command {
         #[command(flatten)]
         protocol: ProtocolArgs,
     },
-    /// Convert a raw motion (`giraf sample`'s .json) to an animated glTF (.glb) or BVH (.bvh).
+    /// Convert a raw motion (`giraf sample`'s .json) to an animated glTF (.glb), BVH (.bvh) or
+    /// world joint positions and the part's transform per frame (.positions.json).
     Export {
         #[arg(long)]
         motion: PathBuf,
@@ -535,6 +536,17 @@ fn run(cli: Cli) -> Result<()> {
                 &motion.display().to_string(),
             )?;
             let body = load_body(&body)?;
+            let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.ends_with(giraf::export::positions::POSITIONS_SUFFIX) {
+                giraf::export::positions::write_sequence_positions(
+                    &out,
+                    &body.skeleton,
+                    object.as_ref(),
+                    &seq,
+                )?;
+                println!("wrote {} ({} frames)", out.display(), seq.num_frames());
+                return Ok(());
+            }
             match out.extension().and_then(|e| e.to_str()) {
                 Some("glb") => giraf::export::gltf_animation::write_sequence_glb(
                     &out,
@@ -545,7 +557,7 @@ fn run(cli: Cli) -> Result<()> {
                 Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &seq)?,
                 _ => {
                     return Err(Error::invalid(format!(
-                        "{}: output must end in .glb or .bvh",
+                        "{}: output must end in .glb, .bvh or .positions.json",
                         out.display()
                     )))
                 }

@@ -1,0 +1,163 @@
+//! The exports in a real tool: Debian's Blender imports `giraf export`'s .glb and .bvh of a
+//! sampled refrigerator opening (a hinge) and drawer opening (a slide), and what Blender's own
+//! armature and objects say at several frames is compared with giraf's forward kinematics
+//! (`giraf export --out m.positions.json`): the 52 joints by name, the clip's frame count and
+//! rate, every joint within 1 cm, the part's world transform within 1 cm, the .bvh root path
+//! within 1 mm. Blender runs `scripts/blender_check.py`; the test asserts on its report.
+//!
+//! Without Blender the test says so and passes, unless `GIRAF_REQUIRE_BLENDER` is set (the test
+//! command installs Blender and sets it, as for the MiniLM wheel).
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::wheel_present;
+
+fn giraf(args: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_giraf"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run giraf");
+    assert!(
+        out.status.success(),
+        "giraf {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn blender() -> Option<PathBuf> {
+    let found = std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths).map(|d| d.join("blender")).find(|p| p.is_file())
+    });
+    if found.is_none() {
+        assert!(
+            std::env::var_os("GIRAF_REQUIRE_BLENDER").is_none(),
+            "GIRAF_REQUIRE_BLENDER is set but no `blender` is on PATH (scripts/setup.sh installs it)"
+        );
+        eprintln!("skipping: no blender on PATH (apt-get install blender)");
+    }
+    found
+}
+
+/// Samples `prompt` with the shipped weights and exports it three ways; returns the stem.
+fn sample_and_export(dir: &Path, name: &str, prompt: &str, object: &str) -> PathBuf {
+    let stem = dir.join(name);
+    let s = |ext: &str| format!("{}{ext}", stem.display());
+    giraf(&[
+        "sample",
+        "--prompt",
+        prompt,
+        "--object",
+        object,
+        "--placement",
+        "0.3,-1.2,25",
+        "--seed",
+        "1",
+        "--steps",
+        "10",
+        "--windows",
+        "3",
+        "--out",
+        &s(".sample.glb"),
+    ]);
+    for ext in [".glb", ".bvh", ".positions.json"] {
+        giraf(&["export", "--motion", &s(".sample.json"), "--out", &s(ext)]);
+    }
+    stem
+}
+
+fn number(v: &serde_json::Value, key: &str) -> f64 {
+    v[key].as_f64().unwrap_or_else(|| panic!("no number {key} in {v:#}"))
+}
+
+#[test]
+fn blender_imports_the_exports_where_giraf_puts_them() {
+    if !wheel_present() {
+        return;
+    }
+    let Some(blender) = blender() else { return };
+    let dir = std::env::temp_dir().join(format!("giraf-export-tools-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/blender_check.py");
+    for (name, prompt, object) in [
+        ("fridge", "open the refrigerator with the left hand", "refrigerator"),
+        ("drawer", "pull the drawer open with the right hand", "drawer"),
+    ] {
+        let stem = sample_and_export(&dir, name, prompt, object);
+        let s = |ext: &str| format!("{}{ext}", stem.display());
+        let positions: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(s(".positions.json")).unwrap()).unwrap();
+        let frames = positions["positions"].as_array().unwrap().len();
+        let states: Vec<f64> = positions["object"]["state"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let travel = states.iter().cloned().fold(f64::MIN, f64::max)
+            - states.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(
+            travel > 0.05,
+            "{name}: the part must move for its check to mean anything ({travel})"
+        );
+        let out = Command::new(&blender)
+            .args(["-b", "--factory-startup", "--python-exit-code", "1", "--python"])
+            .arg(&script)
+            .args(["--", "--glb", &s(".glb"), "--bvh", &s(".bvh")])
+            .args(["--positions", &s(".positions.json"), "--out", &s(".blender.json")])
+            .output()
+            .expect("run blender");
+        assert!(
+            out.status.success(),
+            "{name}: blender failed:\n{}\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(s(".blender.json")).unwrap()).unwrap();
+        eprintln!("{name}: {report:#}");
+        let glb = &report["glb"];
+        assert_eq!(glb["armatures"], 1, "{name}: one armature");
+        assert_eq!(glb["missing_joints"], serde_json::json!([]), "{name}: all 52 joints by name");
+        assert!(number(glb, "bones") >= 52.0);
+        for mesh in ["body_mesh", "base"] {
+            assert!(
+                glb["meshes"].as_array().unwrap().iter().any(|m| m.as_str() == Some(mesh)),
+                "{name}: mesh {mesh} in {:?}",
+                glb["meshes"]
+            );
+        }
+        let range = glb["frame_range"].as_array().unwrap();
+        let span = range[1].as_f64().unwrap() - range[0].as_f64().unwrap();
+        assert!((span - (frames - 1) as f64).abs() < 0.01, "{name}: {frames} frames, span {span}");
+        assert_eq!(number(glb, "keys") as usize, frames, "{name}: one key per frame");
+        assert_eq!(number(glb, "scene_fps"), number(&positions, "fps"));
+        assert!(number(glb, "joint_max_m") < 0.01, "{name}: glb joints {}", glb["joint_max_m"]);
+        assert!(
+            number(glb, "joint_max_m_5_frames_late") > 0.02,
+            "{name}: the probes must tell frames apart ({})",
+            glb["joint_max_m_5_frames_late"]
+        );
+        assert!(glb["part_action"].is_string(), "{name}: the part is animated");
+        assert!(number(glb, "part_max_m") < 0.01, "{name}: glb part {}", glb["part_max_m"]);
+
+        let bvh = &report["bvh"];
+        assert_eq!(bvh["armatures"], 1);
+        assert_eq!(bvh["missing_joints"], serde_json::json!([]), "{name}: bvh joints by name");
+        let range = bvh["frame_range"].as_array().unwrap();
+        let span = range[1].as_f64().unwrap() - range[0].as_f64().unwrap();
+        assert!((span - (frames - 1) as f64).abs() < 0.01, "{name}: bvh span {span}");
+        assert!(
+            (number(bvh, "scene_fps") - number(&positions, "fps")).abs() < 0.01,
+            "{name}: bvh rate {}",
+            bvh["scene_fps"]
+        );
+        assert!(number(bvh, "root_max_m") < 0.001, "{name}: bvh root {}", bvh["root_max_m"]);
+        assert!(number(bvh, "joint_max_m") < 0.01, "{name}: bvh joints {}", bvh["joint_max_m"]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
