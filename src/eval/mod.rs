@@ -23,6 +23,9 @@ pub mod hard_set;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod intent_readout;
 pub mod metrics;
+/// The peers' stricter interaction metrics: CoDA's hand contact ratio and interpenetration,
+/// ArtiGrasp's articulation success, CHOIS's foot sliding (docs/metrics.md).
+pub mod peer_metrics;
 pub mod physical;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod protocol;

@@ -76,6 +76,15 @@ impl ObjectGeometry {
     }
 }
 
+impl ObjectGeometry {
+    /// A point in the primary part's rest frame: its distance to the part's surface (in the
+    /// part's own units; × placement scale for metres) and whether it is inside the part.
+    pub fn part_surface(&self, p: Vec3) -> (f32, bool) {
+        let inside = in_box(p, self.part_box) && self.part_inside.is_inside(p);
+        (self.part_bvh.distance(p), inside)
+    }
+}
+
 fn in_box(p: Vec3, (lo, hi): (Vec3, Vec3)) -> bool {
     p.cmpge(lo).all() && p.cmple(hi).all()
 }

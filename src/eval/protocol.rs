@@ -17,8 +17,9 @@ use crate::data::sequence::{Action, MotionSequence, ObjectSpec};
 use crate::dno::DnoConfig;
 use crate::error::{Error, Result};
 use crate::eval::metrics::{self, ContactUnit, CONTACT_THRESHOLD_M};
+use crate::eval::peer_metrics;
 use crate::eval::physical::{self, ObjectGeometry};
-pub use crate::eval::scores::SampleScores;
+pub use crate::eval::scores::{PeerScores, SampleScores};
 use crate::eval::success::{self, Direction};
 use crate::features::bps::BpsConfig;
 use crate::generate::{SampleOptions, Scene};
@@ -213,6 +214,25 @@ pub fn score(
     let full = hand_distances(body, &case.object, generated)?;
     let used =
         |h: usize| full.iter().filter(|d| d[h] < CONTACT_THRESHOLD_M).count() >= HAND_USE_FRAMES;
+    let success = success::measure(&body.skeleton, &case.object, generated, case.direction)?;
+    // The peers' metrics look at the whole generated clip too.
+    let peer = PeerScores {
+        hand_part: peer_metrics::hand_part_contact(
+            body,
+            &peer_metrics::hand_vertices(body),
+            &case.object,
+            geometry,
+            generated,
+            options.penetration_stride,
+        )?,
+        articulation: peer_metrics::articulation_success(
+            &generated.object_states,
+            case.object.primary().joint.kind,
+            case.direction == Direction::Open,
+            success.unheld_travel_fraction,
+        )?,
+        foot_sliding_mm: peer_metrics::foot_sliding_chois_mm(&joints(generated), 0.0)?,
+    };
     Ok(SampleScores {
         id: case.gt.id.clone(),
         category: case.category.clone(),
@@ -235,10 +255,11 @@ pub fn score(
         penetration_cm: physical.penetration_depth_cm,
         penetration_frequency: physical.penetration_frequency,
         jitter_m_s2: physical.jitter_m_s2,
-        success: success::measure(&body.skeleton, &case.object, generated, case.direction)?,
+        success,
         hands_named: case.gt.hands,
         hands_used: [used(0), used(1)],
         seconds: 0.0,
+        peer: Some(peer),
     })
 }
 

@@ -8,8 +8,8 @@ use crate::data::sequence::HandUse;
 use crate::error::{Error, Result};
 use crate::eval::metrics::ContactCounts;
 pub use crate::eval::scores::{
-    CategorySuccess, HandControl, MethodSummary, PairedDifference, ResultsReport, Retrieval,
-    SampleScores, BOOTSTRAP_RESAMPLES,
+    CategorySuccess, HandControl, MethodSummary, PairedDifference, PeerScores, PeerSummary,
+    ResultsReport, Retrieval, SampleScores, BOOTSTRAP_RESAMPLES,
 };
 
 fn mean(xs: impl Iterator<Item = f32>) -> f32 {
@@ -86,7 +86,59 @@ pub fn summarize(method: &str, scores: &[SampleScores]) -> MethodSummary {
         retrieval: None,
         hand_control,
         per_category,
+        peer: summarize_peer(&seen),
     }
+}
+
+/// The peers' metrics over `seen` (None when no sample carries them).
+fn summarize_peer(seen: &[&SampleScores]) -> Option<PeerSummary> {
+    let peers: Vec<&PeerScores> = seen.iter().filter_map(|s| s.peer.as_ref()).collect();
+    if peers.is_empty() {
+        return None;
+    }
+    let moved: Vec<&&PeerScores> =
+        peers.iter().filter(|p| p.hand_part.interaction_frames > 0).collect();
+    let thresholds = crate::eval::peer_metrics::HAND_CONTACT_THRESHOLDS_M.len();
+    Some(PeerSummary {
+        samples: peers.len(),
+        never_moved: peers.len() - moved.len(),
+        contact_ratio: (0..thresholds)
+            .map(|k| mean(moved.iter().filter_map(|p| p.hand_part.contact_ratio.get(k).copied())))
+            .collect(),
+        penetrating_share: mean(moved.iter().map(|p| p.hand_part.penetrating_share)),
+        deepest_cm: mean(moved.iter().map(|p| p.hand_part.deepest_cm)),
+        articulation_success_rate: peers.iter().filter(|p| p.articulation.success).count() as f32
+            / peers.len() as f32,
+        foot_sliding_mm: mean(peers.iter().map(|p| p.foot_sliding_mm)),
+    })
+}
+
+/// Table 2b: the peers' stricter metrics (docs/metrics.md, "The peers' metrics").
+fn peer_table(rows: &[&MethodSummary]) -> String {
+    let f = |x: f32, d: usize| if x.is_finite() { format!("{x:.d$}") } else { "–".into() };
+    let mut s = String::from("\n## Table 2b — the peers' metrics: CoDA's hand contact ratio (share of a hand's mesh vertices within 5 mm of the part, on frames where it moves; also at 1, 2 and 5 cm) and interpenetration, ArtiGrasp's articulation success (≥ 0.3 rad or 10 cm the asked way, held), CHOIS's foot sliding\n\n| method | contact ratio @5 mm ↑ | @1 cm | @2 cm | @5 cm | hand vertices inside the part ↓ | deepest (cm) ↓ | articulation success ↑ | part never moved | foot sliding (mm) ↓ |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    for m in rows {
+        let Some(p) = &m.peer else {
+            s.push_str(&format!("| {} | – | – | – | – | – | – | – | – | – |\n", m.method));
+            continue;
+        };
+        let r = |k: usize| p.contact_ratio.get(k).map_or("–".into(), |&x| f(x, 3));
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {}% | {}/{} | {} |\n",
+            m.method,
+            r(0),
+            r(1),
+            r(2),
+            r(3),
+            f(p.penetrating_share, 4),
+            f(p.deepest_cm, 2),
+            f(p.articulation_success_rate * 100.0, 0),
+            p.never_moved,
+            p.samples,
+            f(p.foot_sliding_mm, 2)
+        ));
+    }
+    s
 }
 
 /// `giraf eval --append`: adds the methods of `new` to `base`, both from the same protocol on the
@@ -332,6 +384,9 @@ pub fn markdown(r: &ResultsReport, reference: Option<&str>) -> String {
         ));
     }
     s.push_str("\ns per sample: wall-clock seconds of one generation on the machine that ran the evaluation, under whatever else it was running then (methods evaluated together share its cores); compare it only between methods of one `giraf eval` run.\n");
+    if rows.iter().any(|m| m.peer.is_some()) {
+        s.push_str(&peer_table(&rows));
+    }
     s.push_str("\n## Table 3 — generalisation: success per category (test placements and scales are outside the training ranges; the closet is never seen in training)\n\n");
     let cats: Vec<(String, bool)> =
         r.ground_truth.per_category.iter().map(|c| (c.category.clone(), c.held_out)).collect();
@@ -438,6 +493,7 @@ mod tests {
             hands_named: hands,
             hands_used: used,
             seconds: 1.0,
+            peer: None,
         }
     }
 

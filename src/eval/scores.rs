@@ -43,6 +43,33 @@ pub struct SampleScores {
     pub hands_used: [bool; 2],
     #[serde(deserialize_with = "crate::eval::f64_or_nan")]
     pub seconds: f64,
+    /// The peers' stricter metrics (`eval::peer_metrics`; results written before them: None).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peer: Option<PeerScores>,
+}
+
+/// One sample under the peers' metrics (`eval::peer_metrics`, docs/metrics.md).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PeerScores {
+    pub hand_part: crate::eval::peer_metrics::HandPartContact,
+    pub articulation: crate::eval::peer_metrics::ArticulationSuccess,
+    pub foot_sliding_mm: f32,
+}
+
+/// A method's samples under the peers' metrics.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct PeerSummary {
+    pub samples: usize,
+    /// Samples whose part never moved (no interaction frames; left out of the contact means).
+    pub never_moved: usize,
+    /// Per threshold of `peer_metrics::HAND_CONTACT_THRESHOLDS_M`: mean contact ratio over the
+    /// samples whose part moved.
+    pub contact_ratio: Vec<f32>,
+    pub penetrating_share: f32,
+    /// Mean over samples of each one's deepest hand vertex inside the part, cm.
+    pub deepest_cm: f32,
+    pub articulation_success_rate: f32,
+    pub foot_sliding_mm: f32,
 }
 
 /// Text–motion metrics of a method's clips (from the evaluator).
@@ -123,6 +150,9 @@ pub struct MethodSummary {
     /// Left, right, both.
     pub hand_control: [HandControl; 3],
     pub per_category: Vec<CategorySuccess>,
+    /// The peers' metrics over the seen categories (None when no sample has them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peer: Option<PeerSummary>,
 }
 
 /// Everything `giraf eval` writes (results.json) and renders (docs/results.md).

@@ -250,6 +250,7 @@ mod tests {
                 hands_named: HandUse::None,
                 hands_used: [false; 2],
                 seconds: 1.0,
+                peer: None,
             })
             .collect()
     }
