@@ -119,7 +119,8 @@ enum Command {
         protocol: ProtocolArgs,
     },
     /// Convert a raw motion (`giraf sample`'s .json) to an animated glTF (.glb), BVH (.bvh) or
-    /// world joint positions and the part's transform per frame (.positions.json).
+    /// world joint positions and the part's transform per frame (.positions.json), or AMASS's
+    /// SMPL-X npz (.amass.npz, with an SMPL-X model file of the body beside it).
     Export {
         #[arg(long)]
         motion: PathBuf,
@@ -537,6 +538,16 @@ fn run(cli: Cli) -> Result<()> {
             )?;
             let body = load_body(&body)?;
             let name = out.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.ends_with(giraf::export::amass::AMASS_SUFFIX) {
+                let model = giraf::export::amass::write_sequence_amass(&out, &body, &seq)?;
+                println!(
+                    "wrote {} ({} frames, AMASS SMPL-X layout) and its body model {}",
+                    out.display(),
+                    seq.num_frames(),
+                    model.display()
+                );
+                return Ok(());
+            }
             if name.ends_with(giraf::export::positions::POSITIONS_SUFFIX) {
                 giraf::export::positions::write_sequence_positions(
                     &out,
@@ -557,7 +568,7 @@ fn run(cli: Cli) -> Result<()> {
                 Some("bvh") => giraf::export::bvh::write_sequence_bvh(&out, &body.skeleton, &seq)?,
                 _ => {
                     return Err(Error::invalid(format!(
-                        "{}: output must end in .glb, .bvh or .positions.json",
+                        "{}: output must end in .glb, .bvh, .positions.json or .amass.npz",
                         out.display()
                     )))
                 }
