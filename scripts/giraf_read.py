@@ -144,5 +144,10 @@ if __name__ == "__main__":
         print(json.dumps({"frames": len(m["root_translation"]), "fps": m["fps"],
                           "joints": m["rotations"].shape[1], "prompt": m["prompt"]}))
         sys.exit(0)
+    if len(sys.argv) == 3 and sys.argv[1] == "shard":
+        seqs = read_shard(sys.argv[2])
+        print(json.dumps({"sequences": len(seqs), "frames": int(sum(len(s["root_translation"]) for s in seqs)),
+                          "rotations_6d": list(seqs[0]["rotations_6d"].shape[1:]) if seqs else []}))
+        sys.exit(0)
     print(__doc__)
     sys.exit(2)

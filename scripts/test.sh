@@ -15,6 +15,8 @@ export GIRAF_MINILM_WHEEL="$GIRAF_MINILM_WHEEL"
 export GIRAF_REQUIRE_WHEEL=1
 # Nor the Blender export test for want of Blender (tests/export_tools.rs).
 export GIRAF_REQUIRE_BLENDER=1
+# The Python reader's venv (scripts/giraf_read.py, tests/export_tools.rs).
+export GIRAF_READ_PYTHON="$GIRAF_READ_PYTHON"
 # Mesa's Vulkan WSI complains on every instance without a runtime dir; give it a private one.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     XDG_RUNTIME_DIR=$(mktemp -d) && export XDG_RUNTIME_DIR

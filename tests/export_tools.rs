@@ -7,6 +7,11 @@
 //!
 //! Without Blender the test says so and passes, unless `GIRAF_REQUIRE_BLENDER` is set (the test
 //! command installs Blender and sets it, as for the MiniLM wheel).
+//!
+//! And Python: `scripts/giraf_read.py`, in a venv holding only numpy and safetensors
+//! (`GIRAF_READ_PYTHON`, made by scripts/setup.sh), reads the motion file, a corpus shard and the
+//! AMASS export, and its own forward kinematics of the AMASS layout puts every joint within
+//! 1 cm of ours.
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -63,7 +68,7 @@ fn sample_and_export(dir: &Path, name: &str, prompt: &str, object: &str) -> Path
         "--out",
         &s(".sample.glb"),
     ]);
-    for ext in [".glb", ".bvh", ".positions.json"] {
+    for ext in [".glb", ".bvh", ".positions.json", ".amass.npz"] {
         giraf(&["export", "--motion", &s(".sample.json"), "--out", &s(ext)]);
     }
     stem
@@ -159,5 +164,92 @@ fn blender_imports_the_exports_where_giraf_puts_them() {
         assert!(number(bvh, "root_max_m") < 0.001, "{name}: bvh root {}", bvh["root_max_m"]);
         assert!(number(bvh, "joint_max_m") < 0.01, "{name}: bvh joints {}", bvh["joint_max_m"]);
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn read_python() -> Option<String> {
+    match std::env::var("GIRAF_READ_PYTHON") {
+        Ok(p) if Path::new(&p).exists() => Some(p),
+        _ => {
+            assert!(
+                std::env::var_os("GIRAF_REQUIRE_BLENDER").is_none(),
+                "GIRAF_READ_PYTHON is not a python (scripts/setup.sh makes the venv)"
+            );
+            eprintln!("skipping: no GIRAF_READ_PYTHON venv (scripts/setup.sh makes it)");
+            None
+        }
+    }
+}
+
+fn python_json(python: &str, args: &[&str]) -> serde_json::Value {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/giraf_read.py");
+    let out = Command::new(python).arg(&script).args(args).output().expect("run python");
+    assert!(
+        out.status.success(),
+        "giraf_read.py {}: {}\n{}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("json from giraf_read.py")
+}
+
+#[test]
+fn python_reads_the_motion_the_shards_and_the_amass_export() {
+    if !wheel_present() {
+        return;
+    }
+    let Some(python) = read_python() else { return };
+    let dir = std::env::temp_dir().join(format!("giraf-export-python-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let stem = sample_and_export(
+        &dir,
+        "fridge",
+        "open the refrigerator with the left hand",
+        "refrigerator",
+    );
+    let s = |ext: &str| format!("{}{ext}", stem.display());
+    // The AMASS export, played by numpy code written from the AMASS layout.
+    let check = python_json(
+        &python,
+        &["check", &s(".amass.npz"), &s(".smplx_body.npz"), &s(".positions.json")],
+    );
+    let e = check["max_joint_error_m"].as_f64().unwrap();
+    assert!(e < 0.01, "AMASS joints {e} m from ours");
+    eprintln!("AMASS export against our forward kinematics: {e:e} m");
+    // The motion file.
+    let m = python_json(&python, &["motion", &s(".sample.json")]);
+    let positions: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(s(".positions.json")).unwrap()).unwrap();
+    assert_eq!(
+        m["frames"].as_u64().unwrap() as usize,
+        positions["positions"].as_array().unwrap().len()
+    );
+    assert_eq!(m["joints"], 52);
+    // A corpus shard.
+    let corpus = dir.join("corpus");
+    giraf(&[
+        "data",
+        "synth",
+        "--out",
+        corpus.to_str().unwrap(),
+        "--sequences",
+        "3",
+        "--seed",
+        "5",
+        "--bps-points",
+        "64",
+    ]);
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(corpus.join("manifest.json")).unwrap()).unwrap();
+    let shard = &manifest["shards"][0];
+    let read = python_json(
+        &python,
+        &["shard", corpus.join(shard["file"].as_str().unwrap()).to_str().unwrap()],
+    );
+    assert_eq!(read["sequences"], shard["sequences"], "{read} vs {shard}");
+    assert_eq!(read["frames"], shard["frames"], "{read} vs {shard}");
+    assert_eq!(read["rotations_6d"], serde_json::json!([52, 6]));
     let _ = std::fs::remove_dir_all(&dir);
 }
