@@ -845,7 +845,7 @@ mod tests {
             texts: Vec::new(),
             locomotion_windows: Vec::new(),
             interaction_windows: (0..99).map(|k| (0, 4 * k)).collect(),
-            interaction_runs: vec![0..99],
+            interaction_runs: std::iter::once(0..99).collect(),
         };
         let share = |moving_fraction| {
             let sampling =
