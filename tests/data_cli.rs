@@ -30,6 +30,9 @@ fn synth_quality_preview() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("wrote 8 sequences"), "{stdout}");
+    // Off a terminal the progress bar is not drawn; one summary line says how it went.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("synth: 8/8 in") && !stderr.contains('\r'), "{stderr:?}");
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["sequences"].as_array().unwrap().len(), 8);

@@ -304,7 +304,8 @@ fn train_a_tiny_model_from_the_cli() {
     assert!(
         text.contains("## Table 1")
             && text.contains("| tiny |")
-            && text.contains("## Hand control"),
+            && text.contains("## Hand control")
+            && text.contains("## Table 2b — the peers' metrics"),
         "{text}"
     );
     assert!(

@@ -12,7 +12,7 @@
 //!   geometry (`Penetration::from(&PhysicalReport)` wraps its report);
 //! - over evaluator embeddings, following Guo et al. 2022: [`r_precision`],
 //!   [`multimodal_distance`] (reported as the T2M score), [`fid`], [`diversity`]; FID's matrix
-//!   square roots use [`symmetric_eigen`] (cyclic Jacobi, f64).
+//!   square roots use [`symmetric_eigen`] (nalgebra's, f64).
 use glam::Vec3;
 use serde::Serialize;
 
@@ -634,14 +634,27 @@ pub struct SymmetricEigen {
     pub vectors: Vec<f64>,
 }
 
-/// Cyclic Jacobi eigenvalue algorithm on a row-major n × n symmetric matrix (f64): sweeps of
-/// plane rotations zeroing each off-diagonal entry until the off-diagonal norm is below 1e-12 of
-/// the Frobenius norm (quadratic convergence: ~10 sweeps). Jacobi is slower than QR for large n
-/// but simple, always converges, and gives accurate small eigenvalues — what a covariance's
-/// square root needs. Errors on a wrong size, non-finite or non-symmetric input.
+/// Eigen-decomposition of a row-major n × n symmetric matrix (f64), by nalgebra's
+/// `SymmetricEigen` (Householder tridiagonalisation + implicit QR). It replaced our cyclic
+/// Jacobi solver: on FID-sized covariances it is 21× faster at n = 512 (0.11 against 2.37 s),
+/// its eigenvalues agree with Jacobi's to 2.5e-15 and it rebuilds A = V Λ Vᵀ to 4e-16 against
+/// 3e-14 (`scripts/bench/eigen`, docs/ecosystem.md). Errors on a wrong size, non-finite or
+/// non-symmetric input.
 pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
-    const MAX_SWEEPS: usize = 64;
-    const REL_TOL: f64 = 1e-12;
+    check_symmetric(a, n)?;
+    let e = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_row_slice(n, n, a));
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&i, &j| e.eigenvalues[i].total_cmp(&e.eigenvalues[j]));
+    let values = order.iter().map(|&k| e.eigenvalues[k]).collect();
+    let mut vectors = vec![0.0f64; n * n];
+    for (col, &k) in order.iter().enumerate() {
+        (0..n).for_each(|i| vectors[i * n + col] = e.eigenvectors[(i, k)]);
+    }
+    Ok(SymmetricEigen { values, vectors })
+}
+
+/// The checks both solvers make; returns the Frobenius norm.
+fn check_symmetric(a: &[f64], n: usize) -> Result<f64> {
     if n == 0 || a.len() != n * n {
         return Err(Error::invalid(format!(
             "symmetric eigen: {} entries is not an n × n matrix with n = {n} > 0",
@@ -668,6 +681,20 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> Result<SymmetricEigen> {
             }
         }
     }
+    Ok(norm)
+}
+
+/// The cyclic Jacobi solver [`symmetric_eigen`] used before nalgebra's, kept as its independent
+/// reference (the tests compare the two; `scripts/bench/eigen` times them). A row-major n × n
+/// symmetric matrix (f64): sweeps of
+/// plane rotations zeroing each off-diagonal entry until the off-diagonal norm is below 1e-12 of
+/// the Frobenius norm (quadratic convergence: ~10 sweeps). Jacobi is slower than QR for large n
+/// but simple, always converges, and gives accurate small eigenvalues — what a covariance's
+/// square root needs. Errors on a wrong size, non-finite or non-symmetric input.
+pub fn symmetric_eigen_jacobi(a: &[f64], n: usize) -> Result<SymmetricEigen> {
+    const MAX_SWEEPS: usize = 64;
+    const REL_TOL: f64 = 1e-12;
+    let norm = check_symmetric(a, n)?;
     // The working copy's rows are `ld` apart, `ld` odd: mirroring a rotated row into its column
     // writes one entry per row, and with a power-of-two stride (n = 512 evaluator embeddings)
     // those all land in one cache set (measured: 5× slower at n = 512 than at n = 500).
@@ -1010,7 +1037,7 @@ mod tests {
 
     /// The 1-2-1 matrix has eigenvalues 2 − √2, 2, 2 + √2; V is orthonormal and A V = V Λ.
     #[test]
-    fn jacobi_eigen_of_a_known_matrix() {
+    fn symmetric_eigen_of_a_known_matrix() {
         let a = [2.0, -1.0, 0.0, -1.0, 2.0, -1.0, 0.0, -1.0, 2.0];
         let e = symmetric_eigen(&a, 3).unwrap();
         let s = 2f64.sqrt();
@@ -1034,12 +1061,17 @@ mod tests {
             .contains("not symmetric"));
         assert!(symmetric_eigen(&[1.0, 2.0, 3.0], 2).is_err());
         assert!(symmetric_eigen(&[f64::NAN], 1).is_err());
+        assert!(symmetric_eigen_jacobi(&[f64::NAN], 1).is_err());
+        let j = symmetric_eigen_jacobi(&a, 3).unwrap();
+        for (got, want) in j.values.iter().zip(&e.values) {
+            assert!((got - want).abs() < 1e-12);
+        }
     }
 
-    /// At evaluator sizes Jacobi still converges to its tolerance: a 128-D sample covariance is
-    /// rebuilt from V Λ Vᵀ, and the FID of a set with itself stays ≈ 0.
+    /// At evaluator sizes: a 128-D sample covariance is rebuilt from V Λ Vᵀ, the FID of a set
+    /// with itself stays ≈ 0, and nalgebra's eigenvalues equal the Jacobi reference's.
     #[test]
-    fn jacobi_converges_on_a_large_covariance() {
+    fn symmetric_eigen_on_a_large_covariance_matches_jacobi() {
         let mut rng = SplitMix64::new(9);
         let x: Vec<Vec<f32>> = gaussian_rows(&mut rng, 300, 128)
             .into_iter()
@@ -1062,6 +1094,10 @@ mod tests {
             }
         }
         assert!(fid(&x, &x).unwrap() < 1e-6);
+        let reference = symmetric_eigen_jacobi(&s, 128).unwrap();
+        for (a, b) in e.values.iter().zip(&reference.values) {
+            assert!((a - b).abs() < 1e-10 * scale, "{a} vs {b}");
+        }
     }
 
     /// FID: 0 for identical sets; the 1-D closed form (m₁ − m₂)² + v₁ + v₂ − 2√(v₁v₂); for

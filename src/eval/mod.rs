@@ -50,3 +50,13 @@ pub fn f32_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result
 pub fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
     Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
 }
+
+/// [`f32_or_nan`] for every entry of a list.
+pub fn vec_f32_or_nan<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> std::result::Result<Vec<f32>, D::Error> {
+    Ok(<Vec<Option<f32>> as serde::Deserialize>::deserialize(d)?
+        .into_iter()
+        .map(|v| v.unwrap_or(f32::NAN))
+        .collect())
+}

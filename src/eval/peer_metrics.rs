@@ -65,10 +65,13 @@ pub struct HandPartContact {
     pub interaction_frames: usize,
     /// Per threshold of [`HAND_CONTACT_THRESHOLDS_M`]: the mean, over interaction frames, of
     /// the larger of the two hands' shares of vertices within the threshold of the part.
+    #[serde(deserialize_with = "crate::eval::vec_f32_or_nan")]
     pub contact_ratio: Vec<f32>,
     /// Mean over interaction frames of the share of both hands' vertices inside the part.
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetrating_share: f32,
     /// The deepest hand vertex inside the part over the interaction frames, cm.
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub deepest_cm: f32,
 }
 
@@ -164,9 +167,11 @@ pub fn hand_part_contact(
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArticulationSuccess {
     /// Largest travel in the asked direction from the start state (rad or m; ≥ 0).
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub moved: f32,
     pub moved_enough: bool,
     /// Share of the travel with no hand within 5 cm (`decoding::hand_coupling`).
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub unheld_travel_fraction: f32,
     pub success: bool,
 }

@@ -53,6 +53,7 @@ pub struct SampleScores {
 pub struct PeerScores {
     pub hand_part: crate::eval::peer_metrics::HandPartContact,
     pub articulation: crate::eval::peer_metrics::ArticulationSuccess,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub foot_sliding_mm: f32,
 }
 
@@ -63,12 +64,17 @@ pub struct PeerSummary {
     /// Samples whose part never moved (no interaction frames; left out of the contact means).
     pub never_moved: usize,
     /// Per threshold of `peer_metrics::HAND_CONTACT_THRESHOLDS_M`: mean contact ratio over the
-    /// samples whose part moved.
+    /// samples whose part moved (NaN, written as null, when none did).
+    #[serde(deserialize_with = "crate::eval::vec_f32_or_nan")]
     pub contact_ratio: Vec<f32>,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub penetrating_share: f32,
     /// Mean over samples of each one's deepest hand vertex inside the part, cm.
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub deepest_cm: f32,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub articulation_success_rate: f32,
+    #[serde(deserialize_with = "crate::eval::f32_or_nan")]
     pub foot_sliding_mm: f32,
 }
 

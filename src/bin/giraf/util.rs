@@ -24,38 +24,49 @@ pub fn load_body(path: &std::path::Path) -> Result<giraf::body::Body> {
     giraf::body::Body::from_glb(&giraf::error::read_file(path)?, &path.display().to_string())
 }
 
-/// A one-line progress bar on stderr.
+/// A progress bar on stderr for the CLI's long loops (`giraf data synth`, `giraf data
+/// parahome`): indicatif's bar with rate and ETA where stderr is a terminal, nothing while it
+/// runs where it is not (a log or a pipe: our own bar wrote a `\r` line per update into
+/// them), and one summary line at the end either way. The trainer keeps its own log line
+/// (`train::trainer`): it reports loss and learning rate at fixed steps, which is a log, not
+/// a bar.
 pub struct Progress {
-    started: std::time::Instant,
-    last: std::cell::Cell<f64>,
+    bar: indicatif::ProgressBar,
     label: &'static str,
 }
 
 impl Progress {
     pub fn new(label: &'static str) -> Self {
-        Self { started: std::time::Instant::now(), last: std::cell::Cell::new(-1.0), label }
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len}  {per_sec}  eta {eta}",
+            )
+            .expect("a valid template")
+            .progress_chars("## "),
+        );
+        bar.set_prefix(label);
+        // Drawn from the first update on, when the length is known (not as an empty "0/0").
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+        Self { bar, label }
     }
 
     pub fn update(&self, done: usize, total: usize) {
-        let width = 30;
-        let filled = (done * width).checked_div(total).unwrap_or(width);
-        let secs = self.started.elapsed().as_secs_f64();
-        if done != total && secs - self.last.get() < 0.25 {
-            return;
+        if self.bar.length() == Some(0) {
+            self.bar.set_length(total as u64);
+            self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
         }
-        self.last.set(secs);
-        let rate = done as f64 / secs.max(1e-9);
-        let eta = if rate > 0.0 { (total - done) as f64 / rate } else { 0.0 };
-        eprint!(
-            "\r{} [{}{}] {done}/{total}  {rate:.2}/s  eta {:02}:{:02}  ",
-            self.label,
-            "#".repeat(filled),
-            " ".repeat(width - filled),
-            (eta as u64) / 60,
-            (eta as u64) % 60
-        );
-        if done == total {
-            eprintln!();
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+        if done == total && !self.bar.is_finished() {
+            self.bar.finish_and_clear();
+            let secs = self.bar.elapsed().as_secs_f64();
+            eprintln!(
+                "{}: {done}/{total} in {:.0} s ({:.2}/s)",
+                self.label,
+                secs,
+                done as f64 / secs.max(1e-9)
+            );
         }
     }
 }

@@ -1,4 +1,4 @@
-//! Cyclic Jacobi (`giraf::eval::metrics::symmetric_eigen`) against nalgebra's `SymmetricEigen`
+//! Cyclic Jacobi (`giraf::eval::metrics::symmetric_eigen_jacobi`, the solver FID used before) against nalgebra's `SymmetricEigen`
 //! on FID-like covariances (2n samples of n uniform features): time, eigenvalue agreement and
 //! how well each rebuilds A = V diag(λ) Vᵀ.
 use std::time::Instant;
@@ -21,7 +21,7 @@ fn main() {
             }
         }
         let t0 = Instant::now();
-        let ours = giraf::eval::metrics::symmetric_eigen(&a, n).unwrap();
+        let ours = giraf::eval::metrics::symmetric_eigen_jacobi(&a, n).unwrap();
         let t_ours = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let e = nalgebra::SymmetricEigen::new(nalgebra::DMatrix::from_row_slice(n, n, &a));
