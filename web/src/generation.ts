@@ -13,6 +13,7 @@ import { readRequest, toHash, type Request, type ShareCodec } from './share';
 import type { Player } from './player';
 import type { SceneControls } from './scene_controls';
 import type { ViewerHost } from './viewer_host';
+import type { TeachingControls } from './teaching';
 
 /** Where the controller is: no run; a run going; a run asked to stop; a run asked to stop and
  * be started again with the inputs as they are when it has. */
@@ -28,11 +29,14 @@ export class GenerationController {
   private readonly progressBar = el<HTMLProgressElement>('progress');
   private readonly progressLabel = el<HTMLParagraphElement>('progress-label');
   private readonly stopButton = el<HTMLButtonElement>('stop');
+  /** The worker's id of the generation whose clip is shown (its teaching views follow it). */
+  private shownId: number | null = null;
 
   constructor(
     private readonly host: ViewerHost,
     private readonly scene: SceneControls,
     private readonly player: Player,
+    private readonly teaching: TeachingControls | null,
     private readonly reader: ClipReader | null,
     private readonly wasmModule: WebAssembly.Module,
     private readonly codec: ShareCodec,
@@ -58,6 +62,10 @@ export class GenerationController {
       status.modelRestarts = client.restarts;
       this.modelLoaded = null;
       warn(`model-restarted: the model's wasm trapped (${why}); a fresh worker replaced it`);
+    };
+    // Views of a clip no longer shown are dropped.
+    client.onTeaching = (id, views) => {
+      if (id === this.shownId) this.teaching?.take(views);
     };
     status.modelInWorker = true;
     this.models = client;
@@ -191,6 +199,7 @@ export class GenerationController {
     await nextTask();
     lapStart = performance.now();
     player.take(next);
+    this.shownId = job.id;
     // The clip is shown in the scene it was made for, whatever was picked meanwhile.
     if (r.object !== status.object) await scene.loadObject(r.object);
     lap('object');

@@ -1,6 +1,6 @@
 // GIRAF page: boots the wasm renderer, fetches the body and object GLBs, and wires the parts of
 // the page — the viewer (viewer_host.ts), the scene's inputs (scene_controls.ts, pointer.ts),
-// the contact views (contact_views.ts), the clip player (player.ts) and the generation
+// the contact views (contact_views.ts), the clip player (player.ts), its teaching views (teaching.ts) and the generation
 // controller (generation.ts), whose model runs in a worker — then follows a share link, if the
 // page was opened with one, or warms the GPU up for the first Generate.
 import { status } from './status';
@@ -13,7 +13,8 @@ import { wirePointer } from './pointer';
 import { wireContactView } from './contact_views';
 import { Player } from './player';
 import { GenerationController } from './generation';
-import { fillInputs, fromHash, type ObjectName } from './share';
+import { TeachingControls } from './teaching';
+import { fillInputs, fromHash, useCodec, type ObjectName } from './share';
 import type { ClipReader } from '../pkg/giraf.js';
 
 type Wasm = typeof import('../pkg/giraf.js');
@@ -74,6 +75,7 @@ async function main(): Promise<void> {
     return;
   }
   const { wasm, module: wasmModule, catalog } = loaded;
+  useCodec(wasm);
   window.__girafLoadModel = () => loadModel(wasm, '.', undefined, modelBackend);
 
   let host: ViewerHost;
@@ -119,7 +121,8 @@ async function main(): Promise<void> {
   scene.onReframe = () => player.showFrameAgain();
   wirePointer(host, scene, () => player.showFrameAgain());
   wireContactView(host, scene.showPoints, wasm.GirafViewer.legend_gradient_css());
-  const generation = new GenerationController(host, scene, player, reader, wasmModule, wasm, () => modelBackend);
+  const teaching = reader ? new TeachingControls(player, reader) : null;
+  const generation = new GenerationController(host, scene, player, teaching, reader, wasmModule, wasm, () => modelBackend);
   backendSelect.addEventListener('change', () => {
     modelBackend = pickBackend();
     status.backend = `${renderBackend}+${modelBackend}`;

@@ -8,7 +8,7 @@
 // with a message saying so, `onRestart` tells the page, and the next one runs in a fresh worker
 // (the same compiled module; the model files come from the cache).
 import type { LoadProgress, ModelBackend } from './model';
-import type { FromWorker, ToWorker, WorkerProgress } from './model_protocol';
+import type { FromWorker, TeachingViews, ToWorker, WorkerProgress } from './model_protocol';
 import { kindedError } from './errors';
 
 interface Pending {
@@ -28,6 +28,8 @@ export class ModelClient {
   onLoadProgress: ((p: LoadProgress) => void) | null = null;
   /** Called when a warm-up ([`warmUp`]) ends. */
   onWarmedUp: ((ms: number, error: string | null) => void) | null = null;
+  /** Called with a finished generation's teaching views (after its clip resolved). */
+  onTeaching: ((id: number, views: TeachingViews) => void) | null = null;
   /** Called after a trapped worker was replaced (its model is gone: the next generation loads
    * it again), with what the worker reported. */
   onRestart: ((why: string) => void) | null = null;
@@ -75,6 +77,9 @@ export class ModelClient {
         case 'done':
           this.pending.get(m.id)?.resolve(m.clip);
           this.pending.delete(m.id);
+          return;
+        case 'teaching':
+          this.onTeaching?.(m.id, m);
           return;
         case 'error':
           this.pending.get(m.id)?.reject(kindedError(m.kind, m.message));

@@ -34,8 +34,24 @@ export type FromWorker =
   | { type: 'progress'; id: number; progress: WorkerProgress }
   /** Generation `id` finished: its clip's transfer bytes. */
   | { type: 'done'; id: number; clip: Uint8Array }
+  /** After generation `id`'s 'done': its teaching views (`TeachingViews`), unless a newer
+   * generation or a Stop came first. */
+  | ({ type: 'teaching'; id: number } & TeachingViews)
   /** Generation `id` failed, or was stopped (kind 'stopped'). */
   | { type: 'error'; id: number; kind: ErrorKind; message: string }
   /** The warm-up ended: how long it took, or why it failed (the first Generate then compiles
    * the kernels itself, as without a warm-up). */
   | { type: 'warmed-up'; ms: number; error: string | null };
+
+/** What the page's teaching views show of a finished clip, as transfer bytes (`ClipReader`). */
+export interface TeachingViews {
+  /** The clip as the network predicted it (x̂0) after some of the DDIM steps of each window
+   * (`steps`, ascending, of `of`): `clips[i]` after `steps[i]`. The last step is the clip itself,
+   * which the page already has: `clips` is one shorter than `steps`. */
+  denoising: { of: number; steps: number[]; clips: Uint8Array[] } | null;
+  /** With DNO: the clip the seed's own noise gives before any iteration, and
+   * `[contact, collision, smooth]` of it, then of the refined clip. */
+  dno: { before: Uint8Array; losses: number[] } | null;
+  /** Why the views could not be made (the clip itself is fine). */
+  error: string | null;
+}

@@ -8,7 +8,12 @@ import { canvasPng, encodeFrames, recordCanvas, recordingFormat } from './record
 import type { ViewerHost } from './viewer_host';
 
 export class Player {
+  /** The clip shown: the generated one, or one of its teaching views (teaching.ts). */
   clip: GeneratedClip | null = null;
+  /** The clip generated (owned here; the teaching views own theirs). */
+  private generated: GeneratedClip | null = null;
+  /** Called when a new clip is taken, before the old one is freed. */
+  onTake: (() => void) | null = null;
   private playStart = 0;
   private playFrom = 0;
   private readonly timeline = el<HTMLInputElement>('timeline');
@@ -109,8 +114,21 @@ export class Player {
    * on a slow machine). */
   take(next: GeneratedClip): void {
     this.setPlaying(false);
-    this.clip?.free();
+    this.onTake?.();
+    this.generated?.free();
+    this.generated = next;
     this.clip = next;
+  }
+
+  /** Shows `view` (a teaching view of the generated clip, or `null`: the clip itself) at the
+   * frame shown now, with its charts and phases; playback goes on. Exports take what is shown. */
+  showView(view: GeneratedClip | null): void {
+    const clip = view ?? this.generated;
+    if (!clip || clip === this.clip) return;
+    this.clip = clip;
+    this.readArrays();
+    this.showClipViews();
+    this.showFrame(status.clipFrame);
   }
 
   /** The clip's arrays into the status. */
@@ -130,12 +148,19 @@ export class Player {
   showControls(): void {
     const clip = this.clip;
     if (!clip) return;
-    this.charts.show(status.clipStateFractions, status.clipHandDistances);
+    this.showClipViews();
     this.timeline.max = String(clip.frames() - 1);
     this.timeline.disabled = false;
     this.playButton.disabled = false;
     for (const b of this.exportButtons) b.disabled = false;
     this.recordVideo.disabled = !canRecord();
+  }
+
+  /** The charts and the phase strip of the clip shown. */
+  private showClipViews(): void {
+    const clip = this.clip;
+    if (!clip) return;
+    this.charts.show(status.clipStateFractions, status.clipHandDistances);
     const strip = phaseStrip(clip.locomotion_mask());
     el<HTMLDivElement>('phase-strip').style.background = strip.background;
     status.phases = strip.phases;

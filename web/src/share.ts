@@ -17,7 +17,18 @@ export type Shared = Partial<Request>;
 export interface ShareCodec {
   share_fragment(request_json: string): string;
   request_from_share_fragment(fragment: string): string;
+  dno_settings_with_iterations(iterations: number): string;
 }
+
+/** DNO's iterations when the box is left alone (`DnoConfig::default`): the request then says
+ * only `dno: {}`. */
+export const DEFAULT_DNO_ITERATIONS = 40;
+
+/** The crate's codec, for the DNO settings of a changed iteration count. */
+let codec: ShareCodec | null = null;
+export const useCodec = (c: ShareCodec): void => {
+  codec = c;
+};
 
 const num = (id: string): HTMLInputElement => el<HTMLInputElement>(id);
 
@@ -31,7 +42,10 @@ export function readRequest(): Request {
     steps: Math.floor(Number(num('steps').value)), windows: Math.floor(Number(num('windows').value)),
     guidance: Number(num('guidance').value),
   };
-  if (num('dno').checked) r.dno = {};
+  if (num('dno').checked) {
+    const n = Math.floor(Number(num('dno-iterations').value));
+    r.dno = n === DEFAULT_DNO_ITERATIONS || !codec ? {} : (JSON.parse(codec.dno_settings_with_iterations(n)) as NonNullable<Request['dno']>);
+  }
   return r;
 }
 
@@ -62,4 +76,6 @@ export function fillInputs(shared: Shared): void {
   set('distance', shared.distance); set('seed', shared.seed); set('steps', shared.steps); set('windows', shared.windows); set('guidance', shared.guidance);
   if (shared.state !== undefined) num('state').value = String(shared.state);
   num('dno').checked = !!shared.dno;
+  const stages = shared.dno?.stages;
+  num('dno-iterations').value = String(stages ? stages.reduce((n, s) => n + s.iterations, 0) : DEFAULT_DNO_ITERATIONS);
 }

@@ -114,6 +114,14 @@ export interface GirafStatus {
   recording: string;
   lastRecording: { bytes: number; mimeType: string; durationMs: number; clipMs: number; frames: number; frameExact: boolean } | null;
   lastPngBytes: number;
+  /** The teaching views of the clip shown (teaching.ts): the DDIM steps whose x̂0 it kept, of
+   * how many per window ([] until the worker sent them); with DNO, `[contact, collision,
+   * smooth]` before then after; and which view the player shows ("final", "step:<i>",
+   * "before-dno"). */
+  denoisingSteps: number[];
+  denoisingOf: number;
+  dnoLosses: number[];
+  shownView: string;
 }
 
 declare global {
@@ -190,6 +198,10 @@ export const status: GirafStatus = {
   recording: 'idle',
   lastRecording: null,
   lastPngBytes: 0,
+  denoisingSteps: [],
+  denoisingOf: 0,
+  dnoLosses: [],
+  shownView: 'final',
 };
 
 window.__giraf = status;

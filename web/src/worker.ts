@@ -5,7 +5,7 @@
 import init, * as giraf from '../pkg/giraf.js';
 import type { GirafModel } from '../pkg/giraf.js';
 import { loadModel, loadWarmUpModel, type LoadProgress, type ModelBackend } from './model';
-import type { ToWorker, FromWorker } from './model_protocol';
+import type { ToWorker, FromWorker, TeachingViews } from './model_protocol';
 import { describe, errorKind, kindedError } from './errors';
 import type { Progress } from './generated/Progress';
 
@@ -42,6 +42,9 @@ let modelBackend: ModelBackend | null = null;
 let stopped = -1;
 /** Messages run one at a time, in order (a Stop is handled at once: see onmessage). */
 let queue: Promise<void> = Promise.resolve();
+/** Generate messages received and not yet started: a finished clip's teaching views give way
+ * to them. */
+let generatesWaiting = 0;
 
 async function ensureModel(base: string, backend: ModelBackend): Promise<GirafModel> {
   if (model && modelBackend === backend) return model;
@@ -72,6 +75,7 @@ async function handle(m: ToWorker): Promise<void> {
       return;
     case 'generate': {
       const { id } = m;
+      generatesWaiting -= 1;
       try {
         if (stopped === id) throw kindedError('stopped', 'stopped');
         const mdl = await ensureModel(m.base, m.backend);
@@ -84,6 +88,7 @@ async function handle(m: ToWorker): Promise<void> {
         const bytes = clip.to_transfer();
         clip.free();
         post({ type: 'done', id, clip: bytes }, [bytes.buffer]);
+        await postTeachingViews(mdl, id);
       } catch (e) {
         if (isTrap(e)) return reportTrap(e);
         const kind = errorKind(e);
@@ -126,6 +131,40 @@ async function handle(m: ToWorker): Promise<void> {
   }
 }
 
+/** The finished clip's teaching views (`GirafModel::denoising_clip`, `dno_before_clip`), decoded
+ * after its 'done' so that the clip is on screen first; each decode is a task of its own, and a
+ * Stop or a newer Generate ends them (the page drops views of a clip it no longer shows). */
+async function postTeachingViews(mdl: GirafModel, id: number): Promise<void> {
+  const superseded = (): boolean => stopped === id || generatesWaiting > 0;
+  const views: TeachingViews = { denoising: null, dno: null, error: null };
+  const transfer: Transferable[] = [];
+  const clipBytes = (clip: { to_transfer(): Uint8Array; free(): void }): Uint8Array => {
+    const bytes = clip.to_transfer();
+    clip.free();
+    transfer.push(bytes.buffer);
+    return bytes;
+  };
+  try {
+    const steps = Array.from(mdl.denoising_steps());
+    const clips: Uint8Array[] = [];
+    for (let i = 0; i + 1 < steps.length; i++) {
+      await new Promise((r) => setTimeout(r, 0));
+      if (superseded()) return;
+      clips.push(clipBytes(mdl.denoising_clip(i)));
+    }
+    if (steps.length > 1) views.denoising = { of: mdl.denoising_steps_per_window(), steps, clips };
+    if (mdl.has_dno_comparison()) {
+      await new Promise((r) => setTimeout(r, 0));
+      if (superseded()) return;
+      views.dno = { before: clipBytes(mdl.dno_before_clip()), losses: Array.from(mdl.dno_losses()) };
+    }
+  } catch (e) {
+    if (isTrap(e)) throw e;
+    views.error = describe(e);
+  }
+  post({ type: 'teaching', id, ...views }, transfer);
+}
+
 /** A trap (a Rust panic is one: `unreachable`) leaves the wasm instance in an unknown state, and
  * one inside a future leaves its promise unsettled for ever. Either way the page must replace
  * this worker; it is told here, once. */
@@ -151,5 +190,6 @@ scope.onmessage = (e: MessageEvent<ToWorker>): void => {
     stopped = m.id;
     return;
   }
+  if (m.type === 'generate') generatesWaiting += 1;
   queue = queue.then(() => handle(m));
 };

@@ -192,6 +192,36 @@ impl DnoConfig {
         self.stages.iter().map(|s| s.iterations).sum()
     }
 
+    /// The same settings with `n` iterations in all, shared among the stages in the proportion
+    /// they have now (largest remainder; each stage keeps at least one): the page's "DNO
+    /// iterations" box, for a comparison that fits a class.
+    pub fn with_total_iterations(mut self, n: usize) -> Result<Self> {
+        let k = self.stages.len();
+        let total = self.total_iterations();
+        if n < k || n > MAX_TOTAL_ITERATIONS || total == 0 {
+            return Err(Error::invalid(format!(
+                "DNO iterations {n}: need {k}..={MAX_TOTAL_ITERATIONS} (one per stage at least)"
+            )));
+        }
+        // Each stage's share of the n - k iterations left after its one, by largest remainder.
+        let spare = (n - k) as f64;
+        let exact: Vec<f64> =
+            self.stages.iter().map(|s| spare * s.iterations as f64 / total as f64).collect();
+        let mut counts: Vec<usize> = exact.iter().map(|e| e.floor() as usize).collect();
+        let mut order: Vec<usize> = (0..k).collect();
+        order.sort_by(|&a, &b| {
+            (exact[b] - exact[b].floor()).total_cmp(&(exact[a] - exact[a].floor()))
+        });
+        let left = (n - k) - counts.iter().sum::<usize>();
+        for &i in order.iter().take(left) {
+            counts[i] += 1;
+        }
+        for (stage, c) in self.stages.iter_mut().zip(counts) {
+            stage.iterations = c + 1;
+        }
+        Ok(self)
+    }
+
     /// Stage and iteration within it of global iteration `i`.
     pub fn locate(&self, i: usize) -> Option<(usize, usize)> {
         let mut start = 0;
@@ -219,6 +249,28 @@ impl DnoConfig {
 
 #[cfg(test)]
 mod tests {
+    /// Shares against a hand count: 40 → 20 + 20 (the defaults), 6 → 3 + 3, 5 → 3 + 2
+    /// (largest remainder, the tie to the first), 2 → 1 + 1, an unequal split kept in
+    /// proportion; too few or too many refused.
+    #[test]
+    fn total_iterations_are_shared_in_proportion() {
+        let counts = |c: &DnoConfig| c.stages.iter().map(|s| s.iterations).collect::<Vec<_>>();
+        let d = DnoConfig::default();
+        assert_eq!(counts(&d.clone().with_total_iterations(40).unwrap()), vec![20, 20]);
+        assert_eq!(counts(&d.clone().with_total_iterations(6).unwrap()), vec![3, 3]);
+        assert_eq!(counts(&d.clone().with_total_iterations(5).unwrap()), vec![3, 2]);
+        assert_eq!(counts(&d.clone().with_total_iterations(2).unwrap()), vec![1, 1]);
+        let mut uneven = d.clone();
+        uneven.stages[0].iterations = 30;
+        uneven.stages[1].iterations = 10;
+        let got = uneven.with_total_iterations(12).unwrap();
+        assert_eq!(counts(&got), vec![9, 3], "1 + 7.5 and 1 + 2.5: the tie's spare to the first");
+        assert_eq!(got.total_iterations(), 12);
+        assert!(got.validate().is_ok());
+        assert!(d.clone().with_total_iterations(1).is_err());
+        assert!(d.with_total_iterations(MAX_TOTAL_ITERATIONS + 1).is_err());
+    }
+
     use super::*;
 
     #[test]

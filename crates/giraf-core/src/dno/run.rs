@@ -12,7 +12,9 @@ use super::optimizer::{norms, rescale_to, NoiseAdam};
 use super::scene::DnoScene;
 use crate::body::Body;
 use crate::error::{Error, Result};
-use crate::generate::{clip_noise, sample_clip_from_noise, Prepared, SampleOptions, Scene};
+use crate::generate::{
+    clip_noise, sample_clip_from_noise, ClipSampler, Prepared, SampleOptions, Scene,
+};
 use crate::model::bundle::ModelBundle;
 
 /// One iteration's numbers (losses of the noise *before* that iteration's update).
@@ -161,6 +163,12 @@ impl<'a> DnoRun<'a> {
     /// `[1, F, W]` on the plain device.
     pub fn regenerate(&self) -> Result<Tensor<3>> {
         sample_clip_from_noise(&self.bundle, self.prepared, self.noise.clone(), &self.final_options)
+    }
+
+    /// The sampler [`Self::regenerate`] runs, to step or to keep its x̂0 along the way (the
+    /// page's denoising scrubber).
+    pub fn final_sampler(&self) -> Result<ClipSampler<'_>> {
+        ClipSampler::new(&self.bundle, self.prepared, self.noise.clone(), &self.final_options)
     }
 
     /// Unweighted losses of a clip (`[1, F, W]` normalised rows), `[contact, collision, smooth]`,

@@ -247,6 +247,53 @@ pub(crate) mod tests {
         assert_eq!(stepped, rows(&b, &p, &o));
     }
 
+    /// The denoising snapshots against stepping by hand: window 0's part of snapshot k is the
+    /// x̂0 a sampler shows after k steps; window 1's is the x̂0 after the first window and k more
+    /// steps (chained onto the finished window 0). The last snapshot is the clip, and the
+    /// snapshots differ from one another.
+    #[test]
+    fn denoising_snapshots_are_each_windows_x0_after_that_step() {
+        assert_eq!(denoising_snapshot_steps(20, 6), vec![1, 2, 3, 6, 11, 20]);
+        assert_eq!(denoising_snapshot_steps(3, 6), vec![1, 2, 3]);
+        assert_eq!(denoising_snapshot_steps(1, 6), vec![1]);
+        assert!(denoising_snapshot_steps(0, 6).is_empty());
+        let rig = crate::data::rig::tests::test_rig();
+        let b = tiny_bundle(2.0);
+        let s = scene(&rig.skeleton);
+        let p = prepare(&b, &rig.skeleton, &s, &[0.1; 8]).unwrap();
+        let o = SampleOptions { windows: 2, chain_overlap: 3, ..SampleOptions::from_bundle(&b, 7) };
+        let noise = || clip_noise(&b, &o, &Device::flex());
+        let sampler =
+            ClipSampler::new(&b, &p, noise(), &o).unwrap().keep_x0_after(&[9, 5, 2, 0, 8]);
+        assert_eq!(sampler.steps_per_window(), 8);
+        let (clip, snaps) = sampler.finish_with_snapshots();
+        let vec = |t: Tensor<3>| t.into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(snaps.iter().map(|s| s.step).collect::<Vec<_>>(), vec![2, 5, 8]);
+        assert_eq!(vec(snaps[2].rows.clone()), vec(clip.clone()), "the last one is the clip");
+        let t = b.config.denoiser.window_frames;
+        let [_, frames, w] = clip.dims();
+        for snap in &snaps {
+            assert_eq!(snap.rows.dims(), [1, frames, w]);
+            let mut by_hand = ClipSampler::new(&b, &p, noise(), &o).unwrap();
+            for _ in 0..snap.step {
+                by_hand.step();
+            }
+            let first = vec(by_hand.latest().unwrap());
+            while by_hand.steps_done() < 8 + snap.step {
+                by_hand.step();
+            }
+            let second = vec(by_hand.latest().unwrap().narrow(1, 3, t - 3));
+            let got = vec(snap.rows.clone());
+            assert_eq!(got[..t * w], first[..], "window 0 after step {}", snap.step);
+            assert_eq!(got[t * w..], second[..], "window 1 after step {}", snap.step);
+        }
+        assert_ne!(vec(snaps[0].rows.clone()), vec(snaps[1].rows.clone()));
+        // Keeping nothing is the plain clip.
+        let plain = ClipSampler::new(&b, &p, noise(), &o).unwrap().finish_with_snapshots();
+        assert!(plain.1.is_empty());
+        assert_eq!(vec(plain.0), vec(clip));
+    }
+
     #[test]
     fn locomotion_mask_is_monotone() {
         let device = Device::flex();

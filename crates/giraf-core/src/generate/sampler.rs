@@ -240,6 +240,38 @@ pub fn sample_clip_from_noise(
     Ok(ClipSampler::new(bundle, prepared, noise, options)?.finish())
 }
 
+/// The whole clip's x̂0 after one DDIM step of every window (`[1, F, W]` normalised rows): what
+/// the page's denoising scrubber shows. Window `w` of it is window `w`'s x̂0 after `step` of its
+/// steps, each window chained onto the *final* previous one (as it was sampled), so the last
+/// snapshot is the clip itself.
+#[derive(Clone, Debug)]
+pub struct DenoisingSnapshot {
+    /// DDIM steps of each window done (1-based).
+    pub step: usize,
+    pub rows: Tensor<3>,
+}
+
+/// Which of a window's `steps` DDIM steps a denoising scrubber keeps, about `count` of them,
+/// spaced geometrically (1, 2, 3, 6, 11, 20 for 20 steps): x̂0 changes most in the first steps.
+/// Always ends at `steps`, so the last one is the finished clip.
+pub fn denoising_snapshot_steps(steps: usize, count: usize) -> Vec<usize> {
+    if steps == 0 || count == 0 {
+        return Vec::new();
+    }
+    let n = count.min(steps);
+    let mut out: Vec<usize> = (0..n)
+        .map(|i| {
+            let f = if n == 1 { 1.0 } else { i as f64 / (n - 1) as f64 };
+            ((steps as f64).powf(f).round() as usize).clamp(1, steps)
+        })
+        .collect();
+    out.dedup();
+    if out.last() != Some(&steps) {
+        out.push(steps);
+    }
+    out
+}
+
 /// A clip's chained windows, one DDIM step per [`ClipSampler::step`], so that the page can
 /// report "step k of N" and yield between steps. Running it to the end is
 /// [`sample_clip_from_noise`].
@@ -253,6 +285,12 @@ pub struct ClipSampler<'a> {
     pieces: Vec<Tensor<3>>,
     windows_done: usize,
     steps_per_window: usize,
+    /// The DDIM steps (of each window) after which x̂0 is kept ([`Self::keep_x0_after`]).
+    keep_steps: Vec<usize>,
+    /// The current window's kept x̂0, one per step of `keep_steps` reached.
+    window_snaps: Vec<Tensor<3>>,
+    /// Per kept step, the clip's pieces so far (cut like `pieces`).
+    snap_pieces: Vec<Vec<Tensor<3>>>,
 }
 
 impl<'a> ClipSampler<'a> {
@@ -290,7 +328,28 @@ impl<'a> ClipSampler<'a> {
             pieces: Vec::new(),
             windows_done: 0,
             steps_per_window,
+            keep_steps: Vec::new(),
+            window_snaps: Vec::new(),
+            snap_pieces: Vec::new(),
         })
+    }
+
+    /// Also keeps the whole clip's x̂0 after each of `steps` (DDIM steps of every window,
+    /// 1-based; those past the window's steps are dropped), for
+    /// [`Self::finish_with_snapshots`]. The tensors stay on the device: nothing is read back.
+    pub fn keep_x0_after(mut self, steps: &[usize]) -> Self {
+        let mut keep: Vec<usize> =
+            steps.iter().copied().filter(|&s| s >= 1 && s <= self.steps_per_window).collect();
+        keep.sort_unstable();
+        keep.dedup();
+        self.snap_pieces = vec![Vec::new(); keep.len()];
+        self.keep_steps = keep;
+        self
+    }
+
+    /// The DDIM steps per window.
+    pub fn steps_per_window(&self) -> usize {
+        self.steps_per_window
     }
 
     /// DDIM steps of the whole clip (windows × steps per window).
@@ -308,16 +367,22 @@ impl<'a> ClipSampler<'a> {
         loop {
             if let Some(win) = &mut self.current {
                 if win.step() {
+                    if self.keep_steps.contains(&win.done) {
+                        if let Some(x0) = &win.x0 {
+                            self.window_snaps.push(x0.clone());
+                        }
+                    }
                     return true;
                 }
                 let x0 = self.current.take().expect("just checked").finish();
                 let t = self.bundle.config.denoiser.window_frames;
                 let p = self.prefix.dims()[1];
-                self.pieces.push(if self.windows_done == 0 {
-                    x0.clone()
-                } else {
-                    x0.clone().narrow(1, p, t - p)
-                });
+                let first = self.windows_done == 0;
+                let cut = |x: Tensor<3>| if first { x } else { x.narrow(1, p, t - p) };
+                for (pieces, snap) in self.snap_pieces.iter_mut().zip(self.window_snaps.drain(..)) {
+                    pieces.push(cut(snap));
+                }
+                self.pieces.push(cut(x0.clone()));
                 self.prefix =
                     x0.narrow(1, t - self.options.chain_overlap, self.options.chain_overlap);
                 self.windows_done += 1;
@@ -372,5 +437,18 @@ impl<'a> ClipSampler<'a> {
     pub fn finish(mut self) -> Tensor<3> {
         while self.step() {}
         Tensor::cat(self.pieces, 1)
+    }
+
+    /// The clip ([`Self::finish`]) and its x̂0 after each step [`Self::keep_x0_after`] named, in
+    /// step order; the snapshot of the last step is the clip.
+    pub fn finish_with_snapshots(mut self) -> (Tensor<3>, Vec<DenoisingSnapshot>) {
+        while self.step() {}
+        let snapshots = self
+            .keep_steps
+            .iter()
+            .zip(self.snap_pieces)
+            .map(|(&step, pieces)| DenoisingSnapshot { step, rows: Tensor::cat(pieces, 1) })
+            .collect();
+        (Tensor::cat(self.pieces, 1), snapshots)
     }
 }

@@ -86,6 +86,16 @@ pub fn request_from_share_fragment(fragment: &str) -> JsResult<String> {
     serde_json::to_string(&r).map_err(|e| js_err(format!("request JSON: {e}")))
 }
 
+/// The default DNO settings with `iterations` in all (`DnoConfig::with_total_iterations`), as
+/// the JSON a request's `dno` takes: the page's "DNO iterations" box.
+#[wasm_bindgen]
+pub fn dno_settings_with_iterations(iterations: u32) -> JsResult<String> {
+    let c = crate::dno::DnoConfig::default()
+        .with_total_iterations(iterations as usize)
+        .map_err(JsValue::from)?;
+    serde_json::to_string(&c).map_err(|e| js_err(format!("DNO settings JSON: {e}")))
+}
+
 /// The compact form of a text-encoder safetensors file (`text::compact`): what the page build
 /// ships in place of the wheel's f32 weights (scripts/compact_text_weights.mjs runs it in Node).
 #[wasm_bindgen]

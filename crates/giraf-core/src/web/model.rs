@@ -2,6 +2,7 @@
 use wasm_bindgen::prelude::*;
 
 use crate::body::Body;
+use crate::generate::{denoising_snapshot_steps, DenoisingSnapshot};
 use crate::generator::{Generation, Generator};
 use crate::model::file_set::{self, ModelFileSet};
 use crate::object::ArticulatedObject;
@@ -23,7 +24,40 @@ pub struct GirafModel {
     /// The last prompts' embeddings, newest last: MiniLM is the slowest part of a warm
     /// Generate on emulated WebGPU, and people re-roll the seed far more often than they edit.
     embeddings: std::cell::RefCell<Vec<(String, Vec<f32>)>>,
+    /// The last generation's teaching views, until the next one starts.
+    last: std::cell::RefCell<Option<TeachingViews>>,
 }
+
+/// What the page's teaching views need of a finished generation: its x̂0 along the denoising
+/// (the scrubber) and, with DNO, the clip before the optimisation. Kept as read-back rows, so
+/// each is decoded only when the page asks for it.
+struct TeachingViews {
+    generation: Generation,
+    steps_per_window: usize,
+    /// (DDIM steps of each window done, normalised rows F × W), ascending; the last is the clip.
+    snapshots: Vec<(usize, Vec<f32>)>,
+    dno: Option<DnoComparison>,
+}
+
+/// The clip regenerated from the seed's own noise (DNO's starting point) and the
+/// `[contact, collision, smooth]` losses of it and of the refined clip.
+struct DnoComparison {
+    before_rows: Vec<f32>,
+    before: Vec<f32>,
+    after: Vec<f32>,
+}
+
+/// What the page's DNO loop ends with: the refined clip's rows `[1, F, W]` and, when asked for
+/// the teaching views, its denoising snapshots and the comparison's tensors (not yet read).
+struct DnoOutcome {
+    rows: burn::tensor::Tensor<3>,
+    steps_per_window: usize,
+    snapshots: Vec<DenoisingSnapshot>,
+    before: Option<(burn::tensor::Tensor<3>, burn::tensor::Tensor<1>, burn::tensor::Tensor<1>)>,
+}
+
+/// x̂0 snapshots a generation keeps for the scrubber (`generate::denoising_snapshot_steps`).
+const DENOISING_SNAPSHOTS: usize = 6;
 
 /// The model's files as the page hands them over: each by the path it was fetched from
 /// (`model::file_set`), so a missing or misnamed file is an error naming it.
@@ -168,6 +202,7 @@ impl GirafModel {
             start_pose,
             uploaded: Default::default(),
             embeddings: Default::default(),
+            last: Default::default(),
         })
     }
 
@@ -259,24 +294,38 @@ impl GirafModel {
         let generation = self.prepare(self.parse(&request_json)?).await?;
         let config = generation.dno.clone().unwrap_or_default();
         let rows = self
-            .dno_rows(&generation, config, |p| report_progress(&progress, &p, "DNO progress"))
-            .await?;
+            .dno_rows(&generation, config, false, |p| {
+                report_progress(&progress, &p, "DNO progress")
+            })
+            .await?
+            .rows;
         let [_, f, w] = rows.dims();
         read_back(rows.reshape([f, w])).await
     }
 
     /// The DNO loop of the page: every iteration awaits its four losses and reports
     /// `{phase: "dno", iteration, of, stage, stage_name, learning_rate, total, contact, collision,
-    /// smooth}`; returns the regenerated clip's rows `[1, F, W]`.
+    /// smooth}`; returns the regenerated clip's rows `[1, F, W]` and, with `teach`, what the
+    /// teaching views need (the clip from the starting noise, both clips' losses, the final
+    /// regeneration's x̂0 snapshots).
     async fn dno_rows(
         &self,
         generation: &Generation,
         config: crate::dno::DnoConfig,
+        teach: bool,
         mut report: impl FnMut(Progress) -> JsResult<()>,
-    ) -> JsResult<burn::tensor::Tensor<3>> {
+    ) -> JsResult<DnoOutcome> {
         let total = config.total_iterations();
         let generator = self.generator();
         let mut run = generator.dno(generation, config).map_err(JsValue::from)?;
+        // Before the first iteration, as `dno::refine` scores it natively: the same labels.
+        let before = if teach {
+            let rows = run.regenerate().map_err(JsValue::from)?;
+            let losses = run.evaluate(rows.clone());
+            Some((rows, losses))
+        } else {
+            None
+        };
         while let Some(values) = run.step().map_err(JsValue::from)? {
             let values = read_back(values.reshape([1, 4])).await?;
             // The browser's turn comes before the report, so that a Stop that arrived during
@@ -287,7 +336,16 @@ impl GirafModel {
                 report: run.report(run.iterations_done() - 1, &values),
             })?;
         }
-        run.regenerate().map_err(JsValue::from)
+        let sampler = run.final_sampler().map_err(JsValue::from)?;
+        let steps_per_window = sampler.steps_per_window();
+        let keep = if teach {
+            denoising_snapshot_steps(steps_per_window, DENOISING_SNAPSHOTS)
+        } else {
+            Vec::new()
+        };
+        let (rows, snapshots) = sampler.keep_x0_after(&keep).finish_with_snapshots();
+        let before = before.map(|(b, losses)| (b, losses, run.evaluate(rows.clone())));
+        Ok(DnoOutcome { rows, steps_per_window, snapshots, before })
     }
 
     /// The page's generation of a request JSON (`request::Request`): embeds the prompt,
@@ -301,15 +359,20 @@ impl GirafModel {
         progress: js_sys::Function,
     ) -> JsResult<GeneratedClip> {
         let report = |p: Progress| report_progress(&progress, &p, "progress");
+        // The previous clip's teaching views go now: they belong to the clip the page replaces.
+        self.last.borrow_mut().take();
         let parsed = self.parse(&request_json)?;
         report(Progress::Text)?;
         let generation = self.prepare(parsed).await?;
         super::yield_to_browser().await?;
         let generator = self.generator();
-        let rows = if let Some(config) = generation.dno.clone() {
-            self.dno_rows(&generation, config, report).await?
+        let outcome = if let Some(config) = generation.dno.clone() {
+            self.dno_rows(&generation, config, true, report).await?
         } else {
-            let mut sampler = generator.sampler(&generation).map_err(JsValue::from)?;
+            let sampler = generator.sampler(&generation).map_err(JsValue::from)?;
+            let steps_per_window = sampler.steps_per_window();
+            let mut sampler = sampler
+                .keep_x0_after(&denoising_snapshot_steps(steps_per_window, DENOISING_SNAPSHOTS));
             let total = sampler.total_steps();
             while sampler.step() {
                 if let Some(x0) = sampler.latest() {
@@ -319,11 +382,40 @@ impl GirafModel {
                 super::yield_to_browser().await?;
                 report(Progress::Sampling { step: sampler.steps_done(), of: total })?;
             }
-            sampler.finish()
+            let (rows, snapshots) = sampler.finish_with_snapshots();
+            DnoOutcome { rows, steps_per_window, snapshots, before: None }
         };
-        let [_, f, w] = rows.dims();
-        let rows = read_back(rows.reshape([f, w])).await?;
-        let generated = generator.finish(&generation, rows).map_err(JsValue::from)?;
+        let [_, f, w] = outcome.rows.dims();
+        let rows = read_back(outcome.rows.reshape([f, w])).await?;
+        let clip = self.clip_of(&generation, rows)?;
+        // The teaching views' rows, read now (the clip is what the page waits for; these are
+        // a few small reads more) and decoded only when the page shows one.
+        let mut snapshots = Vec::with_capacity(outcome.snapshots.len());
+        for s in outcome.snapshots {
+            snapshots.push((s.step, read_back(s.rows.reshape([f, w])).await?));
+        }
+        let dno = match outcome.before {
+            Some((rows, before, after)) => Some(DnoComparison {
+                before_rows: read_back(rows.reshape([f, w])).await?,
+                before: read_back(before.reshape([1, 3])).await?,
+                after: read_back(after.reshape([1, 3])).await?,
+            }),
+            None => None,
+        };
+        *self.last.borrow_mut() = Some(TeachingViews {
+            generation,
+            steps_per_window: outcome.steps_per_window,
+            snapshots,
+            dno,
+        });
+        Ok(clip)
+    }
+
+    /// A generation's clip from its normalised rows (frames × channels), decoded as the
+    /// generation says, with its charts and heatmap.
+    fn clip_of(&self, generation: &Generation, rows: Vec<f32>) -> JsResult<GeneratedClip> {
+        let generator = self.generator();
+        let generated = generator.finish(generation, rows).map_err(JsValue::from)?;
         let motion = generation.motion_file(&generated);
         let stride = self.bundle.config.denoiser.frame_stride();
         let object = generation.scene.object.as_ref().map(|(_, o)| o.clone());
@@ -342,6 +434,61 @@ impl GirafModel {
             .transpose()
             .map_err(JsValue::from)?;
         Ok(GeneratedClip { view, object, body: self.body.clone(), generated, stride, motion })
+    }
+
+    /// The DDIM steps (of each window) after which the last generation kept the clip's x̂0,
+    /// ascending; the last one is the finished clip. Empty before a generation finished.
+    pub fn denoising_steps(&self) -> Vec<u32> {
+        self.last
+            .borrow()
+            .as_ref()
+            .map_or_else(Vec::new, |v| v.snapshots.iter().map(|(s, _)| *s as u32).collect())
+    }
+
+    /// DDIM steps per window of the last generation (of its final regeneration, with DNO).
+    pub fn denoising_steps_per_window(&self) -> u32 {
+        self.last.borrow().as_ref().map_or(0, |v| v.steps_per_window as u32)
+    }
+
+    /// The last generation's clip as x̂0 after its `index`-th kept step
+    /// ([`Self::denoising_steps`]), decoded as the clip itself was: what the network predicted
+    /// the clean motion to be at that point of the denoising.
+    pub fn denoising_clip(&self, index: usize) -> JsResult<GeneratedClip> {
+        let last = self.last.borrow();
+        let views = last.as_ref().ok_or_else(|| js_err("no generation has finished yet"))?;
+        let (_, rows) = views.snapshots.get(index).ok_or_else(|| {
+            js_err(format!(
+                "denoising step {index}: the last generation kept {}",
+                views.snapshots.len()
+            ))
+        })?;
+        self.clip_of(&views.generation, rows.clone())
+    }
+
+    /// Whether the last generation ran DNO (then [`Self::dno_before_clip`] has its start).
+    pub fn has_dno_comparison(&self) -> bool {
+        self.last.borrow().as_ref().is_some_and(|v| v.dno.is_some())
+    }
+
+    /// With DNO: the clip the seed's own noise gives (before any iteration), decoded as the
+    /// refined clip is.
+    pub fn dno_before_clip(&self) -> JsResult<GeneratedClip> {
+        let last = self.last.borrow();
+        let comparison = last
+            .as_ref()
+            .and_then(|v| v.dno.as_ref().map(|d| (&v.generation, d)))
+            .ok_or_else(|| js_err("the last generation did not run DNO"))?;
+        self.clip_of(comparison.0, comparison.1.before_rows.clone())
+    }
+
+    /// With DNO: `[contact, collision, smooth]` of the clip before the optimisation, then of
+    /// the refined clip (6 values, unweighted, the run's contact labels); empty without DNO.
+    pub fn dno_losses(&self) -> Vec<f32> {
+        self.last
+            .borrow()
+            .as_ref()
+            .and_then(|v| v.dno.as_ref())
+            .map_or_else(Vec::new, |d| d.before.iter().chain(d.after.iter()).copied().collect())
     }
 
     /// Channels per model frame.
