@@ -40,4 +40,4 @@ giraf_step "web build (vite)" giraf_build_web
 giraf_print_timings
 echo "==> node tests (glTF validator, headless Chromium + WebGPU)" >&2
 mkdir -p artifacts
-exec node --test --test-concurrency=1 web/tests/setup.test.mjs web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs web/tests/export.test.mjs web/tests/teach.test.mjs web/tests/engines.test.mjs web/tests/start.test.mjs
+exec node --test --test-concurrency=1 web/tests/setup.test.mjs web/tests/gltf.test.mjs web/tests/size.test.mjs web/tests/browser.test.mjs web/tests/animation.test.mjs web/tests/model.test.mjs web/tests/demo.test.mjs web/tests/fallback.test.mjs web/tests/subpath.test.mjs web/tests/concurrency.test.mjs web/tests/worker.test.mjs web/tests/warmup.test.mjs web/tests/export.test.mjs web/tests/teach.test.mjs web/tests/phone.test.mjs web/tests/engines.test.mjs web/tests/start.test.mjs

@@ -92,6 +92,7 @@ async function main(): Promise<void> {
   }
   status.adapter = host.viewer.adapter_info();
   window.__girafLoseDevice = () => host.viewer.lose_device_for_test();
+  window.__girafCamera = () => [host.viewer.camera_yaw(), host.viewer.camera_pitch(), host.viewer.camera_distance()];
 
   // ---- the body, and the model's standing pose (assets/model/start_pose.json): before a clip
   // the body stands in it where the next generation starts, the start distance in front of the
@@ -127,6 +128,14 @@ async function main(): Promise<void> {
     modelBackend = pickBackend();
     status.backend = `${renderBackend}+${modelBackend}`;
     generation.dropModel();
+  });
+
+  // On a phone the settings start collapsed, so the prompt and Generate sit right under the
+  // view; pressing Generate brings the view back on screen to watch the clip arrive.
+  const phone = window.matchMedia('(max-width: 720px)');
+  if (phone.matches) for (const d of document.querySelectorAll<HTMLDetailsElement>('details.settings')) d.open = false;
+  el<HTMLButtonElement>('generate').addEventListener('click', () => {
+    if (phone.matches) el<HTMLDivElement>('stage').scrollIntoView({ block: 'start' });
   });
 
   const shared = fromHash(wasm, (n) => scene.isCatalog(n));

@@ -129,6 +129,8 @@ declare global {
     __giraf: GirafStatus;
     /** Destroys the viewer's GPU device, as a driver reset would (the recovery test). */
     __girafLoseDevice?: () => void;
+    /** The view's camera: yaw, pitch (radians) and distance (m) (the touch test reads it). */
+    __girafCamera?: () => number[];
     /** Makes the model worker's wasm panic (the trap-recovery test). */
     __girafTrapModel?: () => Promise<void>;
     /** The last video recording and still image (the export test plays and decodes them). */

@@ -6,17 +6,10 @@
 // and caption lie inside the view at 1280 × 760.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { mkdirSync, writeFileSync, mkdtempSync, rmSync } from 'node:fs';
-import { tmpdir } from 'node:os';
+import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { fileURLToPath } from 'node:url';
-import { serveStatic } from './static-server.mjs';
 import { decodePng } from './png.mjs';
-import { CHROMIUM, ARGS_WEBGPU_CANVAS } from './chromium.mjs';
-
-const { chromium } = await import('playwright-core');
-const dist = fileURLToPath(new URL('../dist/', import.meta.url));
-const artifacts = fileURLToPath(new URL('../../artifacts/', import.meta.url));
+import { artifacts, generate as generateClip, openPage } from './harness.mjs';
 
 /** Largest difference between two equally long number arrays (Infinity when the lengths differ). */
 const maxDiff = (a, b) => (a.length !== b.length ? Infinity : a.reduce((m, v, i) => Math.max(m, Math.abs(v - b[i])), 0));
@@ -31,22 +24,7 @@ function changedPixels(a, b, tol = 60) {
 }
 
 test('the denoising scrubber and the DNO before/after show the steps of one clip', { timeout: 900_000 }, async (t) => {
-  mkdirSync(artifacts, { recursive: true });
-  const { server, url } = await serveStatic(dist);
-  const profile = mkdtempSync(join(tmpdir(), 'giraf-teach-'));
-  const log = [];
-  let context;
-  t.after(async () => {
-    writeFileSync(join(artifacts, 'teach-console.log'), log.join('\n') + '\n');
-    await context?.close().catch(() => {});
-    server.close();
-    rmSync(profile, { recursive: true, force: true });
-  });
-  context = await chromium.launchPersistentContext(profile, { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, viewport: { width: 1280, height: 760 } });
-  const page = context.pages()[0] ?? (await context.newPage());
-  page.on('console', (m) => log.push(`[${m.type()}] ${m.text()}`));
-  page.on('pageerror', (e) => log.push(`[pageerror] ${e.stack ?? e}`));
-  const state = () => page.evaluate(() => JSON.parse(JSON.stringify(window.__giraf)));
+  const { page, state } = await openPage(t, { name: 'teach', query: '?model=cpu' });
   const shot = async (name) => {
     const png = await page.locator('#view').screenshot();
     writeFileSync(join(artifacts, `teach-${name}.png`), png);
@@ -57,16 +35,8 @@ test('the denoising scrubber and the DNO before/after show the steps of one clip
     await page.waitForFunction((m) => window.__giraf.frames > m, n, { timeout: 30_000, polling: 50 }).catch(() => {});
     await page.waitForTimeout(200);
   };
-  const generate = async () => {
-    await page.click('#generate');
-    await page.waitForFunction(() => ['done', 'failed'].includes(window.__giraf.generation) || !!window.__giraf.error, null, { timeout: 600_000, polling: 200 });
-    const s = await state();
-    assert.equal(s.generation, 'done', `generation: ${s.generationError}`);
-  };
+  const generate = () => generateClip(page, state);
 
-  await page.goto(`${url}?model=cpu`, { waitUntil: 'load' });
-  await page.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 200 });
-  assert.equal((await state()).error, null);
   assert.equal(await page.isHidden('#teach-box'), true, 'no teaching views before a clip');
 
   // The contact view explains itself where it is seen: the legend and its caption inside the view.
@@ -82,7 +52,7 @@ test('the denoising scrubber and the DNO before/after show the steps of one clip
   await page.fill('#windows', '2');
   await generate();
   await page.waitForFunction(() => window.__giraf.denoisingSteps.length > 1, null, { timeout: 120_000, polling: 200 });
-  await page.click('#play'); // pause the autoplay: compare views at one frame
+  if ((await state()).playing) await page.click('#play'); // pause the autoplay: compare views at one frame
   await page.waitForFunction(() => !window.__giraf.playing, null, { timeout: 10_000 });
   await page.fill('#timeline', '90');
   await page.dispatchEvent('#timeline', 'input');
