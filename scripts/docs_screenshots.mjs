@@ -1,7 +1,9 @@
 // The screenshots in docs/demo.md, made with the real page in headless Chromium: a full-quality
 // Generate (default steps and windows, the model on the wasm CPU path, which is fast on a
 // machine without a GPU), then each contact view at a frame where a hand is at the part, the
-// upload message, and the no-WebGPU notice. Writes docs/images/demo-*.png.
+// upload message, and the no-WebGPU notice; the teaching views (the denoising at three of its
+// steps, with --dno the clip before and after DNO) and the page at a phone's size. Writes
+// docs/images/demo-*.png.
 //
 //   node scripts/docs_screenshots.mjs [--prompt "..."] [--object refrigerator] [--seed 0] [--dno] [--zoom 0.6]
 import { mkdtempSync, rmSync } from 'node:fs';
@@ -74,6 +76,30 @@ try {
     await redrawn(page, before);
     await page.screenshot({ path: join(images, `demo-view-${view}.png`) });
   }
+  // The denoising at this frame: x̂0 after the first kept step, one in the middle, the clip.
+  await page.waitForFunction(() => window.__giraf.denoisingSteps.length > 1, null, { timeout: 120_000, polling: 200 });
+  const steps = (await state(page)).denoisingSteps;
+  const denoiseAt = async (i) => {
+    const before = (await state(page)).frames;
+    await page.locator('#denoise').evaluate((e, v) => {
+      e.value = String(v);
+      e.dispatchEvent(new Event('input'));
+    }, i);
+    await redrawn(page, before);
+  };
+  for (const [i, name] of [[0, 'first'], [Math.floor((steps.length - 1) / 2), 'middle'], [steps.length - 1, 'final']]) {
+    await denoiseAt(i);
+    await page.locator('#stage').screenshot({ path: join(images, `demo-denoise-${name}.png`) });
+  }
+  if (DNO) {
+    for (const [button, name] of [['#dno-before', 'before'], ['#dno-after', 'after']]) {
+      const before = (await state(page)).frames;
+      await page.click(button);
+      await redrawn(page, before);
+      await page.locator('#stage').screenshot({ path: join(images, `demo-dno-${name}.png`) });
+    }
+  }
+  console.log(`denoising kept x̂0 after steps ${steps.join(', ')}; DNO losses ${(await state(page)).dnoLosses.map((v) => v.toExponential(2)).join(' ')}`);
   await page.selectOption('#contact-view', 'distance');
   await show(0);
   await page.screenshot({ path: join(images, 'demo-page.png') });
@@ -82,6 +108,27 @@ try {
   await page.waitForFunction(() => !!window.__giraf.uploadError, null, { timeout: 30_000 });
   await page.locator('#panel').screenshot({ path: join(images, 'demo-upload-error.png') });
   console.log(`frames ${frames}, views at frame ${pick} (${phases[pick]}), written to docs/images/`);
+
+  // A phone: 390 × 844, touch, the settings collapsed; a Generate, then the clip at its pick.
+  const phone = await chromium.launchPersistentContext(mkdtempSync(join(tmpdir(), 'giraf-shots-phone-')), { executablePath: CHROMIUM, headless: true, args: ARGS_WEBGPU_CANVAS, viewport: { width: 390, height: 844 }, deviceScaleFactor: 2, isMobile: true, hasTouch: true });
+  try {
+    const p = phone.pages()[0] ?? (await phone.newPage());
+    await p.goto(`${url}?model=cpu`, { waitUntil: 'load' });
+    await p.waitForFunction(() => window.__giraf?.ready || !!window.__giraf?.error, null, { timeout: 180_000, polling: 100 });
+    await p.screenshot({ path: join(images, 'demo-phone-start.png') });
+    await p.fill('#prompt', PROMPT);
+    await p.selectOption('#object', OBJECT);
+    await p.tap('#generate');
+    await p.waitForFunction(() => ['done', 'failed'].includes(window.__giraf.generation), null, { timeout: 900_000, polling: 200 });
+    await p.locator('#timeline').evaluate((e, f) => {
+      e.value = String(f);
+      e.dispatchEvent(new Event('input'));
+    }, pick);
+    await p.waitForTimeout(800);
+    await p.screenshot({ path: join(images, 'demo-phone-clip.png') });
+  } finally {
+    await phone.close().catch(() => {});
+  }
 
   // Without WebGPU: the notice.
   const other = await context.newPage();

@@ -108,7 +108,9 @@ test('the denoising scrubber and the DNO before/after show the steps of one clip
   await generate();
   const request = JSON.parse((await state()).clipRequest);
   assert.deepEqual(request.dno.stages.map((st) => st.iterations), [2, 2], 'the box sets the iterations');
-  assert.equal((await state()).progressLog.filter((p) => p.phase === 'dno').length, 4);
+  const dnoLog = (await state()).progressLog.filter((p) => p.phase === 'dno');
+  assert.equal(dnoLog.length, 4);
+  t.diagnostic(`DNO on the CPU path: ${((dnoLog.at(-1).t - dnoLog[0].t) / 3).toFixed(0)} ms per iteration`);
   await page.waitForFunction(() => window.__giraf.dnoLosses.length === 6, null, { timeout: 120_000, polling: 200 });
   assert.equal(await page.isVisible('#dno-compare'), true);
   if ((await state()).playing) await page.click('#play');
