@@ -264,7 +264,14 @@ fn train_a_tiny_model_from_the_cli() {
     // split: a 10-sequence corpus may have no test interaction), and its errors.
     let results = dir.join("eval");
     let md = dir.join("results.md");
-    let method = format!("tiny={},{},{}", run.display(), baseline_runs[0], baseline_runs[1]);
+    // The same network scored on its own output (`+network`: no coupling, reach or follow).
+    let method = format!(
+        "tiny={},{},{},tiny-net={}+network",
+        run.display(),
+        baseline_runs[0],
+        baseline_runs[1],
+        run.display()
+    );
     let out = giraf(&[
         "eval",
         "--data",
@@ -290,6 +297,13 @@ fn train_a_tiny_model_from_the_cli() {
     assert_eq!(json["methods"][0]["method"], "tiny");
     assert_eq!(json["methods"][1]["method"], "chois");
     assert_eq!(json["methods"][2]["method"], "lingo");
+    assert_eq!(json["methods"][3]["method"], "tiny-net");
+    assert!(
+        json["methods"][3]["model"].as_str().unwrap().contains("the network's own output"),
+        "{}",
+        json["methods"][3]["model"]
+    );
+    assert!(!json["methods"][0]["model"].as_str().unwrap().contains("network's own"));
     for m in 1..3 {
         assert!(json["methods"][m]["mpjpe_cm"].as_f64().unwrap() > 0.0, "{}", json["methods"][m]);
     }

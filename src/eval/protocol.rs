@@ -70,6 +70,10 @@ pub struct MethodSpec {
     pub name: String,
     pub model_dir: std::path::PathBuf,
     pub dno: Option<DnoConfig>,
+    /// How the samples are decoded; `None`: the product's decoding (`Decoding::default()`).
+    /// `Decoding::Network` scores the network's own output, which the equal-budget tables
+    /// need beside the shipped decoding (the decoder can hide differences between networks).
+    pub decoding: Option<crate::generate::Decoding>,
 }
 
 /// A recorded test sequence turned into a generation request.
@@ -316,8 +320,16 @@ impl Method {
             )
         });
         let goal = if d.hand_goal { " + hand goal" } else { "" };
+        let decoding = match self.spec.decoding {
+            Some(crate::generate::Decoding::Network) => ", the network's own output (no decoder)",
+            Some(crate::generate::Decoding::HandCoupling) => {
+                ", decoded with the hand coupling only"
+            }
+            Some(crate::generate::Decoding::HandReach) => ", decoded without the body follow",
+            Some(crate::generate::Decoding::BodyFollow) | None => "",
+        };
         format!(
-            "`{}`: {} conditioning{goal}, {film}, {} layers × {}, {budget}{switches}{dno}",
+            "`{}`: {} conditioning{goal}, {film}, {} layers × {}, {budget}{switches}{dno}{decoding}",
             self.spec.model_dir.display(),
             d.conditioning.name(),
             d.n_layers,
@@ -351,6 +363,9 @@ impl Method {
         let mut generation =
             generator.prepare(case.scene(), text_embedding, &case.gt.text, opts)?;
         generation.dno = self.spec.dno.clone();
+        if let Some(decoding) = self.spec.decoding {
+            generation = generation.with_decoding(decoding);
+        }
         let mut g =
             generator.generate(&generation).map_err(|e| e.context(&self.spec.name))?.sequence;
         g.id = format!("{}-{}-{sample}", case.gt.id, self.spec.name);

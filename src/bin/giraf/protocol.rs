@@ -14,7 +14,9 @@ pub struct ProtocolArgs {
     #[arg(long, default_value = "test")]
     split: String,
     /// Comma-separated: `ours` (assets/model), `ours-dno` (the same + DNO), or
-    /// `NAME=MODEL_DIR` / `NAME=MODEL_DIR+dno` (a trained run directory: baselines, ablations).
+    /// `NAME=MODEL_DIR` / `NAME=MODEL_DIR+dno` (a trained run directory: baselines, ablations);
+    /// `+network` after the directory scores the network's own output (no coupling, reach or
+    /// follow).
     #[arg(long, value_delimiter = ',', default_value = "ours")]
     methods: Vec<String>,
     #[arg(long, default_value = "assets/body.glb")]
@@ -67,7 +69,8 @@ use giraf::eval::protocol::{
 };
 use giraf::eval::results::{markdown, summarize, ResultsReport};
 
-/// `ours`, `ours-dno`, `NAME=DIR`, `NAME=DIR+dno`.
+/// `ours`, `ours-dno`, `NAME=DIR`, `NAME=DIR+dno`, `NAME=DIR+network` (the network's own
+/// output, no decoder) or `NAME=DIR+network+dno`.
 pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<MethodSpec> {
     let (name, target) = match text.split_once('=') {
         Some((n, t)) => (n.to_string(), t.to_string()),
@@ -76,19 +79,31 @@ pub(super) fn method_spec(text: &str, dno: &giraf::dno::DnoConfig) -> Result<Met
             "ours-dno" => ("ours-dno".into(), "assets/model+dno".into()),
             other => {
                 return Err(Error::invalid(format!(
-                "--methods: unknown method {other:?}; use ours, ours-dno or NAME=MODEL_DIR[+dno]"
+                "--methods: unknown method {other:?}; use ours, ours-dno or NAME=MODEL_DIR[+network][+dno]"
             )))
             }
         },
     };
-    let (dir, with_dno) = match target.strip_suffix("+dno") {
-        Some(d) => (d.to_string(), true),
-        None => (target, false),
-    };
+    let mut dir = target.as_str();
+    let (mut with_dno, mut decoding) = (false, None);
+    loop {
+        if let Some(d) = dir.strip_suffix("+dno") {
+            (dir, with_dno) = (d, true);
+        } else if let Some(d) = dir.strip_suffix("+network") {
+            (dir, decoding) = (d, Some(giraf::generate::Decoding::Network));
+        } else {
+            break;
+        }
+    }
     if name.is_empty() || dir.is_empty() {
         return Err(Error::invalid(format!("--methods: {text:?} needs NAME=MODEL_DIR")));
     }
-    Ok(MethodSpec { name, model_dir: PathBuf::from(dir), dno: with_dno.then(|| dno.clone()) })
+    Ok(MethodSpec {
+        name,
+        model_dir: PathBuf::from(dir),
+        dno: with_dno.then(|| dno.clone()),
+        decoding,
+    })
 }
 
 pub fn run(a: ProtocolArgs) -> Result<()> {
