@@ -5,7 +5,7 @@
 # output (`+network`), so the decoder cannot hide differences between the networks. Rows are
 # appended to RUNS/results/results.json as they finish (a row already there is scored again),
 # and docs/results-equal-budget.md is rendered from it, with paired differences against ours.
-#   scripts/equal_budget_eval.sh [RUNS] [CORPUS]
+#   [SEQUENCES=160] [STEPS=25] scripts/equal_budget_eval.sh [RUNS] [CORPUS]
 # Niced; stop the trainer first (kill -STOP -- -PGID): both want the two cores.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,8 +14,14 @@ DATA=${2:-/work/data/corpus20}
 GIRAF=${GIRAF:-target/release/giraf}
 OUT="$RUNS/results"
 MD=docs/results-equal-budget.md
-# The protocol's settings, the same for every row.
-PROTOCOL=(--data "$DATA" --split test --samples 1 --steps 50 --out "$OUT" --results-md "$MD")
+# The protocol's settings, the same for every row. The whole test split (342 sequences with an
+# object in corpus20, up to 8 windows each) at 50 steps is about half an hour per method on the
+# two cores, an hour per row scored both ways: by default 160 sequences spread evenly over the
+# split (the held-out closet among them) at 25 steps.
+SEQUENCES=${SEQUENCES:-160}
+STEPS=${STEPS:-25}
+PROTOCOL=(--data "$DATA" --split test --samples 1 --steps "$STEPS" --max-sequences "$SEQUENCES"
+    --out "$OUT" --results-md "$MD")
 finished() {
     grep -qs 'step \([0-9]*\)/\1, last train' "$RUNS/$1.log" && [ -f "$RUNS/$1/denoiser.bpk" ]
 }
@@ -43,6 +49,6 @@ for name in equal-12000-ours equal-12000-chois equal-12000-lingo equal-12000-our
 done
 # DNO on a fixed subset (24 test sequences spread over the split): ours with and without it.
 echo "==> DNO" >&2
-nice -n 10 "$GIRAF" eval --data "$DATA" --split test --samples 1 --steps 50 --max-sequences 24 \
+nice -n 10 "$GIRAF" eval --data "$DATA" --split test --samples 1 --steps "$STEPS" --max-sequences 24 \
     --out "$RUNS/results-dno" --results-md docs/results-equal-budget-dno.md \
     --methods "ours=$RUNS/equal-12000-ours,ours-dno=$RUNS/equal-12000-ours+dno" --reference ours
