@@ -14,6 +14,7 @@ import type { Player } from './player';
 import type { SceneControls } from './scene_controls';
 import type { ViewerHost } from './viewer_host';
 import type { TeachingControls } from './teaching';
+import type { TeachingViews } from './model_protocol';
 
 /** Where the controller is: no run; a run going; a run asked to stop; a run asked to stop and
  * be started again with the inputs as they are when it has. */
@@ -29,8 +30,10 @@ export class GenerationController {
   private readonly progressBar = el<HTMLProgressElement>('progress');
   private readonly progressLabel = el<HTMLParagraphElement>('progress-label');
   private readonly stopButton = el<HTMLButtonElement>('stop');
-  /** The worker's id of the generation whose clip is shown (its teaching views follow it). */
+  /** The worker's id of the generation whose clip is shown (its teaching views follow it), and
+   * views that came for the generation in flight before its clip was shown. */
   private shownId: number | null = null;
+  private earlyViews: { id: number; views: TeachingViews } | null = null;
 
   constructor(
     private readonly host: ViewerHost,
@@ -63,9 +66,10 @@ export class GenerationController {
       this.modelLoaded = null;
       warn(`model-restarted: the model's wasm trapped (${why}); a fresh worker replaced it`);
     };
-    // Views of a clip no longer shown are dropped.
+    // Views of a clip no longer shown are dropped; those of the clip about to be shown wait.
     client.onTeaching = (id, views) => {
       if (id === this.shownId) this.teaching?.take(views);
+      else if (id === this.runningId) this.earlyViews = { id, views };
     };
     status.modelInWorker = true;
     this.models = client;
@@ -200,6 +204,8 @@ export class GenerationController {
     lapStart = performance.now();
     player.take(next);
     this.shownId = job.id;
+    if (this.earlyViews?.id === job.id) this.teaching?.take(this.earlyViews.views);
+    this.earlyViews = null;
     // The clip is shown in the scene it was made for, whatever was picked meanwhile.
     if (r.object !== status.object) await scene.loadObject(r.object);
     lap('object');
