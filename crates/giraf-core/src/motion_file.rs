@@ -165,11 +165,23 @@ impl MotionFile {
 
     /// This file without its per-frame arrays (the clip transfer's header).
     pub fn without_frames(&self) -> Self {
+        // Field by field: `..self.clone()` would copy the per-frame arrays (a 6D rotation per
+        // joint per frame) only to drop them.
         Self {
+            format: self.format,
+            prompt: self.prompt.clone(),
+            seed: self.seed,
+            fps: self.fps,
+            joint_names: self.joint_names.clone(),
+            object: self.object.clone(),
+            model_frames: self.model_frames.clone(),
+            request: self.request.clone(),
+            intent: self.intent.clone(),
+            dno: self.dno.clone(),
+            network_states: self.network_states.clone(),
             root_translation: Vec::new(),
             rotations_6d: Vec::new(),
             object_state: Vec::new(),
-            ..self.clone()
         }
     }
 

@@ -208,30 +208,32 @@ pub fn load_smplx_npz(bytes: &[u8], path: &str) -> Result<SmplxLoad> {
     Ok(SmplxLoad { body, ignored })
 }
 
+/// One array as an `.npy` file (format 1.0, little-endian, C order): the header numpy writes
+/// for `descr` (e.g. `<f8`) and `shape` (empty: a 0-d array), padded to 64 bytes, then `data`.
+/// The writer beside [`parse_npy`], for the AMASS export and the tests' model files.
+pub(crate) fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
+    let shape_s = match shape.len() {
+        0 => "()".to_string(),
+        1 => format!("({},)", shape[0]),
+        _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
+    };
+    let mut header =
+        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_s}, }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    out.extend_from_slice(header.as_bytes());
+    out.extend_from_slice(data);
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use std::io::Write;
-
-    fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
-        let shape_s = match shape.len() {
-            1 => format!("({},)", shape[0]),
-            _ => {
-                format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", "))
-            }
-        };
-        let mut header =
-            format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_s}, }}");
-        while (10 + header.len() + 1) % 64 != 0 {
-            header.push(' ');
-        }
-        header.push('\n');
-        let mut out = b"\x93NUMPY\x01\x00".to_vec();
-        out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-        out.extend_from_slice(header.as_bytes());
-        out.extend_from_slice(data);
-        out
-    }
 
     fn f64s(v: &[f64]) -> Vec<u8> {
         v.iter().flat_map(|x| x.to_le_bytes()).collect()

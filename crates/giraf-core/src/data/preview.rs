@@ -101,18 +101,7 @@ pub fn contact_sheet(
         )));
     }
     for (seq, object) in items {
-        seq.validate()?;
-        if let Some(o) = object {
-            o.validate()?;
-            if seq.object_states.len() != seq.num_frames() {
-                return Err(Error::invalid(format!(
-                    "sequence {:?}: an object was given but object_states has {} frames, poses have {}",
-                    seq.id,
-                    seq.object_states.len(),
-                    seq.num_frames()
-                )));
-            }
-        }
+        seq.validate_with_object(object.as_ref())?;
     }
     let (sheet_w, sheet_h) = (sheet_w as u32, sheet_h as u32);
     let mut sheet =

@@ -255,6 +255,28 @@ impl MotionSequence {
         Ok(())
     }
 
+    /// Checks that the sequence can be drawn or exported with `object`: the object itself is
+    /// valid and the sequence has a part state for every frame (a sequence made without an
+    /// object has none). What every writer that takes an optional object asks first.
+    pub fn validate_with_object(
+        &self,
+        object: Option<&crate::object::ArticulatedObject>,
+    ) -> Result<()> {
+        self.validate()?;
+        if let Some(o) = object {
+            o.validate()?;
+            if self.object_states.len() != self.num_frames() {
+                return Err(Error::invalid(format!(
+                    "sequence {:?}: an object was given but object_states has {} frames, poses have {}",
+                    self.id,
+                    self.object_states.len(),
+                    self.num_frames()
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks one pose: 52 finite rotation matrices and a finite root.
     pub fn validate_pose(p: &Pose, what: &str) -> Result<()> {
         if p.rotations.len() != NUM_JOINTS {

@@ -37,6 +37,7 @@ use std::io::Write as _;
 
 use glam::{DMat3, DQuat, DVec3, Vec3};
 
+use crate::body::smplx_npz::npy;
 use crate::body::Body;
 use crate::data::MotionSequence;
 use crate::error::{Error, Result};
@@ -290,25 +291,6 @@ pub fn write_sequence_amass(
 pub const AMASS_SUFFIX: &str = ".amass.npz";
 /// The body model written beside it.
 pub const BODY_MODEL_SUFFIX: &str = ".smplx_body.npz";
-
-fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
-    let shape_s = match shape.len() {
-        0 => "()".to_string(),
-        1 => format!("({},)", shape[0]),
-        _ => format!("({})", shape.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ")),
-    };
-    let mut header =
-        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape_s}, }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut out = b"\x93NUMPY\x01\x00".to_vec();
-    out.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    out.extend_from_slice(header.as_bytes());
-    out.extend_from_slice(data);
-    out
-}
 
 fn npy_f64(shape: &[usize], data: &[f64]) -> Vec<u8> {
     npy("<f8", shape, &data.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>())

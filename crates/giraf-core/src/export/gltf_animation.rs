@@ -25,7 +25,7 @@ use serde_json::json;
 
 use crate::body::Body;
 use crate::data::MotionSequence;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::TriMesh;
 use crate::gltf::{Channel, ChannelValues, GlbBuilder, Material, Node, Primitive};
 use crate::object::articulated::split_handle;
@@ -53,18 +53,8 @@ pub fn sequence_to_glb(
     object: Option<&ArticulatedObject>,
     seq: &MotionSequence,
 ) -> Result<Vec<u8>> {
-    seq.validate()?;
+    seq.validate_with_object(object)?;
     let frames = seq.num_frames();
-    if let Some(o) = object {
-        o.validate()?;
-        if seq.object_states.len() != frames {
-            return Err(Error::invalid(format!(
-                "sequence {:?}: an object was given but object_states has {} frames, poses have {frames}",
-                seq.id,
-                seq.object_states.len()
-            )));
-        }
-    }
     let times: Vec<f32> = (0..frames).map(|i| i as f32 / seq.fps).collect();
 
     let mut b = GlbBuilder::new();
@@ -597,6 +587,21 @@ pub(crate) mod tests {
             .unwrap_err()
             .to_string()
             .contains("object_states"));
+        // The positions writer asks the same question (`MotionSequence::validate_with_object`).
+        let positions = crate::export::positions::sequence_positions;
+        assert!(positions(&body.skeleton, Some(&fridge), &s)
+            .unwrap_err()
+            .to_string()
+            .contains("object_states"));
+        // A sequence made without an object has no states: fine alone, refused with one.
+        s.object = None;
+        s.object_states.clear();
+        assert!(positions(&body.skeleton, None, &s).is_ok());
+        assert!(sequence_to_glb(&body, None, &s).is_ok());
+        assert!(sequence_to_glb(&body, Some(&fridge), &s)
+            .unwrap_err()
+            .to_string()
+            .contains("an object was given"));
         let mut s = good.clone();
         s.poses[3].rotations[5] = Mat3::from_cols(Vec3::NAN, Vec3::Y, Vec3::Z);
         assert!(sequence_to_glb(&body, Some(&fridge), &s)

@@ -56,7 +56,7 @@ pub fn sequence_positions(
     object: Option<&ArticulatedObject>,
     seq: &MotionSequence,
 ) -> Result<PositionsFile> {
-    seq.validate()?;
+    seq.validate_with_object(object)?;
     if skeleton.rest_positions.len() != NUM_JOINTS {
         return Err(Error::invalid(format!(
             "skeleton has {} joints, expected {NUM_JOINTS}",
@@ -73,15 +73,6 @@ pub fn sequence_positions(
     let object = match object {
         None => None,
         Some(o) => {
-            o.validate()?;
-            if seq.object_states.len() != seq.num_frames() {
-                return Err(Error::invalid(format!(
-                    "sequence {:?}: an object was given but object_states has {} frames, poses have {}",
-                    seq.id,
-                    seq.object_states.len(),
-                    seq.num_frames()
-                )));
-            }
             let part = o.primary();
             let (kind, mesh_node) = match part.joint.kind {
                 JointKind::Revolute => ("revolute", format!("{}_mesh", part.name)),
