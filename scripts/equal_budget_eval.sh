@@ -3,8 +3,9 @@
 # scripts/equal_budget.sh into RUNS) with the paper's protocol on the corpus's test split, each
 # row twice: decoded as the product decodes (coupling, reach, follow) and as the network's own
 # output (`+network`), so the decoder cannot hide differences between the networks. Rows are
-# appended to RUNS/results/results.json as they finish (a row already there is scored again),
+# appended to RUNS/results/results.json as they finish,
 # and docs/results-equal-budget.md is rendered from it, with paired differences against ours.
+# A row already in results.json is skipped unless RESCORE=1.
 #   [SEQUENCES=160] [STEPS=25] scripts/equal_budget_eval.sh [RUNS] [CORPUS]
 # Niced; stop the trainer first (kill -STOP -- -PGID): both want the two cores.
 set -euo pipefail
@@ -42,6 +43,14 @@ for name in equal-12000-ours equal-12000-chois equal-12000-lingo equal-12000-our
     row=${name#equal-}
     row=${row#12000-}
     row=${row#6000-}
+    if [ -z "${RESCORE:-}" ] && [ -f "$OUT/results.json" ] && python3 -c '
+import json, sys
+names = [m["method"] for m in json.load(open(sys.argv[1]))["methods"]]
+sys.exit(0 if sys.argv[2] in names and sys.argv[2] + "-net" in names else 1)' "$OUT/results.json" "$row"; then
+        echo "skip $row: already scored (RESCORE=1 scores it again)" >&2
+        append=(--append)
+        continue
+    fi
     echo "==> $row" >&2
     nice -n 10 "$GIRAF" eval "${PROTOCOL[@]}" "${append[@]}" \
         --methods "$row=$dir,$row-net=$dir+network" --reference ours,ours-net
