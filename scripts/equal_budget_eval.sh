@@ -57,6 +57,10 @@ sys.exit(0 if sys.argv[2] in names and sys.argv[2] + "-net" in names else 1)' "$
     append=(--append)
 done
 # DNO on a fixed subset (24 test sequences spread over the split): ours with and without it.
+if [ -z "${RESCORE:-}" ] && [ -f "$RUNS/results-dno/results.json" ]; then
+    echo "skip DNO: already scored (RESCORE=1 scores it again)" >&2
+    exit 0
+fi
 echo "==> DNO" >&2
 nice -n 10 "$GIRAF" eval --data "$DATA" --split test --samples 1 --steps "$STEPS" --max-sequences 24 \
     --out "$RUNS/results-dno" --results-md docs/results-equal-budget-dno.md \
