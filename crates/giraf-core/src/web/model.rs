@@ -47,9 +47,10 @@ struct DnoComparison {
     after: Vec<f32>,
 }
 
-/// What the page's DNO loop ends with: the refined clip's rows `[1, F, W]` and, when asked for
-/// the teaching views, its denoising snapshots and the comparison's tensors (not yet read).
-struct DnoOutcome {
+/// What a generation's sampling ends with, DDIM or DNO: the clip's rows `[1, F, W]`, its
+/// denoising snapshots (when the teaching views were asked for) and, with DNO, the start's rows
+/// and both clips' losses. Device tensors, not yet read.
+struct SampledClip {
     rows: burn::tensor::Tensor<3>,
     steps_per_window: usize,
     snapshots: Vec<DenoisingSnapshot>,
@@ -314,7 +315,7 @@ impl GirafModel {
         config: crate::dno::DnoConfig,
         teach: bool,
         mut report: impl FnMut(Progress) -> JsResult<()>,
-    ) -> JsResult<DnoOutcome> {
+    ) -> JsResult<SampledClip> {
         let total = config.total_iterations();
         let generator = self.generator();
         let mut run = generator.dno(generation, config).map_err(JsValue::from)?;
@@ -345,7 +346,7 @@ impl GirafModel {
         };
         let (rows, snapshots) = sampler.keep_x0_after(&keep).finish_with_snapshots();
         let before = before.map(|(b, losses)| (b, losses, run.evaluate(rows.clone())));
-        Ok(DnoOutcome { rows, steps_per_window, snapshots, before })
+        Ok(SampledClip { rows, steps_per_window, snapshots, before })
     }
 
     /// The page's generation of a request JSON (`request::Request`): embeds the prompt,
@@ -383,7 +384,7 @@ impl GirafModel {
                 report(Progress::Sampling { step: sampler.steps_done(), of: total })?;
             }
             let (rows, snapshots) = sampler.finish_with_snapshots();
-            DnoOutcome { rows, steps_per_window, snapshots, before: None }
+            SampledClip { rows, steps_per_window, snapshots, before: None }
         };
         let [_, f, w] = outcome.rows.dims();
         let rows = read_back(outcome.rows.reshape([f, w])).await?;
