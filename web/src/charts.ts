@@ -16,6 +16,17 @@ export class ClipCharts {
     private readonly key: HTMLElement,
   ) {
     new ResizeObserver(() => this.draw(status.clipFrame)).observe(canvas);
+    // A canvas's first 2D context and first stroke cost ~60 ms on a software rasteriser: paid
+    // here, at page load, not in the task that shows the first clip.
+    const g = canvas.getContext('2d');
+    if (g) {
+      fitToCss(canvas);
+      g.beginPath();
+      g.moveTo(0, 0);
+      g.lineTo(1, 1);
+      g.stroke();
+      g.clearRect(0, 0, canvas.width, canvas.height);
+    }
   }
 
   /** A clip's part state per frame (fraction of the range) and hand distances (2 per frame). */

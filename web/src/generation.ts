@@ -198,8 +198,9 @@ export class GenerationController {
     };
     const next = reader.read(bytes);
     lap('read');
-    // Showing a clip is three pieces of ~20 ms each on a slow machine (decode, the arrays, the
-    // first frame): the event loop runs between them, so no one task holds the page ≥ 50 ms.
+    // Showing a clip is four pieces of ~20 ms each on a slow machine (decode, the arrays, the
+    // controls, the first frame): the event loop runs between them, so no one task holds the
+    // page ≥ 50 ms.
     await nextTask();
     lapStart = performance.now();
     player.take(next);
@@ -214,8 +215,11 @@ export class GenerationController {
     status.inputsChangedSinceClip = JSON.stringify(readRequest()) !== status.clipRequest;
     // An uploaded object cannot travel in a link: the hash then names no object.
     history.replaceState(null, '', toHash(this.codec, r));
+    lap('link');
     player.readArrays();
     lap('arrays');
+    await nextTask();
+    lapStart = performance.now();
     player.showControls();
     lap('ui');
     host.viewer.frame_clip(next);
@@ -229,6 +233,7 @@ export class GenerationController {
     lap('first_frame');
     status.clipShowMs = showMs;
     status.generationSpan = [pressed, performance.now()];
+    models.shown(job.id);
     // The clip plays as soon as it is ready, framed on the person and the part.
     status.autoplays += 1;
     player.setPlaying(true);

@@ -143,6 +143,11 @@ export class ModelClient {
     this.post({ type: 'stop', id });
   }
 
+  /** Tells the worker that generation `id`'s clip is on screen (its teaching views wait for it). */
+  shown(id: number): void {
+    this.post({ type: 'shown', id });
+  }
+
   /** Frees the worker's model (loaded again, from the cache, by the next generation). */
   drop(): void {
     this.post({ type: 'drop' });

@@ -14,6 +14,9 @@ export type ToWorker =
   | { type: 'generate'; id: number; base: string; backend: ModelBackend; request: string; upload: { bytes: Uint8Array; file: string } | null }
   /** End generation `id` after the step in flight. */
   | { type: 'stop'; id: number }
+  /** The page shows generation `id`'s clip: its teaching views may be decoded now (before,
+   * they would take the cores the page needs to show it). */
+  | { type: 'shown'; id: number }
   /** Free the model (a backend change): the next generation loads it again. */
   | { type: 'drop' }
   /** Compile and tune the WebGPU kernels before the first Generate: a one-step generation of

@@ -42,6 +42,9 @@ let modelBackend: ModelBackend | null = null;
 let stopped = -1;
 /** Messages run one at a time, in order (a Stop is handled at once: see onmessage). */
 let queue: Promise<void> = Promise.resolve();
+/** The newest generation whose clip the page says it shows, and who waits to hear it. */
+let shown = -1;
+let onShown: (() => void) | null = null;
 /** Generate messages received and not yet started: a finished clip's teaching views give way
  * to them. */
 let generatesWaiting = 0;
@@ -127,15 +130,32 @@ async function handle(m: ToWorker): Promise<void> {
       await (await wasm!).trap_for_test();
       return;
     case 'stop':
+    case 'shown':
       return;
   }
 }
 
+/** Waits until the page shows clip `id` (a 'shown' message), a newer message asks for the
+ * worker, or `SHOWN_WAIT_MS` passed (a page that failed to show it never says). */
+const SHOWN_WAIT_MS = 5000;
+async function untilShown(id: number, superseded: () => boolean): Promise<void> {
+  const deadline = performance.now() + SHOWN_WAIT_MS;
+  while (shown < id && !superseded() && performance.now() < deadline) {
+    await new Promise<void>((resolve) => {
+      onShown = resolve;
+      setTimeout(resolve, 100);
+    });
+    onShown = null;
+  }
+}
+
 /** The finished clip's teaching views (`GirafModel::denoising_clip`, `dno_before_clip`), decoded
- * after its 'done' so that the clip is on screen first; each decode is a task of its own, and a
- * Stop or a newer Generate ends them (the page drops views of a clip it no longer shows). */
+ * once the page shows the clip: on two cores, decoding while the page shows it made one of the
+ * page's tasks pass 50 ms. Each decode is a task of its own, and a Stop or a newer Generate ends
+ * them (the page drops views of a clip it no longer shows). */
 async function postTeachingViews(mdl: GirafModel, id: number): Promise<void> {
   const superseded = (): boolean => stopped === id || generatesWaiting > 0;
+  await untilShown(id, superseded);
   const views: TeachingViews = { denoising: null, dno: null, error: null };
   const transfer: Transferable[] = [];
   const clipBytes = (clip: { to_transfer(): Uint8Array; free(): void }): Uint8Array => {
@@ -188,6 +208,11 @@ scope.onmessage = (e: MessageEvent<ToWorker>): void => {
   // the queue behind it.
   if (m.type === 'stop') {
     stopped = m.id;
+    return;
+  }
+  if (m.type === 'shown') {
+    shown = Math.max(shown, m.id);
+    onShown?.();
     return;
   }
   if (m.type === 'generate') generatesWaiting += 1;
