@@ -129,14 +129,14 @@ pub fn hand_part_contact(
     for &i in &frames {
         let state = ObjectState::from_joint_value(kind, seq.object_states[i]);
         let part_from_world = object.world_from_part(object.primary_part, &state).inverse();
-        let verts = body.posed_vertices(&seq.poses[i]);
         let mut best = vec![0.0f64; HAND_CONTACT_THRESHOLDS_M.len()];
         let mut inside = 0usize;
         for hand in hands {
             let mut within = vec![0usize; HAND_CONTACT_THRESHOLDS_M.len()];
-            for &v in hand {
+            // Only the hand's vertices are skinned: a tenth of the mesh or less.
+            for vertex in body.posed_vertices_at(&seq.poses[i], hand) {
                 let (distance, is_inside) =
-                    geometry.part_surface(part_from_world.transform_point3(verts[v]));
+                    geometry.part_surface(part_from_world.transform_point3(vertex));
                 let d = distance * scale;
                 if is_inside {
                     inside += 1;

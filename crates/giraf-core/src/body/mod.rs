@@ -67,6 +67,16 @@ impl Body {
             &self.skinning_matrices(pose),
         )
     }
+
+    /// The posed positions of the vertices `indices` only, in their order (the hands of every
+    /// frame cost a fraction of the whole mesh).
+    pub fn posed_vertices_at(&self, pose: &Pose, indices: &[usize]) -> Vec<Vec3> {
+        let matrices = self.skinning_matrices(pose);
+        indices
+            .iter()
+            .map(|&v| crate::skeleton::skin_vertex(&self.mesh.positions, &self.skin, &matrices, v))
+            .collect()
+    }
 }
 
 #[cfg(all(test, not(target_arch = "wasm32")))]

@@ -127,6 +127,23 @@ fn bending_the_left_elbow_moves_only_the_left_arm() {
 }
 
 #[test]
+fn a_few_posed_vertices_are_those_of_the_whole_mesh() {
+    let body = shipped_body();
+    let mut pose = body.skeleton.rest_pose();
+    pose.rotations[joint_index("right_wrist").unwrap()] =
+        Mat3::from_quat(Quat::from_rotation_z(0.7));
+    pose.rotations[joint_index("spine2").unwrap()] = Mat3::from_quat(Quat::from_rotation_x(0.3));
+    pose.root_translation = Vec3::new(0.4, -0.1, 1.3);
+    let all = body.posed_vertices(&pose);
+    let picked: Vec<usize> = (0..all.len()).step_by(97).rev().collect();
+    let few = body.posed_vertices_at(&pose, &picked);
+    assert_eq!(few.len(), picked.len());
+    for (p, &v) in few.iter().zip(&picked) {
+        assert!(p.distance(all[v]) == 0.0, "vertex {v}: {p} against {}", all[v]);
+    }
+}
+
+#[test]
 fn malformed_body_glb_is_a_clear_error() {
     for (bytes, why) in [(&b"glTF"[..], "truncated"), (&b"{}"[..], "json without meshes")] {
         let err = Body::from_glb(bytes, "bad.glb").unwrap_err().to_string();

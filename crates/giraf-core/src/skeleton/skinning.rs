@@ -30,15 +30,22 @@ impl SkinWeights {
 
 /// Skins rest vertices with skinning matrices (`JointTransforms::skinning_matrices`).
 pub fn skin_vertices(rest: &[Vec3], skin: &SkinWeights, skinning_matrices: &[Mat4]) -> Vec<Vec3> {
-    rest.iter()
-        .zip(skin.joints.iter().zip(&skin.weights))
-        .map(|(&v, (js, ws))| {
-            (0..4)
-                .filter(|&k| ws[k] != 0.0)
-                .map(|k| ws[k] * skinning_matrices[js[k] as usize].transform_point3(v))
-                .sum()
-        })
-        .collect()
+    (0..rest.len()).map(|v| skin_vertex(rest, skin, skinning_matrices, v)).collect()
+}
+
+/// Rest vertex `v` skinned (one vertex of [`skin_vertices`]): for code that needs a few
+/// vertices of every frame (the hands), not the whole mesh.
+pub fn skin_vertex(
+    rest: &[Vec3],
+    skin: &SkinWeights,
+    skinning_matrices: &[Mat4],
+    v: usize,
+) -> Vec3 {
+    let (js, ws) = (&skin.joints[v], &skin.weights[v]);
+    (0..4)
+        .filter(|&k| ws[k] != 0.0)
+        .map(|k| ws[k] * skinning_matrices[js[k] as usize].transform_point3(rest[v]))
+        .sum()
 }
 
 /// Constant tensors of a skinned mesh, built once and reused every DNO iteration.
