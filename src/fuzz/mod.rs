@@ -141,6 +141,7 @@ pub fn weights_config() -> DenoiserConfig {
         output_smoothing: Default::default(),
         clip_history: false,
         clip_history_gain: 1.0,
+        clip_history_since_peak: false,
         intent: false,
         text_film: false,
         path_intent: false,

@@ -45,6 +45,9 @@ pub struct ModelShape {
         skip_serializing_if = "crate::model::config::is_unit_gain"
     )]
     pub clip_history_gain: f32,
+    /// The clip history's time since the part's peak too (`DenoiserConfig::clip_history_since_peak`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clip_history_since_peak: bool,
     /// Give the text token the intent head's reading of the sentence (`model::intent`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub intent: bool,
@@ -76,6 +79,7 @@ impl Default for ModelShape {
             output_smoothing: Default::default(),
             clip_history: false,
             clip_history_gain: 1.0,
+            clip_history_since_peak: false,
             intent: false,
             text_film: false,
             path_intent: false,
@@ -118,6 +122,7 @@ impl ModelShape {
             output_smoothing: self.output_smoothing,
             clip_history: self.clip_history,
             clip_history_gain: self.clip_history_gain,
+            clip_history_since_peak: self.clip_history_since_peak,
             intent: self.intent,
             text_film: self.text_film,
             path_intent: self.path_intent,

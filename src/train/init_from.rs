@@ -25,7 +25,7 @@ pub(crate) struct StartedFrom {
 /// init_from allows are switching on features that only add inputs or a projection starting at
 /// zero weight, so the grown network's outputs are the parent's until training moves them: the
 /// hand goal (appended shape inputs, `with_object_shape_inputs_appended`), the clip history
-/// (`with_clip_history`), the intent head (`with_intent`, fitted by the caller), FiLM from the
+/// (`with_clip_history`) and its time since the peak (`with_history_since_peak`), the intent head (`with_intent`, fitted by the caller), FiLM from the
 /// text (`with_text_film`).
 pub(crate) fn start_from_bundle(
     dir: &Path,
@@ -46,6 +46,8 @@ pub(crate) fn start_from_bundle(
         && denoiser_config.hand_goal
         && denoiser_config.conditioning != crate::model::config::ObjectConditioning::Lingo;
     let adds_clip_history = !parent.clip_history && denoiser_config.clip_history;
+    let adds_since_peak =
+        !parent.clip_history_since_peak && denoiser_config.clip_history_since_peak;
     let adds_intent = !parent.intent && denoiser_config.intent;
     let adds_text_film = !parent.text_film && denoiser_config.text_film;
     let adds_path_intent = !parent.path_intent && denoiser_config.path_intent;
@@ -56,6 +58,7 @@ pub(crate) fn start_from_bundle(
     let grown = DenoiserConfig {
         hand_goal: parent.hand_goal || adds_hand_goal,
         clip_history: parent.clip_history || adds_clip_history,
+        clip_history_since_peak: parent.clip_history_since_peak || adds_since_peak,
         clip_history_gain: if parent.clip_history || adds_clip_history {
             denoiser_config.clip_history_gain
         } else {
@@ -67,7 +70,7 @@ pub(crate) fn start_from_bundle(
         ..parent.clone()
     };
     if !same(&grown) {
-        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history, the intent head, the text FiLM or the path head switched on)", dir.join(CONFIG_FILE).display())));
+        return Err(Error::invalid(format!("{}: the bundle's network differs from this config's model (init_from needs the same shape and features, or the same with the hand goal, the clip history (or its time since the peak), the intent head, the text FiLM or the path head switched on)", dir.join(CONFIG_FILE).display())));
     }
     let weights = read_file(dir.join(WEIGHTS_FILE))?;
     use sha2::Digest;
@@ -80,6 +83,9 @@ pub(crate) fn start_from_bundle(
         }
         if adds_clip_history {
             d = d.with_clip_history(denoiser_config.clip_history_gain);
+        }
+        if adds_since_peak {
+            d = d.with_history_since_peak();
         }
         if regains_history {
             d = d.with_clip_history_gain(denoiser_config.clip_history_gain);
@@ -102,6 +108,10 @@ pub(crate) fn start_from_bundle(
     for (added, what) in [
         (adds_hand_goal, "the hand goal (its inputs start at zero weight)"),
         (adds_clip_history, "the clip history (its projection starts at zero weight)"),
+        (
+            adds_since_peak,
+            "the clip history's time since the peak (its input starts at zero weight)",
+        ),
         (adds_intent, "the intent head (its projection starts at zero weight)"),
         (adds_text_film, "FiLM from the text (each starts as the identity)"),
         (adds_path_intent, "the path head (its projection starts at zero weight)"),

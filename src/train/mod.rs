@@ -1,5 +1,6 @@
 //! Training (native only): windows and homogeneous batches from a corpus, the training loop with
 //! checkpoints and resume, and the loss-curve plot.
+pub mod carry_on;
 pub mod checkpoint;
 pub mod config;
 pub mod dataset;

@@ -435,6 +435,7 @@ pub(crate) mod tests {
                 output_smoothing: Default::default(),
                 clip_history: false,
                 clip_history_gain: 1.0,
+                clip_history_since_peak: false,
                 intent: false,
                 text_film: false,
                 path_intent: false,

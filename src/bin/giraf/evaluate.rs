@@ -483,3 +483,39 @@ pub fn text_gap(model: &Path, data: &Path, batches: usize, out: Option<&Path>) -
     }
     Ok(())
 }
+
+/// `giraf eval carry-on`: the part's advance from a recorded start, sampled against recorded.
+pub fn carry_on(
+    model: &Path,
+    data: &Path,
+    windows: usize,
+    steps: usize,
+    out: Option<&Path>,
+) -> Result<()> {
+    let device = Device::flex();
+    let bundle = ModelBundle::load_dir(model, &device)?;
+    let encoder = giraf::text::TextEncoder::from_default_wheel(&device)?;
+    let mut embed = |texts: &[String]| encoder.embed_all(texts, giraf::text::EMBED_ALL_BATCH);
+    let opts = giraf::train::carry_on::CarryOnOptions {
+        windows,
+        sample_steps: steps,
+        ..Default::default()
+    };
+    let report = giraf::train::carry_on::measure(
+        &bundle,
+        &model.display().to_string(),
+        data,
+        &mut embed,
+        &opts,
+        &device,
+    )?;
+    print!("{}", report.table());
+    if let Some(out) = out {
+        giraf::error::write_file(
+            out,
+            &serde_json::to_vec_pretty(&report).expect("report serialises"),
+        )?;
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}

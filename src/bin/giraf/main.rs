@@ -205,6 +205,24 @@ enum EvalCommand {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Does the network carry a motion on? Validation windows sampled with their recorded
+    /// first frames known (the sampler's chained prefix): the part's advance against the
+    /// recording's, for windows starting mid-motion and at rest.
+    CarryOn {
+        #[arg(long, default_value = "assets/model")]
+        model: PathBuf,
+        #[arg(long)]
+        data: PathBuf,
+        /// Windows of each kind.
+        #[arg(long, default_value_t = 48)]
+        windows: usize,
+        /// DDIM steps per window.
+        #[arg(long, default_value_t = 50)]
+        steps: usize,
+        /// Also write every window's row here (JSON).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Render results.md again from a results.json (e.g. with another --reference), without
     /// generating anything.
     Report {
@@ -530,6 +548,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval {
             what: Some(EvalCommand::TextGap { model, data, batches, out }), ..
         } => evaluate::text_gap(&model, &data, batches, out.as_deref()),
+        Command::Eval {
+            what: Some(EvalCommand::CarryOn { model, data, windows, steps, out }),
+            ..
+        } => evaluate::carry_on(&model, &data, windows, steps, out.as_deref()),
         Command::Eval { what: Some(EvalCommand::Dno(args)), .. } => evaluate::dno_eval(&args),
         Command::Export { motion, body, out } => {
             let (seq, object) = giraf::motion_file::MotionFile::read_sequence(

@@ -408,23 +408,27 @@ impl<'a> ClipSampler<'a> {
     /// over the clip's frames up to the window's first, and the time to it. On the device: the
     /// windows so far are never read back.
     fn history(&self) -> Tensor<2> {
-        use crate::model::clip_history::{history_tensor, peak_fraction_tensor};
+        use crate::model::clip_history::{history_tensor, peak_fraction_tensor, since_peak_tensor};
         let device = self.prefix.device();
         let start = self.prepared.start_fraction;
         let frames: usize = self.pieces.iter().map(|p| p.dims()[1]).sum();
         // The next window's first frame is the first of the prefix it is given.
         let first = frames.saturating_sub(self.prefix.dims()[1]);
-        let peak = match (self.prepared.part_limits, self.pieces.is_empty()) {
+        let fps = self.bundle.config.denoiser.fps;
+        let host = |v: f32| Tensor::<2>::from_data(TensorData::new(vec![v], [1, 1]), &device);
+        let (peak, since) = match (self.prepared.part_limits, self.pieces.is_empty()) {
             (Some(limits), false) => {
                 let layout = self.bundle.config.denoiser.layout();
                 let c = layout.object_state.offset;
                 let stats = (self.bundle.stats.mean[c], self.bundle.stats.std[c]);
                 let rows = Tensor::cat(self.pieces.clone(), 1).narrow(1, 0, first + 1);
-                peak_fraction_tensor(rows, c, stats, limits, start)
+                let peak = peak_fraction_tensor(rows.clone(), c, stats, limits, start);
+                let since = since_peak_tensor(rows, c, stats, limits, peak.clone(), first, fps);
+                (peak, since)
             }
-            _ => Tensor::<2>::from_data(TensorData::new(vec![start], [1, 1]), &device),
+            _ => (host(start), host(0.0)),
         };
-        history_tensor(start, peak, first as f32 / self.bundle.config.denoiser.fps)
+        history_tensor(start, peak, first as f32 / fps, since)
     }
 
     /// The current window's latest x̂0 (`[1, T, W]`), if a step has run: the page reads one

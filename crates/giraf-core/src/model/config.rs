@@ -78,6 +78,11 @@ pub struct DenoiserConfig {
     /// with, so they load, hash and compute as before.
     #[serde(default = "unit_gain", skip_serializing_if = "is_unit_gain")]
     pub clip_history_gain: f32,
+    /// The clip history's fourth input too: the seconds since the part reached its peak
+    /// (`model::clip_history`, why there). Needs `clip_history`; left out of the saved config
+    /// when off, so older bundles load and hash as before.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub clip_history_since_peak: bool,
     /// Read the sentence's action and hand with a classifier over its embedding and give the
     /// class probabilities to the text token (`model::intent`). Left out of the saved config
     /// when off, so older bundles load and hash as before.
@@ -174,6 +179,7 @@ impl DenoiserConfig {
             output_smoothing: OutputSmoothing::None,
             clip_history: false,
             clip_history_gain: 1.0,
+            clip_history_since_peak: false,
             intent: false,
             text_film: false,
             path_intent: false,
@@ -193,6 +199,15 @@ impl DenoiserConfig {
     /// Width of the static object-shape condition: o_d (K values, then the hand goal's 3 when
     /// `hand_goal`) for GIRAF and CHOIS, the occupancy grid and hand goal for LINGO
     /// (`model::object_condition`).
+    /// The clip-history values the network reads (`model::clip_history`).
+    pub fn clip_history_inputs(&self) -> usize {
+        if self.clip_history_since_peak {
+            crate::model::clip_history::CLIP_HISTORY_DIM
+        } else {
+            crate::model::clip_history::BASE_HISTORY_INPUTS
+        }
+    }
+
     pub fn object_shape_dim(&self) -> usize {
         match self.conditioning {
             ObjectConditioning::Giraf | ObjectConditioning::Chois => {
@@ -234,6 +249,9 @@ impl DenoiserConfig {
                 "need window_frames ≥ 2 and 1 ≤ max_prefix_frames < window_frames (got {} / {})",
                 self.window_frames, self.max_prefix_frames
             ));
+        }
+        if self.clip_history_since_peak && !self.clip_history {
+            return bad("clip_history_since_peak needs clip_history".to_string());
         }
         if !(self.clip_history_gain.is_finite() && self.clip_history_gain > 0.0) {
             return bad(format!(

@@ -123,7 +123,9 @@ impl DenoiserConfig {
             object_geometry_in: LinearConfig::new(OBJECT_GEOMETRY_DIM, d).init(device),
             no_object: Param::from_tensor(small1(d)),
             condition_type: Param::from_tensor(small2([DenoiserConfig::CONDITION_TOKENS, d])),
-            history_in: self.clip_history.then(|| history_projection(d, device)),
+            history_in: self
+                .clip_history
+                .then(|| history_projection(self.clip_history_inputs(), d, device)),
             history_gain: self.clip_history_gain,
             intent: self.intent.then(|| IntentHead::new(self.text_dim, device)),
             intent_in: self.intent.then(|| intent_projection(d, device)),
@@ -153,10 +155,8 @@ impl DenoiserConfig {
 }
 
 /// The clip-history projection, zero so that switching it on changes nothing until trained.
-fn history_projection(d: usize, device: &Device) -> Linear {
-    LinearConfig::new(crate::model::clip_history::CLIP_HISTORY_DIM, d)
-        .with_initializer(burn::nn::Initializer::Zeros)
-        .init(device)
+fn history_projection(inputs: usize, d: usize, device: &Device) -> Linear {
+    LinearConfig::new(inputs, d).with_initializer(burn::nn::Initializer::Zeros).init(device)
 }
 
 /// The intent projection, zero so that switching the intent on changes nothing until trained.
@@ -239,8 +239,30 @@ impl Denoiser {
     /// moves the new projection's weights from zero.
     pub fn with_clip_history(mut self, gain: f32) -> Self {
         let device = self.head.weight.val().device();
-        self.history_in = Some(history_projection(self.d_model, &device));
+        self.history_in = Some(history_projection(
+            crate::model::clip_history::BASE_HISTORY_INPUTS,
+            self.d_model,
+            &device,
+        ));
         self.history_gain = gain;
+        self
+    }
+
+    /// This network reading the clip history's time since the peak too
+    /// (`clip_history_since_peak`): its projection gains an input of zero weight, so the
+    /// outputs are exactly the parent's until training moves it. Needs the clip history on.
+    pub fn with_history_since_peak(mut self) -> Self {
+        if let Some(h) = self.history_in.as_mut() {
+            let w = h.weight.val();
+            let [inputs, d] = w.dims();
+            if inputs < crate::model::clip_history::CLIP_HISTORY_DIM {
+                let zeros = Tensor::<2>::zeros(
+                    [crate::model::clip_history::CLIP_HISTORY_DIM - inputs, d],
+                    &w.device(),
+                );
+                h.weight = Param::from_tensor(Tensor::cat(vec![w, zeros], 0).detach());
+            }
+        }
         self
     }
 
@@ -397,7 +419,12 @@ impl Denoiser {
             * has.clone()
             + no_object * (has.neg() + 1.0);
         let object = match &self.history_in {
-            Some(h) => object + h.forward(input.history).mul_scalar(self.history_gain),
+            // A network reads as many of the history's values as its projection has inputs
+            // (three before `clip_history_since_peak`).
+            Some(h) => {
+                let inputs = h.weight.dims()[0];
+                object + h.forward(input.history.narrow(1, 0, inputs)).mul_scalar(self.history_gain)
+            }
             None => object,
         };
         let kinds = self
@@ -672,6 +699,50 @@ pub(crate) mod tests {
         louder.history_gain = 10.0;
         let diff = moved.iter().zip(g(&louder)).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
         assert!(diff > 1e-3, "the gain must scale the history's effect (diff {diff})");
+    }
+
+    /// The time since the peak (the history's fourth value) is read only by a network with
+    /// `clip_history_since_peak`: a three-input network ignores it, one grown from it computes
+    /// what it did until its new weights move, and a fresh one is built with four inputs.
+    #[test]
+    fn the_time_since_the_peak_is_read_only_when_switched_on() {
+        use crate::model::clip_history::{BASE_HISTORY_INPUTS, CLIP_HISTORY_DIM};
+        let device = Device::flex();
+        let c = DenoiserConfig { clip_history: true, clip_history_gain: 3.0, ..tiny_config() };
+        let mut parent = c.init(&device);
+        let h = parent.history_in.as_mut().unwrap();
+        assert_eq!(h.weight.dims()[0], BASE_HISTORY_INPUTS);
+        h.weight = burn::module::Param::from_tensor(Tensor::random(
+            h.weight.val().dims(),
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        ));
+        let input = random_input(&c, 2, 12, &device);
+        let g =
+            |d: &Denoiser, x: DenoiserInput| d.forward(x).into_data().try_to_vec::<f32>().unwrap();
+        let base = g(&parent, input.clone());
+        // The fourth value changed: the three-input network does not see it.
+        let mut later = input.clone();
+        let cols: Vec<Tensor<2>> = vec![
+            input.history.clone().narrow(1, 0, BASE_HISTORY_INPUTS),
+            Tensor::ones([2, 1], &device) * 5.0,
+        ];
+        later.history = Tensor::cat(cols, 1);
+        assert_eq!(base, g(&parent, later.clone()));
+        let mut child = parent.with_history_since_peak();
+        assert_eq!(child.history_in.as_ref().unwrap().weight.dims()[0], CLIP_HISTORY_DIM);
+        assert_eq!(base, g(&child, later.clone()));
+        let h = child.history_in.as_mut().unwrap();
+        h.weight = burn::module::Param::from_tensor(Tensor::random(
+            h.weight.val().dims(),
+            Distribution::Normal(0.0, 1.0),
+            &device,
+        ));
+        let a = g(&child, input);
+        let diff = a.iter().zip(g(&child, later)).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+        assert!(diff > 1e-3, "a trained fourth input must matter (diff {diff})");
+        let fresh = DenoiserConfig { clip_history_since_peak: true, ..c }.init(&device);
+        assert_eq!(fresh.history_in.unwrap().weight.dims()[0], CLIP_HISTORY_DIM);
     }
 
     /// FiLM from the text starts as the identity; trained, it makes the output follow the
