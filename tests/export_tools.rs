@@ -48,8 +48,9 @@ fn blender() -> Option<PathBuf> {
 }
 
 /// Samples `prompt` with the shipped weights and exports it three ways; returns the stem.
-fn sample_and_export(dir: &Path, name: &str, prompt: &str, object: &str) -> PathBuf {
+fn sample_and_export(dir: &Path, name: &str, prompt: &str, object: &str, seed: u64) -> PathBuf {
     let stem = dir.join(name);
+    let seed = seed.to_string();
     let s = |ext: &str| format!("{}{ext}", stem.display());
     giraf(&[
         "sample",
@@ -60,7 +61,7 @@ fn sample_and_export(dir: &Path, name: &str, prompt: &str, object: &str) -> Path
         "--placement",
         "0.3,-1.2,25",
         "--seed",
-        "1",
+        &seed,
         "--steps",
         "10",
         "--windows",
@@ -92,23 +93,32 @@ fn blender_imports_the_exports_where_giraf_puts_them() {
         ("fridge", "open the refrigerator with the left hand", "refrigerator"),
         ("drawer", "pull the drawer open with the right hand", "drawer"),
     ] {
-        let stem = sample_and_export(&dir, name, prompt, object);
+        // The check needs a clip whose part moves (a still part would pass however it were
+        // placed): the first seed whose 10-step sample moves it, so the test asks the exports,
+        // not one seed of whatever weights are shipped, to be right.
+        let (stem, positions, frames, travel) = (1..=6u64)
+            .map(|seed| {
+                let stem = sample_and_export(&dir, name, prompt, object, seed);
+                let file = format!("{}.positions.json", stem.display());
+                let positions: serde_json::Value =
+                    serde_json::from_slice(&std::fs::read(file).unwrap()).unwrap();
+                let frames = positions["positions"].as_array().unwrap().len();
+                let states: Vec<f64> = positions["object"]["state"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect();
+                let travel = states.iter().cloned().fold(f64::MIN, f64::max)
+                    - states.iter().cloned().fold(f64::MAX, f64::min);
+                (stem, positions, frames, travel)
+            })
+            .find(|(.., travel)| *travel > 0.05)
+            .unwrap_or_else(|| {
+                panic!("{name}: no seed of 1..=6 moves the part: the check would mean nothing")
+            });
+        eprintln!("{name}: the part travels {travel:.3}");
         let s = |ext: &str| format!("{}{ext}", stem.display());
-        let positions: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(s(".positions.json")).unwrap()).unwrap();
-        let frames = positions["positions"].as_array().unwrap().len();
-        let states: Vec<f64> = positions["object"]["state"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_f64().unwrap())
-            .collect();
-        let travel = states.iter().cloned().fold(f64::MIN, f64::max)
-            - states.iter().cloned().fold(f64::MAX, f64::min);
-        assert!(
-            travel > 0.05,
-            "{name}: the part must move for its check to mean anything ({travel})"
-        );
         let out = Command::new(&blender)
             .args(["-b", "--factory-startup", "--python-exit-code", "1", "--python"])
             .arg(&script)
@@ -208,6 +218,7 @@ fn python_reads_the_motion_the_shards_and_the_amass_export() {
         "fridge",
         "open the refrigerator with the left hand",
         "refrigerator",
+        1,
     );
     let s = |ext: &str| format!("{}{ext}", stem.display());
     // The AMASS export, played by numpy code written from the AMASS layout.
