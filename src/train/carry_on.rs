@@ -72,9 +72,8 @@ pub struct CarryOnReport {
 
 impl CarryOnReport {
     pub fn table(&self) -> String {
-        let mut s = format!(
-            "| windows | n | median sampled / recorded advance | p25–p75 | under half |\n|---|---|---|---|---|\n"
-        );
+        let mut s = "| windows | n | median sampled / recorded advance | p25–p75 | under half |\n|---|---|---|---|---|\n"
+            .to_string();
         for r in &self.summary {
             s += &format!(
                 "| {:?} | {} | {:.2} | {:.2}–{:.2} | {} |\n",
