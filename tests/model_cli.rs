@@ -212,9 +212,33 @@ fn train_a_tiny_model_from_the_cli() {
         "run.json",
         "checkpoint/optimizer.bpk",
         "checkpoint/history.json",
+        "start_pose.json",
     ] {
         assert!(run.join(f).exists(), "{f} missing");
     }
+    // A run from scratch starts its generations from the shipped standing pose, so the run
+    // directory samples as it is.
+    let shipped_pose =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/model/start_pose.json"))
+            .unwrap();
+    assert_eq!(std::fs::read(run.join("start_pose.json")).unwrap(), shipped_pose);
+    let clip = dir.join("tiny.glb");
+    let out = giraf(&[
+        "sample",
+        "--model",
+        run.to_str().unwrap(),
+        "--prompt",
+        "open the drawer",
+        "--object",
+        "drawer",
+        "--steps",
+        "2",
+        "--windows",
+        "1",
+        "--out",
+        clip.to_str().unwrap(),
+    ]);
+    assert!(out.status.success() && clip.exists(), "{}", stderr(&out));
     // The baselines train through the same command: only `model.conditioning` differs, and
     // they have no per-frame basis points (asking for some is a named error).
     let mut baseline_runs = Vec::new();

@@ -6,8 +6,8 @@
 //! dropout masks) is seeded from (config seed, s), so resuming from a checkpoint at step s
 //! replays exactly what the interrupted run would have done.
 //!
-//! The run directory is always a loadable model bundle (config.json, stats.json, denoiser.bpk)
-//! plus `checkpoint/` (weights, optimiser state, history), `run.json`, `text_embeddings.json` and
+//! The run directory is always a loadable model bundle (config.json, stats.json, denoiser.bpk,
+//! start_pose.json) plus `checkpoint/` (weights, optimiser state, history), `run.json`, `text_embeddings.json` and
 //! `loss_curve.png` (`train::checkpoint`). The run's other jobs are files of their own: the
 //! prompt embeddings (`train::text_cache`), a start from a bundle (`train::init_from`), the
 //! fitted heads (`train::head_fit`).
@@ -32,8 +32,8 @@ use super::loss::x0_loss;
 use super::parallel_step::{step_gradients, StepInputs};
 use super::{head_fit, text_cache};
 use crate::diffusion::NoiseSchedule;
-use crate::error::{read_file, Error, Result};
-use crate::model::bundle::{ModelConfig, STATS_FILE};
+use crate::error::{read_file, write_file, Error, Result};
+use crate::model::bundle::{ModelConfig, START_POSE_FILE, STATS_FILE};
 use crate::model::denoiser::Denoiser;
 use crate::model::motion_features::MotionStats;
 use crate::rng::SplitMix64;
@@ -198,6 +198,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let mut model_config = ModelConfig::new(denoiser_config.clone(), config.diffusion.clone());
     model_config.training = serde_json::json!({ "config": config, "data": data_dir.display().to_string(), "corpus_sequences": manifest.sequences.len() });
     checkpoint::claim(&out, config)?;
+    write_start_pose(&out, config.init_from.as_deref().map(std::path::Path::new))?;
 
     let t0 = Instant::now();
     let include_augmented = !config.ablation.no_augmentation;
@@ -710,4 +711,23 @@ pub(crate) mod tests {
         assert!(after * 10.0 < before, "loss {before:.4} → {after:.4}");
         let _ = std::fs::remove_dir_all(&data);
     }
+}
+
+/// The standing pose the shipped model's generations start from (a corpus frame, see
+/// docs/provenance.md), built in so that a run started from scratch anywhere has one.
+const SHIPPED_START_POSE: &[u8] =
+    include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/model/start_pose.json"));
+
+/// Writes the run's `start_pose.json` — the parent bundle's when it has one, else the shipped
+/// standing pose — so the run directory is a bundle `giraf sample` and `giraf eval` read as it
+/// is. Checked before it is written: a parent's malformed pose fails here, naming the file.
+fn write_start_pose(out: &std::path::Path, parent: Option<&std::path::Path>) -> Result<()> {
+    let target = out.join(START_POSE_FILE);
+    let parent_pose = parent.map(|d| d.join(START_POSE_FILE)).filter(|p| p.exists());
+    let (bytes, source) = match &parent_pose {
+        Some(p) => (read_file(p)?, p.display().to_string()),
+        None => (SHIPPED_START_POSE.to_vec(), "the shipped start pose".to_string()),
+    };
+    crate::generate::read_start_pose(&bytes, &source)?;
+    write_file(&target, &bytes)
 }

@@ -1,6 +1,6 @@
 //! The optimisation loop, one iteration per [`DnoRun::step`], shared by the CLI and the page:
 //! DDIM from the current noise (autodiff), losses on the final x̂0, gradient w.r.t. the noise,
-//! Adam update. A step returns its losses as a device tensor; the caller reads it (natively at
+//! Adam update; each stage ends on the lowest-loss noise it saw. A step returns its losses as a device tensor; the caller reads it (natively at
 //! once, on the web with an await), so the loop itself never reads back.
 use burn::module::Module;
 use burn::tensor::{Device, Tensor};
@@ -52,6 +52,12 @@ pub struct DnoRun<'a> {
     labels: Option<Tensor<3>>,
     adam: NoiseAdam,
     iteration: usize,
+    /// The current stage's lowest weighted loss so far and the noise that gave it, on the
+    /// device (the loop never reads back). A stage ends on this noise, not on its last update:
+    /// Adam's first full-rate steps move every noise element by about the learning rate
+    /// whatever the gradient's size, so a sample that nearly touched the part could come out
+    /// of a short run worse than it went in (stage 26, contact 0.017 → 0.27 m² after one step).
+    best: Option<(Tensor<1>, Vec<Tensor<3>>)>,
 }
 
 impl<'a> DnoRun<'a> {
@@ -95,6 +101,7 @@ impl<'a> DnoRun<'a> {
             solver,
             final_options,
             iteration: 0,
+            best: None,
         })
     }
 
@@ -131,8 +138,8 @@ impl<'a> DnoRun<'a> {
         if i == 0 {
             self.adam.reset();
         }
-        let stage = &self.config.stages[k];
-        let lr = self.config.learning_rate_at(i, stage.iterations);
+        let stage_iterations = self.config.stages[k].iterations;
+        let lr = self.config.learning_rate_at(i, stage_iterations);
         let z: Vec<Tensor<3>> =
             self.noise.iter().map(|n| n.clone().autodiff().require_grad()).collect();
         let (total, terms) = self.losses(z.clone(), k)?;
@@ -140,6 +147,7 @@ impl<'a> DnoRun<'a> {
             Tensor::cat(vec![total.clone(), terms.contact, terms.collision, terms.smooth], 0)
                 .detach()
                 .inner();
+        self.keep_if_better(total.clone().detach().inner(), self.noise.clone());
         let grads = total.backward();
         let g: Vec<Tensor<3>> = z
             .iter()
@@ -156,7 +164,41 @@ impl<'a> DnoRun<'a> {
             updated
         };
         self.iteration += 1;
+        if i + 1 == stage_iterations {
+            // The last update's noise has not been scored yet: score it (forward only), then
+            // end the stage on the best noise it saw.
+            let (after, _) = self.losses(self.noise.clone(), k)?;
+            self.keep_if_better(after, self.noise.clone());
+            self.end_stage();
+        }
         Ok(Some(report))
+    }
+
+    /// Moves the run onto the stage's best noise and forgets it (the next stage starts afresh).
+    pub(super) fn end_stage(&mut self) {
+        if let Some((_, noise)) = self.best.take() {
+            self.noise = noise;
+        }
+    }
+
+    /// Keeps `noise` as the stage's best when its weighted loss `total` (`[1]`) is lower than the
+    /// best so far (a NaN loss never is). Selected on the device with a mask, so nothing is read.
+    pub(super) fn keep_if_better(&mut self, total: Tensor<1>, noise: Vec<Tensor<3>>) {
+        self.best = Some(match self.best.take() {
+            None => (total, noise),
+            Some((best_total, best_noise)) => {
+                let better = total.clone().lower(best_total.clone());
+                let kept = best_noise
+                    .into_iter()
+                    .zip(noise)
+                    .map(|(b, z)| {
+                        let mask = better.clone().reshape([1, 1, 1]).expand(z.dims());
+                        b.mask_where(mask, z)
+                    })
+                    .collect();
+                (best_total.mask_where(better, total), kept)
+            }
+        });
     }
 
     /// The clip regenerated from the current noise with the final options: normalised rows

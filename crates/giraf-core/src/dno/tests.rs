@@ -4,6 +4,7 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::{Affine3A, Vec3};
 
+use super::config::MAX_LEARNING_RATE;
 use super::*;
 use crate::body::Body;
 use crate::data::labels::Labeller;
@@ -363,6 +364,49 @@ fn stages_run_in_order_and_the_clip_is_regenerated() {
     let norm = |t: &Tensor<3>| read1(t.clone().powi_scalar(2).sum().sqrt())[0];
     let (n0, n1) = (norm(&plain_noise(&b, &o)[0]), norm(&run.noise[0]));
     assert!((n0 - n1).abs() < 1e-3 * n0, "{n0} vs {n1}");
+}
+
+/// A stage ends on the best noise it saw. The selection itself, on constructed losses: an
+/// overshoot (0.9 after 0.5), the lowest (0.3), a NaN and a later, worse one (0.4) — the run
+/// ends on the 0.3 noise. Then a real run with a learning rate at the limit: the noise it ends
+/// on scores no worse than any iterate the stage reported (each report is the loss before that
+/// iteration's update), the plain sample's included.
+#[test]
+fn a_stage_ends_on_its_best_iterate() {
+    let (body, b, scene, prepared) = setup();
+    let device = Device::flex();
+    let config = test_config(vec![only("contact", 2, 1.0, 0.0, 0.0)]);
+    let mut run =
+        DnoRun::new(&b, &body, &scene, &prepared, &options(&b, 4), config, &device).unwrap();
+    let dims = run.noise[0].dims();
+    for (k, loss) in [0.5, 0.9, 0.3, f32::NAN, 0.4].into_iter().enumerate() {
+        let total = Tensor::<1>::from_data(TensorData::new(vec![loss], [1]), &device);
+        run.keep_if_better(total, vec![Tensor::<3>::full(dims, k as f32, &device)]);
+    }
+    run.end_stage();
+    let kept = read1(run.noise[0].clone().flatten(0, 2));
+    assert!(kept.iter().all(|&v| v == 2.0), "kept the noise of loss {} (expected 0.3)", kept[0]);
+
+    let n = 5;
+    let config = DnoConfig {
+        learning_rate: MAX_LEARNING_RATE,
+        warmup_fraction: 0.0,
+        keep_noise_norm: false,
+        ..test_config(vec![only("contact", n, 1.0, 0.0, 0.0)])
+    };
+    let mut run =
+        DnoRun::new(&b, &body, &scene, &prepared, &options(&b, 4), config, &device).unwrap();
+    let mut totals = Vec::new();
+    while let Some(v) = run.step().unwrap() {
+        totals.push(read1(v)[0]);
+    }
+    let (end, _) = run.losses(run.noise.clone(), 0).unwrap();
+    let end = read1(end)[0];
+    let lowest = totals.iter().copied().fold(f32::INFINITY, f32::min);
+    assert!(
+        end <= lowest * (1.0 + 1e-5),
+        "the run ended at {end}, above its best iterate {lowest} (iterates {totals:?})"
+    );
 }
 
 fn plain_noise(b: &ModelBundle, o: &SampleOptions) -> Vec<Tensor<3>> {

@@ -66,7 +66,7 @@ pub fn read_start_pose(bytes: &[u8], source: &str) -> Result<Pose> {
 /// The standing pose a model bundle's generations start from: `<model_dir>/start_pose.json`.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn read_start_pose_of(model_dir: &std::path::Path) -> Result<Pose> {
-    let p = model_dir.join("start_pose.json");
+    let p = model_dir.join(crate::model::bundle::START_POSE_FILE);
     read_start_pose(&crate::error::read_file(&p)?, &p.display().to_string())
 }
 

@@ -15,6 +15,8 @@ pub const MODEL_FORMAT: &str = "giraf-model-v1";
 pub const CONFIG_FILE: &str = "config.json";
 pub const STATS_FILE: &str = "stats.json";
 pub const WEIGHTS_FILE: &str = "denoiser.bpk";
+/// The standing pose the bundle's generations start from (`generate::read_start_pose_of`).
+pub const START_POSE_FILE: &str = "start_pose.json";
 
 /// The text encoder a model was trained with (its embeddings are an input).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
