@@ -399,6 +399,25 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     Ok(history)
 }
 
+/// The standing pose the shipped model's generations start from (a corpus frame, see
+/// docs/provenance.md), built in so that a run started from scratch anywhere has one.
+const SHIPPED_START_POSE: &[u8] =
+    include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/model/start_pose.json"));
+
+/// Writes the run's `start_pose.json` — the parent bundle's when it has one, else the shipped
+/// standing pose — so the run directory is a bundle `giraf sample` and `giraf eval` read as it
+/// is. Checked before it is written: a parent's malformed pose fails here, naming the file.
+fn write_start_pose(out: &std::path::Path, parent: Option<&std::path::Path>) -> Result<()> {
+    let target = out.join(START_POSE_FILE);
+    let parent_pose = parent.map(|d| d.join(START_POSE_FILE)).filter(|p| p.exists());
+    let (bytes, source) = match &parent_pose {
+        Some(p) => (read_file(p)?, p.display().to_string()),
+        None => (SHIPPED_START_POSE.to_vec(), "the shipped start pose".to_string()),
+    };
+    crate::generate::read_start_pose(&bytes, &source)?;
+    write_file(&target, &bytes)
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -711,23 +730,4 @@ pub(crate) mod tests {
         assert!(after * 10.0 < before, "loss {before:.4} → {after:.4}");
         let _ = std::fs::remove_dir_all(&data);
     }
-}
-
-/// The standing pose the shipped model's generations start from (a corpus frame, see
-/// docs/provenance.md), built in so that a run started from scratch anywhere has one.
-const SHIPPED_START_POSE: &[u8] =
-    include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/assets/model/start_pose.json"));
-
-/// Writes the run's `start_pose.json` — the parent bundle's when it has one, else the shipped
-/// standing pose — so the run directory is a bundle `giraf sample` and `giraf eval` read as it
-/// is. Checked before it is written: a parent's malformed pose fails here, naming the file.
-fn write_start_pose(out: &std::path::Path, parent: Option<&std::path::Path>) -> Result<()> {
-    let target = out.join(START_POSE_FILE);
-    let parent_pose = parent.map(|d| d.join(START_POSE_FILE)).filter(|p| p.exists());
-    let (bytes, source) = match &parent_pose {
-        Some(p) => (read_file(p)?, p.display().to_string()),
-        None => (SHIPPED_START_POSE.to_vec(), "the shipped start pose".to_string()),
-    };
-    crate::generate::read_start_pose(&bytes, &source)?;
-    write_file(&target, &bytes)
 }
