@@ -793,7 +793,7 @@ mod tests {
         let mut judged = 0;
         for seed in 0..80u64 {
             let (seq, obj) =
-                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
+                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train, 0.5)
                     .unwrap();
             let task = match seq.segments[0].label.as_str() {
                 "scene_stop" => Some(Task::StopInFront),

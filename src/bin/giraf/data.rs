@@ -19,6 +19,10 @@ pub enum DataCommand {
         /// Worker threads (0: all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// Share of the scene stops that start standing in front of the object, facing it
+        /// (0: the oblique starts only, as corpus20 has them).
+        #[arg(long, default_value_t = 0.0)]
+        stops_from_front: f32,
         /// Dynamic-BPS basis size K.
         #[arg(long, default_value_t = 1024)]
         bps_points: usize,
@@ -84,12 +88,26 @@ use giraf::data::corpus::{read_corpus, record, synthesize_corpus, CorpusConfig, 
 
 pub fn run(what: DataCommand) -> Result<()> {
     match what {
-        DataCommand::Synth { out, sequences, seed, threads, bps_points, body } => {
+        DataCommand::Synth {
+            out,
+            sequences,
+            seed,
+            threads,
+            stops_from_front,
+            bps_points,
+            body,
+        } => {
             let body = load_body(&body)?;
+            if !(0.0..=1.0).contains(&stops_from_front) {
+                return Err(Error::invalid(format!(
+                    "--stops-from-front must be a share in [0, 1] (got {stops_from_front})"
+                )));
+            }
             let config = CorpusConfig {
                 sequences,
                 seed,
                 threads,
+                stops_from_front_fraction: stops_from_front,
                 bps: giraf::features::BpsConfig { num_points: bps_points, ..Default::default() },
                 ..Default::default()
             };

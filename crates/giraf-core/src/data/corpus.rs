@@ -49,6 +49,11 @@ pub struct CorpusConfig {
     /// written before it existed read 0.
     #[serde(default)]
     pub scene_locomotion_fraction: f32,
+    /// Share of the scene stops that start standing in front of the object, facing it, where
+    /// every generation starts (`synth::STOP_FROM_FRONT_M`); the rest walk in from an oblique
+    /// start. Corpora written before it existed read 0, and 0 writes them again byte for byte.
+    #[serde(default)]
+    pub stops_from_front_fraction: f32,
     /// Share of train interactions that are augmented copies of other train interactions.
     pub augmented_fraction: f32,
     /// Sequences per shard file.
@@ -70,6 +75,7 @@ impl Default for CorpusConfig {
             // an object in view, the case the network used to open whatever the text said.
             locomotion_fraction: 0.32,
             scene_locomotion_fraction: 0.55,
+            stops_from_front_fraction: 0.0,
             augmented_fraction: 0.35,
             shard_sequences: 200,
             bps: BpsConfig::default(),
@@ -100,6 +106,9 @@ pub struct Job {
     pub split: Split,
     pub seed: u64,
     pub kind: JobKind,
+    /// The corpus's [`CorpusConfig::stops_from_front_fraction`] (scene locomotion only).
+    #[serde(default)]
+    pub stops_from_front: f32,
 }
 
 fn mix(seed: u64, a: u64) -> u64 {
@@ -151,7 +160,8 @@ pub fn plan(config: &CorpusConfig) -> Vec<Job> {
             if kind == JobKind::Interaction {
                 bases.push((seed, id.clone()));
             }
-            jobs.push(Job { id, split, seed, kind });
+            let stops_from_front = config.stops_from_front_fraction;
+            jobs.push(Job { id, split, seed, kind, stops_from_front });
         }
     }
     jobs
@@ -168,7 +178,14 @@ pub fn run_job(
             Ok((sample_locomotion(rig, limits, job.id.clone(), job.seed)?, None))
         }
         JobKind::SceneLocomotion => {
-            let (s, o) = sample_scene_locomotion(rig, limits, job.id.clone(), job.seed, job.split)?;
+            let (s, o) = sample_scene_locomotion(
+                rig,
+                limits,
+                job.id.clone(),
+                job.seed,
+                job.split,
+                job.stops_from_front as f64,
+            )?;
             Ok((s, Some(o)))
         }
         JobKind::Interaction => {

@@ -215,6 +215,13 @@ pub const STAND_AFTER_S: (f32, f32) = (3.0, 6.0);
 /// its second window (docs/training.md, stage 18).
 pub const PAST_FROM_FRONT: f64 = 0.5;
 
+/// Metres from the object's front at which a stop that starts in front stands still first
+/// (`sample_scene_locomotion`'s `stops_from_front`): the generations' own start distances
+/// (2 m; 3.5 m for the far placements) with room on either side. Stage 26 stopped such walks
+/// 1.2-1.4 m out, short of the corpus's 0.55-1.0 m: every stop it had seen started oblique
+/// and already walking, 1.6-4.2 m out (docs/training.md, stage 27).
+pub const STOP_FROM_FRONT_M: (f32, f32) = (1.5, 3.6);
+
 pub const SCENE_LOCOMOTION_KINDS: &[(&str, f32)] = &[
     ("stop", 0.36),
     ("past", 0.2),
@@ -228,12 +235,18 @@ pub const SCENE_LOCOMOTION_KINDS: &[(&str, f32)] = &[
 /// keeps its state, closed or open): walking up to it and stopping, walking past it, turning
 /// away from it, backing away, stepping sideways in front of it, standing by it. Without these
 /// the network had only ever seen an object it was meant to open.
+///
+/// `stops_from_front` is the share of the stops that start where every generation starts —
+/// standing still in front of the object, facing it, [`STOP_FROM_FRONT_M`] out — instead of
+/// walking in from an oblique start (0: none, and the clips are the ones corpora had before it
+/// existed, byte for byte).
 pub fn sample_scene_locomotion(
     rig: &Rig,
     limits: &JointLimits,
     id: String,
     seed: u64,
     split: Split,
+    stops_from_front: f64,
 ) -> Result<(MotionSequence, ArticulatedObject)> {
     use std::f32::consts::PI;
     let mut rng = SplitMix64::new(seed);
@@ -274,11 +287,21 @@ pub fn sample_scene_locomotion(
     let mut plan;
     // Where a walk past starts ("side" or "front"), for the provenance.
     let mut past_start = "side";
+    let mut stop_from_front = false;
     match kind {
         "stop" => {
-            let dir = Vec2::from_angle(rng.uniform(-1.1, 1.1)).rotate(n);
-            let start = front + dir * rng.uniform(1.6, 4.2);
-            plan = RootPlan::start(start, heading_of(-dir) + rng.uniform(-0.7, 0.7));
+            if stops_from_front > 0.0 && rng.next_f64() < stops_from_front {
+                let start = front
+                    + n * rng.uniform(STOP_FROM_FRONT_M.0, STOP_FROM_FRONT_M.1)
+                    + along * rng.uniform(-0.3, 0.3);
+                plan = RootPlan::start(start, face + rng.uniform(-0.15, 0.15));
+                plan.hold(rng.uniform(0.2, 0.8), 0.0, 0.0, look);
+                stop_from_front = true;
+            } else {
+                let dir = Vec2::from_angle(rng.uniform(-1.1, 1.1)).rotate(n);
+                let start = front + dir * rng.uniform(1.6, 4.2);
+                plan = RootPlan::start(start, heading_of(-dir) + rng.uniform(-0.7, 0.7));
+            }
             let stand = front + n * rng.uniform(0.55, 1.0) + along * rng.uniform(-0.25, 0.25);
             plan.walk_to(
                 stand,
@@ -377,7 +400,11 @@ pub fn sample_scene_locomotion(
                     "scene locomotion kind={kind} gait={} max_leg_error_m={:.4}{}",
                     gait.name(),
                     motion.max_leg_error_m,
-                    if kind == "past" { format!(" from={past_start}") } else { String::new() }
+                    match kind {
+                        "past" => format!(" from={past_start}"),
+                        "stop" if stop_from_front => " from=front".to_string(),
+                        _ => String::new(),
+                    }
                 ),
             },
         },
@@ -549,10 +576,10 @@ mod tests {
         let rig = crate::data::rig::tests::test_rig();
         let limits = JointLimits::new(&rig);
         let mut kinds = std::collections::HashSet::new();
-        let mut front_pasts = 0;
+        let (mut front_pasts, mut front_stops) = (0, 0);
         for seed in 0..80u64 {
             let (seq, obj) =
-                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train)
+                sample_scene_locomotion(&rig, &limits, format!("s{seed}"), seed, Split::Train, 0.5)
                     .unwrap();
             seq.validate().unwrap();
             assert!(seq.object.is_some() && seq.action == Action::Locomotion);
@@ -560,7 +587,15 @@ mod tests {
             assert!(seq.hand_contact.iter().all(|c| !c[0] && !c[1]));
             let kind = seq.segments[0].label.clone();
             if seq.provenance.detail.contains("from=front") {
-                front_pasts += 1;
+                if kind == "scene_stop" {
+                    front_stops += 1;
+                    // It stands still first, as a generation's start frame does.
+                    let moved =
+                        seq.poses[0].root_translation.distance(seq.poses[3].root_translation);
+                    assert!(moved < 0.02, "{}: a front stop moves {moved} m at once", seq.id);
+                } else {
+                    front_pasts += 1;
+                }
                 // It starts facing the object, 1.4 m or more out.
                 let start = seq.poses[0].root_translation;
                 let [ox, oz] = obj.placement.position_xz;
@@ -571,6 +606,7 @@ mod tests {
         }
         assert!(kinds.len() >= 5, "{kinds:?}");
         assert!(front_pasts >= 1, "no walk past from in front in 80 seeds");
+        assert!(front_stops >= 1, "no stop from in front in 80 seeds at a share of 0.5");
     }
 
     #[test]
