@@ -167,11 +167,24 @@ test('three.js and Babylon.js play the exported glTF where giraf puts it', { tim
   const files = join(root, 'files');
   writeFileSync(join(root, 'index.html'), PAGE);
   const run = (args) => execFileSync(giraf, args, { cwd: repo, stdio: ['ignore', 'pipe', 'pipe'] });
+  // The check needs a clip whose part moves (a still part would pass however it were placed):
+  // the first seed of 1-6 whose 10-step sample moves it, as the Blender check takes
+  // (tests/export_tools.rs), so the test asks the exports, not one seed of whatever weights
+  // are shipped, to be right.
+  const travel = (stem) => {
+    const states = JSON.parse(readFileSync(`${stem}.positions.json`, 'utf8')).object.state;
+    return Math.max(...states) - Math.min(...states);
+  };
   for (const c of CASES) {
     const stem = join(files, c.name);
-    run(['sample', '--prompt', c.prompt, '--object', c.object, '--placement', '0.3,-1.2,25', '--seed', '1',
-      '--steps', '10', '--windows', '3', '--out', `${stem}.sample.glb`]);
-    for (const ext of ['.glb', '.bvh', '.positions.json']) run(['export', '--motion', `${stem}.sample.json`, '--out', stem + ext]);
+    let moved = 0;
+    for (let seed = 1; seed <= 6 && moved <= 0.05; seed++) {
+      run(['sample', '--prompt', c.prompt, '--object', c.object, '--placement', '0.3,-1.2,25', '--seed', String(seed),
+        '--steps', '10', '--windows', '3', '--out', `${stem}.sample.glb`]);
+      for (const ext of ['.glb', '.bvh', '.positions.json']) run(['export', '--motion', `${stem}.sample.json`, '--out', stem + ext]);
+      moved = travel(stem);
+      console.log(`${c.name}: seed ${seed} moves the part by ${moved.toFixed(3)}`);
+    }
   }
   const { server, url } = await serveStatic(root);
   const browser = await chromium.launch({ executablePath: CHROMIUM, args: ARGS_WEBGPU_COMPUTE });
@@ -184,7 +197,7 @@ test('three.js and Babylon.js play the exported glTF where giraf puts it', { tim
       const ref = JSON.parse(readFileSync(join(files, `${c.name}.positions.json`), 'utf8'));
       const n = ref.positions.length;
       const states = ref.object.state;
-      assert.ok(Math.max(...states) - Math.min(...states) > 0.05, `${c.name}: the part must move`);
+      assert.ok(Math.max(...states) - Math.min(...states) > 0.05, `${c.name}: no seed of 1-6 moves the part: the check would mean nothing`);
       const probes = [0, n >> 2, n >> 1, (3 * n) >> 2, n - 1];
       const got = await page.evaluate(readInEngines, { name: c.name, probes });
       console.log(`${c.name}: ${JSON.stringify(got)}`);

@@ -21,6 +21,8 @@ pub const MAX_LOSS_WEIGHT: f32 = 1e6;
 /// Largest learning rate on the unit-variance noise (the default is 0.05; at 10 one step
 /// replaces the noise).
 pub const MAX_LEARNING_RATE: f32 = 10.0;
+/// The fewest iterations a warm-up lasts (see [`DnoConfig::learning_rate_at`]).
+pub const MIN_WARMUP_ITERATIONS: usize = 2;
 /// Widest contact radius, metres (a hand a metre off the part is not touching it).
 pub const MAX_CONTACT_RADIUS_M: f32 = 1.0;
 /// Most body-mesh vertices the collision loss skins (the body has ~14,000).
@@ -235,8 +237,16 @@ impl DnoConfig {
     }
 
     /// Learning rate at iteration `i` of a stage of `n`: linear warm-up, then cosine decay.
+    /// A warm-up (any `warmup_fraction` above 0) lasts at least [`MIN_WARMUP_ITERATIONS`]: a
+    /// short stage's fraction rounds to one iteration, which is a first step at the full rate,
+    /// and that step throws a nearly-touching sample off (the page's 2 + 2 iterations on the
+    /// microwave, seed 0: contact loss 0.0043 → 0.0134 m², and no later iterate beat the start).
     pub fn learning_rate_at(&self, i: usize, n: usize) -> f32 {
-        let warm = ((self.warmup_fraction * n as f32).round() as usize).max(1);
+        let warm = if self.warmup_fraction > 0.0 {
+            ((self.warmup_fraction * n as f32).round() as usize).max(MIN_WARMUP_ITERATIONS)
+        } else {
+            1
+        };
         if i < warm {
             return self.learning_rate * (i + 1) as f32 / warm as f32;
         }
@@ -283,6 +293,15 @@ mod tests {
         assert!((lr[warm - 1] - c.learning_rate).abs() < 1e-6);
         assert!(lr[warm..].windows(2).all(|w| w[1] <= w[0] + 1e-7));
         assert!(lr[n - 1] >= c.learning_rate * c.final_lr_fraction - 1e-7);
+        // Short stages warm up over two iterations too (0.1 × 2 and 0.1 × 10 round to one),
+        // the default's 20 as before (0.1 × 20); no warm-up asked, none given.
+        for n in [1, 2, 10, 20] {
+            assert!((c.learning_rate_at(0, n) - 0.5 * c.learning_rate).abs() < 1e-7, "n = {n}");
+        }
+        assert!((c.learning_rate_at(1, 2) - c.learning_rate).abs() < 1e-7);
+        assert!((c.learning_rate_at(1, 20) - c.learning_rate).abs() < 1e-7);
+        let cold = DnoConfig { warmup_fraction: 0.0, ..c.clone() };
+        assert!((cold.learning_rate_at(0, 10) - c.learning_rate).abs() < 1e-7);
         assert_eq!(c.locate(0), Some((0, 0)));
         assert_eq!(c.locate(20), Some((1, 0)));
         assert_eq!(c.locate(39), Some((1, 19)));
