@@ -109,7 +109,7 @@ impl TrainingBench {
         let manifest: crate::data::corpus::Manifest =
             serde_json::from_slice(&read_file(&mpath)?)
                 .map_err(|e| Error::invalid(format!("{}: {e}", mpath.display())))?;
-        let denoiser = config.model.resolve(&manifest.config.bps)?;
+        let denoiser = config.model.resolve(&manifest.config)?;
         let dataset = load_split(data, "train", &denoiser, config.window_hop, true)?;
         let w = dataset.layout.width();
         let stats = MotionStats::from_rows(

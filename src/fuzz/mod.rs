@@ -134,6 +134,7 @@ pub fn weights_config() -> DenoiserConfig {
         bps_seed: 0,
         bps_motion_indices: vec![0, 3],
         bps_contact_threshold_m: 0.02,
+        near_object_m: crate::data::labels::PAPER_NEAR_OBJECT_M,
         text_dropout: 0.0,
         locomotion_embedding: Default::default(),
         conditioning: Default::default(),

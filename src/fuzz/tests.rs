@@ -49,9 +49,15 @@ fn seed_corpus() {
     };
     let mut writer = CorpusWriter::new(&dir, config).unwrap();
     for (sequence, object) in short_sequences(20) {
-        let record =
-            crate::data::corpus::record(&rig.skeleton, sequence, object.as_ref(), "train", &bps)
-                .unwrap();
+        let record = crate::data::corpus::record(
+            &rig.skeleton,
+            sequence,
+            object.as_ref(),
+            "train",
+            &bps,
+            crate::data::labels::DEFAULT_NEAR_OBJECT_M,
+        )
+        .unwrap();
         writer.push(record).unwrap();
     }
     let manifest = writer.finish(serde_json::Value::Null).unwrap();

@@ -88,7 +88,9 @@ impl Default for ModelShape {
 }
 
 impl ModelShape {
-    pub fn resolve(&self, bps: &crate::features::bps::BpsConfig) -> Result<DenoiserConfig> {
+    /// The network for a corpus: its basis points and its labels' near-object distance.
+    pub fn resolve(&self, corpus: &crate::data::corpus::CorpusConfig) -> Result<DenoiserConfig> {
+        let bps = &corpus.bps;
         let basis = crate::features::bps::BpsBasis::sample(bps.num_points, bps.seed);
         if self.conditioning.has_dynamic_bps()
             && (self.bps_motion_points == 0 || self.bps_motion_points > bps.num_points)
@@ -115,6 +117,7 @@ impl ModelShape {
             bps_seed: bps.seed,
             bps_motion_indices: farthest_point_subset(&basis.points, self.bps_motion_points),
             bps_contact_threshold_m: bps.contact_threshold_m,
+            near_object_m: corpus.near_object_m,
             text_dropout: self.text_dropout,
             locomotion_embedding: self.locomotion_embedding,
             conditioning: self.conditioning,

@@ -316,7 +316,7 @@ mod tests {
             serde_json::from_slice(&crate::error::read_file(data.join("manifest.json")).unwrap())
                 .unwrap();
         let cfg = crate::train::trainer::tests::tiny_train_config(&data);
-        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let dc = cfg.model.resolve(&manifest.config).unwrap();
         let device = Device::flex();
         device.seed(3);
         let ds = load_split(&data, "val", &dc, 4, true).unwrap();

@@ -194,7 +194,7 @@ pub fn train(config: &TrainConfig, options: TrainOptions) -> Result<TrainHistory
     let manifest: crate::data::corpus::Manifest =
         serde_json::from_slice(&read_file(&manifest_path)?)
             .map_err(|e| Error::invalid(format!("{}: {e}", manifest_path.display())))?;
-    let denoiser_config = config.model.resolve(&manifest.config.bps)?;
+    let denoiser_config = config.model.resolve(&manifest.config)?;
     let mut model_config = ModelConfig::new(denoiser_config.clone(), config.diffusion.clone());
     model_config.training = serde_json::json!({ "config": config, "data": data_dir.display().to_string(), "corpus_sequences": manifest.sequences.len() });
     checkpoint::claim(&out, config)?;
@@ -514,7 +514,7 @@ pub(crate) mod tests {
             .map(|e| e.id.as_str())
             .collect();
         assert!(!augmented.is_empty(), "the small corpus has augmented sequences");
-        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let dc = cfg.model.resolve(&manifest.config).unwrap();
         let all = load_split(&data, "train", &dc, 4, true).unwrap();
         let plain = load_split(&data, "train", &dc, 4, false).unwrap();
         assert_eq!(all.sequences.len(), plain.sequences.len() + augmented.len());
@@ -570,7 +570,7 @@ pub(crate) mod tests {
         let cfg = tiny_train_config(&data);
         let manifest: crate::data::corpus::Manifest =
             serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
-        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let dc = cfg.model.resolve(&manifest.config).unwrap();
         let ds = load_split(&data, "train", &dc, 4, true).unwrap();
         let w = ds.layout.width();
         let stats =
@@ -626,7 +626,7 @@ pub(crate) mod tests {
         let cfg = tiny_train_config(&data);
         let manifest: crate::data::corpus::Manifest =
             serde_json::from_slice(&read_file(data.join("manifest.json")).unwrap()).unwrap();
-        let dc = cfg.model.resolve(&manifest.config.bps).unwrap();
+        let dc = cfg.model.resolve(&manifest.config).unwrap();
         let ds = load_split(&data, "train", &dc, 4, true).unwrap();
         let w = ds.layout.width();
         let stats =
@@ -684,7 +684,7 @@ pub(crate) mod tests {
         let dc = crate::model::config::DenoiserConfig {
             dropout: 0.0,
             text_dropout: 0.0,
-            ..cfg.model.resolve(&manifest.config.bps).unwrap()
+            ..cfg.model.resolve(&manifest.config).unwrap()
         };
         let ds = load_split(&data, "train", &dc, 4, true).unwrap();
         let w = ds.layout.width();

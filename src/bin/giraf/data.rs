@@ -23,6 +23,10 @@ pub enum DataCommand {
         /// (0: the oblique starts only, as corpus20 has them).
         #[arg(long, default_value_t = 0.0)]
         stops_from_front: f32,
+        /// The labels' near-object distance in metres: frames with every joint farther than
+        /// this from the object are locomotion (0.5: the paper's, as corpus20 has it).
+        #[arg(long, default_value_t = giraf::data::labels::DEFAULT_NEAR_OBJECT_M)]
+        near_object_m: f32,
         /// Dynamic-BPS basis size K.
         #[arg(long, default_value_t = 1024)]
         bps_points: usize,
@@ -94,6 +98,7 @@ pub fn run(what: DataCommand) -> Result<()> {
             seed,
             threads,
             stops_from_front,
+            near_object_m,
             bps_points,
             body,
         } => {
@@ -108,6 +113,7 @@ pub fn run(what: DataCommand) -> Result<()> {
                 seed,
                 threads,
                 stops_from_front_fraction: stops_from_front,
+                near_object_m,
                 bps: giraf::features::BpsConfig { num_points: bps_points, ..Default::default() },
                 ..Default::default()
             };
@@ -153,7 +159,14 @@ pub fn run(what: DataCommand) -> Result<()> {
                     Some((spec, placement)) => Some(spec.load(&root, *placement)?),
                     None => None,
                 };
-                writer.push(record(&body.skeleton, seq, object.as_ref(), split, &config.bps)?)?;
+                writer.push(record(
+                    &body.skeleton,
+                    seq,
+                    object.as_ref(),
+                    split,
+                    &config.bps,
+                    config.near_object_m,
+                )?)?;
                 bar.update(i + 1, total);
             }
             let m = writer.finish(serde_json::json!({ "source": root.display().to_string(), "skipped": failures.len() }))?;
@@ -243,6 +256,7 @@ pub fn run(what: DataCommand) -> Result<()> {
                 .collect::<Result<_>>()?;
             let opts = giraf::data::quality::QualityOptions {
                 penetration_frame_stride: penetration_stride,
+                near_object_m: manifest.config.near_object_m,
                 ..Default::default()
             };
             let report = giraf::data::quality::measure(&body, &limits, &items, &opts)?;

@@ -56,6 +56,12 @@ pub struct CorpusConfig {
     pub stops_from_front_fraction: f32,
     /// Share of train interactions that are augmented copies of other train interactions.
     pub augmented_fraction: f32,
+    /// The labels' near-object distance (m): frames with every joint farther than this from the
+    /// object are locomotion (`labels::DEFAULT_NEAR_OBJECT_M`, why there). A model trained on
+    /// the corpus takes it into its config, and its sampler switches the object on at the same
+    /// distance. Corpora written before it existed read the paper's 0.5 m.
+    #[serde(default = "super::labels::paper_near_object_m")]
+    pub near_object_m: f32,
     /// Sequences per shard file.
     pub shard_sequences: usize,
     pub bps: BpsConfig,
@@ -77,12 +83,17 @@ impl Default for CorpusConfig {
             scene_locomotion_fraction: 0.55,
             stops_from_front_fraction: 0.0,
             augmented_fraction: 0.35,
+            near_object_m: super::labels::DEFAULT_NEAR_OBJECT_M,
             shard_sequences: 200,
             bps: BpsConfig::default(),
             threads: 0,
         }
     }
 }
+
+/// Past this the "near the object" frames would include most of every walk-up: the mask would
+/// say interaction where the person is still crossing the room.
+pub const MAX_NEAR_OBJECT_M: f32 = 3.0;
 
 /// What one job makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -259,6 +270,13 @@ pub struct CorpusWriter {
 
 impl CorpusWriter {
     pub fn new(out: &Path, config: CorpusConfig) -> Result<Self> {
+        if !(config.near_object_m > 0.0 && config.near_object_m <= MAX_NEAR_OBJECT_M) {
+            return Err(Error::invalid(format!(
+                "{}: near_object_m must be in (0, {MAX_NEAR_OBJECT_M}] m (got {})",
+                out.display(),
+                config.near_object_m
+            )));
+        }
         std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
         // The manifest is what makes a folder a corpus, and it is written last. An older one
         // must not survive while its shards are being overwritten: a run killed halfway would
@@ -407,8 +425,10 @@ pub fn record(
     object: Option<&ArticulatedObject>,
     split: &str,
     bps: &BpsConfig,
+    near_object_m: f32,
 ) -> Result<Record> {
-    let labels = Labeller::new(skeleton, object, bps)?.label(&seq)?;
+    let labels =
+        Labeller::new(skeleton, object, bps)?.with_near_object_m(near_object_m).label(&seq)?;
     Ok(Record { sequence: seq, labels, split: split.to_string() })
 }
 
@@ -444,7 +464,14 @@ pub fn synthesize_corpus(
                 let job = &jobs[i];
                 let r = run_job(rig, limits, job)
                     .and_then(|(s, o)| {
-                        record(&rig.skeleton, s, o.as_ref(), job.split.name(), &config.bps)
+                        record(
+                            &rig.skeleton,
+                            s,
+                            o.as_ref(),
+                            job.split.name(),
+                            &config.bps,
+                            config.near_object_m,
+                        )
                     })
                     .map_err(|e| {
                         Error::invalid(format!("job {} (seed {}): {e}", job.id, job.seed))

@@ -13,9 +13,27 @@ use crate::object::{ArticulatedObject, ObjectState};
 use crate::skeleton::joints::NUM_HAND_EFFECTORS;
 use crate::skeleton::{forward_kinematics, Skeleton};
 
-/// The locomotion mask's distance: a frame is locomotion when every joint is farther than this
-/// from the object (the paper's 0.5 m).
-pub const LOCOMOTION_DISTANCE_M: f32 = 0.5;
+/// The paper's near-object distance: a frame is locomotion when every joint is farther than
+/// this from the object. Corpora and models made before the distance was a setting used it, so
+/// it is their serde default.
+pub const PAPER_NEAR_OBJECT_M: f32 = 0.5;
+
+/// The near-object distance of new corpora and of the models trained on them. At 0.5 m the
+/// mask flips to interaction only once a hand is almost at the object, so every stop, walk-up
+/// and close began "as locomotion" until arm's length, and the sampler (which must use the
+/// same distance) gave the object to the network too late to stop in front of it: stops ended
+/// 1.2-1.4 m out or walked past (docs/training.md, "The mask does it"). 1.2 m is a step and a
+/// reach: the object enters the condition while the person can still plan the last step.
+pub const DEFAULT_NEAR_OBJECT_M: f32 = 1.2;
+
+/// Serde default of the near-object distance fields (corpus and model configs).
+pub fn paper_near_object_m() -> f32 {
+    PAPER_NEAR_OBJECT_M
+}
+
+pub fn is_paper_near_object_m(m: &f32) -> bool {
+    *m == PAPER_NEAR_OBJECT_M
+}
 
 /// Labels of one sequence.
 #[derive(Clone, Debug)]
@@ -26,7 +44,7 @@ pub struct FrameLabels {
     pub effectors_canonical: Vec<[Vec3; NUM_HAND_EFFECTORS]>,
     /// K contact labels per frame (all false without an object).
     pub contact: Vec<Vec<bool>>,
-    /// True where the body is more than [`LOCOMOTION_DISTANCE_M`] from the object (all true
+    /// True where the body is more than the labeller's near-object distance from the object (all true
     /// without an object).
     pub locomotion: Vec<bool>,
     /// Per frame, [left, right]: distance (m) from the hand's nearest effector to the primary
@@ -46,6 +64,7 @@ pub struct Labeller<'a> {
     base_bvh: Option<Bvh>,
     part_bvh: Option<Bvh>,
     num_points: usize,
+    near_object_m: f32,
 }
 
 impl<'a> Labeller<'a> {
@@ -65,7 +84,22 @@ impl<'a> Labeller<'a> {
             }
             None => (None, None, None),
         };
-        Ok(Self { skeleton, bps, object, base_bvh, part_bvh, num_points: config.num_points })
+        Ok(Self {
+            skeleton,
+            bps,
+            object,
+            base_bvh,
+            part_bvh,
+            num_points: config.num_points,
+            near_object_m: PAPER_NEAR_OBJECT_M,
+        })
+    }
+
+    /// Labels locomotion with this near-object distance instead of the paper's
+    /// [`PAPER_NEAR_OBJECT_M`] (a corpus's `near_object_m`, a model's for its start row).
+    pub fn with_near_object_m(mut self, near_object_m: f32) -> Self {
+        self.near_object_m = near_object_m;
+        self
     }
 
     pub fn label(&self, seq: &MotionSequence) -> Result<FrameLabels> {
@@ -120,14 +154,14 @@ impl<'a> Labeller<'a> {
                 hand[h] = hand[h].min(d);
             }
             out.hand_part_distance.push(hand);
-            // Locomotion: every joint farther than 0.5 m from base and part.
+            // Locomotion: every joint farther than the near distance from base and part.
             let base_bvh = self.base_bvh.as_ref().expect("built with the object");
             let near = fk.positions().iter().any(|&p| {
-                base_bvh.closest_point_within(p, LOCOMOTION_DISTANCE_M).is_some()
+                base_bvh.closest_point_within(p, self.near_object_m).is_some()
                     || part_bvh
                         .closest_point_within(
                             part_from_world.transform_point3(p),
-                            LOCOMOTION_DISTANCE_M / scale,
+                            self.near_object_m / scale,
                         )
                         .is_some()
             });
@@ -248,5 +282,55 @@ mod tests {
         assert!(contacts > 0, "the sequence has contact frames");
         assert!(labels.locomotion[0], "starts far from the object");
         assert!(labels.locomotion.iter().any(|l| !l), "reaches the object");
+    }
+
+    /// The locomotion mask at a chosen near-object distance equals "every joint farther than
+    /// that from the base and the primary part" by brute force over every triangle, and a
+    /// wider distance only ever turns locomotion frames into interaction frames.
+    #[test]
+    fn locomotion_follows_the_near_distance() {
+        let rig = test_rig();
+        let limits = JointLimits::new(&rig);
+        let (seq, obj) = sample_interaction(&rig, &limits, "t".into(), 5, Split::Train).unwrap();
+        let cfg = BpsConfig { num_points: 16, ..BpsConfig::default() };
+        let label = |m: f32| {
+            Labeller::new(&rig.skeleton, Some(&obj), &cfg)
+                .unwrap()
+                .with_near_object_m(m)
+                .label(&seq)
+                .unwrap()
+                .locomotion
+        };
+        let (paper, wide) = (label(PAPER_NEAR_OBJECT_M), label(DEFAULT_NEAR_OBJECT_M));
+        assert_eq!(label(0.7), label(0.7), "deterministic");
+        let base = obj.world_base_mesh();
+        for i in (0..seq.num_frames()).step_by(7) {
+            let state =
+                ObjectState::from_joint_value(obj.primary().joint.kind, seq.object_states[i]);
+            let part = obj.world_part_mesh(obj.primary_part, &state);
+            let nearest = forward_kinematics(&rig.skeleton, &seq.poses[i])
+                .positions()
+                .iter()
+                .flat_map(|p| {
+                    [&base, &part].into_iter().flat_map(move |m| {
+                        (0..m.triangles.len())
+                            .map(move |t| point_triangle_distance_sq(*p, m.triangle(t)))
+                    })
+                })
+                .fold(f32::INFINITY, f32::min)
+                .sqrt();
+            for (m, got) in [(PAPER_NEAR_OBJECT_M, paper[i]), (DEFAULT_NEAR_OBJECT_M, wide[i])] {
+                if (nearest - m).abs() > 1e-4 {
+                    assert_eq!(
+                        got,
+                        nearest > m,
+                        "frame {i}: nearest joint {nearest} m, distance {m}"
+                    );
+                }
+            }
+        }
+        assert!(paper.iter().zip(&wide).all(|(p, w)| *p || !*w), "wider is never more locomotion");
+        let count = |v: &[bool]| v.iter().filter(|l| !**l).count();
+        assert!(count(&wide) > count(&paper), "1.2 m flags the last steps of the approach too");
     }
 }

@@ -18,7 +18,6 @@ use glam::{Affine3A, Vec2, Vec3};
 use serde::ser::SerializeStruct;
 use serde::{Serialize, Serializer};
 
-use super::labels::LOCOMOTION_DISTANCE_M;
 use super::limits::JointLimits;
 use super::rig::Rig;
 use super::sequence::MotionSequence;
@@ -47,6 +46,9 @@ pub struct QualityOptions {
     pub skating_height_m: f32,
     /// Worker threads for [`measure`] (0: all cores; always 1 on wasm32).
     pub threads: usize,
+    /// The locomotion share's near-object distance (m): the corpus's `near_object_m`, so that
+    /// the report counts the frames its labels call locomotion.
+    pub near_object_m: f32,
 }
 
 impl Default for QualityOptions {
@@ -56,6 +58,7 @@ impl Default for QualityOptions {
             penetration_threshold_m: 0.005,
             skating_height_m: 0.05,
             threads: 0,
+            near_object_m: super::labels::DEFAULT_NEAR_OBJECT_M,
         }
     }
 }
@@ -195,11 +198,11 @@ pub struct QualityReport {
     pub by_hands: BTreeMap<String, Counts>,
     /// Per object category ([`super::ObjectSpec::category`]; `"none"` without an object).
     pub by_category: BTreeMap<String, Counts>,
-    /// Frames on which every joint is farther than [`LOCOMOTION_DISTANCE_M`] from the object's
+    /// Frames on which every joint is farther than [`QualityOptions::near_object_m`] from the object's
     /// base and primary-part surfaces (the `super::labels` locomotion mask), plus every frame of
     /// sequences without an object.
     pub locomotion_frames: usize,
-    /// The other frames (some joint within 0.5 m of the object).
+    /// The other frames (some joint within that distance of the object).
     pub interaction_frames: usize,
     pub locomotion_share: f64,
 
@@ -619,13 +622,13 @@ fn measure_one(
                 .bvh
                 .closest_point_within(
                     base_from_world.transform_point3(p),
-                    LOCOMOTION_DISTANCE_M / scale,
+                    opts.near_object_m / scale,
                 )
                 .is_some()
                 || primary_bvh
                     .closest_point_within(
                         part_from_world[pp].transform_point3(p),
-                        LOCOMOTION_DISTANCE_M / scale,
+                        opts.near_object_m / scale,
                     )
                     .is_some()
         });
@@ -874,7 +877,7 @@ impl QualityReport {
         let mut s = String::new();
         let o = &self.options;
         let _ = writeln!(s, "{} sequences, {} frames, {:.2} h; {} locomotion frames ({:.1}%: every joint > {} m from the object, or no object), {} interaction frames.\n",
-            self.sequences, self.frames, self.hours, self.locomotion_frames, 100.0 * self.locomotion_share, LOCOMOTION_DISTANCE_M, self.interaction_frames);
+            self.sequences, self.frames, self.hours, self.locomotion_frames, 100.0 * self.locomotion_share, o.near_object_m, self.interaction_frames);
         let _ = writeln!(s, "| metric | n | mean | p95 | max | target | p95 meets target |");
         let _ = writeln!(s, "|---|---:|---:|---:|---:|---|---|");
         let row = |s: &mut String, name: &str, d: &Dist, unit: &str, target: Option<f32>| {

@@ -85,7 +85,9 @@ pub fn prepare(
             detail: String::new(),
         },
     };
-    let labels = Labeller::new(skeleton, object, &bps)?.label(&seq)?;
+    let labels = Labeller::new(skeleton, object, &bps)?
+        .with_near_object_m(bundle.config.denoiser.near_object_m)
+        .label(&seq)?;
     let featurizer = MotionFeaturizer::new(d.bps_points, d.bps_seed, &d.bps_motion_indices);
     let mut start_row = featurizer.features(&seq, &labels, &[0]);
     bundle.stats.normalize(&mut start_row);
@@ -139,10 +141,6 @@ pub fn window_noise(seed: u64, window: usize, len: usize) -> Vec<f32> {
 /// Frames near the object after which the mask switches from locomotion to interaction.
 pub const INTERACTION_ONSET_FRAMES: f32 = 3.0;
 
-/// A frame is near the object when the root or a hand effector is within this distance of the
-/// object's bounding box (the corpus labels: any joint within 0.5 m of the object's surface).
-pub const NEAR_OBJECT_M: f32 = 0.5;
-
 /// The locomotion mask from per-frame "near the object" flags (`[B, T, 1]`, 1.0 = near):
 /// locomotion until the person has been near the object for [`INTERACTION_ONSET_FRAMES`] frames,
 /// interaction from then on. Monotone on purpose: feeding a per-frame mask back into the next
@@ -154,7 +152,8 @@ pub fn locomotion_mask_from(near: Tensor<3>) -> Tensor<3> {
 }
 
 /// Flags frames of normalised motion `x` (`[1, T, W]`) where the root or a hand effector is
-/// within [`NEAR_OBJECT_M`] of the object's box. Geometry rather than the model's own locomotion
+/// within the model's near-object distance (`DenoiserConfig::near_object_m`, the distance its
+/// corpus labels used for "any joint near the object's surface") of the object's box. Geometry rather than the model's own locomotion
 /// channel: the residual-to-prefix head keeps that channel at the start frame's value for a long
 /// time in training, and a mask that never switches shuts the object features off for good.
 /// Built once per window: its statistics and box live on the device, so a DDIM step only runs
@@ -164,6 +163,7 @@ pub struct NearObject {
     effectors: (Tensor<3>, Tensor<3>),
     lo: Tensor<4>,
     hi: Tensor<4>,
+    near_object_m: f32,
 }
 
 impl NearObject {
@@ -190,6 +190,7 @@ impl NearObject {
             effectors: stat(layout.effectors),
             lo: corner(lo),
             hi: corner(hi),
+            near_object_m: bundle.config.denoiser.near_object_m,
         })
     }
 
@@ -212,14 +213,14 @@ impl NearObject {
         let outside = (self.lo.clone().expand([b, t, n, 3]) - points.clone()).clamp_min(0.0)
             + (points - self.hi.clone().expand([b, t, n, 3])).clamp_min(0.0);
         let dist = outside.powi_scalar(2).sum_dim(3).sqrt(); // [B, T, n, 1]
-        dist.min_dim(2).reshape([b, t, 1]).lower_elem(NEAR_OBJECT_M).float()
+        dist.min_dim(2).reshape([b, t, 1]).lower_elem(self.near_object_m).float()
     }
 }
 
 /// The first interaction frame of [`MaskInit::Arrival`](crate::diffusion::MaskInit): the
 /// model frames a person walking straight from the start row's root at
 /// [`ARRIVAL_SPEED_M_S`](crate::diffusion::ARRIVAL_SPEED_M_S) needs to come within
-/// [`NEAR_OBJECT_M`] of the object's box (across the floor), plus the mask's own
+/// the model's near-object distance of the object's box (across the floor), plus the mask's own
 /// [`INTERACTION_ONSET_FRAMES`]. Host values only: the start row and the box are known before
 /// any tensor exists.
 pub fn arrival_onset(bundle: &ModelBundle, start_row: &[f32], (lo, hi): (Vec3, Vec3)) -> usize {
@@ -230,7 +231,7 @@ pub fn arrival_onset(bundle: &ModelBundle, start_row: &[f32], (lo, hi): (Vec3, V
     let (x, z) = (at(0), at(2));
     let dx = (lo.x - x).max(0.0) + (x - hi.x).max(0.0);
     let dz = (lo.z - z).max(0.0) + (z - hi.z).max(0.0);
-    let travel = (dx.hypot(dz) - NEAR_OBJECT_M).max(0.0);
+    let travel = (dx.hypot(dz) - bundle.config.denoiser.near_object_m).max(0.0);
     let secs = travel / crate::diffusion::ARRIVAL_SPEED_M_S;
     (secs * bundle.config.denoiser.fps).ceil() as usize + INTERACTION_ONSET_FRAMES as usize
 }

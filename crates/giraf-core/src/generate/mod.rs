@@ -105,7 +105,7 @@ pub(crate) mod tests {
         let dir = (nearest - at).normalize();
         let step = crate::diffusion::ARRIVAL_SPEED_M_S / b.config.denoiser.fps;
         let mut frames = 0;
-        while at.distance(nearest) > NEAR_OBJECT_M + 1e-4 {
+        while at.distance(nearest) > b.config.denoiser.near_object_m + 1e-4 {
             at += dir * step;
             frames += 1;
         }
@@ -307,11 +307,18 @@ pub(crate) mod tests {
     }
 
     /// The geometric near-object flags agree with a brute-force box distance on the decoded
-    /// root and effectors.
+    /// root and effectors, at the distance the bundle's config names (the paper's for bundles
+    /// made before the setting, the new corpora's since).
     #[test]
     fn near_object_matches_brute_force() {
+        near_object_matches_brute_force_at(crate::data::labels::PAPER_NEAR_OBJECT_M);
+        near_object_matches_brute_force_at(crate::data::labels::DEFAULT_NEAR_OBJECT_M);
+    }
+
+    fn near_object_matches_brute_force_at(near_object_m: f32) {
         let rig = crate::data::rig::tests::test_rig();
         let mut b = tiny_bundle(1.0);
+        b.config.denoiser.near_object_m = near_object_m;
         let w = b.config.denoiser.layout().width();
         b.stats = MotionStats {
             mean: (0..w).map(|i| (i % 7) as f32 * 0.1).collect(),
@@ -365,7 +372,7 @@ pub(crate) mod tests {
                 .fold(f32::MAX, f32::min);
             assert_eq!(
                 got[f],
-                if d < NEAR_OBJECT_M { 1.0 } else { 0.0 },
+                if d < near_object_m { 1.0 } else { 0.0 },
                 "frame {f}: distance {d}"
             );
         }

@@ -49,6 +49,15 @@ pub struct DenoiserConfig {
     pub bps_motion_indices: Vec<usize>,
     /// Contact distance of the corpus's labels (`BpsConfig::contact_threshold_m`), metres.
     pub bps_contact_threshold_m: f32,
+    /// The corpus labels' near-object distance (m, `CorpusConfig::near_object_m`): the sampler
+    /// switches the locomotion mask to interaction at the same distance the model learned it.
+    /// Left out of the saved config at the paper's 0.5 m, which every bundle made before it
+    /// was trained with, so they load, hash and sample as before.
+    #[serde(
+        default = "crate::data::labels::paper_near_object_m",
+        skip_serializing_if = "crate::data::labels::is_paper_near_object_m"
+    )]
+    pub near_object_m: f32,
     /// Probability of dropping the text condition in training (classifier-free guidance).
     pub text_dropout: f64,
     /// What FiLM gets on locomotion frames (the paper: a learned embedding; its ablation: zeros).
@@ -172,6 +181,7 @@ impl DenoiserConfig {
             bps_seed,
             bps_motion_indices,
             bps_contact_threshold_m: 0.02,
+            near_object_m: crate::data::labels::PAPER_NEAR_OBJECT_M,
             text_dropout: 0.1,
             locomotion_embedding: LocomotionEmbedding::Learned,
             conditioning: ObjectConditioning::Giraf,
