@@ -578,6 +578,27 @@ mod tests {
         }
     }
 
+    /// A near distance that is not a distance is refused before anything is written, naming the
+    /// folder; a config written before the field existed reads the paper's 0.5 m.
+    #[test]
+    fn the_near_distance_is_checked_and_defaults_to_the_papers() {
+        let dir = std::env::temp_dir().join(format!("giraf-near-{}", std::process::id()));
+        for bad in [0.0, -1.0, f32::NAN, MAX_NEAR_OBJECT_M + 0.1] {
+            let config = CorpusConfig { near_object_m: bad, ..small_config(1) };
+            let e = CorpusWriter::new(&dir, config).err().expect("refused").to_string();
+            assert!(e.contains("near_object_m") && e.contains(&dir.display().to_string()), "{e}");
+            assert!(!dir.exists(), "nothing written for {bad}");
+        }
+        let mut old = serde_json::to_value(small_config(1)).unwrap();
+        old.as_object_mut().unwrap().remove("near_object_m");
+        let read: CorpusConfig = serde_json::from_value(old).unwrap();
+        assert_eq!(read.near_object_m, super::super::labels::PAPER_NEAR_OBJECT_M);
+        assert_eq!(
+            CorpusConfig::default().near_object_m,
+            super::super::labels::DEFAULT_NEAR_OBJECT_M
+        );
+    }
+
     #[test]
     fn plan_holds_the_closet_out_of_training() {
         let jobs = plan(&CorpusConfig { sequences: 300, ..CorpusConfig::default() });
@@ -652,6 +673,7 @@ mod tests {
             let frames = shard.frames(entry.index).unwrap();
             let labels = Labeller::new(&rig.skeleton, obj.as_ref(), &small_config(1).bps)
                 .unwrap()
+                .with_near_object_m(manifest.config.near_object_m)
                 .label(&fresh)
                 .unwrap();
             assert_eq!(frames.labels.contact, labels.contact);

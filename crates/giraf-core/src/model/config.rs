@@ -242,6 +242,13 @@ impl DenoiserConfig {
         if self.path_intent && !self.intent {
             return bad("path_intent reads beside the intent head: switch intent on too".into());
         }
+        let max_near = crate::data::corpus::MAX_NEAR_OBJECT_M;
+        if !(self.near_object_m > 0.0 && self.near_object_m <= max_near) {
+            return bad(format!(
+                "near_object_m must be in (0, {max_near}] m (got {})",
+                self.near_object_m
+            ));
+        }
         if !self.d_model.is_multiple_of(self.n_heads) {
             return bad(format!(
                 "n_heads {} does not divide d_model {}",
@@ -339,6 +346,24 @@ mod tests {
         let j = serde_json::to_value(&smooth).unwrap();
         assert_eq!(j["output_smoothing"], "binomial3");
         assert_eq!(serde_json::from_value::<DenoiserConfig>(j).unwrap(), smooth);
+    }
+
+    /// Bundles saved before the near distance was a setting read the paper's 0.5 m and save as
+    /// they did; another distance is written out and read back.
+    #[test]
+    fn near_object_distance_is_absent_at_the_papers_and_round_trips_otherwise() {
+        let c = DenoiserConfig::paper(64, 0, vec![0, 5, 9]);
+        let j = serde_json::to_value(&c).unwrap();
+        assert!(j.get("near_object_m").is_none(), "{j}");
+        assert_eq!(serde_json::from_value::<DenoiserConfig>(j).unwrap().near_object_m, 0.5);
+        let wide = DenoiserConfig { near_object_m: 1.2, ..c.clone() };
+        let j = serde_json::to_value(&wide).unwrap();
+        assert_eq!(j["near_object_m"], serde_json::json!(1.2f32));
+        assert_eq!(serde_json::from_value::<DenoiserConfig>(j).unwrap(), wide);
+        for bad in [0.0, -0.5, f32::NAN, 3.5] {
+            let e = DenoiserConfig { near_object_m: bad, ..c.clone() }.validate().unwrap_err();
+            assert!(e.to_string().contains("near_object_m"), "{e}");
+        }
     }
 
     #[test]
