@@ -224,8 +224,15 @@ mod tests {
         assert_eq!(a.fps, r.fps);
         for (pa, pr) in a.poses.iter().zip(&r.poses) {
             assert_eq!(pa.root_translation, pr.root_translation);
+            // The transfer stores 6D and re-orthonormalises; the decoded poses' matrices are
+            // orthonormal only to ~1e-5 (seen: 1.1e-5 on one run in two), so the exact
+            // reference is the source through the same 6D round trip.
             for (ma, mr) in pa.rotations.iter().zip(&pr.rotations) {
-                assert!(ma.abs_diff_eq(*mr, 1e-5), "{ma:?} vs {mr:?}");
+                let expected = crate::skeleton::rotation6d::matrix_from_6d(
+                    crate::skeleton::rotation6d::matrix_to_6d(*ma),
+                );
+                assert!(expected.abs_diff_eq(*mr, 1e-6), "{expected:?} vs {mr:?}");
+                assert!(ma.abs_diff_eq(*mr, 1e-4), "{ma:?} vs {mr:?}");
             }
         }
         assert_eq!(g.frames.len(), got.generated.frames.len());
