@@ -91,9 +91,7 @@ impl Default for CorpusConfig {
     }
 }
 
-/// Past this the "near the object" frames would include most of every walk-up: the mask would
-/// say interaction where the person is still crossing the room.
-pub const MAX_NEAR_OBJECT_M: f32 = 3.0;
+pub use super::labels::MAX_NEAR_OBJECT_M;
 
 /// What one job makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -26,6 +26,10 @@ pub const PAPER_NEAR_OBJECT_M: f32 = 0.5;
 /// reach: the object enters the condition while the person can still plan the last step.
 pub const DEFAULT_NEAR_OBJECT_M: f32 = 1.2;
 
+/// Past this the "near the object" frames would include most of every walk-up: the mask would
+/// say interaction where the person is still crossing the room.
+pub const MAX_NEAR_OBJECT_M: f32 = 3.0;
+
 /// Serde default of the near-object distance fields (corpus and model configs).
 pub fn paper_near_object_m() -> f32 {
     PAPER_NEAR_OBJECT_M

@@ -242,7 +242,7 @@ impl DenoiserConfig {
         if self.path_intent && !self.intent {
             return bad("path_intent reads beside the intent head: switch intent on too".into());
         }
-        let max_near = crate::data::corpus::MAX_NEAR_OBJECT_M;
+        let max_near = crate::data::labels::MAX_NEAR_OBJECT_M;
         if !(self.near_object_m > 0.0 && self.near_object_m <= max_near) {
             return bad(format!(
                 "near_object_m must be in (0, {max_near}] m (got {})",
