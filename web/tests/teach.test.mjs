@@ -105,6 +105,11 @@ test('the denoising scrubber and the DNO before/after show the steps of one clip
   await page.check('#dno');
   await page.fill('#dno-iterations', '4');
   await page.fill('#windows', '1');
+  // Seed 1: with stage 30's weights seed 0's one-window microwave is already where 2 + 2 (and
+  // 4 + 4) iterations find nothing better, so DNO keeps the plain clip and the comparison shows
+  // it twice (native `giraf sample --seed 0 --windows 1 --steps 10 --dno --dno-iterations 2`:
+  // contact 0.00216 → 0.00216 m²; seed 1: 0.00605 → 0.00288).
+  await page.fill('#seed', '1');
   await generate();
   const request = JSON.parse((await state()).clipRequest);
   assert.deepEqual(request.dno.stages.map((st) => st.iterations), [2, 2], 'the box sets the iterations');
