@@ -91,8 +91,6 @@ impl Default for CorpusConfig {
     }
 }
 
-pub use super::labels::MAX_NEAR_OBJECT_M;
-
 /// What one job makes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -268,13 +266,8 @@ pub struct CorpusWriter {
 
 impl CorpusWriter {
     pub fn new(out: &Path, config: CorpusConfig) -> Result<Self> {
-        if !(config.near_object_m > 0.0 && config.near_object_m <= MAX_NEAR_OBJECT_M) {
-            return Err(Error::invalid(format!(
-                "{}: near_object_m must be in (0, {MAX_NEAR_OBJECT_M}] m (got {})",
-                out.display(),
-                config.near_object_m
-            )));
-        }
+        super::labels::check_near_object_m(config.near_object_m)
+            .map_err(|e| Error::invalid(format!("{}: {e}", out.display())))?;
         std::fs::create_dir_all(out).map_err(|e| Error::io(out.display().to_string(), e))?;
         // The manifest is what makes a folder a corpus, and it is written last. An older one
         // must not survive while its shards are being overwritten: a run killed halfway would
@@ -581,7 +574,7 @@ mod tests {
     #[test]
     fn the_near_distance_is_checked_and_defaults_to_the_papers() {
         let dir = std::env::temp_dir().join(format!("giraf-near-{}", std::process::id()));
-        for bad in [0.0, -1.0, f32::NAN, MAX_NEAR_OBJECT_M + 0.1] {
+        for bad in [0.0, -1.0, f32::NAN, super::super::labels::MAX_NEAR_OBJECT_M + 0.1] {
             let config = CorpusConfig { near_object_m: bad, ..small_config(1) };
             let e = CorpusWriter::new(&dir, config).err().expect("refused").to_string();
             assert!(e.contains("near_object_m") && e.contains(&dir.display().to_string()), "{e}");

@@ -30,6 +30,15 @@ pub const DEFAULT_NEAR_OBJECT_M: f32 = 1.2;
 /// say interaction where the person is still crossing the room.
 pub const MAX_NEAR_OBJECT_M: f32 = 3.0;
 
+/// Checks a near-object distance: `Err` says what is wrong with it (the caller names the file).
+pub fn check_near_object_m(m: f32) -> std::result::Result<(), String> {
+    if m > 0.0 && m <= MAX_NEAR_OBJECT_M {
+        Ok(())
+    } else {
+        Err(format!("near_object_m must be in (0, {MAX_NEAR_OBJECT_M}] m (got {m})"))
+    }
+}
+
 /// Serde default of the near-object distance fields (corpus and model configs).
 pub fn paper_near_object_m() -> f32 {
     PAPER_NEAR_OBJECT_M

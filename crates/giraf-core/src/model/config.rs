@@ -242,12 +242,8 @@ impl DenoiserConfig {
         if self.path_intent && !self.intent {
             return bad("path_intent reads beside the intent head: switch intent on too".into());
         }
-        let max_near = crate::data::labels::MAX_NEAR_OBJECT_M;
-        if !(self.near_object_m > 0.0 && self.near_object_m <= max_near) {
-            return bad(format!(
-                "near_object_m must be in (0, {max_near}] m (got {})",
-                self.near_object_m
-            ));
+        if let Err(e) = crate::data::labels::check_near_object_m(self.near_object_m) {
+            return bad(e);
         }
         if !self.d_model.is_multiple_of(self.n_heads) {
             return bad(format!(
